@@ -1,0 +1,35 @@
+# Two entry points: `make run` (a simulated robot) and `make test` (lint, types, imports, unit, tests).
+PYTHON ?= python3
+VENV := .venv
+BIN := $(VENV)/bin
+STAMP := $(VENV)/.installed-stamp
+ROBOT ?= alpha
+RUN_ARGS ?=
+
+.PHONY: run test lint setup bench clean
+
+$(STAMP): pyproject.toml requirements.lock
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/pip install --quiet --disable-pip-version-check -c requirements.lock -e '.[dev]'
+	touch $@
+
+setup: $(STAMP)
+
+run: $(STAMP)
+	$(BIN)/csfd run --sim --robot $(ROBOT) $(RUN_ARGS)
+
+lint: $(STAMP)
+	$(BIN)/ruff check .
+	$(BIN)/ruff format --check .
+	$(BIN)/mypy
+	$(BIN)/lint-imports
+	$(BIN)/python -m csfd.tools.verify_unit etc/systemd/csfd@.service
+
+test: lint
+	$(BIN)/pytest -n 2 --dist loadfile -q
+
+bench: $(STAMP)
+	$(BIN)/csfd bench loop --seconds 60
+
+clean:
+	rm -rf $(VENV)

@@ -1,0 +1,304 @@
+"""Layered TOML configuration: etc/defaults.toml, then etc/team.toml, then etc/robots/<name>.toml.
+
+Each layer may only set keys that the schema knows; every value is type- and range-checked,
+and any problem becomes one ConfigError naming the file, the key and what was expected.
+The schema is a tree of frozen dataclasses. A dataclass field's metadata may carry `min`,
+`max` (inclusive bounds) and `choices`; nothing else is needed to declare a config section,
+so drivers and planners declare theirs without importing this module.
+Every value has exactly one source of defaults: etc/defaults.toml (the dataclasses have none).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import enum
+import tomllib
+import types
+import typing
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal
+
+from csfd.errors import ConfigError
+from csfd.model.field import FieldGeometry
+
+DEFAULT_CONFIG_DIR = Path(__file__).resolve().parent.parent / "etc"
+
+RoleName = Literal["goalkeeper", "active", "strategic", "support"]
+LogFormat = Literal["human", "json"]
+LogLevel = Literal["trace", "debug", "info", "warning", "error"]
+
+
+@dataclass(frozen=True, slots=True)
+class LoopConfig:
+    """The control loop."""
+
+    period_s: float = field(metadata={"min": 0.005, "max": 1.0})
+    # A cycle whose compute time exceeds this fraction of the period counts as an overrun.
+    overrun_fraction: float = field(metadata={"min": 0.1, "max": 1.0})
+    # systemd watchdog pings go out every this many on-time cycles.
+    watchdog_every_cycles: int = field(metadata={"min": 1, "max": 100})
+
+
+@dataclass(frozen=True, slots=True)
+class LogConfig:
+    format: LogFormat
+    level: LogLevel
+    # Empty: log to stderr (journald takes it under systemd).
+    file: str
+
+
+@dataclass(frozen=True, slots=True)
+class StatusConfig:
+    # Directory of the local status sockets, one `<robot>.sock` per daemon.
+    socket_dir: str
+    # Clients give up on a status request after this long.
+    request_timeout_s: float = field(metadata={"min": 0.05, "max": 30.0})
+
+
+@dataclass(frozen=True, slots=True)
+class TeamConfig:
+    name: str
+    members: tuple[str, ...]
+
+
+@dataclass(frozen=True, slots=True)
+class StartPose:
+    """Where the simulated robot starts, in the field frame."""
+
+    x_m: float = field(metadata={"min": -15.0, "max": 15.0})
+    y_m: float = field(metadata={"min": -10.0, "max": 10.0})
+    theta_rad: float = field(metadata={"min": -7.0, "max": 7.0})
+
+
+@dataclass(frozen=True, slots=True)
+class RobotConfig:
+    """Who this robot is. `name` must match the file name etc/robots/<name>.toml."""
+
+    name: str
+    number: int = field(metadata={"min": 1, "max": 99})
+    roles: tuple[RoleName, ...]
+    sim_start: StartPose
+
+
+@dataclass(frozen=True, slots=True)
+class Config:
+    """The merged configuration of one robot."""
+
+    loop: LoopConfig
+    log: LogConfig
+    status: StatusConfig
+    field: FieldGeometry
+    team: TeamConfig
+    robot: RobotConfig
+
+
+# ---------------------------------------------------------------------------------------------
+# Loading
+
+
+@dataclass(frozen=True, slots=True)
+class _Layer:
+    path: Path
+    data: dict[str, Any]
+
+
+def _read_toml(path: Path) -> dict[str, Any]:
+    try:
+        with path.open("rb") as f:
+            return tomllib.load(f)
+    except FileNotFoundError:
+        raise ConfigError(str(path), "-", "the file to exist") from None
+    except PermissionError:
+        raise ConfigError(str(path), "-", "a readable file") from None
+    except tomllib.TOMLDecodeError as e:
+        raise ConfigError(str(path), "-", f"valid TOML ({e})") from None
+
+
+def _merge(base: dict[str, Any], origin: dict[str, str], layer: _Layer, prefix: str = "") -> None:
+    """Deep-merge a layer into `base`, remembering which file set each leaf key."""
+    for key, value in layer.data.items():
+        dotted = f"{prefix}{key}"
+        if isinstance(value, dict) and isinstance(base.get(key), dict):
+            _merge(base[key], origin, _Layer(layer.path, value), dotted + ".")
+        else:
+            base[key] = value
+            origin[dotted] = str(layer.path)
+
+
+def _describe(tp: Any) -> str:
+    origin = typing.get_origin(tp)
+    if origin is Literal:
+        return "one of " + ", ".join(repr(a) for a in typing.get_args(tp))
+    if origin is tuple:
+        return f"a list of {_describe(typing.get_args(tp)[0])}"
+    if origin in (types.UnionType, typing.Union):
+        return " or ".join(_describe(a) for a in typing.get_args(tp))
+    if dataclasses.is_dataclass(tp):
+        return "a table"
+    if isinstance(tp, type) and issubclass(tp, enum.Enum):
+        return "one of " + ", ".join(repr(m.value) for m in tp)
+    return {bool: "a boolean", int: "an integer", float: "a number", str: "a string"}.get(
+        tp, getattr(tp, "__name__", str(tp))
+    )
+
+
+class _Builder:
+    def __init__(self, origin: Mapping[str, str], fallback_file: str) -> None:
+        self._origin = origin
+        self._fallback = fallback_file
+
+    def file_of(self, key: str) -> str:
+        # A table key's file is the file of its first leaf (tables can span layers).
+        if key in self._origin:
+            return self._origin[key]
+        for k, f in self._origin.items():
+            if k.startswith(key + "."):
+                return f
+        return self._fallback
+
+    def fail(self, key: str, expected: str) -> typing.NoReturn:
+        raise ConfigError(self.file_of(key), key, expected)
+
+    def value(self, tp: Any, raw: Any, key: str, meta: Mapping[str, Any]) -> Any:
+        origin = typing.get_origin(tp)
+        if dataclasses.is_dataclass(tp) and isinstance(tp, type):
+            if not isinstance(raw, dict):
+                self.fail(key, "a table")
+            return self.table(tp, raw, key)
+        if origin in (types.UnionType, typing.Union):
+            args = typing.get_args(tp)
+            if raw is None and type(None) in args:
+                return None
+            (inner,) = [a for a in args if a is not type(None)]
+            return self.value(inner, raw, key, meta)
+        if origin is Literal:
+            if raw not in typing.get_args(tp):
+                self.fail(key, _describe(tp) + f", got {raw!r}")
+            return raw
+        if origin is tuple:
+            if not isinstance(raw, list):
+                self.fail(key, _describe(tp))
+            (item, _ellipsis) = typing.get_args(tp)
+            return tuple(self.value(item, v, f"{key}[{i}]", meta) for i, v in enumerate(raw))
+        if origin is dict:
+            if not isinstance(raw, dict):
+                self.fail(key, "a table")
+            _k, item = typing.get_args(tp)
+            return {k: self.value(item, v, f"{key}.{k}", meta) for k, v in raw.items()}
+        if isinstance(tp, type) and issubclass(tp, enum.Enum):
+            try:
+                return tp(raw)
+            except ValueError:
+                self.fail(key, _describe(tp) + f", got {raw!r}")
+        if tp is bool:
+            if not isinstance(raw, bool):
+                self.fail(key, f"a boolean, got {raw!r}")
+            return raw
+        if tp is int:
+            if isinstance(raw, bool) or not isinstance(raw, int):
+                self.fail(key, f"an integer, got {raw!r}")
+            return self.bounded(raw, key, meta)
+        if tp is float:
+            if isinstance(raw, bool) or not isinstance(raw, int | float):
+                self.fail(key, f"a number, got {raw!r}")
+            return self.bounded(float(raw), key, meta)
+        if tp is str:
+            if not isinstance(raw, str):
+                self.fail(key, f"a string, got {raw!r}")
+            choices = meta.get("choices")
+            if choices is not None and raw not in choices:
+                self.fail(key, f"one of {', '.join(map(repr, choices))}, got {raw!r}")
+            return raw
+        raise TypeError(f"config schema type {tp!r} at {key} is not supported")
+
+    def bounded(self, v: float, key: str, meta: Mapping[str, Any]) -> Any:
+        lo, hi = meta.get("min"), meta.get("max")
+        if (lo is not None and v < lo) or (hi is not None and v > hi):
+            self.fail(key, f"a value in [{lo}, {hi}], got {v!r}")
+        return v
+
+    def table(self, cls: type[Any], raw: Mapping[str, Any], prefix: str) -> Any:
+        hints = typing.get_type_hints(cls)
+        fields = {f.name: f for f in dataclasses.fields(cls)}
+        dot = f"{prefix}." if prefix else ""
+        for k in raw:
+            if k not in fields:
+                known = ", ".join(sorted(fields))
+                self.fail(f"{dot}{k}", f"no such key (known keys: {known})")
+        values: dict[str, Any] = {}
+        for name, f in fields.items():
+            key = f"{dot}{name}"
+            if name not in raw:
+                self.fail(key, f"{_describe(hints[name])} (the key is missing)")
+            values[name] = self.value(hints[name], raw[name], key, f.metadata)
+        try:
+            return cls(**values)
+        except (ValueError, TypeError) as e:
+            self.fail(prefix or "-", str(e))
+
+
+def build(cls: type[Any], data: Mapping[str, Any], origin: Mapping[str, str], file: str) -> Any:
+    """Build the dataclass tree `cls` from merged TOML `data`; raise ConfigError on any fault."""
+    return _Builder(origin, file).table(cls, data, "")
+
+
+def build_section(cls: type[Any], data: Mapping[str, Any], file: str) -> Any:
+    """Build one config dataclass from a single table (scenarios, calibration files, ...)."""
+    return build(cls, data, {}, file)
+
+
+def robot_file(config_dir: Path, robot: str) -> Path:
+    return config_dir / "robots" / f"{robot}.toml"
+
+
+def load_layers(config_dir: Path, robot: str | None) -> tuple[dict[str, Any], dict[str, str]]:
+    """Read and merge the layers; the robot layer is skipped when `robot` is None."""
+    paths = [config_dir / "defaults.toml", config_dir / "team.toml"]
+    if robot is not None:
+        team = _read_toml(paths[1]).get("team", {})
+        members = team.get("members", []) if isinstance(team, dict) else []
+        if robot not in members:
+            raise ConfigError(
+                str(paths[1]), "team.members", f"a list naming robot {robot!r} (it has {members})"
+            )
+        paths.append(robot_file(config_dir, robot))
+    merged: dict[str, Any] = {}
+    origin: dict[str, str] = {}
+    for path in paths:
+        _merge(merged, origin, _Layer(path, _read_toml(path)))
+    return merged, origin
+
+
+def load_config(config_dir: Path, robot: str) -> Config:
+    """The validated configuration of `robot`."""
+    merged, origin = load_layers(config_dir, robot)
+    config: Config = build(Config, merged, origin, str(robot_file(config_dir, robot)))
+    if config.robot.name != robot:
+        raise ConfigError(
+            origin.get("robot.name", str(robot_file(config_dir, robot))),
+            "robot.name",
+            f"{robot!r}, the name of the file",
+        )
+    return config
+
+
+def load_team(config_dir: Path) -> dict[str, Config]:
+    """Every team member's configuration, by robot name (the roster)."""
+    merged, _ = load_layers(config_dir, None)
+    members = merged.get("team", {}).get("members", [])
+    return {name: load_config(config_dir, name) for name in members}
+
+
+def to_dict(value: Any) -> Any:
+    """A config tree as plain JSON-able data (for logging the merged config and status)."""
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        return {f.name: to_dict(getattr(value, f.name)) for f in dataclasses.fields(value)}
+    if isinstance(value, tuple | list):
+        return [to_dict(v) for v in value]
+    if isinstance(value, dict):
+        return {k: to_dict(v) for k, v in value.items()}
+    if isinstance(value, enum.Enum):
+        return value.value
+    return value

@@ -1,0 +1,1 @@
+"""The plain data model: frozen, slotted, unit-suffixed values. No asyncio, no I/O."""

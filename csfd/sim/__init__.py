@@ -1,0 +1,1 @@
+"""Simulation: the shared ground-truth world and the composition of device simulators."""

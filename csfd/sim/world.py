@@ -1,0 +1,243 @@
+"""The ground-truth world every simulator shares: the walled field, the robots, the ball.
+
+The simulated Pioneer moves its robot in it, the simulated LMS200 ray-casts it and the
+synthetic camera renders it. One World per simulated match; everything runs on one event
+loop, so the world is plain mutable state behind a small API, and `snapshot()` hands out
+frozen copies for anyone who must not see it change.
+"""
+
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+from csfd.model.field import FieldGeometry
+from csfd.model.geometry import Point, Pose2D
+
+FloatArray = npt.NDArray[np.float64]
+
+
+class HitKind(enum.IntEnum):
+    """What a ray hit. Stored per ray as small integers, so it fits numpy arrays."""
+
+    NOTHING = 0
+    WALL = 1
+    OWN_GOAL = 2  # the goal at negative x, which our team defends
+    OPPONENT_GOAL = 3  # the goal at positive x
+    ROBOT = 4
+    BALL = 5
+
+
+@dataclass(frozen=True, slots=True)
+class Segment:
+    """A vertical wall piece from (x0, y0) to (x1, y1), in metres."""
+
+    x0_m: float
+    y0_m: float
+    x1_m: float
+    y1_m: float
+    kind: HitKind
+
+
+@dataclass(frozen=True, slots=True)
+class Body:
+    """A robot as a disc with a pose."""
+
+    name: str
+    pose: Pose2D
+    radius_m: float
+
+
+@dataclass(frozen=True, slots=True)
+class WorldSnapshot:
+    robots: tuple[Body, ...]
+    ball: Point
+    ball_radius_m: float
+
+
+@dataclass(frozen=True, slots=True)
+class RayHits:
+    """The result of casting rays: one entry per ray."""
+
+    range_m: FloatArray  # distance to the first hit; inf when nothing within max range
+    kind: npt.NDArray[np.int8]  # HitKind values
+    body_index: npt.NDArray[np.int16]  # index into the robots tuple for ROBOT hits, else -1
+
+
+def field_segments(geometry: FieldGeometry) -> tuple[Segment, ...]:
+    """The walls around the field, with the goal mouths open and the goal boxes behind them."""
+    hl, hw = geometry.half_length_m, geometry.half_width_m
+    gw, gd = geometry.goal_width_m / 2.0, geometry.goal_depth_m
+    segs = [
+        Segment(-hl, hw, hl, hw, HitKind.WALL),  # left side wall (y = +hw)
+        Segment(-hl, -hw, hl, -hw, HitKind.WALL),  # right side wall
+    ]
+    for sign, goal in ((1.0, HitKind.OPPONENT_GOAL), (-1.0, HitKind.OWN_GOAL)):
+        x = sign * hl
+        segs += [
+            Segment(x, gw, x, hw, HitKind.WALL),  # end wall beside the goal mouth
+            Segment(x, -hw, x, -gw, HitKind.WALL),
+            Segment(x, gw, x + sign * gd, gw, goal),  # goal box: side, back, side
+            Segment(x + sign * gd, gw, x + sign * gd, -gw, goal),
+            Segment(x + sign * gd, -gw, x, -gw, goal),
+        ]
+    return tuple(segs)
+
+
+class World:
+    """The ground truth of one simulated field."""
+
+    def __init__(self, geometry: FieldGeometry) -> None:
+        self.geometry = geometry
+        self.segments = field_segments(geometry)
+        seg = np.array([[s.x0_m, s.y0_m, s.x1_m, s.y1_m] for s in self.segments])
+        self._seg_start = seg[:, 0:2]
+        self._seg_dir = seg[:, 2:4] - seg[:, 0:2]
+        self._seg_kind = np.array([s.kind for s in self.segments], dtype=np.int8)
+        self._robots: dict[str, Body] = {}
+        self.ball = Point(0.0, 0.0)
+
+    # -- the scene -----------------------------------------------------------------------------
+
+    def add_robot(self, name: str, pose: Pose2D, radius_m: float | None = None) -> None:
+        if name in self._robots:
+            raise ValueError(f"robot {name!r} is already in the world")
+        r = self.geometry.robot_radius_m if radius_m is None else radius_m
+        self._robots[name] = Body(name, pose, r)
+
+    def remove_robot(self, name: str) -> None:
+        self._robots.pop(name, None)
+
+    def robot(self, name: str) -> Body:
+        return self._robots[name]
+
+    def set_robot_pose(self, name: str, pose: Pose2D) -> None:
+        self._robots[name] = Body(name, pose, self._robots[name].radius_m)
+
+    def robots(self) -> tuple[Body, ...]:
+        return tuple(self._robots.values())
+
+    def snapshot(self) -> WorldSnapshot:
+        return WorldSnapshot(self.robots(), self.ball, self.geometry.ball_radius_m)
+
+    # -- queries -------------------------------------------------------------------------------
+
+    def inside_walls(self, p: Point, margin_m: float = 0.0) -> bool:
+        """Whether a point is on the playing area (goal boxes included) with `margin_m` to spare."""
+        g = self.geometry
+        hl, hw = g.half_length_m, g.half_width_m
+        if abs(p.y_m) <= hw - margin_m and abs(p.x_m) <= hl - margin_m:
+            return True
+        in_goal_mouth = abs(p.y_m) <= g.goal_width_m / 2.0 - margin_m
+        return in_goal_mouth and abs(p.x_m) <= hl + g.goal_depth_m - margin_m
+
+    def disc_is_free(self, centre: Point, radius_m: float, ignore: str | None = None) -> bool:
+        """Whether a disc overlaps no wall, goal and robot (other than `ignore`)."""
+        if not self.inside_walls(centre):
+            return False
+        c = np.array([centre.x_m, centre.y_m])
+        t = np.clip(
+            np.einsum("ij,ij->i", c - self._seg_start, self._seg_dir)
+            / np.einsum("ij,ij->i", self._seg_dir, self._seg_dir),
+            0.0,
+            1.0,
+        )
+        nearest = self._seg_start + t[:, None] * self._seg_dir
+        if np.min(np.hypot(*(nearest - c).T)) < radius_m:
+            return False
+        return all(
+            b.name == ignore or b.pose.point.distance_to(centre) >= b.radius_m + radius_m
+            for b in self._robots.values()
+        )
+
+    def objects_within(self, centre: Point, radius_m: float) -> list[str]:
+        """Names of the robots (and "ball") whose outline comes within `radius_m` of `centre`."""
+        found = [
+            b.name
+            for b in self._robots.values()
+            if b.pose.point.distance_to(centre) <= radius_m + b.radius_m
+        ]
+        if self.ball.distance_to(centre) <= radius_m + self.geometry.ball_radius_m:
+            found.append("ball")
+        return found
+
+    def cast_rays(
+        self,
+        origin: Point,
+        angles_rad: FloatArray,
+        max_range_m: float,
+        *,
+        ignore: str | None = None,
+        include_ball: bool = True,
+    ) -> RayHits:
+        """Cast rays from `origin` in field-frame directions `angles_rad`.
+
+        Walls and goals are vertical segments, robots and the ball are discs (the ball's
+        equator is assumed to be at the sensor's height). `ignore` names a robot the rays start
+        inside (the sensor's own body).
+        """
+        angles = np.asarray(angles_rad, dtype=np.float64)
+        d = np.stack([np.cos(angles), np.sin(angles)], axis=1)  # (N, 2)
+        o = np.array([origin.x_m, origin.y_m])
+        best = np.full(len(angles), np.inf)
+        kind = np.zeros(len(angles), dtype=np.int8)
+        body = np.full(len(angles), -1, dtype=np.int16)
+
+        # Rays against segments: solve o + t d = s + u e for t >= 0, 0 <= u <= 1.
+        e = self._seg_dir  # (M, 2)
+        w = self._seg_start - o  # (M, 2)
+        denom = d[:, None, 0] * e[None, :, 1] - d[:, None, 1] * e[None, :, 0]  # (N, M)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t = (w[None, :, 0] * e[None, :, 1] - w[None, :, 1] * e[None, :, 0]) / denom
+            u = (w[None, :, 0] * d[:, None, 1] - w[None, :, 1] * d[:, None, 0]) / denom
+        valid = (np.abs(denom) > 1e-12) & (t >= 0.0) & (u >= 0.0) & (u <= 1.0)
+        t = np.where(valid, t, np.inf)
+        seg_idx = np.argmin(t, axis=1)
+        seg_t = t[np.arange(len(angles)), seg_idx]
+        hit = seg_t < best
+        best[hit] = seg_t[hit]
+        kind[hit] = self._seg_kind[seg_idx[hit]]
+
+        discs: list[tuple[FloatArray, float, HitKind, int]] = [
+            (np.array([b.pose.x_m, b.pose.y_m]), b.radius_m, HitKind.ROBOT, i)
+            for i, b in enumerate(self._robots.values())
+            if b.name != ignore
+        ]
+        if include_ball:
+            ball = np.array([self.ball.x_m, self.ball.y_m])
+            discs.append((ball, self.geometry.ball_radius_m, HitKind.BALL, -1))
+        for centre, radius, disc_kind, index in discs:
+            t_disc = _ray_disc(o, d, centre, radius)
+            hit = t_disc < best
+            best[hit] = t_disc[hit]
+            kind[hit] = disc_kind
+            body[hit] = index
+
+        beyond = best > max_range_m
+        best[beyond] = np.inf
+        kind[beyond] = HitKind.NOTHING
+        body[beyond] = -1
+        return RayHits(best, kind, body)
+
+
+def _ray_disc(o: FloatArray, d: FloatArray, centre: FloatArray, radius: float) -> FloatArray:
+    """Distance along unit rays `d` from `o` to a disc's outline (inf where missed or behind)."""
+    oc = o - centre
+    b = d @ oc
+    c = float(oc @ oc) - radius * radius
+    disc = b * b - c
+    with np.errstate(invalid="ignore"):
+        root = np.sqrt(disc)
+    t_near = -b - root
+    t_far = -b + root
+    # A ray starting inside the disc sees its far side; that never happens for a sensor outside.
+    t = np.where(t_near >= 0.0, t_near, np.where(c < 0.0, t_far, np.inf))
+    return np.where((disc >= 0.0) & (t >= 0.0), t, np.inf)
+
+
+def heading_rays(pose: Pose2D, relative_angles_rad: FloatArray) -> FloatArray:
+    """Field-frame directions of rays given relative to a sensor's heading."""
+    return np.asarray(relative_angles_rad, dtype=np.float64) + pose.theta_rad

@@ -1,0 +1,1 @@
+"""Path planners (pure: a snapshot in, a plan out, no I/O)."""

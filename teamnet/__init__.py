@@ -1,0 +1,1 @@
+"""The team's WLAN layer on zenoh: keys, message schemas, node, inspection plugin."""

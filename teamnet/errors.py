@@ -1,0 +1,5 @@
+"""The teamnet package's exception tree."""
+
+
+class TeamnetError(Exception):
+    """Root of every error teamnet raises on purpose."""
