@@ -1,0 +1,78 @@
+"""What a robot believes about the field: its own pose, the ball, the other players.
+
+These are the values that cross module boundaries inside a robot (perception -> world model
+-> coordination -> planner) and, as observations, between teammates (teamnet's `obs`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from csfd.model.geometry import Point, Pose2D
+
+
+@dataclass(frozen=True, slots=True)
+class PoseEstimate:
+    """A robot's pose with its 1-sigma uncertainty."""
+
+    pose: Pose2D
+    sigma_xy_m: float
+    sigma_theta_rad: float
+    stamp_s: float
+
+
+@dataclass(frozen=True, slots=True)
+class BallEstimate:
+    """Where the ball is (field frame), how fast it moves, and how sure we are."""
+
+    position: Point
+    vx_m_s: float
+    vy_m_s: float
+    sigma_m: float
+    stamp_s: float
+
+
+@dataclass(frozen=True, slots=True)
+class ObstacleEstimate:
+    """Another player seen as a disc: a teammate if `teammate` names it, else an opponent or
+    an unknown object."""
+
+    position: Point
+    radius_m: float
+    sigma_m: float
+    stamp_s: float
+    teammate: str | None = None
+
+
+@dataclass(frozen=True, slots=True)
+class Observation:
+    """One robot's view at one instant: what it publishes to its teammates every cycle."""
+
+    robot: str
+    pose: PoseEstimate
+    ball: BallEstimate | None
+    obstacles: tuple[ObstacleEstimate, ...]
+    stamp_s: float
+
+
+@dataclass(frozen=True, slots=True)
+class TeammateState:
+    """A teammate as the world model knows it (from its own observation messages)."""
+
+    name: str
+    pose: PoseEstimate
+    role: str | None
+    has_ball: bool
+    stamp_s: float
+
+
+@dataclass(frozen=True, slots=True)
+class WorldModel:
+    """The fused view a robot acts on in one cycle. Stale inputs are already left out."""
+
+    me: str
+    pose: PoseEstimate
+    ball: BallEstimate | None
+    teammates: tuple[TeammateState, ...]
+    opponents: tuple[ObstacleEstimate, ...]
+    stamp_s: float
