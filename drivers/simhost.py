@@ -1,0 +1,471 @@
+"""Hosting a device simulator on a pseudo-terminal or a TCP port, with fault injection.
+
+A device simulator (the Pioneer's P2OS side, the LMS200's side) is plain sans-IO logic: it is
+given bytes and it writes bytes. A host connects it to the outside world so that the real
+driver client, through its real pyserial-asyncio path, talks to it:
+
+* `PtyHost`: a pseudo-terminal (os.openpty, raw mode). The client opens `host.port_url`,
+  a stable symlink to the slave side (`/dev/pts/N`), exactly as it would open
+  `/dev/serial/by-id/...` on a robot. `unplug()` closes the pty and removes the symlink:
+  the client's reads fail at once ("device disconnected"), as when the USB cable is pulled;
+  `replug()` makes a new pty and points the symlink at it, as udev would.
+* `TcpHost`: an asyncio server on 127.0.0.1 (one client at a time; a second one is refused by
+  closing it). `port_url` is `socket://127.0.0.1:PORT`. `unplug()` drops the client and stops
+  listening; `replug()` listens again on the same port.
+
+The simulator side is two small Protocols:
+
+    class SimLink(Protocol):          # what the host gives the simulator
+        def write(self, data: bytes) -> None      # to the client; dropped while unplugged
+        def line_baud(self) -> int | None         # the rate the client set, None if unknown
+        @property
+        def connected(self) -> bool               # False while unplugged
+
+    class DeviceSim(Protocol):        # what a simulator implements
+        def attach(self, link: SimLink) -> None   # once, before any bytes
+        def feed(self, data: bytes) -> None       # bytes from the client, in arbitrary chunks
+        def line_settings_changed(self, baud: int | None) -> None
+
+Line speed on a pty: a pty carries bytes at any rate, but the client's `tcsetattr` lands in
+the pty's termios, which `termios.tcgetattr` on the master reads back (standard rates as
+B-constants; a non-standard rate shows as BOTHER, reported here as None). Before every chunk
+it hands to `feed`, the PtyHost compares the line speed with the last one and calls
+`line_settings_changed(baud)` first if it changed. So a simulator that must be talked to at a
+given rate (the LMS200 after a baud-change telegram) knows the rate every chunk was "sent" at,
+and can drop bytes sent at the wrong rate; `link.line_baud()` gives the current rate when the
+simulator writes, to garble or drop its own output while the rates disagree. TcpHost reports
+None (no line) and never calls `line_settings_changed`.
+
+Fault injection lives in a wrapper, never in the simulators: `FaultySim(sim, Faults(...))`
+is itself a DeviceSim that applies the faults to the bytes in both directions (byte-at-a-time
+delivery, loss, bit flips, garbage bursts, delay) and forwards everything else. Unplugging is
+the host's job (above). Random faults use their own seeded `random.Random`, so a failing test
+replays.
+
+The simulator's own timing (a SIP every 100 ms, a scan every 26.6 ms) is the simulator's
+business: it runs its own `async def run()` task beside the host.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import errno
+import logging
+import os
+import random
+import tempfile
+import termios
+import tty
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from types import TracebackType
+from typing import Protocol, Self
+
+_LOGGER = logging.getLogger(__name__)
+
+# Bytes the simulator writes while the pty's buffer is full (no client reading) are dropped,
+# as a real UART drops them with nobody listening. os.read chunk size on the master side:
+READ_CHUNK = 4096
+
+
+class SimLink(Protocol):
+    """The simulator's side of the link (implemented by the hosts and the fault wrapper)."""
+
+    def write(self, data: bytes) -> None: ...
+
+    def line_baud(self) -> int | None: ...
+
+    @property
+    def connected(self) -> bool: ...
+
+
+class DeviceSim(Protocol):
+    """A device simulator as the hosts see it."""
+
+    def attach(self, link: SimLink) -> None: ...
+
+    def feed(self, data: bytes) -> None: ...
+
+    def line_settings_changed(self, baud: int | None) -> None: ...
+
+
+def _speed_table() -> dict[int, int]:
+    table: dict[int, int] = {}
+    for name in dir(termios):
+        if name.startswith("B") and name[1:].isdigit():
+            table[getattr(termios, name)] = int(name[1:])
+    return table
+
+
+_SPEEDS = _speed_table()
+
+
+def termios_baud(fd: int) -> int | None:
+    """The output speed set on a tty, in baud (None for a non-standard rate or an error)."""
+    try:
+        attrs = termios.tcgetattr(fd)
+    except termios.error:
+        return None
+    return _SPEEDS.get(attrs[5])
+
+
+# ---------------------------------------------------------------------------------------------
+# Pseudo-terminal
+
+
+class PtyHost:
+    """Hosts a DeviceSim on a pseudo-terminal behind a stable symlink (see the module doc)."""
+
+    def __init__(self, sim: DeviceSim, link_path: Path | None = None) -> None:
+        self._sim = sim
+        self._tmpdir: tempfile.TemporaryDirectory[str] | None = None
+        if link_path is None:
+            self._tmpdir = tempfile.TemporaryDirectory(prefix="csfd-pty-")
+            link_path = Path(self._tmpdir.name) / "tty"
+        self.link_path = link_path
+        self._master: int | None = None
+        self._slave: int | None = None
+        self._baud: int | None = None
+        self._loop: asyncio.AbstractEventLoop | None = None
+        self.bytes_in = 0
+        self.bytes_out = 0
+        self.bytes_dropped_out = 0
+        self.plug_count = 0
+        sim.attach(self)
+
+    @property
+    def port_url(self) -> str:
+        """What the client opens: the stable symlink to the current pty slave."""
+        return str(self.link_path)
+
+    @property
+    def slave_path(self) -> str | None:
+        return os.ttyname(self._slave) if self._slave is not None else None
+
+    @property
+    def connected(self) -> bool:
+        return self._master is not None
+
+    def line_baud(self) -> int | None:
+        return self._baud
+
+    async def __aenter__(self) -> Self:
+        self.start()
+        return self
+
+    async def __aexit__(
+        self, et: type[BaseException] | None, e: BaseException | None, tb: TracebackType | None
+    ) -> None:
+        self.close()
+
+    def start(self) -> None:
+        """Create the pty and the symlink (the device appears)."""
+        self._loop = asyncio.get_running_loop()
+        self.replug()
+
+    def replug(self) -> None:
+        if self._master is not None:
+            return
+        if self._loop is None:
+            raise RuntimeError("PtyHost.start() first")
+        master, slave = os.openpty()
+        # Raw at once: otherwise the line discipline echoes our own output back to us.
+        tty.setraw(slave)
+        os.set_blocking(master, False)
+        self._master, self._slave = master, slave
+        self._baud = termios_baud(master)
+        tmp = self.link_path.with_name(self.link_path.name + ".new")
+        with contextlib.suppress(FileNotFoundError):
+            tmp.unlink()
+        tmp.symlink_to(os.ttyname(slave))
+        tmp.replace(self.link_path)  # atomic, as udev renames
+        self._loop.add_reader(master, self._on_readable)
+        self.plug_count += 1
+        _LOGGER.info("pty device at %s -> %s", self.link_path, os.ttyname(slave))
+
+    def unplug(self) -> None:
+        """The device vanishes: symlink removed, pty closed; the client's reads fail."""
+        if self._master is None:
+            return
+        with contextlib.suppress(FileNotFoundError):
+            self.link_path.unlink()
+        assert self._loop is not None
+        self._loop.remove_reader(self._master)
+        os.close(self._master)
+        if self._slave is not None:
+            os.close(self._slave)
+        self._master = self._slave = None
+        _LOGGER.info("pty device at %s unplugged", self.link_path)
+
+    def close(self) -> None:
+        self.unplug()
+        if self._tmpdir is not None:
+            self._tmpdir.cleanup()
+            self._tmpdir = None
+
+    def _on_readable(self) -> None:
+        master = self._master
+        if master is None:
+            return
+        try:
+            data = os.read(master, READ_CHUNK)
+        except BlockingIOError:
+            return
+        except OSError as e:
+            # EIO: no process has the slave open (we keep it open, so this is unexpected).
+            _LOGGER.debug("pty read failed: %s", e)
+            return
+        if not data:
+            return
+        baud = termios_baud(master)
+        if baud != self._baud:
+            self._baud = baud
+            self._sim.line_settings_changed(baud)
+        self.bytes_in += len(data)
+        self._sim.feed(data)
+
+    def write(self, data: bytes) -> None:
+        master = self._master
+        if master is None or not data:
+            return
+        try:
+            n = os.write(master, data)
+        except BlockingIOError:
+            n = 0
+        except OSError as e:
+            if e.errno != errno.EIO:
+                raise
+            n = 0
+        self.bytes_out += n
+        self.bytes_dropped_out += len(data) - n
+
+
+# ---------------------------------------------------------------------------------------------
+# TCP
+
+
+class _TcpConn(asyncio.Protocol):
+    def __init__(self, host: TcpHost) -> None:
+        self._host = host
+        self.transport: asyncio.Transport | None = None
+
+    def connection_made(self, transport: asyncio.BaseTransport) -> None:
+        assert isinstance(transport, asyncio.Transport)
+        self.transport = transport
+        self._host._client_arrived(self)
+
+    def data_received(self, data: bytes) -> None:
+        self._host._client_data(self, data)
+
+    def connection_lost(self, exc: Exception | None) -> None:
+        self._host._client_left(self)
+
+
+class TcpHost:
+    """Hosts a DeviceSim on a TCP port of 127.0.0.1 (or `host`), one client at a time."""
+
+    def __init__(self, sim: DeviceSim, port: int = 0, host: str = "127.0.0.1") -> None:
+        self._sim = sim
+        self._host = host
+        self._port = port
+        self._server: asyncio.Server | None = None
+        self._client: _TcpConn | None = None
+        self.bytes_in = 0
+        self.bytes_out = 0
+        self.clients_refused = 0
+        sim.attach(self)
+
+    @property
+    def port(self) -> int:
+        return self._port
+
+    @property
+    def port_url(self) -> str:
+        return f"socket://{self._host}:{self._port}"
+
+    @property
+    def connected(self) -> bool:
+        return self._server is not None
+
+    def line_baud(self) -> int | None:
+        return None
+
+    async def __aenter__(self) -> Self:
+        await self.start()
+        return self
+
+    async def __aexit__(
+        self, et: type[BaseException] | None, e: BaseException | None, tb: TracebackType | None
+    ) -> None:
+        await self.close()
+
+    async def start(self) -> None:
+        await self.replug()
+
+    async def replug(self) -> None:
+        if self._server is not None:
+            return
+        loop = asyncio.get_running_loop()
+        self._server = await loop.create_server(
+            lambda: _TcpConn(self), self._host, self._port, reuse_address=True
+        )
+        self._port = self._server.sockets[0].getsockname()[1]
+        _LOGGER.info("tcp device at %s", self.port_url)
+
+    async def unplug(self) -> None:
+        server, self._server = self._server, None
+        if server is None:
+            return
+        server.close()
+        if self._client is not None and self._client.transport is not None:
+            self._client.transport.abort()
+        self._client = None
+        await server.wait_closed()
+
+    async def close(self) -> None:
+        await self.unplug()
+
+    def _client_arrived(self, conn: _TcpConn) -> None:
+        if self._client is not None or self._server is None:
+            self.clients_refused += 1
+            assert conn.transport is not None
+            conn.transport.close()
+            return
+        self._client = conn
+
+    def _client_data(self, conn: _TcpConn, data: bytes) -> None:
+        if conn is self._client:
+            self.bytes_in += len(data)
+            self._sim.feed(data)
+
+    def _client_left(self, conn: _TcpConn) -> None:
+        if conn is self._client:
+            self._client = None
+
+    def write(self, data: bytes) -> None:
+        c = self._client
+        if c is None or c.transport is None or c.transport.is_closing():
+            return
+        c.transport.write(data)
+        self.bytes_out += len(data)
+
+
+# ---------------------------------------------------------------------------------------------
+# Fault injection
+
+
+@dataclass(frozen=True, slots=True)
+class Faults:
+    """What to do to the bytes between client and simulator. Probabilities are per byte
+    (per chunk for garbage bursts); `to_device`/`to_client` choose the directions."""
+
+    loss_prob: float = 0.0
+    bit_flip_prob: float = 0.0
+    garbage_burst_prob: float = 0.0
+    garbage_burst_len: int = 8
+    # Deliver to the client one byte at a time, `byte_gap_s` apart (each its own os.write, so
+    # the client's reads see single bytes; 1.04 ms is one byte at 9600 baud 8N1); and feed
+    # the simulator one byte per call.
+    byte_at_a_time: bool = False
+    byte_gap_s: float = 0.00104
+    # Hold every chunk this long before delivering it (both directions).
+    delay_s: float = 0.0
+    to_device: bool = True
+    to_client: bool = True
+    seed: int = 0
+
+
+class FaultySim:
+    """A DeviceSim wrapper applying `Faults` to both directions (see the module doc).
+    Counts what it did in `injected` (bytes lost, bits flipped, garbage bytes)."""
+
+    def __init__(self, inner: DeviceSim, faults: Faults) -> None:
+        self._inner = inner
+        self.faults = faults
+        self._rng = random.Random(faults.seed)
+        self._link: SimLink | None = None
+        self.injected = {"lost": 0, "flipped": 0, "garbage": 0}
+        self.enabled = True
+        self._out_next_t = 0.0
+
+    # DeviceSim, towards the host
+    def attach(self, link: SimLink) -> None:
+        self._link = link
+        self._inner.attach(_FaultyLink(self, link))
+
+    def feed(self, data: bytes) -> None:
+        if not (self.enabled and self.faults.to_device):
+            self._inner.feed(data)
+            return
+        self._later(self._mangle(data), self._deliver_in)
+
+    def line_settings_changed(self, baud: int | None) -> None:
+        self._inner.line_settings_changed(baud)
+
+    # internals
+    def _deliver_in(self, data: bytes) -> None:
+        if self.faults.byte_at_a_time:
+            for i in range(len(data)):
+                self._inner.feed(data[i : i + 1])
+        elif data:
+            self._inner.feed(data)
+
+    def _deliver_out(self, data: bytes) -> None:
+        assert self._link is not None
+        link = self._link
+        if self.faults.byte_at_a_time:
+            loop = asyncio.get_running_loop()
+            t = max(loop.time(), self._out_next_t)
+            for i in range(len(data)):
+                t += self.faults.byte_gap_s
+                loop.call_at(t, link.write, data[i : i + 1])
+            self._out_next_t = t
+        elif data:
+            link.write(data)
+
+    def _write_out(self, data: bytes) -> None:
+        if not (self.enabled and self.faults.to_client):
+            assert self._link is not None
+            self._link.write(data)
+            return
+        self._later(self._mangle(data), self._deliver_out)
+
+    def _later(self, data: bytes, deliver: Callable[[bytes], None]) -> None:
+        if self.faults.delay_s > 0:
+            asyncio.get_running_loop().call_later(self.faults.delay_s, deliver, data)
+        else:
+            deliver(data)
+
+    def _mangle(self, data: bytes) -> bytes:
+        f, rng = self.faults, self._rng
+        out = bytearray()
+        if f.garbage_burst_prob > 0 and rng.random() < f.garbage_burst_prob:
+            out += rng.randbytes(f.garbage_burst_len)
+            self.injected["garbage"] += f.garbage_burst_len
+        for b in data:
+            if f.loss_prob > 0 and rng.random() < f.loss_prob:
+                self.injected["lost"] += 1
+                continue
+            if f.bit_flip_prob > 0 and rng.random() < f.bit_flip_prob:
+                b ^= 1 << rng.randrange(8)
+                self.injected["flipped"] += 1
+            out.append(b)
+        return bytes(out)
+
+
+class _FaultyLink:
+    def __init__(self, owner: FaultySim, link: SimLink) -> None:
+        self._owner = owner
+        self._link = link
+
+    def write(self, data: bytes) -> None:
+        self._owner._write_out(data)
+
+    def line_baud(self) -> int | None:
+        return self._link.line_baud()
+
+    @property
+    def connected(self) -> bool:
+        return self._link.connected

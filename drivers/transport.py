@@ -1,0 +1,303 @@
+"""Byte streams to devices, opened from a port URL.
+
+Every driver client talks to its device through a `ByteStream`, whatever the link:
+
+* a device path, `/dev/ttyUSB0` or `/dev/pts/3` (also a symlink such as
+  `/dev/serial/by-id/...`): a serial port through pyserial-asyncio, 8N1, no flow control,
+  opened with `exclusive=True` (an advisory flock, so two daemons cannot share a port);
+* `serial:///dev/ttyUSB0?baud=38400`: the same, with the baud rate in the URL (the URL's rate
+  wins over the caller's default);
+* `socket://host:port`: a TCP connection (a simulator's TCP port, or a serial-to-TCP server).
+  A baud rate means nothing here: `set_baudrate` only records the value.
+
+The stream is a small asyncio.Protocol with a byte buffer: `read()` returns whatever has
+arrived (at least one byte), `write()` queues bytes, `drain()` waits for the kernel to take
+them, `discard_input()` forgets everything received so far (the equivalent of tcflush before
+a handshake), `set_baudrate(n)` changes the line speed of an open serial port at once (the
+LMS200 client goes 9600 -> 500000 baud without reopening), and `close()` closes the port.
+When the device vanishes (USB unplugged, the simulator's pty closed, TCP reset) every pending
+and later `read()`/`write()` raises `DeviceUnavailable`, so a client's reconnect loop catches
+one exception type.
+
+    stream = await open_stream("serial:///dev/ttyUSB0?baud=9600")
+    stream.write(b"...")
+    data = await stream.read()
+    stream.set_baudrate(500_000)
+    await stream.close()
+"""
+
+from __future__ import annotations
+
+import asyncio
+import logging
+import urllib.parse
+from dataclasses import dataclass
+from typing import Any, Literal
+
+import serial
+import serial_asyncio
+
+from drivers.errors import DeviceTimeout, DeviceUnavailable, DriverError
+
+_LOGGER = logging.getLogger(__name__)
+
+# Opening a TCP connection to a simulator or a serial server on the LAN: a SYN that gets no
+# answer within this time means the host is down; retrying later is the reconnect loop's job.
+OPEN_TIMEOUT_S = 3.0
+# Flushing the last bytes (a CLOSE packet, a stop telegram) before closing: at 9600 baud a
+# 200-byte packet takes 0.21 s; anything longer means the line is stuck.
+CLOSE_DRAIN_TIMEOUT_S = 1.0
+
+DEFAULT_BAUDRATE = 9600
+
+
+class PortUrlError(DriverError, ValueError):
+    """A port URL that names no link we can open."""
+
+
+@dataclass(frozen=True, slots=True)
+class PortUrl:
+    """A parsed port URL."""
+
+    kind: Literal["serial", "tcp"]
+    # Serial: the device path. TCP: the host name.
+    path_or_host: str
+    # TCP only.
+    port: int | None
+    # Serial only: the rate the URL asks for (None: the caller's default).
+    baudrate: int | None
+
+    def __str__(self) -> str:
+        if self.kind == "tcp":
+            return f"socket://{self.path_or_host}:{self.port}"
+        q = f"?baud={self.baudrate}" if self.baudrate is not None else ""
+        return f"serial://{self.path_or_host}{q}"
+
+
+def parse_port_url(url: str) -> PortUrl:
+    """Parse a device path, `serial://PATH[?baud=N]` or `socket://HOST:PORT`."""
+    if not url:
+        raise PortUrlError("empty port URL")
+    if url.startswith("/"):
+        return PortUrl("serial", url, None, None)
+    parts = urllib.parse.urlsplit(url)
+    if parts.scheme == "serial":
+        path = parts.netloc + parts.path
+        if not path.startswith("/"):
+            raise PortUrlError(f"{url!r}: a serial URL needs an absolute device path")
+        query = urllib.parse.parse_qs(parts.query, strict_parsing=False)
+        unknown = set(query) - {"baud"}
+        if unknown:
+            raise PortUrlError(f"{url!r}: unknown option(s) {sorted(unknown)} (known: baud)")
+        baud: int | None = None
+        if "baud" in query:
+            try:
+                baud = int(query["baud"][-1])
+            except ValueError:
+                raise PortUrlError(f"{url!r}: baud must be an integer") from None
+            if baud <= 0:
+                raise PortUrlError(f"{url!r}: baud must be positive")
+        return PortUrl("serial", path, None, baud)
+    if parts.scheme == "socket":
+        try:
+            host, port = parts.hostname, parts.port
+        except ValueError:
+            raise PortUrlError(f"{url!r}: the port must be a number in 0..65535") from None
+        if not host or port is None:
+            raise PortUrlError(f"{url!r}: expected socket://HOST:PORT")
+        return PortUrl("tcp", host, port, None)
+    raise PortUrlError(
+        f"{url!r}: expected a device path, serial:///dev/...?baud=N or socket://HOST:PORT"
+    )
+
+
+class _StreamProtocol(asyncio.Protocol):
+    """Collects received bytes; wakes one reader; remembers why the link was lost."""
+
+    def __init__(self) -> None:
+        self.transport: asyncio.BaseTransport | None = None
+        self.buffer = bytearray()
+        self.data_ready = asyncio.Event()
+        self.lost: BaseException | None = None
+        self.is_lost = False
+        self._can_write = asyncio.Event()
+        self._can_write.set()
+
+    def connection_made(self, transport: asyncio.BaseTransport) -> None:
+        self.transport = transport
+
+    def data_received(self, data: bytes) -> None:
+        self.buffer += data
+        self.data_ready.set()
+
+    def connection_lost(self, exc: Exception | None) -> None:
+        self.is_lost = True
+        self.lost = exc
+        self.data_ready.set()
+        self._can_write.set()
+
+    def pause_writing(self) -> None:
+        self._can_write.clear()
+
+    def resume_writing(self) -> None:
+        self._can_write.set()
+
+    async def wait_writable(self) -> None:
+        await self._can_write.wait()
+
+
+class ByteStream:
+    """A uniform byte stream over a serial port or a TCP connection (see the module doc)."""
+
+    def __init__(
+        self,
+        url: PortUrl,
+        transport: asyncio.Transport,
+        protocol: _StreamProtocol,
+        baudrate: int | None,
+    ) -> None:
+        self.url = url
+        self._transport = transport
+        self._protocol = protocol
+        self._baudrate = baudrate
+        self.bytes_in = 0
+        self.bytes_out = 0
+
+    @property
+    def is_serial(self) -> bool:
+        return self.url.kind == "serial"
+
+    @property
+    def baudrate(self) -> int | None:
+        """The line speed (None on TCP until someone sets one)."""
+        return self._baudrate
+
+    @property
+    def is_open(self) -> bool:
+        return not self._protocol.is_lost and not self._transport.is_closing()
+
+    def _unavailable(self) -> DeviceUnavailable:
+        why = self._protocol.lost
+        return DeviceUnavailable(f"{self.url}: link lost" + (f" ({why})" if why else ""))
+
+    async def read(self) -> bytes:
+        """Every byte received so far (waiting for at least one). Raises DeviceUnavailable
+        once the link is gone and the buffer is empty."""
+        p = self._protocol
+        while not p.buffer:
+            if p.is_lost:
+                raise self._unavailable()
+            p.data_ready.clear()
+            await p.data_ready.wait()
+        data = bytes(p.buffer)
+        p.buffer.clear()
+        self.bytes_in += len(data)
+        return data
+
+    def write(self, data: bytes) -> None:
+        """Queue bytes for the device. Raises DeviceUnavailable when the link is gone."""
+        if not self.is_open:
+            raise self._unavailable()
+        self._transport.write(data)
+        self.bytes_out += len(data)
+
+    async def drain(self) -> None:
+        """Wait until the transport's write buffer is below its high-water mark."""
+        if not self.is_open:
+            raise self._unavailable()
+        await self._protocol.wait_writable()
+        if self._protocol.is_lost:
+            raise self._unavailable()
+
+    def discard_input(self) -> None:
+        """Forget every byte received and not yet read (also the OS buffer of a serial port)."""
+        self._protocol.buffer.clear()
+        port = self._serial()
+        if port is not None:
+            try:
+                port.reset_input_buffer()
+            except (serial.SerialException, OSError) as e:
+                _LOGGER.debug("%s: reset_input_buffer failed: %s", self.url, e)
+
+    def _serial(self) -> serial.Serial | None:
+        if not self.is_serial or self._transport.is_closing():
+            return None
+        port: serial.Serial | None = getattr(self._transport, "serial", None)
+        return port
+
+    def set_baudrate(self, baudrate: int) -> None:
+        """Change the line speed of the open port at once (only recorded on TCP)."""
+        if baudrate <= 0:
+            raise ValueError(f"baud rate must be positive, got {baudrate}")
+        port = self._serial()
+        if port is not None:
+            try:
+                port.baudrate = baudrate
+            except (serial.SerialException, OSError, ValueError) as e:
+                raise DeviceUnavailable(f"{self.url}: cannot set {baudrate} baud: {e}") from e
+        self._baudrate = baudrate
+        _LOGGER.debug("%s: line speed now %d baud", self.url, baudrate)
+
+    async def close(self) -> None:
+        """Flush what is queued (bounded by CLOSE_DRAIN_TIMEOUT_S) and close the link."""
+        if self._protocol.is_lost:
+            return
+        if not self._transport.is_closing():
+            self._transport.close()
+        try:
+            async with asyncio.timeout(CLOSE_DRAIN_TIMEOUT_S):
+                while not self._protocol.is_lost:
+                    self._protocol.data_ready.clear()
+                    await self._protocol.data_ready.wait()
+        except TimeoutError:
+            _LOGGER.warning("%s: close did not finish in %.1f s", self.url, CLOSE_DRAIN_TIMEOUT_S)
+            self._transport.abort()
+            # abort() schedules connection_lost; give it one loop turn.
+            await asyncio.sleep(0)
+
+
+async def open_stream(
+    url: str,
+    *,
+    baudrate: int = DEFAULT_BAUDRATE,
+    timeout_s: float = OPEN_TIMEOUT_S,
+) -> ByteStream:
+    """Open the link a port URL names. Raises DeviceUnavailable if the device is not there
+    (missing path, busy port, refused connection), DeviceTimeout if TCP does not connect in
+    `timeout_s`, and PortUrlError for a malformed URL."""
+    parsed = parse_port_url(url)
+    loop = asyncio.get_running_loop()
+    protocol = _StreamProtocol()
+    transport: Any
+    if parsed.kind == "serial":
+        rate = parsed.baudrate or baudrate
+        try:
+            # pyserial opens with O_NONBLOCK, so this returns at once even for a dead device.
+            transport, _ = await serial_asyncio.create_serial_connection(
+                loop,
+                lambda: protocol,
+                parsed.path_or_host,
+                baudrate=rate,
+                bytesize=serial.EIGHTBITS,
+                parity=serial.PARITY_NONE,
+                stopbits=serial.STOPBITS_ONE,
+                xonxoff=False,
+                rtscts=False,
+                exclusive=True,
+            )
+        except (serial.SerialException, OSError, ValueError) as e:
+            raise DeviceUnavailable(f"{parsed}: cannot open: {e}") from e
+        # connection_made is scheduled with call_soon; wait for it so the stream is usable.
+        await asyncio.sleep(0)
+        return ByteStream(parsed, transport, protocol, rate)
+    assert parsed.port is not None
+    try:
+        async with asyncio.timeout(timeout_s):
+            transport, _ = await loop.create_connection(
+                lambda: protocol, parsed.path_or_host, parsed.port
+            )
+    except TimeoutError:
+        raise DeviceTimeout(f"{parsed}: no TCP connection within {timeout_s} s") from None
+    except OSError as e:
+        raise DeviceUnavailable(f"{parsed}: cannot connect: {e}") from e
+    return ByteStream(parsed, transport, protocol, None)
