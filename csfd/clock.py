@@ -23,16 +23,28 @@ class Clock(Protocol):
         ...
 
 
+# The event loop's selector rounds its timeout up to whole milliseconds, so a plain sleep
+# wakes up to 1 ms late. Sleeping until this long before the deadline and then yielding to the
+# loop until it is due keeps lateness well below 1 ms, for about 1 % of a core at 10 Hz.
+SPIN_BEFORE_DEADLINE_S = 0.0012
+
+
 class MonotonicClock:
     """The real clock: the event loop's monotonic time."""
+
+    def __init__(self, spin_s: float = SPIN_BEFORE_DEADLINE_S) -> None:
+        self._spin_s = spin_s
 
     def now_s(self) -> float:
         return time.monotonic()
 
     async def sleep_until(self, deadline_s: float) -> None:
-        delay = deadline_s - time.monotonic()
+        delay = deadline_s - time.monotonic() - self._spin_s
         if delay > 0:
             await asyncio.sleep(delay)
+        # Other tasks still run while we yield; asyncio may also fire a timer early.
+        while time.monotonic() < deadline_s:  # noqa: ASYNC110
+            await asyncio.sleep(0)
 
 
 class VirtualClock:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import asyncio
+import shutil
 from collections.abc import AsyncIterator
 from pathlib import Path
 
@@ -24,3 +25,20 @@ async def no_lingering_tasks() -> AsyncIterator[None]:
     for t in left:
         t.cancel()
     assert not left, f"test left tasks behind: {[t.get_name() for t in left]}"
+
+
+def copy_etc(target_dir: Path, team_overrides: str = "") -> Path:
+    """A private copy of etc/ whose status sockets live under `target_dir`.
+
+    `team_overrides` is TOML appended to the copy's team.toml (the team layer).
+    """
+    etc = target_dir / "etc"
+    shutil.copytree(ETC, etc)
+    with (etc / "team.toml").open("a") as f:
+        f.write(f'\n[status]\nsocket_dir = "{target_dir / "run"}"\n{team_overrides}')
+    return etc
+
+
+@pytest.fixture
+def etc_copy(tmp_path: Path) -> Path:
+    return copy_etc(tmp_path)

@@ -2,20 +2,13 @@
 
 from __future__ import annotations
 
-import shutil
 from pathlib import Path
 
 import pytest
 
 from csfd.config import load_config, load_team
 from csfd.errors import ConfigError
-from tests.conftest import ETC
-
-
-def copy_etc(tmp_path: Path) -> Path:
-    target = tmp_path / "etc"
-    shutil.copytree(ETC, target)
-    return target
+from tests.conftest import ETC, copy_etc
 
 
 def test_shipped_team_has_goalkeeper_and_three_field_players() -> None:

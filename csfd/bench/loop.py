@@ -1,0 +1,122 @@
+"""Control-loop timing: lateness and compute time per cycle under a synthetic load.
+
+Runs csfd's deadline-scheduled ControlLoop for N seconds on the real monotonic clock, each
+cycle burning `--load-ms` of CPU, then the baseline for the same time: a naive loop that
+sleeps one period after each cycle (`await asyncio.sleep(period)`), whose lateness against
+the ideal grid t0 + k * period grows without bound (drift). Prints p50/p99/max lateness,
+median compute time, overruns, and the ratio of the two loops' p99 lateness.
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import dataclasses
+import json
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from csfd.clock import MonotonicClock
+from csfd.loop import ControlLoop, Cycle, LoopStats
+
+
+@dataclass(frozen=True, slots=True)
+class LoopRun:
+    name: str
+    cycles: int
+    lateness_p50_ms: float
+    lateness_p99_ms: float
+    lateness_max_ms: float
+    compute_p50_ms: float
+    overruns: int
+    skipped_ticks: int
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--seconds", type=float, default=10.0, help="run time of each loop")
+    p.add_argument("--period-s", type=float, default=0.1, help="control period")
+    p.add_argument("--load-ms", type=float, default=5.0, help="CPU burnt per cycle")
+    p.add_argument("--no-baseline", action="store_true", help="skip the naive baseline loop")
+
+
+def _burn(load_s: float) -> None:
+    end = time.perf_counter() + load_s
+    a = np.ones((32, 32))
+    while time.perf_counter() < end:
+        a = a @ a / 32.0  # keeps the CPU busy in numpy, as perception would
+
+
+async def _deadline_loop(seconds: float, period_s: float, load_s: float) -> LoopRun:
+    clock = MonotonicClock()
+    stats = LoopStats(window=int(seconds / period_s) + 10)
+
+    async def cycle(_c: Cycle) -> None:
+        _burn(load_s)
+
+    loop = ControlLoop(clock, period_s, cycle, stats=stats)
+    await loop.run(max_cycles=int(seconds / period_s))
+    f = stats.figures()
+    return LoopRun(
+        "deadline loop (csfd)",
+        f.cycles,
+        f.lateness_p50_s * 1e3,
+        f.lateness_p99_s * 1e3,
+        f.lateness_max_s * 1e3,
+        f.compute_p50_s * 1e3,
+        f.overruns,
+        f.skipped_ticks,
+    )
+
+
+async def _naive_loop(seconds: float, period_s: float, load_s: float) -> LoopRun:
+    n = int(seconds / period_s)
+    t0 = time.monotonic()
+    lateness, compute = [], []
+    for k in range(n):
+        start = time.monotonic()
+        lateness.append(start - (t0 + k * period_s))
+        _burn(load_s)
+        compute.append(time.monotonic() - start)
+        await asyncio.sleep(period_s)
+    lat = np.array(lateness) * 1e3
+    return LoopRun(
+        "naive sleep(period) loop (baseline)",
+        n,
+        float(np.percentile(lat, 50)),
+        float(np.percentile(lat, 99)),
+        float(lat.max()),
+        float(np.median(compute) * 1e3),
+        int(sum(c > period_s for c in compute)),
+        0,
+    )
+
+
+def run(args: argparse.Namespace) -> int:
+    load_s = args.load_ms / 1e3
+    ours = asyncio.run(_deadline_loop(args.seconds, args.period_s, load_s))
+    runs = [ours]
+    if not args.no_baseline:
+        runs.append(asyncio.run(_naive_loop(args.seconds, args.period_s, load_s)))
+    ratio = runs[0].lateness_p99_ms / runs[1].lateness_p99_ms if len(runs) == 2 else None
+    if args.json:
+        print(json.dumps({"runs": [dataclasses.asdict(r) for r in runs], "p99_ratio": ratio}))
+        return 0
+    print(
+        f"{args.seconds:g} s per loop, period {args.period_s * 1e3:g} ms, "
+        f"load {args.load_ms:g} ms/cycle"
+    )
+    print(
+        f"{'loop':<38}{'cycles':>7}{'late p50':>10}{'p99':>9}{'max':>9}{'compute p50':>13}"
+        f"{'overruns':>10}{'skipped':>9}"
+    )
+    for r in runs:
+        print(
+            f"{r.name:<38}{r.cycles:>7}{r.lateness_p50_ms:>8.3f}ms{r.lateness_p99_ms:>7.3f}ms"
+            f"{r.lateness_max_ms:>7.3f}ms{r.compute_p50_ms:>11.3f}ms{r.overruns:>10}"
+            f"{r.skipped_ticks:>9}"
+        )
+    if ratio is not None:
+        print(f"p99 lateness ratio, csfd / baseline: {ratio:.4f}")
+    return 0

@@ -1,0 +1,121 @@
+"""The deadline-scheduled loop on a virtual clock: no drift, overruns counted, ticks skipped."""
+
+from __future__ import annotations
+
+import asyncio
+
+import pytest
+
+from csfd.clock import MonotonicClock, VirtualClock
+from csfd.loop import ControlLoop, Cycle, LoopStats
+
+
+async def test_deadlines_stay_on_the_grid_despite_compute_time() -> None:
+    clock = VirtualClock(autojump=True)
+    deadlines: list[float] = []
+
+    async def cycle(c: Cycle) -> None:
+        deadlines.append(c.deadline_s)
+        clock.advance(0.037)  # every cycle computes 37 ms
+
+    loop = ControlLoop(clock, 0.1, cycle)
+    await loop.run(max_cycles=50)
+    assert deadlines == pytest.approx([k * 0.1 for k in range(50)], abs=1e-9)
+    figures = loop.stats.figures()
+    assert figures.cycles == 50
+    assert figures.overruns == 0
+    assert figures.compute_p50_s == pytest.approx(0.037)
+    assert figures.lateness_max_s == pytest.approx(0.0, abs=1e-9)
+
+
+async def test_overrun_is_counted_and_missed_ticks_are_skipped() -> None:
+    clock = VirtualClock(autojump=True)
+    seen: list[tuple[int, float]] = []
+
+    async def cycle(c: Cycle) -> None:
+        seen.append((c.index, c.deadline_s))
+        if c.index == 3:
+            clock.advance(0.25)  # runs past the next two deadlines
+
+    loop = ControlLoop(clock, 0.1, cycle, overrun_fraction=0.5)
+    await loop.run(max_cycles=6)
+    # Cycle 3 started at 0.3 and ended at 0.55: ticks 0.4 and 0.5 are skipped, 0.6 is next.
+    assert [d for _, d in seen] == pytest.approx([0.0, 0.1, 0.2, 0.3, 0.6, 0.7])
+    assert loop.stats.overruns == 1
+    assert loop.stats.skipped_ticks == 2
+
+
+async def test_budget_overrun_without_missing_a_deadline() -> None:
+    clock = VirtualClock(autojump=True)
+
+    async def cycle(_c: Cycle) -> None:
+        clock.advance(0.06)
+
+    loop = ControlLoop(clock, 0.1, cycle, overrun_fraction=0.5)
+    await loop.run(max_cycles=4)
+    assert loop.stats.overruns == 4
+    assert loop.stats.skipped_ticks == 0
+
+
+async def test_lateness_is_measured_from_the_deadline() -> None:
+    clock = VirtualClock()
+    lateness: list[float] = []
+
+    async def cycle(c: Cycle) -> None:
+        lateness.append(c.lateness_s)
+
+    loop = ControlLoop(clock, 0.1, cycle)
+    async with asyncio.TaskGroup() as tg:
+        tg.create_task(loop.run(max_cycles=2))
+        await asyncio.sleep(0)  # cycle 0 runs at once; the loop now sleeps until t = 0.1
+        await asyncio.sleep(0)
+        clock.advance(0.104)  # wake it 4 ms after its deadline
+    assert lateness == pytest.approx([0.0, 0.004])
+    assert loop.stats.figures().lateness_max_s == pytest.approx(0.004)
+
+
+async def test_stop_ends_the_loop_after_the_current_cycle() -> None:
+    clock = VirtualClock(autojump=True)
+    loop: ControlLoop
+
+    async def cycle(c: Cycle) -> None:
+        if c.index == 2:
+            loop.stop()
+
+    loop = ControlLoop(clock, 0.1, cycle)
+    await loop.run()
+    assert loop.stats.cycles == 3
+
+
+async def test_real_clock_wakes_at_the_deadline() -> None:
+    clock = MonotonicClock()
+    target = clock.now_s() + 0.02
+    await clock.sleep_until(target)
+    assert clock.now_s() >= target
+
+
+def test_empty_stats_have_no_figures() -> None:
+    f = LoopStats().figures()
+    assert f.cycles == 0
+    assert f.lateness_p99_s != f.lateness_p99_s  # NaN: no samples yet
+
+
+async def test_virtual_clock_wakes_sleepers_in_deadline_order() -> None:
+    clock = VirtualClock()
+    woke: list[str] = []
+
+    async def sleeper(name: str, at: float) -> None:
+        await clock.sleep_until(at)
+        woke.append(name)
+
+    async with asyncio.TaskGroup() as tg:
+        tg.create_task(sleeper("late", 2.0))
+        tg.create_task(sleeper("early", 1.0))
+        await asyncio.sleep(0)
+        clock.advance(1.5)
+        await asyncio.sleep(0)
+        assert woke == ["early"]
+        clock.advance(1.0)
+    assert woke == ["early", "late"]
+    with pytest.raises(ValueError, match="cannot go back"):
+        clock.advance(-1.0)
