@@ -1,0 +1,470 @@
+"""A simulated SICK LMS200: the device's side of the same codec, byte for byte.
+
+It implements the simhost `DeviceSim` protocol (attach/feed/line_settings_changed), so a
+`PtyHost` or `TcpHost` puts it behind a pseudo-terminal or a TCP port, and it runs its own
+`run()` task for the scan timing. Everything it does follows protocols.md section 8:
+
+* power-on: silent for `power_on_delay_s`, then the 90h telegram at 9600 baud; mode 25h;
+* every telegram with our address and a good CRC gets the raw ACK 06h and then its response
+  (status 10h); a bad CRC gets only NAK 15h; another address gets nothing; a logically wrong
+  request gets ACK and 92h;
+* 20h mode changes with the installation password check (A0 00 / A0 01), the baud changes
+  answered at the old rate and applied after the answer, 3Bh variants (BB 01 / BB 00), 74h/77h
+  the configuration block (77h only in installation mode, short blocks update only the bytes
+  present, every accepted write counted as an EEPROM write), 31h status, 3Ah type, 30h values
+  on request, 10h reset (91h, then 90h after the reboot);
+* baud emulation: it knows the rate the client set on the line (`line_settings_changed`) and
+  drops every byte sent at another rate; its own output while the rates disagree reaches the
+  client as garbage, as on a real line;
+* 20 24h: a B0 telegram per scan period of the variant (26.7 ms at 0.5 degree: 37.5 scans/s),
+  each leaving when its last byte would have left the UART; a scan that completes while the
+  previous telegram still occupies the line is lost, so slow rates carry fewer scans (6.6);
+* ranges from an injected `RangeSource` (csfd's ground-truth world), with Gaussian noise like
+  the real sensor's (about 1 cm accuracy), rounded to the unit; nothing within range gives
+  the no-echo code 0x1FFF, a range beyond the distance bits 0x1FF7;
+* `power_cycle()`: silence, then the power-on state (9600, mode 25h) and the 90h telegram.
+
+Time comes from the `now_s` callable (the event loop's clock by default), so every decision is
+reproducible in unit tests that call `tick(now_s)` directly.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import dataclasses
+import logging
+import math
+import random
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+import numpy.typing as npt
+
+from drivers.lms200.codec import (
+    ACK,
+    BAUD_MODES,
+    DEFAULT_PASSWORD,
+    HEALTHY_STATUS,
+    NAK,
+    POWER_ON_BAUD,
+    VARIANT_180_HALF,
+    Command,
+    ConfigBlock,
+    LaserStatus,
+    MeasuredValues,
+    MeasuringMode,
+    Mode,
+    ModeStatus,
+    Response,
+    Telegram,
+    Units,
+    Variant,
+    encode_ranges,
+    line_time_s,
+    reply,
+)
+from drivers.lms200.framer import CrcFault, Framer, Signal
+
+_LOGGER = logging.getLogger(__name__)
+
+FloatArray = npt.NDArray[np.float64]
+
+DEFAULT_TYPE_STRING = "LMS200;30106 "  # STB matches "LMS200;30106" (6.1)
+SOFTWARE_VERSION = "V02.10 "
+BOOT_PROM_VERSION = "V01.00 "
+# How long the LMS takes to answer a request (ACK within 60 ms, 5.2): we answer at once; the
+# line time of the answer is still accounted for.
+_BAUD_BY_MODE = {mode: baud for baud, mode in BAUD_MODES.items()}
+# Modes the simulator streams or holds; any other monitoring mode is refused with 92h.
+_SUPPORTED_MODES = {Mode.CONTINUOUS_ALL, Mode.ON_REQUEST, Mode.DIAGNOSTIC}
+# Sleep at most this long in run() so that a clock jump or a new deadline is noticed.
+_RUN_MAX_SLEEP_S = 0.05
+
+
+class RangeSource(Protocol):
+    """What the simulated laser sees: true distances along laser-frame directions.
+
+    `angles_rad` are relative to the laser's forward axis, counter-clockwise; the result holds
+    the distance in metres to the first surface along each ray, inf where nothing is in range.
+    """
+
+    def ranges_m(self, angles_rad: FloatArray) -> FloatArray: ...
+
+
+class FixedRanges:
+    """A RangeSource of constant distances (a round room), for tests and `csfd sim-device`."""
+
+    def __init__(self, range_m: float) -> None:
+        self.range_m = range_m
+
+    def ranges_m(self, angles_rad: FloatArray) -> FloatArray:
+        return np.full(np.shape(angles_rad), self.range_m)
+
+
+class _Link(Protocol):
+    def write(self, data: bytes) -> None: ...
+
+    def line_baud(self) -> int | None: ...
+
+    @property
+    def connected(self) -> bool: ...
+
+
+@dataclass(slots=True)
+class SimCounters:
+    telegrams: int = 0
+    acks: int = 0
+    naks: int = 0
+    not_acknowledged: int = 0  # 92h answers
+    foreign_address: int = 0
+    bytes_dropped_wrong_baud: int = 0
+    bytes_garbled_out: int = 0
+    bytes_dropped_powered_off: int = 0
+    scans_sent: int = 0
+    scans_lost_line_busy: int = 0
+    eeprom_writes: int = 0
+    power_cycles: int = 0
+    resets: int = 0
+
+    def as_dict(self) -> dict[str, int]:
+        return dataclasses.asdict(self)
+
+
+@dataclass(frozen=True, slots=True)
+class _Pending:
+    at_s: float
+    data: bytes
+    baud: int  # the device's rate when the bytes were sent
+
+
+class SimulatedLms200:
+    """The simulated device. Attach it to a host, then run `run()` as a task beside it."""
+
+    def __init__(
+        self,
+        source: RangeSource,
+        *,
+        address: int = 0,
+        type_string: str = DEFAULT_TYPE_STRING,
+        power_on_variant: Variant = VARIANT_180_HALF,
+        units: Units = Units.MM,
+        measuring_mode: MeasuringMode = MeasuringMode.MM8_FIELDS_DAZZLE,
+        power_on_delay_s: float = 0.0,
+        reset_delay_s: float = 0.05,
+        range_noise_m: float = 0.005,
+        dropout_prob: float = 0.0,
+        seed: int = 0,
+        now_s: Callable[[], float] | None = None,
+    ) -> None:
+        self.source = source
+        self.address = address
+        self.type_string = type_string
+        self.power_on_variant = power_on_variant
+        self.power_on_delay_s = power_on_delay_s
+        self.reset_delay_s = reset_delay_s
+        self.range_noise_m = range_noise_m
+        self.dropout_prob = dropout_prob
+        self.password = DEFAULT_PASSWORD
+        self.counters = SimCounters()
+        self._rng = np.random.default_rng(seed)
+        self._garble = random.Random(seed + 1)
+        self._now = now_s
+        self._link: _Link | None = None
+        self._framer = Framer(from_device=False, address=address)
+        self._host_baud: int | None = None
+        self._pending: list[_Pending] = []
+        self._wake = asyncio.Event()
+        # EEPROM: survives power cycles.
+        self.config = ConfigBlock.factory(units).with_measuring_mode(measuring_mode)
+        self.permanent_baud = False
+        # Volatile state, set by _power_on_state().
+        self.baud = POWER_ON_BAUD
+        self.mode = Mode.ON_REQUEST
+        self.variant = power_on_variant
+        self.powered = True
+        self._ready_at_s = 0.0
+        self._line_free_at_s = 0.0
+        self._next_scan_at_s: float | None = None
+        self._scan_index = 0
+        self._booted = False
+
+    # -- simhost DeviceSim ---------------------------------------------------------------------
+
+    def attach(self, link: _Link) -> None:
+        self._link = link
+        self._host_baud = link.line_baud()
+        self._boot(self.now(), self.power_on_delay_s)
+
+    def line_settings_changed(self, baud: int | None) -> None:
+        self._host_baud = baud
+
+    def feed(self, data: bytes) -> None:
+        self.receive(data, self.now())
+
+    # -- time --------------------------------------------------------------------------------
+
+    def now(self) -> float:
+        if self._now is not None:
+            return self._now()
+        return asyncio.get_running_loop().time()
+
+    async def run(self) -> None:
+        """Emit scheduled output (scans, power-on telegrams) at its time; runs until cancelled."""
+        while True:
+            now = self.now()
+            self.tick(now)
+            deadline = self.next_deadline_s()
+            delay = _RUN_MAX_SLEEP_S if deadline is None else min(_RUN_MAX_SLEEP_S, deadline - now)
+            self._wake.clear()
+            if delay > 0:
+                try:
+                    async with asyncio.timeout(delay):
+                        await self._wake.wait()
+                except TimeoutError:
+                    pass
+
+    def next_deadline_s(self) -> float | None:
+        times = [p.at_s for p in self._pending]
+        if self._next_scan_at_s is not None:
+            times.append(self._next_scan_at_s)
+        if not self._booted:
+            times.append(self._ready_at_s)
+        return min(times) if times else None
+
+    def tick(self, now_s: float) -> None:
+        """Do everything due by `now_s`: boot, complete scans, release pending output."""
+        if not self._booted and now_s >= self._ready_at_s:
+            self._booted = True
+            self.powered = True
+            power_on = reply(Response.POWER_ON, self._type_bytes(), self.address)
+            self._queue(self._ready_at_s, power_on)
+        while self._next_scan_at_s is not None and self._next_scan_at_s <= now_s:
+            self._complete_scan(self._next_scan_at_s)
+            self._next_scan_at_s += self.variant.scan_period_s
+        due = [p for p in self._pending if p.at_s <= now_s]
+        if due:
+            self._pending = [p for p in self._pending if p.at_s > now_s]
+            for p in sorted(due, key=lambda p: p.at_s):
+                self._write(p.data, p.baud)
+
+    # -- faults --------------------------------------------------------------------------------
+
+    def power_cycle(self, off_s: float = 0.1, boot_s: float | None = None) -> None:
+        """Switch the power off for `off_s`, then boot (90h after `boot_s`, default the
+        power-on delay). Streaming, mode and rate are lost; the EEPROM config is kept."""
+        self.counters.power_cycles += 1
+        now = self.now()
+        self.powered = False
+        self._pending.clear()
+        self._next_scan_at_s = None
+        self._framer.reset()
+        self._boot(now, off_s + (self.power_on_delay_s if boot_s is None else boot_s))
+        self._wake.set()
+
+    def _boot(self, now_s: float, delay_s: float) -> None:
+        if not self.permanent_baud:
+            self.baud = POWER_ON_BAUD
+        self.mode = Mode.ON_REQUEST
+        self.variant = self.power_on_variant
+        self._next_scan_at_s = None
+        self._booted = False
+        self._ready_at_s = now_s + delay_s
+        self._line_free_at_s = now_s
+
+    # -- input -----------------------------------------------------------------------------
+
+    def receive(self, data: bytes, now_s: float) -> None:
+        """Bytes from the host, sent at the line rate last reported."""
+        if not self._booted:
+            self.counters.bytes_dropped_powered_off += len(data)
+            return
+        if self._host_baud is not None and self._host_baud != self.baud:
+            self.counters.bytes_dropped_wrong_baud += len(data)
+            return
+        for event in self._framer.feed(data):
+            if isinstance(event, CrcFault):
+                if event.address in (self.address, 0):
+                    self.counters.naks += 1
+                    self._send_raw(now_s, bytes((NAK,)))
+            elif isinstance(event, Telegram):
+                if event.address not in (self.address, 0):
+                    self.counters.foreign_address += 1
+                    continue
+                self.counters.telegrams += 1
+                self.counters.acks += 1
+                self._send_raw(now_s, bytes((ACK,)))
+                self._handle(event, now_s)
+            elif isinstance(event, Signal):  # pragma: no cover - device-side framer has none
+                pass
+        self.tick(now_s)  # answers leave at once
+        self._wake.set()
+
+    def _handle(self, t: Telegram, now_s: float) -> None:
+        cmd = t.command
+        if cmd == Command.SELECT_MODE and t.data:
+            self._select_mode(t.data, now_s)
+        elif cmd == Command.STATUS:
+            self._answer(now_s, Response.STATUS, self.status().to_data())
+        elif cmd == Command.ERRORS:
+            self._answer(now_s, Response.ERRORS, b"")
+        elif cmd == Command.TYPE:
+            self._answer(now_s, Response.TYPE, self._type_bytes())
+        elif cmd == Command.READ_CONFIG:
+            self._answer(now_s, Response.CONFIG, self.config.raw)
+        elif cmd == Command.WRITE_CONFIG:
+            self._write_config(t.data, now_s)
+        elif cmd == Command.VARIANT and len(t.data) == 4:
+            requested = Variant(t.data[0] | t.data[1] << 8, t.data[2] | t.data[3] << 8)
+            ok = requested.valid
+            if ok:
+                self.variant = requested
+                if self._next_scan_at_s is not None:
+                    self._next_scan_at_s = now_s + self.variant.scan_period_s
+            self._answer(now_s, Response.VARIANT, bytes((int(ok),)) + t.data)
+        elif cmd == Command.REQUEST_VALUES and t.data == b"\x01":
+            self._answer(now_s, Response.VALUES, self._measure().to_data())
+        elif cmd == Command.PERMANENT_BAUD and len(t.data) == 1 and t.data[0] in (0, 1):
+            self.permanent_baud = t.data[0] == 1
+            self._answer(now_s, Response.PERMANENT_BAUD, t.data)
+        elif cmd == Command.INIT:
+            self._reset(now_s)
+        else:
+            self.counters.not_acknowledged += 1
+            self._answer(now_s, Response.NOT_ACKNOWLEDGED, b"")
+
+    def _select_mode(self, data: bytes, now_s: float) -> None:
+        try:
+            mode = Mode(data[0])
+        except ValueError:
+            mode = None
+        if mode in (Mode.INSTALLATION, Mode.TEST_PASSWORD) and len(data) == 9:
+            good = data[1:] == self.password
+            if good and mode == Mode.INSTALLATION:
+                self._set_mode(Mode.INSTALLATION, now_s)
+            status = ModeStatus.OK if good else ModeStatus.WRONG_PASSWORD
+            self._answer(now_s, Response.MODE, bytes((status,)))
+        elif mode in _BAUD_BY_MODE and len(data) == 1:
+            assert mode is not None
+            # The answer leaves at the old rate; then the UART switches (6.1).
+            self._answer(now_s, Response.MODE, bytes((ModeStatus.OK,)))
+            self.baud = _BAUD_BY_MODE[mode]
+            self._framer.reset()
+        elif mode in _SUPPORTED_MODES and len(data) == 1:
+            assert mode is not None
+            self._set_mode(mode, now_s)
+            self._answer(now_s, Response.MODE, bytes((ModeStatus.OK,)))
+        else:
+            self.counters.not_acknowledged += 1
+            self._answer(now_s, Response.NOT_ACKNOWLEDGED, b"")
+
+    def _set_mode(self, mode: Mode, now_s: float) -> None:
+        self.mode = mode
+        if mode == Mode.CONTINUOUS_ALL:
+            if self._next_scan_at_s is None:
+                self._next_scan_at_s = now_s + self.variant.scan_period_s
+        else:
+            self._next_scan_at_s = None
+            # A telegram still "on the line" is cut short by the request (6.6): drop it.
+            self._pending = [p for p in self._pending if p.data[4:5] != bytes((Response.VALUES,))]
+
+    def _write_config(self, data: bytes, now_s: float) -> None:
+        ok = self.mode == Mode.INSTALLATION and 7 <= len(data) <= len(self.config.raw)
+        if ok:
+            candidate = self.config.merged(data)
+            try:
+                candidate.units  # noqa: B018 - validates the units byte
+                candidate.measuring_mode  # noqa: B018
+            except ValueError:
+                ok = False
+            else:
+                self.config = candidate
+                self.counters.eeprom_writes += 1
+        self._answer(now_s, Response.WRITE_CONFIG, bytes((int(ok),)) + self.config.raw)
+
+    def _reset(self, now_s: float) -> None:
+        self.counters.resets += 1
+        self._answer(now_s, Response.RESET_ACK, b"")
+        self._framer.reset()
+        # 91h leaves at the current rate; then the unit reboots into 9600 / mode 25h.
+        self._boot(self._line_free_at_s, self.reset_delay_s)
+
+    # -- output ------------------------------------------------------------------------------
+
+    def status(self) -> LaserStatus:
+        return LaserStatus(
+            software_version=SOFTWARE_VERSION,
+            operating_mode=int(self.mode),
+            status=0,
+            variant_type=0,
+            measuring_mode=int(self.config.measuring_mode),
+            variant=self.variant,
+            baud_word=0,
+            permanent_baud=self.permanent_baud,
+            address=self.address,
+            units=int(self.config.units),
+            laser_on=True,
+            boot_prom_version=BOOT_PROM_VERSION,
+        )
+
+    def _type_bytes(self) -> bytes:
+        return self.type_string.encode("ascii")
+
+    def _answer(self, now_s: float, command: int, data: bytes) -> None:
+        self._send_raw(now_s, reply(command, data, self.address, HEALTHY_STATUS).to_bytes())
+
+    def _send_raw(self, now_s: float, data: bytes) -> None:
+        """Queue bytes behind whatever occupies the line; they leave when their last byte does."""
+        start = max(now_s, self._line_free_at_s)
+        self._line_free_at_s = start + line_time_s(len(data), self.baud)
+        self._queue_bytes(self._line_free_at_s if self._pace_replies else start, data)
+
+    # Replies leave at once (the pty is instantaneous and the host would wait otherwise);
+    # only scans are held until their last byte would have left.
+    _pace_replies = False
+
+    def _queue(self, at_s: float, t: Telegram) -> None:
+        self._queue_bytes(at_s, t.to_bytes())
+
+    def _queue_bytes(self, at_s: float, data: bytes) -> None:
+        self._pending.append(_Pending(at_s, data, self.baud))
+
+    def _complete_scan(self, at_s: float) -> None:
+        """A scan has just been measured: send it if the line is free, else it is lost."""
+        if self._line_free_at_s > at_s + 1e-9:
+            self.counters.scans_lost_line_busy += 1
+            return
+        raw = reply(Response.VALUES, self._measure().to_data(), self.address).to_bytes()
+        self._line_free_at_s = at_s + line_time_s(len(raw), self.baud)
+        self._queue_bytes(self._line_free_at_s, raw)
+        self.counters.scans_sent += 1
+
+    def _measure(self) -> MeasuredValues:
+        angles = self.variant.angles_rad()
+        truth = np.asarray(self.source.ranges_m(angles), dtype=np.float64)
+        noisy = truth + self._rng.normal(0.0, self.range_noise_m, truth.shape)
+        if self.dropout_prob > 0:
+            noisy[self._rng.random(truth.shape) < self.dropout_prob] = math.inf
+        noisy[~np.isfinite(truth)] = math.inf
+        units = self.config.units
+        words = encode_ranges(noisy, units, self.config.measuring_mode)
+        self._scan_index = (self._scan_index + 1) & 0xFF
+        realtime = self.config.realtime_indices
+        return MeasuredValues(
+            values=tuple(words.tolist()),
+            units=units,
+            scan_index=self._scan_index if realtime else None,
+            telegram_index=self._scan_index if realtime else None,
+        )
+
+    def _write(self, data: bytes, baud: int) -> None:
+        link = self._link
+        if link is None or not link.connected:
+            return
+        host = link.line_baud()
+        if host is not None and host != baud:
+            # Sent at another rate than the receiver's: the host's UART sees garbage.
+            self.counters.bytes_garbled_out += len(data)
+            data = self._garble.randbytes(len(data))
+        link.write(data)
