@@ -20,6 +20,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
+from csfd.coordination.params import CoordinationConfig
 from csfd.errors import ConfigError
 from csfd.model.field import FieldGeometry
 
@@ -92,6 +93,7 @@ class Config:
     field: FieldGeometry
     team: TeamConfig
     robot: RobotConfig
+    coordination: CoordinationConfig
 
 
 # ---------------------------------------------------------------------------------------------

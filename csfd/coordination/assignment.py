@@ -1,0 +1,342 @@
+"""Role assignment (paper section 5.2): one pure step per control cycle.
+
+Each field player computes the three role positions and its utilities from its own world
+model, and receives its teammates' latest utility reports. It then
+
+1. finds the assignment of roles to the field players that are up (its own fresh utilities,
+   the teammates' reported ones) that maximises the team's summed utility, with a hysteresis
+   on every player's current role (`optimal_assignment`);
+2. takes the role that assignment gives it only if no teammate pursues that role, or every
+   teammate pursuing it signals that it wants to change (the paper's rule, `claim`);
+3. if a teammate pursues the same role and wants to keep it, the one of the two whose
+   published utility for it is lower yields to the best free role: both see the same two
+   published numbers, so exactly one yields (this ends double roles that world-model
+   disagreement or lost messages created);
+4. publishes its utilities, the role it holds and the role it wants.
+
+A teammate whose last report is older than `report_timeout_s` is lost: its role counts as
+free and it is left out of the assignment, so its role is taken over within the timeout plus
+one cycle. Reports that are malformed (a field role missing, a non-finite utility) are
+ignored. No asyncio, no I/O: the daemon calls `decide` once per cycle.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, replace
+
+from csfd.coordination.params import CoordinationConfig
+from csfd.coordination.positions import (
+    Situation,
+    goalkeeper_target,
+    reach_tolerance_m,
+    role_fields,
+)
+from csfd.coordination.roles import FIELD_ROLES, Role, parse_role
+from csfd.coordination.utility import criteria, utility, with_hysteresis
+from csfd.model.field import FieldGeometry
+from csfd.model.geometry import Point, Pose2D, wrap_angle
+from csfd.model.world import WorldModel
+
+# Where the ball is assumed to be before anyone has seen it: the kick-off spot.
+_KICKOFF_SPOT = Point(0.0, 0.0)
+
+
+@dataclass(frozen=True, slots=True)
+class UtilityReport:
+    """What a field player publishes every cycle (teamnet's `util` topic).
+
+    `utilities` maps each field role name to its utility (negated seconds, raw: without
+    hysteresis); `role_held` is the role the robot pursues, `role_wanted` the role the
+    optimal assignment gives it (equal to role_held unless it wants to change); `stamp_s` is
+    when it was computed. The goalkeeper publishes empty utilities and role "goalkeeper".
+    """
+
+    robot: str
+    utilities: Mapping[str, float]
+    role_held: str | None
+    role_wanted: str | None
+    stamp_s: float
+
+
+@dataclass(frozen=True, slots=True)
+class CoordinationState:
+    """What `decide` carries from one cycle to the next for one robot."""
+
+    robot: str
+    goalkeeper: bool
+    role: Role | None
+    role_since_s: float
+    # The target the robot drives to (kept while new targets stay within the tolerance).
+    committed: Point | None
+    last_ball: Point | None
+    last_report: UtilityReport | None
+
+    @staticmethod
+    def initial(robot: str, goalkeeper: bool, now_s: float = 0.0) -> CoordinationState:
+        role = Role.GOALKEEPER if goalkeeper else None
+        return CoordinationState(robot, goalkeeper, role, now_s, None, None, None)
+
+
+@dataclass(frozen=True, slots=True)
+class Decision:
+    """The outcome of one cycle for one robot."""
+
+    role: Role
+    wanted: Role
+    target: Pose2D  # where to go, facing the ball from there
+    at_target: bool  # within the (angle-dependent) tolerance of the target
+    positions: Mapping[Role, Point]  # this robot's view of all three role targets
+    utilities: Mapping[Role, float]  # this robot's raw utilities
+    assignment: Mapping[str, Role]  # the optimal assignment this robot computed
+    report: UtilityReport  # to publish
+
+
+def report_is_valid(report: UtilityReport) -> bool:
+    """A report the assignment can use: every field role with a finite utility."""
+    for role in FIELD_ROLES:
+        u = report.utilities.get(role.value)
+        if not isinstance(u, int | float) or isinstance(u, bool) or not math.isfinite(u):
+            return False
+    return math.isfinite(report.stamp_s)
+
+
+def fresh_reports(
+    reports: Mapping[str, UtilityReport], me: str, config: CoordinationConfig, now_s: float
+) -> dict[str, UtilityReport]:
+    """The field teammates' usable reports: valid, not too old, not from the future (beyond
+    one timeout: clocks of different robots may differ slightly), not the goalkeeper's."""
+    out: dict[str, UtilityReport] = {}
+    for name, r in reports.items():
+        if name == me or r.robot != name or not report_is_valid(r):
+            continue
+        if abs(now_s - r.stamp_s) > config.report_timeout_s:
+            continue
+        if parse_role(r.role_held) is Role.GOALKEEPER:
+            continue
+        out[name] = r
+    return out
+
+
+def optimal_assignment(
+    utilities: Mapping[str, Mapping[Role, float]],
+    held: Mapping[str, Role | None],
+    config: CoordinationConfig,
+) -> dict[str, Role]:
+    """The roles for the players that maximise the summed utility, with the hysteresis on
+    each player's held role. With fewer than three players the first roles of
+    `role_priority` are filled. Players are taken in name order and the first best
+    assignment wins, so identical inputs give identical results on every robot.
+
+    Brute force: at most 3! = 6 candidates, and the tie rule is explicit (the outcome of a
+    general solver such as scipy's linear_sum_assignment on ties is not specified).
+    """
+    players = sorted(utilities)
+    roles = config.role_priority[: min(len(players), len(FIELD_ROLES))]
+
+    def value(name: str, role: Role) -> float:
+        u = utilities[name][role]
+        return with_hysteresis(u, config) if held.get(name) is role else u
+
+    best: tuple[str, ...] = ()
+    best_sum = -math.inf
+    for chosen in itertools.permutations(players, len(roles)):
+        total = sum(value(n, r) for n, r in zip(chosen, roles, strict=True))
+        if total > best_sum:
+            best, best_sum = chosen, total
+    return dict(zip(best, roles, strict=True))
+
+
+def _holders(fresh: Mapping[str, UtilityReport], role: Role) -> list[UtilityReport]:
+    return [r for r in fresh.values() if parse_role(r.role_held) is role]
+
+
+def may_take(role: Role, held: Role | None, fresh: Mapping[str, UtilityReport]) -> bool:
+    """The paper's rule: a role may be taken if no teammate pursues it, or every teammate
+    pursuing it signals that it wants to change.
+
+    Made stricter so that a change does not leave a role behind: the pursuer's wanted role
+    must be ours (a swap), free, or itself pursued only by teammates that want to change
+    (a rotation of three). `held` is the role we pursue now.
+    """
+    for r in _holders(fresh, role):
+        target = parse_role(r.role_wanted)
+        if target is role or target is None:
+            return False
+        if target is held:
+            continue
+        others = [o for o in _holders(fresh, target) if o.robot != r.robot]
+        if any(parse_role(o.role_wanted) is target for o in others):
+            return False
+    return True
+
+
+def _situation(
+    world: WorldModel, fresh: Mapping[str, UtilityReport], state: CoordinationState, ball: Point
+) -> Situation:
+    keepers = {t.name for t in world.teammates if t.role == Role.GOALKEEPER.value}
+    teammates = tuple(t.pose.pose.point for t in world.teammates)
+    field_mates = tuple(t.pose.pose.point for t in world.teammates if t.name not in keepers)
+    where = {t.name: t.pose.pose.point for t in world.teammates}
+    holders: dict[Role, Point] = {}
+    for name, r in sorted(fresh.items()):
+        role = parse_role(r.role_held)
+        if role in FIELD_ROLES and name in where and role not in holders:
+            holders[role] = where[name]
+    if state.role in FIELD_ROLES:
+        holders[state.role] = world.pose.pose.point
+    return Situation(
+        me=world.pose.pose,
+        ball=ball,
+        teammates=teammates,
+        field_teammates=field_mates,
+        opponents=tuple(o.position for o in world.opponents),
+        holders=holders,
+    )
+
+
+def situation(
+    world: WorldModel,
+    reports: Mapping[str, UtilityReport],
+    state: CoordinationState,
+    config: CoordinationConfig,
+    now_s: float,
+) -> Situation:
+    """The potential fields' input as `decide` builds it (for drawing the fields)."""
+    ball = world.ball.position if world.ball is not None else state.last_ball or _KICKOFF_SPOT
+    return _situation(world, fresh_reports(reports, world.me, config, now_s), state, ball)
+
+
+def _best_free(
+    mine: Mapping[Role, float],
+    fresh: Mapping[str, UtilityReport],
+    roles: tuple[Role, ...],
+    config: CoordinationConfig,
+) -> Role | None:
+    free = [r for r in roles if not _holders(fresh, r)]
+    if not free:
+        return None
+    return max(free, key=lambda r: (mine[r], -roles.index(r)))
+
+
+def claim(
+    me: str,
+    held: Role | None,
+    wanted: Role | None,
+    mine: Mapping[Role, float],
+    fresh: Mapping[str, UtilityReport],
+    last_report: UtilityReport | None,
+    config: CoordinationConfig,
+    settled: bool = True,
+) -> Role:
+    """The role to pursue this cycle, given the one held and the one the assignment wants.
+
+    `settled`: the held role has been pursued for min_role_time_s. Until then the robot
+    changes only to end a double role, because its teammates' reports still show the time
+    before its change (a swap seen half-done would otherwise be undone).
+    """
+    roles = config.role_priority[: min(len(fresh) + 1, len(FIELD_ROLES))]
+    switch = settled or held is None
+    if switch and wanted is not None and wanted is not held and may_take(wanted, held, fresh):
+        return wanted
+    if held is None:
+        # Nothing held yet and the wanted role is taken: the best free role, else wait on
+        # the wanted one (its holder will be asked to change by its own assignment).
+        return _best_free(mine, fresh, roles, config) or wanted or roles[0]
+    keepers = [r for r in _holders(fresh, held) if parse_role(r.role_wanted) is held]
+    if keepers and last_report is not None and report_is_valid(last_report):
+        ours = with_hysteresis(last_report.utilities[held.value], config)
+        for r in keepers:
+            theirs = with_hysteresis(r.utilities[held.value], config)
+            # The higher published utility keeps the role; on a tie the smaller name does.
+            if theirs > ours or (theirs == ours and r.robot < me):
+                free = _best_free(mine, fresh, roles, config)
+                return free if free is not None else held
+    return held
+
+
+def decide(
+    world: WorldModel,
+    reports: Mapping[str, UtilityReport],
+    state: CoordinationState,
+    config: CoordinationConfig,
+    field: FieldGeometry,
+    now_s: float,
+) -> tuple[Decision, CoordinationState]:
+    """One coordination cycle for the robot `world.me`.
+
+    `reports` are the teammates' latest utility reports by robot name (old and malformed
+    ones are ignored here, so the caller may pass whatever it last received).
+    """
+    ball = world.ball.position if world.ball is not None else state.last_ball or _KICKOFF_SPOT
+    me = world.pose.pose
+    if state.goalkeeper:
+        target = goalkeeper_target(ball, config, field)
+        report = UtilityReport(world.me, {}, Role.GOALKEEPER.value, Role.GOALKEEPER.value, now_s)
+        at = me.point.distance_to(target.point) <= config.tolerance_min_m
+        decision = Decision(
+            Role.GOALKEEPER,
+            Role.GOALKEEPER,
+            target,
+            at,
+            {},
+            {},
+            {world.me: Role.GOALKEEPER},
+            report,
+        )
+        return decision, replace(state, role=Role.GOALKEEPER, last_ball=ball, last_report=report)
+
+    fresh = fresh_reports(reports, world.me, config, now_s)
+    sit = _situation(world, fresh, state, ball)
+    fields = role_fields(sit, config, field)
+    positions = {role: f.target for role, f in fields.items()}
+    objects = sit.teammates + sit.opponents
+    mine = {
+        role: utility(
+            criteria(me, positions[role], ball, objects, config.block_radius_m), role, config
+        )
+        for role in FIELD_ROLES
+    }
+    table: dict[str, Mapping[Role, float]] = {world.me: mine}
+    held: dict[str, Role | None] = {world.me: state.role}
+    for name, r in fresh.items():
+        table[name] = {role: float(r.utilities[role.value]) for role in FIELD_ROLES}
+        held[name] = parse_role(r.role_held)
+    assignment = optimal_assignment(table, held, config)
+    wanted = assignment.get(world.me)
+    settled = now_s - state.role_since_s >= config.min_role_time_s - 1e-9
+    role = claim(world.me, state.role, wanted, mine, fresh, state.last_report, config, settled)
+
+    target_point = positions[role]
+    angle = wrap_angle(me.point.bearing_to(target_point) - me.theta_rad)
+    # Defending players keep their position until the new one differs by more than the
+    # angle-dependent tolerance (paper 5.1).
+    keep = state.committed if role is not Role.ACTIVE and role is state.role else None
+    if keep is not None and target_point.distance_to(keep) <= reach_tolerance_m(angle, config):
+        target_point = keep
+        angle = wrap_angle(me.point.bearing_to(target_point) - me.theta_rad)
+    tolerance = config.tolerance_min_m if role is Role.ACTIVE else reach_tolerance_m(angle, config)
+    at_target = me.point.distance_to(target_point) <= tolerance
+    target = Pose2D(target_point.x_m, target_point.y_m, target_point.bearing_to(ball))
+    report = UtilityReport(
+        world.me,
+        {r.value: u for r, u in mine.items()},
+        role.value,
+        (wanted or role).value,
+        now_s,
+    )
+    decision = Decision(
+        role, wanted or role, target, at_target, positions, mine, assignment, report
+    )
+    new_state = CoordinationState(
+        robot=state.robot,
+        goalkeeper=False,
+        role=role,
+        role_since_s=state.role_since_s if role is state.role else now_s,
+        committed=target_point,
+        last_ball=ball,
+        last_report=report,
+    )
+    return decision, new_state

@@ -1,0 +1,235 @@
+"""Target positions of the field roles from potential fields (paper section 5.1, figures 7-9).
+
+Each role's field is a cost over a grid of cells covering the field inside the walls (lower
+is more desirable); the role's target is the cell of least cost. The paper gives the terms
+but no formulas; the shapes below are ours (docs/readme/08-coordination.md):
+
+- active: at least `active_clearance_m` from other players, at the optimum distance to the
+  ball, at an angle around the ball interpolated by the ball's x between a defensive variant
+  (between the ball and our goal) and an offensive one (the ball between the player and the
+  opponent goal);
+- strategic: behind the ball and the hindmost field teammate, inside an x band of our half,
+  close to the horizontal centre line, repelled explicitly only by the active player;
+- support: away from all other players, at a set distance to the ball, attracted in defence
+  to a point behind and aside the active player and in offence to a point near the opponent
+  goal on the far side of the ball.
+
+Every field gets a persistence bonus at the current position of the role's holder, so that
+the holder does not chase small changes. Pure numpy: situation in, grids and targets out.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+from csfd.coordination.params import CoordinationConfig
+from csfd.coordination.roles import FIELD_ROLES, Role
+from csfd.model.field import FieldGeometry
+from csfd.model.geometry import Point, Pose2D, wrap_angle
+
+FloatArray = npt.NDArray[np.float64]
+
+# exp() arguments are clipped here: the repulsion inside a player stays large but finite.
+_MAX_EXPONENT = 30.0
+
+
+@dataclass(frozen=True, slots=True)
+class Situation:
+    """What the potential fields look at, from one robot's perspective.
+
+    `teammates` are our other players (field players and goalkeeper) other than `me`;
+    `field_teammates` the subset that are field players; `holders` where the current holder
+    of each field role is (me included), as far as this robot knows.
+    """
+
+    me: Pose2D
+    ball: Point
+    teammates: tuple[Point, ...]
+    field_teammates: tuple[Point, ...]
+    opponents: tuple[Point, ...]
+    holders: dict[Role, Point]
+
+
+@dataclass(frozen=True, slots=True)
+class RoleField:
+    """One role's potential field: cost[i, j] at (xs[j], ys[i]), and the chosen target."""
+
+    role: Role
+    xs: FloatArray
+    ys: FloatArray
+    cost: FloatArray
+    target: Point
+
+
+def offensiveness(ball_x_m: float, config: CoordinationConfig) -> float:
+    """0 in fully defensive play, 1 in fully offensive play, linear in the ball's x between."""
+    span = config.offence_ball_x_m - config.defence_ball_x_m
+    return min(1.0, max(0.0, (ball_x_m - config.defence_ball_x_m) / span))
+
+
+def reach_tolerance_m(angle_rad: float, config: CoordinationConfig) -> float:
+    """How close a robot must get to a position, given its heading's angle to it: small when
+    it heads straight at it, large when it faces away (paper 5.1)."""
+    share = min(1.0, abs(wrap_angle(angle_rad)) / math.pi)
+    return config.tolerance_min_m + share * (config.tolerance_max_m - config.tolerance_min_m)
+
+
+def grid_axes(config: CoordinationConfig, field: FieldGeometry) -> tuple[FloatArray, FloatArray]:
+    """Cell centres along x and y, covering the field inside the wall margin."""
+    hx = field.half_length_m - config.wall_margin_m
+    hy = field.half_width_m - config.wall_margin_m
+    nx = max(2, int(round(2.0 * hx / config.grid_cell_m)) + 1)
+    ny = max(2, int(round(2.0 * hy / config.grid_cell_m)) + 1)
+    return np.linspace(-hx, hx, nx), np.linspace(-hy, hy, ny)
+
+
+def _repulsion(
+    gx: FloatArray,
+    gy: FloatArray,
+    others: tuple[Point, ...],
+    clearance_m: float,
+    config: CoordinationConfig,
+) -> FloatArray:
+    cost = np.zeros_like(gx)
+    for o in others:
+        d = np.hypot(gx - o.x_m, gy - o.y_m)
+        arg = np.minimum((clearance_m - d) / config.repulsion_length_m, _MAX_EXPONENT)
+        cost += config.repulsion_gain * np.exp(arg)
+    return cost
+
+
+def _persistence(
+    gx: FloatArray, gy: FloatArray, holder: Point | None, config: CoordinationConfig
+) -> FloatArray:
+    if holder is None or config.persistence_gain == 0.0:
+        return np.zeros_like(gx)
+    d2 = (gx - holder.x_m) ** 2 + (gy - holder.y_m) ** 2
+    return -config.persistence_gain * np.exp(-d2 / (2.0 * config.persistence_radius_m**2))
+
+
+def _unit(dx: float, dy: float, fallback: tuple[float, float]) -> tuple[float, float]:
+    n = math.hypot(dx, dy)
+    if n < 1e-9:
+        return fallback
+    return dx / n, dy / n
+
+
+def active_direction_rad(ball: Point, config: CoordinationConfig, field: FieldGeometry) -> float:
+    """Direction from the ball to the ideal active position: interpolated between "between
+    the ball and our goal" (defensive) and "ball between player and opponent goal" (offensive)."""
+    own_goal = (-field.half_length_m, 0.0)
+    opp_goal = (field.half_length_m, 0.0)
+    d_def = _unit(own_goal[0] - ball.x_m, own_goal[1] - ball.y_m, (-1.0, 0.0))
+    d_off = _unit(ball.x_m - opp_goal[0], ball.y_m - opp_goal[1], (-1.0, 0.0))
+    a_def = math.atan2(d_def[1], d_def[0])
+    a_off = math.atan2(d_off[1], d_off[0])
+    w = offensiveness(ball.x_m, config)
+    return wrap_angle(a_def + w * wrap_angle(a_off - a_def))
+
+
+def active_cost(
+    gx: FloatArray,
+    gy: FloatArray,
+    s: Situation,
+    config: CoordinationConfig,
+    field: FieldGeometry,
+) -> FloatArray:
+    r = np.hypot(gx - s.ball.x_m, gy - s.ball.y_m)
+    phi = np.arctan2(gy - s.ball.y_m, gx - s.ball.x_m)
+    want = active_direction_rad(s.ball, config, field)
+    cost = config.active_distance_gain * (r - config.active_ball_distance_m) ** 2
+    cost += config.active_angle_gain * (1.0 - np.cos(phi - want))
+    cost += _repulsion(gx, gy, s.teammates + s.opponents, config.active_clearance_m, config)
+    return cost + _persistence(gx, gy, s.holders.get(Role.ACTIVE), config)
+
+
+def _active_player(s: Situation, active_target: Point) -> Point:
+    return s.holders.get(Role.ACTIVE, active_target)
+
+
+def strategic_cost(
+    gx: FloatArray,
+    gy: FloatArray,
+    s: Situation,
+    active_target: Point,
+    config: CoordinationConfig,
+) -> FloatArray:
+    hindmost = min([s.ball.x_m] + [p.x_m for p in s.field_teammates])
+    x_pref = min(
+        config.strategic_max_x_m,
+        max(config.strategic_min_x_m, hindmost - config.strategic_behind_m),
+    )
+    cost = config.strategic_x_gain * (gx - x_pref) ** 2 + config.strategic_y_gain * gy**2
+    active = _active_player(s, active_target)
+    cost += _repulsion(gx, gy, (active,), config.strategic_clearance_m, config)
+    return cost + _persistence(gx, gy, s.holders.get(Role.STRATEGIC), config)
+
+
+def support_points(
+    s: Situation, active_target: Point, config: CoordinationConfig, field: FieldGeometry
+) -> tuple[Point, Point]:
+    """The defensive (behind and aside the active player) and offensive (near the opponent
+    goal, on the far side of the ball) attraction points of the support field."""
+    active = _active_player(s, active_target)
+    side = 1.0 if active.y_m < 0.0 else -1.0  # towards the open side of the field
+    defence = Point(
+        active.x_m - config.support_behind_m, active.y_m + side * config.support_aside_m
+    )
+    far = -1.0 if s.ball.y_m > 0.0 else 1.0
+    offence = Point(
+        field.half_length_m - config.support_offence_goal_distance_m,
+        far * config.support_offence_y_m,
+    )
+    return defence, offence
+
+
+def support_cost(
+    gx: FloatArray,
+    gy: FloatArray,
+    s: Situation,
+    active_target: Point,
+    config: CoordinationConfig,
+    field: FieldGeometry,
+) -> FloatArray:
+    defence, offence = support_points(s, active_target, config, field)
+    w = offensiveness(s.ball.x_m, config)
+    d_def = (gx - defence.x_m) ** 2 + (gy - defence.y_m) ** 2
+    d_off = (gx - offence.x_m) ** 2 + (gy - offence.y_m) ** 2
+    cost = config.support_formation_gain * ((1.0 - w) * d_def + w * d_off)
+    r = np.hypot(gx - s.ball.x_m, gy - s.ball.y_m)
+    cost += config.support_distance_gain * (r - config.support_ball_distance_m) ** 2
+    cost += _repulsion(gx, gy, s.teammates + s.opponents, config.support_clearance_m, config)
+    return cost + _persistence(gx, gy, s.holders.get(Role.SUPPORT), config)
+
+
+def _argmin(xs: FloatArray, ys: FloatArray, cost: FloatArray) -> Point:
+    i, j = np.unravel_index(int(np.argmin(cost)), cost.shape)
+    return Point(float(xs[j]), float(ys[i]))
+
+
+def role_fields(
+    s: Situation, config: CoordinationConfig, field: FieldGeometry
+) -> dict[Role, RoleField]:
+    """The potential fields and target positions of the three field roles."""
+    xs, ys = grid_axes(config, field)
+    gx, gy = np.meshgrid(xs, ys)
+    a = active_cost(gx, gy, s, config, field)
+    active_target = _argmin(xs, ys, a)
+    st = strategic_cost(gx, gy, s, active_target, config)
+    su = support_cost(gx, gy, s, active_target, config, field)
+    out: dict[Role, RoleField] = {}
+    for role, cost in zip(FIELD_ROLES, (a, st, su), strict=True):
+        out[role] = RoleField(role, xs, ys, cost, _argmin(xs, ys, cost))
+    return out
+
+
+def goalkeeper_target(ball: Point, config: CoordinationConfig, field: FieldGeometry) -> Pose2D:
+    """On our goal line, between the posts, moved with the ball's y, facing the ball."""
+    x = -field.half_length_m + config.goalkeeper_line_offset_m
+    post = field.goal_width_m / 2.0 - field.robot_radius_m
+    y = min(post, max(-post, ball.y_m))
+    return Pose2D(x, y, math.atan2(ball.y_m - y, ball.x_m - x))
