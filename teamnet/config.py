@@ -1,0 +1,56 @@
+"""The `[teamnet]` configuration section (defaults in etc/defaults.toml, identity per robot).
+
+Declared here, without importing csfd.config: the loader reads the field metadata (bounds,
+choices). File paths are relative to the configuration directory.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Literal
+
+Mode = Literal["peer", "client"]
+Tls = Literal["off", "tls", "mtls"]
+
+
+@dataclass(frozen=True, slots=True)
+class TeamnetConfig:
+    # "peer": the robots form a mesh on one LAN (default); "client": through a `csfd router`.
+    mode: Mode
+    # Where this robot listens (per robot), e.g. "tcp/0.0.0.0:7447" or "tls/0.0.0.0:7447".
+    listen: tuple[str, ...]
+    # Endpoints to connect to: teammates (peer mode, besides scouting) or the router (client).
+    connect: tuple[str, ...]
+    # Multicast scouting finds teammates on the LAN (the field WLAN); off for tests.
+    multicast_scouting: bool
+    # The interface scouting uses: "auto" or an interface name such as "wlan0".
+    multicast_interface: str
+    # zenoh's link lease: a teammate that goes silent (frozen, out of range) is declared gone
+    # after about this long. Must be the same on every robot: the leaving robot's lease counts.
+    lease_s: float = field(metadata={"min": 0.2, "max": 30.0})
+    # A teammate's data older than this is absent for consumers (the liveliness view lags).
+    stale_after_s: float = field(metadata={"min": 0.05, "max": 10.0})
+    # The status snapshot is also published this often (the queryable answers any time).
+    status_period_s: float = field(metadata={"min": 0.1, "max": 60.0})
+    # Received payloads longer than this are dropped unread.
+    max_message_bytes: int = field(metadata={"min": 256, "max": 65536})
+    # Capacity of the bounded zenoh-thread -> asyncio inbox; on overflow the oldest go.
+    inbox_size: int = field(metadata={"min": 8, "max": 100000})
+    # zenoh user/password authentication: only holders of the team's credentials can link.
+    usrpwd: bool
+    # This node's user name; empty: the robot's name.
+    user: str
+    # "user:password" lines: this node's own password and the accepted users (a secret).
+    credentials_file: str
+    # "tls": encrypted links, the other side's certificate checked against `tls_root_ca`;
+    # "mtls": both sides present certificates (the certificate's CN is the robot's name).
+    tls: Tls
+    tls_root_ca: str
+    tls_certificate: str
+    tls_private_key: str
+    # With mtls: zenoh's access control on every node lets the robot named by a certificate
+    # write only below csf/<team>/<that robot>/ (the sender is bound to its identity).
+    acl: bool
+    # Certificate names (mtls) allowed to read the team's key space but write nothing
+    # (inspection tools such as the zenoh CLI or `csfd team watch`).
+    readers: tuple[str, ...]

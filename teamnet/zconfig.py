@@ -1,0 +1,207 @@
+"""From a `[teamnet]` section to a zenoh session configuration (peer, client or router).
+
+Security, as configured in etc/:
+
+* `usrpwd`: zenoh's user/password authentication. Only a holder of a line of the team's
+  credentials file can open a link, so outsiders can neither publish nor read. It proves the
+  connecting side to the listening side only (the listener never proves itself, verified with
+  zenoh 1.10: a connecting node's access control saw no user name on the link), and every
+  robot holds the whole dictionary, so it authenticates *membership*, not *which* robot.
+* `tls`/`mtls`: encrypted links checked against the team's private CA; with mutual TLS both
+  sides present a certificate whose common name (CN) is the robot's name, on both ends of
+  every link (verified both ways).
+* `acl` (needs mtls): zenoh's access control on every node allows the robot named by a
+  certificate to write (put, liveliness token, queryable, reply) only below
+  `csf/<team>/<robot>/`, and everyone of the team (and the configured readers) to read.
+  Combined with the node's check that a payload's `src` equals the key's robot, a message is
+  accepted only from the robot whose private key made the link: the sender is *bound to the
+  authenticated identity*. We chose this over per-message signatures because it costs no
+  bytes per message (an Ed25519 signature alone is 64 bytes of a 300-byte budget), no CPU
+  per message in Python, and reuses the key material the links need anyway; forged traffic
+  is dropped inside zenoh before it reaches Python. Peers do not relay for each other, so
+  every sample arrives over its origin's own link. Through a router, the router enforces
+  the same rules on its clients' links.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any, Final, Literal
+
+import zenoh
+
+from teamnet.config import TeamnetConfig
+from teamnet.errors import TeamnetError
+from teamnet.keys import ROOT, check_name, robot_prefix
+
+ZenohMode = Literal["peer", "client", "router"]
+
+_KEEP_ALIVES_PER_LEASE: Final = 4  # zenoh's default ratio; a lost keep-alive is not a loss
+# Reconnect quickly after a teammate restarts (default: 1 s doubling to 4 s).
+_RETRY: Final = {"period_init_ms": 200, "period_max_ms": 1000, "period_increase_factor": 2}
+_WRITE: Final = ["put", "delete", "liveliness_token", "declare_queryable", "reply"]
+_READ: Final = ["declare_subscriber", "query", "declare_liveliness_subscriber", "liveliness_query"]
+_ALL: Final = _WRITE + _READ
+
+
+class SecurityConfigError(TeamnetError):
+    """The security settings cannot work together (named in the message)."""
+
+
+def read_credentials(path: Path) -> dict[str, str]:
+    """The `user:password` lines of a credentials file."""
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as e:
+        raise SecurityConfigError(f"{path}: cannot read the credentials file ({e})") from None
+    users: dict[str, str] = {}
+    for n, line in enumerate(text.splitlines(), 1):
+        line = line.strip()
+        if not line or line.startswith("#"):
+            continue
+        user, sep, password = line.partition(":")
+        if not sep or not user or not password:
+            raise SecurityConfigError(f"{path}:{n}: expected `user:password`")
+        users[user] = password
+    return users
+
+
+def _resolve(base_dir: Path, name: str) -> str:
+    p = Path(name)
+    return str(p if p.is_absolute() else base_dir / p)
+
+
+ROUTER_NAME: Final = "router"  # the CN (and user) of a `csfd router`
+
+
+def acl_rules(
+    team: str, writers: Sequence[str], readers: Sequence[str], relays: Sequence[str] = ()
+) -> dict[str, Any]:
+    """zenoh access control: each writer writes only below its own prefix; all may read;
+    a relay (the router a client node connects to, which checks its own clients) may
+    forward anything of the team."""
+    rules: list[dict[str, Any]] = [
+        {
+            "id": "egress",
+            "messages": _ALL,
+            "flows": ["egress"],
+            "permission": "allow",
+            "key_exprs": ["**"],
+        },
+        {
+            "id": "read",
+            "messages": _READ,
+            "flows": ["ingress"],
+            "permission": "allow",
+            "key_exprs": [f"{ROOT}/{check_name(team, 'team')}/**"],
+        },
+    ]
+    subjects: list[dict[str, Any]] = [{"id": "anyone"}]
+    policies: list[dict[str, Any]] = [{"rules": ["egress"], "subjects": ["anyone"]}]
+    for name in writers:
+        rules.append(
+            {
+                "id": f"write-{name}",
+                "messages": _WRITE,
+                "flows": ["ingress"],
+                "permission": "allow",
+                "key_exprs": [robot_prefix(team, name)],
+            }
+        )
+        subjects.append({"id": f"robot-{name}", "cert_common_names": [name]})
+        policies.append({"rules": [f"write-{name}", "read"], "subjects": [f"robot-{name}"]})
+    if relays:
+        rules.append(
+            {
+                "id": "relay",
+                "messages": _WRITE,
+                "flows": ["ingress"],
+                "permission": "allow",
+                "key_exprs": [f"{ROOT}/{team}/**"],
+            }
+        )
+        subjects.append({"id": "relays", "cert_common_names": list(relays)})
+        policies.append({"rules": ["relay", "read"], "subjects": ["relays"]})
+    if readers:
+        subjects.append({"id": "readers", "cert_common_names": list(readers)})
+        policies.append({"rules": ["read"], "subjects": ["readers"]})
+    return {
+        "enabled": True,
+        "default_permission": "deny",
+        "rules": rules,
+        "subjects": subjects,
+        "policies": policies,
+    }
+
+
+def zenoh_config(
+    cfg: TeamnetConfig,
+    *,
+    team: str,
+    user: str,
+    roster: Sequence[str],
+    base_dir: Path,
+    mode: ZenohMode | None = None,
+) -> zenoh.Config:
+    """The zenoh configuration of one node of the team.
+
+    `user` names this node (robot name, "router", or a reader); `roster` lists the robots
+    allowed to write; `base_dir` anchors the relative file names of the section.
+    """
+    mode = mode or cfg.mode
+    secure = ("tls/", "quic/")
+    if cfg.tls != "off":
+        for ep in (*cfg.listen, *cfg.connect):
+            if not ep.startswith(secure):
+                raise SecurityConfigError(
+                    f"teamnet.tls = {cfg.tls!r} but endpoint {ep!r} is not tls/ or quic/"
+                )
+    if cfg.acl and cfg.tls != "mtls":
+        raise SecurityConfigError(
+            "teamnet.acl needs teamnet.tls = 'mtls': only certificates name the robot on "
+            "both ends of a link (user/password proves the connecting side only)"
+        )
+    c = zenoh.Config()
+
+    def put(key: str, value: Any) -> None:
+        c.insert_json5(key, json.dumps(value))
+
+    put("mode", mode)
+    put("listen/endpoints", list(cfg.listen))
+    put("connect/endpoints", list(cfg.connect))
+    if mode != "client":
+        put("connect/retry", _RETRY)
+    put("scouting/multicast/enabled", cfg.multicast_scouting)
+    put("scouting/multicast/interface", cfg.multicast_interface)
+    put("transport/link/tx/lease", int(round(cfg.lease_s * 1000)))
+    put("transport/link/tx/keep_alive", _KEEP_ALIVES_PER_LEASE)
+    put("metadata", {"team": team, "name": user})
+    if cfg.usrpwd:
+        cred_path = Path(_resolve(base_dir, cfg.credentials_file))
+        users = read_credentials(cred_path)
+        me = cfg.user or user
+        if me not in users:
+            raise SecurityConfigError(f"{cred_path}: no line for user {me!r}")
+        put(
+            "transport/auth/usrpwd",
+            {"user": me, "password": users[me], "dictionary_file": str(cred_path)},
+        )
+    if cfg.tls != "off":
+        tls: dict[str, Any] = {"root_ca_certificate": _resolve(base_dir, cfg.tls_root_ca)}
+        if cfg.tls_certificate:
+            crt = _resolve(base_dir, cfg.tls_certificate)
+            key = _resolve(base_dir, cfg.tls_private_key)
+            tls.update(
+                listen_certificate=crt,
+                listen_private_key=key,
+                connect_certificate=crt,
+                connect_private_key=key,
+            )
+        tls["enable_mtls"] = cfg.tls == "mtls"
+        put("transport/link/tls", tls)
+    if cfg.acl:
+        relays = (ROUTER_NAME,) if mode == "client" else ()
+        put("access_control", acl_rules(team, roster, cfg.readers, relays))
+    return c

@@ -1,0 +1,313 @@
+"""The wire format: golden vectors, round trips, and every kind of bad input rejected."""
+
+from __future__ import annotations
+
+import math
+
+import msgpack
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from csfd.model.geometry import Point, Pose2D
+from csfd.model.world import BallEstimate, Observation, ObstacleEstimate, PoseEstimate
+from teamnet import keys
+from teamnet.errors import DropReason, InvalidName, MessageError
+from teamnet.messages import (
+    MAX_OBSTACLES,
+    Header,
+    ObsMessage,
+    StatusMessage,
+    Utilities,
+    UtilMessage,
+    decode,
+    encode,
+    to_jsonable,
+)
+
+# Our own format, so the vectors pin it: a change here is a wire-format change (bump `v`).
+# All values are exact in float32, so the decoded message equals the original.
+T = 100.0
+OBS = Observation(
+    "alpha",
+    PoseEstimate(Pose2D(-1.5, 0.25, 0.5), 0.0625, 0.03125, T - 0.01),
+    BallEstimate(Point(1.0, -0.5), 0.5, -0.25, 0.125, T - 0.03),
+    (ObstacleEstimate(Point(2.0, 1.0), 0.25, 0.125, T - 0.02, "bravo"),),
+    T,
+)
+OBS_HEX = (
+    "88a17601a16ba36f6273a3737263a5616c706861a373657107a4745f6d73ce000186a0a4706f736586a378"
+    "5f6dcabfc00000a3795f6dca3e800000a674685f726164ca3f000000a57378795f6dca3d800000a7737468"
+    "5f726164ca3d000000a66167655f6d730aa462616c6c86a3785f6dca3f800000a3795f6dcabf000000a676"
+    "785f6d5f73ca3f000000a676795f6d5f73cabe800000a3735f6dca3e000000a66167655f6d731ea46f6273"
+    "7486a3785f6d91ca40000000a3795f6d91ca3f800000a3725f6d91ca3e800000a3735f6d91ca3e000000a6"
+    "6167655f6d739114a46d61746591a5627261766f"
+)
+UTIL = Utilities({"active": -2.5, "strategic": -4.0, "support": -3.0}, "support", "active")
+UTIL_HEX = (
+    "88a17601a16ba47574696ca3737263a5616c706861a373657108a4745f6d73ce000186a0a17583a6616374"
+    "697665cac0200000a9737472617465676963cac0800000a7737570706f7274cac0400000a468656c64a773"
+    "7570706f7274a477616e74a6616374697665"
+)
+
+
+def test_golden_obs_vector() -> None:
+    data = encode(ObsMessage(Header("alpha", 7, T), OBS))
+    assert data.hex() == OBS_HEX
+    msg = decode(bytes.fromhex(OBS_HEX))
+    assert isinstance(msg, ObsMessage)
+    assert msg.header == Header("alpha", 7, T)
+    assert msg.observation.pose.pose == OBS.pose.pose
+    assert msg.observation.ball is not None
+    assert OBS.ball is not None
+    assert msg.observation.ball.position == OBS.ball.position
+    assert msg.observation.obstacles[0].teammate == "bravo"
+    # Stamps travel as whole-millisecond ages relative to t.
+    assert msg.observation.pose.stamp_s == pytest.approx(T - 0.01, abs=1e-9)
+    assert msg.observation.ball.stamp_s == pytest.approx(T - 0.03, abs=1e-9)
+
+
+def test_golden_util_vector() -> None:
+    data = encode(UtilMessage(Header("alpha", 8, T), UTIL))
+    assert data.hex() == UTIL_HEX
+    msg = decode(data)
+    assert isinstance(msg, UtilMessage)
+    assert msg.util == UTIL
+
+
+def test_typical_observation_fits_the_300_byte_budget() -> None:
+    t = 86_400.0 * 30  # a month of uptime, a long sequence: the widest integers
+    obst = tuple(
+        ObstacleEstimate(Point(1.234 + i, -2.345), 0.25, 0.1, t - 0.2, None) for i in range(3)
+    )
+    obs = Observation(
+        "charlie",
+        PoseEstimate(Pose2D(-2.13, 1.234, 0.77), 0.05, 0.02, t - 0.2),
+        BallEstimate(Point(1.5, -0.3), 0.4, -0.2, 0.03, t - 0.2),
+        obst,
+        t,
+    )
+    data = encode(ObsMessage(Header("charlie", 2**31, t), obs))
+    assert len(data) <= 300
+
+
+def test_status_round_trip_and_json_view() -> None:
+    status = {"state": "playing", "loop": {"overruns": 0, "period_s": 0.1}, "roles": ["a"]}
+    data = encode(StatusMessage(Header("bravo", 1, 5.0), status))
+    msg = decode(data)
+    assert isinstance(msg, StatusMessage)
+    assert msg.status == status
+    assert to_jsonable(data)["st"] == status
+
+
+def _raw(**changes: object) -> bytes:
+    m = msgpack.unpackb(bytes.fromhex(UTIL_HEX))
+    for k, v in changes.items():
+        if v is _DELETE:
+            del m[k]
+        else:
+            m[k] = v
+    return msgpack.packb(m)
+
+
+_DELETE = object()
+
+
+@pytest.mark.parametrize(
+    ("data", "reason"),
+    [
+        (b"", DropReason.NOT_MSGPACK),
+        (b"\xc1", DropReason.NOT_MSGPACK),  # never-used msgpack byte
+        (bytes.fromhex(UTIL_HEX)[:-3], DropReason.NOT_MSGPACK),  # truncated
+        (bytes.fromhex(UTIL_HEX) + b"\x00garbage", DropReason.NOT_MSGPACK),  # trailing bytes
+        (msgpack.packb([1, 2, 3]), DropReason.NOT_A_MAP),
+        (_raw(v=2), DropReason.VERSION),
+        (_raw(v=True), DropReason.VERSION),
+        (_raw(v=_DELETE), DropReason.MISSING),
+        (_raw(k="cmd"), DropReason.UNKNOWN_KIND),
+        (_raw(src=_DELETE), DropReason.MISSING),
+        (_raw(src=7), DropReason.BAD_TYPE),
+        (_raw(src="al/pha"), DropReason.BAD_VALUE),
+        (_raw(src="**"), DropReason.BAD_VALUE),
+        (_raw(seq=-1), DropReason.BAD_VALUE),
+        (_raw(seq=2**32), DropReason.BAD_VALUE),
+        (_raw(seq=1.0), DropReason.BAD_TYPE),
+        (_raw(t_ms="now"), DropReason.BAD_TYPE),
+        (_raw(u={"active": "high"}), DropReason.BAD_TYPE),
+        (_raw(u={"active": float("nan")}), DropReason.BAD_VALUE),
+        (_raw(u={"active": float("inf")}), DropReason.BAD_VALUE),
+        (_raw(u={"attacker": 1.0}), DropReason.BAD_VALUE),
+        (_raw(u=[1.0]), DropReason.BAD_TYPE),
+        (_raw(held="keeper"), DropReason.BAD_VALUE),
+        (_raw(want=3), DropReason.BAD_TYPE),
+        (_raw(want=_DELETE), DropReason.MISSING),
+    ],
+)
+def test_bad_messages_are_rejected_with_their_reason(data: bytes, reason: DropReason) -> None:
+    with pytest.raises(MessageError) as e:
+        decode(data)
+    assert e.value.reason is reason
+
+
+def _obs_raw(path: tuple[str, ...], value: object) -> bytes:
+    m = msgpack.unpackb(bytes.fromhex(OBS_HEX))
+    inner = m
+    for k in path[:-1]:
+        inner = inner[k]
+    if value is _DELETE:
+        del inner[path[-1]]
+    else:
+        inner[path[-1]] = value
+    return msgpack.packb(m)
+
+
+@pytest.mark.parametrize(
+    ("path", "value", "reason"),
+    [
+        (("pose",), _DELETE, DropReason.MISSING),
+        (("pose",), None, DropReason.BAD_TYPE),
+        (("pose", "x_m"), 1e9, DropReason.BAD_VALUE),
+        (("pose", "x_m"), True, DropReason.BAD_TYPE),
+        (("pose", "sxy_m"), -0.1, DropReason.BAD_VALUE),
+        (("pose", "age_ms"), -5, DropReason.BAD_VALUE),
+        (("pose", "age_ms"), 0.5, DropReason.BAD_TYPE),
+        (("ball", "vx_m_s"), 1e3, DropReason.BAD_VALUE),
+        (("ball", "s_m"), _DELETE, DropReason.MISSING),
+        (("obst", "x_m"), [1.0, 2.0], DropReason.BAD_VALUE),  # columns of unequal length
+        (("obst", "mate"), "bravo", DropReason.BAD_TYPE),
+        (("obst", "mate"), ["Bravo!"], DropReason.BAD_VALUE),
+    ],
+)
+def test_bad_observation_fields(path: tuple[str, ...], value: object, reason: DropReason) -> None:
+    with pytest.raises(MessageError) as e:
+        decode(_obs_raw(path, value))
+    assert e.value.reason is reason
+
+
+def test_oversized_is_rejected_before_parsing() -> None:
+    data = bytes.fromhex(OBS_HEX)
+    with pytest.raises(MessageError) as e:
+        decode(data, max_bytes=len(data) - 1)
+    assert e.value.reason is DropReason.OVERSIZED
+    assert decode(data, max_bytes=len(data)).kind == "obs"
+
+
+def test_too_many_obstacles_cannot_be_sent_or_received() -> None:
+    many = tuple(ObstacleEstimate(Point(0.0, 0.0), 0.2, 0.1, T) for _ in range(MAX_OBSTACLES + 1))
+    obs = Observation("alpha", OBS.pose, None, many, T)
+    with pytest.raises(MessageError):
+        encode(ObsMessage(Header("alpha", 0, T), obs))
+    n = MAX_OBSTACLES + 1
+    m = msgpack.unpackb(bytes.fromhex(OBS_HEX))
+    m["obst"] = {k: [v[0]] * n for k, v in m["obst"].items()}
+    with pytest.raises(MessageError) as e:
+        decode(msgpack.packb(m))
+    assert e.value.reason is DropReason.BAD_VALUE
+
+
+def test_values_that_cannot_go_on_the_wire() -> None:
+    bad_pose = PoseEstimate(Pose2D(math.nan, 0.0, 0.0), 0.1, 0.1, T)
+    with pytest.raises(MessageError):
+        encode(ObsMessage(Header("alpha", 0, T), Observation("alpha", bad_pose, None, (), T)))
+    with pytest.raises(MessageError):  # an observation of another robot under our name
+        encode(ObsMessage(Header("bravo", 0, T), OBS))
+    with pytest.raises(MessageError):
+        encode(UtilMessage(Header("alpha", 0, T), Utilities({"striker": 1.0}, None, None)))
+    with pytest.raises(MessageError):
+        encode(StatusMessage(Header("alpha", 0, T), {"x": object()}))
+    with pytest.raises(InvalidName):
+        encode(UtilMessage(Header("Alpha", 0, T), UTIL))
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.binary(max_size=400))
+def test_random_bytes_never_raise_anything_else(data: bytes) -> None:
+    try:
+        decode(data)
+    except MessageError:
+        pass
+
+
+_json = st.recursive(
+    st.none() | st.booleans() | st.integers(-(2**63), 2**63 - 1) | st.text(max_size=8),
+    lambda inner: st.lists(inner, max_size=3) | st.dictionaries(st.text(max_size=5), inner),
+    max_leaves=10,
+)
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.dictionaries(st.text(max_size=5), _json, max_size=4))
+def test_any_json_like_status_round_trips(status: dict[str, object]) -> None:
+    msg = decode(encode(StatusMessage(Header("goalie", 3, 1.0), status)))
+    assert isinstance(msg, StatusMessage)
+    assert msg.status == status
+
+
+_coord = st.floats(-50, 50, allow_nan=False, width=32)
+_sigma = st.floats(0, 5, allow_nan=False, width=32)
+_age = st.integers(0, 5000).map(lambda ms: ms / 1000.0)
+
+
+@st.composite
+def _observations(draw: st.DrawFn) -> Observation:
+    t = draw(st.integers(10_000, 10**9)) / 1000.0
+    pose = PoseEstimate(
+        Pose2D(draw(_coord), draw(_coord), draw(st.floats(-3.0, 3.0, width=32))),
+        draw(_sigma),
+        draw(_sigma),
+        t - draw(_age),
+    )
+    ball = draw(
+        st.none()
+        | st.builds(
+            lambda x, y, vx, vy, s, a: BallEstimate(Point(x, y), vx, vy, s, t - a),
+            _coord,
+            _coord,
+            _sigma,
+            _sigma,
+            _sigma,
+            _age,
+        )
+    )
+    obst = draw(
+        st.lists(
+            st.builds(
+                lambda x, y, r, s, a, mate: ObstacleEstimate(Point(x, y), r, s, t - a, mate),
+                _coord,
+                _coord,
+                _sigma,
+                _sigma,
+                _age,
+                st.none() | st.sampled_from(["alpha", "bravo"]),
+            ),
+            max_size=MAX_OBSTACLES,
+        )
+    )
+    return Observation("charlie", pose, ball, tuple(obst), t)
+
+
+@settings(max_examples=200, deadline=None)
+@given(_observations(), st.integers(0, 2**32 - 1))
+def test_observations_round_trip(obs: Observation, seq: int) -> None:
+    data = encode(ObsMessage(Header("charlie", seq, obs.stamp_s), obs))
+    msg = decode(data)
+    assert isinstance(msg, ObsMessage)
+    got = msg.observation
+    assert msg.header.seq == seq
+    assert got.pose.pose == obs.pose.pose  # float32 values survive exactly
+    assert got.pose.stamp_s == pytest.approx(obs.pose.stamp_s, abs=1e-6)
+    assert (got.ball is None) == (obs.ball is None)
+    assert [o.position for o in got.obstacles] == [o.position for o in obs.obstacles]
+    assert [o.teammate for o in got.obstacles] == [o.teammate for o in obs.obstacles]
+    # Encoding what we decoded gives the same bytes: nothing drifts through a relay.
+    assert encode(ObsMessage(msg.header, got)) == data
+
+
+def test_keys() -> None:
+    assert keys.topic_key("csf", "alpha", "obs") == "csf/csf/alpha/obs"
+    assert keys.alive_key("csf", "alpha") == "csf/csf/alpha/alive"
+    assert keys.parse_key("csf/csf/alpha/util") == keys.ParsedKey("csf", "alpha", "util")
+    for bad in ("csf/csf/alpha", "csf/csf/alpha/cmd", "x/csf/alpha/obs", "csf/c*/alpha/obs"):
+        assert keys.parse_key(bad) is None
+    with pytest.raises(InvalidName):
+        keys.topic_key("csf", "a/b", "obs")
