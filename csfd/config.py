@@ -23,6 +23,7 @@ from typing import Any, Literal
 from csfd.coordination.params import CoordinationConfig
 from csfd.errors import ConfigError
 from csfd.model.field import FieldGeometry
+from planners.params import PlannerConfig
 from drivers.lms200.config import LaserConfig
 
 DEFAULT_CONFIG_DIR = Path(__file__).resolve().parent.parent / "etc"
@@ -96,6 +97,7 @@ class Config:
     robot: RobotConfig
     laser: LaserConfig
     coordination: CoordinationConfig
+    planner: PlannerConfig
 
 
 # ---------------------------------------------------------------------------------------------
