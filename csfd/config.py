@@ -24,6 +24,7 @@ from csfd.coordination.params import CoordinationConfig
 from csfd.errors import ConfigError
 from csfd.model.field import FieldGeometry
 from planners.params import PlannerConfig
+from teamnet.config import TeamnetConfig
 from drivers.lms200.config import LaserConfig
 
 DEFAULT_CONFIG_DIR = Path(__file__).resolve().parent.parent / "etc"
@@ -98,6 +99,7 @@ class Config:
     laser: LaserConfig
     coordination: CoordinationConfig
     planner: PlannerConfig
+    teamnet: TeamnetConfig
 
 
 # ---------------------------------------------------------------------------------------------
