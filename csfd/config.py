@@ -23,6 +23,7 @@ from typing import Any, Literal
 from csfd.coordination.params import CoordinationConfig
 from csfd.errors import ConfigError
 from csfd.model.field import FieldGeometry
+from csfd.vision.config import VisionConfig
 from planners.params import PlannerConfig
 from teamnet.config import TeamnetConfig
 from drivers.lms200.config import LaserConfig
@@ -100,6 +101,7 @@ class Config:
     coordination: CoordinationConfig
     planner: PlannerConfig
     teamnet: TeamnetConfig
+    vision: VisionConfig
 
 
 # ---------------------------------------------------------------------------------------------

@@ -1,0 +1,207 @@
+"""CMVision-style colour segmentation of YUV images (shared/reference/vision.md section 1).
+
+Each colour class is an axis-aligned box in YUV with inclusive bounds. Classification is
+CMVision's: three 256-entry lookup tables of class bitmasks, one per channel, and a pixel's
+mask is Ylut[y] & Ulut[u] & Vlut[v] (two ANDs per pixel). With up to 8 classes the masks are
+bytes and OpenCV does the three lookups in one `cv2.LUT` pass; up to 32 classes use numpy
+uint32 tables. A pixel in several boxes belongs to the class of the lowest bit (CMVision's
+rule). Regions are 4-connected components (`cv2.connectedComponentsWithStats`) of each class,
+with area, bounding box and centroid, filtered by the class's minimum area and sorted by area,
+largest first.
+
+Images are (H, W, 3) uint8 arrays with channels Y, U (Cb), V (Cr), chroma already shared by
+horizontal pixel pairs when the source was 4:2:2.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+import numpy.typing as npt
+
+from csfd.vision.config import ColourClass
+
+U8Image = npt.NDArray[np.uint8]
+
+MAX_CLASSES = 32
+# More regions of one class than this in one frame is noise; keep the largest.
+MAX_REGIONS_PER_CLASS = 64
+
+
+@dataclass(frozen=True, slots=True)
+class Region:
+    """A connected region of one colour. Pixel indices: a pixel's centre is at an integer.
+    The box is inclusive on both ends (CMVision's x2 is exclusive: x2 = x_max + 1)."""
+
+    colour: str
+    area_px: int
+    x_min: int
+    y_min: int
+    x_max: int
+    y_max: int
+    cx_px: float
+    cy_px: float
+
+
+@dataclass(frozen=True, slots=True)
+class Segmentation:
+    """All regions of one frame, one list per class (largest first)."""
+
+    width_px: int
+    height_px: int
+    regions: Mapping[str, tuple[Region, ...]]
+
+    def largest(self, colour: str) -> Region | None:
+        found = self.regions.get(colour, ())
+        return found[0] if found else None
+
+
+class ColourTable:
+    """The lookup tables for a set of classes, in bit order (class k is bit k)."""
+
+    def __init__(self, classes: Mapping[str, ColourClass]) -> None:
+        if not classes:
+            raise ValueError("at least one colour class is needed")
+        if len(classes) > MAX_CLASSES:
+            raise ValueError(f"at most {MAX_CLASSES} colour classes, got {len(classes)}")
+        self.names: tuple[str, ...] = tuple(classes)
+        self.classes = dict(classes)
+        dtype = np.uint8 if len(classes) <= 8 else np.uint32
+        self.ylut = np.zeros(256, dtype=dtype)
+        self.ulut = np.zeros(256, dtype=dtype)
+        self.vlut = np.zeros(256, dtype=dtype)
+        for bit, c in enumerate(classes.values()):
+            b = dtype(1 << bit)
+            self.ylut[c.y_min : c.y_max + 1] |= b
+            self.ulut[c.u_min : c.u_max + 1] |= b
+            self.vlut[c.v_min : c.v_max + 1] |= b
+        self._small = dtype == np.uint8
+        if self._small:
+            self._lut3 = np.stack([self.ylut, self.ulut, self.vlut], axis=1).reshape(256, 1, 3)
+            # mask -> its lowest set bit (CMVision's region colour for overlapping boxes)
+            m = np.arange(256, dtype=np.int32)
+            self._lowbit = (m & -m).astype(np.uint8)
+
+    def classify(self, yuv: U8Image) -> npt.NDArray[np.uint8] | npt.NDArray[np.uint32]:
+        """The class bitmask of every pixel."""
+        _check_image(yuv)
+        if self._small:
+            m3 = cv2.LUT(yuv, self._lut3)
+            return np.asarray(cv2.bitwise_and(cv2.bitwise_and(m3[..., 0], m3[..., 1]), m3[..., 2]))
+        y, u, v = yuv[..., 0], yuv[..., 1], yuv[..., 2]
+        return np.asarray(self.ylut[y] & self.ulut[u] & self.vlut[v])
+
+    def class_ids(self, yuv: U8Image) -> npt.NDArray[np.int16]:
+        """Per pixel the index of its class (lowest bit), or -1 for none."""
+        mask = self.classify(yuv).astype(np.uint32)
+        low = mask & (~mask + np.uint32(1))
+        ids = np.full(mask.shape, -1, dtype=np.int16)
+        nz = low != 0
+        ids[nz] = np.log2(low[nz]).astype(np.int16)
+        return ids
+
+    def segment(self, yuv: U8Image) -> Segmentation:
+        """Classify, find the connected regions of each class, filter and sort them."""
+        mask = self.classify(yuv)
+        if self._small:
+            low = cv2.LUT(mask, self._lowbit)
+            present = np.bincount(low.ravel(), minlength=256)
+        else:
+            m32 = mask.astype(np.uint32)
+            low = m32 & (~m32 + np.uint32(1))
+            present = None
+        out: dict[str, tuple[Region, ...]] = {}
+        for bit, name in enumerate(self.names):
+            value = 1 << bit
+            if present is not None and present[value] == 0:
+                out[name] = ()
+                continue
+            if self._small:
+                binary = cv2.compare(low, value, cv2.CMP_EQ)
+            else:
+                binary = (low == value).astype(np.uint8)
+            out[name] = _regions(binary, name, self.classes[name].min_area_px)
+        return Segmentation(int(yuv.shape[1]), int(yuv.shape[0]), out)
+
+
+def _check_image(yuv: U8Image) -> None:
+    if yuv.dtype != np.uint8 or yuv.ndim != 3 or yuv.shape[2] != 3:
+        raise ValueError(f"expected an (H, W, 3) uint8 YUV image, got {yuv.dtype} {yuv.shape}")
+
+
+def _regions(binary: U8Image, name: str, min_area: int) -> tuple[Region, ...]:
+    n, _, stats, centroids = cv2.connectedComponentsWithStats(
+        binary, connectivity=4, ltype=cv2.CV_32S
+    )
+    if n <= 1:
+        return ()
+    areas = stats[1:, cv2.CC_STAT_AREA]
+    keep = np.nonzero(areas >= min_area)[0] + 1
+    if len(keep) == 0:
+        return ()
+    # stable sort by descending area, like CMVision's radix sort
+    keep = keep[np.argsort(-stats[keep, cv2.CC_STAT_AREA], kind="stable")][:MAX_REGIONS_PER_CLASS]
+    out = []
+    for i in keep:
+        x, y, w, h, a = (int(v) for v in stats[i])
+        out.append(
+            Region(
+                name, a, x, y, x + w - 1, y + h - 1, float(centroids[i, 0]), float(centroids[i, 1])
+            )
+        )
+    return tuple(out)
+
+
+def baseline_segment(
+    yuv: U8Image, classes: Mapping[str, ColourClass]
+) -> dict[str, list[tuple[int, float, float]]]:
+    """The plain OpenCV way the benchmark compares against: `cv2.inRange` and
+    `connectedComponentsWithStats` per class; (area, cx, cy) of regions above the minimum."""
+    out: dict[str, list[tuple[int, float, float]]] = {}
+    for name, c in classes.items():
+        binary = cv2.inRange(yuv, (c.y_min, c.u_min, c.v_min), (c.y_max, c.u_max, c.v_max))
+        n, _, stats, cents = cv2.connectedComponentsWithStats(binary, connectivity=4)
+        out[name] = [
+            (int(stats[i, 4]), float(cents[i, 0]), float(cents[i, 1]))
+            for i in range(1, n)
+            if stats[i, 4] >= c.min_area_px
+        ]
+    return out
+
+
+def learn_class(
+    images: Sequence[U8Image],
+    masks: Sequence[npt.NDArray[np.bool_]],
+    *,
+    display_rgb: tuple[int, int, int],
+    min_area_px: int,
+    coverage: float = 0.99,
+    margin: int = 4,
+) -> ColourClass:
+    """Thresholds from example images with marked regions: the box holding the central
+    `coverage` share of the marked pixels on each channel, widened by `margin`."""
+    if len(images) != len(masks) or not images:
+        raise ValueError("give one mask per image, at least one")
+    pixels = []
+    for img, m in zip(images, masks, strict=True):
+        _check_image(img)
+        if m.shape != img.shape[:2]:
+            raise ValueError("each mask must have its image's height and width")
+        pixels.append(img[m])
+    px = np.concatenate(pixels)
+    if len(px) == 0:
+        raise ValueError("the masks mark no pixels")
+    tail = (1.0 - coverage) / 2.0 * 100.0
+    lo = np.percentile(px, tail, axis=0)
+    hi = np.percentile(px, 100.0 - tail, axis=0)
+    b = [int(np.clip(np.floor(v), 0, 255)) for v in lo - margin] + [
+        int(np.clip(np.ceil(v), 0, 255)) for v in hi + margin
+    ]
+    return ColourClass(b[0], b[3], b[1], b[4], b[2], b[5], display_rgb, min_area_px)
+
+
+def bgr_palette(classes: Mapping[str, ColourClass]) -> dict[str, tuple[int, int, int]]:
+    return {n: (c.display_rgb[2], c.display_rgb[1], c.display_rgb[0]) for n, c in classes.items()}

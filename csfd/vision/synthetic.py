@@ -1,0 +1,289 @@
+"""The synthetic camera: what a calibrated camera on a robot sees of the ground-truth World.
+
+Per-pixel ray casting through the camera's Tsai model (exact, distortion included; no cubic
+solve, because Tsai's distortion maps distorted to undistorted), with k x k supersampling for
+realistic partial-coverage edge pixels (shared/reference/vision.md section 6.1). The scene:
+green carpet with white lines, white walls, the yellow and blue goals as coloured boxes, the
+orange ball as a shaded sphere with a contact shadow, and the robots as black cylinders. The
+sensor: BT.601 studio YUV, chroma shared by pixel pairs (4:2:2), Gaussian noise, 8 bits.
+
+The robot frame is the world frame of the camera model (metres; x forward, y left, z up,
+origin on the floor under the robot's centre), so a calibration of the real camera against a
+target laid out around the robot is used unchanged here.
+"""
+
+from __future__ import annotations
+
+import math
+import numpy as np
+import numpy.typing as npt
+
+from csfd.model.geometry import Pose2D
+from csfd.sim.world import HitKind, World
+from csfd.vision.config import CameraMount
+from csfd.vision.tsai import CameraConstants, TsaiCamera, rpy_angles
+from drivers.camera.colour import quantize, rgb_float_to_yuv, subsample_422
+from drivers.camera.source import Frame
+
+FloatArray = npt.NDArray[np.float64]
+
+# Reflectances (R, G, B in 0..1) of the scene, from the reference's table of 2001 colours.
+CARPET_RGB = (50 / 255, 120 / 255, 60 / 255)
+LINE_RGB = (225 / 255, 225 / 255, 225 / 255)
+WALL_RGB = LINE_RGB
+YELLOW_RGB = (225 / 255, 200 / 255, 40 / 255)
+BLUE_RGB = (40 / 255, 70 / 255, 160 / 255)
+BALL_RGB = (230 / 255, 110 / 255, 30 / 255)
+ROBOT_RGB = (30 / 255, 30 / 255, 35 / 255)
+BACKGROUND_RGB = (0.45, 0.45, 0.45)  # the hall above the walls: grey, in no colour class
+BALL_AMBIENT = 0.75  # ball shading: ambient + diffuse from overhead lights
+BALL_DIFFUSE = 0.3
+SHADOW_FACTOR = 0.7  # floor darkening under the ball
+
+
+def mount_camera(m: CameraMount, *, sx: float = 1.0, dcx_px: float = 0.0) -> TsaiCamera:
+    """The Tsai model of a camera mounted as `m` (world = robot frame, metres)."""
+    k = CameraConstants(m.width_px, m.width_px, m.pixel_mm, m.pixel_mm, m.pixel_mm, m.pixel_mm)
+    f = (m.width_px / 2.0) * m.pixel_mm / math.tan(m.hfov_rad / 2.0)
+    ct, st = math.cos(m.tilt_rad), math.sin(m.tilt_rad)
+    cp, sp = math.cos(m.pan_rad), math.sin(m.pan_rad)
+    z_c = np.array([ct * cp, ct * sp, -st])  # optical axis
+    x_c = np.array([sp, -cp, 0.0])  # image right
+    y_c = np.cross(z_c, x_c)  # image down
+    r = np.array([x_c, y_c, z_c])
+    t = -r @ np.array([m.x_m, m.y_m, m.height_m])
+    rx, ry, rz = rpy_angles(r)
+    return TsaiCamera(
+        k,
+        (m.width_px - 1) / 2.0 + dcx_px,
+        (m.height_px - 1) / 2.0,
+        sx,
+        f,
+        m.kappa1_per_mm2,
+        float(t[0]),
+        float(t[1]),
+        float(t[2]),
+        rx,
+        ry,
+        rz,
+    )
+
+
+class Renderer:
+    """Renders a World for one camera. Pixel rays are computed once; each frame moves them
+    with the robot's pose. `kappa2` is an extra distortion term the Tsai model lacks (to make
+    the truth imperfect for the accuracy evaluation)."""
+
+    def __init__(
+        self,
+        camera: TsaiCamera,
+        width_px: int,
+        height_px: int,
+        *,
+        robot_height_m: float,
+        supersample: int = 2,
+        kappa2_per_mm4: float = 0.0,
+        opponent_goal: str = "yellow",
+    ) -> None:
+        if opponent_goal not in ("yellow", "blue"):
+            raise ValueError("the opponent goal is yellow or blue")
+        self.opponent_goal = opponent_goal
+        self.camera = camera
+        self.robot_height_m = robot_height_m
+        self.k = supersample
+        w, h = width_px, height_px
+        self.width_px, self.height_px = w, h
+        offs = (np.arange(supersample) + 0.5) / supersample - 0.5
+        us = (np.arange(w)[:, None] + offs[None, :]).ravel()
+        vs = (np.arange(h)[:, None] + offs[None, :]).ravel()
+        uu, vv = np.meshgrid(us, vs)  # (h k, w k)
+        pix = np.stack([uu.ravel(), vv.ravel()], axis=1)
+        xd = camera.constants.dpx_mm * (pix[:, 0] - camera.cx_px) / camera.sx
+        yd = camera.constants.dpy_mm * (pix[:, 1] - camera.cy_px)
+        rho2 = xd * xd + yd * yd
+        fac = 1.0 + camera.kappa1_per_mm2 * rho2 + kappa2_per_mm4 * rho2 * rho2
+        d_cam = np.stack([xd * fac, yd * fac, np.full_like(xd, camera.f_mm)], axis=1)
+        d = d_cam @ camera.rotation
+        self._dirs = d / np.linalg.norm(d, axis=1, keepdims=True)  # robot frame
+        self._origin = camera.centre
+
+    def render(
+        self,
+        world: World,
+        pose: Pose2D,
+        *,
+        ignore: str | None = None,
+        rng: np.random.Generator | None = None,
+        noise_y: float = 0.0,
+        noise_uv: float = 0.0,
+    ) -> npt.NDArray[np.uint8]:
+        """The YUV image the camera sees with the robot at `pose` (`ignore`: its own body)."""
+        c, s = math.cos(pose.theta_rad), math.sin(pose.theta_rad)
+        rot = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+        d = self._dirs @ rot.T
+        o = rot @ self._origin + np.array([pose.x_m, pose.y_m, 0.0])
+        rgb = _shade(world, o, d, ignore, self.robot_height_m, self.opponent_goal == "yellow")
+        k, w, h = self.k, self.width_px, self.height_px
+        img = rgb.reshape(h, k, w, k, 3).mean(axis=(1, 3))
+        yuv = subsample_422(rgb_float_to_yuv(img))
+        if rng is not None and (noise_y > 0.0 or noise_uv > 0.0):
+            sigma = np.array([noise_y, noise_uv, noise_uv])
+            yuv = yuv + rng.normal(size=yuv.shape) * sigma
+        return quantize(yuv)
+
+
+def _shade(
+    world: World,
+    o: FloatArray,
+    d: FloatArray,
+    ignore: str | None,
+    robot_h: float,
+    opponent_yellow: bool,
+) -> FloatArray:
+    n = len(d)
+    best = np.full(n, np.inf)
+    rgb = np.empty((n, 3))
+    rgb[:] = BACKGROUND_RGB
+    g = world.geometry
+
+    # Floor.
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t_floor = np.where(d[:, 2] < -1e-9, -o[2] / d[:, 2], np.inf)
+    hit = np.isfinite(t_floor)
+    best[hit] = t_floor[hit]
+    px = o[0] + t_floor[hit] * d[hit, 0]
+    py = o[1] + t_floor[hit] * d[hit, 1]
+    floor = np.empty((len(px), 3))
+    floor[:] = CARPET_RGB
+    floor[_on_line(px, py, g)] = LINE_RGB
+    bx, by, br = world.ball.x_m, world.ball.y_m, g.ball_radius_m
+    shadow = (px - bx) ** 2 + (py - by) ** 2 < (0.8 * br) ** 2
+    floor[shadow] *= SHADOW_FACTOR
+    rgb[hit] = floor
+
+    # Walls and goal boxes: vertical rectangles from the floor.
+    for seg in world.segments:
+        height = g.goal_height_m if seg.kind != HitKind.WALL else g.wall_height_m
+        colour = WALL_RGB
+        if seg.kind == HitKind.OPPONENT_GOAL:
+            colour = YELLOW_RGB if opponent_yellow else BLUE_RGB
+        elif seg.kind == HitKind.OWN_GOAL:
+            colour = BLUE_RGB if opponent_yellow else YELLOW_RGB
+        ex, ey = seg.x1_m - seg.x0_m, seg.y1_m - seg.y0_m
+        wx, wy = seg.x0_m - o[0], seg.y0_m - o[1]
+        denom = d[:, 0] * ey - d[:, 1] * ex
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t = (wx * ey - wy * ex) / denom
+            u = (wx * d[:, 1] - wy * d[:, 0]) / denom
+        z = o[2] + t * d[:, 2]
+        ok = (np.abs(denom) > 1e-12) & (t > 0) & (u >= 0) & (u <= 1) & (z >= 0) & (z <= height)
+        ok &= t < best
+        best[ok] = t[ok]
+        rgb[ok] = colour
+
+    # Robots: vertical cylinders.
+    for body in world.robots():
+        if body.name == ignore:
+            continue
+        cx, cy, r = body.pose.x_m - o[0], body.pose.y_m - o[1], body.radius_m
+        a = d[:, 0] ** 2 + d[:, 1] ** 2
+        b = -2.0 * (d[:, 0] * cx + d[:, 1] * cy)
+        cc = cx * cx + cy * cy - r * r
+        disc = b * b - 4 * a * cc
+        with np.errstate(invalid="ignore", divide="ignore"):
+            t = (-b - np.sqrt(disc)) / (2 * a)
+        z = o[2] + t * d[:, 2]
+        ok = (disc >= 0) & (t > 0) & (z >= 0) & (z <= robot_h) & (t < best)
+        # seen from above: the robot's top cap
+        with np.errstate(invalid="ignore", divide="ignore"):
+            t_top = (robot_h - o[2]) / d[:, 2]
+        tx, ty = t_top * d[:, 0] - cx, t_top * d[:, 1] - cy
+        top = (t_top > 0) & (tx * tx + ty * ty <= r * r) & (t_top < best) & ~ok
+        for m, tt in ((ok, t), (top, t_top)):
+            best[m] = tt[m]
+            rgb[m] = ROBOT_RGB
+
+    # The ball: a sphere resting on the floor.
+    centre = np.array([bx, by, br]) - o
+    b = d @ centre
+    cc = float(centre @ centre) - br * br
+    disc = b * b - cc
+    with np.errstate(invalid="ignore"):
+        t = b - np.sqrt(disc)
+    ok = (disc >= 0) & (t > 0) & (t < best)
+    if np.any(ok):
+        p = t[ok, None] * d[ok] - centre
+        normal_z = p[:, 2] / br
+        light = BALL_AMBIENT + BALL_DIFFUSE * np.clip(normal_z, 0.0, 1.0)
+        rgb[ok] = np.array(BALL_RGB)[None, :] * light[:, None]
+        best[ok] = t[ok]
+    return rgb
+
+
+def _on_line(px: FloatArray, py: FloatArray, g: object) -> npt.NDArray[np.bool_]:
+    from csfd.model.field import FieldGeometry
+
+    assert isinstance(g, FieldGeometry)
+    hw_line = g.line_width_m / 2.0
+    hl, hwid = g.half_length_m, g.half_width_m
+    inside = (np.abs(px) <= hl) & (np.abs(py) <= hwid)
+    centre = np.abs(px) <= hw_line
+    circle = np.abs(np.hypot(px, py) - g.centre_circle_radius_m) <= hw_line
+    boundary = (np.abs(px) >= hl - g.line_width_m) | (np.abs(py) >= hwid - g.line_width_m)
+    pa_x = hl - g.penalty_area_depth_m
+    pa_y = g.penalty_area_width_m / 2.0
+    pa_front = (np.abs(np.abs(px) - pa_x) <= hw_line) & (np.abs(py) <= pa_y)
+    pa_side = (np.abs(np.abs(py) - pa_y) <= hw_line) & (np.abs(px) >= pa_x)
+    return np.asarray(inside & (centre | circle | boundary | pa_front | pa_side))
+
+
+class SyntheticCamera:
+    """A FrameSource rendering the robot `robot` of a World (its pose read at each frame)."""
+
+    def __init__(
+        self,
+        world: World,
+        robot: str,
+        mount: CameraMount,
+        *,
+        camera: TsaiCamera | None = None,
+        supersample: int = 2,
+        noise_y: float = 2.0,
+        noise_uv: float = 2.0,
+        seed: int = 0,
+        kappa2_per_mm4: float = 0.0,
+        opponent_goal: str = "yellow",
+    ) -> None:
+        self.name = f"synthetic:{robot}"
+        self.world = world
+        self.robot = robot
+        self.camera = camera if camera is not None else mount_camera(mount)
+        self.renderer = Renderer(
+            self.camera,
+            mount.width_px,
+            mount.height_px,
+            robot_height_m=mount.robot_height_m,
+            supersample=supersample,
+            kappa2_per_mm4=kappa2_per_mm4,
+            opponent_goal=opponent_goal,
+        )
+        self.noise_y, self.noise_uv = noise_y, noise_uv
+        self._rng = np.random.default_rng(seed)
+        self._index = 0
+
+    def read(self) -> Frame:
+        pose = self.world.robot(self.robot).pose
+        yuv = self.renderer.render(
+            self.world,
+            pose,
+            ignore=self.robot,
+            rng=self._rng,
+            noise_y=self.noise_y,
+            noise_uv=self.noise_uv,
+        )
+        frame = Frame(yuv, self._index)
+        self._index += 1
+        return frame
+
+    def close(self) -> None:
+        pass

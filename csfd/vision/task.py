@@ -1,0 +1,245 @@
+"""The camera task of the daemon: frames at the camera's rate, processed off the event loop.
+
+Reading a frame (which blocks on the device, or renders for the synthetic camera) and the
+pipeline run together in a worker thread; the event loop only awaits the result. There is
+never more than one frame in flight and results are not queued: `latest` is the newest
+percepts, and a period missed because processing was slow is dropped and counted. The
+control loop reads `fresh(now_s)`, which is None when the newest percepts are stale.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import logging
+import statistics
+from collections import deque
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+from csfd.clock import Clock
+from csfd.errors import ConfigError, CsfdError
+from csfd.sim.world import World
+from csfd.vision.calibration import DelaunayMapper, TsaiMapper, load_mapper
+from csfd.vision.config import VisionConfig
+from csfd.vision.pipeline import Pipeline, VisionPercepts
+from csfd.vision.segmentation import ColourTable
+from csfd.vision.synthetic import SyntheticCamera, mount_camera
+from drivers.camera.capture import CaptureSource
+from drivers.camera.replay import ReplaySource
+from drivers.camera.source import CameraError, EndOfStream, FrameSource
+
+_LOGGER = logging.getLogger(__name__)
+
+# After a camera error (unplugged, no frame), wait this long before reading again: a
+# reconnecting IEEE 1394 device needs about a second, and we must not spin on a dead device.
+CAMERA_RETRY_S = 1.0
+# Processing-time window for the status' median.
+TIMING_WINDOW = 64
+
+
+class CameraTask:
+    """One camera: `await run()` inside the daemon's TaskGroup; read `latest` / `fresh()`."""
+
+    def __init__(
+        self,
+        name: str,
+        source: FrameSource,
+        pipeline: Pipeline,
+        clock: Clock,
+        *,
+        rate_hz: float,
+        frame_timeout_s: float,
+        stale_after_s: float,
+        on_percepts: Callable[[VisionPercepts], None] | None = None,
+    ) -> None:
+        self.name = name
+        self.source = source
+        self.pipeline = pipeline
+        self.clock = clock
+        self.period_s = 1.0 / rate_hz
+        self.frame_timeout_s = frame_timeout_s
+        self.stale_after_s = stale_after_s
+        self.on_percepts = on_percepts
+        self._latest: VisionPercepts | None = None
+        self._state = "idle"
+        self.frames = 0
+        self.dropped_periods = 0
+        self.timeouts = 0
+        self.errors = 0
+        self._cpu_s: deque[float] = deque(maxlen=TIMING_WINDOW)
+
+    @property
+    def latest(self) -> VisionPercepts | None:
+        return self._latest
+
+    def fresh(self, now_s: float) -> VisionPercepts | None:
+        """The newest percepts, or None when they are older than `stale_after_s`."""
+        p = self._latest
+        if p is None or now_s - p.stamp_s > self.stale_after_s:
+            return None
+        return p
+
+    def _work(self, stamp_s: float) -> VisionPercepts:
+        frame = self.source.read()
+        _, percepts = self.pipeline.process(
+            frame.yuv, camera=self.name, frame_index=frame.index, stamp_s=stamp_s
+        )
+        return percepts
+
+    async def _one(self, stamp_s: float) -> VisionPercepts:
+        loop = asyncio.get_running_loop()
+        fut = loop.run_in_executor(None, self._work, stamp_s)
+        while True:
+            try:
+                async with asyncio.timeout(self.frame_timeout_s):
+                    return await asyncio.shield(fut)
+            except TimeoutError:
+                # The read is stuck in the device. Never start a second one beside it: keep
+                # waiting for this one, in bounded slices, and say so in the status.
+                self.timeouts += 1
+                self._state = "stalled"
+                _LOGGER.warning("%s: no frame within %.3f s", self.name, self.frame_timeout_s)
+
+    async def run(self, max_frames: int | None = None) -> None:
+        """Process frames until cancelled (or the end of a replay, or `max_frames`)."""
+        self._state = "running"
+        next_s = self.clock.now_s()
+        try:
+            while max_frames is None or self.frames < max_frames:
+                stamp = self.clock.now_s()
+                try:
+                    percepts = await self._one(stamp)
+                except EndOfStream:
+                    _LOGGER.info("%s: end of stream after %d frames", self.name, self.frames)
+                    self._state = "ended"
+                    return
+                except CameraError as e:
+                    self.errors += 1
+                    self._state = "error"
+                    _LOGGER.warning("%s: %s; retrying in %.1f s", self.name, e, CAMERA_RETRY_S)
+                    next_s = self.clock.now_s() + CAMERA_RETRY_S
+                    await self.clock.sleep_until(next_s)
+                    continue
+                self._state = "running"
+                self._latest = percepts
+                self.frames += 1
+                self._cpu_s.append(percepts.processing_s)
+                if self.on_percepts is not None:
+                    self.on_percepts(percepts)
+                next_s += self.period_s
+                now = self.clock.now_s()
+                if next_s < now:  # slower than the rate: drop the missed periods
+                    missed = int((now - next_s) / self.period_s) + 1
+                    self.dropped_periods += missed
+                    next_s += missed * self.period_s
+                await self.clock.sleep_until(next_s)
+        finally:
+            if self._state not in ("ended",):
+                self._state = "stopped"
+            self.source.close()
+
+    def status(self) -> dict[str, Any]:
+        p = self._latest
+        now = self.clock.now_s()
+        return {
+            "name": self.name,
+            "source": self.source.name,
+            "mapping": self.pipeline.mapper.method,
+            "state": self._state,
+            "rate_hz": round(1.0 / self.period_s, 3),
+            "frames": self.frames,
+            "dropped_periods": self.dropped_periods,
+            "timeouts": self.timeouts,
+            "errors": self.errors,
+            "median_processing_ms": (
+                round(statistics.median(self._cpu_s) * 1e3, 3) if self._cpu_s else None
+            ),
+            "latest_age_s": None if p is None else round(now - p.stamp_s, 4),
+            "ball_seen": p is not None and p.ball is not None,
+        }
+
+
+# ---------------------------------------------------------------------------------------------
+# Construction from the configuration
+
+
+def open_source(
+    cfg: VisionConfig,
+    *,
+    config_dir: Path,
+    world: World | None = None,
+    robot: str | None = None,
+    seed: int | None = None,
+) -> FrameSource:
+    """The camera source the configuration names ("synthetic" needs the simulated world)."""
+    src = cfg.source
+    if src == "synthetic":
+        if world is None or robot is None:
+            raise CsfdError("the synthetic camera needs the simulated world and the robot's name")
+        return SyntheticCamera(
+            world,
+            robot,
+            cfg.mount,
+            supersample=cfg.synthetic.supersample,
+            noise_y=cfg.synthetic.noise_y,
+            noise_uv=cfg.synthetic.noise_uv,
+            seed=cfg.synthetic.seed if seed is None else seed,
+            opponent_goal=cfg.opponent_goal,
+        )
+    if src.startswith("opencv:"):
+        return CaptureSource(
+            src.removeprefix("opencv:"),
+            width_px=cfg.mount.width_px,
+            height_px=cfg.mount.height_px,
+            rate_hz=cfg.rate_hz,
+            backend=cfg.capture_backend,
+        )
+    if src.startswith("replay:"):
+        p = Path(src.removeprefix("replay:"))
+        return ReplaySource(p if p.is_absolute() else config_dir / p, loop=True)
+    raise ConfigError(
+        "vision.source", "vision.source", '"synthetic", "opencv:DEV" or "replay:PATH"'
+    )
+
+
+def load_camera_mapper(cfg: VisionConfig, config_dir: Path) -> TsaiMapper | DelaunayMapper:
+    """The calibration file, or (when none is set) the mount's ideal Tsai model."""
+    if cfg.calibration:
+        p = Path(cfg.calibration)
+        return load_mapper(p if p.is_absolute() else config_dir / p)
+    return TsaiMapper(mount_camera(cfg.mount))
+
+
+def build_camera_task(
+    cfg: VisionConfig,
+    clock: Clock,
+    *,
+    config_dir: Path,
+    ball_radius_m: float,
+    robot_radius_m: float,
+    world: World | None = None,
+    robot: str | None = None,
+    name: str = "camera0",
+    on_percepts: Callable[[VisionPercepts], None] | None = None,
+) -> CameraTask:
+    """Everything `csfd run` needs for one camera; `world` and `robot` for `--sim`."""
+    mapper = load_camera_mapper(cfg, config_dir)
+    source = open_source(cfg, config_dir=config_dir, world=world, robot=robot)
+    pipeline = Pipeline(
+        ColourTable(cfg.colours),
+        mapper,
+        ball_radius_m=ball_radius_m,
+        robot_radius_m=robot_radius_m,
+        opponent_goal=cfg.opponent_goal,
+    )
+    return CameraTask(
+        name,
+        source,
+        pipeline,
+        clock,
+        rate_hz=cfg.rate_hz,
+        frame_timeout_s=cfg.frame_timeout_s,
+        stale_after_s=cfg.stale_after_s,
+        on_percepts=on_percepts,
+    )

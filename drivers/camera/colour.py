@@ -1,0 +1,65 @@
+"""BT.601 studio-range colour conversion, as the 2001 frame grabbers delivered YUV.
+
+U is Cb and V is Cr; Y spans 16..235 and chroma 16..240. OpenCV's own YCrCb is full range
+with the channels in another order, so the conversion is written out here.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import numpy.typing as npt
+
+U8Image = npt.NDArray[np.uint8]
+FloatImage = npt.NDArray[np.float64]
+
+# R'G'B' in 0..1 -> Y'CbCr studio range (ITU-R BT.601).
+_RGB_TO_YUV = np.array(
+    [
+        [65.481, 128.553, 24.966],
+        [-37.797, -74.203, 112.0],
+        [112.0, -93.786, -18.214],
+    ]
+)
+_OFFSET = np.array([16.0, 128.0, 128.0])
+_YUV_TO_RGB = np.linalg.inv(_RGB_TO_YUV)
+
+
+def rgb_float_to_yuv(rgb: FloatImage) -> FloatImage:
+    """(..., 3) RGB in 0..1 -> (..., 3) float Y, U, V in studio range."""
+    return np.asarray(rgb @ _RGB_TO_YUV.T + _OFFSET, dtype=np.float64)
+
+
+def subsample_422(yuv: FloatImage) -> FloatImage:
+    """Share U and V between horizontal pixel pairs (4:2:2), as the frame grabber did."""
+    out = yuv.copy()
+    w = (yuv.shape[1] // 2) * 2
+    for ch in (1, 2):
+        pair = 0.5 * (yuv[:, 0:w:2, ch] + yuv[:, 1:w:2, ch])
+        out[:, 0:w:2, ch] = pair
+        out[:, 1:w:2, ch] = pair
+    return out
+
+
+def quantize(yuv: FloatImage) -> U8Image:
+    return np.clip(np.rint(yuv), 0, 255).astype(np.uint8)
+
+
+def bgr_to_yuv(bgr: U8Image) -> U8Image:
+    """An 8-bit BGR image (OpenCV's order) -> studio YUV with 4:2:2 chroma."""
+    rgb = bgr[..., ::-1].astype(np.float64) / 255.0
+    return quantize(subsample_422(rgb_float_to_yuv(rgb)))
+
+
+def yuv_to_bgr(yuv: U8Image) -> U8Image:
+    rgb = (yuv.astype(np.float64) - _OFFSET) @ _YUV_TO_RGB.T
+    return np.clip(np.rint(rgb[..., ::-1] * 255.0), 0, 255).astype(np.uint8)
+
+
+def yuyv_to_yuv(packed: U8Image, width: int, height: int) -> U8Image:
+    """Packed 4:2:2 `y1 u y2 v` bytes (V4L2 YUYV) -> (H, W, 3) YUV with shared chroma."""
+    a = np.asarray(packed, dtype=np.uint8).reshape(height, width // 2, 4)
+    out = np.empty((height, width, 3), dtype=np.uint8)
+    out[:, 0::2, 0], out[:, 1::2, 0] = a[..., 0], a[..., 2]
+    out[:, 0::2, 1] = out[:, 1::2, 1] = a[..., 1]
+    out[:, 0::2, 2] = out[:, 1::2, 2] = a[..., 3]
+    return out
