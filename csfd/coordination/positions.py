@@ -158,7 +158,10 @@ def strategic_cost(
     active_target: Point,
     config: CoordinationConfig,
 ) -> FloatArray:
-    hindmost = min([s.ball.x_m] + [p.x_m for p in s.field_teammates])
+    # "Behind all players": the field teammates other than the strategic player itself
+    # (which would otherwise push its own position back without end).
+    holder = s.holders.get(Role.STRATEGIC)
+    hindmost = min([s.ball.x_m] + [p.x_m for p in s.field_teammates if p != holder])
     x_pref = min(
         config.strategic_max_x_m,
         max(config.strategic_min_x_m, hindmost - config.strategic_behind_m),

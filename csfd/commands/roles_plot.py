@@ -1,0 +1,113 @@
+"""Pictures for `csfd roles`: the potential fields of the three field roles (like the
+paper's figures 7-9: dark cells undesirable, light cells desirable, the resulting position
+marked white) and, for a simulated match, each robot's role over time."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+from matplotlib.axes import Axes  # noqa: E402
+from matplotlib.patches import Circle, Rectangle  # noqa: E402
+
+from csfd.coordination.roles import FIELD_ROLES, Role  # noqa: E402
+from csfd.coordination.scenario import Scenario, ScenarioResult  # noqa: E402
+from csfd.coordination.simulation import SimResult  # noqa: E402
+from csfd.model.field import FieldGeometry  # noqa: E402
+
+_ROLE_COLOURS = {
+    Role.GOALKEEPER: "tab:gray",
+    Role.ACTIVE: "tab:red",
+    Role.STRATEGIC: "tab:blue",
+    Role.SUPPORT: "tab:green",
+}
+
+
+def _draw_field(ax: Axes, fg: FieldGeometry) -> None:
+    hx, hy = fg.half_length_m, fg.half_width_m
+    ax.add_patch(Rectangle((-hx, -hy), fg.length_m, fg.width_m, fill=False, lw=1.5))
+    ax.plot([0, 0], [-hy, hy], color="k", lw=0.5)
+    ax.add_patch(Circle((0, 0), fg.centre_circle_radius_m, fill=False, lw=0.5))
+    for sign, colour in ((-1, "gold"), (1, "royalblue")):
+        ax.add_patch(
+            Rectangle(
+                (sign * hx if sign > 0 else -hx - fg.goal_depth_m, -fg.goal_width_m / 2),
+                fg.goal_depth_m,
+                fg.goal_width_m,
+                color=colour,
+            )
+        )
+    ax.set_xlim(-hx - fg.goal_depth_m - 0.1, hx + fg.goal_depth_m + 0.1)
+    ax.set_ylim(-hy - 0.1, hy + 0.1)
+    ax.set_aspect("equal")
+
+
+def plot_fields(res: ScenarioResult, scn: Scenario, fg: FieldGeometry, path: Path) -> None:
+    """Three panels, one per field role, from the view robot's perspective."""
+    fig, axes = plt.subplots(1, 3, figsize=(18, 4.6), constrained_layout=True)
+    for ax, role in zip(axes, FIELD_ROLES, strict=True):
+        f = res.fields[role]
+        # Log scale, so the desirable region shows detail next to the steep repulsion.
+        shade = -np.log1p(f.cost - float(np.min(f.cost)))
+        ax.imshow(
+            shade,
+            origin="lower",
+            extent=(
+                float(f.xs[0]) - 0.05,
+                float(f.xs[-1]) + 0.05,
+                float(f.ys[0]) - 0.05,
+                float(f.ys[-1]) + 0.05,
+            ),
+            cmap="gray",
+            interpolation="nearest",
+        )
+        _draw_field(ax, fg)
+        for r in scn.robot:
+            d = res.decisions.get(r.name)
+            colour = _ROLE_COLOURS.get(d.role, "k") if d is not None else "k"
+            ax.add_patch(Circle((r.x_m, r.y_m), fg.robot_radius_m, color=colour, alpha=0.9))
+            ax.annotate(
+                r.name + ("*" if r.name == scn.view else ""),
+                (r.x_m, r.y_m + fg.robot_radius_m + 0.05),
+                ha="center",
+                fontsize=8,
+                color="w",
+            )
+        for o in scn.opponent:
+            ax.add_patch(Circle((o.x_m, o.y_m), fg.robot_radius_m, color="k", ec="w"))
+        ax.add_patch(Circle((scn.ball.x_m, scn.ball.y_m), fg.ball_radius_m, color="orange"))
+        ax.plot(f.target.x_m, f.target.y_m, "s", ms=9, mfc="white", mec="black")
+        holder = [n for n, d in res.decisions.items() if d.role is role]
+        ax.set_title(f"{role.value} position (holder: {', '.join(holder) or 'nobody'})")
+    fig.suptitle(f"{scn.description} -- fields as {scn.view} sees them (light = desirable)")
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+
+
+def plot_timeline(result: SimResult, path: Path) -> None:
+    """Each robot's role over the simulated time."""
+    names = sorted({s.robot for t in result.ticks for s in t.robots})
+    fig, ax = plt.subplots(figsize=(14, 1.0 + 0.6 * len(names)), constrained_layout=True)
+    for i, name in enumerate(names):
+        for role, colour in _ROLE_COLOURS.items():
+            ts = [
+                t.t_s for t in result.ticks for s in t.robots if s.robot == name and s.role is role
+            ]
+            ax.scatter(
+                ts,
+                [i] * len(ts),
+                s=4,
+                marker="s",
+                color=colour,
+                label=role.value if i == 0 else None,
+            )
+    ax.set_yticks(range(len(names)), names)
+    ax.set_xlabel("simulated time (s)")
+    ax.legend(loc="upper right", ncols=4, fontsize=8)
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
