@@ -371,7 +371,7 @@ class PotentialFieldPlanner:
         reached = True
         if result is None:
             reached = False
-            target_cell = self._nearest_reachable(lethal, start_cell, goal)
+            target_cell = self._nearest_reachable(lethal, start_cell, robot.point, goal)
             goal = g.centre(target_cell)
             result = self._search(fl, snapshot, goal, target_cell, start_cell, flat_lethal)
             if result is None:  # pragma: no cover - the cell is reachable by construction
@@ -427,7 +427,7 @@ class PotentialFieldPlanner:
         return fi * self.grid.nx + fj
 
     def _nearest_reachable(
-        self, lethal: npt.NDArray[np.uint8], start_cell: int, goal: Point
+        self, lethal: npt.NDArray[np.uint8], start_cell: int, robot: Point, goal: Point
     ) -> int:
         """The cell of the robot's free region (4-connected) nearest to an unreachable goal."""
         g = self.grid
@@ -437,7 +437,8 @@ class PotentialFieldPlanner:
         d = np.hypot(self._gx - goal.x_m, self._gy - goal.y_m)
         d = np.where(mine, d, np.inf)
         k = int(np.argmin(d))
-        if k == start_cell:
+        own = robot.distance_to(goal)
+        if k == start_cell or float(d.flat[k]) >= own - 1e-9:
             raise NoPathFound(
                 "the robot is boxed in: no free cell nearer to the target can be reached"
             )
