@@ -48,7 +48,8 @@ _TSAI_KEYS = (
 class ImageMapper(Protocol):
     """Pixels -> robot-frame (x, y) in metres; NaN where the method has no answer."""
 
-    method: str
+    @property
+    def method(self) -> str: ...
 
     def ball(self, pixels: FloatArray, ball_radius_m: float) -> FloatArray: ...
 
@@ -141,7 +142,8 @@ def write_delaunay(path: Path, m: DelaunayMap, *, note: str) -> None:
         for (u, v), (x, y) in zip(m.image_px, m.field_m, strict=True)
     )
     text = (
-        "# Camera calibration written by `csfd calibrate delaunay`: pixel <-> robot-frame samples.\n"
+        "# Camera calibration written by `csfd calibrate delaunay`:"
+        " pixel <-> robot-frame samples.\n"
         f"# {note}\n"
         f"version = {FORMAT_VERSION}\n"
         'method = "delaunay"\n\n[delaunay]\n'

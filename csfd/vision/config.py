@@ -6,7 +6,6 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Literal
 
-
 GoalColour = Literal["yellow", "blue"]
 MappingMethod = Literal["tsai", "delaunay"]
 

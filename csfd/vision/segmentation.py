@@ -17,6 +17,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import cv2
 import numpy as np
@@ -69,10 +70,10 @@ class ColourTable:
             raise ValueError(f"at most {MAX_CLASSES} colour classes, got {len(classes)}")
         self.names: tuple[str, ...] = tuple(classes)
         self.classes = dict(classes)
-        dtype = np.uint8 if len(classes) <= 8 else np.uint32
-        self.ylut = np.zeros(256, dtype=dtype)
-        self.ulut = np.zeros(256, dtype=dtype)
-        self.vlut = np.zeros(256, dtype=dtype)
+        dtype: type[np.uint8] | type[np.uint32] = np.uint8 if len(classes) <= 8 else np.uint32
+        self.ylut: npt.NDArray[Any] = np.zeros(256, dtype=dtype)
+        self.ulut: npt.NDArray[Any] = np.zeros(256, dtype=dtype)
+        self.vlut: npt.NDArray[Any] = np.zeros(256, dtype=dtype)
         for bit, c in enumerate(classes.values()):
             b = dtype(1 << bit)
             self.ylut[c.y_min : c.y_max + 1] |= b
@@ -85,11 +86,11 @@ class ColourTable:
             m = np.arange(256, dtype=np.int32)
             self._lowbit = (m & -m).astype(np.uint8)
 
-    def classify(self, yuv: U8Image) -> npt.NDArray[np.uint8] | npt.NDArray[np.uint32]:
+    def classify(self, yuv: U8Image) -> npt.NDArray[Any]:
         """The class bitmask of every pixel."""
         _check_image(yuv)
         if self._small:
-            m3 = cv2.LUT(yuv, self._lut3)
+            m3 = np.asarray(cv2.LUT(yuv, self._lut3))
             return np.asarray(cv2.bitwise_and(cv2.bitwise_and(m3[..., 0], m3[..., 1]), m3[..., 2]))
         y, u, v = yuv[..., 0], yuv[..., 1], yuv[..., 2]
         return np.asarray(self.ylut[y] & self.ulut[u] & self.vlut[v])
@@ -107,7 +108,7 @@ class ColourTable:
         """Classify, find the connected regions of each class, filter and sort them."""
         mask = self.classify(yuv)
         if self._small:
-            low = cv2.LUT(mask, self._lowbit)
+            low = np.asarray(cv2.LUT(mask, self._lowbit))
             present = np.bincount(low.ravel(), minlength=256)
         else:
             m32 = mask.astype(np.uint32)
@@ -119,10 +120,7 @@ class ColourTable:
             if present is not None and present[value] == 0:
                 out[name] = ()
                 continue
-            if self._small:
-                binary = cv2.compare(low, value, cv2.CMP_EQ)
-            else:
-                binary = (low == value).astype(np.uint8)
+            binary = (low == value).view(np.uint8)  # 0/1, no copy
             out[name] = _regions(binary, name, self.classes[name].min_area_px)
         return Segmentation(int(yuv.shape[1]), int(yuv.shape[0]), out)
 

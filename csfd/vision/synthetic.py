@@ -15,6 +15,7 @@ target laid out around the robot is used unchanged here.
 from __future__ import annotations
 
 import math
+
 import numpy as np
 import numpy.typing as npt
 

@@ -32,7 +32,8 @@ from scipy.optimize import least_squares
 FloatArray = npt.NDArray[np.float64]
 
 # Willson's lmdif settings (cal_main.h): relative sensor (ftol) and parameter (xtol)
-# tolerances, gtol 0 (off), forward differences with epsfcn 1e-16 (see _fdjac), MINPACK's internal scaling (mode 1 = x_scale "jac") and factor 100 (scipy's).
+# tolerances, gtol 0 (off), forward differences with epsfcn 1e-16 (see _fdjac), MINPACK's
+# internal scaling (mode 1 = x_scale "jac") and factor 100 (scipy's).
 LM_FTOL = 1.0e-5
 LM_XTOL = 1.0e-7
 LM_EPSFCN = 1.0e-16

@@ -9,6 +9,7 @@ from __future__ import annotations
 import logging
 
 import cv2
+import numpy as np
 
 from drivers.camera.colour import bgr_to_yuv
 from drivers.camera.source import CameraError, Frame
@@ -49,7 +50,7 @@ class CaptureSource:
         ok, bgr = self._cap.read()
         if not ok or bgr is None:
             raise CameraError(f"{self.name}: the camera delivered no frame")
-        frame = Frame(bgr_to_yuv(bgr), self._index)
+        frame = Frame(bgr_to_yuv(np.asarray(bgr, dtype=np.uint8)), self._index)
         self._index += 1
         return frame
 

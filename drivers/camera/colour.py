@@ -52,7 +52,8 @@ def bgr_to_yuv(bgr: U8Image) -> U8Image:
 
 def yuv_to_bgr(yuv: U8Image) -> U8Image:
     rgb = (yuv.astype(np.float64) - _OFFSET) @ _YUV_TO_RGB.T
-    return np.clip(np.rint(rgb[..., ::-1] * 255.0), 0, 255).astype(np.uint8)
+    out: U8Image = np.clip(np.rint(rgb[..., ::-1] * 255.0), 0, 255).astype(np.uint8)
+    return out
 
 
 def yuyv_to_yuv(packed: U8Image, width: int, height: int) -> U8Image:

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import cv2
 import numpy as np
+import numpy.typing as npt
 
 from drivers.camera.colour import bgr_to_yuv
 from drivers.camera.source import CameraError, EndOfStream, Frame
@@ -19,7 +20,7 @@ RAW_SUFFIX = ".npy"
 VIDEO_SUFFIXES = frozenset({".avi", ".mp4", ".mkv", ".mov", ".webm"})
 
 
-def load_image(path: Path) -> np.ndarray:
+def load_image(path: Path) -> npt.NDArray[np.uint8]:
     """One file as a YUV frame: `.npy` holds (H, W, 3) uint8 YUV, others are BGR images."""
     if path.suffix.lower() == RAW_SUFFIX:
         try:
@@ -28,11 +29,11 @@ def load_image(path: Path) -> np.ndarray:
             raise CameraError(f"{path}: not a numpy YUV frame ({e})") from None
         if a.dtype != np.uint8 or a.ndim != 3 or a.shape[2] != 3:
             raise CameraError(f"{path}: expected an (H, W, 3) uint8 YUV array, got {a.shape}")
-        return a
+        return np.asarray(a, dtype=np.uint8)
     bgr = cv2.imread(str(path), cv2.IMREAD_COLOR)
     if bgr is None:
         raise CameraError(f"{path}: cannot read this image")
-    return bgr_to_yuv(bgr)
+    return bgr_to_yuv(np.asarray(bgr, dtype=np.uint8))
 
 
 class ReplaySource:
@@ -86,7 +87,7 @@ class ReplaySource:
                 ok, bgr = self._video.read()
                 if not ok:
                     raise EndOfStream(f"{self.name}: end of video")
-            frame = Frame(bgr_to_yuv(bgr), self._index)
+            frame = Frame(bgr_to_yuv(np.asarray(bgr, dtype=np.uint8)), self._index)
         else:
             i = self._index
             if i >= len(self._files):

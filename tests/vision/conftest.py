@@ -44,7 +44,12 @@ def scene(config: Config) -> World:
 def rendered_scene(config: Config, mount: CameraMount) -> np.ndarray:
     r = Renderer(mount_camera(mount), mount.width_px, mount.height_px, robot_height_m=0.6)
     return r.render(
-        scene(config), Pose2D(0, 0, 0), ignore="alpha", rng=np.random.default_rng(1), noise_y=2.0, noise_uv=2.0
+        scene(config),
+        Pose2D(0, 0, 0),
+        ignore="alpha",
+        rng=np.random.default_rng(1),
+        noise_y=2.0,
+        noise_uv=2.0,
     )
 
 

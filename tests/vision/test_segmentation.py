@@ -49,7 +49,8 @@ def test_overlapping_boxes_report_the_lowest_bit() -> None:
     assert [r.area_px for r in seg.regions["narrow"]] == [9]
     assert seg.regions["wide"] == ()
     assert int(table.classify(img)[2, 2]) == 0b11
-    assert table.class_ids(img)[2, 2] == 0 and table.class_ids(img)[0, 0] == -1
+    assert table.class_ids(img)[2, 2] == 0
+    assert table.class_ids(img)[0, 0] == -1
 
 
 def test_minimum_area_keeps_20_drops_19() -> None:
@@ -76,7 +77,8 @@ def test_regions_sorted_by_area_and_per_class() -> None:
     seg = ColourTable({"red": RED, "blue": BLUE}).segment(img)
     assert [r.area_px for r in seg.regions["red"]] == [25, 4]
     assert [r.area_px for r in seg.regions["blue"]] == [9]
-    assert seg.largest("blue") is not None and seg.largest("green") is None
+    assert seg.largest("blue") is not None
+    assert seg.largest("green") is None
 
 
 def test_more_than_eight_classes_use_wide_tables_with_the_same_result() -> None:
