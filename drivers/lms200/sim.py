@@ -122,6 +122,9 @@ class SimCounters:
     bytes_dropped_wrong_baud: int = 0
     bytes_garbled_out: int = 0
     bytes_dropped_powered_off: int = 0
+    bytes_dropped_hung: int = 0
+    scans_lost_hung: int = 0
+    hangs: int = 0
     scans_sent: int = 0
     scans_lost_line_busy: int = 0
     eeprom_writes: int = 0
@@ -175,11 +178,12 @@ class SimulatedLms200:
         self._framer = Framer(from_device=False, address=address)
         self._host_baud: int | None = None
         self._pending: list[_Pending] = []
+        self._outbox = bytearray()  # ACK and answer being assembled
         self._wake = asyncio.Event()
         # EEPROM: survives power cycles.
         self.config = ConfigBlock.factory(units).with_measuring_mode(measuring_mode)
         self.permanent_baud = False
-        # Volatile state, set by _power_on_state().
+        # Volatile state, reset by every boot.
         self.baud = POWER_ON_BAUD
         self.mode = Mode.ON_REQUEST
         self.variant = power_on_variant
@@ -189,6 +193,7 @@ class SimulatedLms200:
         self._next_scan_at_s: float | None = None
         self._scan_index = 0
         self._booted = False
+        self._hung_until_s = -math.inf
 
     # -- simhost DeviceSim ---------------------------------------------------------------------
 
@@ -204,6 +209,11 @@ class SimulatedLms200:
         self.receive(data, self.now())
 
     # -- time --------------------------------------------------------------------------------
+
+    @property
+    def line_free_at_s(self) -> float:
+        """When everything sent so far has left the (emulated) UART."""
+        return self._line_free_at_s
 
     def now(self) -> float:
         if self._now is not None:
@@ -263,6 +273,13 @@ class SimulatedLms200:
         self._boot(now, off_s + (self.power_on_delay_s if boot_s is None else boot_s))
         self._wake.set()
 
+    def hang(self, duration_s: float) -> None:
+        """Fault: the laser goes silent and deaf for `duration_s` (no scans, no answers), then
+        carries on in the same mode and rate, as a firmware hiccup would look to the host."""
+        self.counters.hangs += 1
+        self._hung_until_s = self.now() + duration_s
+        self._wake.set()
+
     def _boot(self, now_s: float, delay_s: float) -> None:
         if not self.permanent_baud:
             self.baud = POWER_ON_BAUD
@@ -280,6 +297,9 @@ class SimulatedLms200:
         if not self._booted:
             self.counters.bytes_dropped_powered_off += len(data)
             return
+        if now_s < self._hung_until_s:
+            self.counters.bytes_dropped_hung += len(data)
+            return
         if self._host_baud is not None and self._host_baud != self.baud:
             self.counters.bytes_dropped_wrong_baud += len(data)
             return
@@ -294,8 +314,10 @@ class SimulatedLms200:
                     continue
                 self.counters.telegrams += 1
                 self.counters.acks += 1
-                self._send_raw(now_s, bytes((ACK,)))
+                # The raw ACK, then the answer right behind it, in one piece.
+                self._outbox += bytes((ACK,))
                 self._handle(event, now_s)
+                self._flush_outbox(now_s)
             elif isinstance(event, Signal):  # pragma: no cover - device-side framer has none
                 pass
         self.tick(now_s)  # answers leave at once
@@ -349,6 +371,7 @@ class SimulatedLms200:
             assert mode is not None
             # The answer leaves at the old rate; then the UART switches (6.1).
             self._answer(now_s, Response.MODE, bytes((ModeStatus.OK,)))
+            self._flush_outbox(now_s)
             self.baud = _BAUD_BY_MODE[mode]
             self._framer.reset()
         elif mode in _SUPPORTED_MODES and len(data) == 1:
@@ -386,6 +409,7 @@ class SimulatedLms200:
     def _reset(self, now_s: float) -> None:
         self.counters.resets += 1
         self._answer(now_s, Response.RESET_ACK, b"")
+        self._flush_outbox(now_s)
         self._framer.reset()
         # 91h leaves at the current rate; then the unit reboots into 9600 / mode 25h.
         self._boot(self._line_free_at_s, self.reset_delay_s)
@@ -412,7 +436,12 @@ class SimulatedLms200:
         return self.type_string.encode("ascii")
 
     def _answer(self, now_s: float, command: int, data: bytes) -> None:
-        self._send_raw(now_s, reply(command, data, self.address, HEALTHY_STATUS).to_bytes())
+        self._outbox += reply(command, data, self.address, HEALTHY_STATUS).to_bytes()
+
+    def _flush_outbox(self, now_s: float) -> None:
+        if self._outbox:
+            self._send_raw(now_s, bytes(self._outbox))
+            self._outbox.clear()
 
     def _send_raw(self, now_s: float, data: bytes) -> None:
         """Queue bytes behind whatever occupies the line; they leave when their last byte does."""
@@ -432,6 +461,9 @@ class SimulatedLms200:
 
     def _complete_scan(self, at_s: float) -> None:
         """A scan has just been measured: send it if the line is free, else it is lost."""
+        if at_s < self._hung_until_s:
+            self.counters.scans_lost_hung += 1
+            return
         if self._line_free_at_s > at_s + 1e-9:
             self.counters.scans_lost_line_busy += 1
             return
