@@ -1,0 +1,564 @@
+"""The Pioneer 2 client: P2OS over a byte stream, supervised, reconnecting.
+
+    client = PioneerClient(config, clock=clock.now_s)
+    async with asyncio.TaskGroup() as tg:
+        tg.create_task(client.run(), name="pioneer")
+        await client.wait_connected(5.0)
+        client.set_velocity(0.3, 0.0)      # m/s, rad/s; clamped; raises when disconnected
+        odo = client.latest                # newest Odometry (or None)
+        async for odo in client.odometry(): ...
+        client.kick()
+        client.stop()
+        status = client.status()
+    # cancelling run() stops the robot, disables the motors and sends CLOSE.
+
+`run()` never returns by itself: it opens the port, synchronises (SYNC0/1/2 with echo checks
+and retries; a robot still OPEN from a dead client answers SYNC0 with SIPs: CLOSE, wait, sync
+again), sends OPEN, the limits (SETV/SETRV/SETA/SETRA), zero velocity, kicker off and ENABLE 1,
+then reads SIPs and keeps the link alive: every keepalive period the current setpoints go out
+again (VEL, RVEL), which is both the watchdog keepalive and the resend P2OS's lack of
+acknowledgements calls for (protocols.md 2.8). When the link fails (device unplugged, no SIP
+for `sip_timeout_s`, sync impossible) it closes the port and tries again with capped
+exponential backoff; meanwhile motion commands are refused (DeviceUnavailable), not queued.
+
+Watchdog (2.3): P2OS stops after 2 s without a packet and, on the next packet, accelerates
+back to its last setpoints. So when the client suspects a watchdog stop (its own transmissions
+paused for longer than the watchdog, or SIPs say stopped while a motion is commanded, the
+motors are on and nothing stalls), it drops the setpoints and sends VEL 0, RVEL 0 before
+anything else. Setpoints also expire after `command_timeout_s` without renewal.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import enum
+import logging
+import math
+import time
+from collections import deque
+from collections.abc import AsyncIterator, Callable
+from dataclasses import dataclass
+from typing import Any
+
+import serial
+
+from drivers.errors import DeviceTimeout, DeviceUnavailable, DriverError, FrameError
+from drivers.p2os import codec
+from drivers.p2os.codec import Identity, Odometer, RawSip
+from drivers.p2os.commands import Command
+from drivers.p2os.config import PioneerConfig
+from drivers.p2os.framer import Framer
+from drivers.p2os.models import RobotParams, params_for
+from drivers.transport import ByteStream, open_stream
+
+_LOGGER = logging.getLogger(__name__)
+
+# Each sync packet waits this long for its echo. ARIA uses 1000 ms; a SIP cycle is 100 ms and
+# a 25-byte SYNC2 reply takes 26 ms at 9600 baud, so 0.5 s is ample and keeps retries quick.
+SYNC_REPLY_TIMEOUT_S = 0.5
+# Whole SYNC0..SYNC2 attempts before the connect fails (ARIA gives up after 10 silent tries).
+SYNC_ATTEMPTS = 8
+# After CLOSE to a robot left open: Player sleeps ~400 ms and flushes before SYNC0 again (2.6).
+CLOSE_SETTLE_S = 0.4
+# After OPEN the first SIP must arrive within a few cycles (100 ms each).
+FIRST_SIP_TIMEOUT_S = 1.0
+# ENABLE 1 must show up as FLAGS bit 0 within this long; ENABLE is resent every
+# ENABLE_RETRY_S meanwhile (commands can be lost, 2.8). If the motors stay off (the robot's
+# motor switch), we carry on connected and report it.
+ENABLE_TIMEOUT_S = 1.0
+ENABLE_RETRY_S = 0.3
+# At most one command every 3-5 ms, "or be prepared to recover from lost commands" (2.8).
+COMMAND_SPACING_S = 0.005
+# The robot's watchdog default (2.3): a gap in our transmissions longer than this may have
+# stopped the robot, and it would resume its last setpoint on our next packet.
+P2OS_WATCHDOG_S = 2.0
+# SIPs reporting "stopped" for this long while a motion is commanded, the motors are on and
+# no wheel stalls mean the robot's watchdog stopped it (the link towards the robot failed).
+WATCHDOG_SUSPECT_S = 0.5
+# Shutdown (stop, motors off, CLOSE) must not hang the daemon's exit.
+SHUTDOWN_TIMEOUT_S = 1.0
+# Odometry subscribers get at most this many unread values; older ones are dropped.
+ODOMETRY_QUEUE_LEN = 16
+
+LINK_ERRORS = (DriverError, OSError, serial.SerialException)
+
+
+class LinkState(enum.Enum):
+    DISCONNECTED = "disconnected"
+    CONNECTING = "connecting"
+    CONNECTED = "connected"
+    CLOSED = "closed"
+
+
+@dataclass(frozen=True, slots=True)
+class Odometry:
+    """One SIP in SI units, in the robot's odometry frame (its pose at power-up or SETO)."""
+
+    stamp_s: float
+    seq: int
+    x_m: float
+    y_m: float
+    theta_rad: float
+    v_m_s: float
+    omega_rad_s: float
+    left_m_s: float
+    right_m_s: float
+    battery_v: float
+    left_stalled: bool
+    right_stalled: bool
+    front_bumpers: int
+    rear_bumpers: int
+    motors_enabled: bool
+    moving: bool
+    digout: int
+    digin: int
+    sonar_m: tuple[tuple[int, float], ...]
+
+    @property
+    def stalled(self) -> bool:
+        return self.left_stalled or self.right_stalled
+
+    def to_dict(self) -> dict[str, Any]:
+        return {k: getattr(self, k) for k in self.__slots__}
+
+
+def odometry_from_sip(
+    sip: RawSip, params: RobotParams, odometer: Odometer, stamp_s: float, seq: int
+) -> Odometry:
+    x_mm, y_mm = odometer.update(sip)
+    v, w = codec.sip_velocity(sip, params)
+    left, right = codec.sip_wheels_m_s(sip, params)
+    return Odometry(
+        stamp_s=stamp_s, seq=seq, x_m=x_mm / 1000.0, y_m=y_mm / 1000.0,
+        theta_rad=codec.sip_heading_rad(sip, params), v_m_s=v, omega_rad_s=w, left_m_s=left,
+        right_m_s=right, battery_v=sip.battery / 10.0, left_stalled=sip.left_stalled,
+        right_stalled=sip.right_stalled, front_bumpers=sip.front_bumpers,
+        rear_bumpers=sip.rear_bumpers, motors_enabled=sip.motors_enabled, moving=sip.moving,
+        digout=sip.digout, digin=sip.digin, sonar_m=codec.sip_sonar_m(sip, params),
+    )  # fmt: skip
+
+
+class PioneerClient:
+    """See the module doc. Not thread-safe: use it from the event loop that runs `run()`."""
+
+    def __init__(
+        self,
+        config: PioneerConfig,
+        *,
+        clock: Callable[[], float] = time.monotonic,
+        port: str | None = None,
+    ) -> None:
+        self.config = config
+        self.port = port if port is not None else config.port
+        self.params = params_for(config.model)
+        self._clock = clock
+        self._framer = Framer()
+        self._odometer = Odometer(self.params, method=config.counter_unwrap)
+        self._pending: deque[bytes] = deque()
+        self._stream: ByteStream | None = None
+        self._state = LinkState.DISCONNECTED
+        self._connected = asyncio.Event()
+        self._wake = asyncio.Event()
+        self._subscribers: set[asyncio.Queue[Odometry]] = set()
+        self.identity: Identity | None = None
+        self.robot_config: codec.ConfigPac | None = None
+        self.latest: Odometry | None = None
+        self._seq = 0
+        # setpoints in device units (mm/s, deg/s) and when they were set (loop time)
+        self._v_mm_s = 0
+        self._rv_deg_s = 0
+        self._set_at = 0.0
+        self._zero_first = False
+        self._kick_requested = False
+        self._kick_off_at: float | None = None
+        self._last_tx = 0.0
+        self._last_sip_t = 0.0
+        self._stopped_since: float | None = None
+        self._connected_at: float | None = None
+        self.last_error: str | None = None
+        self.counters = {
+            "connects": 0,
+            "reconnects": 0,
+            "connect_failures": 0,
+            "sync_retries": 0,
+            "resyncs": 0,
+            "sips": 0,
+            "bad_sips": 0,
+            "other_packets": 0,
+            "commands_sent": 0,
+            "refused_commands": 0,
+            "watchdog_stops": 0,
+            "expired_setpoints": 0,
+            "kicks": 0,
+            "sip_timeouts": 0,
+        }
+
+    # -- the API for the daemon -----------------------------------------------------------------
+
+    @property
+    def state(self) -> LinkState:
+        return self._state
+
+    @property
+    def connected(self) -> bool:
+        return self._state is LinkState.CONNECTED
+
+    async def wait_connected(self, timeout_s: float) -> None:
+        """Wait until the robot is connected (DeviceTimeout after `timeout_s`)."""
+        try:
+            async with asyncio.timeout(timeout_s):
+                await self._connected.wait()
+        except TimeoutError:
+            raise DeviceTimeout(f"{self.port}: not connected within {timeout_s} s") from None
+
+    def set_velocity(self, v_m_s: float, omega_rad_s: float) -> None:
+        """Command a translational (m/s, + forward) and rotational (rad/s, + counter-clockwise)
+        velocity, clamped to the configured and the model's limits. It holds for
+        `command_timeout_s`; renew it every cycle. Raises DeviceUnavailable while the robot is
+        not connected (the command is refused, not queued)."""
+        if not self.connected:
+            self.counters["refused_commands"] += 1
+            raise DeviceUnavailable(f"{self.port}: Pioneer not connected ({self._state.value})")
+        if not (math.isfinite(v_m_s) and math.isfinite(omega_rad_s)):
+            raise ValueError(f"velocity must be finite, got {v_m_s}, {omega_rad_s}")
+        vmax = min(self.config.max_v_m_s * 1000.0, self.params.max_vel_mm_s)
+        wmax = min(math.degrees(self.config.max_omega_rad_s), self.params.max_rvel_deg_s)
+        v = round(max(-vmax, min(vmax, v_m_s * 1000.0)))
+        rv = round(max(-wmax, min(wmax, math.degrees(omega_rad_s))))
+        changed = (v, rv) != (self._v_mm_s, self._rv_deg_s)
+        self._v_mm_s, self._rv_deg_s = v, rv
+        self._set_at = asyncio.get_running_loop().time()
+        if changed:
+            self._wake.set()
+
+    def stop(self) -> None:
+        """Zero the setpoints now (never refused: with no robot there is nothing moving)."""
+        self._v_mm_s = self._rv_deg_s = 0
+        self._wake.set()
+
+    def kick(self) -> None:
+        """Pulse the kicker's digital output (bit and pulse length from the config).
+        Raises DeviceUnavailable while not connected."""
+        if not self.connected:
+            self.counters["refused_commands"] += 1
+            raise DeviceUnavailable(f"{self.port}: Pioneer not connected ({self._state.value})")
+        self._kick_requested = True
+        self._wake.set()
+
+    async def odometry(self) -> AsyncIterator[Odometry]:
+        """Every new Odometry from now on (a slow reader loses the oldest ones)."""
+        q: asyncio.Queue[Odometry] = asyncio.Queue(ODOMETRY_QUEUE_LEN)
+        self._subscribers.add(q)
+        try:
+            while True:
+                yield await q.get()
+        finally:
+            self._subscribers.discard(q)
+
+    def status(self) -> dict[str, Any]:
+        loop_now = asyncio.get_running_loop().time()
+        fr = self._framer.counters()
+        return {
+            "state": self._state.value,
+            "port": self.port,
+            "model": self.config.model,
+            "identity": None
+            if self.identity is None
+            else {
+                "name": self.identity.name,
+                "class": self.identity.robot_class,
+                "subclass": self.identity.subclass,
+            },
+            "last_sip_age_s": None if self._last_sip_t == 0.0 else loop_now - self._last_sip_t,
+            "motors_enabled": None if self.latest is None else self.latest.motors_enabled,
+            "stalled": None if self.latest is None else self.latest.stalled,
+            "battery_v": None if self.latest is None else self.latest.battery_v,
+            "setpoint": {"v_mm_s": self._v_mm_s, "rv_deg_s": self._rv_deg_s},
+            "last_error": self.last_error,
+            "packets": fr["packets"],
+            "bad_checksums": fr["bad_checksums"],
+            "bad_counts": fr["bad_counts"],
+            "dropped_bytes": fr["dropped_bytes"],
+            "odometry_jumps": self._odometer.jumps,
+            **self.counters,
+        }
+
+    # -- supervision --------------------------------------------------------------------------
+
+    async def run(self) -> None:
+        """Connect, run, reconnect with capped backoff; until cancelled (then shut down)."""
+        backoff = self.config.reconnect_initial_s
+        try:
+            while True:
+                self._state = LinkState.CONNECTING
+                try:
+                    await self._session()
+                except LINK_ERRORS as e:
+                    self.last_error = f"{type(e).__name__}: {e}"
+                    if self._connected_at is not None:
+                        _LOGGER.warning("pioneer %s: link lost: %s", self.port, e)
+                        backoff = self.config.reconnect_initial_s
+                    else:
+                        self.counters["connect_failures"] += 1
+                        _LOGGER.info("pioneer %s: cannot connect: %s", self.port, e)
+                finally:
+                    self._set_disconnected()
+                await asyncio.sleep(backoff)
+                backoff = min(backoff * 2.0, self.config.reconnect_max_s)
+        finally:
+            self._state = LinkState.CLOSED
+
+    def _set_disconnected(self) -> None:
+        if self._connected_at is not None:
+            self.counters["reconnects"] += 1
+        self._connected_at = None
+        self._state = LinkState.DISCONNECTED
+        self._connected.clear()
+        self._v_mm_s = self._rv_deg_s = 0
+        self._kick_requested = False
+        self._kick_off_at = None
+        self._stream = None
+
+    async def _session(self) -> None:
+        stream = await open_stream(self.port, baudrate=self.config.baudrate)
+        self._stream = stream
+        try:
+            await self._handshake(stream)
+            self._state = LinkState.CONNECTED
+            self._connected_at = asyncio.get_running_loop().time()
+            self.counters["connects"] += 1
+            self._connected.set()
+            try:
+                async with asyncio.TaskGroup() as tg:
+                    tg.create_task(self._reader(stream), name="p2os-reader")
+                    tg.create_task(self._writer(stream), name="p2os-writer")
+            except* LINK_ERRORS as eg:
+                raise eg.exceptions[0] from None
+        except asyncio.CancelledError:
+            if stream.is_open and self._state in (LinkState.CONNECTED, LinkState.CONNECTING):
+                await self._shutdown(stream)
+            raise
+        finally:
+            await stream.close()
+
+    # -- packets in ---------------------------------------------------------------------------
+
+    async def _next_packet(self, stream: ByteStream, timeout_s: float) -> bytes:
+        """The next packet body during the handshake (DeviceTimeout after `timeout_s`)."""
+        try:
+            async with asyncio.timeout(timeout_s):
+                while not self._pending:
+                    self._pending.extend(self._framer.feed(await stream.read()))
+        except TimeoutError:
+            raise DeviceTimeout(f"{self.port}: no packet within {timeout_s} s") from None
+        return self._pending.popleft()
+
+    def _on_packet(self, body: bytes) -> None:
+        kind = body[0]
+        if kind in codec.STANDARD_SIP_TYPES:
+            try:
+                sip = codec.decode_sip(body)
+            except FrameError:
+                self.counters["bad_sips"] += 1
+                return
+            self._on_sip(sip)
+        elif kind == codec.CONFIG_PAC:
+            try:
+                self.robot_config = codec.decode_config(body)
+            except FrameError:
+                self.counters["bad_sips"] += 1
+        else:
+            self.counters["other_packets"] += 1
+
+    def _on_sip(self, sip: RawSip) -> None:
+        now = asyncio.get_running_loop().time()
+        self._last_sip_t = now
+        self._seq += 1
+        self.counters["sips"] += 1
+        odo = odometry_from_sip(sip, self.params, self._odometer, self._clock(), self._seq)
+        self.latest = odo
+        for q in self._subscribers:
+            if q.full():
+                q.get_nowait()
+            q.put_nowait(odo)
+        # Watchdog suspicion: stopped while we command motion, motors on, nothing stalled.
+        commanded = self._v_mm_s != 0 or self._rv_deg_s != 0
+        if commanded and not sip.moving and sip.motors_enabled and not odo.stalled:
+            if self._stopped_since is None:
+                self._stopped_since = now
+            elif now - self._stopped_since > WATCHDOG_SUSPECT_S:
+                _LOGGER.warning(
+                    "pioneer %s: stopped while commanded for %.1f s: watchdog stop; zeroing",
+                    self.port,
+                    now - self._stopped_since,
+                )
+                self._watchdog_stop()
+        else:
+            self._stopped_since = None
+
+    def _watchdog_stop(self) -> None:
+        self.counters["watchdog_stops"] += 1
+        self._v_mm_s = self._rv_deg_s = 0
+        self._zero_first = True
+        self._stopped_since = None
+        self._wake.set()
+
+    async def _reader(self, stream: ByteStream) -> None:
+        while True:
+            for body in self._framer.feed(await stream.read()):
+                self._on_packet(body)
+
+    # -- packets out --------------------------------------------------------------------------
+
+    async def _send(self, stream: ByteStream, cmd: int, arg: int | bytes | None = None) -> None:
+        loop = asyncio.get_running_loop()
+        wait = self._last_tx + COMMAND_SPACING_S - loop.time()
+        if wait > 0:
+            await asyncio.sleep(wait)
+        stream.write(codec.encode_command(cmd, arg))
+        self._last_tx = loop.time()
+        self.counters["commands_sent"] += 1
+
+    async def _handshake(self, stream: ByteStream) -> None:
+        self.identity = await self._sync(stream)
+        ident = self.identity
+        _LOGGER.info(
+            "pioneer %s: synced with %r, class %r, subclass %r",
+            self.port,
+            ident.name,
+            ident.robot_class,
+            ident.subclass,
+        )
+        if ident.subclass.lower() != self.config.model:
+            _LOGGER.warning(
+                "pioneer %s: robot reports subclass %r, decoding with configured model %r",
+                self.port,
+                ident.subclass,
+                self.config.model,
+            )
+        await self._send(stream, Command.OPEN)
+        # The first SIP proves the robot is open.
+        loop = asyncio.get_running_loop()
+        deadline = loop.time() + FIRST_SIP_TIMEOUT_S
+        while True:
+            body = await self._next_packet(stream, max(0.0, deadline - loop.time()))
+            if body[0] in codec.STANDARD_SIP_TYPES:
+                self._on_packet(body)
+                break
+        c = self.config
+        self._zero_first = False
+        self._stopped_since = None
+        await self._send(stream, Command.SETV, round(c.max_v_m_s * 1000.0))
+        await self._send(stream, Command.SETRV, round(math.degrees(c.max_omega_rad_s)))
+        await self._send(stream, Command.SETA, max(1, round(c.accel_m_s2 * 1000.0)))
+        await self._send(stream, Command.SETA, -max(1, round(c.decel_m_s2 * 1000.0)))
+        await self._send(stream, Command.SETRA, max(1, round(math.degrees(c.rot_accel_rad_s2))))
+        await self._send(stream, Command.SETRA, -max(1, round(math.degrees(c.rot_decel_rad_s2))))
+        await self._send(stream, Command.VEL, 0)
+        await self._send(stream, Command.RVEL, 0)
+        await self._send(stream, Command.DIGOUT, 1 << c.kicker_bit << 8)  # kicker off
+        await self._enable(stream)
+
+    async def _enable(self, stream: ByteStream) -> None:
+        loop = asyncio.get_running_loop()
+        deadline = loop.time() + ENABLE_TIMEOUT_S
+        while loop.time() < deadline:
+            await self._send(stream, Command.ENABLE, 1)
+            retry_at = min(deadline, loop.time() + ENABLE_RETRY_S)
+            while loop.time() < retry_at:
+                try:
+                    body = await self._next_packet(stream, retry_at - loop.time())
+                except DeviceTimeout:
+                    break
+                self._on_packet(body)
+                if self.latest is not None and self.latest.motors_enabled:
+                    return
+        _LOGGER.warning("pioneer %s: motors did not enable (motor switch off?)", self.port)
+
+    async def _sync(self, stream: ByteStream) -> Identity:
+        for attempt in range(SYNC_ATTEMPTS):
+            stream.discard_input()
+            self._framer.reset()
+            self._pending.clear()
+            step = 0
+            await self._send(stream, Command.SYNC0)
+            try:
+                while True:
+                    body = await self._next_packet(stream, SYNC_REPLY_TIMEOUT_S)
+                    if body[0] in codec.STANDARD_SIP_TYPES:
+                        # Still open from a client that died: CLOSE and start again (2.6).
+                        _LOGGER.info("pioneer %s: robot still open; closing it", self.port)
+                        self.counters["resyncs"] += 1
+                        await self._send(stream, Command.CLOSE)
+                        await asyncio.sleep(CLOSE_SETTLE_S)
+                        break
+                    if step < 2 and body == bytes([step]):
+                        step += 1
+                        await self._send(stream, step)
+                    elif step == 2 and body[0] == codec.SYNC2_REPLY and len(body) > 1:
+                        return codec.decode_identity(body)
+                    # anything else (a stale echo, a CONFIGpac): keep waiting
+            except (DeviceTimeout, FrameError) as e:
+                self.counters["sync_retries"] += 1
+                _LOGGER.debug("pioneer %s: sync attempt %d: %s", self.port, attempt + 1, e)
+        raise DeviceTimeout(f"{self.port}: no P2OS sync after {SYNC_ATTEMPTS} attempts")
+
+    async def _writer(self, stream: ByteStream) -> None:
+        loop = asyncio.get_running_loop()
+        c = self.config
+        kick_on = (1 << c.kicker_bit << 8) | (1 << c.kicker_bit)
+        kick_off = 1 << c.kicker_bit << 8
+        while True:
+            now = loop.time()
+            if now - self._last_sip_t > c.sip_timeout_s:
+                self.counters["sip_timeouts"] += 1
+                raise DeviceTimeout(f"{self.port}: no SIP for {c.sip_timeout_s} s")
+            if now - self._last_tx > P2OS_WATCHDOG_S and (self._v_mm_s or self._rv_deg_s):
+                # We fell silent long enough for the robot's watchdog to stop it.
+                _LOGGER.warning(
+                    "pioneer %s: %.1f s without sending", self.port, now - self._last_tx
+                )
+                self._watchdog_stop()
+            if (self._v_mm_s or self._rv_deg_s) and now - self._set_at > c.command_timeout_s:
+                self.counters["expired_setpoints"] += 1
+                self._v_mm_s = self._rv_deg_s = 0
+            if self._zero_first:
+                self._zero_first = False
+                await self._send(stream, Command.VEL, 0)
+                await self._send(stream, Command.RVEL, 0)
+            await self._send(stream, Command.VEL, self._v_mm_s)
+            await self._send(stream, Command.RVEL, self._rv_deg_s)
+            if self._kick_requested and self._kick_off_at is None:
+                self._kick_requested = False
+                await self._send(stream, Command.DIGOUT, kick_on)
+                self._kick_off_at = loop.time() + c.kick_pulse_s
+                self.counters["kicks"] += 1
+            elif self._kick_off_at is not None and loop.time() >= self._kick_off_at:
+                self._kick_off_at = None
+                await self._send(stream, Command.DIGOUT, kick_off)
+            await stream.drain()
+            wait = c.keepalive_period_s
+            if self._kick_off_at is not None:
+                wait = min(wait, max(0.0, self._kick_off_at - loop.time()))
+            self._wake.clear()
+            with contextlib.suppress(TimeoutError):
+                async with asyncio.timeout(wait):
+                    await self._wake.wait()
+
+    async def _shutdown(self, stream: ByteStream) -> None:
+        """Stop, motors off, kicker off, CLOSE (bounded by SHUTDOWN_TIMEOUT_S)."""
+        self._v_mm_s = self._rv_deg_s = 0
+        kick_off = 1 << self.config.kicker_bit << 8
+        try:
+            async with asyncio.timeout(SHUTDOWN_TIMEOUT_S):
+                await self._send(stream, Command.STOP)
+                await self._send(stream, Command.VEL, 0)
+                await self._send(stream, Command.RVEL, 0)
+                await self._send(stream, Command.DIGOUT, kick_off)
+                await self._send(stream, Command.ENABLE, 0)
+                await self._send(stream, Command.CLOSE)
+                await stream.drain()
+            _LOGGER.info("pioneer %s: stopped, motors off, closed", self.port)
+        except (TimeoutError, *LINK_ERRORS) as e:
+            _LOGGER.warning("pioneer %s: shutdown incomplete: %s", self.port, e)

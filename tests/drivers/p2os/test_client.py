@@ -1,0 +1,324 @@
+"""The real client against the simulated Pioneer over a real pty (pyserial-asyncio) and TCP."""
+
+from __future__ import annotations
+
+import asyncio
+import dataclasses
+import math
+from collections.abc import AsyncIterator, Callable
+from contextlib import asynccontextmanager
+from typing import Any
+
+import pytest
+
+from drivers.errors import DeviceUnavailable
+from drivers.p2os.client import LinkState, Odometry, PioneerClient
+from drivers.p2os.config import PioneerConfig
+from drivers.p2os.sim import FreeBody, PioneerSim, PioneerSimSettings, SimPose, SimState
+from drivers.simhost import DeviceSim, Faults, FaultySim, PtyHost, TcpHost
+
+CONNECT_S = 5.0  # bound on waiting for a connection in these tests
+STEP_S = 5.0  # bound on any other single wait
+
+
+def config(port: str = "", **changes: Any) -> PioneerConfig:
+    base = PioneerConfig(
+        port=port, model="p2dx", baudrate=9600, max_v_m_s=1.0, max_omega_rad_s=3.0,
+        accel_m_s2=2.0, decel_m_s2=2.0, rot_accel_rad_s2=10.0, rot_decel_rad_s2=10.0,
+        kicker_bit=2, kick_pulse_s=0.25, command_timeout_s=2.0, keepalive_period_s=0.1,
+        sip_timeout_s=1.0, reconnect_initial_s=0.05, reconnect_max_s=0.4,
+        counter_unwrap="mod4096",
+    )  # fmt: skip
+    return dataclasses.replace(base, **changes)
+
+
+DEFAULT = PioneerSimSettings()
+
+
+class Rig:
+    def __init__(self, sim: PioneerSim, host: PtyHost, client: PioneerClient) -> None:
+        self.sim, self.host, self.client = sim, host, client
+
+
+@asynccontextmanager
+async def rig(
+    settings: PioneerSimSettings = DEFAULT,
+    wrap: Callable[[PioneerSim], DeviceSim] = lambda s: s,
+    body: FreeBody | None = None,
+    **cfg: Any,
+) -> AsyncIterator[Rig]:
+    sim = PioneerSim(body or FreeBody(SimPose(1.0, -0.5, 0.0)), settings)
+    async with PtyHost(wrap(sim)) as host, asyncio.TaskGroup() as tg:
+        client = PioneerClient(config(host.port_url, **cfg))
+        sim_task = tg.create_task(sim.run(), name="sim")
+        run_task = tg.create_task(client.run(), name="client")
+        try:
+            yield Rig(sim, host, client)
+        finally:
+            run_task.cancel()
+            async with asyncio.timeout(STEP_S):
+                await asyncio.wait([run_task])
+            sim_task.cancel()
+
+
+async def until(pred: Callable[[], bool], what: str, timeout_s: float = STEP_S) -> None:
+    """Wait (bounded) for a condition the simulator or client reaches on its own."""
+    try:
+        async with asyncio.timeout(timeout_s):
+            # The simulator's state has no events to wait on: poll it (bounded above).
+            while not pred():  # noqa: ASYNC110
+                await asyncio.sleep(0.02)
+    except TimeoutError:
+        raise AssertionError(f"timed out waiting for: {what}") from None
+
+
+async def drive(client: PioneerClient, v: float, w: float, seconds: float) -> None:
+    loop = asyncio.get_running_loop()
+    end = loop.time() + seconds
+    while loop.time() < end:
+        client.set_velocity(v, w)
+        await asyncio.sleep(0.05)
+
+
+async def test_connect_reads_identity_and_enables_motors() -> None:
+    ident_settings = PioneerSimSettings()
+    async with rig(ident_settings) as r:
+        await r.client.wait_connected(CONNECT_S)
+        st = r.client.status()
+        assert st["state"] == "connected"
+        assert st["identity"] == {"name": "csfd-sim", "class": "Pioneer", "subclass": "p2dx"}
+        assert r.sim.state is SimState.OPEN
+        assert r.sim.motors_enabled
+        # The configured limits reached the robot.
+        assert r.sim.max_vel_mm_s == 1000.0
+        assert r.sim.accel_mm_s2 == 2000.0
+        await until(lambda: r.client.latest is not None, "first odometry")
+        assert r.client.latest is not None
+        assert r.client.latest.motors_enabled
+        assert r.client.latest.battery_v == pytest.approx(12.5)
+        assert st["resyncs"] == 0
+
+
+async def test_drive_a_square_odometry_matches_ground_truth() -> None:
+    async with rig() as r:
+        await r.client.wait_connected(CONNECT_S)
+        start = r.sim.pose()
+        for _ in range(4):
+            await drive(r.client, 0.5, 0.0, 1.0)
+            await drive(r.client, 0.0, math.pi / 2, 1.0)
+        r.client.stop()
+        await until(lambda: r.sim.velocity == (0.0, 0.0), "robot stopped")
+        await asyncio.sleep(0.25)  # two more SIPs after the stop
+        odo = r.client.latest
+        assert odo is not None
+        assert not odo.moving
+        truth = r.sim.pose()
+        # The odometry frame starts at (0, 0, 0) where the robot stood (heading 0 in both).
+        assert odo.x_m == pytest.approx(truth.x_m - start.x_m, abs=0.005)
+        assert odo.y_m == pytest.approx(truth.y_m - start.y_m, abs=0.005)
+        assert odo.theta_rad == pytest.approx(truth.theta_rad, abs=0.005)
+        # It drove somewhere: four legs of about half a metre each.
+        assert r.sim.counters.sips_sent > 40
+        assert r.sim.odo.x_m == pytest.approx(odo.x_m, abs=0.005)
+
+
+async def test_odometry_stream_is_stamped_with_the_injected_clock() -> None:
+    ticks = iter(range(1000, 100000))
+    sim = PioneerSim(FreeBody(), PioneerSimSettings())
+    async with PtyHost(sim) as host, asyncio.TaskGroup() as tg:
+        client = PioneerClient(config(host.port_url), clock=lambda: float(next(ticks)))
+        sim_task = tg.create_task(sim.run())
+        run_task = tg.create_task(client.run())
+        got: list[Odometry] = []
+        async with asyncio.timeout(STEP_S):
+            async for odo in client.odometry():
+                got.append(odo)
+                if len(got) == 3:
+                    break
+        run_task.cancel()
+        sim_task.cancel()
+    stamps = [o.stamp_s for o in got]
+    assert stamps == sorted(stamps)
+    assert all(s >= 1000.0 for s in stamps)
+    assert [o.seq for o in got] == list(range(got[0].seq, got[0].seq + 3))
+
+
+async def test_robot_left_open_is_closed_and_resynced() -> None:
+    async with rig(PioneerSimSettings(start_open=True)) as r:
+        await r.client.wait_connected(CONNECT_S)
+        assert r.client.status()["resyncs"] >= 1
+        assert r.sim.state is SimState.OPEN
+        assert r.sim.motors_enabled
+
+
+async def test_unplug_and_replug_refuses_motion_meanwhile_and_reconnects() -> None:
+    async with rig() as r:
+        await r.client.wait_connected(CONNECT_S)
+        r.client.set_velocity(0.2, 0.0)
+        r.host.unplug()
+        await until(lambda: not r.client.connected, "client notices the unplug")
+        with pytest.raises(DeviceUnavailable):
+            r.client.set_velocity(0.2, 0.0)
+        with pytest.raises(DeviceUnavailable):
+            r.client.kick()
+        r.client.stop()  # never refused
+        # The robot, left without packets, stops on its watchdog.
+        await until(lambda: r.sim.watchdog_tripped, "robot watchdog", 4.0)
+        await asyncio.sleep(0.5)  # a few failed reopen attempts with backoff
+        assert r.client.state is LinkState.DISCONNECTED
+        r.host.replug()
+        await r.client.wait_connected(CONNECT_S)
+        st = r.client.status()
+        assert st["reconnects"] == 1
+        assert st["connect_failures"] >= 1
+        assert st["resyncs"] >= 1  # the robot was still open
+        # Reconnected: zero velocity first, so the old setpoint does not come back.
+        assert r.sim.setpoints == (0.0, 0.0)
+        r.client.set_velocity(0.3, 0.0)
+        await until(lambda: r.sim.velocity[0] > 0.25, "drives again")
+
+
+async def test_watchdog_stop_is_detected_and_zero_goes_out_first() -> None:
+    faulty: FaultySim | None = None
+
+    def wrap(sim: PioneerSim) -> DeviceSim:
+        nonlocal faulty
+        # While enabled, every byte towards the robot is lost (a one-way link failure).
+        faulty = FaultySim(sim, Faults(loss_prob=1.0, to_client=False))
+        faulty.enabled = False
+        return faulty
+
+    settings = PioneerSimSettings(watchdog_s=0.3)
+    async with rig(settings, wrap=wrap, command_timeout_s=5.0, sip_timeout_s=3.0) as r:
+        assert faulty is not None
+        await r.client.wait_connected(CONNECT_S)
+        r.client.set_velocity(0.3, 0.0)
+        await until(lambda: r.sim.velocity[0] > 0.25, "driving")
+        faulty.enabled = True
+        await until(lambda: r.sim.watchdog_tripped, "robot watchdog")
+        await until(lambda: r.client.status()["watchdog_stops"] == 1, "client notices")
+        assert r.client.status()["setpoint"] == {"v_mm_s": 0, "rv_deg_s": 0}
+        faulty.enabled = False
+        await until(lambda: not r.sim.watchdog_tripped, "robot revived")
+        # The robot's setpoint was replaced by zero before it could resume.
+        assert r.sim.setpoints == (0.0, 0.0)
+        await asyncio.sleep(0.3)
+        assert r.sim.velocity == (0.0, 0.0)
+        assert r.client.connected
+
+
+async def test_setpoints_expire_without_renewal() -> None:
+    async with rig(command_timeout_s=0.3) as r:
+        await r.client.wait_connected(CONNECT_S)
+        r.client.set_velocity(0.4, 0.5)
+        await until(
+            lambda: r.sim.setpoints == (400.0, float(round(math.degrees(0.5)))), "commanded"
+        )
+        await until(lambda: r.sim.setpoints == (0.0, 0.0), "expired")
+        assert r.client.status()["expired_setpoints"] == 1
+
+
+async def test_velocity_is_clamped_to_the_configured_limits() -> None:
+    async with rig(max_v_m_s=0.5, max_omega_rad_s=1.0) as r:
+        await r.client.wait_connected(CONNECT_S)
+        r.client.set_velocity(3.0, -9.0)
+        await until(lambda: r.sim.setpoints[0] != 0.0, "commanded")
+        assert r.sim.setpoints == (500.0, -float(round(math.degrees(1.0))))
+        with pytest.raises(ValueError, match="finite"):
+            r.client.set_velocity(math.nan, 0.0)
+
+
+async def test_kick_pulses_the_configured_output_bit() -> None:
+    async with rig() as r:
+        await r.client.wait_connected(CONNECT_S)
+        seen: list[int] = []
+        r.client.kick()
+        async with asyncio.timeout(STEP_S):
+            async for odo in r.client.odometry():
+                seen.append(odo.digout)
+                if 0x04 in seen and seen[-1] == 0:
+                    break
+        assert set(seen) <= {0x00, 0x04}
+        assert r.client.status()["kicks"] == 1
+
+
+async def test_bit_flips_and_garbage_are_counted_and_survived() -> None:
+    faults = Faults(bit_flip_prob=0.003, garbage_burst_prob=0.05, seed=7)
+    faulty: FaultySim | None = None
+
+    def wrap(sim: PioneerSim) -> DeviceSim:
+        nonlocal faulty
+        faulty = FaultySim(sim, faults)
+        return faulty
+
+    async with rig(wrap=wrap) as r:
+        await r.client.wait_connected(CONNECT_S)
+        await drive(r.client, 0.3, 0.0, 3.0)
+        st = r.client.status()
+        assert faulty is not None
+        assert faulty.injected["flipped"] > 0
+        assert st["bad_checksums"] + st["bad_counts"] > 0
+        assert st["dropped_bytes"] > 0
+        assert st["sips"] > 20
+        assert r.client.connected
+        assert r.sim.framer_counters["bad_checksums"] + r.sim.framer_counters["bad_counts"] > 0
+        assert r.sim.velocity[0] > 0.2
+
+
+async def test_byte_at_a_time_delivery() -> None:
+    def wrap(sim: PioneerSim) -> DeviceSim:
+        return FaultySim(sim, Faults(byte_at_a_time=True))
+
+    async with rig(wrap=wrap) as r:
+        await r.client.wait_connected(CONNECT_S)
+        await until(lambda: r.client.status()["sips"] >= 3, "SIPs")
+        assert r.client.status()["bad_checksums"] == 0
+
+
+async def test_shutdown_stops_disables_and_closes_the_robot() -> None:
+    sim = PioneerSim(FreeBody(), PioneerSimSettings())
+    async with PtyHost(sim) as host, asyncio.TaskGroup() as tg:
+        client = PioneerClient(config(host.port_url))
+        sim_task = tg.create_task(sim.run())
+        run_task = tg.create_task(client.run())
+        await client.wait_connected(CONNECT_S)
+        client.set_velocity(0.3, 0.2)
+        await until(lambda: sim.velocity[0] > 0.1, "driving")
+        run_task.cancel()
+        async with asyncio.timeout(STEP_S):
+            await asyncio.wait([run_task])
+        await until(lambda: sim.state is SimState.WAIT, "robot closed")
+        assert not sim.motors_enabled
+        assert sim.setpoints == (0.0, 0.0)
+        assert sim.velocity == (0.0, 0.0)
+        assert client.state is LinkState.CLOSED
+        assert sim.counters.commands.get("ENABLE", 0) >= 2  # on, then off
+        sim_task.cancel()
+
+
+async def test_refused_before_connect_and_reconnect_backoff_when_absent() -> None:
+    client = PioneerClient(config("/nonexistent/tty", reconnect_max_s=0.1))
+    with pytest.raises(DeviceUnavailable):
+        client.set_velocity(0.1, 0.0)
+    async with asyncio.TaskGroup() as tg:
+        task = tg.create_task(client.run())
+        await until(lambda: client.status()["connect_failures"] >= 3, "retries")
+        assert client.state in (LinkState.DISCONNECTED, LinkState.CONNECTING)
+        assert "cannot open" in (client.last_error or "")
+        task.cancel()
+
+
+async def test_over_tcp() -> None:
+    sim = PioneerSim(FreeBody(), PioneerSimSettings())
+    async with TcpHost(sim) as host, asyncio.TaskGroup() as tg:
+        client = PioneerClient(config(host.port_url))
+        sim_task = tg.create_task(sim.run())
+        run_task = tg.create_task(client.run())
+        await client.wait_connected(CONNECT_S)
+        client.set_velocity(0.2, 0.0)
+        await until(lambda: sim.velocity[0] > 0.15, "driving")
+        run_task.cancel()
+        async with asyncio.timeout(STEP_S):
+            await asyncio.wait([run_task])
+        await until(lambda: sim.state is SimState.WAIT, "robot closed")
+        sim_task.cancel()
