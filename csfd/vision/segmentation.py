@@ -109,19 +109,19 @@ class ColourTable:
         mask = self.classify(yuv)
         if self._small:
             low = np.asarray(cv2.LUT(mask, self._lowbit))
-            present = np.bincount(low.ravel(), minlength=256)
         else:
             m32 = mask.astype(np.uint32)
             low = m32 & (~m32 + np.uint32(1))
-            present = None
         out: dict[str, tuple[Region, ...]] = {}
         for bit, name in enumerate(self.names):
-            value = 1 << bit
-            if present is not None and present[value] == 0:
+            binary = (low == (1 << bit)).view(np.uint8)  # 0/1, no copy
+            # Label only the class's bounding box: small classes (ball, goals) cost little.
+            x, y, w, h = cv2.boundingRect(binary)
+            if w == 0:
                 out[name] = ()
                 continue
-            binary = (low == value).view(np.uint8)  # 0/1, no copy
-            out[name] = _regions(binary, name, self.classes[name].min_area_px)
+            crop = binary[y : y + h, x : x + w]
+            out[name] = _regions(crop, name, self.classes[name].min_area_px, x, y)
         return Segmentation(int(yuv.shape[1]), int(yuv.shape[0]), out)
 
 
@@ -130,7 +130,9 @@ def _check_image(yuv: U8Image) -> None:
         raise ValueError(f"expected an (H, W, 3) uint8 YUV image, got {yuv.dtype} {yuv.shape}")
 
 
-def _regions(binary: U8Image, name: str, min_area: int) -> tuple[Region, ...]:
+def _regions(
+    binary: U8Image, name: str, min_area: int, x0: int = 0, y0: int = 0
+) -> tuple[Region, ...]:
     n, _, stats, centroids = cv2.connectedComponentsWithStats(
         binary, connectivity=4, ltype=cv2.CV_32S
     )
@@ -145,11 +147,9 @@ def _regions(binary: U8Image, name: str, min_area: int) -> tuple[Region, ...]:
     out = []
     for i in keep:
         x, y, w, h, a = (int(v) for v in stats[i])
-        out.append(
-            Region(
-                name, a, x, y, x + w - 1, y + h - 1, float(centroids[i, 0]), float(centroids[i, 1])
-            )
-        )
+        x, y = x + x0, y + y0
+        cx, cy = float(centroids[i, 0]) + x0, float(centroids[i, 1]) + y0
+        out.append(Region(name, a, x, y, x + w - 1, y + h - 1, cx, cy))
     return tuple(out)
 
 

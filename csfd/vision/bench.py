@@ -1,0 +1,121 @@
+"""Vision pipeline time per frame against a plain OpenCV baseline; `--accuracy`: the paper's figure 3.
+
+Timing: the whole pipeline (LUT classification, regions of every class, mapping of the ball,
+goals and robots) on rendered 320 x 240 and 640 x 480 scenes, beside `cv2.inRange` plus
+`connectedComponentsWithStats` per class measured in the same run; medians over many frames,
+thread CPU time. Accuracy: csfd.vision.accuracy (both mapping methods on synthetic images).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import math
+import statistics
+import time
+from pathlib import Path
+
+import numpy as np
+
+from csfd.config import load_config
+from csfd.model.geometry import Point, Pose2D
+from csfd.sim.world import World
+from csfd.vision import accuracy
+from csfd.vision.calibration import TsaiMapper
+from csfd.vision.pipeline import Pipeline
+from csfd.vision.segmentation import ColourTable, baseline_segment
+from csfd.vision.synthetic import Renderer, mount_camera
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--frames", type=int, default=300, help="timed frames per size")
+    p.add_argument("--accuracy", action="store_true", help="the paper's figure 3 instead")
+    p.add_argument("--plot", type=Path, help="accuracy plot (PNG), with --accuracy")
+    p.add_argument("--config-dir", type=Path, default=Path(__file__).parents[2] / "etc")
+
+
+def _median_ms(fn: object, frames: list[np.ndarray], n: int) -> float:
+    times = []
+    for i in range(n):
+        img = frames[i % len(frames)]
+        t0 = time.thread_time_ns()
+        fn(img)  # type: ignore[operator]
+        times.append((time.thread_time_ns() - t0) / 1e6)
+    return statistics.median(times)
+
+
+def run(args: argparse.Namespace) -> int:
+    cfg = load_config(args.config_dir, "alpha")  # any robot: only shared sections are used
+    colours = dict(cfg.vision.colours)
+    if args.accuracy:
+        rows, info = accuracy.evaluate(cfg.field, cfg.vision.mount, colours)
+        if args.plot:
+            accuracy.plot(rows, str(args.plot))
+        if args.json:
+            print(json.dumps({"rows": [dataclasses.asdict(r) for r in rows], "setup": info}))
+        else:
+            print(f"set-up: {json.dumps(info)}")
+            print(
+                "distance_m  n  tsai_bearing_deg tsai_distance_%  interp_bearing_deg interp_distance_%  interp_outside"
+            )
+            for r in rows:
+                print(
+                    f"{r.distance_m:9.2f} {r.n:2d} {r.tsai_bearing_deg:16.3f} {r.tsai_distance_pct:15.2f}"
+                    f" {r.delaunay_bearing_deg:19.3f} {r.delaunay_distance_pct:17.2f} {r.delaunay_outside:15d}"
+                )
+        return 0
+    out = {}
+    for w, h in ((320, 240), (640, 480)):
+        mount = dataclasses.replace(cfg.vision.mount, width_px=w, height_px=h)
+        cam = mount_camera(mount)
+        world = World(cfg.field)
+        world.add_robot("me", Pose2D(-1.0, 0.0, 0.0))
+        world.add_robot("other", Pose2D(1.5, 0.8, 0.0))
+        renderer = Renderer(cam, w, h, robot_height_m=mount.robot_height_m, supersample=1)
+        rng = np.random.default_rng(0)
+        frames = []
+        for k in range(8):
+            world.ball = Point(0.5 + 0.3 * k, 0.4 * math.sin(k))
+            frames.append(
+                renderer.render(
+                    world, Pose2D(-1.0, 0.0, 0.0), ignore="me", rng=rng, noise_y=2, noise_uv=2
+                )
+            )
+        pipe = Pipeline(
+            ColourTable(colours),
+            TsaiMapper(cam),
+            ball_radius_m=cfg.field.ball_radius_m,
+            robot_radius_m=cfg.field.robot_radius_m,
+            opponent_goal=cfg.vision.opponent_goal,
+        )
+
+        def ours(img: np.ndarray, pipe: Pipeline = pipe) -> None:
+            pipe.process(img, camera="bench", frame_index=0, stamp_s=0.0)
+
+        def base(img: np.ndarray) -> None:
+            baseline_segment(img, colours)
+
+        for fn in (ours, base):  # warm up
+            _median_ms(fn, frames, 20)
+        a = _median_ms(ours, frames, args.frames)
+        b = _median_ms(base, frames, args.frames)
+        out[f"{w}x{h}"] = {
+            "pipeline_ms": round(a, 4),
+            "opencv_baseline_ms": round(b, 4),
+            "ratio": round(a / b, 3),
+            "two_cameras_30hz_core_pct": round(2 * 30 * a / 10, 2),
+        }
+    if args.json:
+        print(json.dumps({"classes": len(colours), "sizes": out}))
+    else:
+        print(
+            f"{len(colours)} colour classes, median thread CPU per frame over {args.frames} frames"
+        )
+        for size, f in out.items():
+            print(
+                f"{size}: pipeline {f['pipeline_ms']:.3f} ms, OpenCV baseline "
+                f"{f['opencv_baseline_ms']:.3f} ms, ratio {f['ratio']:.2f}, "
+                f"two 30 Hz cameras {f['two_cameras_30hz_core_pct']:.1f} % of a core"
+            )
+    return 0
