@@ -1,4 +1,4 @@
-"""Vision pipeline time per frame against a plain OpenCV baseline; `--accuracy`: the paper's figure 3.
+"""Vision pipeline time per frame against a plain OpenCV baseline (--accuracy: figure 3).
 
 Timing: the whole pipeline (LUT classification, regions of every class, mapping of the ball,
 goals and robots) on rendered 320 x 240 and 640 x 480 scenes, beside `cv2.inRange` plus
@@ -13,6 +13,7 @@ import dataclasses
 import json
 import math
 import statistics
+import sys
 import time
 from pathlib import Path
 
@@ -26,6 +27,11 @@ from csfd.vision.calibration import TsaiMapper
 from csfd.vision.pipeline import Pipeline
 from csfd.vision.segmentation import ColourTable, baseline_segment
 from csfd.vision.synthetic import Renderer, mount_camera
+
+
+def _emit(line: str) -> None:
+    """Command output (this module is the `csfd bench vision` command)."""
+    sys.stdout.write(line + "\n")
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -53,16 +59,17 @@ def run(args: argparse.Namespace) -> int:
         if args.plot:
             accuracy.plot(rows, str(args.plot))
         if args.json:
-            print(json.dumps({"rows": [dataclasses.asdict(r) for r in rows], "setup": info}))
+            _emit(json.dumps({"rows": [dataclasses.asdict(r) for r in rows], "setup": info}))
         else:
-            print(f"set-up: {json.dumps(info)}")
-            print(
+            _emit(f"set-up: {json.dumps(info)}")
+            _emit(
                 "distance_m  n  tsai_bearing_deg tsai_distance_%  interp_bearing_deg interp_distance_%  interp_outside"
             )
             for r in rows:
-                print(
-                    f"{r.distance_m:9.2f} {r.n:2d} {r.tsai_bearing_deg:16.3f} {r.tsai_distance_pct:15.2f}"
-                    f" {r.delaunay_bearing_deg:19.3f} {r.delaunay_distance_pct:17.2f} {r.delaunay_outside:15d}"
+                _emit(
+                    f"{r.distance_m:9.2f} {r.n:2d} {r.tsai_bearing_deg:16.3f}"
+                    f" {r.tsai_distance_pct:15.2f} {r.delaunay_bearing_deg:19.3f}"
+                    f" {r.delaunay_distance_pct:17.2f} {r.delaunay_outside:15d}"
                 )
         return 0
     out = {}
@@ -107,13 +114,13 @@ def run(args: argparse.Namespace) -> int:
             "two_cameras_30hz_core_pct": round(2 * 30 * a / 10, 2),
         }
     if args.json:
-        print(json.dumps({"classes": len(colours), "sizes": out}))
+        _emit(json.dumps({"classes": len(colours), "sizes": out}))
     else:
-        print(
+        _emit(
             f"{len(colours)} colour classes, median thread CPU per frame over {args.frames} frames"
         )
         for size, f in out.items():
-            print(
+            _emit(
                 f"{size}: pipeline {f['pipeline_ms']:.3f} ms, OpenCV baseline "
                 f"{f['opencv_baseline_ms']:.3f} ms, ratio {f['ratio']:.2f}, "
                 f"two 30 Hz cameras {f['two_cameras_30hz_core_pct']:.1f} % of a core"
