@@ -23,10 +23,11 @@ from typing import Any, Literal
 from csfd.coordination.params import CoordinationConfig
 from csfd.errors import ConfigError
 from csfd.model.field import FieldGeometry
+from drivers.lms200.config import LaserConfig
+from drivers.p2os.config import PioneerConfig
 from csfd.vision.config import VisionConfig
 from planners.params import PlannerConfig
 from teamnet.config import TeamnetConfig
-from drivers.lms200.config import LaserConfig
 
 DEFAULT_CONFIG_DIR = Path(__file__).resolve().parent.parent / "etc"
 
@@ -98,6 +99,7 @@ class Config:
     team: TeamConfig
     robot: RobotConfig
     laser: LaserConfig
+    pioneer: PioneerConfig
     coordination: CoordinationConfig
     planner: PlannerConfig
     teamnet: TeamnetConfig

@@ -538,7 +538,7 @@ class PioneerClient:
                 self._kick_off_at = None
                 await self._send(stream, Command.DIGOUT, kick_off)
             await stream.drain()
-            wait = c.keepalive_period_s
+            wait = c.keepalive_s
             if self._kick_off_at is not None:
                 wait = min(wait, max(0.0, self._kick_off_at - loop.time()))
             self._wake.clear()

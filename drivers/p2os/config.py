@@ -10,6 +10,19 @@ from drivers.p2os.models import MODEL_NAMES
 
 
 @dataclass(frozen=True, slots=True)
+class PioneerSimConfig:
+    """The simulated Pioneer (csfd run --sim, csfd sim-device pioneer)."""
+
+    sip_cycle_s: float = field(metadata={"min": 0.01, "max": 1.0})
+    watchdog_s: float = field(metadata={"min": 0.1, "max": 60.0})
+    # XPOS/YPOS wrap: 32768 as documented, 4096 to test clients against the other reading.
+    counter_modulus: Literal[4096, 32768]
+    battery_v: float = field(metadata={"min": 0.0, "max": 25.5})
+    # Start already OPEN, as if a previous client had died (exercises CLOSE + resync).
+    start_open: bool
+
+
+@dataclass(frozen=True, slots=True)
 class PioneerConfig:
     # Port URL: a device path (/dev/serial/by-id/...), serial://PATH?baud=N or socket://H:P.
     port: str
@@ -30,7 +43,7 @@ class PioneerConfig:
     # A velocity command older than this is replaced by zero (the caller died or stalled).
     command_timeout_s: float = field(metadata={"min": 0.05, "max": 5.0})
     # Setpoints (or a PULSE) go out this often; well inside the robot's 2 s watchdog.
-    keepalive_period_s: float = field(metadata={"min": 0.02, "max": 1.0})
+    keepalive_s: float = field(metadata={"min": 0.02, "max": 1.0})
     # No SIP for this long: the link is dead; reconnect.
     sip_timeout_s: float = field(metadata={"min": 0.3, "max": 10.0})
     # Reconnect backoff: starts here, doubles, capped.
@@ -38,3 +51,4 @@ class PioneerConfig:
     reconnect_max_s: float = field(metadata={"min": 0.05, "max": 60.0})
     # How the wrapping XPOS/YPOS counters are unwrapped (protocols.md 4.3).
     counter_unwrap: Literal["mod4096", "aria15"]
+    sim: PioneerSimConfig

@@ -45,6 +45,7 @@ from typing import Protocol
 from drivers.p2os import codec
 from drivers.p2os.codec import ClientCommand, ConfigPac, EncoderPac, Identity, RawSip
 from drivers.p2os.commands import Command
+from drivers.p2os.config import PioneerSimConfig
 from drivers.p2os.framer import Framer
 from drivers.p2os.models import RobotParams, params_for
 from drivers.simhost import SimLink
@@ -131,6 +132,21 @@ class PioneerSimSettings:
     rot_decel_deg_s2: int = 100
     # Sonar range when no sonar model is given (nothing within reach).
     sonar_free_range_m: float = 5.0
+
+
+def settings_from_config(
+    cfg: PioneerSimConfig, identity: Identity, *, line_baud: int | None = None
+) -> PioneerSimSettings:
+    """Simulator settings from the [pioneer.sim] section."""
+    return PioneerSimSettings(
+        identity=identity,
+        sip_cycle_s=cfg.sip_cycle_s,
+        watchdog_s=cfg.watchdog_s,
+        counter_modulus=cfg.counter_modulus,
+        start_open=cfg.start_open,
+        battery_v=cfg.battery_v,
+        line_baud=line_baud,
+    )
 
 
 class _Mode(enum.Enum):

@@ -13,7 +13,7 @@ import pytest
 
 from drivers.errors import DeviceUnavailable
 from drivers.p2os.client import LinkState, Odometry, PioneerClient
-from drivers.p2os.config import PioneerConfig
+from drivers.p2os.config import PioneerConfig, PioneerSimConfig
 from drivers.p2os.sim import FreeBody, PioneerSim, PioneerSimSettings, SimPose, SimState
 from drivers.simhost import DeviceSim, Faults, FaultySim, PtyHost, TcpHost
 
@@ -25,9 +25,11 @@ def config(port: str = "", **changes: Any) -> PioneerConfig:
     base = PioneerConfig(
         port=port, model="p2dx", baudrate=9600, max_v_m_s=1.0, max_omega_rad_s=3.0,
         accel_m_s2=2.0, decel_m_s2=2.0, rot_accel_rad_s2=10.0, rot_decel_rad_s2=10.0,
-        kicker_bit=2, kick_pulse_s=0.25, command_timeout_s=2.0, keepalive_period_s=0.1,
+        kicker_bit=2, kick_pulse_s=0.25, command_timeout_s=2.0, keepalive_s=0.1,
         sip_timeout_s=1.0, reconnect_initial_s=0.05, reconnect_max_s=0.4,
         counter_unwrap="mod4096",
+        sim=PioneerSimConfig(sip_cycle_s=0.1, watchdog_s=2.0, counter_modulus=32768,
+                             battery_v=12.5, start_open=False),
     )  # fmt: skip
     return dataclasses.replace(base, **changes)
 
