@@ -223,7 +223,8 @@ def test_virtual_lane_keeps_the_path_out_of_the_ball_owners_way() -> None:
 
     p0 = planner.plan(base, target)
     p1 = planner.plan(with_lane, target)
-    assert p1.lane_applied and not p0.lane_applied
+    assert p1.lane_applied
+    assert not p0.lane_applied
     assert lane_exposure(p1) < lane_exposure(p0)
     # Without the lane it crosses straight (x = 0.8); with it, farther from the owner.
     assert all(abs(q.x_m - 0.8) < 0.05 for q in p0.raw_path)

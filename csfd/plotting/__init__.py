@@ -1,0 +1,1 @@
+"""Figures drawn by the command-line tools (matplotlib, Agg backend)."""

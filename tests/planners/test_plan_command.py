@@ -1,0 +1,77 @@
+"""`csfd plan` as a user runs it: a real subprocess on the shipped scenarios."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+from tests.conftest import ETC
+
+SCENARIOS = ETC / "scenarios" / "planner"
+
+
+def csfd(*args: str, stdin: str | None = None) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        [sys.executable, "-m", "csfd", *args],
+        input=stdin,
+        capture_output=True,
+        text=True,
+        timeout=60,
+        check=False,
+    )
+
+
+def test_fig6b_wall_path_is_longer_but_faster_than_the_visibility_path(tmp_path: Path) -> None:
+    png = tmp_path / "fig6b.png"
+    r = csfd("plan", "--scenario", str(SCENARIOS / "fig6b.json"), "--json", "--plot", str(png))
+    assert r.returncode == 0, r.stderr
+    doc = json.loads(r.stdout)
+    pf, vg = doc["plans"]
+    assert pf["algorithm"] == "potential_field"
+    assert vg["algorithm"] == "visibility"
+    assert pf["reached_target"]
+    assert vg["length_m"] < pf["length_m"]
+    assert pf["drive_time_s"] < vg["drive_time_s"]
+    # Along the wall vs through the middle.
+    assert max(y for _, y in pf["waypoints"]) > 1.2
+    assert max(abs(y) for _, y in vg["waypoints"]) < 0.6
+    assert pf["plan_time_ms"] > 0.0
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_json_lines_give_one_plan_per_line_and_survive_a_bad_line() -> None:
+    lines = [
+        json.dumps(json.loads((SCENARIOS / name).read_text()))
+        for name in ("fig4a.json", "fig6a.json")
+    ]
+    lines.insert(1, "{not json")
+    r = csfd("plan", "--scenario", "-", "--json", stdin="\n".join(lines) + "\n")
+    assert r.returncode == 2
+    out = [json.loads(line) for line in r.stdout.splitlines()]
+    assert len(out) == 3
+    assert out[0]["reached_target"]
+    assert out[1]["error"]["type"] == "UsageError"
+    assert out[2]["local_minima"] >= 1
+    assert out[2]["wavefront_expansions"] > 0
+
+
+def test_bad_scenario_is_one_error_line_with_exit_code_2(tmp_path: Path) -> None:
+    bad = tmp_path / "bad.json"
+    bad.write_text('{"robot": {"x_m": 0.0}, "target": {"x_m": 1.0, "y_m": 0.0}}')
+    r = csfd("plan", "--scenario", str(bad))
+    assert r.returncode == 2
+    assert r.stderr.strip().count("\n") == 0
+    assert "robot.y_m" in r.stderr
+    r = csfd("plan", "--scenario", str(tmp_path / "missing.json"))
+    assert r.returncode == 2
+    assert "cannot read" in r.stderr
+
+
+def test_planner_failure_is_reported_with_its_type(tmp_path: Path) -> None:
+    off = tmp_path / "off.json"
+    off.write_text('{"robot": {"x_m": 0.0, "y_m": 0.0}, "target": {"x_m": 9.0, "y_m": 0.0}}')
+    r = csfd("plan", "--scenario", str(off), "--json")
+    assert r.returncode == 1
+    assert json.loads(r.stdout)["error"]["type"] == "TargetOutsideField"
