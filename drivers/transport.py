@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import asyncio
 import logging
+import termios
 import urllib.parse
 from dataclasses import dataclass
 from typing import Any, Literal
@@ -216,7 +217,9 @@ class ByteStream:
         if port is not None:
             try:
                 port.reset_input_buffer()
-            except (serial.SerialException, OSError) as e:
+            except (serial.SerialException, OSError, termios.error) as e:
+                # termios.error (not an OSError): tcflush on a pty whose master is gone (EIO);
+                # the next read() reports the lost link.
                 _LOGGER.debug("%s: reset_input_buffer failed: %s", self.url, e)
 
     def _serial(self) -> serial.Serial | None:
