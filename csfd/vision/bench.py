@@ -63,7 +63,8 @@ def run(args: argparse.Namespace) -> int:
         else:
             _emit(f"set-up: {json.dumps(info)}")
             _emit(
-                "distance_m  n  tsai_bearing_deg tsai_distance_%  interp_bearing_deg interp_distance_%  interp_outside"
+                "distance_m  n  tsai_bearing_deg tsai_distance_%"
+                "  interp_bearing_deg interp_distance_%  interp_outside"
             )
             for r in rows:
                 _emit(

@@ -1,0 +1,182 @@
+"""`csfd calibrate tsai|delaunay`: calibrate a camera's image -> robot-frame mapping into etc/."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from csfd.cli import add_config_dir
+from csfd.config import load_config
+from csfd.errors import UsageError
+from csfd.vision import tsai
+from csfd.vision.calibration import write_delaunay, write_tsai
+from csfd.vision.delaunay import DelaunayMap, SampleError, read_samples
+from csfd.vision.synthetic import mount_camera
+
+
+def register(sub: argparse._SubParsersAction[Any]) -> None:
+    p = sub.add_parser("calibrate", help="calibrate a camera (Tsai or Delaunay interpolation)")
+    methods = p.add_subparsers(dest="method", required=True, parser_class=type(p))
+    t = methods.add_parser("tsai", help="Tsai calibration from world <-> pixel points")
+    t.add_argument("--points", type=Path, required=True, help="xw yw zw Xf Yf per line, or CSV")
+    t.add_argument("--full", action="store_true", help="full optimization (image centre too)")
+    t.add_argument(
+        "--intrinsics", type=Path, help="known intrinsics (calibration TOML): extrinsics only"
+    )
+    t.add_argument(
+        "--constants",
+        choices=("mount", "photometrics"),
+        default="mount",
+        help="sensor constants: the configured mount's, or Willson's Photometrics Star I",
+    )
+    t.add_argument("--cx", type=float, help="starting image centre x (default: image centre)")
+    t.add_argument("--cy", type=float, help="starting image centre y")
+    d = methods.add_parser("delaunay", help="interpolation from pixel <-> field samples")
+    d.add_argument("--samples", type=Path, required=True, help="u_px v_px x_m y_m per line, CSV")
+    for q in (t, d):
+        add_config_dir(q)
+        q.add_argument("--robot", default="alpha", help="robot whose camera this is")
+        q.add_argument("--camera", default="camera0", help="camera name")
+        q.add_argument("--out", type=Path, help="output file (default etc/calibration/R-C.toml)")
+        q.add_argument("--dry-run", action="store_true", help="do not write a file")
+        q.add_argument("--json", action="store_true", help="print the result as JSON")
+        q.add_argument("--plot", type=Path, help="draw the calibration (PNG)")
+    t.set_defaults(handler=_tsai)
+    d.set_defaults(handler=_delaunay)
+
+
+def _out(args: argparse.Namespace) -> Path:
+    out: Path = args.out or args.config_dir / "calibration" / f"{args.robot}-{args.camera}.toml"
+    return out
+
+
+def _tsai(args: argparse.Namespace) -> int:
+    cfg = load_config(args.config_dir, args.robot)
+    m = cfg.vision.mount
+    try:
+        data = tsai.read_points(args.points)
+        if args.intrinsics is not None:
+            from csfd.vision.calibration import TsaiMapper, load_mapper
+
+            known = load_mapper(args.intrinsics)
+            if not isinstance(known, TsaiMapper):
+                raise UsageError(f"{args.intrinsics}: not a Tsai calibration")
+            cam = tsai.calibrate_extrinsic(data, known.camera)
+            kind = "extrinsic only"
+        else:
+            if args.constants == "photometrics":
+                k, cx, cy = tsai.PHOTOMETRICS_STAR_I, 258.0, 204.0
+            else:
+                k = mount_camera(m).constants
+                cx, cy = (m.width_px - 1) / 2, (m.height_px - 1) / 2
+            cx = cx if args.cx is None else args.cx
+            cy = cy if args.cy is None else args.cy
+            fn = tsai.calibrate_coplanar if data.coplanar else tsai.calibrate_noncoplanar
+            cam = fn(data, k, cx_px=cx, cy_px=cy, full=args.full)
+            kind = ("coplanar" if data.coplanar else "non-coplanar") + (
+                " full optimization" if args.full else " basic"
+            )
+    except tsai.CalibrationError as e:
+        raise UsageError(str(e)) from None
+    errs = tsai.calibration_errors(cam, data)
+    out = _out(args)
+    if not args.dry_run:
+        write_tsai(out, cam, note=f"{kind}, {data.n} points from {args.points}", errors=errs)
+    if args.plot:
+        _plot_tsai(args.plot, cam, data, m.width_px, m.height_px)
+    result = {
+        "method": "tsai",
+        "kind": kind,
+        "points": data.n,
+        "f_mm": cam.f_mm,
+        "kappa1_per_mm2": cam.kappa1_per_mm2,
+        "cx_px": cam.cx_px,
+        "cy_px": cam.cy_px,
+        "sx": cam.sx,
+        "t": [cam.tx, cam.ty, cam.tz],
+        "r_deg": [float(np.degrees(a)) for a in (cam.rx_rad, cam.ry_rad, cam.rz_rad)],
+        "distorted_error_mean_px": errs.distorted_image_px.mean,
+        "distorted_error_max_px": errs.distorted_image_px.max,
+        "normalized_calibration_error": errs.normalized,
+        "written": None if args.dry_run else str(out),
+    }
+    _report(args, result)
+    return 0
+
+
+def _delaunay(args: argparse.Namespace) -> int:
+    try:
+        m = read_samples(args.samples)
+    except SampleError as e:
+        raise UsageError(str(e)) from None
+    out = _out(args)
+    if not args.dry_run:
+        write_delaunay(out, m, note=f"{len(m.image_px)} samples from {args.samples}")
+    if args.plot:
+        _plot_delaunay(args.plot, m)
+    _report(
+        args,
+        {
+            "method": "delaunay",
+            "samples": len(m.image_px),
+            "triangles": len(m.triangles),
+            "written": None if args.dry_run else str(out),
+        },
+    )
+    return 0
+
+
+def _report(args: argparse.Namespace, result: dict[str, Any]) -> None:
+    if args.json:
+        print(json.dumps(result))
+    else:
+        for k, v in result.items():
+            print(f"{k}: {v}")
+    sys.stdout.flush()
+
+
+def _plot_tsai(
+    path: Path, cam: tsai.TsaiCamera, data: tsai.CalibrationData, w: int, h: int
+) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    proj = cam.world_to_image(data.world)
+    fig, ax = plt.subplots(figsize=(7, 5.5))
+    ax.plot(data.image[:, 0], data.image[:, 1], "k+", label="measured")
+    ax.plot(proj[:, 0], proj[:, 1], "r.", ms=3, label="model")
+    ax.set(title="Tsai calibration: calibration points", xlabel="u [px]", ylabel="v [px]")
+    ax.invert_yaxis()
+    ax.set_aspect("equal")
+    ax.legend()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+def _plot_delaunay(path: Path, m: DelaunayMap) -> None:
+    """The paper's figure 2: the triangles on the camera image (a) and on the field (b)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (a, b) = plt.subplots(1, 2, figsize=(11, 4.5))
+    a.triplot(m.image_px[:, 0], m.image_px[:, 1], m.triangles, lw=0.7)
+    a.plot(m.image_px[:, 0], m.image_px[:, 1], "k.", ms=3)
+    a.set(title="(a) camera image", xlabel="u [px]", ylabel="v [px]")
+    a.invert_yaxis()
+    # field: robot frame drawn with forward up, left to the left
+    b.triplot(-m.field_m[:, 1], m.field_m[:, 0], m.triangles, lw=0.7)
+    b.plot(-m.field_m[:, 1], m.field_m[:, 0], "k.", ms=3)
+    b.set(title="(b) field (robot frame)", xlabel="-y [m] (right)", ylabel="x [m] (forward)")
+    b.set_aspect("equal")
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
