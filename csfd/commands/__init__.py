@@ -2,4 +2,4 @@
 and sets `handler` (a function of the parsed arguments returning the exit code)."""
 
 # Module names under csfd.commands, in the order `csfd --help` lists them.
-COMMANDS: tuple[str, ...] = ("run", "status", "bench", "roles", "plan")
+COMMANDS: tuple[str, ...] = ("run", "status", "bench", "roles", "plan", "vision", "calibrate")
