@@ -169,6 +169,13 @@ class PotentialFieldPlanner:
 
     # -- the precomputed per-object tables ---------------------------------------------------
 
+    def prepare(self, contact_m: float) -> None:
+        """Build every sub-cell table of one contact distance now instead of on first use
+        (they are otherwise built lazily, a few microseconds each)."""
+        for qx in range(_SUB):
+            for qy in range(_SUB):
+                self._stamp(contact_m, (qx + 0.5) / _SUB, (qy + 0.5) / _SUB)
+
     def _stamp(self, contact_m: float, fx: float, fy: float) -> tuple[_Stamp, int, int]:
         qx = min(int(fx * _SUB), _SUB - 1)
         qy = min(int(fy * _SUB), _SUB - 1)
@@ -379,7 +386,7 @@ class PotentialFieldPlanner:
         raw, minima, steps, expansions, gcells, wcells = result
         obstacles = self._discs(snapshot)
         discs = discs_array(obstacles, f.robot_radius_m)
-        raw_arr = points_array(raw)
+        raw_arr = np.array(raw, dtype=np.float64)
         if self.params.smoothing and raw_arr.shape[0] > 2:
             smooth_arr = self._smooth(raw_arr, discs)
         else:
@@ -389,7 +396,7 @@ class PotentialFieldPlanner:
         length = float(np.hypot(*np.diff(smooth_arr, axis=0).T).sum()) if len(raw) > 1 else 0.0
         return Plan(
             waypoints=waypoints,
-            raw_path=raw,
+            raw_xy=raw,
             requested_target=target,
             target=goal,
             reached_target=reached,
@@ -452,7 +459,10 @@ class PotentialFieldPlanner:
         target_cell: int,
         goal_cell: int,
         lethal: npt.NDArray[np.uint8],
-    ) -> tuple[tuple[Point, ...], int, int, int, tuple[int, ...], tuple[int, ...]] | None:
+    ) -> (
+        tuple[tuple[tuple[float, float], ...], int, int, int, tuple[int, ...], tuple[int, ...]]
+        | None
+    ):
         """Steepest descent from the target to the robot, with best-first escapes.
 
         Returns None when the target's region does not contain the robot.
@@ -471,7 +481,8 @@ class PotentialFieldPlanner:
         katt = p.k_att
         kh = p.k_heading
         lam = p.heading_decay_m
-        hcut = 8.0 * lam if kh > 0.0 else 0.0
+        # Beyond 6 decay lengths the heading term is below 0.25 % of k_heading: left out.
+        hcut = 6.0 * lam if kh > 0.0 else 0.0
         exp = math.exp
         hypot = math.hypot
         push = heapq.heappush
@@ -479,40 +490,35 @@ class PotentialFieldPlanner:
         same_limit = p.same_cell_steps
         max_it = p.max_iterations
 
-        def potential(k: int) -> float:
-            i, j = divmod(k, nx)
-            dx = x0 + (j + 0.5) * c - rx
-            dy = y0 + (i + 0.5) * c - ry
-            d = hypot(dx, dy)
-            u = su[k] + katt * d
-            if d < hcut and d > _EPS:
-                u += kh * (1.0 - (dx * hx + dy * hy) / d) * exp(-d / lam)
-            return u
-
-        def gradient(px: float, py: float, k: int) -> tuple[float, float]:
+        def field_at(px: float, py: float, k: int) -> tuple[float, float, float]:
+            """Potential and gradient at (px, py) in cell k: the cell's object-fixed part plus
+            the robot-centred attraction and heading terms in closed form."""
             dx, dy = px - rx, py - ry
             d = hypot(dx, dy)
-            gx, gy = sgx[k], sgy[k]
+            u, gx, gy = su[k], sgx[k], sgy[k]
             if d > _EPS:
                 ux, uy = dx / d, dy / d
+                u += katt * d
                 gx += katt * ux
                 gy += katt * uy
                 if d < hcut:
                     e = exp(-d / lam)
                     cphi = ux * hx + uy * hy
+                    u += kh * (1.0 - cphi) * e
                     w = (1.0 - cphi) * e / lam
                     gx -= kh * ((hx - cphi * ux) / d * e + w * ux)
                     gy -= kh * ((hy - cphi * uy) / d * e + w * uy)
-            return gx, gy
+            return u, gx, gy
 
         parent: dict[int, int] = {target_cell: -1}
         pos: dict[int, tuple[float, float]] = {target_cell: (target.x_m, target.y_m)}
-        heap: list[tuple[float, int]] = [(potential(target_cell), target_cell)]
+        heap: list[tuple[float, int]] = []
         gcells: list[int] = [target_cell]
         wcells: list[int] = []
         cur = target_cell
         px, py = target.x_m, target.y_m
         gradient_mode = True
+        pending = True  # the current cell still has to enter the queue
         same = 0
         minima = 0
         steps = 0
@@ -524,7 +530,10 @@ class PotentialFieldPlanner:
             if it > max_it:
                 raise PlanIterationLimit(f"the search exceeded {max_it} iterations")
             if gradient_mode:
-                gx, gy = gradient(px, py, cur)
+                u, gx, gy = field_at(px, py, cur)
+                if pending:
+                    push(heap, (u, cur))
+                    pending = False
                 norm = hypot(gx, gy)
                 if norm < _EPS:
                     gradient_mode = False
@@ -554,9 +563,8 @@ class PotentialFieldPlanner:
                     continue
                 parent[k] = cur
                 pos[k] = (qx, qy)
-                push(heap, (potential(k), k))
                 gcells.append(k)
-                cur, px, py, same = k, qx, qy, 0
+                cur, px, py, same, pending = k, qx, qy, 0, True
                 found = k == goal_cell
             else:
                 if not heap:
@@ -575,13 +583,13 @@ class PotentialFieldPlanner:
                     cx = x0 + (nj + 0.5) * c
                     cy = y0 + (ni + 0.5) * c
                     pos[n] = (cx, cy)
-                    push(heap, (potential(n), n))
+                    u, gx, gy = field_at(cx, cy, n)
+                    push(heap, (u, n))
                     wcells.append(n)
                     if n == goal_cell:
                         found = True
                         break
                     if resume < 0:
-                        gx, gy = gradient(cx, cy, n)
                         norm = hypot(gx, gy)
                         if norm > _EPS:
                             fj = (cx - c * gx / norm - x0) / c
@@ -595,6 +603,7 @@ class PotentialFieldPlanner:
                     cur = resume
                     px, py = pos[resume]
                     same = 0
+                    pending = False  # it is in the queue already
         # Parent pointers run from the robot's cell back to the target: robot -> target order.
         out = [(rx, ry)]
         k = parent[goal_cell] if goal_cell != target_cell else -1
@@ -603,7 +612,7 @@ class PotentialFieldPlanner:
             k = parent[k]
         if goal_cell == target_cell or out[-1] != (target.x_m, target.y_m):
             out.append((target.x_m, target.y_m))
-        raw = tuple(Point(x, y) for x, y in out)
+        raw = tuple(out)
         return raw, minima, steps, expansions, tuple(gcells), tuple(wcells)
 
     def _smooth(self, raw: FloatArray, discs: FloatArray) -> FloatArray:

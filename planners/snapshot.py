@@ -71,7 +71,8 @@ class Plan:
     """
 
     waypoints: tuple[Point, ...]
-    raw_path: tuple[Point, ...]
+    # The search's trace as (x_m, y_m) pairs (cheaper than Points; see `raw_path`).
+    raw_xy: tuple[tuple[float, float], ...]
     requested_target: Point
     target: Point
     reached_target: bool
@@ -88,6 +89,11 @@ class Plan:
     gradient_cells: tuple[int, ...] = ()
     wavefront_cells: tuple[int, ...] = ()
     lane_applied: bool = False
+
+    @property
+    def raw_path(self) -> tuple[Point, ...]:
+        """The search's own trace, robot -> target, before smoothing."""
+        return tuple(Point(x, y) for x, y in self.raw_xy)
 
 
 def path_length(points: Iterable[Point]) -> float:

@@ -251,7 +251,7 @@ def outcome_json(o: Outcome) -> dict[str, Any]:
             gradient_steps=p.gradient_steps,
             wavefront_expansions=p.wavefront_expansions,
             lane_applied=p.lane_applied,
-            raw_path_points=len(p.raw_path),
+            raw_path_points=len(p.raw_xy),
         )
     if o.visibility is not None:
         v = o.visibility

@@ -105,7 +105,7 @@ def draw_scenario(sc: Scenario, outcomes: list[Outcome], path: Path) -> None:
             label += f", {o.drive.length_m:.2f} m, drives in {o.drive.time_s:.1f} s"
         ax.plot(xy[:, 0], xy[:, 1], color=colour, ls=ls, lw=2, label=label, zorder=5)
         if o.plan is not None:
-            raw = np.array([(p.x_m, p.y_m) for p in o.plan.raw_path])
+            raw = np.array(o.plan.raw_xy)
             ax.plot(raw[:, 0], raw[:, 1], color=colour, lw=0.6, alpha=0.8, zorder=5)
             if o.plan.target != o.plan.requested_target:
                 ax.plot(

@@ -1,0 +1,270 @@
+"""Path planning: the paper's experiment (random start, target and players on 8.1 x 5 m).
+
+Plans N random cases (deterministic by --seed) with the potential-field planner and, in the
+same loop and on the same grid, with the baseline (scipy.sparse.csgraph Dijkstra, 8-connected)
+and the extended visibility graph. Prints mean, p50, p99 and max planning time, cases over
+15 ms, failures, collisions, local-minimum escapes, path length against the grid's shortest
+path, the time ratios, and the figure-6b comparison of driving times (motion model).
+The paper (Pentium MMX 233 MHz): mean < 1.5 ms, 35 of 5000 cases over 15 ms, max ~ 29 ms.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import random
+import time
+from dataclasses import asdict, dataclass, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from csfd.commands.plan import parse_scenario, run_scenario
+from csfd.config import DEFAULT_CONFIG_DIR, build_section, load_layers
+from csfd.model.field import FieldGeometry
+from csfd.model.geometry import Point, Pose2D
+from planners.baseline import grid_dijkstra
+from planners.errors import PlannerError
+from planners.geometry import discs_array, points_array, polyline_clearance
+from planners.params import PlannerConfig
+from planners.potential_field import PotentialFieldPlanner
+from planners.snapshot import Obstacle, PlanningSnapshot
+from planners.visibility import plan_visibility
+
+PAPER_MEAN_MS = 1.5  # "less than 1.5 msec" on a Pentium MMX 233 MHz
+PAPER_OVER_15_MS = 35  # of 5000
+PAPER_MAX_MS = 29.0
+PAPER_FIG6B_S = {"potential_field": 13.0, "visibility": 24.0}
+SLOW_MS = 15.0
+
+
+@dataclass(frozen=True, slots=True)
+class Figures:
+    planner: str
+    cases: int
+    mean_ms: float
+    p50_ms: float
+    p99_ms: float
+    max_ms: float
+    over_15_ms: int
+    failures: int
+    not_reached: int
+    collisions: int
+    cases_with_escapes: int
+    local_minima_per_plan: float
+    length_vs_grid_shortest: float | None
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--cases", type=int, default=5000, help="random cases (the paper: 5000)")
+    p.add_argument("--players", type=int, default=8, help="other players per case")
+    p.add_argument("--seed", type=int, default=1, help="random seed of the cases")
+    p.add_argument("--no-visibility", action="store_true", help="skip the visibility graph")
+    p.add_argument(
+        "--config-dir", type=Path, default=DEFAULT_CONFIG_DIR, help="configuration directory"
+    )
+
+
+def _cases(
+    field: FieldGeometry, n: int, players: int, seed: int
+) -> list[tuple[PlanningSnapshot, Point]]:
+    rnd = random.Random(seed)
+    r = field.robot_radius_m
+    hx, hy = field.half_length_m - r, field.half_width_m - r
+    out = []
+    for _ in range(n):
+        obs = tuple(Obstacle(rnd.uniform(-hx, hx), rnd.uniform(-hy, hy), r) for _ in range(players))
+
+        def free(obs: tuple[Obstacle, ...] = obs) -> tuple[float, float]:
+            while True:
+                x, y = rnd.uniform(-hx, hx), rnd.uniform(-hy, hy)
+                if all(math.hypot(x - o.x_m, y - o.y_m) > o.radius_m + r for o in obs):
+                    return x, y
+
+        sx, sy = free()
+        tx, ty = free()
+        snap = PlanningSnapshot(field, Pose2D(sx, sy, rnd.uniform(-math.pi, math.pi)), obs)
+        out.append((snap, Point(tx, ty)))
+    return out
+
+
+def _figures(
+    name: str,
+    times: list[float],
+    failures: int,
+    not_reached: int,
+    collisions: int,
+    escapes: int,
+    minima: int,
+    ratio: float | None,
+) -> Figures:
+    t = np.array(times) * 1e3 if times else np.zeros(1)
+    return Figures(
+        name,
+        len(times),
+        float(t.mean()),
+        float(np.percentile(t, 50)),
+        float(np.percentile(t, 99)),
+        float(t.max()),
+        int((t > SLOW_MS).sum()),
+        failures,
+        not_reached,
+        collisions,
+        escapes,
+        minima / max(len(times), 1),
+        ratio,
+    )
+
+
+def run(args: argparse.Namespace) -> int:
+    merged, _ = load_layers(args.config_dir, None)
+    config: PlannerConfig = build_section(PlannerConfig, merged["planner"], "planner")
+    field9: FieldGeometry = build_section(FieldGeometry, merged["field"], "field")
+    field = replace(field9, length_m=8.1, width_m=5.0)
+    cases = _cases(field, args.cases, args.players, args.seed)
+    pf = PotentialFieldPlanner(field, config.potential)
+    pf.prepare(2.0 * field.robot_radius_m)
+    perf = time.perf_counter
+    pf_t: list[float] = []
+    dj_t: list[float] = []
+    vg_t: list[float] = []
+    pf_fail = pf_unreached = pf_coll = pf_esc = pf_min = 0
+    dj_fail = vg_fail = vg_coll = 0
+    ratios: list[float] = []
+    for snap, target in cases:
+        t0 = perf()
+        try:
+            p = pf.plan(snap, target)
+        except PlannerError:
+            pf_t.append(perf() - t0)
+            pf_fail += 1
+            p = None
+        else:
+            pf_t.append(perf() - t0)
+        t0 = perf()
+        try:
+            grid = grid_dijkstra(pf, snap, target)
+        except PlannerError:
+            grid = None
+            dj_fail += 1
+        dj_t.append(perf() - t0)
+        discs = discs_array(snap.obstacles, field.robot_radius_m)
+        if p is not None:
+            pf_unreached += not p.reached_target
+            seg = polyline_clearance(points_array(p.waypoints), discs, field)
+            pf_coll += bool(seg.size and seg.min() < -1e-9 and not p.start_in_collision)
+            pf_esc += p.local_minima > 0
+            pf_min += p.local_minima
+            if (
+                grid is not None
+                and p.reached_target
+                and not p.target_adjusted
+                and grid.length_m > 1e-9
+            ):
+                ratios.append(p.length_m / grid.length_m)
+        if not args.no_visibility:
+            t0 = perf()
+            try:
+                v = plan_visibility(snap, target, config.visibility)
+            except PlannerError:
+                vg_t.append(perf() - t0)
+                vg_fail += 1
+            else:
+                vg_t.append(perf() - t0)
+                vdiscs = discs.copy()
+                seg = polyline_clearance(points_array(v.waypoints), vdiscs, field)
+                vg_coll += bool(seg.size and seg.min() < -1e-6)
+    rows = [
+        _figures(
+            "potential field (CS Freiburg 2001)",
+            pf_t,
+            pf_fail,
+            pf_unreached,
+            pf_coll,
+            pf_esc,
+            pf_min,
+            float(np.mean(ratios)) if ratios else None,
+        ),
+        _figures("grid Dijkstra, scipy csgraph (baseline)", dj_t, dj_fail, 0, 0, 0, 0, 1.0),
+    ]
+    if not args.no_visibility:
+        rows.append(_figures("extended visibility graph", vg_t, vg_fail, 0, vg_coll, 0, 0, None))
+    base = rows[1]
+    speedup = {
+        "mean": base.mean_ms / rows[0].mean_ms,
+        "p50": base.p50_ms / rows[0].p50_ms,
+    }
+    fig6b = _fig6b(args.config_dir, merged)
+    solved = 1.0 - (pf_fail + pf_unreached) / max(len(cases), 1)
+    if args.json:
+        doc: dict[str, Any] = {
+            "cases": len(cases),
+            "players": args.players,
+            "seed": args.seed,
+            "field_m": [field.length_m, field.width_m],
+            "planners": [asdict(r) for r in rows],
+            "baseline_over_potential_field": speedup,
+            "solved_share": solved,
+            "paper": {
+                "mean_ms": PAPER_MEAN_MS,
+                "over_15_ms": PAPER_OVER_15_MS,
+                "max_ms": PAPER_MAX_MS,
+            },
+            "fig6b": fig6b,
+        }
+        print(json.dumps(doc))
+        return 0
+    print(
+        f"{len(cases)} random cases, {args.players} players, {field.length_m} x {field.width_m} m, "
+        f"{config.potential.cell_m * 100:g} cm cells, seed {args.seed}"
+    )
+    print(
+        f"{'planner':<40}{'mean':>8}{'p50':>8}{'p99':>8}{'max':>8}{'>15ms':>7}{'fail':>6}"
+        f"{'unreach':>8}{'coll':>6}{'escapes':>8}{'min/plan':>9}{'len/grid':>9}"
+    )
+    for r in rows:
+        lr = f"{r.length_vs_grid_shortest:.3f}" if r.length_vs_grid_shortest else "-"
+        print(
+            f"{r.planner:<40}{r.mean_ms:>6.3f}ms{r.p50_ms:>6.3f}ms{r.p99_ms:>6.3f}ms"
+            f"{r.max_ms:>6.2f}ms{r.over_15_ms:>7}{r.failures:>6}{r.not_reached:>8}"
+            f"{r.collisions:>6}{r.cases_with_escapes:>8}{r.local_minima_per_plan:>9.2f}{lr:>9}"
+        )
+    print(
+        f"baseline / potential field: {speedup['mean']:.1f}x (mean), {speedup['p50']:.1f}x (p50); "
+        f"solved {solved * 100:.2f} %"
+    )
+    print(
+        f"paper (Pentium MMX 233 MHz): mean < {PAPER_MEAN_MS} ms, {PAPER_OVER_15_MS} of 5000 "
+        f"over 15 ms, max ~ {PAPER_MAX_MS:g} ms"
+    )
+    for name, f in fig6b.items():
+        print(
+            f"{name}: "
+            + ", ".join(
+                f"{k} {v['length_m']:.2f} m, drives {v['drive_time_s']:.1f} s "
+                f"(paper {PAPER_FIG6B_S[k]:g} s)"
+                for k, v in f.items()
+            )
+        )
+    return 0
+
+
+def _fig6b(config_dir: Path, merged: dict[str, Any]) -> dict[str, dict[str, dict[str, float]]]:
+    """The figure-6b comparison on the shipped scenarios: driving times of both paths."""
+    defaults = {"field": merged.get("field", {}), "planner": merged.get("planner", {})}
+    out: dict[str, dict[str, dict[str, float]]] = {}
+    for path in sorted((config_dir / "scenarios" / "planner").glob("fig6b*.json")):
+        sc = parse_scenario(json.loads(path.read_text()), defaults, str(path))
+        sc = replace(sc, algorithm="both")
+        res = {}
+        for o in run_scenario(sc):
+            if o.drive is not None:
+                res[o.algorithm] = {
+                    "length_m": o.drive.length_m,
+                    "drive_time_s": o.drive.time_s,
+                    "plan_time_ms": o.time_ms,
+                }
+        out[path.stem] = res
+    return out
