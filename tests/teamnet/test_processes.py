@@ -52,7 +52,9 @@ class Teammate:
         assert self.proc.stdout is not None
         raw = await self.proc.stdout.readline()
         if not raw:
-            raise EOFError("the teammate process ended")
+            assert self.proc.stderr is not None
+            err = await self.proc.stderr.read()
+            raise EOFError(f"the teammate process ended: {err.decode(errors='replace')[-2000:]}")
         line: dict[str, Any] = json.loads(raw)
         self.lines.append(line)
         return line
@@ -72,6 +74,7 @@ async def teammate(robot: str, **spec: Any) -> AsyncIterator[Teammate]:
         json.dumps({"robot": robot, **spec}),
         stdin=asyncio.subprocess.PIPE,
         stdout=asyncio.subprocess.PIPE,
+        stderr=asyncio.subprocess.PIPE,
     )
     mate = Teammate(proc)
     try:
@@ -80,7 +83,8 @@ async def teammate(robot: str, **spec: Any) -> AsyncIterator[Teammate]:
     finally:
         if proc.returncode is None:
             try:
-                os.kill(proc.pid, signal.SIGCONT)  # in case the test froze it
+                with contextlib.suppress(ProcessLookupError):  # it may have just ended
+                    os.kill(proc.pid, signal.SIGCONT)  # in case the test froze it
                 assert proc.stdin is not None
                 proc.stdin.close()
                 async with asyncio.timeout(WAIT_S):
@@ -128,17 +132,20 @@ async def next_event(q: asyncio.Queue[PresenceEvent], timeout_s: float) -> Prese
 
 async def test_four_teammates_exchange_at_10_hz() -> None:
     hub = free_port()
-    ports = {r: free_port() for r in ("alpha", "bravo", "charlie")}
+    ep = {r: loopback(free_port()) for r in ("alpha", "bravo", "charlie")}
     cfg = net_config([loopback(hub)])
+    # Explicit endpoints, a full mesh (peers do not relay for each other): each robot
+    # connects to the goalie and to the robots started before it.
     async with (
         running(observer(cfg)) as goalie,
-        teammate("alpha", listen=[loopback(ports["alpha"])], connect=[loopback(hub)]) as a,
-        teammate("bravo", listen=[loopback(ports["bravo"])], connect=[loopback(hub)]) as b,
-        teammate("charlie", listen=[loopback(ports["charlie"])], connect=[loopback(hub)]) as c,
+        teammate("alpha", listen=[ep["alpha"]], connect=[loopback(hub)]) as a,
+        teammate("bravo", listen=[ep["bravo"]], connect=[loopback(hub), ep["alpha"]]) as b,
+        teammate(
+            "charlie", listen=[ep["charlie"]], connect=[loopback(hub), ep["alpha"], ep["bravo"]]
+        ) as c,
     ):
         publisher = asyncio.create_task(publish_10_hz(goalie), name="goalie-publish")
         try:
-            # Each robot connects only to the goalie; zenoh's gossip completes the mesh.
             mates = {"alpha": a, "bravo": b, "charlie": c}
             for name, mate in mates.items():
                 others = set(ROSTER) - {name}
