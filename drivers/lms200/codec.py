@@ -39,11 +39,12 @@ DEFAULT_PASSWORD = b"SICK_LMS"  # installation-mode password, factory default (6
 MIRROR_PERIOD_S = 1.0 / 75.0  # the mirror turns at 75 Hz; one 1-degree scan per turn (6.6)
 
 
-def crc16(data: bytes | bytearray | memoryview) -> int:
+def crc16_reference(data: bytes | bytearray | memoryview) -> int:
     """SICK's CRC16 over `data` (STX up to the last data or status byte), as in SICK-TL p.107.
 
-    Not a textbook CRC-16: each step XORs in the previous byte (high) with the current byte
-    (low) after the polynomial shift (5.3).
+    Not a textbook CRC-16: each step shifts (XORing the polynomial in when bit 15 falls out) and
+    then XORs in the previous byte (high) with the current byte (low) (5.3). This byte loop is
+    the listing's algorithm; crc16() computes the same value faster for long telegrams.
     """
     crc = 0
     prev = 0
@@ -55,6 +56,40 @@ def crc16(data: bytes | bytearray | memoryview) -> int:
         crc ^= (prev << 8) | b
         prev = b
     return crc
+
+
+def _shift_powers(n: int) -> npt.NDArray[np.uint16]:
+    """P[k, j] = S^k(1 << j), S being the CRC's shift step (linear over GF(2))."""
+    table = np.zeros((n, 16), dtype=np.uint16)
+    for j in range(16):
+        c = 1 << j
+        for k in range(n):
+            table[k, j] = c
+            top = c & 0x8000
+            c = (c << 1) & 0xFFFF
+            if top:
+                c ^= CRC_POLY
+    return table
+
+
+# The CRC is linear: crc = XOR over i of S^(n-1-i)(w_i), w_i = prev byte << 8 | byte. With the
+# powers of S tabulated, a long telegram costs a few numpy passes instead of a Python loop.
+_SHIFT_POWERS = _shift_powers(MAX_TELEGRAM_BYTES)
+_BIT = np.arange(16, dtype=np.uint16)
+_VECTOR_CRC_MIN_BYTES = 64  # below this the plain loop is faster
+
+
+def crc16(data: bytes | bytearray | memoryview) -> int:
+    """SICK's CRC16 (see crc16_reference); vectorised for long telegrams."""
+    n = len(data)
+    if n < _VECTOR_CRC_MIN_BYTES or n > MAX_TELEGRAM_BYTES:
+        return crc16_reference(data)
+    b = np.frombuffer(bytes(data), dtype=np.uint8).astype(np.uint16)
+    w = b.copy()
+    w[1:] |= b[:-1] << np.uint16(8)
+    # All ones where bit j of w_i is set, else zero; row i of the reversed table is S^(n-1-i).
+    mask = np.uint16(0) - ((w[:, None] >> _BIT) & np.uint16(1))
+    return int(np.bitwise_xor.reduce((_SHIFT_POWERS[n - 1 :: -1] & mask).ravel()))
 
 
 def line_time_s(n_bytes: int, baud: int) -> float:
@@ -256,6 +291,11 @@ class Telegram:
         (crc,) = struct.unpack_from("<H", raw, len(raw) - 2)
         if crc != crc16(raw[:-2]):
             raise FrameError("CRC mismatch")
+        return cls.from_checked_bytes(raw)
+
+    @classmethod
+    def from_checked_bytes(cls, raw: bytes) -> Telegram:
+        """Parse a telegram whose framing and CRC the caller has already checked (the framer)."""
         address = raw[1]
         payload = raw[4:-2]
         if address & REPLY_ADDRESS_BIT:

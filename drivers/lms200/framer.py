@@ -142,7 +142,7 @@ class Framer:
                     out.append(CrcFault(buf[pos + 1], length))
                 pos += 1
                 continue
-            out.append(Telegram.from_bytes(bytes(buf[pos:end])))
+            out.append(Telegram.from_checked_bytes(bytes(buf[pos:end])))
             counters.telegrams += 1
             pos = end
         del buf[:pos]

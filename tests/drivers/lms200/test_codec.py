@@ -49,8 +49,15 @@ def test_vector_parses_and_re_encodes_byte_for_byte(vector: dict[str, str]) -> N
 def test_crc_trace_of_worked_example_1() -> None:
     # protocols.md 5.3: the CRC after each byte of 02 00 02 00 20 25.
     raw = bytes.fromhex("02 00 02 00 20 25")
-    trace = [crc16(raw[: i + 1]) for i in range(len(raw))]
+    trace = [codec.crc16_reference(raw[: i + 1]) for i in range(len(raw))]
     assert trace == [0x0002, 0x0204, 0x040A, 0x0A14, 0x1408, 0x0835]
+
+
+def test_fast_crc_on_the_full_b0_vector() -> None:
+    values = MeasuredValues(tuple(range(0, 7220, 20)), Units.MM)
+    raw = codec.reply(codec.Response.VALUES, values.to_data()).to_bytes()
+    assert len(raw) > 64  # the vectorised path
+    assert crc16(raw[:-2]) == codec.crc16_reference(raw[:-2])
 
 
 def test_crc_is_not_a_textbook_crc16() -> None:
@@ -323,6 +330,11 @@ device_telegrams = st.builds(
     data=st.binary(max_size=64),
     status=st.integers(0, 0xFF),
 )
+
+
+@given(st.binary(max_size=codec.MAX_TELEGRAM_BYTES + 20))
+def test_fast_crc_equals_the_listings_byte_loop(data: bytes) -> None:
+    assert crc16(data) == codec.crc16_reference(data)
 
 
 @given(st.one_of(host_telegrams, device_telegrams))
