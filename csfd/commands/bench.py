@@ -14,6 +14,7 @@ BENCHES: dict[str, str] = {
     "loop": "csfd.bench.loop",
     "planner": "csfd.bench.planner",
     "vision": "csfd.vision.bench",
+    "lms200": "csfd.bench.lms200",
 }
 
 
