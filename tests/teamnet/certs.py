@@ -34,7 +34,7 @@ def _write_key(key: ec.EllipticCurvePrivateKey, path: Path) -> None:
     )
 
 
-class TestCA:
+class ThrowawayCA:
     """A certificate authority that lives in one directory for one test."""
 
     def __init__(self, directory: Path, name: str = "csf-test-ca") -> None:

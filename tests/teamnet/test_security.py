@@ -1,0 +1,259 @@
+"""Security: outsiders can neither publish nor read; a teammate cannot speak for another.
+
+Certificates come from a throw-away CA made per test (tests/teamnet/certs.py).
+"""
+
+from __future__ import annotations
+
+import asyncio
+import dataclasses
+from collections.abc import AsyncIterator
+from contextlib import asynccontextmanager
+from pathlib import Path
+
+import pytest
+import zenoh
+
+from csfd.clock import MonotonicClock
+from teamnet import keys
+from teamnet.config import TeamnetConfig
+from teamnet.errors import TeamnetError
+from teamnet.messages import Header, ObsMessage, encode
+from teamnet.node import TeamNode
+from teamnet.zconfig import SecurityConfigError, zenoh_config
+from tests.teamnet.certs import ThrowawayCA
+from tests.teamnet.helpers import (
+    ETC_DIR,
+    ROSTER,
+    TEAM,
+    free_port,
+    loopback,
+    net_config,
+    observation,
+    wait_until,
+)
+
+T = 10.0
+
+
+def node(robot: str, cfg: TeamnetConfig) -> TeamNode:
+    return TeamNode.from_config(
+        cfg, team=TEAM, robot=robot, roster=ROSTER, base_dir=ETC_DIR, clock=MonotonicClock()
+    )
+
+
+@asynccontextmanager
+async def running(n: TeamNode) -> AsyncIterator[TeamNode]:
+    async with n:
+        task = asyncio.create_task(n.run(), name=f"teamnet-{n.robot}")
+        try:
+            yield n
+        finally:
+            task.cancel()
+            with pytest.raises(asyncio.CancelledError):
+                await task
+
+
+@asynccontextmanager
+async def session(zc: zenoh.Config) -> AsyncIterator[zenoh.Session]:
+    s = await asyncio.to_thread(zenoh.open, zc)
+    try:
+        yield s
+    finally:
+        await asyncio.to_thread(s.close)
+
+
+def obs_bytes(sender: str, seq: int, x_m: float) -> bytes:
+    return encode(ObsMessage(Header(sender, seq, T), observation(sender, T, x_m=x_m)))
+
+
+def credentials(tmp_path: Path, **override: str) -> Path:
+    """The test credentials with some passwords replaced (an outsider's guesses)."""
+    lines = (ETC_DIR / "zenoh" / "test-credentials.txt").read_text().splitlines()
+    users = dict(line.split(":", 1) for line in lines)
+    users.update(override)
+    path = tmp_path / "creds.txt"
+    path.write_text("".join(f"{u}:{p}\n" for u, p in users.items()))
+    return path
+
+
+@pytest.mark.parametrize(
+    ("user", "password"),
+    [("charlie", "guessed-wrong"), ("mallory", "mallory-pw")],
+    ids=["wrong-password", "unknown-user"],
+)
+async def test_wrong_credentials_can_neither_publish_nor_read(
+    tmp_path: Path, user: str, password: str
+) -> None:
+    port = free_port()
+    good = net_config([loopback(port)])
+    bad_creds = credentials(tmp_path, **{user: password})
+    outsider_cfg = dataclasses.replace(
+        net_config([], [loopback(port)]), credentials_file=str(bad_creds)
+    )
+    async with (
+        running(node("bravo", good)) as bravo,
+        running(node("alpha", net_config([], [loopback(port)]))) as alpha,
+        session(
+            zenoh_config(outsider_cfg, team=TEAM, user=user, roster=ROSTER, base_dir=ETC_DIR)
+        ) as outsider,
+    ):
+        heard: list[str] = []
+        sub = outsider.declare_subscriber(
+            "csf/**", lambda s: heard.append(str(s.key_expr)), allowed_origin=zenoh.Locality.REMOTE
+        )
+        n = 0
+
+        def traffic() -> bool:
+            nonlocal n
+            n += 1
+            outsider.put(keys.topic_key(TEAM, "charlie", "obs"), obs_bytes("charlie", n, 1.0))
+            bravo.publish_observation(observation("bravo", T))
+            alpha.publish_observation(observation("alpha", T))
+            return bravo.status()["teammates"]["alpha"]["received"] >= 20
+
+        await wait_until(traffic)  # the members talk all along ...
+        sub.undeclare()
+        tokens = await asyncio.to_thread(
+            lambda: [r for r in outsider.liveliness().get("csf/**", timeout=1.0) if r.ok]
+        )
+        assert tokens == []  # ... the outsider sees no one,
+        assert heard == []  # hears nothing,
+        assert bravo.status()["teammates"]["charlie"]["received"] == 0  # and is not heard,
+        assert outsider.info.peers_zid() == []  # because it has no link at all.
+        assert "alpha" in bravo.teammates()
+
+
+async def test_wrong_credentials_in_client_mode_fail_at_once(tmp_path: Path) -> None:
+    port = free_port()
+    bad = dataclasses.replace(
+        net_config([], [loopback(port)]),
+        mode="client",
+        credentials_file=str(credentials(tmp_path, alpha="guessed-wrong")),
+    )
+    async with running(node("bravo", net_config([loopback(port)]))):
+        with pytest.raises(TeamnetError, match="cannot open the zenoh session"):
+            async with node("alpha", bad):
+                pass
+
+
+def mtls(
+    ca: ThrowawayCA, name: str, listen: list[str], connect: list[str], acl: bool
+) -> TeamnetConfig:
+    files = ca.issue(name)
+    return net_config(
+        listen,
+        connect,
+        tls="mtls",
+        tls_root_ca=str(ca.root),
+        tls_certificate=str(files.certificate),
+        tls_private_key=str(files.private_key),
+        acl=acl,
+    )
+
+
+@pytest.mark.parametrize("member_listens", [False, True], ids=["goalie-listens", "bravo-listens"])
+async def test_a_teammate_cannot_send_in_another_robots_name(
+    tmp_path: Path, member_listens: bool
+) -> None:
+    """mtls + acl: bravo (a member with its own valid certificate) tries to speak for alpha."""
+    ca = ThrowawayCA(tmp_path)
+    g_ep, b_ep = f"tls/127.0.0.1:{free_port()}", f"tls/localhost:{free_port()}"
+    if member_listens:
+        goalie_cfg = mtls(ca, "goalie", [], [b_ep], acl=True)
+        bravo_cfg = mtls(ca, "bravo", [b_ep.replace("localhost", "127.0.0.1")], [], acl=False)
+    else:
+        goalie_cfg = mtls(ca, "goalie", [g_ep], [], acl=True)
+        bravo_cfg = mtls(ca, "bravo", [], [g_ep.replace("127.0.0.1", "localhost")], acl=False)
+    bravo_zc = zenoh_config(bravo_cfg, team=TEAM, user="bravo", roster=ROSTER, base_dir=ETC_DIR)
+    async with session(bravo_zc) as bravo, running(node("goalie", goalie_cfg)) as goalie:
+        seq = 0
+
+        def linked() -> bool:
+            nonlocal seq
+            seq += 1
+            bravo.put(keys.topic_key(TEAM, "bravo", "obs"), obs_bytes("bravo", seq, 0.5))
+            return "bravo" in goalie.teammates()
+
+        await wait_until(linked)
+        await asyncio.sleep(0.05)
+        before = goalie.status()["dropped"]
+        # 1. alpha's key, a perfect alpha message: zenoh's access control drops it.
+        bravo.put(keys.topic_key(TEAM, "alpha", "obs"), obs_bytes("alpha", 1, 99.0))
+        # 2. bravo's own key, a message claiming to be alpha's: our check drops it.
+        bravo.put(keys.topic_key(TEAM, "bravo", "obs"), obs_bytes("alpha", 2, 98.0))
+        # 3. then bravo's honest message, on the same link and priority (so it comes last).
+        bravo.put(keys.topic_key(TEAM, "bravo", "obs"), obs_bytes("bravo", seq + 1, 7.0))
+
+        def honest_arrived() -> bool:
+            view = goalie.teammates().get("bravo")
+            return (
+                view is not None
+                and view.observation is not None
+                and (view.observation.pose.pose.x_m == 7.0)
+            )
+
+        await wait_until(honest_arrived)
+        st = goalie.status()
+        assert st["teammates"]["alpha"]["received"] == 0
+        assert "alpha" not in goalie.teammates()
+        assert st["dropped"].get("forged", 0) == before.get("forged", 0) + 1
+        assert sum(st["dropped"].values()) == sum(before.values()) + 1  # only the forged one
+
+
+async def test_certificates_from_another_ca_get_no_link(tmp_path: Path) -> None:
+    (tmp_path / "team").mkdir()
+    (tmp_path / "rogue").mkdir()
+    team_ca, rogue_ca = ThrowawayCA(tmp_path / "team"), ThrowawayCA(tmp_path / "rogue", "rogue-ca")
+    ep = free_port()
+    goalie_cfg = mtls(team_ca, "goalie", [f"tls/127.0.0.1:{ep}"], [], acl=True)
+    alpha_cfg = mtls(team_ca, "alpha", [], [f"tls/localhost:{ep}"], acl=True)
+    # A rogue certificate with a member's name, signed by the wrong CA.
+    rogue_cfg = mtls(rogue_ca, "bravo", [], [f"tls/localhost:{ep}"], acl=False)
+    rogue_zc = zenoh_config(rogue_cfg, team=TEAM, user="bravo", roster=ROSTER, base_dir=ETC_DIR)
+    async with (
+        running(node("goalie", goalie_cfg)) as goalie,
+        running(node("alpha", alpha_cfg)) as alpha,
+        session(rogue_zc) as rogue,
+    ):
+        heard: list[str] = []
+        sub = rogue.declare_subscriber(
+            "csf/**", lambda s: heard.append(str(s.key_expr)), allowed_origin=zenoh.Locality.REMOTE
+        )
+        n = 0
+
+        def traffic() -> bool:
+            nonlocal n
+            n += 1
+            rogue.put(keys.topic_key(TEAM, "bravo", "obs"), obs_bytes("bravo", n, 1.0))
+            goalie.publish_observation(observation("goalie", T))
+            alpha.publish_observation(observation("alpha", T))
+            return goalie.status()["teammates"]["alpha"]["received"] >= 20
+
+        await wait_until(traffic)
+        sub.undeclare()
+        assert heard == []
+        assert goalie.status()["teammates"]["bravo"]["received"] == 0
+        assert rogue.info.peers_zid() == []
+
+
+def test_inconsistent_security_settings_are_refused() -> None:
+    base = net_config(["tcp/127.0.0.1:1"])
+    with pytest.raises(SecurityConfigError, match="not tls/"):
+        zenoh_config(
+            dataclasses.replace(base, tls="tls"),
+            team=TEAM,
+            user="alpha",
+            roster=ROSTER,
+            base_dir=ETC_DIR,
+        )
+    with pytest.raises(SecurityConfigError, match="acl needs"):
+        zenoh_config(
+            dataclasses.replace(base, acl=True),
+            team=TEAM,
+            user="alpha",
+            roster=ROSTER,
+            base_dir=ETC_DIR,
+        )
+    with pytest.raises(SecurityConfigError, match="no line for user"):
+        zenoh_config(base, team=TEAM, user="mallory", roster=ROSTER, base_dir=ETC_DIR)
