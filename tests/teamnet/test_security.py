@@ -110,10 +110,10 @@ async def test_wrong_credentials_can_neither_publish_nor_read(
             outsider.put(keys.topic_key(TEAM, "charlie", "obs"), obs_bytes("charlie", n, 1.0))
             bravo.publish_observation(observation("bravo", T))
             alpha.publish_observation(observation("alpha", T))
-            return bravo.status()["teammates"]["alpha"]["received"] >= 20
+            return bool(bravo.status()["teammates"]["alpha"]["received"] >= 20)
 
         await wait_until(traffic)  # the members talk all along ...
-        sub.undeclare()
+        sub.undeclare()  # type: ignore[no-untyped-call]
         tokens = await asyncio.to_thread(
             lambda: [r for r in outsider.liveliness().get("csf/**", timeout=1.0) if r.ok]
         )
@@ -228,10 +228,10 @@ async def test_certificates_from_another_ca_get_no_link(tmp_path: Path) -> None:
             rogue.put(keys.topic_key(TEAM, "bravo", "obs"), obs_bytes("bravo", n, 1.0))
             goalie.publish_observation(observation("goalie", T))
             alpha.publish_observation(observation("alpha", T))
-            return goalie.status()["teammates"]["alpha"]["received"] >= 20
+            return bool(goalie.status()["teammates"]["alpha"]["received"] >= 20)
 
         await wait_until(traffic)
-        sub.undeclare()
+        sub.undeclare()  # type: ignore[no-untyped-call]
         assert heard == []
         assert goalie.status()["teammates"]["bravo"]["received"] == 0
         assert rogue.info.peers_zid() == []
