@@ -9,13 +9,16 @@ against a wall does. `simulated_pioneer()` builds the simulator from the `[pione
 
 from __future__ import annotations
 
+import asyncio
 from collections.abc import Callable
+from pathlib import Path
 
 from csfd.model.geometry import Point, Pose2D
 from csfd.sim.world import World
 from drivers.p2os.codec import Identity
 from drivers.p2os.config import PioneerConfig
 from drivers.p2os.sim import PioneerSim, SimPose, settings_from_config
+from drivers.simhost import DeviceSim, Faults, FaultySim, PtyHost, TcpHost
 
 
 class WorldBody:
@@ -58,3 +61,109 @@ def simulated_pioneer(
     if now is None:
         return PioneerSim(body, settings)
     return PioneerSim(body, settings, now=now)
+
+
+class SimulatedPioneerDevice:
+    """A simulated Pioneer served on a pty (or TCP), ready to supervise:
+
+        dev = SimulatedPioneerDevice(world, "alpha", config.pioneer)
+        client = PioneerClient(config.pioneer, port=dev.port_url)
+        tg.create_task(dev.run(), name="sim-pioneer")
+        tg.create_task(client.run(), name="pioneer")
+
+    `port_url` is known at once (a stable symlink, or socket://127.0.0.1:PORT once started
+    for TCP); the client's reconnect loop simply waits until the device appears. `faults`
+    wraps the simulator in drivers.simhost.FaultySim. `run()` serves until cancelled.
+    """
+
+    def __init__(
+        self,
+        world: World,
+        robot: str,
+        pioneer: PioneerConfig,
+        *,
+        tcp_port: int | None = None,
+        link_path: Path | None = None,
+        faults: Faults | None = None,
+        vanish: tuple[float, float] | None = None,
+        now: Callable[[], float] | None = None,
+    ) -> None:
+        # vanish = (every_s, for_s): the device disappears every `every_s` seconds of presence
+        # for `for_s` seconds (the USB cable pulled and plugged back in).
+        self.vanish = vanish
+        self.vanished = 0
+        self.sim = simulated_pioneer(world, robot, pioneer, now=now)
+        self.faulty = FaultySim(self.sim, faults) if faults is not None else None
+        device: DeviceSim = self.faulty if self.faulty is not None else self.sim
+        self.host: PtyHost | TcpHost = (
+            TcpHost(device, tcp_port) if tcp_port is not None else PtyHost(device, link_path)
+        )
+        self._started = False
+
+    @property
+    def port_url(self) -> str:
+        return self.host.port_url
+
+    async def start(self) -> None:
+        """Make the device appear (the pty and its symlink, or the TCP listener). Idempotent;
+        `run()` calls it. OSError if the TCP port cannot be bound."""
+        if self._started:
+            return
+        host = self.host
+        if isinstance(host, TcpHost):
+            await host.start()
+        else:
+            host.start()
+        self._started = True
+
+    async def run(self) -> None:
+        await self.start()
+        host = self.host
+        try:
+            async with asyncio.TaskGroup() as tg:
+                tg.create_task(self.sim.run(), name="sim-pioneer-tick")
+                if self.vanish is not None:
+                    tg.create_task(self._vanish(*self.vanish), name="sim-pioneer-vanish")
+        finally:
+            if isinstance(host, TcpHost):
+                await host.close()
+            else:
+                host.close()
+
+    async def _vanish(self, every_s: float, for_s: float) -> None:
+        host = self.host
+        while True:
+            await asyncio.sleep(every_s)
+            if isinstance(host, TcpHost):
+                await host.unplug()
+            else:
+                host.unplug()
+            self.vanished += 1
+            await asyncio.sleep(for_s)
+            if isinstance(host, TcpHost):
+                await host.replug()
+            else:
+                host.replug()
+
+    def status(self) -> dict[str, object]:
+        p = self.sim.pose()
+        c = self.sim.counters
+        return {
+            "state": self.sim.state.value,
+            "port": self.port_url,
+            "connected": self.host.connected,
+            "motors_enabled": self.sim.motors_enabled,
+            "watchdog_tripped": self.sim.watchdog_tripped,
+            "stalled": self.sim.stalled,
+            "pose": {"x_m": p.x_m, "y_m": p.y_m, "theta_rad": p.theta_rad},
+            "v_m_s": self.sim.velocity[0],
+            "omega_rad_s": self.sim.velocity[1],
+            "digout": self.sim.digout,
+            "packets": c.packets,
+            "sips_sent": c.sips_sent,
+            "watchdog_trips": c.watchdog_trips,
+            "stalls": c.stalls,
+            "vanished": self.vanished,
+            **{f"rx_{k}": v for k, v in self.sim.framer_counters.items()},
+            **({"injected": dict(self.faulty.injected)} if self.faulty is not None else {}),
+        }
