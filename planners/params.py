@@ -43,10 +43,17 @@ class PotentialFieldParams:
     # A robot inside an obstacle (after a collision) may move within this radius through
     # cells no deeper inside than its own before the normal collision test applies.
     escape_radius_m: float = field(metadata={"min": 0.0, "max": 2.0})
+    # Neighbours the best-first wave-front expands: 4 as in the paper, or 8 (diagonals too,
+    # which also passes diagonal gaps between players).
+    wavefront_neighbours: int = field(metadata={"min": 4, "max": 8})
     # Same-cell gradient steps tolerated before the cell counts as a local minimum.
     same_cell_steps: int = field(metadata={"min": 1, "max": 20})
     # Bug guard: a correct search stops after at most ~ (same_cell_steps + 2) * cells.
     max_iterations: int = field(metadata={"min": 100, "max": 10_000_000})
+
+    def __post_init__(self) -> None:
+        if self.wavefront_neighbours not in (4, 8):
+            raise ValueError("wavefront_neighbours must be 4 or 8")
 
 
 @dataclass(frozen=True, slots=True)

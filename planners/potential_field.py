@@ -68,6 +68,8 @@ _INSIDE_SLOPE = 10.0
 # two neighbouring free cells cannot dip into a contact disc of radius >= 0.3 m (sagitta).
 _SEGMENT_MARGIN_M = 0.015
 _EPS = 1e-12
+_OFFSETS_4 = ((0, 1), (0, -1), (1, 0), (-1, 0))
+_OFFSETS_8 = _OFFSETS_4 + ((1, 1), (1, -1), (-1, 1), (-1, -1))
 
 
 @dataclass(frozen=True, slots=True)
@@ -438,7 +440,9 @@ class PotentialFieldPlanner:
     ) -> int:
         """The cell of the robot's free region (4-connected) nearest to an unreachable goal."""
         g = self.grid
-        labels, _ = ndimage.label(lethal == 0)
+        eight = self.params.wavefront_neighbours == 8
+        structure = np.ones((3, 3), dtype=bool) if eight else None
+        labels, _ = ndimage.label(lethal == 0, structure=structure)
         si, sj = divmod(start_cell, g.nx)
         mine = labels == labels[si, sj]
         d = np.hypot(self._gx - goal.x_m, self._gy - goal.y_m)
@@ -489,6 +493,7 @@ class PotentialFieldPlanner:
         pop = heapq.heappop
         same_limit = p.same_cell_steps
         max_it = p.max_iterations
+        offsets = _OFFSETS_8 if p.wavefront_neighbours == 8 else _OFFSETS_4
 
         def field_at(px: float, py: float, k: int) -> tuple[float, float, float]:
             """Potential and gradient at (px, py) in cell k: the cell's object-fixed part plus
@@ -573,7 +578,8 @@ class PotentialFieldPlanner:
                 expansions += 1
                 mi, mj = divmod(m, nx)
                 resume = -1
-                for ni, nj in ((mi, mj + 1), (mi, mj - 1), (mi + 1, mj), (mi - 1, mj)):
+                for di, dj in offsets:
+                    ni, nj = mi + di, mj + dj
                     if ni < 0 or nj < 0 or ni >= ny or nj >= nx:
                         continue
                     n = ni * nx + nj

@@ -131,21 +131,25 @@ def run(args: argparse.Namespace) -> int:
     dj_t: list[float] = []
     vg_t: list[float] = []
     pf_fail = pf_unreached = pf_coll = pf_esc = pf_min = 0
-    dj_fail = vg_fail = vg_coll = 0
+    dj_fail = vg_fail = vg_coll = pf_missed = 0
+    pf_errors: dict[str, int] = {}
     ratios: list[float] = []
     for snap, target in cases:
         t0 = perf()
         try:
             p = pf.plan(snap, target)
-        except PlannerError:
+        except PlannerError as e:
             pf_t.append(perf() - t0)
             pf_fail += 1
+            pf_errors[type(e).__name__] = pf_errors.get(type(e).__name__, 0) + 1
             p = None
         else:
             pf_t.append(perf() - t0)
+        # The baseline plans to the same (possibly adjusted) target on the same grid.
+        goal = p.target if p is not None and p.target_adjusted else target
         t0 = perf()
         try:
-            grid = grid_dijkstra(pf, snap, target)
+            grid = grid_dijkstra(pf, snap, goal)
         except PlannerError:
             grid = None
             dj_fail += 1
@@ -153,6 +157,8 @@ def run(args: argparse.Namespace) -> int:
         discs = discs_array(snap.obstacles, field.robot_radius_m)
         if p is not None:
             pf_unreached += not p.reached_target
+            # Unreached although the 8-connected grid has a path: a miss of the planner.
+            pf_missed += (not p.reached_target) and grid is not None
             seg = polyline_clearance(points_array(p.waypoints), discs, field)
             pf_coll += bool(seg.size and seg.min() < -1e-9 and not p.start_in_collision)
             pf_esc += p.local_minima > 0
@@ -207,6 +213,8 @@ def run(args: argparse.Namespace) -> int:
             "planners": [asdict(r) for r in rows],
             "baseline_over_potential_field": speedup,
             "solved_share": solved,
+            "unreached_but_grid_reachable": pf_missed,
+            "potential_field_errors": pf_errors,
             "paper": {
                 "mean_ms": PAPER_MEAN_MS,
                 "over_15_ms": PAPER_OVER_15_MS,
@@ -233,7 +241,8 @@ def run(args: argparse.Namespace) -> int:
         )
     print(
         f"baseline / potential field: {speedup['mean']:.1f}x (mean), {speedup['p50']:.1f}x (p50); "
-        f"solved {solved * 100:.2f} %"
+        f"solved {solved * 100:.2f} % (unreached although the grid has a path: {pf_missed}; "
+        f"errors: {pf_errors or 'none'})"
     )
     print(
         f"paper (Pentium MMX 233 MHz): mean < {PAPER_MEAN_MS} ms, {PAPER_OVER_15_MS} of 5000 "

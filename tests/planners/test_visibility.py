@@ -61,7 +61,8 @@ def fine_grid_length(snap: PlanningSnapshot, target: Point, cell: float) -> floa
 def polyline_free(a: np.ndarray, b: np.ndarray, discs: np.ndarray) -> np.ndarray:
     from planners.geometry import segment_disc_clearance
 
-    return segment_disc_clearance(a, b, discs).min(axis=1) >= 0.0
+    free: np.ndarray = segment_disc_clearance(a, b, discs).min(axis=1) >= 0.0
+    return free
 
 
 def test_free_field_gives_the_straight_line() -> None:
