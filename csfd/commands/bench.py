@@ -15,6 +15,7 @@ BENCHES: dict[str, str] = {
     "planner": "csfd.bench.planner",
     "vision": "csfd.vision.bench",
     "lms200": "csfd.bench.lms200",
+    "p2os": "csfd.bench.p2os",
 }
 
 
