@@ -12,4 +12,5 @@ COMMANDS: tuple[str, ...] = (
     "calibrate",
     "device",
     "sim_device",
+    "router",
 )
