@@ -67,7 +67,13 @@ def _add_pioneer(kinds: argparse._SubParsersAction[Any]) -> None:
     p.set_defaults(handler=_pioneer)
 
 
-KINDS: tuple[Callable[[argparse._SubParsersAction[Any]], None], ...] = (_add_pioneer,)
+def _add_lms200(kinds: argparse._SubParsersAction[Any]) -> None:
+    from csfd.commands.lms200 import add_device  # lazily, as sim_device does
+
+    add_device(kinds)
+
+
+KINDS: tuple[Callable[[argparse._SubParsersAction[Any]], None], ...] = (_add_pioneer, _add_lms200)
 
 
 def _pair(text: str) -> tuple[float, float]:

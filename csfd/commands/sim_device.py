@@ -99,7 +99,13 @@ def _add_pioneer(kinds: argparse._SubParsersAction[Any]) -> None:
     p.set_defaults(handler=_pioneer)
 
 
-KINDS: tuple[Callable[[argparse._SubParsersAction[Any]], None], ...] = (_add_pioneer,)
+def _add_lms200(kinds: argparse._SubParsersAction[Any]) -> None:
+    from csfd.commands.lms200 import add_sim_device  # lazily: it imports this module
+
+    add_sim_device(kinds)
+
+
+KINDS: tuple[Callable[[argparse._SubParsersAction[Any]], None], ...] = (_add_pioneer, _add_lms200)
 
 
 def _pioneer_config(args: argparse.Namespace, base: PioneerConfig) -> PioneerConfig:

@@ -3,18 +3,22 @@
 drivers.lms200.sim knows nothing of csfd: it asks a `RangeSource` for distances along
 laser-frame rays. `WorldLaserView` is that source: it places the laser at its mounting offset
 on its robot's current pose in the World and ray-casts walls, goals, the other robots and the
-ball (World.cast_rays). `simulated_lms200()` builds the simulator from the `[laser]` config.
+ball (World.cast_rays). `simulated_lms200()` builds the simulator from the `[laser]` config, and
+`SimulatedLms200Device` serves it on a pty or TCP port with its fault schedule.
 """
 
 from __future__ import annotations
 
+import asyncio
 from collections.abc import Callable
+from pathlib import Path
 
 from csfd.model.geometry import Pose2D
 from csfd.sim.world import FloatArray, World
 from drivers.lms200.codec import Units
 from drivers.lms200.config import LaserConfig
 from drivers.lms200.sim import SimulatedLms200
+from drivers.simhost import DeviceSim, Faults, FaultySim, PtyHost, TcpHost
 
 
 class WorldLaserView:
@@ -75,3 +79,119 @@ def simulated_lms200(
         seed=sim.seed,
         now_s=now_s,
     )
+
+
+class SimulatedLms200Device:
+    """A simulated LMS200 served on a pty (or TCP), ready to supervise:
+
+        dev = SimulatedLms200Device(world, "alpha", config.laser)
+        client = Lms200Client(config.laser, url=dev.port_url)
+        tg.create_task(dev.run(), name="sim-lms200")
+        tg.create_task(client.run(), name="lms200")
+
+    `port_url` is known at once (a stable symlink, or socket://127.0.0.1:PORT once started
+    for TCP); the client's reconnect loop waits until the device appears. `faults` wraps the
+    simulator in drivers.simhost.FaultySim. The schedules are (every_s, for_s) pairs:
+    `vanish` unplugs the device, `power_cycle` switches the laser off and on (it comes back at
+    9600 baud with its 90h telegram), `hang` makes it silent and deaf for a while.
+    """
+
+    def __init__(
+        self,
+        world: World,
+        robot: str,
+        laser: LaserConfig,
+        *,
+        tcp_port: int | None = None,
+        link_path: Path | None = None,
+        faults: Faults | None = None,
+        vanish: tuple[float, float] | None = None,
+        power_cycle: tuple[float, float] | None = None,
+        hang: tuple[float, float] | None = None,
+        now_s: Callable[[], float] | None = None,
+    ) -> None:
+        self.sim = simulated_lms200(world, robot, laser, now_s=now_s)
+        self.faulty = FaultySim(self.sim, faults) if faults is not None else None
+        device: DeviceSim = self.faulty if self.faulty is not None else self.sim
+        self.host: PtyHost | TcpHost = (
+            TcpHost(device, tcp_port) if tcp_port is not None else PtyHost(device, link_path)
+        )
+        self.vanish = vanish
+        self.power_cycle = power_cycle
+        self.hang = hang
+        self.vanished = 0
+        self._started = False
+
+    @property
+    def port_url(self) -> str:
+        return self.host.port_url
+
+    async def start(self) -> None:
+        """Make the device appear. Idempotent; `run()` calls it. OSError if TCP cannot bind."""
+        if self._started:
+            return
+        if isinstance(self.host, TcpHost):
+            await self.host.start()
+        else:
+            self.host.start()
+        self._started = True
+
+    async def run(self) -> None:
+        await self.start()
+        try:
+            async with asyncio.TaskGroup() as tg:
+                tg.create_task(self.sim.run(), name="sim-lms200-scans")
+                if self.vanish is not None:
+                    tg.create_task(self._vanish(*self.vanish), name="sim-lms200-vanish")
+                if self.power_cycle is not None:
+                    tg.create_task(self._power(*self.power_cycle), name="sim-lms200-power")
+                if self.hang is not None:
+                    tg.create_task(self._hang(*self.hang), name="sim-lms200-hang")
+        finally:
+            if isinstance(self.host, TcpHost):
+                await self.host.close()
+            else:
+                self.host.close()
+
+    async def _vanish(self, every_s: float, for_s: float) -> None:
+        host = self.host
+        while True:
+            await asyncio.sleep(every_s)
+            if isinstance(host, TcpHost):
+                await host.unplug()
+            else:
+                host.unplug()
+            self.vanished += 1
+            await asyncio.sleep(for_s)
+            if isinstance(host, TcpHost):
+                await host.replug()
+            else:
+                host.replug()
+
+    async def _power(self, every_s: float, off_s: float) -> None:
+        while True:
+            await asyncio.sleep(every_s)
+            self.sim.power_cycle(off_s=off_s)
+
+    async def _hang(self, every_s: float, for_s: float) -> None:
+        while True:
+            await asyncio.sleep(every_s)
+            self.sim.hang(for_s)
+
+    def status(self) -> dict[str, object]:
+        sim = self.sim
+        return {
+            "port": self.port_url,
+            "connected": self.host.connected,
+            "powered": sim.powered,
+            "baud": sim.baud,
+            "mode": f"{int(sim.mode):02X}h",
+            "variant": {
+                "angle_deg": sim.variant.angle_deg,
+                "resolution_cdeg": sim.variant.resolution_cdeg,
+            },
+            "units": sim.config.units.name.lower(),
+            "vanished": self.vanished,
+            **sim.counters.as_dict(),
+            **({"injected": dict(self.faulty.injected)} if self.faulty is not None else {}),
+        }

@@ -24,8 +24,8 @@ It implements the simhost `DeviceSim` protocol (attach/feed/line_settings_change
   the no-echo code 0x1FFF, a range beyond the distance bits 0x1FF7;
 * `power_cycle()`: silence, then the power-on state (9600, mode 25h) and the 90h telegram.
 
-Time comes from the `now_s` callable (the event loop's clock by default), so every decision is
-reproducible in unit tests that call `tick(now_s)` directly.
+Time comes from the `now_s` callable (time.monotonic, the event loop's clock, by default), so
+every decision is reproducible in unit tests that call `tick(now_s)` directly.
 """
 
 from __future__ import annotations
@@ -35,6 +35,7 @@ import dataclasses
 import logging
 import math
 import random
+import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Protocol
@@ -173,7 +174,8 @@ class SimulatedLms200:
         self.counters = SimCounters()
         self._rng = np.random.default_rng(seed)
         self._garble = random.Random(seed + 1)
-        self._now = now_s
+        # The event loop's clock is time.monotonic(); a test may inject its own.
+        self._now = now_s if now_s is not None else time.monotonic
         self._link: _Link | None = None
         self._framer = Framer(from_device=False, address=address)
         self._host_baud: int | None = None
@@ -216,9 +218,7 @@ class SimulatedLms200:
         return self._line_free_at_s
 
     def now(self) -> float:
-        if self._now is not None:
-            return self._now()
-        return asyncio.get_running_loop().time()
+        return self._now()
 
     async def run(self) -> None:
         """Emit scheduled output (scans, power-on telegrams) at its time; runs until cancelled."""
