@@ -110,8 +110,8 @@ def _ball_centroid(
 def sample_positions() -> list[Point]:
     """Where the ball is put for the interpolation's samples: rings denser near the robot."""
     out = []
-    for d in (0.45, 0.6, 0.8, 1.0, 1.25, 1.5, 1.8, 2.2, 2.7, 3.3, 4.0, 4.8, 5.6):
-        for b_deg in np.linspace(-32, 32, 9):
+    for d in 0.45 * 1.12 ** np.arange(24):  # 0.45 m .. 6.2 m, rings 12 % apart
+        for b_deg in np.linspace(-32, 32, 13):
             b = math.radians(float(b_deg))
             out.append(Point(d * math.cos(b), d * math.sin(b)))
     return out
@@ -122,10 +122,11 @@ def evaluate(
     mount: CameraMount,
     colours: dict[str, ColourClass],
     *,
-    distances_m: tuple[float, ...] = tuple(np.arange(0.5, 5.01, 0.5)),
-    bearings_deg: tuple[float, ...] = (-20.0, -10.0, 0.0, 10.0, 20.0),
+    distances_m: tuple[float, ...] = tuple(np.arange(0.5, 5.01, 0.25)),
+    bearings_deg: tuple[float, ...] = (-25.0, -15.0, -5.0, 5.0, 15.0, 25.0),
     supersample: int = 2,
     seed: int = 7,
+    centroid_noise_px: float = CENTROID_NOISE_PX,
 ) -> tuple[list[AccuracyRow], dict[str, object]]:
     rng = np.random.default_rng(seed)
     truth = mount_camera(mount)
@@ -164,7 +165,7 @@ def evaluate(
             if c is None:
                 continue
             n += 1
-            px = np.array([c]) + rng.normal(scale=CENTROID_NOISE_PX, size=(1, 2))
+            px = np.array([c]) + rng.normal(scale=centroid_noise_px, size=(1, 2))
             for key, mapper in (("t", tsai_map), ("d", dmap)):
                 xy = mapper.ball(px, r_ball)[0]
                 if not np.all(np.isfinite(xy)):
@@ -193,7 +194,7 @@ def evaluate(
             math.acos(float(np.clip(cam.rotation[2] @ truth.rotation[2], -1.0, 1.0)))
         ),
         "kappa2_per_mm4": KAPPA2_PER_MM4,
-        "centroid_noise_px": CENTROID_NOISE_PX,
+        "centroid_noise_px": centroid_noise_px,
         "dot_noise_px": DOT_NOISE_PX,
     }
     return rows, info

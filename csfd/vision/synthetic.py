@@ -107,6 +107,7 @@ class Renderer:
         d = d_cam @ camera.rotation
         self._dirs = d / np.linalg.norm(d, axis=1, keepdims=True)  # robot frame
         self._origin = camera.centre
+        self._cache: tuple[object, tuple[FloatArray, ...]] | None = None
 
     def render(
         self,
@@ -119,28 +120,39 @@ class Renderer:
         noise_uv: float = 0.0,
     ) -> npt.NDArray[np.uint8]:
         """The YUV image the camera sees with the robot at `pose` (`ignore`: its own body)."""
-        c, s = math.cos(pose.theta_rad), math.sin(pose.theta_rad)
-        rot = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-        d = self._dirs @ rot.T
-        o = rot @ self._origin + np.array([pose.x_m, pose.y_m, 0.0])
-        rgb = _shade(world, o, d, ignore, self.robot_height_m, self.opponent_goal == "yellow")
+        # The static scene (floor, walls, goals, robots) is cached per pose and robot layout:
+        # a moving ball alone (the accuracy study) re-shades only the ball and its shadow.
+        key = (pose, ignore, tuple((b.name, b.pose, b.radius_m) for b in world.robots()))
+        if self._cache is None or self._cache[0] != key:
+            c, s = math.cos(pose.theta_rad), math.sin(pose.theta_rad)
+            rot = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+            d = self._dirs @ rot.T
+            o = rot @ self._origin + np.array([pose.x_m, pose.y_m, 0.0])
+            static = _shade_static(
+                world, o, d, ignore, self.robot_height_m, self.opponent_goal == "yellow"
+            )
+            self._cache = (key, (o, d, *static))
+        o, d, best, rgb0, floor_xy = self._cache[1]
+        rgb = _add_ball(world, o, d, best, rgb0, floor_xy)
         k, w, h = self.k, self.width_px, self.height_px
-        img = rgb.reshape(h, k, w, k, 3).mean(axis=(1, 3))
+        img = rgb.reshape(h, w, 3) if k == 1 else rgb.reshape(h, k, w, k, 3).mean(axis=(1, 3))
         yuv = subsample_422(rgb_float_to_yuv(img))
         if rng is not None and (noise_y > 0.0 or noise_uv > 0.0):
-            sigma = np.array([noise_y, noise_uv, noise_uv])
-            yuv = yuv + rng.normal(size=yuv.shape) * sigma
+            sigma = np.array([noise_y, noise_uv, noise_uv], dtype=np.float32)
+            yuv += rng.standard_normal(size=yuv.shape, dtype=np.float32) * sigma
         return quantize(yuv)
 
 
-def _shade(
+def _shade_static(
     world: World,
     o: FloatArray,
     d: FloatArray,
     ignore: str | None,
     robot_h: float,
     opponent_yellow: bool,
-) -> FloatArray:
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Nearest hit distance, colour and floor point (NaN where not floor) of every ray,
+    without the ball."""
     n = len(d)
     best = np.full(n, np.inf)
     rgb = np.empty((n, 3))
@@ -157,10 +169,9 @@ def _shade(
     floor = np.empty((len(px), 3))
     floor[:] = CARPET_RGB
     floor[_on_line(px, py, g)] = LINE_RGB
-    bx, by, br = world.ball.x_m, world.ball.y_m, g.ball_radius_m
-    shadow = (px - bx) ** 2 + (py - by) ** 2 < (0.8 * br) ** 2
-    floor[shadow] *= SHADOW_FACTOR
     rgb[hit] = floor
+    floor_xy = np.full((n, 2), np.nan)
+    floor_xy[hit, 0], floor_xy[hit, 1] = px, py
 
     # Walls and goal boxes: vertical rectangles from the floor.
     for seg in world.segments:
@@ -204,6 +215,24 @@ def _shade(
             best[m] = tt[m]
             rgb[m] = ROBOT_RGB
 
+    floor_xy[best < t_floor] = np.nan  # something stands in front of the floor
+    return best, rgb, floor_xy
+
+
+def _add_ball(
+    world: World,
+    o: FloatArray,
+    d: FloatArray,
+    best_static: FloatArray,
+    rgb_static: FloatArray,
+    floor_xy: FloatArray,
+) -> FloatArray:
+    rgb = rgb_static.copy()
+    bx, by, br = world.ball.x_m, world.ball.y_m, world.geometry.ball_radius_m
+    with np.errstate(invalid="ignore"):
+        shadow = (floor_xy[:, 0] - bx) ** 2 + (floor_xy[:, 1] - by) ** 2 < (0.8 * br) ** 2
+    rgb[shadow] *= SHADOW_FACTOR
+    best = best_static  # read only: it is the cache's
     # The ball: a sphere resting on the floor.
     centre = np.array([bx, by, br]) - o
     b = d @ centre
@@ -217,7 +246,6 @@ def _shade(
         normal_z = p[:, 2] / br
         light = BALL_AMBIENT + BALL_DIFFUSE * np.clip(normal_z, 0.0, 1.0)
         rgb[ok] = np.array(BALL_RGB)[None, :] * light[:, None]
-        best[ok] = t[ok]
     return rgb
 
 

@@ -130,11 +130,14 @@ def test_interpolation_is_exact_at_nodes_and_for_affine_maps() -> None:
     np.testing.assert_allclose(m.map(q).xy[:, 1], 0.002 * q[:, 0] - 0.3, atol=1e-12)
 
 
+_GRID_MAP = DelaunayMap(*_grid_samples())
+
+
 @settings(max_examples=50, deadline=None)
 @given(st.floats(0, 300), st.floats(100, 230))
 def test_inside_the_hull_weights_are_a_convex_combination(u: float, v: float) -> None:
     img, fld = _grid_samples()
-    out = DelaunayMap(img, fld).map(np.array([[u, v]]))
+    out = _GRID_MAP.map(np.array([[u, v]]))
     assert out.inside[0]
     assert fld[:, 0].min() - 1e-9 <= out.xy[0, 0] <= fld[:, 0].max() + 1e-9
 

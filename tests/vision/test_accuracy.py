@@ -1,0 +1,67 @@
+"""The paper's figure 3 on rendered images: both mapping methods against ground truth.
+
+A reduced grid of the `csfd bench vision --accuracy` study (same set-up, fewer balls)."""
+
+from __future__ import annotations
+
+import pytest
+
+from csfd.config import Config
+from csfd.vision import accuracy
+
+DISTANCES_M = (1.0, 2.0, 3.0, 4.0)
+BEARINGS_DEG = (-25.0, 5.0, 15.0)
+Rows = list[accuracy.AccuracyRow]
+
+
+def _evaluate(config: Config, centroid_noise_px: float) -> Rows:
+    result, info = accuracy.evaluate(
+        config.field,
+        config.vision.mount,
+        dict(config.vision.colours),
+        distances_m=DISTANCES_M,
+        bearings_deg=BEARINGS_DEG,
+        supersample=1,
+        centroid_noise_px=centroid_noise_px,
+    )
+    assert info["centroid_noise_px"] == centroid_noise_px
+    return result
+
+
+@pytest.fixture(scope="module")
+def exact(config: Config) -> Rows:
+    return _evaluate(config, 0.0)
+
+
+@pytest.fixture(scope="module")
+def noisy(config: Config) -> Rows:
+    return _evaluate(config, 1.0)
+
+
+@pytest.fixture(params=["exact", "noisy"])
+def rows(request: pytest.FixtureRequest) -> Rows:
+    result: Rows = request.getfixturevalue(request.param)
+    return result
+
+
+def test_every_ball_is_seen_and_mapped(rows: Rows) -> None:
+    assert [r.n for r in rows] == [len(BEARINGS_DEG)] * len(DISTANCES_M)
+    assert all(r.delaunay_outside == 0 for r in rows)
+
+
+def test_bearing_within_one_degree_for_both_methods(rows: Rows) -> None:
+    for r in rows:
+        assert r.delaunay_bearing_deg <= 1.0, r
+        assert r.tsai_bearing_deg <= 1.0, r
+
+
+def test_interpolation_distance_within_five_percent_up_to_4m(rows: Rows) -> None:
+    for r in rows:
+        assert r.delaunay_distance_pct <= 5.0, r
+
+
+def test_exact_centroids_interpolation_within_2_percent_up_to_2m(exact: Rows) -> None:
+    near = [r for r in exact if r.distance_m <= 2.0]
+    assert near
+    for r in near:
+        assert r.delaunay_distance_pct <= 2.0, r
