@@ -199,13 +199,17 @@ class TeamNode:
         max_message_bytes: int,
         inbox_size: int,
         rx_filter: RxFilter | None = None,
+        member: bool = True,
     ) -> None:
         """`rx_filter` is a test hook: called with (key, payload) of every received sample;
-        True drops it (counted as `injected`), to simulate WLAN loss."""
+        True drops it (counted as `injected`), to simulate WLAN loss. `member=False` makes a
+        silent observer (`csfd team watch`): it reads the team, announces and publishes
+        nothing, and its name need not be in the roster."""
         self.team = keys.check_name(team, "team")
         self.robot = keys.check_name(robot, "robot")
         self.roster = frozenset(keys.check_name(r, "robot") for r in roster)
-        if robot not in self.roster:
+        self.member = member
+        if member and robot not in self.roster:
             raise TeamnetError(f"robot {robot!r} is not in the roster {sorted(self.roster)}")
         self._zconfig = config
         self._clock = clock
@@ -242,6 +246,7 @@ class TeamNode:
         base_dir: Path,
         clock: Clock,
         rx_filter: RxFilter | None = None,
+        member: bool = True,
     ) -> TeamNode:
         """The node of `robot` from its `[teamnet]` section (files relative to `base_dir`)."""
         return cls(
@@ -255,6 +260,7 @@ class TeamNode:
             max_message_bytes=cfg.max_message_bytes,
             inbox_size=cfg.inbox_size,
             rx_filter=rx_filter,
+            member=member,
         )
 
     # -- life cycle ----------------------------------------------------------------------
@@ -308,6 +314,8 @@ class TeamNode:
             )
         )
         self._status_key = keys.topic_key(self.team, self.robot, "status")
+        if not self.member:
+            return  # an observer: no queryable, no publishers, no token
         self._entities.append(s.declare_queryable(self._status_key, queries.push))
         for topic, prio in (
             ("obs", zenoh.Priority.DATA),
@@ -367,7 +375,8 @@ class TeamNode:
         while True:
             if loop.time() >= next_status:
                 next_status = loop.time() + self._status_period_s
-                self._publish_status()
+                if self.member:
+                    self._publish_status()
             try:
                 async with asyncio.timeout_at(next_status):
                     await wake.wait()

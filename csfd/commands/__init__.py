@@ -13,4 +13,5 @@ COMMANDS: tuple[str, ...] = (
     "device",
     "sim_device",
     "router",
+    "team",
 )

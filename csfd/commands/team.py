@@ -1,0 +1,190 @@
+"""`csfd team watch`: a live table of the teammates, read from the team's zenoh traffic.
+
+The watcher is a silent observer (it announces and publishes nothing) that logs in as the
+user "watch" of the credentials file (with mtls: a certificate named in teamnet.readers).
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import contextlib
+import dataclasses
+import json
+import sys
+from typing import Any
+
+from csfd.cli import add_config_dir
+from csfd.clock import MonotonicClock
+from csfd.config import build_section, load_layers
+from csfd.errors import UsageError
+from teamnet.config import TeamnetConfig
+from teamnet.errors import TeamnetError
+from teamnet.node import Teammate, TeamNode
+from teamnet.zconfig import SecurityConfigError
+
+WATCH_USER = "watch"
+
+
+def register(sub: argparse._SubParsersAction[Any]) -> None:
+    p = sub.add_parser("team", help="look at the team on the network")
+    team_sub = p.add_subparsers(dest="team_command", required=True, parser_class=type(p))
+    w = team_sub.add_parser("watch", help="live table of the teammates")
+    add_config_dir(w)
+    w.add_argument(
+        "--connect",
+        action="append",
+        metavar="ENDPOINT",
+        help="a robot's or the router's endpoint (client mode); default: peer mode as in etc/",
+    )
+    w.add_argument("--user", default=WATCH_USER, help="user name in the credentials file")
+    w.add_argument("--interval-s", type=float, default=0.5, help="refresh period")
+    w.add_argument(
+        "--seconds", type=float, default=0.0, help="stop after this long (0: until Ctrl-C)"
+    )
+    w.add_argument("--once", action="store_true", help="print one table after --seconds")
+    w.add_argument("--no-multicast", action="store_true", help="no multicast scouting")
+    w.add_argument("--json", action="store_true", help="print each snapshot as one JSON line")
+    w.set_defaults(handler=handle)
+
+
+def _r(v: float | None, nd: int = 2) -> float | None:
+    return None if v is None else round(v, nd)
+
+
+def snapshot(node: TeamNode) -> dict[str, Any]:
+    """What the table shows, as JSON-like data (all roster members, absent ones too)."""
+    mates = node.teammates()
+    st = node.status()
+    out: dict[str, Any] = {}
+    for name in sorted(node.roster):
+        m: Teammate | None = mates.get(name)
+        link = st["teammates"][name]
+        row: dict[str, Any] = {
+            "present": link["present"],
+            "received": link["received"],
+            "loss_ratio": link["loss_ratio"],
+            "last_rx_age_s": link["last_rx_age_s"],
+            "pose": None,
+            "ball": None,
+            "obs_age_s": None,
+            "role": None,
+            "wants": None,
+            "utilities": None,
+            "util_age_s": None,
+        }
+        if m is not None and m.observation is not None:
+            p = m.observation.pose.pose
+            row["pose"] = [_r(p.x_m), _r(p.y_m), _r(p.theta_rad)]
+            b = m.observation.ball
+            row["ball"] = None if b is None else [_r(b.position.x_m), _r(b.position.y_m)]
+            row["obs_age_s"] = _r(m.obs_age_s, 3)
+        if m is not None and m.util is not None:
+            row["role"] = m.util.held
+            row["wants"] = m.util.wanted
+            row["utilities"] = {k: _r(v) for k, v in m.util.utilities.items()}
+            row["util_age_s"] = _r(m.util_age_s, 3)
+        out[name] = row
+    return {"team": node.team, "robots": out, "dropped": st["dropped"]}
+
+
+def _fmt(v: Any) -> str:
+    if v is None:
+        return "-"
+    if isinstance(v, list):
+        return "(" + ", ".join(_fmt(x) for x in v) + ")"
+    if isinstance(v, float):
+        return f"{v:.2f}"
+    return str(v)
+
+
+def format_table(snap: dict[str, Any]) -> str:
+    head = ["robot", "up", "pose x,y,th", "ball", "role", "wants", "utilities", "obs age",
+            "util age", "rx", "loss", "last rx"]  # fmt: skip
+    rows = [head]
+    for name, r in snap["robots"].items():
+        util = r["utilities"]
+        rows.append(
+            [
+                name,
+                "yes" if r["present"] else "no",
+                _fmt(r["pose"]),
+                _fmt(r["ball"]),
+                _fmt(r["role"]),
+                _fmt(r["wants"]),
+                "-" if not util else " ".join(f"{k[:3]}={v:.2f}" for k, v in util.items()),
+                _fmt(r["obs_age_s"]),
+                _fmt(r["util_age_s"]),
+                str(r["received"]),
+                f"{r['loss_ratio'] * 100:.0f}%",
+                _fmt(r["last_rx_age_s"]),
+            ]
+        )
+    widths = [max(len(row[i]) for row in rows) for i in range(len(head))]
+    lines = ["  ".join(c.ljust(w) for c, w in zip(row, widths, strict=True)) for row in rows]
+    dropped = snap["dropped"]
+    lines.append(f"team {snap['team']}; dropped: {json.dumps(dropped) if dropped else 'none'}")
+    return "\n".join(lines)
+
+
+def watcher(args: argparse.Namespace) -> TeamNode:
+    merged, origin = load_layers(args.config_dir, None)
+    file = origin.get("teamnet.mode", str(args.config_dir / "defaults.toml"))
+    cfg: TeamnetConfig = build_section(TeamnetConfig, merged.get("teamnet", {}), file)
+    team = merged.get("team", {})
+    cfg = dataclasses.replace(
+        cfg,
+        mode="client" if args.connect else cfg.mode,
+        listen=(),
+        connect=tuple(args.connect or cfg.connect),
+        user=args.user,
+        multicast_scouting=cfg.multicast_scouting and not args.no_multicast,
+    )
+    try:
+        return TeamNode.from_config(
+            cfg,
+            team=str(team.get("name", "")),
+            robot=args.user,
+            roster=[str(m) for m in team.get("members", [])],
+            base_dir=args.config_dir,
+            clock=MonotonicClock(),
+            member=False,
+        )
+    except (SecurityConfigError, TeamnetError, ValueError) as e:
+        raise UsageError(str(e)) from None
+
+
+async def watch(args: argparse.Namespace) -> None:
+    node = watcher(args)
+    tty = sys.stdout.isatty() and not args.json
+    loop = asyncio.get_running_loop()
+    end = loop.time() + args.seconds if args.seconds > 0 else None
+    try:
+        async with node:
+            run = asyncio.create_task(node.run(), name="teamnet-watch")
+            try:
+                while True:
+                    await asyncio.sleep(args.interval_s)
+                    done = end is not None and loop.time() >= end
+                    if args.once and not done:
+                        continue
+                    snap = snapshot(node)
+                    if args.json:
+                        print(json.dumps(snap), flush=True)
+                    else:
+                        print(("\x1b[H\x1b[2J" if tty else "") + format_table(snap), flush=True)
+                    if done or args.once:
+                        return
+            finally:
+                run.cancel()
+                with contextlib.suppress(asyncio.CancelledError):
+                    await run
+    except TeamnetError as e:
+        raise UsageError(str(e)) from None
+
+
+def handle(args: argparse.Namespace) -> int:
+    if args.once and args.seconds <= 0:
+        args.seconds = 1.5  # time to hear every teammate at least once
+    asyncio.run(watch(args))
+    return 0

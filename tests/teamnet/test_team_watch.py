@@ -1,0 +1,85 @@
+"""`csfd team watch` as a process, reading a live node."""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import json
+import sys
+
+from csfd.clock import MonotonicClock
+from teamnet.messages import Utilities
+from teamnet.node import TeamNode
+from tests.teamnet.helpers import (
+    ETC_DIR,
+    ROSTER,
+    TEAM,
+    WAIT_S,
+    free_port,
+    loopback,
+    net_config,
+    observation,
+)
+
+
+async def test_team_watch_shows_pose_role_utilities_and_link() -> None:
+    port = free_port()
+    clock = MonotonicClock()
+    node = TeamNode.from_config(
+        net_config([loopback(port)]),
+        team=TEAM,
+        robot="bravo",
+        roster=ROSTER,
+        base_dir=ETC_DIR,
+        clock=clock,
+    )
+    util = Utilities({"active": -1.25, "strategic": -2.5, "support": -0.75}, "support", "active")
+
+    async def publish() -> None:
+        while True:
+            node.publish_observation(observation("bravo", clock.now_s(), x_m=1.5))
+            node.publish_utilities(util)
+            await asyncio.sleep(0.1)
+
+    async with node:
+        tasks = [
+            asyncio.create_task(node.run(), name="teamnet-bravo"),
+            asyncio.create_task(publish(), name="publish"),
+        ]
+        try:
+            proc = await asyncio.create_subprocess_exec(
+                sys.executable,
+                "-m",
+                "csfd",
+                "team",
+                "watch",
+                "--config-dir",
+                str(ETC_DIR),
+                "--connect",
+                loopback(port),
+                "--no-multicast",
+                "--once",
+                "--seconds",
+                "1.0",
+                "--json",
+                stdout=asyncio.subprocess.PIPE,
+            )
+            async with asyncio.timeout(WAIT_S * 2):
+                out, _ = await proc.communicate()
+        finally:
+            for t in tasks:
+                t.cancel()
+                with contextlib.suppress(asyncio.CancelledError):
+                    await t
+    assert proc.returncode == 0
+    snap = json.loads(out)
+    bravo = snap["robots"]["bravo"]
+    assert bravo["present"] is True
+    assert bravo["pose"] == [1.5, 1.0, 0.5]
+    assert bravo["role"] == "support"
+    assert bravo["wants"] == "active"
+    assert bravo["utilities"] == {"active": -1.25, "strategic": -2.5, "support": -0.75}
+    assert 0 <= bravo["obs_age_s"] <= 0.5
+    assert bravo["received"] > 0
+    assert snap["robots"]["alpha"]["present"] is False
+    assert snap["robots"]["alpha"]["pose"] is None
