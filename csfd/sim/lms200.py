@@ -15,7 +15,7 @@ from pathlib import Path
 
 from csfd.model.geometry import Pose2D
 from csfd.sim.world import FloatArray, World
-from drivers.lms200.codec import Units
+from drivers.lms200.codec import POWER_ON_BAUD, Mode, Units
 from drivers.lms200.config import LaserConfig
 from drivers.lms200.sim import SimulatedLms200
 from drivers.simhost import DeviceSim, Faults, FaultySim, PtyHost, TcpHost
@@ -81,6 +81,11 @@ def simulated_lms200(
     )
 
 
+# On shutdown the driver sends 20 25h and 20 42h (each answered in a few ms): wait this long
+# at most for them before the pty goes away.
+SHUTDOWN_GRACE_S = 0.5
+
+
 class SimulatedLms200Device:
     """A simulated LMS200 served on a pty (or TCP), ready to supervise:
 
@@ -109,7 +114,9 @@ class SimulatedLms200Device:
         power_cycle: tuple[float, float] | None = None,
         hang: tuple[float, float] | None = None,
         now_s: Callable[[], float] | None = None,
+        name: str = "sim-lms200",
     ) -> None:
+        self.name = name
         self.sim = simulated_lms200(world, robot, laser, now_s=now_s)
         self.faulty = FaultySim(self.sim, faults) if faults is not None else None
         device: DeviceSim = self.faulty if self.faulty is not None else self.sim
@@ -148,10 +155,22 @@ class SimulatedLms200Device:
                 if self.hang is not None:
                     tg.create_task(self._hang(*self.hang), name="sim-lms200-hang")
         finally:
+            await self._grace()
             if isinstance(self.host, TcpHost):
                 await self.host.close()
             else:
                 self.host.close()
+
+    async def _grace(self) -> None:
+        """The daemon cancels the driver and this device together: keep answering until the
+        driver has stopped the output and set 9600 baud, for at most SHUTDOWN_GRACE_S."""
+        try:
+            async with asyncio.timeout(SHUTDOWN_GRACE_S):
+                while self.sim.baud != POWER_ON_BAUD or self.sim.mode == Mode.CONTINUOUS_ALL:
+                    self.sim.telegram_handled.clear()
+                    await self.sim.telegram_handled.wait()
+        except TimeoutError:
+            pass
 
     async def _vanish(self, every_s: float, for_s: float) -> None:
         host = self.host

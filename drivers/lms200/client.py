@@ -69,7 +69,8 @@ _LOGGER = logging.getLogger(__name__)
 NAK_RETRY_DELAY_S = 0.03
 # Scans kept for a consumer of scans() that falls behind; older ones are dropped (and counted).
 SCAN_QUEUE_SIZE = 8
-# A B0h telegram's bytes besides its data: STX, address, length (2), command, status, CRC (2).
+# A B0h telegram's bytes besides its data: STX, address, length (2), command, status, CRC (2)
+# (the data: the count word and two bytes per value).
 _B0_OVERHEAD_BYTES = 8
 # The scan rate in status() is measured over this many recent scans.
 RATE_WINDOW_SCANS = 40
@@ -130,7 +131,9 @@ class Lms200Client:
         *,
         url: str | None = None,
         clock: Callable[[], float] = time.monotonic,
+        name: str = "lms200",
     ) -> None:
+        self.name = name  # the daemon's task and status name
         self.config = config
         self.url = url or config.port
         self._clock = clock
@@ -383,7 +386,7 @@ class Lms200Client:
         """Time between scans the line can carry at the configured rate (6.6)."""
         v = self._variant
         period = v.scan_period_s
-        tx = line_time_s(v.value_count * 2 + 11, self.config.baud)
+        tx = line_time_s(_B0_OVERHEAD_BYTES + 2 + 2 * v.value_count, self.config.baud)
         return period * max(1, math.ceil(tx / period))
 
     async def _stream_scans(self) -> None:
@@ -392,9 +395,11 @@ class Lms200Client:
         cfg = self.config
         stall_s = max(cfg.stall_periods * self.expected_interval_s(), cfg.stall_min_s)
         baud = cfg.baud
-        last_scan = self._clock()
+        # Deadlines on the event loop's clock; stamps on the daemon's (which may be virtual).
+        loop = asyncio.get_running_loop()
+        last_scan = loop.time()
         while True:
-            remaining = last_scan + stall_s - self._clock()
+            remaining = last_scan + stall_s - loop.time()
             if remaining <= 0:
                 self.counters["stalls"] += 1
                 _LOGGER.warning("lms200: no scan for %.3f s: re-initialising", stall_s)
@@ -404,8 +409,9 @@ class Lms200Client:
                 if not isinstance(ev, Telegram):
                     continue
                 if ev.command == Response.VALUES:
-                    arrival = self._clock()
-                    stamp = arrival - line_time_s(len(ev.data) + _B0_OVERHEAD_BYTES, baud)
+                    arrival = loop.time()
+                    line_s = line_time_s(len(ev.data) + _B0_OVERHEAD_BYTES, baud)
+                    stamp = self._clock() - line_s
                     try:
                         scan = decode_scan(ev, self._mode, stamp, self.counters["scans"] + 1)
                     except FrameError as e:

@@ -182,6 +182,8 @@ class SimulatedLms200:
         self._pending: list[_Pending] = []
         self._outbox = bytearray()  # ACK and answer being assembled
         self._wake = asyncio.Event()
+        # Set whenever a host telegram has been handled (for whoever awaits a state change).
+        self.telegram_handled = asyncio.Event()
         # EEPROM: survives power cycles.
         self.config = ConfigBlock.factory(units).with_measuring_mode(measuring_mode)
         self.permanent_baud = False
@@ -318,6 +320,7 @@ class SimulatedLms200:
                 self._outbox += bytes((ACK,))
                 self._handle(event, now_s)
                 self._flush_outbox(now_s)
+                self.telegram_handled.set()
             elif isinstance(event, Signal):  # pragma: no cover - device-side framer has none
                 pass
         self.tick(now_s)  # answers leave at once
