@@ -12,6 +12,7 @@ from typing import Any
 # bench name -> module implementing it
 BENCHES: dict[str, str] = {
     "loop": "csfd.bench.loop",
+    "roles": "csfd.bench.roles",
     "planner": "csfd.bench.planner",
     "vision": "csfd.vision.bench",
     "lms200": "csfd.bench.lms200",

@@ -41,7 +41,7 @@ def register(sub: argparse._SubParsersAction[Any]) -> None:
     for q in (t, d):
         add_config_dir(q)
         q.add_argument("--robot", default="alpha", help="robot whose camera this is")
-        q.add_argument("--camera", default="camera0", help="camera name")
+        q.add_argument("--camera", default="front", help="camera name in [vision.cameras]")
         q.add_argument("--out", type=Path, help="output file (default etc/calibration/R-C.toml)")
         q.add_argument("--dry-run", action="store_true", help="do not write a file")
         q.add_argument("--json", action="store_true", help="print the result as JSON")
@@ -57,7 +57,9 @@ def _out(args: argparse.Namespace) -> Path:
 
 def _tsai(args: argparse.Namespace) -> int:
     cfg = load_config(args.config_dir, args.robot)
-    m = cfg.vision.mount
+    if args.camera not in cfg.vision.cameras:
+        raise UsageError(f"no camera {args.camera!r}; configured: {', '.join(cfg.vision.cameras)}")
+    m = cfg.vision.cameras[args.camera].mount
     try:
         data = tsai.read_points(args.points)
         if args.intrinsics is not None:

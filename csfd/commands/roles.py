@@ -69,7 +69,7 @@ def add_sim_arguments(p: argparse.ArgumentParser) -> None:
     )
 
 
-def _coordination(config_dir: Path) -> tuple[CoordinationConfig, FieldGeometry, list[str], str]:
+def team_coordination(config_dir: Path) -> tuple[CoordinationConfig, FieldGeometry, list[str], str]:
     team = load_team(config_dir)
     if not team:
         raise ConfigError(str(config_dir / "team.toml"), "team.members", "at least one robot")
@@ -105,7 +105,7 @@ def scenario_json(res: ScenarioResult) -> dict[str, Any]:
 
 
 def _handle_scenario(args: argparse.Namespace) -> int:
-    config, fg, _names, _keeper = _coordination(args.config_dir)
+    config, fg, _names, _keeper = team_coordination(args.config_dir)
     scn = load_scenario(args.scenario)
     res = run_scenario(scn, config, fg)
     if args.plot is not None:
@@ -197,7 +197,15 @@ def stats_json(stats: TeamStats, result: SimResult, params: SimParams) -> dict[s
         "roles": roles,
         "target_spread_mean_m": num(stats.target_spread_mean_m),
         "paper_target_spread_m": PAPER_TARGET_SPREAD_M,
-        "takeover_s": list(result.takeover_s),
+        "takeovers": [
+            {
+                "robot": t.robot,
+                "role": None if t.role is None else t.role.value,
+                "needed": t.needed,
+                "after_s": t.after_s,
+            }
+            for t in result.takeovers
+        ],
         "goals": {"for": result.goals_for, "against": result.goals_against},
         "targets_met": targets_met(stats),
     }
@@ -244,9 +252,14 @@ def format_stats(stats: TeamStats, result: SimResult, params: SimParams) -> str:
         f"mean distance between the field role targets: "
         f"{cell(stats.target_spread_mean_m, '.2f')} m (paper: {paper})"
     )
-    if result.takeover_s:
-        taken = ", ".join("-" if t is None else f"{t:.1f} s" for t in result.takeover_s)
-        lines.append(f"lost robot's role taken over after: {taken}")
+    for t in result.takeovers:
+        if t.role is None or not t.needed:
+            what = "no role the others must fill"
+        elif t.after_s is None:
+            what = f"{t.role.value}, NOT taken over"
+        else:
+            what = f"{t.role.value}, taken over after {t.after_s:.1f} s"
+        lines.append(f"{t.robot} dropped: {what}")
     lines.append(f"goals {result.goals_for}:{result.goals_against}")
     met = targets_met(stats)
     lines.append(
@@ -256,7 +269,7 @@ def format_stats(stats: TeamStats, result: SimResult, params: SimParams) -> str:
 
 
 def run_simulation(args: argparse.Namespace, seconds: float) -> int:
-    config, fg, names, keeper = _coordination(args.config_dir)
+    config, fg, names, keeper = team_coordination(args.config_dir)
     params = sim_params(args, seconds, names, keeper)
     result = simulate(params, config, fg)
     stats = team_stats(result.ticks, result.period_s, len(FIELD_ROLES))

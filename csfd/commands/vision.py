@@ -25,6 +25,7 @@ def register(sub: argparse._SubParsersAction[Any]) -> None:
     p = sub.add_parser("vision", help="segment one camera frame and map what it shows")
     add_config_dir(p)
     p.add_argument("--robot", default="alpha")
+    p.add_argument("--camera", default="front", help="camera name in [vision.cameras]")
     p.add_argument(
         "--source",
         default="synthetic",
@@ -52,14 +53,17 @@ def _floats(text: str, n: int, what: str) -> list[float]:
 def _run(args: argparse.Namespace) -> int:
     cfg = load_config(args.config_dir, args.robot)
     vc = cfg.vision
+    if args.camera not in vc.cameras:
+        raise UsageError(f"no camera {args.camera!r}; configured: {', '.join(vc.cameras)}")
+    cam = vc.cameras[args.camera]
     src = args.source
     if src not in ("synthetic",) and not src.startswith(("opencv:", "replay:")):
         src = f"replay:{Path(src).resolve()}"
     import dataclasses
 
-    vc = dataclasses.replace(vc, source=src)
+    cam = dataclasses.replace(cam, source=src)
     if args.calibration is not None:
-        vc = dataclasses.replace(vc, calibration=str(args.calibration.resolve()))
+        cam = dataclasses.replace(cam, calibration=str(args.calibration.resolve()))
     world = None
     if src == "synthetic":
         x, y, th = _floats(args.pose, 3, "--pose")
@@ -69,7 +73,13 @@ def _run(args: argparse.Namespace) -> int:
         world.ball = Point(bx, by)
     try:
         source = open_source(
-            vc, config_dir=args.config_dir, world=world, robot=args.robot, seed=args.seed
+            vc,
+            cam,
+            config_dir=args.config_dir,
+            name=args.camera,
+            world=world,
+            robot=args.robot,
+            seed=args.seed,
         )
         try:
             frame = source.read()
@@ -79,7 +89,7 @@ def _run(args: argparse.Namespace) -> int:
         raise UsageError(str(e)) from None
     pipeline = Pipeline(
         ColourTable(vc.colours),
-        load_camera_mapper(vc, args.config_dir),
+        load_camera_mapper(cam, args.config_dir),
         ball_radius_m=cfg.field.ball_radius_m,
         robot_radius_m=cfg.field.robot_radius_m,
         opponent_goal=vc.opponent_goal,

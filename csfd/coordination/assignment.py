@@ -238,6 +238,9 @@ def claim(
     before its change (a swap seen half-done would otherwise be undone).
     """
     roles = config.role_priority[: min(len(fresh) + 1, len(FIELD_ROLES))]
+    if not config.claim_rule:
+        # ART: the role the assignment gives is taken at once.
+        return wanted or held or roles[0]
     switch = settled or held is None
     if switch and wanted is not None and wanted is not held and may_take(wanted, held, fresh):
         return wanted

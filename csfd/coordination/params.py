@@ -46,6 +46,9 @@ class CoordinationConfig:
     # A teammate's utility report older than this is ignored: the teammate counts as lost
     # and its role as free.
     report_timeout_s: float = field(metadata={"min": 0.1, "max": 10.0})
+    # The paper's rule: take a role only if nobody pursues it or its pursuer wants to change.
+    # false: take the wanted role at once, as ART does (the benchmark's baseline).
+    claim_rule: bool
     # After a change a robot keeps its new role at least this long (unless it is a double
     # role), until its teammates' reports show the change: about two message latencies.
     min_role_time_s: float = field(metadata={"min": 0.0, "max": 10.0})

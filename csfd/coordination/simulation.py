@@ -101,12 +101,22 @@ class _Ball:
 
 
 @dataclass(frozen=True, slots=True)
+class Takeover:
+    """What happened to a dropped robot's role: `role` is the field role it held (None if
+    none); `needed` whether the robots left must fill it (it is among the first roles of
+    role_priority); `after_s` how long after the drop another robot held it (None: never)."""
+
+    robot: str
+    role: Role | None
+    needed: bool
+    after_s: float | None
+
+
+@dataclass(frozen=True, slots=True)
 class SimResult:
     ticks: tuple[Tick, ...]
     period_s: float
-    # For each dropout: seconds from the drop until another robot held the lost robot's role
-    # (None if the dropped robot held no field role, or nobody took it over).
-    takeover_s: tuple[float | None, ...]
+    takeovers: tuple[Takeover, ...]  # one per dropout
     goals_for: int
     goals_against: int
 
@@ -285,7 +295,13 @@ def simulate(params: SimParams, config: CoordinationConfig, fg: FieldGeometry) -
             ball.vx_m_s += 1.0 * math.cos(aim)
             ball.vy_m_s += 1.0 * math.sin(aim)
 
-    return SimResult(tuple(ticks), p.period_s, tuple(takeover), goals_for, goals_against)
+    field_players = len(p.names) - 1
+    needed_roles = config.role_priority[: max(0, field_players - 1)]
+    takeovers = tuple(
+        Takeover(d.robot, role, role in needed_roles, after)
+        for d, role, after in zip(p.dropouts, dropped_role, takeover, strict=True)
+    )
+    return SimResult(tuple(ticks), p.period_s, takeovers, goals_for, goals_against)
 
 
 def _opponent_targets(ball: Point, fg: FieldGeometry) -> list[Pose2D]:

@@ -55,7 +55,9 @@ def run(args: argparse.Namespace) -> int:
     cfg = load_config(args.config_dir, "alpha")  # any robot: only shared sections are used
     colours = dict(cfg.vision.colours)
     if args.accuracy:
-        rows, info = accuracy.evaluate(cfg.field, cfg.vision.mount, colours)
+        rows, info = accuracy.evaluate(
+            cfg.field, next(iter(cfg.vision.cameras.values())).mount, colours
+        )
         if args.plot:
             accuracy.plot(rows, str(args.plot))
         if args.json:
@@ -75,7 +77,9 @@ def run(args: argparse.Namespace) -> int:
         return 0
     out = {}
     for w, h in ((320, 240), (640, 480)):
-        mount = dataclasses.replace(cfg.vision.mount, width_px=w, height_px=h)
+        mount = dataclasses.replace(
+            next(iter(cfg.vision.cameras.values())).mount, width_px=w, height_px=h
+        )
         cam = mount_camera(mount)
         world = World(cfg.field)
         world.add_robot("me", Pose2D(-1.0, 0.0, 0.0))

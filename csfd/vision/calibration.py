@@ -56,16 +56,31 @@ class ImageMapper(Protocol):
     def floor(self, pixels: FloatArray) -> FloatArray: ...
 
 
-@dataclass(frozen=True, slots=True)
 class TsaiMapper:
-    camera: TsaiCamera
-    method: str = "tsai"
+    """Tsai back-projection with the rotation and centre computed once (a few calls per frame)."""
+
+    method = "tsai"
+
+    def __init__(self, camera: TsaiCamera) -> None:
+        self.camera = camera
+        self._rot = camera.rotation
+        self._centre = camera.centre
+
+    def _plane(self, pixels: FloatArray, z: float) -> FloatArray:
+        xu, yu = self.camera.image_to_sensor_undistorted(pixels)
+        d = np.stack([xu, yu, np.full_like(xu, self.camera.f_mm)], axis=1) @ self._rot
+        o = self._centre
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t = (z - o[2]) / d[:, 2]
+        xy = np.asarray(o[None, 0:2] + t[:, None] * d[:, 0:2], dtype=np.float64)
+        xy[~(t > 0.0) | (np.abs(d[:, 2]) < 1e-12)] = np.nan
+        return xy
 
     def ball(self, pixels: FloatArray, ball_radius_m: float) -> FloatArray:
-        return self.camera.image_to_plane(pixels, ball_radius_m)
+        return self._plane(pixels, ball_radius_m)
 
     def floor(self, pixels: FloatArray) -> FloatArray:
-        return self.camera.image_to_plane(pixels, 0.0)
+        return self._plane(pixels, 0.0)
 
 
 @dataclass(frozen=True, slots=True)

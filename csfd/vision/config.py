@@ -63,20 +63,28 @@ class SyntheticConfig:
 
 
 @dataclass(frozen=True, slots=True)
-class VisionConfig:
-    enabled: bool
+class CameraConfig:
+    """One camera of the robot (CS Freiburg ran one or two at 30 Hz each)."""
+
     # "synthetic", "opencv:<index or device path>" or "replay:<file, directory or video>"
     source: str
+    # Camera calibration file, relative to the config directory; "" = the mount's ideal model.
+    calibration: str
+    mount: CameraMount
+
+
+@dataclass(frozen=True, slots=True)
+class VisionConfig:
+    enabled: bool
     capture_backend: str = field(metadata={"choices": ("any", "v4l2", "firewire")})
     rate_hz: float = field(metadata={"min": 0.1, "max": 120.0})
     # A camera read that takes longer than this is a failure (see csfd.vision.task).
     frame_timeout_s: float = field(metadata={"min": 0.01, "max": 10.0})
     # Percepts older than this are stale: consumers treat them as missing.
     stale_after_s: float = field(metadata={"min": 0.01, "max": 10.0})
-    # Camera calibration file, relative to the config directory; "" = the mount's ideal model.
-    calibration: str
     opponent_goal: GoalColour
-    mount: CameraMount
     synthetic: SyntheticConfig
+    # The cameras by name (etc/robots/<name>.toml may add a second one).
+    cameras: dict[str, CameraConfig]
     # Colour classes in bit order (CMVision: class k is bit k).
     colours: dict[str, ColourClass]

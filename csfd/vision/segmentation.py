@@ -81,7 +81,6 @@ class ColourTable:
             self.vlut[c.v_min : c.v_max + 1] |= b
         self._small = dtype == np.uint8
         if self._small:
-            self._lut3 = np.stack([self.ylut, self.ulut, self.vlut], axis=1).reshape(256, 1, 3)
             # mask -> its lowest set bit (CMVision's region colour for overlapping boxes)
             m = np.arange(256, dtype=np.int32)
             self._lowbit = (m & -m).astype(np.uint8)
@@ -90,8 +89,12 @@ class ColourTable:
         """The class bitmask of every pixel."""
         _check_image(yuv)
         if self._small:
-            m3 = np.asarray(cv2.LUT(yuv, self._lut3))
-            return np.asarray(cv2.bitwise_and(cv2.bitwise_and(m3[..., 0], m3[..., 1]), m3[..., 2]))
+            # planes first: three single-channel lookups and two ANDs beat one 3-channel pass
+            y, u, v = cv2.split(yuv)
+            my = cv2.LUT(y, self.ylut)
+            return np.asarray(
+                cv2.bitwise_and(cv2.bitwise_and(my, cv2.LUT(u, self.ulut)), cv2.LUT(v, self.vlut))
+            )
         y, u, v = yuv[..., 0], yuv[..., 1], yuv[..., 2]
         return np.asarray(self.ylut[y] & self.ulut[u] & self.vlut[v])
 
@@ -133,9 +136,9 @@ def _check_image(yuv: U8Image) -> None:
 def _regions(
     binary: U8Image, name: str, min_area: int, x0: int = 0, y0: int = 0
 ) -> tuple[Region, ...]:
-    n, _, stats, centroids = cv2.connectedComponentsWithStats(
-        binary, connectivity=4, ltype=cv2.CV_32S
-    )
+    # 16-bit labels are faster; 4-connected regions number at most half the pixels
+    ltype = cv2.CV_16U if binary.size <= 2 * 65535 else cv2.CV_32S
+    n, _, stats, centroids = cv2.connectedComponentsWithStats(binary, connectivity=4, ltype=ltype)
     if n <= 1:
         return ()
     areas = stats[1:, cv2.CC_STAT_AREA]

@@ -12,6 +12,7 @@ from __future__ import annotations
 import asyncio
 import logging
 import statistics
+import zlib
 from collections import deque
 from collections.abc import Callable
 from pathlib import Path
@@ -21,7 +22,7 @@ from csfd.clock import Clock
 from csfd.errors import ConfigError, CsfdError
 from csfd.sim.world import World
 from csfd.vision.calibration import DelaunayMapper, TsaiMapper, load_mapper
-from csfd.vision.config import VisionConfig
+from csfd.vision.config import CameraConfig, VisionConfig
 from csfd.vision.pipeline import Pipeline, VisionPercepts
 from csfd.vision.segmentation import ColourTable
 from csfd.vision.synthetic import SyntheticCamera, mount_camera
@@ -166,32 +167,35 @@ class CameraTask:
 
 def open_source(
     cfg: VisionConfig,
+    camera: CameraConfig,
     *,
     config_dir: Path,
+    name: str = "front",
     world: World | None = None,
     robot: str | None = None,
     seed: int | None = None,
 ) -> FrameSource:
-    """The camera source the configuration names ("synthetic" needs the simulated world)."""
-    src = cfg.source
+    """The camera source a camera's table names ("synthetic" needs the simulated world)."""
+    src = camera.source
     if src == "synthetic":
         if world is None or robot is None:
             raise CsfdError("the synthetic camera needs the simulated world and the robot's name")
+        base_seed = cfg.synthetic.seed if seed is None else seed
         return SyntheticCamera(
             world,
             robot,
-            cfg.mount,
+            camera.mount,
             supersample=cfg.synthetic.supersample,
             noise_y=cfg.synthetic.noise_y,
             noise_uv=cfg.synthetic.noise_uv,
-            seed=cfg.synthetic.seed if seed is None else seed,
+            seed=base_seed + zlib.crc32(name.encode()),  # cameras get different noise
             opponent_goal=cfg.opponent_goal,
         )
     if src.startswith("opencv:"):
         return CaptureSource(
             src.removeprefix("opencv:"),
-            width_px=cfg.mount.width_px,
-            height_px=cfg.mount.height_px,
+            width_px=camera.mount.width_px,
+            height_px=camera.mount.height_px,
             rate_hz=cfg.rate_hz,
             backend=cfg.capture_backend,
         )
@@ -199,19 +203,19 @@ def open_source(
         p = Path(src.removeprefix("replay:"))
         return ReplaySource(p if p.is_absolute() else config_dir / p, loop=True)
     raise ConfigError(
-        "vision.source", "vision.source", '"synthetic", "opencv:DEV" or "replay:PATH"'
+        f"vision.cameras.{name}", "source", '"synthetic", "opencv:DEV" or "replay:PATH"'
     )
 
 
-def load_camera_mapper(cfg: VisionConfig, config_dir: Path) -> TsaiMapper | DelaunayMapper:
-    """The calibration file, or (when none is set) the mount's ideal Tsai model."""
-    if cfg.calibration:
-        p = Path(cfg.calibration)
+def load_camera_mapper(camera: CameraConfig, config_dir: Path) -> TsaiMapper | DelaunayMapper:
+    """The camera's calibration file, or (when none is set) its mount's ideal Tsai model."""
+    if camera.calibration:
+        p = Path(camera.calibration)
         return load_mapper(p if p.is_absolute() else config_dir / p)
-    return TsaiMapper(mount_camera(cfg.mount))
+    return TsaiMapper(mount_camera(camera.mount))
 
 
-def build_camera_task(
+def build_camera_tasks(
     cfg: VisionConfig,
     clock: Clock,
     *,
@@ -220,26 +224,35 @@ def build_camera_task(
     robot_radius_m: float,
     world: World | None = None,
     robot: str | None = None,
-    name: str = "camera0",
     on_percepts: Callable[[VisionPercepts], None] | None = None,
-) -> CameraTask:
-    """Everything `csfd run` needs for one camera; `world` and `robot` for `--sim`."""
-    mapper = load_camera_mapper(cfg, config_dir)
-    source = open_source(cfg, config_dir=config_dir, world=world, robot=robot)
-    pipeline = Pipeline(
-        ColourTable(cfg.colours),
-        mapper,
-        ball_radius_m=ball_radius_m,
-        robot_radius_m=robot_radius_m,
-        opponent_goal=cfg.opponent_goal,
-    )
-    return CameraTask(
-        name,
-        source,
-        pipeline,
-        clock,
-        rate_hz=cfg.rate_hz,
-        frame_timeout_s=cfg.frame_timeout_s,
-        stale_after_s=cfg.stale_after_s,
-        on_percepts=on_percepts,
-    )
+) -> list[CameraTask]:
+    """One CameraTask per configured camera (none when vision is disabled); `world` and
+    `robot` are needed for synthetic cameras (`csfd run --sim`)."""
+    if not cfg.enabled:
+        return []
+    tasks = []
+    for name, camera in cfg.cameras.items():
+        mapper = load_camera_mapper(camera, config_dir)
+        source = open_source(
+            cfg, camera, config_dir=config_dir, name=name, world=world, robot=robot
+        )
+        pipeline = Pipeline(
+            ColourTable(cfg.colours),
+            mapper,
+            ball_radius_m=ball_radius_m,
+            robot_radius_m=robot_radius_m,
+            opponent_goal=cfg.opponent_goal,
+        )
+        tasks.append(
+            CameraTask(
+                name,
+                source,
+                pipeline,
+                clock,
+                rate_hz=cfg.rate_hz,
+                frame_timeout_s=cfg.frame_timeout_s,
+                stale_after_s=cfg.stale_after_s,
+                on_percepts=on_percepts,
+            )
+        )
+    return tasks

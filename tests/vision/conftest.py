@@ -29,7 +29,7 @@ def colours(config: Config) -> dict[str, ColourClass]:
 
 @pytest.fixture(scope="session")
 def mount(config: Config) -> CameraMount:
-    return config.vision.mount
+    return config.vision.cameras["front"].mount
 
 
 def scene(config: Config) -> World:

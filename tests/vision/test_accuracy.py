@@ -17,7 +17,7 @@ Rows = list[accuracy.AccuracyRow]
 def _evaluate(config: Config, centroid_noise_px: float) -> Rows:
     result, info = accuracy.evaluate(
         config.field,
-        config.vision.mount,
+        config.vision.cameras["front"].mount,
         dict(config.vision.colours),
         distances_m=DISTANCES_M,
         bearings_deg=BEARINGS_DEG,

@@ -18,7 +18,7 @@ from csfd.vision.calibration import TsaiMapper
 from csfd.vision.pipeline import Pipeline
 from csfd.vision.segmentation import ColourTable
 from csfd.vision.synthetic import SyntheticCamera, mount_camera
-from csfd.vision.task import CameraTask, build_camera_task
+from csfd.vision.task import CameraTask, build_camera_tasks
 from drivers.camera.colour import bgr_to_yuv, yuv_to_bgr, yuyv_to_yuv
 from drivers.camera.replay import ReplaySource
 from drivers.camera.source import CameraError, EndOfStream, Frame
@@ -30,7 +30,7 @@ TASK_TIMEOUT_S = 20.0  # bound on every await on the task (a few synthetic frame
 def _pipeline(config: Config) -> Pipeline:
     return Pipeline(
         ColourTable(config.vision.colours),
-        TsaiMapper(mount_camera(config.vision.mount)),
+        TsaiMapper(mount_camera(config.vision.cameras["front"].mount)),
         ball_radius_m=config.field.ball_radius_m,
         robot_radius_m=config.field.robot_radius_m,
         opponent_goal="yellow",
@@ -60,7 +60,7 @@ def test_the_camera_sees_from_the_robots_pose(config: Config) -> None:
     w = scene(config)
     pose = Pose2D(-1.0, 0.5, -0.3)
     w.set_robot_pose("alpha", pose)
-    cam = SyntheticCamera(w, "alpha", config.vision.mount, seed=2)
+    cam = SyntheticCamera(w, "alpha", config.vision.cameras["front"].mount, seed=2)
     frame = cam.read()
     _, p = _pipeline(config).process(frame.yuv, camera="c", frame_index=0, stamp_s=0.0)
     rel = pose.to_local(BALL)
@@ -115,7 +115,7 @@ def test_replay_of_files_and_a_video(tmp_path: Path, rendered_scene: np.ndarray)
 async def test_task_publishes_newest_stamped_percepts(config: Config) -> None:
     w = scene(config)
     clock = MonotonicClock()
-    task = build_camera_task(
+    (task,) = build_camera_tasks(
         config.vision,
         clock,
         config_dir=Path("etc"),
@@ -221,3 +221,35 @@ async def test_slow_processing_drops_periods_instead_of_queueing(
         await task.run(max_frames=4)
     assert task.frames == 4
     assert task.dropped_periods >= 4  # about five periods pass per frame
+
+
+async def test_two_cameras_run_side_by_side_in_one_task_group(config: Config) -> None:
+    """A front and a rear camera: the rear one sees our own (blue) goal behind the robot."""
+    import dataclasses
+
+    from csfd.vision.config import CameraConfig
+
+    front = config.vision.cameras["front"]
+    rear = CameraConfig("synthetic", "", dataclasses.replace(front.mount, pan_rad=math.pi))
+    vc = dataclasses.replace(config.vision, cameras={"front": front, "rear": rear})
+    w = scene(config)
+    tasks = build_camera_tasks(
+        vc,
+        MonotonicClock(),
+        config_dir=Path("etc"),
+        ball_radius_m=config.field.ball_radius_m,
+        robot_radius_m=config.field.robot_radius_m,
+        world=w,
+        robot="alpha",
+    )
+    async with asyncio.timeout(TASK_TIMEOUT_S), asyncio.TaskGroup() as tg:
+        for t in tasks:
+            tg.create_task(t.run(max_frames=2), name=f"camera-{t.name}")
+    f, r = (t.latest for t in tasks)
+    assert f is not None
+    assert r is not None
+    assert [g.kind for g in f.goals] == ["opponent_goal"]
+    assert [g.kind for g in r.goals] == ["own_goal"]
+    assert r.goals[0].position is not None
+    assert r.goals[0].position.x_m < -3.0
+    assert r.ball is None  # the ball is ahead

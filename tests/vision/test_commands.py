@@ -42,7 +42,7 @@ def test_calibrate_tsai_writes_a_loadable_file(
 ) -> None:
     from csfd.config import load_config
 
-    m = load_config(ETC, "alpha").vision.mount
+    m = load_config(ETC, "alpha").vision.cameras["front"].mount
     truth = mount_camera(m)
     xs, ys = np.meshgrid(np.linspace(0.7, 2.0, 8), np.linspace(-0.6, 0.6, 7))
     world = np.stack([xs.ravel(), ys.ravel(), np.zeros(xs.size)], axis=1)
