@@ -67,6 +67,10 @@ _LOGGER = logging.getLogger(__name__)
 
 # After a NAK the host must wait at least 30 ms before sending again (SICK-TL p.24, 5.2).
 NAK_RETRY_DELAY_S = 0.03
+# The LMS leaves at most 14 ms between the bytes of its own telegram (SICK-TL p.24); a USB
+# adapter may hold bytes up to its 16 ms latency timer. Silence longer than this inside a
+# telegram means it was cut short (a request interrupts a B0, 6.6): give it up and rescan.
+PARTIAL_TELEGRAM_TIMEOUT_S = 0.05
 # Scans kept for a consumer of scans() that falls behind; older ones are dropped (and counted).
 SCAN_QUEUE_SIZE = 8
 # A B0h telegram's bytes besides its data: STX, address, length (2), command, status, CRC (2)
@@ -169,6 +173,7 @@ class Lms200Client:
                 "connect_failures",
                 "eeprom_writes",
                 "scans_dropped_slow_consumer",
+                "partials_abandoned",
                 "bytes_in",
                 "bytes_out",
             ),
@@ -450,19 +455,35 @@ class Lms200Client:
         self._events.clear()
 
     async def _read_events(self, timeout_s: float) -> list[Event]:
-        """Buffered events, or the events of the next bytes; [] when `timeout_s` passes."""
+        """Buffered events, or the events of the next bytes; [] when `timeout_s` passes.
+
+        While the framer holds an incomplete telegram, a silence of PARTIAL_TELEGRAM_TIMEOUT_S
+        abandons it (and yields what its false length had swallowed)."""
         if self._events:
             out = list(self._events)
             self._events.clear()
             return out
         stream = self._require_stream()
-        try:
-            async with asyncio.timeout(timeout_s):
-                data = await stream.read()
-        except TimeoutError:
-            return []
-        self.counters["bytes_in"] += len(data)
-        return self._framer.feed(data)
+        loop = asyncio.get_running_loop()
+        deadline = loop.time() + timeout_s
+        while True:
+            wait = deadline - loop.time()
+            partial = self._framer.pending_bytes > 0
+            if partial:
+                wait = min(wait, PARTIAL_TELEGRAM_TIMEOUT_S)
+            try:
+                async with asyncio.timeout(max(wait, 0.0)):
+                    data = await stream.read()
+            except TimeoutError:
+                if partial:
+                    self.counters["partials_abandoned"] += 1
+                    events = self._framer.abandon_partial()
+                    if events or loop.time() >= deadline:
+                        return events
+                    continue
+                return []
+            self.counters["bytes_in"] += len(data)
+            return self._framer.feed(data)
 
     async def _transact(
         self,

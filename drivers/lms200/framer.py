@@ -55,6 +55,7 @@ class FramerCounters:
     dropped_bytes: int = 0  # bytes that belonged to no telegram, ACK or NAK
     crc_errors: int = 0  # candidates that were framed but failed the CRC
     signals: int = 0  # ACK and NAK bytes
+    abandoned: int = 0  # incomplete candidates given up after silence
 
     def as_dict(self) -> dict[str, int]:
         return {
@@ -62,6 +63,7 @@ class FramerCounters:
             "dropped_bytes": self.dropped_bytes,
             "crc_errors": self.crc_errors,
             "signals": self.signals,
+            "abandoned": self.abandoned,
         }
 
 
@@ -91,6 +93,19 @@ class Framer:
         """Forget a partial telegram (after a baud change, the old bytes mean nothing)."""
         self.counters.dropped_bytes += len(self._buf)
         self._buf.clear()
+
+    def abandon_partial(self) -> list[Event]:
+        """The line has been silent for longer than the LMS ever pauses inside a telegram: the
+        incomplete candidate at the head is dead (a B0 cut short by a request, or garbage that
+        looked like a header). Drop its STX and rescan what followed, which may hold the
+        answer the false length had swallowed; repeat until nothing is pending."""
+        out: list[Event] = []
+        while self._buf:
+            del self._buf[0]
+            self.counters.dropped_bytes += 1
+            self.counters.abandoned += 1
+            out += self.feed(b"")
+        return out
 
     def _address_ok(self, a: int) -> bool:
         if self.from_device:

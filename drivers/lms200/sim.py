@@ -128,6 +128,7 @@ class SimCounters:
     hangs: int = 0
     scans_sent: int = 0
     scans_lost_line_busy: int = 0
+    scans_truncated: int = 0  # cut short by a host request
     eeprom_writes: int = 0
     power_cycles: int = 0
     resets: int = 0
@@ -314,6 +315,7 @@ class SimulatedLms200:
                 if event.address not in (self.address, 0):
                     self.counters.foreign_address += 1
                     continue
+                self._interrupt_scan(now_s)
                 self.counters.telegrams += 1
                 self.counters.acks += 1
                 # The raw ACK, then the answer right behind it, in one piece.
@@ -392,8 +394,6 @@ class SimulatedLms200:
                 self._next_scan_at_s = now_s + self.variant.scan_period_s
         else:
             self._next_scan_at_s = None
-            # A telegram still "on the line" is cut short by the request (6.6): drop it.
-            self._pending = [p for p in self._pending if p.data[4:5] != bytes((Response.VALUES,))]
 
     def _write_config(self, data: bytes, now_s: float) -> None:
         ok = self.mode == Mode.INSTALLATION and 7 <= len(data) <= len(self.config.raw)
@@ -461,6 +461,24 @@ class SimulatedLms200:
 
     def _queue_bytes(self, at_s: float, data: bytes) -> None:
         self._pending.append(_Pending(at_s, data, self.baud))
+
+    def _interrupt_scan(self, now_s: float) -> None:
+        """A host request cuts short a B0 still on the line (6.6): the bytes already sent
+        arrive, the rest never does, and the line is free for the answer."""
+        keep: list[_Pending] = []
+        for p in self._pending:
+            is_scan = p.data[4:5] == bytes((Response.VALUES,))
+            start_s = p.at_s - line_time_s(len(p.data), p.baud)
+            if is_scan and p.at_s > now_s:
+                sent = int((now_s - start_s) / line_time_s(1, p.baud)) if now_s > start_s else 0
+                if sent > 0:
+                    self._write(p.data[:sent], p.baud)
+                self.counters.scans_truncated += 1
+                self.counters.scans_sent -= 1
+                self._line_free_at_s = now_s
+            else:
+                keep.append(p)
+        self._pending = keep
 
     def _complete_scan(self, at_s: float) -> None:
         """A scan has just been measured: send it if the line is free, else it is lost."""

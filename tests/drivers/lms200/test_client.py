@@ -329,3 +329,18 @@ async def test_slow_consumer_loses_the_oldest_scans_counted(config: LaserConfig)
         await scans.aclose()
         assert nxt.scan_counter > first.scan_counter + 1
         assert client.counters["scans_dropped_slow_consumer"] > 0
+
+
+async def test_shutdown_mid_scan_at_9600_survives_the_truncated_telegram(
+    config: LaserConfig,
+) -> None:
+    slow = dataclasses.replace(config, baud=9600)  # 763 ms per B0: the stop lands mid-scan
+    sim = make_sim()
+    async with on_pty(sim) as (host, _):
+        async with client_task(slow, host.port_url) as client:
+            await take(client, 1)
+            await asyncio.sleep(0.2)
+        assert sim.counters.scans_truncated >= 1
+        assert client.counters["partials_abandoned"] >= 1
+        assert sim.mode == Mode.ON_REQUEST
+        assert sim.baud == 9600

@@ -42,6 +42,7 @@ def test_whole_stream() -> None:
         "dropped_bytes": 0,
         "crc_errors": 0,
         "signals": 4,
+        "abandoned": 0,
     }
     assert f.pending_bytes == 0
 
@@ -148,3 +149,15 @@ def test_garbage_then_stream_recovers_every_telegram(seed: int, garbage_len: int
     out = f.feed(garbage + STREAM + B0.to_bytes())
     telegrams = [e for e in out if isinstance(e, Telegram)]
     assert telegrams[-5:] == [*REPLIES, B0]
+
+
+def test_abandoning_a_dead_partial_yields_the_swallowed_answer() -> None:
+    # A B0 cut short by a request, then the ACK and the answer, then silence: the B0's length
+    # swallows the answer until the partial is given up.
+    answer = codec.reply(codec.Response.MODE, b"\x00")
+    f = Framer(from_device=True)
+    assert f.feed(B0.to_bytes()[:200] + b"\x06" + answer.to_bytes()) == []
+    assert f.abandon_partial() == [Signal.ACK, answer]
+    assert f.pending_bytes == 0
+    assert f.counters.abandoned >= 1
+    assert f.counters.dropped_bytes == 200

@@ -401,3 +401,18 @@ def test_state_by_input(rig: Rig, state: str, name: str) -> None:
     else:
         assert rig.sim.mode == before
     assert bytes((ACK,)) != bytes((NAK,))
+
+
+def test_a_request_cuts_short_the_scan_on_the_line(rig: Rig) -> None:
+    rig.ask(codec.select_mode(Mode.CONTINUOUS_ALL))  # at 9600 a B0 takes 763 ms
+    rig.advance(codec.VARIANT_180_HALF.scan_period_s + 0.3)
+    assert rig.events() == []
+    rig.sim.feed(codec.select_mode(Mode.ON_REQUEST).to_bytes())
+    raw = rig.link.take()
+    # About 0.3 s of the B0 (~290 bytes at 9600), then ACK and the answer.
+    assert 250 < len(raw) - 1 - 10 < 330
+    assert raw[:5] == bytes.fromhex("02 80 D6 02 B0")
+    assert rig.framer.feed(raw) == []
+    assert rig.framer.abandon_partial() == [Signal.ACK, codec.reply(Response.MODE, b"\x00")]
+    assert rig.sim.counters.scans_truncated == 1
+    assert rig.sim.counters.scans_sent == 0
