@@ -24,8 +24,10 @@ exponential backoff; meanwhile motion commands are refused (DeviceUnavailable), 
 Watchdog (2.3): P2OS stops after 2 s without a packet and, on the next packet, accelerates
 back to its last setpoints. So when the client suspects a watchdog stop (its own transmissions
 paused for longer than the watchdog, or SIPs say stopped while a motion is commanded, the
-motors are on and nothing stalls), it drops the setpoints and sends VEL 0, RVEL 0 before
-anything else. Setpoints also expire after `command_timeout_s` without renewal.
+motors are on and nothing stalls), it drops the setpoints, so that what goes out next is STOP
+(zero setpoints are always sent as STOP: one packet that zeroes both, so whichever packet
+revives the robot cannot leave half of the old setpoint in place). Motion resumes only when the
+caller commands it again. Setpoints also expire after `command_timeout_s` without renewal.
 """
 
 from __future__ import annotations
@@ -169,7 +171,6 @@ class PioneerClient:
         self._v_mm_s = 0
         self._rv_deg_s = 0
         self._set_at = 0.0
-        self._zero_first = False
         self._kick_requested = False
         self._kick_off_at: float | None = None
         self._last_tx = 0.0
@@ -400,7 +401,6 @@ class PioneerClient:
     def _watchdog_stop(self) -> None:
         self.counters["watchdog_stops"] += 1
         self._v_mm_s = self._rv_deg_s = 0
-        self._zero_first = True
         self._stopped_since = None
         self._wake.set()
 
@@ -447,7 +447,6 @@ class PioneerClient:
                 self._on_packet(body)
                 break
         c = self.config
-        self._zero_first = False
         self._stopped_since = None
         await self._send(stream, Command.SETV, round(c.max_v_m_s * 1000.0))
         await self._send(stream, Command.SETRV, round(math.degrees(c.max_omega_rad_s)))
@@ -523,12 +522,14 @@ class PioneerClient:
             if (self._v_mm_s or self._rv_deg_s) and now - self._set_at > c.command_timeout_s:
                 self.counters["expired_setpoints"] += 1
                 self._v_mm_s = self._rv_deg_s = 0
-            if self._zero_first:
-                self._zero_first = False
-                await self._send(stream, Command.VEL, 0)
-                await self._send(stream, Command.RVEL, 0)
-            await self._send(stream, Command.VEL, self._v_mm_s)
-            await self._send(stream, Command.RVEL, self._rv_deg_s)
+            if self._v_mm_s or self._rv_deg_s:
+                await self._send(stream, Command.VEL, self._v_mm_s)
+                await self._send(stream, Command.RVEL, self._rv_deg_s)
+            else:
+                # Zero both setpoints in one packet: after a watchdog stop, whichever packet
+                # reaches the robot first revives it, so that packet must not leave either of
+                # the old setpoints in place (VEL 0 lost and RVEL 0 received would).
+                await self._send(stream, Command.STOP)
             if self._kick_requested and self._kick_off_at is None:
                 self._kick_requested = False
                 await self._send(stream, Command.DIGOUT, kick_on)

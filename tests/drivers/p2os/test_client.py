@@ -13,6 +13,7 @@ import pytest
 
 from drivers.errors import DeviceUnavailable
 from drivers.p2os.client import LinkState, Odometry, PioneerClient
+from drivers.p2os.codec import Identity
 from drivers.p2os.config import PioneerConfig, PioneerSimConfig
 from drivers.p2os.sim import FreeBody, PioneerSim, PioneerSimSettings, SimPose, SimState
 from drivers.simhost import DeviceSim, Faults, FaultySim, PtyHost, TcpHost
@@ -105,9 +106,12 @@ async def test_drive_a_square_odometry_matches_ground_truth() -> None:
     async with rig() as r:
         await r.client.wait_connected(CONNECT_S)
         start = r.sim.pose()
+        corners = []
         for _ in range(4):
-            await drive(r.client, 0.5, 0.0, 1.0)
-            await drive(r.client, 0.0, math.pi / 2, 1.0)
+            await drive(r.client, 0.8, 0.0, 0.6)
+            await drive(r.client, 0.0, 2.6, 0.6)  # about a quarter turn with the ramps
+            assert r.client.latest is not None
+            corners.append((r.client.latest.x_m, r.client.latest.y_m))
         r.client.stop()
         await until(lambda: r.sim.velocity == (0.0, 0.0), "robot stopped")
         await asyncio.sleep(0.25)  # two more SIPs after the stop
@@ -119,8 +123,9 @@ async def test_drive_a_square_odometry_matches_ground_truth() -> None:
         assert odo.x_m == pytest.approx(truth.x_m - start.x_m, abs=0.005)
         assert odo.y_m == pytest.approx(truth.y_m - start.y_m, abs=0.005)
         assert odo.theta_rad == pytest.approx(truth.theta_rad, abs=0.005)
-        # It drove somewhere: four legs of about half a metre each.
-        assert r.sim.counters.sips_sent > 40
+        # It drove a (rough) square: legs of about 0.35 m between the corners.
+        legs = [math.dist(a, b) for a, b in zip([(0.0, 0.0), *corners], corners, strict=False)]
+        assert all(0.2 < leg < 0.5 for leg in legs), legs
         assert r.sim.odo.x_m == pytest.approx(odo.x_m, abs=0.005)
 
 
@@ -324,3 +329,24 @@ async def test_over_tcp() -> None:
             await asyncio.wait([run_task])
         await until(lambda: sim.state is SimState.WAIT, "robot closed")
         sim_task.cancel()
+
+
+@pytest.mark.parametrize("model", ["p2de", "p2at", "pion1m"])
+async def test_conversion_factors_end_to_end(model: str) -> None:
+    """The simulator encodes with a model's factors, the client decodes with them: the
+    odometry must follow the simulator's own odometry to within one counter unit."""
+    settings = PioneerSimSettings(identity=Identity("m", "Pioneer", model))
+    async with rig(settings, model=model) as r:
+        await r.client.wait_connected(CONNECT_S)
+        await drive(r.client, 0.3, 0.5, 0.8)
+        r.client.stop()
+        await until(lambda: r.sim.velocity == (0.0, 0.0), "stopped")
+        await asyncio.sleep(0.25)
+        odo = r.client.latest
+        assert odo is not None
+        p = r.client.params
+        assert odo.x_m == pytest.approx(r.sim.odo.x_m, abs=p.dist_conv_mm / 1000.0)
+        assert odo.y_m == pytest.approx(r.sim.odo.y_m, abs=p.dist_conv_mm / 1000.0)
+        assert odo.theta_rad == pytest.approx(r.sim.odo.theta_rad, abs=p.angle_conv_rad)
+        assert odo.x_m > 0.1
+        assert r.client.identity == Identity("m", "Pioneer", model)
