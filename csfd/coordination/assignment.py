@@ -25,7 +25,7 @@ from __future__ import annotations
 import itertools
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 
 from csfd.coordination.params import CoordinationConfig
 from csfd.coordination.positions import (
@@ -73,6 +73,9 @@ class CoordinationState:
     committed: Point | None
     last_ball: Point | None
     last_report: UtilityReport | None
+    # Each fresh teammate's role as last reported, and since when (its report's stamp) it
+    # has reported it: only a role held for min_role_time_s gets the hysteresis.
+    teammate_roles: Mapping[str, tuple[Role | None, float]] = field(default_factory=dict)
 
     @staticmethod
     def initial(robot: str, goalkeeper: bool, now_s: float = 0.0) -> CoordinationState:
@@ -302,14 +305,22 @@ def decide(
         )
         for role in FIELD_ROLES
     }
+    # The hysteresis favours a role that is established: held for min_role_time_s. A role
+    # just taken (perhaps on stale or missing reports) does not push the others around.
+    settle_s = config.min_role_time_s - 1e-9
+    settled = now_s - state.role_since_s >= settle_s
     table: dict[str, Mapping[Role, float]] = {world.me: mine}
-    held: dict[str, Role | None] = {world.me: state.role}
+    held: dict[str, Role | None] = {world.me: state.role if settled else None}
+    teammate_roles: dict[str, tuple[Role | None, float]] = {}
     for name, r in fresh.items():
         table[name] = {role: float(r.utilities[role.value]) for role in FIELD_ROLES}
-        held[name] = parse_role(r.role_held)
+        their = parse_role(r.role_held)
+        before = state.teammate_roles.get(name)
+        since = before[1] if before is not None and before[0] is their else r.stamp_s
+        teammate_roles[name] = (their, since)
+        held[name] = their if r.stamp_s - since >= settle_s else None
     assignment = optimal_assignment(table, held, config)
     wanted = assignment.get(world.me)
-    settled = now_s - state.role_since_s >= config.min_role_time_s - 1e-9
     role = claim(world.me, state.role, wanted, mine, fresh, state.last_report, config, settled)
 
     target_point = positions[role]
@@ -341,5 +352,6 @@ def decide(
         committed=target_point,
         last_ball=ball,
         last_report=report,
+        teammate_roles=teammate_roles,
     )
     return decision, new_state

@@ -192,5 +192,8 @@ def test_targets_are_inside_the_field_margin(
         assert abs(f.target.x_m) <= fg.half_length_m - cfg.wall_margin_m + 1e-9
         assert abs(f.target.y_m) <= fg.half_width_m - cfg.wall_margin_m + 1e-9
         assert bool((f.cost == f.cost).all())  # no NaN anywhere
+    # The strategic position stays in its x band, except where the active player's
+    # repulsion pushes it out (by less than the clearance plus one decay length).
     s = fields[Role.STRATEGIC].target
-    assert cfg.strategic_min_x_m - 2 * cfg.grid_cell_m <= s.x_m <= cfg.strategic_max_x_m + 1.5
+    push = cfg.strategic_clearance_m + cfg.repulsion_length_m
+    assert cfg.strategic_min_x_m - push <= s.x_m <= cfg.strategic_max_x_m + push
