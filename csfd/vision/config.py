@@ -56,6 +56,8 @@ class CameraMount:
 class SyntheticConfig:
     """The synthetic camera of `csfd run --sim`."""
 
+    # Rendering costs about 20 ms a frame: the simulated camera runs slower than a real one.
+    rate_hz: float = field(metadata={"min": 0.1, "max": 120.0})
     supersample: int = field(metadata={"min": 1, "max": 8})
     noise_y: float = field(metadata={"min": 0.0, "max": 50.0})
     noise_uv: float = field(metadata={"min": 0.0, "max": 50.0})

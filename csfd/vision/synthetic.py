@@ -173,6 +173,14 @@ def _shade_static(
     floor_xy = np.full((n, 2), np.nan)
     floor_xy[hit, 0], floor_xy[hit, 1] = px, py
 
+    # A ray can reach an object only if it travels at least the object's horizontal distance
+    # before its current nearest hit: most rays hit the floor first and are skipped.
+    dh = np.hypot(d[:, 0], d[:, 1])
+
+    def candidates(dist_min: float) -> npt.NDArray[np.intp]:
+        with np.errstate(invalid="ignore"):
+            return np.nonzero(best * dh >= dist_min)[0]
+
     # Walls and goal boxes: vertical rectangles from the floor.
     for seg in world.segments:
         height = g.goal_height_m if seg.kind != HitKind.WALL else g.wall_height_m
@@ -183,37 +191,42 @@ def _shade_static(
             colour = BLUE_RGB if opponent_yellow else YELLOW_RGB
         ex, ey = seg.x1_m - seg.x0_m, seg.y1_m - seg.y0_m
         wx, wy = seg.x0_m - o[0], seg.y0_m - o[1]
-        denom = d[:, 0] * ey - d[:, 1] * ex
+        along = np.clip(-(wx * ex + wy * ey) / (ex * ex + ey * ey), 0.0, 1.0)
+        idx = candidates(math.hypot(wx + along * ex, wy + along * ey))
+        di = d[idx]
+        denom = di[:, 0] * ey - di[:, 1] * ex
         with np.errstate(divide="ignore", invalid="ignore"):
             t = (wx * ey - wy * ex) / denom
-            u = (wx * d[:, 1] - wy * d[:, 0]) / denom
-        z = o[2] + t * d[:, 2]
+            u = (wx * di[:, 1] - wy * di[:, 0]) / denom
+        z = o[2] + t * di[:, 2]
         ok = (np.abs(denom) > 1e-12) & (t > 0) & (u >= 0) & (u <= 1) & (z >= 0) & (z <= height)
-        ok &= t < best
-        best[ok] = t[ok]
-        rgb[ok] = colour
+        ok &= t < best[idx]
+        best[idx[ok]] = t[ok]
+        rgb[idx[ok]] = colour
 
     # Robots: vertical cylinders.
     for body in world.robots():
         if body.name == ignore:
             continue
         cx, cy, r = body.pose.x_m - o[0], body.pose.y_m - o[1], body.radius_m
-        a = d[:, 0] ** 2 + d[:, 1] ** 2
-        b = -2.0 * (d[:, 0] * cx + d[:, 1] * cy)
+        idx = candidates(max(math.hypot(cx, cy) - r, 0.0))
+        di = d[idx]
+        a = di[:, 0] ** 2 + di[:, 1] ** 2
+        b = -2.0 * (di[:, 0] * cx + di[:, 1] * cy)
         cc = cx * cx + cy * cy - r * r
         disc = b * b - 4 * a * cc
         with np.errstate(invalid="ignore", divide="ignore"):
             t = (-b - np.sqrt(disc)) / (2 * a)
-        z = o[2] + t * d[:, 2]
-        ok = (disc >= 0) & (t > 0) & (z >= 0) & (z <= robot_h) & (t < best)
+        z = o[2] + t * di[:, 2]
+        ok = (disc >= 0) & (t > 0) & (z >= 0) & (z <= robot_h) & (t < best[idx])
         # seen from above: the robot's top cap
         with np.errstate(invalid="ignore", divide="ignore"):
-            t_top = (robot_h - o[2]) / d[:, 2]
-        tx, ty = t_top * d[:, 0] - cx, t_top * d[:, 1] - cy
-        top = (t_top > 0) & (tx * tx + ty * ty <= r * r) & (t_top < best) & ~ok
+            t_top = (robot_h - o[2]) / di[:, 2]
+        tx, ty = t_top * di[:, 0] - cx, t_top * di[:, 1] - cy
+        top = (t_top > 0) & (tx * tx + ty * ty <= r * r) & (t_top < best[idx]) & ~ok
         for m, tt in ((ok, t), (top, t_top)):
-            best[m] = tt[m]
-            rgb[m] = ROBOT_RGB
+            best[idx[m]] = tt[m]
+            rgb[idx[m]] = ROBOT_RGB
 
     floor_xy[best < t_floor] = np.nan  # something stands in front of the floor
     return best, rgb, floor_xy

@@ -245,11 +245,11 @@ def build_camera_tasks(
         )
         tasks.append(
             CameraTask(
-                name,
+                f"camera-{name}",
                 source,
                 pipeline,
                 clock,
-                rate_hz=cfg.rate_hz,
+                rate_hz=cfg.synthetic.rate_hz if camera.source == "synthetic" else cfg.rate_hz,
                 frame_timeout_s=cfg.frame_timeout_s,
                 stale_after_s=cfg.stale_after_s,
                 on_percepts=on_percepts,
