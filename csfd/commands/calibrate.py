@@ -38,6 +38,24 @@ def register(sub: argparse._SubParsersAction[Any]) -> None:
     t.add_argument("--cy", type=float, help="starting image centre y")
     d = methods.add_parser("delaunay", help="interpolation from pixel <-> field samples")
     d.add_argument("--samples", type=Path, required=True, help="u_px v_px x_m y_m per line, CSV")
+    c = methods.add_parser(
+        "colours", help="a colour class's YUV box from example images with marked regions"
+    )
+    c.add_argument("--colour", required=True, help="class name, e.g. orange")
+    c.add_argument(
+        "--example",
+        nargs=2,
+        action="append",
+        metavar=("IMAGE", "MASK"),
+        required=True,
+        help="an image (PNG/JPEG, or .npy YUV) and a mask image whose non-zero pixels mark "
+        "the colour; repeat for more examples",
+    )
+    c.add_argument("--display-rgb", default="255,128,0", help="display colour R,G,B")
+    c.add_argument("--min-area-px", type=int, default=20)
+    c.add_argument("--coverage", type=float, default=0.99, help="share of marked pixels kept")
+    c.add_argument("--json", action="store_true")
+    c.set_defaults(handler=_colours)
     for q in (t, d):
         add_config_dir(q)
         q.add_argument("--robot", default="alpha", help="robot whose camera this is")
@@ -182,3 +200,48 @@ def _plot_delaunay(path: Path, m: DelaunayMap) -> None:
     fig.tight_layout()
     fig.savefig(path, dpi=100)
     plt.close(fig)
+
+
+def _colours(args: argparse.Namespace) -> int:
+    import cv2
+
+    from csfd.vision.segmentation import learn_class
+    from drivers.camera.replay import load_image
+    from drivers.camera.source import CameraError
+
+    try:
+        rgb = tuple(int(v) for v in args.display_rgb.split(","))
+    except ValueError:
+        rgb = ()
+    if len(rgb) != 3 or not all(0 <= v <= 255 for v in rgb):
+        raise UsageError(f"--display-rgb must be R,G,B in 0..255, got {args.display_rgb!r}")
+    if not 0.5 <= args.coverage <= 1.0:
+        raise UsageError("--coverage must be between 0.5 and 1")
+    images, masks = [], []
+    for image_path, mask_path in args.example:
+        try:
+            images.append(load_image(Path(image_path)))
+        except CameraError as e:
+            raise UsageError(str(e)) from None
+        mask = cv2.imread(mask_path, cv2.IMREAD_GRAYSCALE)
+        if mask is None:
+            raise UsageError(f"{mask_path}: cannot read this mask image")
+        masks.append(np.asarray(mask) > 0)
+    try:
+        cls = learn_class(
+            images,
+            masks,
+            display_rgb=(rgb[0], rgb[1], rgb[2]),
+            min_area_px=args.min_area_px,
+            coverage=args.coverage,
+        )
+    except ValueError as e:
+        raise UsageError(str(e)) from None
+    if args.json:
+        print(json.dumps({"colour": args.colour, **{k: getattr(cls, k) for k in cls.__slots__}}))
+    else:
+        print(f"[vision.colours.{args.colour}]")
+        for k in cls.__slots__:
+            v = getattr(cls, k)
+            print(f"{k} = {list(v) if isinstance(v, tuple) else v}")
+    return 0

@@ -114,3 +114,26 @@ def test_calibrate_delaunay_and_its_figure(
     assert res["triangles"] > 30
     assert isinstance(load_mapper(out), DelaunayMapper)
     assert plot.stat().st_size > 10_000
+
+
+def test_calibrate_colours_from_a_marked_example(
+    tmp_path: Path,
+    capsys: pytest.CaptureFixture[str],
+    rendered_scene: np.ndarray,
+    ball_mask: np.ndarray,
+) -> None:
+    import cv2
+
+    np.save(tmp_path / "img.npy", rendered_scene)
+    cv2.imwrite(str(tmp_path / "mask.png"), ball_mask.astype(np.uint8) * 255)
+    args = ["calibrate", "colours", "--colour", "orange", "--json"]
+    assert main([*args, "--example", str(tmp_path / "img.npy"), str(tmp_path / "mask.png")]) == 0
+    c = json.loads(capsys.readouterr().out)
+    marked = rendered_scene[ball_mask]
+    assert c["v_min"] <= int(np.percentile(marked[:, 2], 5))
+    assert c["v_max"] >= int(np.percentile(marked[:, 2], 95))
+    assert c["v_min"] > 140  # well away from the carpet and the lines
+    empty = tmp_path / "empty.png"
+    cv2.imwrite(str(empty), np.zeros(ball_mask.shape, np.uint8))
+    assert main([*args, "--example", str(tmp_path / "img.npy"), str(empty)]) == 2
+    assert "mark no pixels" in capsys.readouterr().err
