@@ -61,7 +61,7 @@ from drivers.lms200.codec import (
 from drivers.lms200.config import LaserConfig
 from drivers.lms200.framer import Event, Framer, Signal
 from drivers.lms200.scan import Scan, decode_scan
-from drivers.transport import ByteStream, open_stream
+from drivers.transport import ByteStream, open_stream, parse_port_url
 
 _LOGGER = logging.getLogger(__name__)
 
@@ -140,6 +140,7 @@ class Lms200Client:
         self.name = name  # the daemon's task and status name
         self.config = config
         self.url = url or config.port
+        parse_port_url(self.url)  # a bad URL is a configuration error, raised here, not later
         self._clock = clock
         self._variant = config.variant
         self._stream: ByteStream | None = None

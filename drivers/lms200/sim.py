@@ -216,6 +216,11 @@ class SimulatedLms200:
     # -- time --------------------------------------------------------------------------------
 
     @property
+    def ready(self) -> bool:
+        """Booted: it has sent (or queued) its 90h telegram and listens."""
+        return self._booted
+
+    @property
     def line_free_at_s(self) -> float:
         """When everything sent so far has left the (emulated) UART."""
         return self._line_free_at_s

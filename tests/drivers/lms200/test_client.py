@@ -17,11 +17,19 @@ import pytest
 
 from csfd.config import build_section
 from drivers.lms200.client import LinkState, Lms200Client
-from drivers.lms200.codec import AVAILABILITY_REALTIME_INDICES, Mode, Units, Variant
+from drivers.lms200.codec import (
+    AVAILABILITY_REALTIME_INDICES,
+    Mode,
+    Units,
+    Variant,
+    select_mode,
+    set_baud,
+)
 from drivers.lms200.config import LaserConfig
 from drivers.lms200.scan import Scan
 from drivers.lms200.sim import FixedRanges, SimulatedLms200
 from drivers.simhost import Faults, FaultySim, PtyHost, TcpHost
+from drivers.transport import PortUrlError
 from tests.conftest import ETC
 
 # Every wait in these tests is bounded by this (a hang fails the test instead of blocking it).
@@ -344,3 +352,28 @@ async def test_shutdown_mid_scan_at_9600_survives_the_truncated_telegram(
         assert client.counters["partials_abandoned"] >= 1
         assert sim.mode == Mode.ON_REQUEST
         assert sim.baud == 9600
+
+
+@pytest.mark.parametrize("baud", [9600, 500000])
+async def test_laser_still_streaming_when_the_driver_starts(config: LaserConfig, baud: int) -> None:
+    # A previous driver died without stopping it (protocols.md 7.2 item 2): B0s arrive during
+    # probing (garbled at the wrong rates) and configuration.
+    sim = make_sim()
+    async with on_pty(sim) as (host, _):
+        await until(lambda: sim.ready, "the laser booted")
+        sim.line_settings_changed(None)
+        if baud != 9600:
+            sim.feed(set_baud(baud).to_bytes())
+        sim.feed(select_mode(Mode.CONTINUOUS_ALL).to_bytes())
+        await until(lambda: sim.counters.scans_sent > 0, "the laser streaming")
+        async with client_task(config, host.port_url) as client:
+            assert_good_scan((await take(client, 3))[-1])
+            assert client.info is not None
+            assert client.info.found_baud == baud
+
+
+def test_a_bad_port_url_is_refused_at_construction(config: LaserConfig) -> None:
+    with pytest.raises(PortUrlError):
+        Lms200Client(config)  # the shipped default port is empty: set per robot
+    with pytest.raises(PortUrlError):
+        Lms200Client(config, url="tcp:nowhere")
