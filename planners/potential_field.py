@@ -41,6 +41,7 @@ from scipy import ndimage
 
 from csfd.model.field import FieldGeometry
 from csfd.model.geometry import Point
+from planners import _kernels
 from planners.errors import (
     NoPathFound,
     PlanIterationLimit,
@@ -57,6 +58,7 @@ from planners.params import PotentialFieldParams
 from planners.snapshot import Obstacle, Plan, PlanningSnapshot
 
 FloatArray = npt.NDArray[np.float64]
+IntArray = npt.NDArray[np.int64]
 
 # Sub-cell resolution of the precomputed per-object tables: an object's offset inside its
 # cell is rounded to cell/_SUB, i.e. 5 mm for 10 cm cells.
@@ -68,6 +70,8 @@ _INSIDE_SLOPE = 10.0
 # two neighbouring free cells cannot dip into a contact disc of radius >= 0.3 m (sagitta).
 _SEGMENT_MARGIN_M = 0.015
 _EPS = 1e-12
+# The nearest free cell to a blocked target is first looked for this many cells around it.
+_NEAR_WINDOW_CELLS = 10
 _OFFSETS_4 = ((0, 1), (0, -1), (1, 0), (-1, 0))
 _OFFSETS_8 = _OFFSETS_4 + ((1, 1), (1, -1), (-1, 1), (-1, -1))
 
@@ -117,11 +121,13 @@ def _repulsion(s: FloatArray, k: float, decay: float, rng: float) -> tuple[Float
 
 
 @dataclass(frozen=True, slots=True)
-class _Stamp:
-    half: int  # the table covers cells -half..half around the object's cell
-    field: FloatArray  # (3, 2h+1, 2h+1): potential, d/dx, d/dy
-    clearance: FloatArray  # (2hc+1, 2hc+1) clearance from the contact disc
-    half_c: int
+class _Tables:
+    """The precomputed fields of one contact distance, for every sub-cell offset."""
+
+    half: int  # the potential tables cover cells -half..half around the object's cell
+    half_c: int  # the clearance tables cover -half_c..half_c
+    field: FloatArray  # (SUB, SUB, 3, 2h+1, 2h+1): potential, d/dx, d/dy by (qy, qx)
+    clearance: FloatArray  # (SUB, SUB, 2hc+1, 2hc+1): clearance from the contact disc
 
 
 @dataclass(frozen=True, slots=True)
@@ -138,14 +144,18 @@ class Fields:
 class PotentialFieldPlanner:
     """The planner for one field geometry and one parameter set (tables built lazily)."""
 
-    def __init__(self, field: FieldGeometry, params: PotentialFieldParams) -> None:
+    def __init__(
+        self, field: FieldGeometry, params: PotentialFieldParams, *, compiled: bool = True
+    ) -> None:
         self.field = field
         self.params = params
+        # The compiled search (numba) or the reference Python search: the same plans.
+        self._search = self._search_compiled if compiled else self._search_reference
         self.grid = grid_shape(field, params.cell_m)
         c = params.cell_m
         # A free cell centre keeps this clearance, so every point of the cell keeps some.
         self.lethal_margin_m = c * math.sqrt(0.5) + _SEGMENT_MARGIN_M + c / _SUB
-        self._stamps: dict[tuple[int, int, int], _Stamp] = {}
+        self._tables: dict[int, _Tables] = {}
         gx, gy = self.grid.centres()
         hl, hw, r = field.half_length_m, field.half_width_m, field.robot_radius_m
         u = np.zeros_like(gx)
@@ -172,79 +182,75 @@ class PotentialFieldPlanner:
     # -- the precomputed per-object tables ---------------------------------------------------
 
     def prepare(self, contact_m: float) -> None:
-        """Build every sub-cell table of one contact distance now instead of on first use
-        (they are otherwise built lazily, a few microseconds each)."""
-        for qx in range(_SUB):
-            for qy in range(_SUB):
-                self._stamp(contact_m, (qx + 0.5) / _SUB, (qy + 0.5) / _SUB)
+        """Build the tables of one contact distance now (else on its first use, ~10 ms)."""
+        self._tables_for(contact_m)
 
-    def _stamp(self, contact_m: float, fx: float, fy: float) -> tuple[_Stamp, int, int]:
-        qx = min(int(fx * _SUB), _SUB - 1)
-        qy = min(int(fy * _SUB), _SUB - 1)
-        key = (round(contact_m * 1000.0), qx, qy)
-        st = self._stamps.get(key)
-        if st is None:
-            p = self.params
-            c = p.cell_m
-            half = math.ceil((contact_m + p.rep_range_m) / c) + 1
-            off = np.arange(-half, half + 1, dtype=np.float64)
-            ox = (off + 0.5 - (qx + 0.5) / _SUB) * c
-            oy = (off + 0.5 - (qy + 0.5) / _SUB) * c
-            dxg, dyg = np.meshgrid(ox, oy)
-            d = np.hypot(dxg, dyg)
-            u, du = _repulsion(d - contact_m, p.k_rep, p.rep_decay_m, p.rep_range_m)
-            inv = np.where(d > _EPS, 1.0 / np.where(d > _EPS, d, 1.0), 0.0)
-            fieldt = np.stack([u, du * dxg * inv, du * dyg * inv])
-            half_c = math.ceil((contact_m + self.lethal_margin_m) / c) + 2
-            mid = half - half_c
-            clear = d[mid : mid + 2 * half_c + 1, mid : mid + 2 * half_c + 1] - contact_m
-            st = _Stamp(half, fieldt, np.ascontiguousarray(clear), half_c)
-            self._stamps[key] = st
-        return st, qx, qy
+    def _tables_for(self, contact_m: float) -> _Tables:
+        """The potential, gradient and clearance of an object of this contact distance whose
+        centre lies at each sub-cell offset (qy, qx) of its cell, at the centres of the
+        cells around it: the paper's precomputed per-object fields."""
+        key = round(contact_m * 1000.0)
+        t = self._tables.get(key)
+        if t is not None:
+            return t
+        p = self.params
+        c = p.cell_m
+        half = math.ceil((contact_m + p.rep_range_m) / c) + 1
+        half_c = math.ceil((contact_m + self.lethal_margin_m) / c) + 2
+        off = np.arange(-half, half + 1, dtype=np.float64)
+        sub = (np.arange(_SUB) + 0.5) / _SUB
+        # (SUB, SUB, w, w): [qy, qx, row, column]
+        dx = np.broadcast_to(
+            ((off[None, :] + 0.5 - sub[:, None]) * c)[None, :, None, :],
+            (_SUB, _SUB, off.size, off.size),
+        )
+        dy = np.broadcast_to(
+            ((off[None, :] + 0.5 - sub[:, None]) * c)[:, None, :, None],
+            (_SUB, _SUB, off.size, off.size),
+        )
+        d = np.hypot(dx, dy)
+        u, du = _repulsion(d - contact_m, p.k_rep, p.rep_decay_m, p.rep_range_m)
+        inv = np.where(d > _EPS, 1.0 / np.where(d > _EPS, d, 1.0), 0.0)
+        fieldt = np.ascontiguousarray(np.stack([u, du * dx * inv, du * dy * inv], axis=2))
+        mid = half - half_c
+        clear = np.ascontiguousarray(
+            d[:, :, mid : mid + 2 * half_c + 1, mid : mid + 2 * half_c + 1] - contact_m
+        )
+        t = _Tables(half, half_c, fieldt, clear)
+        self._tables[key] = t
+        return t
 
-    def _paste(self, target: FloatArray, table: FloatArray, i: int, j: int, half: int) -> None:
-        g = self.grid
-        i0, i1 = max(i - half, 0), min(i + half + 1, g.ny)
-        j0, j1 = max(j - half, 0), min(j + half + 1, g.nx)
-        if i0 >= i1 or j0 >= j1:
-            return
-        si, sj = i0 - (i - half), j0 - (j - half)
-        target[..., i0:i1, j0:j1] += table[..., si : si + i1 - i0, sj : sj + j1 - j0]
-
-    def _min_paste(self, target: FloatArray, table: FloatArray, i: int, j: int, half: int) -> None:
-        g = self.grid
-        i0, i1 = max(i - half, 0), min(i + half + 1, g.ny)
-        j0, j1 = max(j - half, 0), min(j + half + 1, g.nx)
-        if i0 >= i1 or j0 >= j1:
-            return
-        si, sj = i0 - (i - half), j0 - (j - half)
-        view = target[i0:i1, j0:j1]
-        np.minimum(view, table[si : si + i1 - i0, sj : sj + j1 - j0], out=view)
-
-    def _locate(self, x_m: float, y_m: float) -> tuple[int, int, float, float]:
-        g = self.grid
-        fx = (x_m - g.x0_m) / g.cell_m
-        fy = (y_m - g.y0_m) / g.cell_m
-        j, i = math.floor(fx), math.floor(fy)
-        return i, j, fx - j, fy - i
-
-    def _add_object(
+    def _add_objects(
         self,
         static: FloatArray,
         clearance: FloatArray,
-        x: float,
-        y: float,
-        sx: float,
-        sy: float,
-        contact_m: float,
+        obstacles: list[Obstacle],
+        shifts: list[tuple[float, float]],
     ) -> None:
-        """Paste one object: potential centred on (sx, sy) (shifted), clearance on (x, y)."""
-        i, j, fx, fy = self._locate(sx, sy)
-        st, _, _ = self._stamp(contact_m, fx, fy)
-        self._paste(static, st.field, i, j, st.half)
-        i, j, fx, fy = self._locate(x, y)
-        st, _, _ = self._stamp(contact_m, fx, fy)
-        self._min_paste(clearance, st.clearance, i, j, st.half_c)
+        """Paste every object: potential on its (shifted) centre, clearance on its centre."""
+        r = self.field.robot_radius_m
+        g = self.grid
+        groups: dict[float, list[int]] = {}
+        for k, o in enumerate(obstacles):
+            groups.setdefault(o.radius_m + r, []).append(k)
+        for contact, members in groups.items():
+            t = self._tables_for(contact)
+            xy = np.array(
+                [(obstacles[k].x_m, obstacles[k].y_m, shifts[k][0], shifts[k][1]) for k in members]
+            )
+            _kernels.paste_objects(
+                static,
+                clearance,
+                t.field,
+                t.clearance,
+                t.half,
+                t.half_c,
+                g.x0_m,
+                g.y0_m,
+                g.cell_m,
+                _SUB,
+                xy,
+            )
 
     def _add_lane(self, static: FloatArray, owner_x: float, owner_y: float, psi: float) -> None:
         p = self.params
@@ -298,13 +304,12 @@ class PotentialFieldPlanner:
     def fields(self, snapshot: PlanningSnapshot, target: Point) -> Fields:
         """The object-fixed potential, the clearance and the collision grid of one cycle."""
         p = self.params
-        r = self.field.robot_radius_m
         static = self._wall_field.copy()
         clearance = self._wall_clearance.copy()
         obstacles = self._discs(snapshot)
         shifts = self._hysteresis(snapshot, obstacles)
-        for o, (sx, sy) in zip(obstacles, shifts, strict=True):
-            self._add_object(static, clearance, o.x_m, o.y_m, sx, sy, o.radius_m + r)
+        if obstacles:
+            self._add_objects(static, clearance, obstacles, shifts)
         lane = False
         owner = snapshot.ball_owner
         if owner is not None and p.k_lane > 0.0:
@@ -372,7 +377,7 @@ class PotentialFieldPlanner:
         adjusted = False
         ti, tj = divmod(target_cell, g.nx)
         if lethal[ti, tj]:
-            target_cell = self._nearest_free(lethal, ti, tj)
+            target_cell = self._nearest_free(lethal, target)
             goal = g.centre(target_cell)
             adjusted = True
         flat_lethal = lethal.ravel()
@@ -427,13 +432,24 @@ class PotentialFieldPlanner:
         window[ok] = 0
         fl.lethal[si, sj] = 0
 
-    def _nearest_free(self, lethal: npt.NDArray[np.uint8], i: int, j: int) -> int:
-        """The free cell nearest to (i, j) (the target inside an obstacle or the wall band)."""
-        if not (lethal == 0).any():
-            raise NoPathFound("no cell of the field is free")
-        _, idx = ndimage.distance_transform_edt(lethal, return_indices=True)
-        fi, fj = int(idx[0][i, j]), int(idx[1][i, j])
-        return fi * self.grid.nx + fj
+    def _nearest_free(self, lethal: npt.NDArray[np.uint8], target: Point) -> int:
+        """The free cell whose centre is nearest to the target (which lies inside an obstacle
+        or the wall band): looked for in a window around it, then on the whole grid."""
+        g = self.grid
+        ti, tj = divmod(g.cell_of(target.x_m, target.y_m), g.nx)
+        for h in (_NEAR_WINDOW_CELLS, max(g.nx, g.ny)):
+            i0, i1 = max(ti - h, 0), min(ti + h + 1, g.ny)
+            j0, j1 = max(tj - h, 0), min(tj + h + 1, g.nx)
+            free = lethal[i0:i1, j0:j1] == 0
+            if not free.any():
+                continue
+            d = np.hypot(self._gx[i0:i1, j0:j1] - target.x_m, self._gy[i0:i1, j0:j1] - target.y_m)
+            k = int(np.argmin(np.where(free, d, np.inf)))
+            wi, wj = divmod(k, j1 - j0)
+            # A nearer free cell outside the window would be farther than the window's edge.
+            if h >= max(g.nx, g.ny) or d.flat[k] <= h * g.cell_m:
+                return (i0 + wi) * g.nx + (j0 + wj)
+        raise NoPathFound("no cell of the field is free")
 
     def _nearest_reachable(
         self, lethal: npt.NDArray[np.uint8], start_cell: int, robot: Point, goal: Point
@@ -455,7 +471,78 @@ class PotentialFieldPlanner:
             )
         return k
 
-    def _search(
+    def _search_compiled(
+        self,
+        fl: Fields,
+        snapshot: PlanningSnapshot,
+        target: Point,
+        target_cell: int,
+        goal_cell: int,
+        lethal: npt.NDArray[np.uint8],
+    ) -> (
+        tuple[tuple[tuple[float, float], ...], int, int, int, tuple[int, ...], tuple[int, ...]]
+        | None
+    ):
+        """`_search_reference` in machine code (planners._kernels.search)."""
+        p = self.params
+        g = self.grid
+        n = g.nx * g.ny
+        parent = np.full(n, _kernels.UNVISITED, dtype=np.int64)
+        posx = np.empty(n)
+        posy = np.empty(n)
+        order = np.empty(n, dtype=np.int64)
+        mode = np.empty(n, dtype=np.uint8)
+        robot = snapshot.robot
+        kh = p.k_heading
+        status, minima, steps, expansions, count = _kernels.search(
+            fl.static[0].ravel(),
+            fl.static[1].ravel(),
+            fl.static[2].ravel(),
+            lethal,
+            g.nx,
+            g.ny,
+            g.cell_m,
+            g.x0_m,
+            g.y0_m,
+            robot.x_m,
+            robot.y_m,
+            math.cos(robot.theta_rad),
+            math.sin(robot.theta_rad),
+            p.k_att,
+            kh,
+            p.heading_decay_m,
+            6.0 * p.heading_decay_m if kh > 0.0 else 0.0,
+            p.same_cell_steps,
+            p.max_iterations,
+            p.wavefront_neighbours,
+            target.x_m,
+            target.y_m,
+            target_cell,
+            goal_cell,
+            parent,
+            posx,
+            posy,
+            order,
+            mode,
+        )
+        if status == _kernels.ITERATION_LIMIT:
+            raise PlanIterationLimit(f"the search exceeded {p.max_iterations} iterations")
+        if status == _kernels.EXHAUSTED:
+            return None
+        out = [(robot.x_m, robot.y_m)]
+        k = int(parent[goal_cell]) if goal_cell != target_cell else -1
+        while k >= 0:
+            out.append((float(posx[k]), float(posy[k])))
+            k = int(parent[k])
+        if goal_cell == target_cell or out[-1] != (target.x_m, target.y_m):
+            out.append((target.x_m, target.y_m))
+        visited = order[:count]
+        kinds = mode[:count]
+        gcells = tuple(visited[kinds == 0].tolist())
+        wcells = tuple(visited[kinds == 1].tolist())
+        return tuple(out), minima, steps, expansions, gcells, wcells
+
+    def _search_reference(
         self,
         fl: Fields,
         snapshot: PlanningSnapshot,
@@ -469,7 +556,9 @@ class PotentialFieldPlanner:
     ):
         """Steepest descent from the target to the robot, with best-first escapes.
 
-        Returns None when the target's region does not contain the robot.
+        The readable specification of `_kernels.search` (which the planner runs; tests check
+        that both give identical plans). Returns None when the target's region does not
+        contain the robot.
         """
         p = self.params
         g = self.grid
@@ -488,7 +577,7 @@ class PotentialFieldPlanner:
         # Beyond 6 decay lengths the heading term is below 0.25 % of k_heading: left out.
         hcut = 6.0 * lam if kh > 0.0 else 0.0
         exp = math.exp
-        hypot = math.hypot
+        sqrt = math.sqrt
         push = heapq.heappush
         pop = heapq.heappop
         same_limit = p.same_cell_steps
@@ -499,7 +588,7 @@ class PotentialFieldPlanner:
             """Potential and gradient at (px, py) in cell k: the cell's object-fixed part plus
             the robot-centred attraction and heading terms in closed form."""
             dx, dy = px - rx, py - ry
-            d = hypot(dx, dy)
+            d = sqrt(dx * dx + dy * dy)
             u, gx, gy = su[k], sgx[k], sgy[k]
             if d > _EPS:
                 ux, uy = dx / d, dy / d
@@ -539,7 +628,7 @@ class PotentialFieldPlanner:
                 if pending:
                     push(heap, (u, cur))
                     pending = False
-                norm = hypot(gx, gy)
+                norm = sqrt(gx * gx + gy * gy)
                 if norm < _EPS:
                     gradient_mode = False
                     minima += 1
@@ -596,7 +685,7 @@ class PotentialFieldPlanner:
                         found = True
                         break
                     if resume < 0:
-                        norm = hypot(gx, gy)
+                        norm = sqrt(gx * gx + gy * gy)
                         if norm > _EPS:
                             fj = (cx - c * gx / norm - x0) / c
                             fi = (cy - c * gy / norm - y0) / c
@@ -622,38 +711,18 @@ class PotentialFieldPlanner:
         return raw, minima, steps, expansions, tuple(gcells), tuple(wcells)
 
     def _smooth(self, raw: FloatArray, discs: FloatArray) -> FloatArray:
-        """Greedy line-of-sight shortcutting (reference 2.6 step 5).
+        """Greedy line-of-sight shortcutting (reference 2.6 step 5, planners._kernels.smooth).
 
         From each kept vertex jump to the farthest later vertex whose straight segment keeps
         at least min(smoothing_clearance_m, the raw path's smallest clearance in between) from
         every contact disc; the walls need no test (the free area is a convex rectangle).
         """
         n = raw.shape[0]
-        margin = self.params.smoothing_clearance_m
         if discs.shape[0] == 0:
             return raw[[0, n - 1]]
-        centres = discs[:, :2]
-        radius = discs[:, 2]
-        diff = raw[:, None, :] - centres[None, :, :]
-        vertex_clear = (np.sqrt((diff * diff).sum(axis=2)) - radius[None, :]).min(axis=1)
-        keep = [0]
-        i = 0
-        while i < n - 1:
-            a = raw[i]
-            d = raw[i + 1 :] - a  # (k, 2) candidate segments a -> later vertex
-            rel = centres - a  # (m, 2)
-            dot = d @ rel.T  # (k, m)
-            len2 = (d * d).sum(axis=1)[:, None]
-            t = np.clip(dot / np.where(len2 > 0.0, len2, 1.0), 0.0, 1.0)
-            dist2 = (rel * rel).sum(axis=1)[None, :] - 2.0 * t * dot + t * t * len2
-            seg = (np.sqrt(np.maximum(dist2, 0.0)) - radius[None, :]).min(axis=1)
-            need = np.minimum(np.minimum.accumulate(vertex_clear[i + 1 :]), vertex_clear[i])
-            need = np.minimum(need, margin)
-            ok = np.flatnonzero(seg >= need - 1e-9)
-            j = i + 1 + (int(ok[-1]) if ok.size else 0)
-            keep.append(j)
-            i = j
-        result: FloatArray = raw[keep]
+        keep = np.empty(n, dtype=np.int64)
+        count = _kernels.smooth(raw, discs, self.params.smoothing_clearance_m, keep)
+        result: FloatArray = raw[keep[:count]]
         return result
 
 

@@ -15,9 +15,10 @@ import json
 import math
 import random
 import time
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 
@@ -38,6 +39,7 @@ PAPER_OVER_15_MS = 35  # of 5000
 PAPER_MAX_MS = 29.0
 PAPER_FIG6B_S = {"potential_field": 13.0, "visibility": 24.0}
 SLOW_MS = 15.0
+T = TypeVar("T")
 
 
 @dataclass(frozen=True, slots=True)
@@ -61,6 +63,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--cases", type=int, default=5000, help="random cases (the paper: 5000)")
     p.add_argument("--players", type=int, default=8, help="other players per case")
     p.add_argument("--seed", type=int, default=1, help="random seed of the cases")
+    p.add_argument("--repeat", type=int, default=3, help="runs per case; the fastest one counts")
     p.add_argument("--no-visibility", action="store_true", help="skip the visibility graph")
     p.add_argument(
         "--config-dir", type=Path, default=DEFAULT_CONFIG_DIR, help="configuration directory"
@@ -134,26 +137,37 @@ def run(args: argparse.Namespace) -> int:
     dj_fail = vg_fail = vg_coll = pf_missed = 0
     pf_errors: dict[str, int] = {}
     ratios: list[float] = []
+    repeat = max(1, args.repeat)
+
+    def timed(fn: Callable[[], T]) -> tuple[T | PlannerError, float]:
+        """The result and the smallest wall time of `repeat` runs (the runs are identical;
+        the minimum filters out the other processes on the shared machine)."""
+        best = math.inf
+        out: T | PlannerError
+        for _ in range(repeat):
+            t0 = perf()
+            try:
+                out = fn()
+            except PlannerError as e:
+                out = e
+            best = min(best, perf() - t0)
+        return out, best
+
     for snap, target in cases:
-        t0 = perf()
-        try:
-            p = pf.plan(snap, target)
-        except PlannerError as e:
-            pf_t.append(perf() - t0)
+        res, dt = timed(lambda: pf.plan(snap, target))  # noqa: B023 - called at once
+        pf_t.append(dt)
+        p = None
+        if isinstance(res, PlannerError):
             pf_fail += 1
-            pf_errors[type(e).__name__] = pf_errors.get(type(e).__name__, 0) + 1
-            p = None
+            pf_errors[type(res).__name__] = pf_errors.get(type(res).__name__, 0) + 1
         else:
-            pf_t.append(perf() - t0)
+            p = res
         # The baseline plans to the same (possibly adjusted) target on the same grid.
         goal = p.target if p is not None and p.target_adjusted else target
-        t0 = perf()
-        try:
-            grid = grid_dijkstra(pf, snap, goal)
-        except PlannerError:
-            grid = None
-            dj_fail += 1
-        dj_t.append(perf() - t0)
+        gres, dt = timed(lambda: grid_dijkstra(pf, snap, goal))  # noqa: B023
+        dj_t.append(dt)
+        grid = None if isinstance(gres, PlannerError) else gres
+        dj_fail += grid is None
         discs = discs_array(snap.obstacles, field.robot_radius_m)
         if p is not None:
             pf_unreached += not p.reached_target
@@ -171,16 +185,12 @@ def run(args: argparse.Namespace) -> int:
             ):
                 ratios.append(p.length_m / grid.length_m)
         if not args.no_visibility:
-            t0 = perf()
-            try:
-                v = plan_visibility(snap, target, config.visibility)
-            except PlannerError:
-                vg_t.append(perf() - t0)
+            vres, dt = timed(lambda: plan_visibility(snap, target, config.visibility))  # noqa: B023
+            vg_t.append(dt)
+            if isinstance(vres, PlannerError):
                 vg_fail += 1
             else:
-                vg_t.append(perf() - t0)
-                vdiscs = discs.copy()
-                seg = polyline_clearance(points_array(v.waypoints), vdiscs, field)
+                seg = polyline_clearance(points_array(vres.waypoints), discs, field)
                 vg_coll += bool(seg.size and seg.min() < -1e-6)
     rows = [
         _figures(
@@ -209,6 +219,7 @@ def run(args: argparse.Namespace) -> int:
             "cases": len(cases),
             "players": args.players,
             "seed": args.seed,
+            "repeat": repeat,
             "field_m": [field.length_m, field.width_m],
             "planners": [asdict(r) for r in rows],
             "baseline_over_potential_field": speedup,
@@ -226,7 +237,8 @@ def run(args: argparse.Namespace) -> int:
         return 0
     print(
         f"{len(cases)} random cases, {args.players} players, {field.length_m} x {field.width_m} m, "
-        f"{config.potential.cell_m * 100:g} cm cells, seed {args.seed}"
+        f"{config.potential.cell_m * 100:g} cm cells, seed {args.seed}, "
+        f"fastest of {repeat} runs per case"
     )
     print(
         f"{'planner':<40}{'mean':>8}{'p50':>8}{'p99':>8}{'max':>8}{'>15ms':>7}{'fail':>6}"

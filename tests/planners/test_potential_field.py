@@ -25,6 +25,8 @@ from planners.snapshot import Obstacle, Plan, PlanningSnapshot
 from tests.planners.helpers import FIELD, PF
 
 R = FIELD.robot_radius_m
+# A second planner with its own tables (building them takes ~0.1 s, so only once).
+OTHER = PotentialFieldPlanner(FIELD, PF)
 
 
 def clearance_of(path: tuple[Point, ...], obstacles: tuple[Obstacle, ...]) -> float:
@@ -113,9 +115,9 @@ def test_property_collision_free_reached_or_best_point_deterministic(seed: int, 
     else:
         # The best reachable point is nearer to the target than the robot is.
         assert p.target.distance_to(target) < snap.robot.point.distance_to(target)
-    # The same input gives the same plan, also from a planner with fresh tables.
+    # The same input gives the same plan, also from another planner instance.
     assert plan(snap, target, PF) == p
-    assert PotentialFieldPlanner(FIELD, PF).plan(snap, target) == p
+    assert OTHER.plan(snap, target) == p
 
 
 def test_u_shaped_trap_is_escaped_by_best_first_search() -> None:
@@ -290,3 +292,30 @@ def test_potential_grid_is_lowest_at_the_robot() -> None:
     k = int(np.argmin(np.where(lethal == 0, u, np.inf)))
     assert grid.centre(k).distance_to(Point(-2.0, 1.0)) < 2 * PF.cell_m
     assert u.shape == (grid.ny, grid.nx) == (50, 81)
+
+
+def test_compiled_search_equals_the_reference_search() -> None:
+    compiled = PotentialFieldPlanner(FIELD, PF)
+    reference = PotentialFieldPlanner(FIELD, PF, compiled=False)
+    rnd = random.Random(7)
+    cases = [_random_case(rnd, 8) for _ in range(150)]
+    cup = tuple(Obstacle(1.0, y, 0.25) for y in (-1.0, -0.5, 0.0, 0.5, 1.0))
+    cases.append((PlanningSnapshot(FIELD, Pose2D(-3.0, 0.0, 0.0), cup), Point(1.8, 0.0)))
+    inside = (Obstacle(0.3, 0.0, 0.25),)
+    cases.append((PlanningSnapshot(FIELD, Pose2D(0.0, 0.0, 0.0), inside), Point(3.0, 0.0)))
+    owner = Pose2D(-1.0, 0.0, 0.0)
+    lane = PlanningSnapshot(
+        FIELD, Pose2D(0.8, -1.8, 1.6), (Obstacle(-1.0, 0.0, 0.25, "b", 0.0),), ball_owner=owner
+    )
+    cases.append((lane, Point(0.8, 1.8)))
+    minima = 0
+    for snap, target in cases:
+        a = compiled.plan(snap, target)
+        assert reference.plan(snap, target) == a
+        minima += a.local_minima
+    assert minima > 50  # the cases exercise the best-first search, not only the descent
+    eight = replace(PF, wavefront_neighbours=8)
+    compiled8 = PotentialFieldPlanner(FIELD, eight)
+    reference8 = PotentialFieldPlanner(FIELD, eight, compiled=False)
+    for snap, target in cases[:40]:
+        assert compiled8.plan(snap, target) == reference8.plan(snap, target)
