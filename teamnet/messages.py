@@ -290,9 +290,8 @@ def _check_json_like(v: Any, where: str, depth: int) -> None:
         raise MessageError(DropReason.BAD_TYPE, f"{where} is a {type(v).__name__}")
 
 
-def _decode_obs(m: Mapping[str, Any], h: Header) -> ObsMessage:
+def _decode_obs(m: Mapping[str, Any], h: Header, t: float) -> ObsMessage:
     c = MAX_COORD_M
-    t = h.stamp_s
     p = _map(_get(m, "pose", ""), "pose")
     pose = PoseEstimate(
         Pose2D(
@@ -353,8 +352,11 @@ def _decode_util(m: Mapping[str, Any], h: Header) -> UtilMessage:
     return UtilMessage(h, util)
 
 
-def decode(data: bytes, max_bytes: int = DEFAULT_MAX_BYTES) -> Message:
-    """The message in `data`; raises MessageError (with the DropReason) for anything invalid."""
+def decode(data: bytes, max_bytes: int = DEFAULT_MAX_BYTES, now_s: float | None = None) -> Message:
+    """The message in `data`; raises MessageError (with the DropReason) for anything invalid.
+
+    An observation's stamps are put on the receiver's clock when `now_s` (the receiver's
+    time of receipt) is given: stamp = now_s - age; else on the sender's: t - age."""
     if len(data) > max_bytes:
         raise MessageError(DropReason.OVERSIZED, f"{len(data)} bytes > {max_bytes}")
     try:
@@ -375,7 +377,7 @@ def decode(data: bytes, max_bytes: int = DEFAULT_MAX_BYTES) -> Message:
         _int(raw, "t_ms", 0, 2**63 - 1) / 1000.0,
     )
     if kind == "obs":
-        return _decode_obs(raw, header)
+        return _decode_obs(raw, header, header.stamp_s if now_s is None else now_s)
     if kind == "util":
         return _decode_util(raw, header)
     st = _map(_get(raw, "st", ""), "st")

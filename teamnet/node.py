@@ -25,14 +25,14 @@ import dataclasses
 import logging
 import threading
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from pathlib import Path
 from types import TracebackType
 from typing import Any, Final, Generic, Protocol, Self, TypeVar
 
 import zenoh
 
-from csfd.model.world import BallEstimate, Observation, ObstacleEstimate, PoseEstimate
+from csfd.model.world import Observation
 from teamnet import keys
 from teamnet.config import TeamnetConfig
 from teamnet.errors import DropReason, MessageError, TeamnetError
@@ -158,28 +158,8 @@ class _Peer:
         self.last_seq.clear()
 
 
-def _shift(o: Observation, offset_s: float) -> Observation:
-    """The observation with every stamp moved from the sender's clock onto ours."""
-
-    def pose(p: PoseEstimate) -> PoseEstimate:
-        return replace(p, stamp_s=p.stamp_s + offset_s)
-
-    def ball(b: BallEstimate | None) -> BallEstimate | None:
-        return None if b is None else replace(b, stamp_s=b.stamp_s + offset_s)
-
-    def obst(x: ObstacleEstimate) -> ObstacleEstimate:
-        return replace(x, stamp_s=x.stamp_s + offset_s)
-
-    return Observation(
-        o.robot,
-        pose(o.pose),
-        ball(o.ball),
-        tuple(obst(x) for x in o.obstacles),
-        o.stamp_s + offset_s,
-    )
-
-
 StatusProvider = Callable[[], Mapping[str, Any]]
+Listener = Callable[[str, Message], None]
 RxFilter = Callable[[str, bytes], bool]
 
 
@@ -234,6 +214,7 @@ class TeamNode:
         self._alive: _Inbox[tuple[str, bool]] | None = None
         self._queries: _Inbox[zenoh.Query] | None = None
         self._queries_served = 0
+        self._listeners: list[Listener] = []
 
     @classmethod
     def from_config(
@@ -305,12 +286,18 @@ class TeamNode:
 
         self._entities.append(
             s.declare_subscriber(
-                keys.team_data_pattern(self.team), on_sample, allowed_origin=zenoh.Locality.REMOTE
+                keys.team_data_pattern(self.team),
+                # Run on zenoh's receive thread (no Python thread hop per message): the
+                # callback only copies and appends under a lock held for microseconds.
+                zenoh.handlers.Callback(on_sample, indirect=False),
+                allowed_origin=zenoh.Locality.REMOTE,
             )
         )
         self._entities.append(
             s.liveliness().declare_subscriber(
-                keys.team_alive_pattern(self.team), on_alive, history=True
+                keys.team_alive_pattern(self.team),
+                zenoh.handlers.Callback(on_alive, indirect=False),
+                history=True,
             )
         )
         self._status_key = keys.topic_key(self.team, self.robot, "status")
@@ -423,6 +410,12 @@ class TeamNode:
         """Send this robot's role utilities, the role held and the role wanted. Never blocks."""
         self._put("util", UtilMessage(self._next_header("util", self._clock.now_s()), util))
 
+    def add_listener(self, listener: Listener) -> None:
+        """Call `listener(robot, message)` on the event loop for every accepted message
+        (after the store is updated), e.g. to react to utilities as soon as they arrive.
+        An observation's stamps are on our clock; the header's stamp_s is the sender's."""
+        self._listeners.append(listener)
+
     def set_status_provider(self, provider: StatusProvider) -> None:
         """What the status queryable answers (and the periodic status carries): a JSON-like
         map, called on the event loop. Without one, the node's own status() is used."""
@@ -512,7 +505,7 @@ class TeamNode:
             self._drop(DropReason.INJECTED, key, "test hook")
             return
         try:
-            msg = decode(payload, self._max_bytes)
+            msg = decode(payload, self._max_bytes, now)  # stamps land on our clock
         except MessageError as e:
             self._drop(e.reason, key, e.detail)
             return
@@ -533,13 +526,14 @@ class TeamNode:
         peer.received += 1
         peer.received_by_kind[msg.kind] += 1
         peer.last_rx_s = now
-        offset = now - msg.header.stamp_s
         if isinstance(msg, ObsMessage):
-            peer.obs, peer.obs_rx_s = _shift(msg.observation, offset), now
+            peer.obs, peer.obs_rx_s = msg.observation, now
         elif isinstance(msg, UtilMessage):
             peer.util, peer.util_rx_s = msg.util, now
         else:
             peer.status = msg.status
+        for listener in self._listeners:
+            listener(parsed.robot, msg)
 
     # -- what consumers read (event-loop thread) -----------------------------------------
 

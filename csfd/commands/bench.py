@@ -17,6 +17,7 @@ BENCHES: dict[str, str] = {
     "vision": "csfd.vision.bench",
     "lms200": "csfd.bench.lms200",
     "p2os": "csfd.bench.p2os",
+    "teamnet": "csfd.bench.teamnet",
 }
 
 

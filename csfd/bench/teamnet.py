@@ -1,0 +1,396 @@
+"""Team network: loopback latency between nodes in two processes, message size, CPU of four
+robots at 10 Hz, and how fast a teammate's death or silence is noticed.
+
+Latency: this process's TeamNode publishes an observation, a TeamNode in a child process
+answers each one with a `util` message from its receive listener; one-way = RTT / 2, through
+both asyncio bridges, msgpack and validation. Baseline in the same run: bare zenoh sessions
+with the stack reference's asyncio recipe (callback -> call_soon_threadsafe), same payload.
+CPU: four child processes, a full mesh, each publishing obs + util at 10 Hz; the CPU time
+each uses (from /proc) over the window, against four idle nodes (sessions open, no traffic).
+Detection: a child is SIGKILLed (process death) or SIGSTOPped (silence: the lease decides);
+the time until this process's node reports the leave.
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import contextlib
+import dataclasses
+import json
+import os
+import signal
+import statistics
+import sys
+import time
+from collections.abc import AsyncIterator
+from contextlib import asynccontextmanager
+from pathlib import Path
+from typing import Any
+
+import zenoh
+
+from csfd.cli import add_config_dir
+from csfd.clock import MonotonicClock
+from csfd.config import load_config
+from csfd.model.geometry import Point, Pose2D
+from csfd.model.world import BallEstimate, Observation, ObstacleEstimate, PoseEstimate
+from teamnet.config import TeamnetConfig
+from teamnet.messages import Header, Message, ObsMessage, Utilities, UtilMessage, encode
+from teamnet.node import PresenceEvent, TeamNode
+
+# Every wait on a child process or a reply: generous for a loaded 2-core machine.
+WAIT_S = 10.0
+PERIOD_S = 0.1  # the robots' control cycle
+ROBOTS = ("goalie", "alpha", "bravo", "charlie")
+_PORT_BASE = 27400
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    add_config_dir(p)
+    p.add_argument("--pings", type=int, default=500, help="round trips for the latency")
+    p.add_argument("--cpu-seconds", type=float, default=5.0, help="CPU measuring window")
+    p.add_argument("--detections", type=int, default=3, help="repeats of each detection")
+    p.add_argument("--port-base", type=int, default=_PORT_BASE, help="first loopback port")
+
+
+def observation(robot: str, t: float) -> Observation:
+    """A typical observation: pose, ball, three obstacles (one a teammate)."""
+    return Observation(
+        robot,
+        PoseEstimate(Pose2D(-2.13, 1.234, 0.77), 0.05, 0.02, t),
+        BallEstimate(Point(1.5, -0.3), 0.4, -0.2, 0.03, t),
+        tuple(
+            ObstacleEstimate(Point(1.0 + i, 2.0), 0.25, 0.1, t, "alpha" if i == 0 else None)
+            for i in range(3)
+        ),
+        t,
+    )
+
+
+def _cfg(config_dir: Path, robot: str, listen: list[str], connect: list[str]) -> TeamnetConfig:
+    base: TeamnetConfig = load_config(config_dir, robot).teamnet
+    return dataclasses.replace(
+        base, listen=tuple(listen), connect=tuple(connect), multicast_scouting=False
+    )
+
+
+def _ep(port: int) -> str:
+    return f"tcp/127.0.0.1:{port}"
+
+
+# ---------------------------------------------------------------------------------------------
+# Child processes
+
+
+async def _child(spec: dict[str, Any]) -> None:
+    config_dir = Path(spec["config_dir"])
+    role = spec["mode"]
+    loop = asyncio.get_running_loop()
+    reader = asyncio.StreamReader()
+    await loop.connect_read_pipe(lambda: asyncio.StreamReaderProtocol(reader), sys.stdin)
+    if role == "raw_echo":
+        zc = zenoh.Config()
+        zc.insert_json5("mode", '"peer"')
+        zc.insert_json5("scouting/multicast/enabled", "false")
+        zc.insert_json5("listen/endpoints", json.dumps(spec["listen"]))
+        zc.insert_json5("connect/endpoints", json.dumps(spec["connect"]))
+        with zenoh.open(zc) as s:
+            pong = s.declare_publisher("bench/pong")
+            # A benchmark echo: replying from the callback is the fastest path (stack.md 1.10).
+            s.declare_subscriber("bench/ping", lambda smp: pong.put(smp.payload))
+            print(json.dumps({"ready": True}), flush=True)
+            await reader.read()
+        return
+    robot = spec["robot"]
+    clock = MonotonicClock()
+    cfg = _cfg(config_dir, robot, spec["listen"], spec["connect"])
+    node = TeamNode.from_config(
+        cfg, team=spec["team"], robot=robot, roster=ROBOTS, base_dir=config_dir, clock=clock
+    )
+    util = Utilities({"active": 0.0, "strategic": -2.0, "support": -3.0}, "support", None)
+
+    def echo(sender: str, msg: Message) -> None:
+        if isinstance(msg, ObsMessage):
+            u = {**util.utilities, "active": float(msg.header.seq)}
+            node.publish_utilities(Utilities(u, util.held, util.wanted))
+
+    async def publish() -> None:
+        while True:
+            node.publish_observation(observation(robot, clock.now_s()))
+            node.publish_utilities(util)
+            await asyncio.sleep(PERIOD_S)
+
+    async with node, asyncio.TaskGroup() as tg:
+        tasks = [tg.create_task(node.run(), name="teamnet")]
+        if role == "echo":
+            node.add_listener(echo)
+        elif role == "team":
+            tasks.append(tg.create_task(publish(), name="publish"))
+        print(json.dumps({"ready": True}), flush=True)
+        await reader.read()
+        for t in tasks:
+            t.cancel()
+
+
+@asynccontextmanager
+async def child(spec: dict[str, Any]) -> AsyncIterator[asyncio.subprocess.Process]:
+    proc = await asyncio.create_subprocess_exec(
+        sys.executable,
+        "-m",
+        "csfd.bench.teamnet",
+        json.dumps(spec),
+        stdin=asyncio.subprocess.PIPE,
+        stdout=asyncio.subprocess.PIPE,
+    )
+    try:
+        assert proc.stdout is not None
+        async with asyncio.timeout(WAIT_S):
+            line = await proc.stdout.readline()
+        if not line:
+            raise RuntimeError(f"bench child {spec} did not start")
+        yield proc
+    finally:
+        if proc.returncode is None:
+            with contextlib.suppress(ProcessLookupError):
+                os.kill(proc.pid, signal.SIGCONT)
+            assert proc.stdin is not None
+            proc.stdin.close()
+            try:
+                async with asyncio.timeout(WAIT_S):
+                    await proc.wait()
+            except TimeoutError:
+                proc.kill()
+                await proc.wait()
+
+
+# ---------------------------------------------------------------------------------------------
+# Measurements
+
+
+def _pct(values: list[float], q: float) -> float:
+    s = sorted(values)
+    return s[min(len(s) - 1, int(round(q * (len(s) - 1))))]
+
+
+def _summary_ms(rtts_s: list[float]) -> dict[str, float]:
+    one_way = [r / 2 * 1e3 for r in rtts_s]
+    return {
+        "one_way_p50_ms": round(statistics.median(one_way), 3),
+        "one_way_p99_ms": round(_pct(one_way, 0.99), 3),
+        "one_way_max_ms": round(max(one_way), 3),
+    }
+
+
+async def latency_teamnet(args: argparse.Namespace, team: str, port: int) -> dict[str, float]:
+    clock = MonotonicClock()
+    cfg = _cfg(args.config_dir, "alpha", [_ep(port)], [])
+    node = TeamNode.from_config(
+        cfg, team=team, robot="alpha", roster=ROBOTS, base_dir=args.config_dir, clock=clock
+    )
+    waiting: dict[int, asyncio.Future[float]] = {}
+
+    def on_util(sender: str, msg: Message) -> None:
+        if isinstance(msg, UtilMessage) and sender == "bravo":
+            fut = waiting.pop(int(msg.util.utilities.get("active", -1)), None)
+            if fut is not None and not fut.done():
+                fut.set_result(time.perf_counter())
+
+    node.add_listener(on_util)
+    spec = {"mode": "echo", "robot": "bravo", "team": team, "listen": [], "connect": [_ep(port)]}
+    async with node, child({**spec, "config_dir": str(args.config_dir)}):
+        run = asyncio.create_task(node.run(), name="teamnet")
+        rtts: list[float] = []
+        loop = asyncio.get_running_loop()
+        try:
+            seq = 0
+            warmup = 50
+            while len(rtts) < args.pings:
+                fut: asyncio.Future[float] = loop.create_future()
+                waiting[seq] = fut
+                t0 = time.perf_counter()
+                node.publish_observation(observation("alpha", clock.now_s()))
+                seq += 1
+                try:
+                    async with asyncio.timeout(1.0 if seq < warmup else WAIT_S):
+                        t1 = await fut
+                except TimeoutError:
+                    if seq < warmup:
+                        continue  # the link is still coming up
+                    raise
+                if seq > warmup:
+                    rtts.append(t1 - t0)
+                await asyncio.sleep(0.002)
+        finally:
+            run.cancel()
+            with contextlib.suppress(asyncio.CancelledError):
+                await run
+    return _summary_ms(rtts)
+
+
+async def latency_raw(args: argparse.Namespace, port: int) -> dict[str, float]:
+    payload = encode(ObsMessage(Header("alpha", 0, 1.0), observation("alpha", 1.0)))
+    zc = zenoh.Config()
+    zc.insert_json5("mode", '"peer"')
+    zc.insert_json5("scouting/multicast/enabled", "false")
+    zc.insert_json5("listen/endpoints", json.dumps([_ep(port)]))
+    loop = asyncio.get_running_loop()
+    box: list[asyncio.Future[float]] = []
+
+    def resolve(t: float) -> None:
+        if box and not box[0].done():
+            box[0].set_result(t)
+
+    def on_pong(_s: zenoh.Sample) -> None:
+        loop.call_soon_threadsafe(resolve, time.perf_counter())
+
+    session = await asyncio.to_thread(zenoh.open, zc)
+    rtts: list[float] = []
+    try:
+        sub = session.declare_subscriber("bench/pong", on_pong)
+        ping = session.declare_publisher("bench/ping")
+        spec = {"mode": "raw_echo", "listen": [], "connect": [_ep(port)]}
+        async with child({**spec, "config_dir": str(args.config_dir)}):
+            n = 0
+            while len(rtts) < args.pings:
+                box[:] = [loop.create_future()]
+                t0 = time.perf_counter()
+                ping.put(payload)
+                n += 1
+                try:
+                    async with asyncio.timeout(1.0 if n < 50 else WAIT_S):
+                        t1 = await box[0]
+                except TimeoutError:
+                    if n < 50:
+                        continue
+                    raise
+                if n > 50:
+                    rtts.append(t1 - t0)
+                await asyncio.sleep(0.002)
+        sub.undeclare()  # type: ignore[no-untyped-call]
+    finally:
+        await asyncio.to_thread(session.close)
+    return _summary_ms(rtts)
+
+
+def _cpu_s(pid: int) -> float:
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+async def cpu(args: argparse.Namespace, team: str, port0: int, mode: str) -> list[float]:
+    eps = [_ep(port0 + i) for i in range(len(ROBOTS))]
+    async with contextlib.AsyncExitStack() as stack:
+        procs = []
+        for i, robot in enumerate(ROBOTS):
+            spec = {
+                "mode": mode,
+                "robot": robot,
+                "team": team,
+                "listen": [eps[i]],
+                "connect": eps[:i],
+                "config_dir": str(args.config_dir),
+            }
+            procs.append(await stack.enter_async_context(child(spec)))
+        await asyncio.sleep(1.0)  # let the mesh form and the first messages flow
+        t0 = time.perf_counter()
+        c0 = [_cpu_s(p.pid) for p in procs]
+        await asyncio.sleep(args.cpu_seconds)
+        wall = time.perf_counter() - t0
+        c1 = [_cpu_s(p.pid) for p in procs]
+    return [round((b - a) / wall * 100.0, 2) for a, b in zip(c0, c1, strict=True)]
+
+
+async def detection(args: argparse.Namespace, team: str, port: int, sig: int) -> list[float]:
+    cfg = _cfg(args.config_dir, "goalie", [_ep(port)], [])
+    node = TeamNode.from_config(
+        cfg,
+        team=team,
+        robot="goalie",
+        roster=ROBOTS,
+        base_dir=args.config_dir,
+        clock=MonotonicClock(),
+    )
+    times: list[float] = []
+    async with node:
+        run = asyncio.create_task(node.run(), name="teamnet")
+        try:
+            for _ in range(args.detections):
+                events: asyncio.Queue[PresenceEvent] = node.presence_events()
+                spec = {
+                    "mode": "team",
+                    "robot": "alpha",
+                    "team": team,
+                    "listen": [],
+                    "connect": [_ep(port)],
+                    "config_dir": str(args.config_dir),
+                }
+                async with child(spec) as proc:
+                    async with asyncio.timeout(WAIT_S):
+                        while not (await events.get()).joined:
+                            pass
+                    t0 = time.perf_counter()
+                    os.kill(proc.pid, sig)
+                    async with asyncio.timeout(WAIT_S):
+                        while (await events.get()).joined:
+                            pass
+                    times.append(time.perf_counter() - t0)
+        finally:
+            run.cancel()
+            with contextlib.suppress(asyncio.CancelledError):
+                await run
+    return [round(t * 1e3, 1) for t in times]
+
+
+async def _bench(args: argparse.Namespace) -> dict[str, Any]:
+    cfg = load_config(args.config_dir, "alpha")
+    team = cfg.team.name
+    p = args.port_base
+    size = len(encode(ObsMessage(Header("charlie", 2**31, 2.6e6), observation("charlie", 2.6e6))))
+    ours = await latency_teamnet(args, team, p)
+    raw = await latency_raw(args, p + 1)
+    busy = await cpu(args, team, p + 10, "team")
+    idle = await cpu(args, team, p + 20, "idle")
+    killed = await detection(args, team, p + 30, signal.SIGKILL)
+    frozen = await detection(args, team, p + 31, signal.SIGSTOP)
+    return {
+        "obs_message_bytes": size,
+        "latency_teamnet": ours,
+        "latency_bare_zenoh": raw,
+        "latency_p99_ratio": round(ours["one_way_p99_ms"] / raw["one_way_p99_ms"], 2),
+        "cpu_percent_per_node_4_robots_10hz": busy,
+        "cpu_percent_per_node_idle": idle,
+        "cpu_median_ratio": round(statistics.median(busy) / max(statistics.median(idle), 0.01), 2),
+        "lease_s": cfg.teamnet.lease_s,
+        "detect_kill_ms": killed,
+        "detect_freeze_ms": frozen,
+    }
+
+
+def run(args: argparse.Namespace) -> int:
+    figures = asyncio.run(_bench(args))
+    if args.json:
+        print(json.dumps(figures))
+        return 0
+    lt, lr = figures["latency_teamnet"], figures["latency_bare_zenoh"]
+    print(f"obs message: {figures['obs_message_bytes']} bytes (target <= 300)")
+    print(
+        f"one-way latency teamnet: p50 {lt['one_way_p50_ms']} ms, p99 {lt['one_way_p99_ms']} ms "
+        f"(target p99 <= 5 ms); bare zenoh: p50 {lr['one_way_p50_ms']} ms, "
+        f"p99 {lr['one_way_p99_ms']} ms; p99 ratio {figures['latency_p99_ratio']}"
+    )
+    print(
+        f"CPU per node, 4 robots at 10 Hz: {figures['cpu_percent_per_node_4_robots_10hz']} % "
+        f"(target < 2 %); idle nodes: {figures['cpu_percent_per_node_idle']} %; "
+        f"median ratio {figures['cpu_median_ratio']}"
+    )
+    print(
+        f"leave detected after SIGKILL: {figures['detect_kill_ms']} ms (target < 1000); "
+        f"after SIGSTOP (lease {figures['lease_s']} s): {figures['detect_freeze_ms']} ms "
+        "(target < 2000)"
+    )
+    return 0
+
+
+if __name__ == "__main__":
+    asyncio.run(_child(json.loads(sys.argv[1])))
