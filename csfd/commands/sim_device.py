@@ -96,6 +96,9 @@ def _add_pioneer(kinds: argparse._SubParsersAction[Any]) -> None:
     p.add_argument("--start-open", action="store_true", help="start OPEN (a client died)")
     p.add_argument("--watchdog-s", type=float, help="override [pioneer.sim] watchdog_s")
     p.add_argument("--counter-modulus", type=int, choices=(4096, 32768), help="XPOS/YPOS wrap")
+    p.add_argument(
+        "--line-baud", type=int, metavar="N", help="drop bytes the client sends at another rate"
+    )
     p.set_defaults(handler=_pioneer)
 
 
@@ -141,6 +144,7 @@ def _pioneer(args: argparse.Namespace) -> int:
         tcp_port=args.tcp,
         faults=_faults(args),
         vanish=args.vanish,
+        line_baud=args.line_baud,
     )
     return asyncio.run(_serve(dev, args))
 

@@ -52,11 +52,12 @@ def simulated_pioneer(
     pioneer: PioneerConfig,
     *,
     now: Callable[[], float] | None = None,
+    line_baud: int | None = None,
 ) -> PioneerSim:
     """The simulated Pioneer of `robot` (which must be in `world`), configured by
     `[pioneer.sim]`; it reports `[pioneer] model` as its subclass and `robot` as its name."""
     identity = Identity(robot[:19], "Pioneer", pioneer.model)
-    settings = settings_from_config(pioneer.sim, identity)
+    settings = settings_from_config(pioneer.sim, identity, line_baud=line_baud)
     body = WorldBody(world, robot)
     if now is None:
         return PioneerSim(body, settings)
@@ -87,12 +88,13 @@ class SimulatedPioneerDevice:
         faults: Faults | None = None,
         vanish: tuple[float, float] | None = None,
         now: Callable[[], float] | None = None,
+        line_baud: int | None = None,
     ) -> None:
         # vanish = (every_s, for_s): the device disappears every `every_s` seconds of presence
         # for `for_s` seconds (the USB cable pulled and plugged back in).
         self.vanish = vanish
         self.vanished = 0
-        self.sim = simulated_pioneer(world, robot, pioneer, now=now)
+        self.sim = simulated_pioneer(world, robot, pioneer, now=now, line_baud=line_baud)
         self.faulty = FaultySim(self.sim, faults) if faults is not None else None
         device: DeviceSim = self.faulty if self.faulty is not None else self.sim
         self.host: PtyHost | TcpHost = (

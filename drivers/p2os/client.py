@@ -61,6 +61,9 @@ _LOGGER = logging.getLogger(__name__)
 SYNC_REPLY_TIMEOUT_S = 0.5
 # Whole SYNC0..SYNC2 attempts before the connect fails (ARIA gives up after 10 silent tries).
 SYNC_ATTEMPTS = 8
+# Line speeds a robot may have been left at by another client (HOSTBAUD, 2.7), in the order
+# Player probes them (7.1.4).
+PROBE_BAUDRATES = (9600, 38400, 19200, 115200, 57600)
 # After CLOSE to a robot left open: Player sleeps ~400 ms and flushes before SYNC0 again (2.6).
 CLOSE_SETTLE_S = 0.4
 # After OPEN the first SIP must arrive within a few cycles (100 ms each).
@@ -159,6 +162,7 @@ class PioneerClient:
         self._odometer = Odometer(self.params, method=config.counter_unwrap)
         self._pending: deque[bytes] = deque()
         self._stream: ByteStream | None = None
+        self._good_baud: int | None = None
         self._state = LinkState.DISCONNECTED
         self._connected = asyncio.Event()
         self._wake = asyncio.Event()
@@ -263,6 +267,7 @@ class PioneerClient:
         return {
             "state": self._state.value,
             "port": self.port,
+            "baudrate": None if self._stream is None else self._stream.baudrate,
             "model": self.config.model,
             "identity": None
             if self.identity is None
@@ -430,6 +435,13 @@ class PioneerClient:
             ident.robot_class,
             ident.subclass,
         )
+        if stream.baudrate != self.config.baudrate:
+            _LOGGER.warning(
+                "pioneer %s: the robot answers at %s baud, not the configured %d",
+                self.port,
+                stream.baudrate,
+                self.config.baudrate,
+            )
         if ident.subclass.lower() != self.config.model:
             _LOGGER.warning(
                 "pioneer %s: robot reports subclass %r, decoding with configured model %r",
@@ -475,8 +487,25 @@ class PioneerClient:
                     return
         _LOGGER.warning("pioneer %s: motors did not enable (motor switch off?)", self.port)
 
+    def _sync_rates(self, stream: ByteStream) -> list[int]:
+        """Line speeds to try, in order: the configured one (or the last that worked) twice,
+        then the others P2OS may have been left at (Player's order, 7.1.4)."""
+        own = self.config.baudrate
+        if not stream.is_serial:
+            return [own]
+        # After a reconnect, the rate that worked last time comes first.
+        first = self._good_baud if self._good_baud is not None else own
+        rest = (r for r in (own, *PROBE_BAUDRATES) if r != first)
+        return [first, first, *dict.fromkeys(rest)]
+
     async def _sync(self, stream: ByteStream) -> Identity:
+        rates = self._sync_rates(stream)
+        rate_index = 0
         for attempt in range(SYNC_ATTEMPTS):
+            rate = rates[rate_index % len(rates)]
+            if stream.baudrate != rate:
+                _LOGGER.info("pioneer %s: trying %d baud", self.port, rate)
+                stream.set_baudrate(rate)
             stream.discard_input()
             self._framer.reset()
             self._pending.clear()
@@ -496,9 +525,13 @@ class PioneerClient:
                         step += 1
                         await self._send(stream, step)
                     elif step == 2 and body[0] == codec.SYNC2_REPLY and len(body) > 1:
-                        return codec.decode_identity(body)
+                        identity = codec.decode_identity(body)
+                        self._good_baud = stream.baudrate
+                        return identity
                     # anything else (a stale echo, a CONFIGpac): keep waiting
             except (DeviceTimeout, FrameError) as e:
+                # Nothing sensible at this rate: the next attempt tries the next one.
+                rate_index += 1
                 self.counters["sync_retries"] += 1
                 _LOGGER.debug("pioneer %s: sync attempt %d: %s", self.port, attempt + 1, e)
         raise DeviceTimeout(f"{self.port}: no P2OS sync after {SYNC_ATTEMPTS} attempts")

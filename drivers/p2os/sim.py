@@ -197,7 +197,6 @@ class PioneerSim:
         self._link: SimLink | None = None
         self._framer = Framer()
         self.counters = SimCounters()
-        self._baud_ok = True
         self.state = SimState.WAIT
         self.motors_enabled = False
         self.watchdog_tripped = False
@@ -231,12 +230,17 @@ class PioneerSim:
         self._link = link
 
     def line_settings_changed(self, baud: int | None) -> None:
+        _LOGGER.debug("sim pioneer: client line speed now %s baud", baud)
+
+    def _line_ok(self) -> bool:
         want = self.settings.line_baud
-        self._baud_ok = want is None or baud is None or baud == want
-        _LOGGER.debug("sim pioneer: client line speed %s baud (ok: %s)", baud, self._baud_ok)
+        if want is None or self._link is None:
+            return True
+        baud = self._link.line_baud()  # the rate of the chunk being fed
+        return baud is None or baud == want
 
     def feed(self, data: bytes) -> None:
-        if not self._baud_ok:
+        if not self._line_ok():
             self.counters.bytes_dropped_wrong_baud += len(data)
             return
         for body in self._framer.feed(data):

@@ -102,5 +102,8 @@ async def test_client_over_a_pty_sees_the_world_stall() -> None:
         run_task.cancel()
         async with asyncio.timeout(STEP_S):
             await asyncio.wait([run_task])
+            # The CLOSE is on its way through the pty: let the simulator read it.
+            while sim.state is not SimState.WAIT:  # noqa: ASYNC110 - no event to wait on
+                await asyncio.sleep(0.01)
         sim_task.cancel()
-    assert sim.state is SimState.WAIT
+    assert not sim.motors_enabled

@@ -350,3 +350,13 @@ async def test_conversion_factors_end_to_end(model: str) -> None:
         assert odo.theta_rad == pytest.approx(r.sim.odo.theta_rad, abs=p.angle_conv_rad)
         assert odo.x_m > 0.1
         assert r.client.identity == Identity("m", "Pioneer", model)
+
+
+async def test_baud_mismatch_is_found_by_probing() -> None:
+    # The robot was left at 9600 baud; we are configured for 38400 (protocols.md 7.1.4).
+    async with rig(PioneerSimSettings(line_baud=9600), baudrate=38400) as r:
+        await r.client.wait_connected(CONNECT_S)
+        st = r.client.status()
+        assert st["baudrate"] == 9600
+        assert st["sync_retries"] == 2  # 38400 twice, then 9600
+        assert r.sim.counters.bytes_dropped_wrong_baud > 0

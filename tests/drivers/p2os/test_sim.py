@@ -20,13 +20,14 @@ class Wire:
         self.raw = bytearray()
         self._framer = Framer()
         self.bodies: list[bytes] = []
+        self.baud: int | None = None
 
     def write(self, data: bytes) -> None:
         self.raw += data
         self.bodies += self._framer.feed(data)
 
     def line_baud(self) -> int | None:
-        return None
+        return self.baud
 
     @property
     def connected(self) -> bool:
@@ -291,10 +292,10 @@ def test_config_encoder_sonar_packets() -> None:
 
 def test_wrong_line_speed_drops_every_byte() -> None:
     sim, wire, _ = make(PioneerSimSettings(line_baud=9600))
-    sim.line_settings_changed(38400)
+    wire.baud = 38400
     sim.feed(encode_command(Command.SYNC0))
     assert wire.take() == []
     assert sim.counters.bytes_dropped_wrong_baud == 6
-    sim.line_settings_changed(9600)
+    wire.baud = 9600
     sim.feed(encode_command(Command.SYNC0))
     assert wire.take() == [b"\x00"]
