@@ -146,14 +146,14 @@ class Lms200Client:
         self._stream: ByteStream | None = None
         self._framer = Framer(from_device=True, address=config.address)
         self._events: collections.deque[Event] = collections.deque()
-        self._subscribers: set[asyncio.Queue[Scan]] = set()
+        self._subscribers: set[asyncio.Queue[Scan | None]] = set()
         self._arrivals: collections.deque[float] = collections.deque(maxlen=RATE_WINDOW_SCANS)
         self._streaming = asyncio.Event()
         self._streaming_baud: int | None = None
         self._found_baud: int | None = None  # the laser answered on this open port
         self._mode = MeasuringMode.MM8_FIELDS_DAZZLE
         self._initialised_since_backoff = False
-        self.state = LinkState.CONNECTING
+        self.state = LinkState.CONNECTING  # until run() has ended: STOPPED
         self.latest: Scan | None = None
         self.info: DeviceInfo | None = None
         self.last_error = ""
@@ -184,12 +184,15 @@ class Lms200Client:
     # -- what the daemon uses ------------------------------------------------------------------
 
     async def scans(self) -> AsyncIterator[Scan]:
-        """Every scan from now on (a slow consumer loses the oldest, counted)."""
-        q: asyncio.Queue[Scan] = asyncio.Queue(maxsize=SCAN_QUEUE_SIZE)
+        """Every scan from now on (a slow consumer loses the oldest, counted); the iteration
+        ends when run() has ended."""
+        if self.state == LinkState.STOPPED:
+            return
+        q: asyncio.Queue[Scan | None] = asyncio.Queue(maxsize=SCAN_QUEUE_SIZE)
         self._subscribers.add(q)
         try:
-            while True:
-                yield await q.get()
+            while (scan := await q.get()) is not None:
+                yield scan
         finally:
             self._subscribers.discard(q)
 
@@ -243,8 +246,6 @@ class Lms200Client:
                         self.counters["init_failures"] += 1
                         self.last_error = str(e)
                         _LOGGER.warning("lms200 at %s: initialisation failed: %s", self.url, e)
-                    else:  # pragma: no cover - _serve only leaves by an exception
-                        pass
                     finally:
                         self._streaming.clear()
                     if self._initialised_since_backoff:
@@ -259,6 +260,10 @@ class Lms200Client:
         finally:
             self._streaming.clear()
             self.state = LinkState.STOPPED
+            for q in self._subscribers:  # end every scans() iteration
+                if q.full():
+                    q.get_nowait()
+                q.put_nowait(None)
 
     # -- one open port -------------------------------------------------------------------------
 

@@ -377,3 +377,25 @@ def test_a_bad_port_url_is_refused_at_construction(config: LaserConfig) -> None:
         Lms200Client(config)  # the shipped default port is empty: set per robot
     with pytest.raises(PortUrlError):
         Lms200Client(config, url="tcp:nowhere")
+
+
+async def test_scans_iteration_ends_when_the_client_stops(config: LaserConfig) -> None:
+    sim = make_sim()
+    async with on_pty(sim) as (host, _):
+        client = Lms200Client(config, url=host.port_url)
+        task = asyncio.create_task(client.run(), name="lms200")
+        seen: list[Scan] = []
+
+        async def consume() -> None:
+            async for scan in client.scans():
+                seen.append(scan)
+
+        consumer = asyncio.create_task(consume(), name="consumer")
+        await until(lambda: len(seen) >= 2, "two scans")
+        task.cancel()
+        with contextlib.suppress(asyncio.CancelledError):
+            async with asyncio.timeout(WAIT_S):
+                await task
+        async with asyncio.timeout(WAIT_S):
+            await consumer  # ended by itself
+        assert [s async for s in client.scans()] == []
