@@ -7,6 +7,8 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from drivers.lms200 import codec
 from drivers.lms200.codec import (
@@ -416,3 +418,59 @@ def test_a_request_cuts_short_the_scan_on_the_line(rig: Rig) -> None:
     assert rig.framer.abandon_partial() == [Signal.ACK, codec.reply(Response.MODE, b"\x00")]
     assert rig.sim.counters.scans_truncated == 1
     assert rig.sim.counters.scans_sent == 0
+
+
+REQUESTS = (
+    [t for t, _ in INPUTS.values()]
+    + [codec.set_baud(b) for b in (9600, 19200, 38400, 500000)]
+    + [codec.set_variant(Variant(100, 25)), codec.select_mode(Mode.INSTALLATION, b"WRONG_PW")]
+)
+
+
+@given(
+    st.lists(
+        st.one_of(
+            st.sampled_from(REQUESTS).map(lambda t: ("request", t)),
+            st.binary(min_size=1, max_size=20).map(lambda b: ("garbage", b)),
+            st.floats(0.0, 0.2).map(lambda dt: ("wait", dt)),
+        ),
+        max_size=40,
+    )
+)
+@settings(max_examples=60, deadline=None)
+def test_any_sequence_of_requests_garbage_and_time(steps: list[tuple[str, object]]) -> None:
+    clock = Clock()
+    link = Link(baud=None)  # no line speed: every request is heard
+    sim = SimulatedLms200(FixedRanges(1.0), now_s=clock, range_noise_m=0.0)
+    sim.attach(link)
+    sim.tick(0.0)
+    host = Framer(from_device=True)
+    acks = requests = 0
+    for kind, value in steps:
+        if kind == "wait":
+            assert isinstance(value, float)
+            clock.t += value
+            sim.tick(clock.t)
+        elif kind == "request":
+            assert isinstance(value, Telegram)
+            # Host discipline: whole telegrams, after the previous answer has left.
+            clock.t = max(clock.t, sim.line_free_at_s)
+            sim.tick(clock.t)
+            listening = sim.ready  # after a reset it reboots and hears nothing for a while
+            sim.feed(value.to_bytes())
+            requests += listening
+        else:
+            assert isinstance(value, bytes)
+            sim.feed(value.replace(b"\x02", b"\x03"))  # garbage without a start byte
+        events = host.feed(link.take())
+        acks += sum(1 for e in events if e is Signal.ACK)
+        for e in events:
+            if isinstance(e, Telegram):
+                assert e.status == codec.HEALTHY_STATUS
+    # Let everything pending leave, then give up partials cut short by later requests.
+    clock.t += 2.0
+    sim.tick(clock.t)
+    events = host.feed(link.take()) + host.abandon_partial()
+    acks += sum(1 for e in events if e is Signal.ACK)
+    assert acks == requests == sim.counters.acks
+    assert host.counters.crc_errors == 0 or sim.counters.scans_truncated > 0
