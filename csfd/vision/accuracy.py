@@ -3,9 +3,11 @@
 Set-up, like the paper's (section 3.3):
 
 * The true camera has a second radial distortion term (kappa2) that Tsai's model lacks.
-* Tsai: intrinsics from a small dot matrix at three heights near the robot (non-coplanar,
-  full optimization), extrinsics from a large dot matrix on the field in front of the robot
-  covering only the near field (0.6 to 1.6 m); dot centres measured with 0.3 px noise.
+* Tsai: intrinsics from rendered images of a small dot matrix at three heights near the
+  robot (non-coplanar, full optimization), extrinsics from a rendered image of a large dot
+  matrix on the field in front of the robot covering only the near field (0.6 to 1.6 m);
+  dot centres are blob centroids (biased a little: a disc's image is not centred on the
+  image of its centre).
 * Interpolation: snapshots of the ball at sample positions, denser near the robot, segmented
   from rendered noisy images; their centroids are the Delaunay samples.
 * Evaluation: the ball at distances 0.5 to 5 m and several bearings (between the sample
@@ -29,12 +31,18 @@ from csfd.vision.calibration import DelaunayMapper, TsaiMapper
 from csfd.vision.config import CameraMount, ColourClass
 from csfd.vision.delaunay import DelaunayMap
 from csfd.vision.segmentation import ColourTable
-from csfd.vision.synthetic import Renderer, mount_camera
+from csfd.vision.synthetic import (
+    Renderer,
+    calibrate_from_target_image,
+    find_dots,
+    mount_camera,
+    render_dot_target,
+)
 
 FloatArray = npt.NDArray[np.float64]
 
 ROBOT_POSE = Pose2D(-3.5, 0.0, 0.0)  # near our goal, looking down the field
-DOT_NOISE_PX = 0.3
+DOT_RADIUS_M = 0.015
 CENTROID_NOISE_PX = 1.0
 KAPPA2_PER_MM4 = 2.0e-4  # the truth's extra distortion (a few px at the corners)
 
@@ -50,46 +58,45 @@ class AccuracyRow:
     delaunay_outside: int  # evaluation balls outside the samples' hull (no answer)
 
 
-def _project_truth(cam: tsai.TsaiCamera, kappa2: float, world: FloatArray) -> FloatArray:
-    """Forward projection with kappa1 and kappa2 (Newton on Ru = Rd (1 + k1 Rd^2 + k2 Rd^4))."""
-    c = cam.world_to_camera(world)
-    xu, yu = cam.f_mm * c[:, 0] / c[:, 2], cam.f_mm * c[:, 1] / c[:, 2]
-    ru = np.hypot(xu, yu)
-    rd = ru.copy()
-    k1 = cam.kappa1_per_mm2
-    for _ in range(50):
-        g = rd * (1 + k1 * rd**2 + kappa2 * rd**4) - ru
-        rd = rd - g / (1 + 3 * k1 * rd**2 + 5 * kappa2 * rd**4)
-    s = np.where(ru > 0, rd / np.where(ru > 0, ru, 1.0), 1.0)
-    xf = cam.sx * xu * s / cam.constants.dpx_mm + cam.cx_px
-    yf = yu * s / cam.constants.dpy_mm + cam.cy_px
-    return np.stack([xf, yf], axis=1)
-
-
 def calibrate_tsai(
     mount: CameraMount, rng: np.random.Generator, kappa2: float = KAPPA2_PER_MM4
-) -> tsai.TsaiCamera:
-    truth = mount_camera(mount)
+) -> tuple[tsai.TsaiCamera, int, int]:
+    """Tsai from rendered images of dot targets, as the paper did it: intrinsics from a small
+    board at three heights near the robot, extrinsics from a large board on the field in
+    front of the robot (the near field only). Returns the camera and the dot counts used."""
+    truth = mount_camera(mount)  # the renderer adds kappa2, which no Tsai model has
+    nominal = truth
     w, h = mount.width_px, mount.height_px
 
-    def visible(world: FloatArray) -> tsai.CalibrationData:
-        img = _project_truth(truth, kappa2, world)
-        ok = (img[:, 0] >= 0) & (img[:, 0] < w) & (img[:, 1] >= 0) & (img[:, 1] < h)
-        noisy = img[ok] + rng.normal(scale=DOT_NOISE_PX, size=img[ok].shape)
-        return tsai.CalibrationData(world[ok], noisy)
+    def board(xs: FloatArray, ys: FloatArray, z: float) -> FloatArray:
+        gx, gy = np.meshgrid(xs, ys)
+        return np.stack([gx.ravel(), gy.ravel(), np.full(gx.size, z)], axis=1)
 
-    # small dot matrix (0.6 x 0.6 m, 7 x 7 dots) at three heights, close to the robot
-    xs, ys = np.meshgrid(np.linspace(0.7, 1.3, 7), np.linspace(-0.3, 0.3, 7))
-    small = np.concatenate(
-        [np.stack([xs.ravel(), ys.ravel(), np.full(xs.size, z)], axis=1) for z in (0.0, 0.1, 0.2)]
-    )
+    def shoot(dots: FloatArray) -> npt.NDArray[np.uint8]:
+        return render_dot_target(
+            truth,
+            w,
+            h,
+            dots,
+            dot_radius=DOT_RADIUS_M,
+            kappa2_per_mm4=kappa2,
+            rng=rng,
+            noise_y=2.0,
+        )
+
+    worlds, pixels = [], []
+    for z in (0.0, 0.1, 0.2):  # the small board on stands of three heights
+        dots = board(np.linspace(0.7, 1.3, 7), np.linspace(-0.3, 0.3, 7), z)
+        wd, px = find_dots(shoot(dots), dots, nominal, max_offset_px=4.0)
+        worlds.append(wd)
+        pixels.append(px)
+    small = tsai.CalibrationData(np.concatenate(worlds), np.concatenate(pixels))
     intrinsic = tsai.calibrate_noncoplanar(
-        visible(small), truth.constants, cx_px=(w - 1) / 2, cy_px=(h - 1) / 2, full=True
+        small, truth.constants, cx_px=(w - 1) / 2, cy_px=(h - 1) / 2, full=True
     )
-    # large dot matrix on the field in front of the robot: the near field only
-    xs, ys = np.meshgrid(np.linspace(0.6, 1.6, 11), np.linspace(-0.5, 0.5, 11))
-    large = np.stack([xs.ravel(), ys.ravel(), np.zeros(xs.size)], axis=1)
-    return tsai.calibrate_extrinsic(visible(large), intrinsic)
+    large = board(np.linspace(0.6, 1.6, 11), np.linspace(-0.5, 0.5, 11), 0.0)
+    cam, used = calibrate_from_target_image(shoot(large), large, intrinsic)
+    return cam, small.n, used
 
 
 def _ball_centroid(
@@ -128,6 +135,34 @@ def evaluate(
     seed: int = 7,
     centroid_noise_px: float = CENTROID_NOISE_PX,
 ) -> tuple[list[AccuracyRow], dict[str, object]]:
+    """The study for one centroid-noise level."""
+    by_noise, info = evaluate_noise_levels(
+        geometry,
+        mount,
+        colours,
+        (centroid_noise_px,),
+        distances_m=distances_m,
+        bearings_deg=bearings_deg,
+        supersample=supersample,
+        seed=seed,
+    )
+    info["centroid_noise_px"] = centroid_noise_px
+    return by_noise[centroid_noise_px], info
+
+
+def evaluate_noise_levels(
+    geometry: FieldGeometry,
+    mount: CameraMount,
+    colours: dict[str, ColourClass],
+    noise_levels_px: tuple[float, ...],
+    *,
+    distances_m: tuple[float, ...],
+    bearings_deg: tuple[float, ...],
+    supersample: int,
+    seed: int,
+) -> tuple[dict[float, list[AccuracyRow]], dict[str, object]]:
+    """One calibration, one set of samples and one set of rendered balls; the measured
+    centroids then get each level of extra Gaussian noise."""
     rng = np.random.default_rng(seed)
     truth = mount_camera(mount)
     renderer = Renderer(
@@ -143,7 +178,7 @@ def evaluate(
     table = ColourTable(colours)
     r_ball = geometry.ball_radius_m
 
-    cam = calibrate_tsai(mount, rng)
+    cam, n_small, n_large = calibrate_tsai(mount, rng)
     tsai_map = TsaiMapper(cam)
     img, fld = [], []
     for p in sample_positions():
@@ -153,51 +188,54 @@ def evaluate(
             fld.append((p.x_m, p.y_m))
     dmap = DelaunayMapper(DelaunayMap(np.array(img), np.array(fld)))
 
-    rows = []
+    seen: dict[float, list[tuple[float, tuple[float, float]]]] = {}
     for d in distances_m:
-        errs: dict[str, list[float]] = {"tb": [], "td": [], "db": [], "dd": []}
-        outside = 0
-        n = 0
+        seen[d] = []
         for b_deg in bearings_deg:
             b = math.radians(b_deg)
-            truth_p = Point(d * math.cos(b), d * math.sin(b))
-            c = _ball_centroid(renderer, world, table, truth_p, rng)
-            if c is None:
-                continue
-            n += 1
-            px = np.array([c]) + rng.normal(scale=centroid_noise_px, size=(1, 2))
-            for key, mapper in (("t", tsai_map), ("d", dmap)):
-                xy = mapper.ball(px, r_ball)[0]
-                if not np.all(np.isfinite(xy)):
-                    outside += key == "d"
-                    continue
-                dist = math.hypot(xy[0], xy[1])
-                bearing = math.atan2(xy[1], xy[0])
-                errs[key + "b"].append(abs(math.degrees(bearing - b)))
-                errs[key + "d"].append(abs(dist - d) / d * 100.0)
-        rows.append(
-            AccuracyRow(
-                float(d),
-                n,
-                _mean(errs["tb"]),
-                _mean(errs["td"]),
-                _mean(errs["db"]),
-                _mean(errs["dd"]),
-                outside,
+            c = _ball_centroid(renderer, world, table, Point(d * math.cos(b), d * math.sin(b)), rng)
+            if c is not None:
+                seen[d].append((b, c))
+
+    out: dict[float, list[AccuracyRow]] = {}
+    for noise in noise_levels_px:
+        rows = []
+        for d, balls in seen.items():
+            errs: dict[str, list[float]] = {"tb": [], "td": [], "db": [], "dd": []}
+            outside = 0
+            for b, c in balls:
+                px = np.array([c]) + rng.normal(scale=noise, size=(1, 2))
+                for key, mapper in (("t", tsai_map), ("d", dmap)):
+                    xy = mapper.ball(px, r_ball)[0]
+                    if not np.all(np.isfinite(xy)):
+                        outside += key == "d"
+                        continue
+                    errs[key + "b"].append(abs(math.degrees(math.atan2(xy[1], xy[0]) - b)))
+                    errs[key + "d"].append(abs(math.hypot(xy[0], xy[1]) - d) / d * 100.0)
+            rows.append(
+                AccuracyRow(
+                    float(d),
+                    len(balls),
+                    _mean(errs["tb"]),
+                    _mean(errs["td"]),
+                    _mean(errs["db"]),
+                    _mean(errs["dd"]),
+                    outside,
+                )
             )
-        )
+        out[noise] = rows
     info: dict[str, object] = {
         "samples": len(img),
         "tsai_f_mm": cam.f_mm,
         "true_f_mm": truth.f_mm,
-        "tsai_pitch_error_deg": math.degrees(
+        "tsai_optical_axis_error_deg": math.degrees(
             math.acos(float(np.clip(cam.rotation[2] @ truth.rotation[2], -1.0, 1.0)))
         ),
         "kappa2_per_mm4": KAPPA2_PER_MM4,
-        "centroid_noise_px": centroid_noise_px,
-        "dot_noise_px": DOT_NOISE_PX,
+        "intrinsic_dots": n_small,
+        "extrinsic_dots": n_large,
     }
-    return rows, info
+    return out, info
 
 
 def _mean(v: list[float]) -> float:

@@ -29,6 +29,10 @@ from csfd.vision.segmentation import ColourTable, baseline_segment
 from csfd.vision.synthetic import Renderer, mount_camera
 
 
+# The accuracy study's extra centroid noise: the issue's 1 px, and none (the method's own error).
+NOISE_LEVELS_PX = (1.0, 0.0)
+
+
 def _emit(line: str) -> None:
     """Command output (this module is the `csfd bench vision` command)."""
     sys.stdout.write(line + "\n")
@@ -55,22 +59,41 @@ def run(args: argparse.Namespace) -> int:
     cfg = load_config(args.config_dir, "alpha")  # any robot: only shared sections are used
     colours = dict(cfg.vision.colours)
     if args.accuracy:
-        rows, info = accuracy.evaluate(
-            cfg.field, next(iter(cfg.vision.cameras.values())).mount, colours
+        mount = next(iter(cfg.vision.cameras.values())).mount
+        by_noise, info = accuracy.evaluate_noise_levels(
+            cfg.field,
+            mount,
+            colours,
+            NOISE_LEVELS_PX,
+            distances_m=tuple(float(d) for d in np.arange(0.5, 5.01, 0.25)),
+            bearings_deg=(-25.0, -15.0, -5.0, 5.0, 15.0, 25.0),
+            supersample=2,
+            seed=7,
         )
         if args.plot:
-            accuracy.plot(rows, str(args.plot))
+            accuracy.plot(by_noise[NOISE_LEVELS_PX[0]], str(args.plot))
         if args.json:
-            _emit(json.dumps({"rows": [dataclasses.asdict(r) for r in rows], "setup": info}))
-        else:
-            _emit(f"set-up: {json.dumps(info)}")
+            _emit(
+                json.dumps(
+                    {
+                        "setup": info,
+                        "by_centroid_noise_px": {
+                            str(k): [dataclasses.asdict(r) for r in v] for k, v in by_noise.items()
+                        },
+                    }
+                )
+            )
+            return 0
+        _emit(f"set-up: {json.dumps(info)}")
+        for noise, rows in by_noise.items():
+            _emit(f"\nball centroid with {noise:g} px Gaussian noise (mean absolute errors):")
             _emit(
                 "distance_m  n  tsai_bearing_deg tsai_distance_%"
                 "  interp_bearing_deg interp_distance_%  interp_outside"
             )
             for r in rows:
                 _emit(
-                    f"{r.distance_m:9.2f} {r.n:2d} {r.tsai_bearing_deg:16.3f}"
+                    f"{r.distance_m:10.2f} {r.n:2d} {r.tsai_bearing_deg:16.3f}"
                     f" {r.tsai_distance_pct:15.2f} {r.delaunay_bearing_deg:19.3f}"
                     f" {r.delaunay_distance_pct:17.2f} {r.delaunay_outside:15d}"
                 )

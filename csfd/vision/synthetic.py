@@ -329,3 +329,118 @@ class SyntheticCamera:
 
     def close(self) -> None:
         pass
+
+
+# ---------------------------------------------------------------------------------------------
+# Dot-matrix calibration targets (shared/reference/vision.md 6.3)
+
+TARGET_WHITE_RGB = (0.9, 0.9, 0.9)
+TARGET_DOT_RGB = (0.05, 0.05, 0.05)
+DOT_Y_THRESHOLD = 100  # darker than this (of ~16 black, ~215 white) is a dot pixel
+
+
+def render_dot_target(
+    camera: TsaiCamera,
+    width_px: int,
+    height_px: int,
+    dots: FloatArray,
+    *,
+    dot_radius: float,
+    supersample: int = 4,
+    kappa2_per_mm4: float = 0.0,
+    rng: np.random.Generator | None = None,
+    noise_y: float = 0.0,
+) -> npt.NDArray[np.uint8]:
+    """A horizontal board at height dots[:, 2] (all equal): black discs on white, filling the
+    whole view. World coordinates are the camera model's (the robot frame)."""
+    from scipy.spatial import cKDTree
+
+    z0 = float(dots[0, 2])
+    if not np.all(dots[:, 2] == z0):
+        raise ValueError("a board's dots lie in one horizontal plane")
+    r = Renderer(
+        camera,
+        width_px,
+        height_px,
+        robot_height_m=0.1,
+        supersample=supersample,
+        kappa2_per_mm4=kappa2_per_mm4,
+    )
+    d, o = r._dirs, r._origin
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = (z0 - o[2]) / d[:, 2]
+    hit = t > 0
+    p = o[None, 0:2] + t[hit, None] * d[hit, 0:2]
+    dist, _ = cKDTree(dots[:, 0:2]).query(p)
+    rgb = np.empty((len(d), 3))
+    rgb[:] = BACKGROUND_RGB
+    rgb[hit] = np.where((dist <= dot_radius)[:, None], TARGET_DOT_RGB, TARGET_WHITE_RGB)
+    k = supersample
+    img = rgb.reshape(height_px, k, width_px, k, 3).mean(axis=(1, 3))
+    yuv = rgb_float_to_yuv(img)
+    if rng is not None and noise_y > 0.0:
+        yuv[..., 0] += rng.normal(scale=noise_y, size=yuv.shape[:2])
+    return quantize(yuv)
+
+
+def find_dots(
+    yuv: npt.NDArray[np.uint8],
+    dots: FloatArray,
+    guess: TsaiCamera,
+    *,
+    max_offset_px: float = 8.0,
+    min_area_px: int = 4,
+) -> tuple[FloatArray, FloatArray]:
+    """Dot centres in an image of a target: dark blobs' centroids, each matched to the dot
+    whose projection through `guess` (e.g. the nominal mount) is nearest. Returns the matched
+    world points (N, 3) and their measured pixels (N, 2); blobs touching the border are left
+    out (their centroid is cut)."""
+    import cv2
+    from scipy.spatial import cKDTree
+
+    dark = (yuv[..., 0] < DOT_Y_THRESHOLD).astype(np.uint8)
+    n, _, stats, cents = cv2.connectedComponentsWithStats(dark, connectivity=8)
+    h, w = dark.shape
+    keep = [
+        i
+        for i in range(1, n)
+        if stats[i, cv2.CC_STAT_AREA] >= min_area_px
+        and stats[i, 0] > 0
+        and stats[i, 1] > 0
+        and stats[i, 0] + stats[i, 2] < w
+        and stats[i, 1] + stats[i, 3] < h
+    ]
+    found = cents[keep]
+    expected = guess.world_to_image(dots)
+    ok = np.all(np.isfinite(expected), axis=1)
+    if len(found) == 0 or not np.any(ok):
+        return np.empty((0, 3)), np.empty((0, 2))
+    exp = expected[ok]
+    dist, j = cKDTree(found).query(exp)
+    _, back = cKDTree(exp).query(found)
+    # mutual nearest neighbours only: the blob nearest to a dot's projection must have that
+    # dot's projection as its own nearest
+    sel = (dist <= max_offset_px) & (back[j] == np.arange(len(exp)))
+    return dots[ok][sel], np.asarray(found[j[sel]], dtype=np.float64)
+
+
+def calibrate_from_target_image(
+    yuv: npt.NDArray[np.uint8], dots: FloatArray, guess: TsaiCamera, *, rounds: int = 3
+) -> tuple[TsaiCamera, int]:
+    """Extrinsic recalibration from one image of a dot target on the field (the paper's large
+    dot matrix): match dots through the current estimate, recalibrate, and repeat with a
+    tighter match. Returns the camera and the number of dots used."""
+    from csfd.vision import tsai
+
+    cam = guess
+    used = 0
+    h = yuv.shape[0]
+    for k in range(rounds):
+        subset = dots
+        if k == 0:  # first the near rows, where dots are far apart in the image
+            v = guess.world_to_image(dots)[:, 1]
+            subset = dots[np.nan_to_num(v, nan=-1.0) > 0.6 * h]
+        world, px = find_dots(yuv, subset, cam, max_offset_px=8.0 if k == 0 else 2.0)
+        used = len(world)
+        cam = tsai.calibrate_extrinsic(tsai.CalibrationData(world, px), guess)
+    return cam, used

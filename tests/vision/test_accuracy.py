@@ -14,28 +14,30 @@ BEARINGS_DEG = (-25.0, 5.0, 15.0)
 Rows = list[accuracy.AccuracyRow]
 
 
-def _evaluate(config: Config, centroid_noise_px: float) -> Rows:
-    result, info = accuracy.evaluate(
+@pytest.fixture(scope="module")
+def study(config: Config) -> dict[float, Rows]:
+    result, info = accuracy.evaluate_noise_levels(
         config.field,
         config.vision.cameras["front"].mount,
         dict(config.vision.colours),
+        (0.0, 1.0),
         distances_m=DISTANCES_M,
         bearings_deg=BEARINGS_DEG,
         supersample=1,
-        centroid_noise_px=centroid_noise_px,
+        seed=7,
     )
-    assert info["centroid_noise_px"] == centroid_noise_px
+    assert int(str(info["extrinsic_dots"])) >= 90  # the field target was found
     return result
 
 
 @pytest.fixture(scope="module")
-def exact(config: Config) -> Rows:
-    return _evaluate(config, 0.0)
+def exact(study: dict[float, Rows]) -> Rows:
+    return study[0.0]
 
 
 @pytest.fixture(scope="module")
-def noisy(config: Config) -> Rows:
-    return _evaluate(config, 1.0)
+def noisy(study: dict[float, Rows]) -> Rows:
+    return study[1.0]
 
 
 @pytest.fixture(params=["exact", "noisy"])

@@ -166,3 +166,27 @@ def test_sample_files_round_trip(tmp_path: Path) -> None:
     assert isinstance(back, DelaunayMapper)
     np.testing.assert_allclose(back.ball(img, 0.11), m.map(img).xy, atol=1e-12)
     assert math.isnan(back.floor(np.array([[-10.0, 0.0]]))[0, 0])
+
+
+def test_extrinsics_from_a_rendered_dot_matrix_on_the_field(mount: CameraMount) -> None:
+    """The paper's large dot matrix in front of the robot: rendered, dots found, matched
+    through the nominal mount and recalibrated; the camera was bumped 1.1 degrees down."""
+    from csfd.vision.synthetic import calibrate_from_target_image, render_dot_target
+
+    nominal = mount_camera(mount)
+    truth = mount_camera(dataclasses.replace(mount, tilt_rad=mount.tilt_rad + 0.02))
+    xs, ys = np.meshgrid(np.arange(0.6, 1.61, 0.1), np.arange(-0.5, 0.51, 0.1))
+    dots = np.stack([xs.ravel(), ys.ravel(), np.zeros(xs.size)], axis=1)
+    img = render_dot_target(
+        truth,
+        mount.width_px,
+        mount.height_px,
+        dots,
+        dot_radius=0.015,
+        rng=np.random.default_rng(0),
+        noise_y=2.0,
+    )
+    cam, used = calibrate_from_target_image(img, dots, nominal)
+    assert used >= 90
+    np.testing.assert_allclose(cam.centre, truth.centre, atol=0.003)
+    np.testing.assert_allclose(cam.rotation, truth.rotation, atol=5e-4)
