@@ -50,7 +50,8 @@ class UtilityReport:
 
     `utilities` maps each field role name to its utility (negated seconds, raw: without
     hysteresis); `role_held` is the role the robot pursues, `role_wanted` the role the
-    optimal assignment gives it (equal to role_held unless it wants to change); `stamp_s` is
+    optimal assignment gives it (equal to role_held unless it wants to change; None is read
+    as "keep role_held", teamnet's nil); `stamp_s` is
     when it was computed. The goalkeeper publishes empty utilities and role "goalkeeper".
     """
 
@@ -152,6 +153,12 @@ def optimal_assignment(
     return dict(zip(best, roles, strict=True))
 
 
+def wanted_role(report: UtilityReport) -> Role | None:
+    """The role a report wants; no (or no valid) wanted role means: keep the one held (so
+    teamnet may send nil when nothing changes)."""
+    return parse_role(report.role_wanted) or parse_role(report.role_held)
+
+
 def _holders(fresh: Mapping[str, UtilityReport], role: Role) -> list[UtilityReport]:
     return [r for r in fresh.values() if parse_role(r.role_held) is role]
 
@@ -165,21 +172,27 @@ def may_take(role: Role, held: Role | None, fresh: Mapping[str, UtilityReport]) 
     (a rotation of three). `held` is the role we pursue now.
     """
     for r in _holders(fresh, role):
-        target = parse_role(r.role_wanted)
+        target = wanted_role(r)
         if target is role or target is None:
             return False
         if target is held:
             continue
         others = [o for o in _holders(fresh, target) if o.robot != r.robot]
-        if any(parse_role(o.role_wanted) is target for o in others):
+        if any(wanted_role(o) is target for o in others):
             return False
     return True
 
 
 def _situation(
-    world: WorldModel, fresh: Mapping[str, UtilityReport], state: CoordinationState, ball: Point
+    world: WorldModel,
+    reports: Mapping[str, UtilityReport],
+    fresh: Mapping[str, UtilityReport],
+    state: CoordinationState,
+    ball: Point,
 ) -> Situation:
+    # The goalkeeper, known from the world model or from any report it sent.
     keepers = {t.name for t in world.teammates if t.role == Role.GOALKEEPER.value}
+    keepers |= {n for n, r in reports.items() if parse_role(r.role_held) is Role.GOALKEEPER}
     teammates = tuple(t.pose.pose.point for t in world.teammates)
     field_mates = tuple(t.pose.pose.point for t in world.teammates if t.name not in keepers)
     where = {t.name: t.pose.pose.point for t in world.teammates}
@@ -209,7 +222,8 @@ def situation(
 ) -> Situation:
     """The potential fields' input as `decide` builds it (for drawing the fields)."""
     ball = world.ball.position if world.ball is not None else state.last_ball or _KICKOFF_SPOT
-    return _situation(world, fresh_reports(reports, world.me, config, now_s), state, ball)
+    fresh = fresh_reports(reports, world.me, config, now_s)
+    return _situation(world, reports, fresh, state, ball)
 
 
 def _best_free(
@@ -251,7 +265,7 @@ def claim(
         # Nothing held yet and the wanted role is taken: the best free role, else wait on
         # the wanted one (its holder will be asked to change by its own assignment).
         return _best_free(mine, fresh, roles, config) or wanted or roles[0]
-    keepers = [r for r in _holders(fresh, held) if parse_role(r.role_wanted) is held]
+    keepers = [r for r in _holders(fresh, held) if wanted_role(r) is held]
     if keepers and last_report is not None and report_is_valid(last_report):
         ours = with_hysteresis(last_report.utilities[held.value], config)
         for r in keepers:
@@ -295,7 +309,7 @@ def decide(
         return decision, replace(state, role=Role.GOALKEEPER, last_ball=ball, last_report=report)
 
     fresh = fresh_reports(reports, world.me, config, now_s)
-    sit = _situation(world, fresh, state, ball)
+    sit = _situation(world, reports, fresh, state, ball)
     fields = role_fields(sit, config, field)
     positions = {role: f.target for role, f in fields.items()}
     objects = sit.teammates + sit.opponents

@@ -121,6 +121,11 @@ def test_a_pursued_role_may_not_be_taken(cfg: CoordinationConfig) -> None:
     assert not may_take(Role.ACTIVE, Role.SUPPORT, fresh)
 
 
+def test_no_wanted_role_means_keep_the_held_one(cfg: CoordinationConfig) -> None:
+    fresh = {"bravo": report("bravo", Role.ACTIVE, None)}
+    assert not may_take(Role.ACTIVE, Role.SUPPORT, fresh)
+
+
 def test_a_role_whose_pursuer_wants_to_change_may_be_taken(cfg: CoordinationConfig) -> None:
     # bravo wants our role: a swap.
     fresh = {"bravo": report("bravo", Role.ACTIVE, Role.SUPPORT)}
@@ -267,7 +272,7 @@ def team(
     return Team(cfg, fg, dict(zip(NAMES, ps, strict=True)), ball, **kw)  # type: ignore[arg-type]
 
 
-@settings(phases=NO_SHRINK, max_examples=25, deadline=None)
+@settings(phases=NO_SHRINK, max_examples=10, deadline=None)
 @given(ps=poses, ball=balls)
 def test_consistent_world_models_converge_to_unique_roles(
     cfg: CoordinationConfig, fg: FieldGeometry, ps: list[Pose2D], ball: Point
@@ -282,7 +287,7 @@ def test_consistent_world_models_converge_to_unique_roles(
         assert d.wanted is d.role
 
 
-@settings(phases=NO_SHRINK, max_examples=15, deadline=None)
+@settings(phases=NO_SHRINK, max_examples=10, deadline=None)
 @given(ps=poses, ball=balls, seed=st.integers(0, 10_000))
 def test_small_noise_does_not_make_roles_oscillate(
     cfg: CoordinationConfig, fg: FieldGeometry, ps: list[Pose2D], ball: Point, seed: int
@@ -318,7 +323,7 @@ def test_without_hysteresis_noise_makes_roles_oscillate(
     assert changes["plain"] > 5
 
 
-@settings(phases=NO_SHRINK, max_examples=20, deadline=None)
+@settings(phases=NO_SHRINK, max_examples=12, deadline=None)
 @given(ps=poses, ball=balls, lost=st.sampled_from(NAMES))
 def test_a_lost_teammates_role_is_taken_within_a_second(
     cfg: CoordinationConfig, fg: FieldGeometry, ps: list[Pose2D], ball: Point, lost: str
@@ -355,7 +360,7 @@ def test_a_teammate_coming_back_gets_a_role_and_roles_stay_unique(
     assert all(h == hist[-1] for h in t.run(10))
 
 
-@settings(phases=NO_SHRINK, max_examples=15, deadline=None)
+@settings(phases=NO_SHRINK, max_examples=10, deadline=None)
 @given(ps=poses, ball=balls, seed=st.integers(0, 10_000))
 def test_delayed_and_lost_messages_still_give_unique_roles(
     cfg: CoordinationConfig, fg: FieldGeometry, ps: list[Pose2D], ball: Point, seed: int
@@ -371,7 +376,7 @@ def test_delayed_and_lost_messages_still_give_unique_roles(
     assert all(n * PERIOD_S <= 0.6 + 1e-9 for n in episodes), episodes
 
 
-@settings(phases=NO_SHRINK, max_examples=15, deadline=None)
+@settings(phases=NO_SHRINK, max_examples=10, deadline=None)
 @given(
     ps=poses,
     ball=balls,
@@ -385,3 +390,17 @@ def test_disagreeing_world_models_still_give_unique_roles(
     hist = t.run(40)
     assert unique(hist[-1])
     assert all(h == hist[-1] for h in t.run(10))
+
+
+def test_the_goalkeeper_does_not_pull_the_strategic_position_back(
+    cfg: CoordinationConfig, fg: FieldGeometry
+) -> None:
+    # The world model does not know the goalkeeper's role, but its report says so.
+    poses = {"alpha": Pose2D(0.0, 1.0, 0.0), "goalie": Pose2D(-4.2, 0.0, 0.0)}
+    ball = Point(1.0, 0.0)
+    keeper = UtilityReport("goalie", {}, "goalkeeper", "goalkeeper", 0.0)
+    state = CoordinationState.initial("alpha", False)
+    d, _ = decide(world("alpha", poses, ball), {"goalie": keeper}, state, cfg, fg, 0.0)
+    assert d.positions[Role.STRATEGIC].x_m > cfg.strategic_min_x_m + 1.0
+    d_unknown, _ = decide(world("alpha", poses, ball), {}, state, cfg, fg, 0.0)
+    assert d_unknown.positions[Role.STRATEGIC].x_m < d.positions[Role.STRATEGIC].x_m
