@@ -28,7 +28,6 @@ from csfd.vision.pipeline import Pipeline
 from csfd.vision.segmentation import ColourTable, baseline_segment
 from csfd.vision.synthetic import Renderer, mount_camera
 
-
 # The accuracy study's extra centroid noise: the 1 px, and none (the method's own error).
 NOISE_LEVELS_PX = (1.0, 0.0)
 

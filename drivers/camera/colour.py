@@ -6,6 +6,7 @@ with the channels in another order, so the conversion is written out here.
 
 from __future__ import annotations
 
+import cv2
 import numpy as np
 import numpy.typing as npt
 
@@ -44,10 +45,19 @@ def quantize(yuv: FloatImage) -> U8Image:
     return np.clip(np.rint(yuv), 0, 255).astype(np.uint8)
 
 
+# The same conversion for 8-bit BGR input as one 3x4 affine matrix for cv2.transform.
+_BGR8_TO_YUV = np.hstack([_RGB_TO_YUV[:, ::-1] / 255.0, _OFFSET[:, None]]).astype(np.float32)
+
+
 def bgr_to_yuv(bgr: U8Image) -> U8Image:
     """An 8-bit BGR image (OpenCV's order) -> studio YUV with 4:2:2 chroma."""
-    rgb = bgr[..., ::-1].astype(np.float64) / 255.0
-    return quantize(subsample_422(rgb_float_to_yuv(rgb)))
+    yuv = np.asarray(cv2.transform(bgr.astype(np.float32), _BGR8_TO_YUV), dtype=np.float32)
+    w = (yuv.shape[1] // 2) * 2
+    pair = 0.5 * (yuv[:, 0:w:2, 1:] + yuv[:, 1:w:2, 1:])
+    yuv[:, 0:w:2, 1:] = pair
+    yuv[:, 1:w:2, 1:] = pair
+    out: U8Image = np.clip(np.rint(yuv), 0, 255).astype(np.uint8)
+    return out
 
 
 def yuv_to_bgr(yuv: U8Image) -> U8Image:
