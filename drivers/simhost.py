@@ -365,6 +365,8 @@ class Faults:
     bit_flip_prob: float = 0.0
     garbage_burst_prob: float = 0.0
     garbage_burst_len: int = 8
+    # Garbage bursts start with these bytes (b"\xfa\xfb" makes them look like P2OS headers).
+    garbage_prefix: bytes = b""
     # Deliver to the client one byte at a time, `byte_gap_s` apart (each its own os.write, so
     # the client's reads see single bytes; 1.04 ms is one byte at 9600 baud 8N1); and feed
     # the simulator one byte per call.
@@ -442,8 +444,9 @@ class FaultySim:
         f, rng = self.faults, self._rng
         out = bytearray()
         if f.garbage_burst_prob > 0 and rng.random() < f.garbage_burst_prob:
-            out += rng.randbytes(f.garbage_burst_len)
-            self.injected["garbage"] += f.garbage_burst_len
+            burst = f.garbage_prefix + rng.randbytes(f.garbage_burst_len)
+            out += burst
+            self.injected["garbage"] += len(burst)
         for b in data:
             if f.loss_prob > 0 and rng.random() < f.loss_prob:
                 self.injected["lost"] += 1

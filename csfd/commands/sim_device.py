@@ -127,6 +127,12 @@ def _pioneer_config(args: argparse.Namespace, base: PioneerConfig) -> PioneerCon
     return dataclasses.replace(base, model=args.model or base.model, sim=sim)
 
 
+def _pioneer_faults(args: argparse.Namespace) -> Faults | None:
+    f = _faults(args)
+    # Garbage that starts like a P2OS header (FA FB) tests the framer's rescan harder.
+    return None if f is None else dataclasses.replace(f, garbage_prefix=b"\xfa\xfb")
+
+
 def _pioneer(args: argparse.Namespace) -> int:
     config = load_config(args.config_dir, args.robot)
     pioneer = _pioneer_config(args, config.pioneer)
@@ -142,7 +148,7 @@ def _pioneer(args: argparse.Namespace) -> int:
         config.robot.name,
         pioneer,
         tcp_port=args.tcp,
-        faults=_faults(args),
+        faults=_pioneer_faults(args),
         vanish=args.vanish,
         line_baud=args.line_baud,
     )

@@ -250,7 +250,9 @@ async def test_kick_pulses_the_configured_output_bit() -> None:
 
 
 async def test_bit_flips_and_garbage_are_counted_and_survived() -> None:
-    faults = Faults(bit_flip_prob=0.003, garbage_burst_prob=0.05, seed=7)
+    faults = Faults(
+        bit_flip_prob=0.003, garbage_burst_prob=0.05, garbage_prefix=b"\xfa\xfb", seed=7
+    )
     faulty: FaultySim | None = None
 
     def wrap(sim: PioneerSim) -> DeviceSim:
