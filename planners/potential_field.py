@@ -381,6 +381,7 @@ class PotentialFieldPlanner:
             goal = g.centre(target_cell)
             adjusted = True
         flat_lethal = lethal.ravel()
+        free_target = goal
         result = self._search(fl, snapshot, goal, target_cell, start_cell, flat_lethal)
         reached = True
         if result is None:
@@ -405,6 +406,7 @@ class PotentialFieldPlanner:
             waypoints=waypoints,
             raw_xy=raw,
             requested_target=target,
+            free_target=free_target,
             target=goal,
             reached_target=reached,
             target_adjusted=adjusted,
@@ -418,6 +420,16 @@ class PotentialFieldPlanner:
             wavefront_cells=wcells,
             lane_applied=fl.lane_applied,
         )
+
+    def free_target(self, snapshot: PlanningSnapshot, target: Point) -> Point:
+        """The target, or the free cell nearest to it if its cell is not free (what `plan`
+        starts its search from)."""
+        fl = self.fields(snapshot, target)
+        g = self.grid
+        k = g.cell_of(target.x_m, target.y_m)
+        if fl.lethal.flat[k]:
+            return g.centre(self._nearest_free(fl.lethal, target))
+        return target
 
     def _open_escape(self, fl: Fields, x: float, y: float, si: int, sj: int) -> None:
         """A robot in collision may leave through cells no deeper in than its own."""

@@ -74,6 +74,10 @@ class Plan:
     # The search's trace as (x_m, y_m) pairs (cheaper than Points; see `raw_path`).
     raw_xy: tuple[tuple[float, float], ...]
     requested_target: Point
+    # Where the search started: the requested target, or the free cell nearest to it when it
+    # lay inside an obstacle or the wall band (`target_adjusted`).
+    free_target: Point
+    # Where the plan ends: `free_target`, or the reachable cell nearest to it.
     target: Point
     reached_target: bool
     target_adjusted: bool

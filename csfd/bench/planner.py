@@ -136,6 +136,7 @@ def run(args: argparse.Namespace) -> int:
     pf_fail = pf_unreached = pf_coll = pf_esc = pf_min = 0
     dj_fail = vg_fail = vg_coll = pf_missed = 0
     pf_errors: dict[str, int] = {}
+    answered = 0
     ratios: list[float] = []
     repeat = max(1, args.repeat)
 
@@ -163,11 +164,13 @@ def run(args: argparse.Namespace) -> int:
         else:
             p = res
         # The baseline plans to the same (possibly adjusted) target on the same grid.
-        goal = p.target if p is not None and p.target_adjusted else target
+        goal = p.free_target if p is not None else pf.free_target(snap, target)
         gres, dt = timed(lambda: grid_dijkstra(pf, snap, goal))  # noqa: B023
         dj_t.append(dt)
         grid = None if isinstance(gres, PlannerError) else gres
         dj_fail += grid is None
+        # A correct answer: the target reached, or no path where the grid has none either.
+        answered += (p is not None and p.reached_target) or grid is None
         discs = discs_array(snap.obstacles, field.robot_radius_m)
         if p is not None:
             pf_unreached += not p.reached_target
@@ -213,7 +216,8 @@ def run(args: argparse.Namespace) -> int:
         "p50": base.p50_ms / rows[0].p50_ms,
     }
     fig6b = _fig6b(args.config_dir, merged)
-    solved = 1.0 - (pf_fail + pf_unreached) / max(len(cases), 1)
+    reached = 1.0 - (pf_fail + pf_unreached) / max(len(cases), 1)
+    solved = answered / max(len(cases), 1)
     if args.json:
         doc: dict[str, Any] = {
             "cases": len(cases),
@@ -224,6 +228,7 @@ def run(args: argparse.Namespace) -> int:
             "planners": [asdict(r) for r in rows],
             "baseline_over_potential_field": speedup,
             "solved_share": solved,
+            "reached_share": reached,
             "unreached_but_grid_reachable": pf_missed,
             "potential_field_errors": pf_errors,
             "paper": {
@@ -253,8 +258,9 @@ def run(args: argparse.Namespace) -> int:
         )
     print(
         f"baseline / potential field: {speedup['mean']:.1f}x (mean), {speedup['p50']:.1f}x (p50); "
-        f"solved {solved * 100:.2f} % (unreached although the grid has a path: {pf_missed}; "
-        f"errors: {pf_errors or 'none'})"
+        f"solved {solved * 100:.2f} % (target reached, or no path where the grid has none "
+        f"either); reached {reached * 100:.2f} %; unreached although the grid has a path: "
+        f"{pf_missed}; errors: {pf_errors or 'none'}"
     )
     print(
         f"paper (Pentium MMX 233 MHz): mean < {PAPER_MEAN_MS} ms, {PAPER_OVER_15_MS} of 5000 "
