@@ -186,7 +186,7 @@ async def _session(client: PioneerClient, args: argparse.Namespace, path: list[O
                         break
         except TimeoutError:
             pass
-        client.stop()
+        await client.stop()
         status = client.status()
         if args.json:
             print(json.dumps({"status": status}), file=out, flush=True)

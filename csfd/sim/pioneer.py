@@ -77,6 +77,8 @@ class SimulatedPioneerDevice:
     wraps the simulator in drivers.simhost.FaultySim. `run()` serves until cancelled.
     """
 
+    name = "sim-pioneer"  # the daemon's component and task name
+
     def __init__(
         self,
         world: World,

@@ -8,7 +8,7 @@
         odo = client.latest                # newest Odometry (or None)
         async for odo in client.odometry(): ...
         client.kick()
-        client.stop()
+        await client.stop()
         status = client.status()
     # cancelling run() stops the robot, disables the motors and sends CLOSE.
 
@@ -83,6 +83,9 @@ P2OS_WATCHDOG_S = 2.0
 WATCHDOG_SUSPECT_S = 0.5
 # Shutdown (stop, motors off, CLOSE) must not hang the daemon's exit.
 SHUTDOWN_TIMEOUT_S = 1.0
+# stop() waits this long for its STOP to go out: one keepalive cycle and the command spacing,
+# with margin for a loaded event loop.
+STOP_SENT_TIMEOUT_S = 0.5
 # Odometry subscribers get at most this many unread values; older ones are dropped.
 ODOMETRY_QUEUE_LEN = 16
 
@@ -147,6 +150,8 @@ def odometry_from_sip(
 class PioneerClient:
     """See the module doc. Not thread-safe: use it from the event loop that runs `run()`."""
 
+    name = "pioneer"  # the daemon's component and task name
+
     def __init__(
         self,
         config: PioneerConfig,
@@ -166,6 +171,7 @@ class PioneerClient:
         self._state = LinkState.DISCONNECTED
         self._connected = asyncio.Event()
         self._wake = asyncio.Event()
+        self._stop_sent = asyncio.Event()
         self._subscribers: set[asyncio.Queue[Odometry]] = set()
         self.identity: Identity | None = None
         self.robot_config: codec.ConfigPac | None = None
@@ -237,10 +243,18 @@ class PioneerClient:
         if changed:
             self._wake.set()
 
-    def stop(self) -> None:
-        """Zero the setpoints now (never refused: with no robot there is nothing moving)."""
+    async def stop(self) -> None:
+        """Zero the setpoints and wait until the STOP packet has gone out (at most
+        STOP_SENT_TIMEOUT_S). Never refused: with no robot there is nothing to stop, and it
+        returns at once. P2OS acknowledges nothing; SIPs then show the robot slowing down."""
+        self._stop_sent.clear()
         self._v_mm_s = self._rv_deg_s = 0
         self._wake.set()
+        if not self.connected:
+            return
+        with contextlib.suppress(TimeoutError):
+            async with asyncio.timeout(STOP_SENT_TIMEOUT_S):
+                await self._stop_sent.wait()
 
     def kick(self) -> None:
         """Pulse the kicker's digital output (bit and pulse length from the config).
@@ -321,6 +335,7 @@ class PioneerClient:
         self._connected_at = None
         self._state = LinkState.DISCONNECTED
         self._connected.clear()
+        self._stop_sent.set()  # nobody waits for a STOP that cannot be sent
         self._v_mm_s = self._rv_deg_s = 0
         self._kick_requested = False
         self._kick_off_at = None
@@ -563,6 +578,7 @@ class PioneerClient:
                 # reaches the robot first revives it, so that packet must not leave either of
                 # the old setpoints in place (VEL 0 lost and RVEL 0 received would).
                 await self._send(stream, Command.STOP)
+                self._stop_sent.set()
             if self._kick_requested and self._kick_off_at is None:
                 self._kick_requested = False
                 await self._send(stream, Command.DIGOUT, kick_on)

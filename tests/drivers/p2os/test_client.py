@@ -112,7 +112,7 @@ async def test_drive_a_square_odometry_matches_ground_truth() -> None:
             await drive(r.client, 0.0, 2.6, 0.6)  # about a quarter turn with the ramps
             assert r.client.latest is not None
             corners.append((r.client.latest.x_m, r.client.latest.y_m))
-        r.client.stop()
+        await r.client.stop()
         await until(lambda: r.sim.velocity == (0.0, 0.0), "robot stopped")
         await asyncio.sleep(0.25)  # two more SIPs after the stop
         odo = r.client.latest
@@ -168,7 +168,7 @@ async def test_unplug_and_replug_refuses_motion_meanwhile_and_reconnects() -> No
             r.client.set_velocity(0.2, 0.0)
         with pytest.raises(DeviceUnavailable):
             r.client.kick()
-        r.client.stop()  # never refused
+        await r.client.stop()  # never refused
         # The robot, left without packets, stops on its watchdog.
         await until(lambda: r.sim.watchdog_tripped, "robot watchdog", 4.0)
         await asyncio.sleep(0.5)  # a few failed reopen attempts with backoff
@@ -341,7 +341,7 @@ async def test_conversion_factors_end_to_end(model: str) -> None:
     async with rig(settings, model=model) as r:
         await r.client.wait_connected(CONNECT_S)
         await drive(r.client, 0.3, 0.5, 0.8)
-        r.client.stop()
+        await r.client.stop()
         await until(lambda: r.sim.velocity == (0.0, 0.0), "stopped")
         await asyncio.sleep(0.25)
         odo = r.client.latest
