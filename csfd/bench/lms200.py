@@ -140,6 +140,12 @@ async def bench_end_to_end(seconds: float) -> dict[str, Any]:
         "sim_scans_sent": sim.counters.scans_sent,
         "crc_errors": client.status()["framer"]["crc_errors"],
         "baud": laser.baud,
+        # Where a lost scan went: the consumer queue, the pty buffer, or the simulator's line.
+        "dropped_slow_consumer": client.counters["scans_dropped_slow_consumer"],
+        "partials_abandoned": client.counters["partials_abandoned"],
+        "stalls": client.counters["stalls"],
+        "pty_bytes_dropped": host.bytes_dropped_out,
+        "sim_lost_line_busy": sim.counters.scans_lost_line_busy,
     }
 
 
@@ -162,5 +168,10 @@ def run(args: argparse.Namespace) -> int:
     print(
         f"  scans {e2e['scans']}, rate {e2e['scan_rate_hz']:.2f} scans/s (real LMS200: 37.5), "
         f"lost {e2e['scans_lost']}, CRC errors {e2e['crc_errors']}"
+    )
+    print(
+        f"  losses: slow consumer {e2e['dropped_slow_consumer']}, pty buffer "
+        f"{e2e['pty_bytes_dropped']} bytes, abandoned partials {e2e['partials_abandoned']}, "
+        f"stalls {e2e['stalls']}, simulator line busy {e2e['sim_lost_line_busy']}"
     )
     return 0
