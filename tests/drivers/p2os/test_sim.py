@@ -5,10 +5,12 @@ from __future__ import annotations
 import math
 
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from drivers.p2os import codec
 from drivers.p2os.codec import Identity, RawSip, encode_command, encode_packet
-from drivers.p2os.commands import Command
+from drivers.p2os.commands import COMMAND_TABLE, ArgType, Command
 from drivers.p2os.framer import Framer
 from drivers.p2os.sim import FreeBody, PioneerSim, PioneerSimSettings, SimPose, SimState
 
@@ -299,3 +301,36 @@ def test_wrong_line_speed_drops_every_byte() -> None:
     wire.baud = 9600
     sim.feed(encode_command(Command.SYNC0))
     assert wire.take() == [b"\x00"]
+
+
+_INT_COMMANDS = [d.number for d in COMMAND_TABLE if d.arg in (ArgType.INT, ArgType.TWO_BYTES)]
+
+
+@given(
+    st.lists(
+        st.one_of(
+            st.binary(max_size=40),
+            st.tuples(st.sampled_from(_INT_COMMANDS), st.integers(-32767, 32767)).map(
+                lambda c: encode_packet(bytes([c[0]]) + codec.int_arg(c[1]))
+            ),
+            st.sampled_from([d.number for d in COMMAND_TABLE]).map(
+                lambda n: encode_packet(bytes([n]))
+            ),
+        ),
+        max_size=40,
+    )
+)
+@settings(max_examples=60, deadline=None)
+def test_any_input_keeps_the_simulator_sane(chunks: list[bytes]) -> None:
+    sim, wire, clock = make(PioneerSimSettings(start_open=True))
+    for chunk in chunks:
+        sim.feed(chunk)
+        clock.t += 0.05
+        sim.tick(clock.t)
+    for body in wire.take():
+        assert body[0] in (*codec.STANDARD_SIP_TYPES, codec.CONFIG_PAC, codec.ENCODER_PAC, 0, 1, 2)
+        if body[0] in codec.STANDARD_SIP_TYPES:
+            codec.decode_sip(body)
+    v, w = sim.velocity
+    assert abs(v) * 1000.0 <= sim.params.max_vel_mm_s
+    assert abs(w) <= math.radians(sim.params.max_rvel_deg_s) + 1e-9
