@@ -81,6 +81,10 @@ P2OS_WATCHDOG_S = 2.0
 # SIPs reporting "stopped" for this long while a motion is commanded, the motors are on and
 # no wheel stalls mean the robot's watchdog stopped it (the link towards the robot failed).
 WATCHDOG_SUSPECT_S = 0.5
+# ... counting only commands clearly above the servo's dead band (a crawl of a few mm/s may
+# legitimately be reported as "stopped").
+WATCHDOG_SUSPECT_MIN_V_MM_S = 50
+WATCHDOG_SUSPECT_MIN_RV_DEG_S = 5
 # Shutdown (stop, motors off, CLOSE) must not hang the daemon's exit.
 SHUTDOWN_TIMEOUT_S = 1.0
 # stop() waits this long for its STOP to go out: one keepalive cycle and the command spacing,
@@ -404,7 +408,10 @@ class PioneerClient:
                 q.get_nowait()
             q.put_nowait(odo)
         # Watchdog suspicion: stopped while we command motion, motors on, nothing stalled.
-        commanded = self._v_mm_s != 0 or self._rv_deg_s != 0
+        commanded = (
+            abs(self._v_mm_s) >= WATCHDOG_SUSPECT_MIN_V_MM_S
+            or abs(self._rv_deg_s) >= WATCHDOG_SUSPECT_MIN_RV_DEG_S
+        )
         if commanded and not sip.moving and sip.motors_enabled and not odo.stalled:
             if self._stopped_since is None:
                 self._stopped_since = now
