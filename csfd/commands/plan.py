@@ -65,11 +65,12 @@ class Outcome:
     """What one planner made of a scenario."""
 
     algorithm: str
-    time_ms: float
+    time_ms: float  # of a warm call (tables built, compiled code loaded)
     plan: Plan | None = None
     visibility: VisibilityPath | None = None
     drive: DriveProfile | None = None
     error: PlannerError | None = None
+    cold_time_ms: float | None = None  # the first call in this process
 
 
 def register(sub: argparse._SubParsersAction[Any]) -> None:
@@ -205,13 +206,23 @@ def run_scenario(sc: Scenario) -> list[Outcome]:
     names = ("potential_field", "visibility") if sc.algorithm == "both" else (sc.algorithm,)
     snap = sc.snapshot
     for name in names:
+        cold = None
+        if name == "potential_field":
+            # The first plan of a process loads the compiled search and builds the tables;
+            # the figure of interest is the warm time, as in every later 100 ms cycle.
+            t0 = time.perf_counter()
+            try:
+                plan_potential(snap, sc.target, sc.config.potential)
+            except PlannerError:
+                pass
+            cold = (time.perf_counter() - t0) * 1e3
         t0 = time.perf_counter()
         try:
             if name == "potential_field":
                 p = plan_potential(snap, sc.target, sc.config.potential)
                 ms = (time.perf_counter() - t0) * 1e3
                 waypoints = p.waypoints
-                outcome = Outcome(name, ms, plan=p)
+                outcome = Outcome(name, ms, plan=p, cold_time_ms=cold)
             else:
                 v = plan_visibility(snap, sc.target, sc.config.visibility)
                 ms = (time.perf_counter() - t0) * 1e3
@@ -233,6 +244,8 @@ def _xy(points: tuple[Point, ...]) -> list[list[float]]:
 
 def outcome_json(o: Outcome) -> dict[str, Any]:
     d: dict[str, Any] = {"algorithm": o.algorithm, "plan_time_ms": round(o.time_ms, 4)}
+    if o.cold_time_ms is not None:
+        d["first_plan_time_ms"] = round(o.cold_time_ms, 3)
     if o.error is not None:
         d["error"] = {"type": type(o.error).__name__, "message": str(o.error)}
         return d
