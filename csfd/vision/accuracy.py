@@ -7,7 +7,8 @@ Set-up, like the paper's (section 3.3):
   robot (non-coplanar, full optimization), extrinsics from a rendered image of a large dot
   matrix on the field in front of the robot covering only the near field (0.6 to 1.6 m);
   dot centres are blob centroids (biased a little: a disc's image is not centred on the
-  image of its centre).
+  image of its centre), and each board lies off its nominal pose by a few millimetres and
+  a few tenths of a degree (BOARD_*), as a board laid by hand on a carpet does.
 * Interpolation: snapshots of the ball at sample positions, denser near the robot, segmented
   from rendered noisy images; their centroids are the Delaunay samples.
 * Evaluation: the ball at distances 0.5 to 5 m and several bearings (between the sample
@@ -37,12 +38,17 @@ from csfd.vision.synthetic import (
     find_dots,
     mount_camera,
     render_dot_target,
+    small_rotation,
 )
 
 FloatArray = npt.NDArray[np.float64]
 
 ROBOT_POSE = Pose2D(-3.5, 0.0, 0.0)  # near our goal, looking down the field
 DOT_RADIUS_M = 0.015
+# How far a board lies off its nominal pose (1 sigma): laid by hand on a carpet.
+BOARD_SHIFT_M = 0.005
+BOARD_YAW_DEG = 0.3
+BOARD_TILT_DEG = 0.3
 CENTROID_NOISE_PX = 1.0
 KAPPA2_PER_MM4 = 2.0e-4  # the truth's extra distortion (a few px at the corners)
 
@@ -73,6 +79,12 @@ def calibrate_tsai(
         return np.stack([gx.ravel(), gy.ravel(), np.full(gx.size, z)], axis=1)
 
     def shoot(dots: FloatArray) -> npt.NDArray[np.uint8]:
+        tilt = math.radians(BOARD_TILT_DEG)
+        angles = rng.normal(scale=[tilt, tilt, math.radians(BOARD_YAW_DEG)])
+        placement = (
+            small_rotation(*angles),
+            rng.normal(scale=[BOARD_SHIFT_M, BOARD_SHIFT_M, 0.0]),
+        )
         return render_dot_target(
             truth,
             w,
@@ -82,6 +94,7 @@ def calibrate_tsai(
             kappa2_per_mm4=kappa2,
             rng=rng,
             noise_y=2.0,
+            placement=placement,
         )
 
     worlds, pixels = [], []
@@ -232,6 +245,9 @@ def evaluate_noise_levels(
             math.acos(float(np.clip(cam.rotation[2] @ truth.rotation[2], -1.0, 1.0)))
         ),
         "kappa2_per_mm4": KAPPA2_PER_MM4,
+        "board_shift_m": BOARD_SHIFT_M,
+        "board_yaw_deg": BOARD_YAW_DEG,
+        "board_tilt_deg": BOARD_TILT_DEG,
         "intrinsic_dots": n_small,
         "extrinsic_dots": n_large,
     }

@@ -350,14 +350,19 @@ def render_dot_target(
     kappa2_per_mm4: float = 0.0,
     rng: np.random.Generator | None = None,
     noise_y: float = 0.0,
+    placement: tuple[FloatArray, FloatArray] | None = None,
 ) -> npt.NDArray[np.uint8]:
-    """A horizontal board at height dots[:, 2] (all equal): black discs on white, filling the
-    whole view. World coordinates are the camera model's (the robot frame)."""
+    """A flat board of black discs on white, filling the whole view; `dots` are its nominal
+    dot centres (one horizontal plane, the camera model's world frame = the robot frame).
+    `placement` (R, t) is how the real board lies off its nominal pose: rotated by R about
+    its centre and shifted by t (a board laid by hand on an uneven carpet)."""
     from scipy.spatial import cKDTree
 
     z0 = float(dots[0, 2])
     if not np.all(dots[:, 2] == z0):
-        raise ValueError("a board's dots lie in one horizontal plane")
+        raise ValueError("a board's nominal dots lie in one horizontal plane")
+    rot, shift = placement if placement is not None else (np.eye(3), np.zeros(3))
+    centre = dots.mean(axis=0)
     r = Renderer(
         camera,
         width_px,
@@ -367,11 +372,14 @@ def render_dot_target(
         kappa2_per_mm4=kappa2_per_mm4,
     )
     d, o = r._dirs, r._origin
+    normal = rot[:, 2]
+    on_plane = centre + shift
     with np.errstate(divide="ignore", invalid="ignore"):
-        t = (z0 - o[2]) / d[:, 2]
+        t = ((on_plane - o) @ normal) / (d @ normal)
     hit = t > 0
-    p = o[None, 0:2] + t[hit, None] * d[hit, 0:2]
-    dist, _ = cKDTree(dots[:, 0:2]).query(p)
+    p = o[None, :] + t[hit, None] * d[hit]
+    nominal = (p - on_plane) @ rot + centre  # R^T (p - c - t) + c, row-wise
+    dist, _ = cKDTree(dots[:, 0:2]).query(nominal[:, 0:2])
     rgb = np.empty((len(d), 3))
     rgb[:] = BACKGROUND_RGB
     rgb[hit] = np.where((dist <= dot_radius)[:, None], TARGET_DOT_RGB, TARGET_WHITE_RGB)
@@ -381,6 +389,13 @@ def render_dot_target(
     if rng is not None and noise_y > 0.0:
         yuv[..., 0] += rng.normal(scale=noise_y, size=yuv.shape[:2])
     return quantize(yuv)
+
+
+def small_rotation(rx: float, ry: float, rz: float) -> FloatArray:
+    """A rotation by small angles about x, y and z (radians)."""
+    from csfd.vision.tsai import rpy_matrix
+
+    return rpy_matrix(rx, ry, rz)
 
 
 def find_dots(

@@ -10,7 +10,7 @@ from csfd.config import Config
 from csfd.vision import accuracy
 
 DISTANCES_M = (1.0, 2.0, 3.0, 4.0)
-BEARINGS_DEG = (-25.0, 5.0, 15.0)
+BEARINGS_DEG = (-25.0, -15.0, -5.0, 5.0, 15.0, 25.0)  # the bench's six per distance
 Rows = list[accuracy.AccuracyRow]
 
 
