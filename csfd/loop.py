@@ -127,13 +127,17 @@ class ControlLoop:
         """Finish the current cycle, then return from run()."""
         self._stopping = True
 
+    def _stop_requested(self) -> bool:
+        # A call, not an attribute read: the flag changes while run() awaits.
+        return self._stopping
+
     async def run(self, max_cycles: int | None = None) -> None:
         clock = self._clock
         deadline_s = clock.now_s()
         index = 0
-        while not self.stopping and (max_cycles is None or index < max_cycles):
+        while not self._stop_requested() and (max_cycles is None or index < max_cycles):
             await clock.sleep_until(deadline_s)
-            if self.stopping:  # stop() was called while we slept
+            if self._stop_requested():  # stop() was called while we slept
                 break
             cycle = Cycle(index, deadline_s, clock.now_s())
             await self._cycle(cycle)
