@@ -227,6 +227,11 @@ def _map(v: Any, where: str) -> Mapping[str, Any]:
 
 
 def _num(m: Mapping[str, Any], key: str, where: str, lo: float, hi: float) -> float:
+    v = m.get(key)
+    t = type(v)
+    # The common case first and cheaply (bool is not int here; NaN fails the comparison).
+    if (t is float or t is int) and lo <= v <= hi:
+        return float(v)
     v = _get(m, key, where)
     if isinstance(v, bool) or not isinstance(v, int | float):
         raise MessageError(DropReason.BAD_TYPE, f"{where}{key} must be a number")

@@ -358,25 +358,29 @@ class TeamNode:
         if wake is None or data is None or alive is None or queries is None:
             raise TeamnetError("TeamNode.run() needs the node entered (`async with node:`)")
         loop = asyncio.get_running_loop()
-        next_status = loop.time()
-        while True:
-            if loop.time() >= next_status:
-                next_status = loop.time() + self._status_period_s
-                if self.member:
-                    self._publish_status()
-            try:
-                async with asyncio.timeout_at(next_status):
-                    await wake.wait()
-            except TimeoutError:
-                continue
-            wake.clear()
-            now = self._clock.now_s()
-            for key, joined in alive.drain():
-                self._on_presence(key, joined, now)
-            for key, payload in data.drain():
-                self._on_data(key, payload, now)
-            for query in queries.drain():
-                self._answer(query)
+        timer: asyncio.TimerHandle | None = None
+
+        def status_tick() -> None:  # a plain timer: no per-wake-up timeout bookkeeping
+            nonlocal timer
+            timer = loop.call_later(self._status_period_s, status_tick)
+            if self.member:
+                self._publish_status()
+
+        status_tick()
+        try:
+            while True:
+                await wake.wait()
+                wake.clear()
+                now = self._clock.now_s()
+                for key, joined in alive.drain():
+                    self._on_presence(key, joined, now)
+                for key, payload in data.drain():
+                    self._on_data(key, payload, now)
+                for query in queries.drain():
+                    self._answer(query)
+        finally:
+            if timer is not None:
+                timer.cancel()
 
     # -- publishing (event-loop thread) --------------------------------------------------
 

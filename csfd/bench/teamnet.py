@@ -6,7 +6,8 @@ answers each one with a `util` message from its receive listener; one-way = RTT 
 both asyncio bridges, msgpack and validation. Baseline in the same run: bare zenoh sessions
 with the stack reference's asyncio recipe (callback -> call_soon_threadsafe), same payload.
 CPU: four child processes, a full mesh, each publishing obs + util at 10 Hz; the CPU time
-each uses (from /proc) over the window, against four idle nodes (sessions open, no traffic).
+each uses (from /proc) over the window, against four idle nodes (sessions open, no traffic)
+and four bare zenoh processes with the same traffic (no asyncio bridge, no msgpack).
 Detection: a child is SIGKILLed (process death) or SIGSTOPped (silence: the lease decides);
 the time until this process's node reports the leave.
 """
@@ -101,6 +102,33 @@ async def _child(spec: dict[str, Any]) -> None:
             s.declare_subscriber("bench/ping", lambda smp: pong.put(smp.payload))
             print(json.dumps({"ready": True}), flush=True)
             await reader.read()
+        return
+    if role == "raw_team":
+        # The same traffic on bare zenoh: two puts per cycle, a counting callback.
+        zc = zenoh.Config()
+        zc.insert_json5("mode", '"peer"')
+        zc.insert_json5("scouting/multicast/enabled", "false")
+        zc.insert_json5("listen/endpoints", json.dumps(spec["listen"]))
+        zc.insert_json5("connect/endpoints", json.dumps(spec["connect"]))
+        payload = encode(ObsMessage(Header("alpha", 0, 1.0), observation("alpha", 1.0)))
+        got = [0]
+        with zenoh.open(zc) as s:
+            s.declare_subscriber("raw/**", lambda smp: got.append(len(smp.payload.to_bytes())))
+            pubs = [s.declare_publisher(f"raw/{spec['robot']}/{k}") for k in ("obs", "util")]
+            print(json.dumps({"ready": True}), flush=True)
+
+            async def traffic() -> None:
+                while True:
+                    pubs[0].put(payload)
+                    pubs[1].put(payload[:100])
+                    del got[1:]
+                    await asyncio.sleep(PERIOD_S)
+
+            task = asyncio.create_task(traffic(), name="raw-traffic")
+            await reader.read()
+            task.cancel()
+            with contextlib.suppress(asyncio.CancelledError):
+                await task
         return
     robot = spec["robot"]
     clock = MonotonicClock()
@@ -351,6 +379,7 @@ async def _bench(args: argparse.Namespace) -> dict[str, Any]:
     raw = await latency_raw(args, p + 1)
     busy = await cpu(args, team, p + 10, "team")
     idle = await cpu(args, team, p + 20, "idle")
+    bare = await cpu(args, team, p + 40, "raw_team")
     killed = await detection(args, team, p + 30, signal.SIGKILL)
     frozen = await detection(args, team, p + 31, signal.SIGSTOP)
     return {
@@ -360,7 +389,13 @@ async def _bench(args: argparse.Namespace) -> dict[str, Any]:
         "latency_p99_ratio": round(ours["one_way_p99_ms"] / raw["one_way_p99_ms"], 2),
         "cpu_percent_per_node_4_robots_10hz": busy,
         "cpu_percent_per_node_idle": idle,
-        "cpu_median_ratio": round(statistics.median(busy) / max(statistics.median(idle), 0.01), 2),
+        "cpu_percent_per_process_bare_zenoh_same_traffic": bare,
+        "cpu_median_ratio_to_idle": round(
+            statistics.median(busy) / max(statistics.median(idle), 0.01), 2
+        ),
+        "cpu_median_ratio_to_bare_zenoh": round(
+            statistics.median(busy) / max(statistics.median(bare), 0.01), 2
+        ),
         "lease_s": cfg.teamnet.lease_s,
         "detect_kill_ms": killed,
         "detect_freeze_ms": frozen,
@@ -382,7 +417,10 @@ def run(args: argparse.Namespace) -> int:
     print(
         f"CPU per node, 4 robots at 10 Hz: {figures['cpu_percent_per_node_4_robots_10hz']} % "
         f"(target < 2 %); idle nodes: {figures['cpu_percent_per_node_idle']} %; "
-        f"median ratio {figures['cpu_median_ratio']}"
+        "bare zenoh, same traffic: "
+        f"{figures['cpu_percent_per_process_bare_zenoh_same_traffic']} %; median ratios "
+        f"{figures['cpu_median_ratio_to_idle']} (to idle), "
+        f"{figures['cpu_median_ratio_to_bare_zenoh']} (to bare zenoh)"
     )
     print(
         f"leave detected after SIGKILL: {figures['detect_kill_ms']} ms (target < 1000); "
