@@ -30,13 +30,12 @@ Line speed on a pty: a pty carries bytes at any rate, but the client's `tcsetatt
 the pty's termios, which `termios.tcgetattr` on the master reads back (standard rates as
 B-constants; a non-standard rate shows as BOTHER, reported here as None). Before every chunk
 it hands to `feed`, the PtyHost compares the line speed with the last one and calls
-`line_settings_changed(baud)` first if it changed. (A new pty starts at the kernel's default,
-B38400 on Linux, without a notification: read `link.line_baud()` for the current rate; the
-client's open sets its own rate, which is notified before its first byte.) So a simulator that must be talked to at a
-given rate (the LMS200 after a baud-change telegram) knows the rate every chunk was "sent" at,
-and can drop bytes sent at the wrong rate; `link.line_baud()` gives the current rate when the
-simulator writes, to garble or drop its own output while the rates disagree. TcpHost reports
-None (no line) and never calls `line_settings_changed`.
+`line_settings_changed(baud)` first if it changed. A new pty starts at the kernel's default
+(B38400 on Linux) without a notification: `link.line_baud()` always gives the current rate.
+So a simulator that must be talked to at a given rate (the LMS200 after a baud-change
+telegram) knows the rate every chunk was "sent" at, and can drop bytes sent at the wrong
+rate; when it writes, `link.line_baud()` tells it whether to garble or drop its own output.
+TcpHost reports None (no line) and never calls `line_settings_changed`.
 
 Fault injection lives in a wrapper, never in the simulators: `FaultySim(sim, Faults(...))`
 is itself a DeviceSim that applies the faults to the bytes in both directions (byte-at-a-time
