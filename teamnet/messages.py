@@ -227,7 +227,7 @@ def _map(v: Any, where: str) -> Mapping[str, Any]:
 
 
 def _num(m: Mapping[str, Any], key: str, where: str, lo: float, hi: float) -> float:
-    v = m.get(key)
+    v: Any = m.get(key)
     t = type(v)
     # The common case first and cheaply (bool is not int here; NaN fails the comparison).
     if (t is float or t is int) and lo <= v <= hi:

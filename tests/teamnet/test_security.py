@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import asyncio
 import dataclasses
+import json
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
 from pathlib import Path
@@ -15,6 +16,7 @@ import pytest
 import zenoh
 
 from csfd.clock import MonotonicClock
+from csfd.config import load_team
 from teamnet import keys
 from teamnet.config import TeamnetConfig
 from teamnet.errors import TeamnetError
@@ -257,3 +259,21 @@ def test_inconsistent_security_settings_are_refused() -> None:
         )
     with pytest.raises(SecurityConfigError, match="no line for user"):
         zenoh_config(base, team=TEAM, user="mallory", roster=ROSTER, base_dir=ETC_DIR)
+
+
+def test_every_robot_of_etc_gets_a_zenoh_config() -> None:
+    """The committed etc/ builds: credentials for each member, explicit loopback mesh."""
+    team = load_team(ETC_DIR)
+    assert sorted(team) == sorted(ROSTER)
+    listens: set[str] = set()
+    for name, cfg in team.items():
+        zc = zenoh_config(
+            cfg.teamnet, team=cfg.team.name, user=name, roster=ROSTER, base_dir=ETC_DIR
+        )
+        assert json.loads(zc.get_json("transport/auth/usrpwd/user")) == name
+        assert json.loads(zc.get_json("transport/link/tx/lease")) == 1200
+        listens.update(cfg.teamnet.listen)
+        # Each robot connects to every other robot's listener (a full mesh).
+        others = {e for n, c in team.items() if n != name for e in c.teamnet.listen}
+        assert set(cfg.teamnet.connect) == others
+    assert len(listens) == len(ROSTER)
