@@ -154,6 +154,13 @@ def run(args: argparse.Namespace) -> int:
             best = min(best, perf() - t0)
         return out, best
 
+    # Warm up (not timed): load the compiled search, scipy's code paths, the caches.
+    for snap, target in cases[:20]:
+        for fn in (pf.plan, lambda s, t: grid_dijkstra(pf, s, t)):
+            try:
+                fn(snap, target)
+            except PlannerError:
+                pass
     for snap, target in cases:
         res, dt = timed(lambda: pf.plan(snap, target))  # noqa: B023 - called at once
         pf_t.append(dt)
