@@ -1,0 +1,68 @@
+"""Obstacles found in scans ray-cast from the ground-truth world."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from csfd.config import load_config
+from csfd.model.geometry import Point, Pose2D
+from csfd.perception.obstacles import detect_obstacles
+from csfd.sim.world import World
+from tests.conftest import ETC
+
+FIELD = load_config(ETC, "alpha").field
+ANGLES = np.radians(np.arange(-90.0, 90.25, 0.5))
+MOUNT = Pose2D(0.1, 0.0, 0.0)
+
+
+def scan(world: World, pose: Pose2D, noise_m: float = 0.0, seed: int = 0) -> np.ndarray:
+    laser = pose.compose(MOUNT)
+    hits = world.cast_rays(laser.point, ANGLES + laser.theta_rad, 8.0, ignore="me",
+                           include_ball=False)  # fmt: skip
+    r = hits.range_m.copy()
+    r[np.isinf(r)] = np.nan
+    return r + np.random.default_rng(seed).normal(0.0, noise_m, r.shape)
+
+
+def test_an_empty_field_has_no_obstacles() -> None:
+    w = World(FIELD)
+    pose = Pose2D(-2.0, 0.5, 0.3)
+    w.add_robot("me", pose)
+    assert detect_obstacles(pose, MOUNT, scan(w, pose, 0.01), ANGLES, FIELD, 1.0) == ()
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    x=st.floats(-1.0, 3.5),
+    y=st.floats(-1.8, 1.8),
+    heading=st.floats(-0.3, 0.3),
+)
+def test_a_robot_in_view_is_found_where_it_is(x: float, y: float, heading: float) -> None:
+    w = World(FIELD)
+    me = Pose2D(-2.5, 0.0, heading)
+    w.add_robot("me", me)
+    bearing = math.atan2(y, x + 2.5) - heading
+    if abs(bearing) > math.radians(80) or math.hypot(x + 2.5, y) < 0.8:
+        return  # out of the laser's view or touching us
+    w.add_robot("other", Pose2D(x, y, 0.0))
+    found = detect_obstacles(me, MOUNT, scan(w, me, 0.005, seed=1), ANGLES, FIELD, 2.0)
+    assert len(found) == 1
+    assert found[0].position.distance_to(Point(x, y)) < 0.1
+    assert found[0].stamp_s == 2.0
+
+
+def test_two_robots_side_by_side_are_two_obstacles() -> None:
+    w = World(FIELD)
+    me = Pose2D(-3.0, 0.0, 0.0)
+    w.add_robot("me", me)
+    w.add_robot("a", Pose2D(0.0, 0.4, 0.0))
+    w.add_robot("b", Pose2D(0.0, -0.4, 0.0))
+    found = detect_obstacles(me, MOUNT, scan(w, me), ANGLES, FIELD, 0.0)
+    assert len(found) == 2
+    ys = sorted(o.position.y_m for o in found)
+    assert abs(ys[0] + 0.4) < 0.1
+    assert abs(ys[1] - 0.4) < 0.1
