@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import pytest
@@ -69,7 +70,9 @@ def test_bad_values_name_file_key_and_expectation(
 def test_missing_key_in_defaults_is_named(tmp_path: Path) -> None:
     etc = copy_etc(tmp_path)
     defaults = etc / "defaults.toml"
-    defaults.write_text(defaults.read_text().replace("period_s = 0.1", ""))
+    # Drop the [loop] table's period_s line (the first line that sets exactly that key).
+    text = re.sub(r"^period_s = .*$", "", defaults.read_text(), count=1, flags=re.M)
+    defaults.write_text(text)
     with pytest.raises(ConfigError, match=r"loop\.period_s.*missing"):
         load_config(etc, "alpha")
 
