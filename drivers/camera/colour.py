@@ -45,18 +45,40 @@ def quantize(yuv: FloatImage) -> U8Image:
     return np.clip(np.rint(yuv), 0, 255).astype(np.uint8)
 
 
-# The same conversion for 8-bit BGR input as one 3x4 affine matrix for cv2.transform.
-_BGR8_TO_YUV = np.hstack([_RGB_TO_YUV[:, ::-1] / 255.0, _OFFSET[:, None]]).astype(np.float32)
+# 8-bit camera frames take the fast integer path: OpenCV's full-range YCrCb, rescaled to
+# studio range by a lookup table (within 2 steps of the exact float conversion).
+_FULL_TO_STUDIO = (
+    np.stack(
+        [
+            np.clip(np.rint(16 + np.arange(256) * 219 / 255), 0, 255),
+            np.clip(np.rint(128 + (np.arange(256) - 128) * 224 / 255), 0, 255),
+            np.clip(np.rint(128 + (np.arange(256) - 128) * 224 / 255), 0, 255),
+        ],
+        axis=1,
+    )
+    .astype(np.uint8)
+    .reshape(256, 1, 3)
+)
 
 
 def bgr_to_yuv(bgr: U8Image) -> U8Image:
     """An 8-bit BGR image (OpenCV's order) -> studio YUV with 4:2:2 chroma."""
-    yuv = np.asarray(cv2.transform(bgr.astype(np.float32), _BGR8_TO_YUV), dtype=np.float32)
-    w = (yuv.shape[1] // 2) * 2
-    pair = 0.5 * (yuv[:, 0:w:2, 1:] + yuv[:, 1:w:2, 1:])
-    yuv[:, 0:w:2, 1:] = pair
-    yuv[:, 1:w:2, 1:] = pair
-    out: U8Image = np.clip(np.rint(yuv), 0, 255).astype(np.uint8)
+    ycc = cv2.LUT(cv2.cvtColor(bgr, cv2.COLOR_BGR2YCrCb), _FULL_TO_STUDIO)
+    h, w = ycc.shape[:2]
+    y, cr, cb = cv2.split(ycc)
+    if w >= 2:  # average horizontal pixel pairs, then give each pixel its pair's value
+        half = (w // 2, h)
+        cr = cv2.resize(
+            cv2.resize(cr, half, interpolation=cv2.INTER_AREA),
+            (w, h),
+            interpolation=cv2.INTER_NEAREST,
+        )
+        cb = cv2.resize(
+            cv2.resize(cb, half, interpolation=cv2.INTER_AREA),
+            (w, h),
+            interpolation=cv2.INTER_NEAREST,
+        )
+    out: U8Image = np.asarray(cv2.merge([y, cb, cr]), dtype=np.uint8)
     return out
 
 

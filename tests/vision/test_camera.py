@@ -74,6 +74,12 @@ def test_colour_conversions() -> None:
     bgr = rng.integers(20, 235, size=(6, 8, 3), dtype=np.uint8)
     bgr[:, 1::2] = bgr[:, 0::2]  # pairs share colour, so 4:2:2 loses nothing
     assert np.abs(yuv_to_bgr(bgr_to_yuv(bgr)).astype(int) - bgr).max() <= 2
+    # the fast integer path agrees with the exact float conversion within 2 steps
+    from drivers.camera.colour import quantize, rgb_float_to_yuv, subsample_422
+
+    noisy = rng.integers(0, 256, size=(10, 12, 3), dtype=np.uint8)
+    exact = quantize(subsample_422(rgb_float_to_yuv(noisy[..., ::-1] / 255.0)))
+    assert np.abs(bgr_to_yuv(noisy).astype(int) - exact).max() <= 2
     yuyv = np.array([10, 100, 20, 200, 30, 101, 40, 201], dtype=np.uint8)
     out = yuyv_to_yuv(yuyv, 4, 1)
     assert out[0, :, 0].tolist() == [10, 20, 30, 40]
