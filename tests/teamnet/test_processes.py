@@ -231,3 +231,22 @@ async def test_thirty_percent_loss_shows_in_ages_and_link_health() -> None:
     assert max(ages) <= cfg.stale_after_s
     # A lost message lets the data age past one period before the next one arrives.
     assert max(ages) > 0.1
+
+
+async def test_a_restarted_teammate_is_heard_again_from_sequence_zero() -> None:
+    hub = free_port()
+    async with running(observer(net_config([loopback(hub)]))) as goalie:
+        events = goalie.presence_events()
+        ep = loopback(free_port())
+        async with teammate("alpha", listen=[ep], connect=[loopback(hub)]) as a:
+            await wait_until(lambda: "alpha" in goalie.teammates())
+            a.proc.kill()
+            while (await next_event(events, WAIT_S)).joined:
+                pass
+        first = goalie.status()["teammates"]["alpha"]["received"]
+        assert "alpha" not in goalie.teammates()  # its data left with it
+        async with teammate("alpha", listen=[ep], connect=[loopback(hub)]):
+            # The new process counts from 0 again; that is not "out of order" after a leave.
+            await wait_until(lambda: goalie.status()["teammates"]["alpha"]["received"] >= first + 5)
+            assert "alpha" in goalie.teammates()
+            assert "out_of_order" not in goalie.status()["dropped"]
