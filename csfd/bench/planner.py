@@ -64,6 +64,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--players", type=int, default=8, help="other players per case")
     p.add_argument("--seed", type=int, default=1, help="random seed of the cases")
     p.add_argument("--repeat", type=int, default=3, help="runs per case; the fastest one counts")
+    p.add_argument("--flip-trials", type=int, default=50, help="hysteresis experiment runs")
     p.add_argument("--no-visibility", action="store_true", help="skip the visibility graph")
     p.add_argument(
         "--config-dir", type=Path, default=DEFAULT_CONFIG_DIR, help="configuration directory"
@@ -223,6 +224,7 @@ def run(args: argparse.Namespace) -> int:
         "p50": base.p50_ms / rows[0].p50_ms,
     }
     fig6b = _fig6b(args.config_dir, merged)
+    flips = _flip_trials(field, config, args.flip_trials, args.seed)
     reached = 1.0 - (pf_fail + pf_unreached) / max(len(cases), 1)
     solved = answered / max(len(cases), 1)
     if args.json:
@@ -244,6 +246,7 @@ def run(args: argparse.Namespace) -> int:
                 "max_ms": PAPER_MAX_MS,
             },
             "fig6b": fig6b,
+            "hysteresis_flips": {"trials": args.flip_trials, "replans": 20, **flips},
         }
         print(json.dumps(doc))
         return 0
@@ -273,6 +276,10 @@ def run(args: argparse.Namespace) -> int:
         f"paper (Pentium MMX 233 MHz): mean < {PAPER_MEAN_MS} ms, {PAPER_OVER_15_MS} of 5000 "
         f"over 15 ms, max ~ {PAPER_MAX_MS:g} ms"
     )
+    print(
+        f"hysteresis: left/right flips in {args.flip_trials} x 20 replans approaching a noisy "
+        f"obstacle: {flips['with shift']} with the shift, {flips['without']} without"
+    )
     for name, f in fig6b.items():
         print(
             f"{name}: "
@@ -283,6 +290,42 @@ def run(args: argparse.Namespace) -> int:
             )
         )
     return 0
+
+
+def _flip_trials(
+    field: FieldGeometry, config: PlannerConfig, trials: int, seed: int
+) -> dict[str, int]:
+    """The hysteresis experiment: the robot advances 0.1 m per cycle towards an obstacle on
+    the straight line whose position is noisy (sigma 2 cm along, 3 cm across); count the
+    replans that pass it on the other side than the cycle before, with and without shift."""
+    out = {}
+    for label, shift in (("with shift", config.potential.hysteresis_shift_m), ("without", 0.0)):
+        params = replace(config.potential, hysteresis_shift_m=shift, k_heading=0.0)
+        planner = PotentialFieldPlanner(field, params)
+        rnd = random.Random(seed)
+        flips = 0
+        for _ in range(trials):
+            robot = Pose2D(-3.0, 0.0, 0.0)
+            previous: tuple[Point, ...] = ()
+            last_side = 0
+            for _cycle in range(20):
+                o = Obstacle(rnd.gauss(0.0, 0.02), rnd.gauss(0.0, 0.03), field.robot_radius_m)
+                snap = PlanningSnapshot(field, robot, (o,), previous_path=previous)
+                try:
+                    p = planner.plan(snap, Point(3.0, 0.0))
+                except PlannerError:
+                    break
+                pts = points_array(p.waypoints)
+                order = np.argsort(pts[:, 0])
+                side = 1 if np.interp(0.0, pts[order, 0], pts[order, 1]) > 0.0 else -1
+                flips += last_side != 0 and side != last_side
+                last_side = side
+                previous = p.waypoints
+                a, b = p.waypoints[0], p.waypoints[1]
+                step = min(0.1, a.distance_to(b)) / max(a.distance_to(b), 1e-9)
+                robot = Pose2D(a.x_m + (b.x_m - a.x_m) * step, a.y_m + (b.y_m - a.y_m) * step, 0.0)
+        out[label] = flips
+    return out
 
 
 def _fig6b(config_dir: Path, merged: dict[str, Any]) -> dict[str, dict[str, dict[str, float]]]:

@@ -75,3 +75,21 @@ def test_planner_failure_is_reported_with_its_type(tmp_path: Path) -> None:
     r = csfd("plan", "--scenario", str(off), "--json")
     assert r.returncode == 1
     assert json.loads(r.stdout)["error"]["type"] == "TargetOutsideField"
+
+
+def test_bench_planner_reports_both_planners_the_ratio_and_fig6b() -> None:
+    r = csfd("bench", "planner", "--cases", "30", "--repeat", "1", "--flip-trials", "3", "--json")
+    assert r.returncode == 0, r.stderr
+    doc = json.loads(r.stdout)
+    names = [p["planner"] for p in doc["planners"]]
+    assert len(names) == 3
+    assert "baseline" in names[1]
+    pf = doc["planners"][0]
+    assert pf["cases"] == 30
+    assert pf["collisions"] == 0
+    assert pf["p99_ms"] >= pf["p50_ms"] > 0.0
+    assert doc["baseline_over_potential_field"]["p50"] > 0.0
+    assert doc["solved_share"] == 1.0
+    assert doc["hysteresis_flips"]["with shift"] == 0
+    fig = doc["fig6b"]["fig6b"]
+    assert fig["potential_field"]["drive_time_s"] < fig["visibility"]["drive_time_s"]
