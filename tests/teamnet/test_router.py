@@ -4,15 +4,22 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import dataclasses
 import json
+import shutil
 import signal
 import sys
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
+from pathlib import Path
 from typing import Any
 
 from csfd.clock import MonotonicClock
+from teamnet import keys
+from teamnet.config import TeamnetConfig
 from teamnet.node import TeamNode
+from teamnet.zconfig import zenoh_config
+from tests.teamnet.certs import ThrowawayCA
 from tests.teamnet.helpers import (
     ETC_DIR,
     ROSTER,
@@ -24,6 +31,7 @@ from tests.teamnet.helpers import (
     observation,
     wait_until,
 )
+from tests.teamnet.test_security import obs_bytes, running, session
 
 
 @asynccontextmanager
@@ -33,8 +41,7 @@ async def router(*extra: str) -> AsyncIterator[tuple[asyncio.subprocess.Process,
         "-m",
         "csfd",
         "router",
-        "--config-dir",
-        str(ETC_DIR),
+        *(() if "--config-dir" in extra else ("--config-dir", str(ETC_DIR))),
         "--no-multicast",
         "--json",
         *extra,
@@ -95,3 +102,72 @@ async def test_clients_exchange_through_csfd_router() -> None:
         proc.send_signal(signal.SIGTERM)
         async with asyncio.timeout(WAIT_S):
             assert await proc.wait() == 0
+
+
+async def test_router_with_mtls_acl_stops_a_client_speaking_for_another(tmp_path: Path) -> None:
+    ca = ThrowawayCA(tmp_path)
+    router_files = ca.issue("router")
+    port = free_port()
+    etc = tmp_path / "etc"
+    shutil.copytree(ETC_DIR, etc)
+    with (etc / "team.toml").open("a") as f:
+        f.write(
+            "\n[teamnet]\n"
+            f'listen = ["tls/127.0.0.1:{port}"]\n'
+            'tls = "mtls"\n'
+            f'tls_root_ca = "{ca.root}"\n'
+            "acl = true\n"
+        )
+    ep = f"tls/localhost:{port}"
+
+    def tls_client(name: str) -> TeamnetConfig:
+        files = ca.issue(name)
+        return net_config(
+            [],
+            [ep],
+            mode="client",
+            tls="mtls",
+            tls_root_ca=str(ca.root),
+            tls_certificate=str(files.certificate),
+            tls_private_key=str(files.private_key),
+            acl=True,
+        )
+
+    cert_args = ("--certificate", str(router_files.certificate))
+    key_args = ("--private-key", str(router_files.private_key))
+    async with router("--config-dir", str(etc), *cert_args, *key_args) as (_proc, info):
+        assert info["tls"] == "mtls"
+        alpha_node = TeamNode.from_config(
+            tls_client("alpha"),
+            team=TEAM,
+            robot="alpha",
+            roster=ROSTER,
+            base_dir=etc,
+            clock=MonotonicClock(),
+        )
+        bravo_cfg = dataclasses.replace(tls_client("bravo"), acl=False)
+        bravo_zc = zenoh_config(bravo_cfg, team=TEAM, user="bravo", roster=ROSTER, base_dir=etc)
+        async with running(alpha_node) as alpha, session(bravo_zc) as bravo:
+            seq = 0
+
+            def linked() -> bool:
+                nonlocal seq
+                seq += 1
+                bravo.put(keys.topic_key(TEAM, "bravo", "obs"), obs_bytes("bravo", seq, 0.5))
+                return "bravo" in alpha.teammates()
+
+            await wait_until(linked)
+            # bravo speaks for goalie on goalie's key: the router's access control drops it.
+            bravo.put(keys.topic_key(TEAM, "goalie", "obs"), obs_bytes("goalie", 1, 99.0))
+            bravo.put(keys.topic_key(TEAM, "bravo", "obs"), obs_bytes("bravo", seq + 1, 7.0))
+
+            def honest_arrived() -> bool:
+                view = alpha.teammates().get("bravo")
+                return (
+                    view is not None
+                    and view.observation is not None
+                    and (view.observation.pose.pose.x_m == 7.0)
+                )
+
+            await wait_until(honest_arrived)
+            assert alpha.status()["teammates"]["goalie"]["received"] == 0
