@@ -428,7 +428,11 @@ class TeamNode:
     def _snapshot(self) -> Mapping[str, Any]:
         if self._status_provider is None:
             return {"teamnet": self.status()}
-        return self._status_provider()
+        try:
+            return self._status_provider()
+        except Exception as e:  # noqa: BLE001 - a faulty provider must not cut the team link
+            _LOGGER.exception("teamnet: the status provider failed")
+            raise MessageError(DropReason.BAD_VALUE, f"status provider failed: {e!r}") from e
 
     def _status_bytes(self) -> bytes:
         header = self._next_header("status", self._clock.now_s())

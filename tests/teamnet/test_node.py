@@ -245,3 +245,26 @@ def test_inbox_is_bounded_keeps_the_newest_and_never_blocks_the_producer() -> No
         assert inbox.drain() == []
     finally:
         loop.close()
+
+
+async def test_a_failing_status_provider_gets_an_error_reply_and_the_node_goes_on() -> None:
+    port = free_port()
+
+    def broken() -> dict[str, Any]:
+        raise KeyError("no such thing")
+
+    async with running(make_node("alpha", net_config([loopback(port)]))) as a:
+        a.set_status_provider(broken)
+        async with raw_session("watch", loopback(port)) as s:
+
+            def ask() -> list[str]:
+                replies = s.get(keys.topic_key(TEAM, "alpha", "status"), timeout=WAIT_S)
+                return [r.err.payload.to_string() for r in replies if r.err is not None]
+
+            async with asyncio.timeout(WAIT_S):
+                errors: list[str] = []
+                while not errors:
+                    errors = await asyncio.to_thread(ask)
+        assert "status provider failed" in errors[0]
+        a.set_status_provider(lambda: {"state": "ok"})
+        assert a.status()["open"]
