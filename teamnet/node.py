@@ -205,6 +205,7 @@ class TeamNode:
         self._seq = {"obs": 0, "util": 0, "status": 0}
         self._sent = {"obs": 0, "util": 0, "status": 0}
         self._send_failures = 0
+        self._unsendable: collections.Counter[str] = collections.Counter()
         self._dropped: collections.Counter[str] = collections.Counter()
         self._peers = {r: _Peer({}) for r in self.roster if r != robot}
         self._presence_queues: list[asyncio.Queue[PresenceEvent]] = []
@@ -394,7 +395,15 @@ class TeamNode:
         if pub is None:
             raise TeamnetError("the node is not open")
         try:
-            pub.put(encode(msg))
+            payload = encode(msg)
+        except MessageError as e:
+            # A value that cannot go on the wire (NaN, out of range) is a bug upstream; it
+            # is counted and logged, and the control loop goes on (teammates see the gap).
+            self._unsendable[kind] += 1
+            _LOGGER.warning("teamnet: %s not sent: %s", kind, e)
+            return
+        try:
+            pub.put(payload)
         except zenoh.ZError as e:
             self._send_failures += 1
             _LOGGER.warning("teamnet: sending %s failed: %s", kind, e)
@@ -404,7 +413,8 @@ class TeamNode:
     def publish_observation(self, observation: Observation) -> None:
         """Send this robot's observation (stamps on our clock). Never blocks.
 
-        Raises MessageError if a value cannot be sent (not finite, out of range)."""
+        A value that cannot be sent (not finite, out of range) is counted in
+        status()["unsendable"] and logged; nothing raises into the control loop."""
         if observation.robot != self.robot:
             raise TeamnetError(f"observation of {observation.robot!r}, this is {self.robot!r}")
         header = self._next_header("obs", observation.stamp_s)
@@ -611,6 +621,7 @@ class TeamNode:
             "present": sorted(self.present()),
             "sent": dict(self._sent),
             "send_failures": self._send_failures,
+            "unsendable": dict(sorted(self._unsendable.items())),
             "dropped": dict(sorted(self._dropped.items())),
             "inbox_overflows": sum(i.overflowed for i in inboxes if i is not None),
             "queries_served": self._queries_served,

@@ -268,3 +268,23 @@ async def test_a_failing_status_provider_gets_an_error_reply_and_the_node_goes_o
         assert "status provider failed" in errors[0]
         a.set_status_provider(lambda: {"state": "ok"})
         assert a.status()["open"]
+
+
+async def test_an_unsendable_value_is_counted_and_the_loop_goes_on() -> None:
+    port = free_port()
+    async with (
+        running(make_node("alpha", net_config([loopback(port)]))) as a,
+        running(make_node("bravo", net_config([loopback(free_port())], [loopback(port)]))) as b,
+    ):
+        bad = observation("alpha", 1.0, x_m=float("nan"))
+        a.publish_observation(bad)
+        a.publish_utilities(Utilities({"striker": 1.0}, None, None))
+        assert a.status()["unsendable"] == {"obs": 1, "util": 1}
+
+        def good_arrives() -> bool:
+            a.publish_observation(observation("alpha", 1.0, x_m=2.0))
+            mate = b.teammates().get("alpha")
+            return mate is not None and mate.observation is not None
+
+        await wait_until(good_arrives)
+        assert b.status()["dropped"] == {}
