@@ -9,18 +9,22 @@ shared/reference/planning_team.md sections 2.1-2.6 (the paper gives no shapes or
   the walls, a field that prefers the robot's current heading, and a virtual lane ahead of a
   ball-owning teammate.
 - The object-fixed parts are summed from precomputed per-object tables (potential and
-  gradient, tabulated per sub-cell offset and pasted into the grid with numpy); the
+  gradient, tabulated per 5 mm sub-cell offset and pasted into the grid); the
   robot-centred parts (attraction, heading) are evaluated in closed form at the few points the
   search visits.
 - The search follows the negative gradient from the target with a visited flag per cell and a
   priority queue of (potential, cell). Arriving at a visited (or lethal) cell is a local
-  minimum: a best-first wave-front search (4 neighbours) then expands the lowest cells until
+  minimum: a best-first wave-front search (4 neighbours in the paper; 8 by default here)
+  expands the lowest cells until
   a cell's negative gradient leads to an unvisited cell, where steepest descent resumes.
 - The hysteresis shift moves each obstacle's potential centre away from last cycle's path, so
   the search keeps passing on the same side; the collision test uses the true centre.
 - Around the paper: greedy line-of-sight smoothing, a start inside an obstacle (escape), a
   target inside one (moved to the nearest free cell), an enclosed target (the reachable cell
   nearest to it), and typed failures (planners.errors).
+
+The search, the pasting and the smoothing run compiled (planners._kernels, numba); the
+Python search `_search_reference` is the readable specification and gives identical plans.
 
 Pure: no I/O, no clock, no logging. A `PotentialFieldPlanner` keeps its precomputed tables
 between calls; `plan()` is a convenience that caches one planner per (field, params).
@@ -58,7 +62,6 @@ from planners.params import PotentialFieldParams
 from planners.snapshot import Obstacle, Plan, PlanningSnapshot
 
 FloatArray = npt.NDArray[np.float64]
-IntArray = npt.NDArray[np.int64]
 
 # Sub-cell resolution of the precomputed per-object tables: an object's offset inside its
 # cell is rounded to cell/_SUB, i.e. 5 mm for 10 cm cells.
