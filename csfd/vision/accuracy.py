@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 import numpy.typing as npt
@@ -30,7 +31,7 @@ from csfd.sim.world import World
 from csfd.vision import tsai
 from csfd.vision.calibration import DelaunayMapper, TsaiMapper
 from csfd.vision.config import CameraMount, ColourClass
-from csfd.vision.delaunay import DelaunayMap
+from csfd.vision.delaunay import DelaunayMap, write_samples
 from csfd.vision.segmentation import ColourTable
 from csfd.vision.synthetic import (
     Renderer,
@@ -173,6 +174,7 @@ def evaluate_noise_levels(
     bearings_deg: tuple[float, ...],
     supersample: int,
     seed: int,
+    samples_out: Path | None = None,
 ) -> tuple[dict[float, list[AccuracyRow]], dict[str, object]]:
     """One calibration, one set of samples and one set of rendered balls; the measured
     centroids then get each level of extra Gaussian noise."""
@@ -200,6 +202,8 @@ def evaluate_noise_levels(
             img.append(c)
             fld.append((p.x_m, p.y_m))
     dmap = DelaunayMapper(DelaunayMap(np.array(img), np.array(fld)))
+    if samples_out is not None:  # for `csfd calibrate delaunay --samples` (the paper's fig. 2)
+        write_samples(samples_out, np.array(img), np.array(fld))
 
     seen: dict[float, list[tuple[float, tuple[float, float]]]] = {}
     for d in distances_m:

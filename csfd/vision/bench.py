@@ -41,6 +41,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--frames", type=int, default=300, help="timed frames per size")
     p.add_argument("--accuracy", action="store_true", help="the paper's figure 3 instead")
     p.add_argument("--plot", type=Path, help="accuracy plot (PNG), with --accuracy")
+    p.add_argument(
+        "--samples-out", type=Path, help="with --accuracy: write the interpolation's samples (CSV)"
+    )
     p.add_argument("--config-dir", type=Path, default=Path(__file__).parents[2] / "etc")
 
 
@@ -68,6 +71,7 @@ def run(args: argparse.Namespace) -> int:
             bearings_deg=(-25.0, -15.0, -5.0, 5.0, 15.0, 25.0),
             supersample=2,
             seed=7,
+            samples_out=args.samples_out,
         )
         if args.plot:
             accuracy.plot(by_noise[NOISE_LEVELS_PX[0]], str(args.plot))
