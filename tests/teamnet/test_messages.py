@@ -311,3 +311,16 @@ def test_keys() -> None:
         assert keys.parse_key(bad) is None
     with pytest.raises(InvalidName):
         keys.topic_key("csf", "a/b", "obs")
+
+
+@pytest.mark.parametrize("vector", [OBS_HEX, UTIL_HEX], ids=["obs", "util"])
+def test_every_truncation_and_any_garbage_around_a_message_is_rejected(vector: str) -> None:
+    data = bytes.fromhex(vector)
+    for n in range(len(data)):
+        with pytest.raises(MessageError):
+            decode(data[:n])
+    for garbage in (b"\x00", b"\xff\xfe", b"\x93\x01\x02\x03"):
+        with pytest.raises(MessageError):
+            decode(garbage + data)
+        with pytest.raises(MessageError):
+            decode(data + garbage)
