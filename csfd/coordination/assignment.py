@@ -77,6 +77,8 @@ class CoordinationState:
     # Each fresh teammate's role as last reported, and since when (its report's stamp) it
     # has reported it: only a role held for min_role_time_s gets the hysteresis.
     teammate_roles: Mapping[str, tuple[Role | None, float]] = field(default_factory=dict)
+    # The three role targets of the previous cycle (the fields' persistence).
+    positions: Mapping[Role, Point] = field(default_factory=dict)
 
     @staticmethod
     def initial(robot: str, goalkeeper: bool, now_s: float = 0.0) -> CoordinationState:
@@ -185,16 +187,11 @@ def may_take(role: Role, held: Role | None, fresh: Mapping[str, UtilityReport]) 
 
 def _situation(
     world: WorldModel,
-    reports: Mapping[str, UtilityReport],
     fresh: Mapping[str, UtilityReport],
     state: CoordinationState,
     ball: Point,
 ) -> Situation:
-    # The goalkeeper, known from the world model or from any report it sent.
-    keepers = {t.name for t in world.teammates if t.role == Role.GOALKEEPER.value}
-    keepers |= {n for n, r in reports.items() if parse_role(r.role_held) is Role.GOALKEEPER}
     teammates = tuple(t.pose.pose.point for t in world.teammates)
-    field_mates = tuple(t.pose.pose.point for t in world.teammates if t.name not in keepers)
     where = {t.name: t.pose.pose.point for t in world.teammates}
     holders: dict[Role, Point] = {}
     for name, r in sorted(fresh.items()):
@@ -207,9 +204,9 @@ def _situation(
         me=world.pose.pose,
         ball=ball,
         teammates=teammates,
-        field_teammates=field_mates,
         opponents=tuple(o.position for o in world.opponents),
         holders=holders,
+        previous=dict(state.positions),
     )
 
 
@@ -223,7 +220,7 @@ def situation(
     """The potential fields' input as `decide` builds it (for drawing the fields)."""
     ball = world.ball.position if world.ball is not None else state.last_ball or _KICKOFF_SPOT
     fresh = fresh_reports(reports, world.me, config, now_s)
-    return _situation(world, reports, fresh, state, ball)
+    return _situation(world, fresh, state, ball)
 
 
 def _best_free(
@@ -309,7 +306,7 @@ def decide(
         return decision, replace(state, role=Role.GOALKEEPER, last_ball=ball, last_report=report)
 
     fresh = fresh_reports(reports, world.me, config, now_s)
-    sit = _situation(world, reports, fresh, state, ball)
+    sit = _situation(world, fresh, state, ball)
     fields = role_fields(sit, config, field)
     positions = {role: f.target for role, f in fields.items()}
     objects = sit.teammates + sit.opponents
@@ -367,5 +364,6 @@ def decide(
         last_ball=ball,
         last_report=report,
         teammate_roles=teammate_roles,
+        positions=positions,
     )
     return decision, new_state

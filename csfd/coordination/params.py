@@ -69,7 +69,7 @@ class CoordinationConfig:
     active_ball_distance_m: float = field(metadata={"min": 0.0, "max": 5.0})
     active_distance_gain: float = field(metadata={"min": 0.0, "max": 100.0})
     active_angle_gain: float = field(metadata={"min": 0.0, "max": 100.0})
-    # Strategic: this far behind the ball and the hindmost field teammate, within the x band,
+    # Strategic: this far behind the ball and the active position, within the x band,
     # near the horizontal centre line; repelled only by the active player.
     strategic_behind_m: float = field(metadata={"min": 0.0, "max": 10.0})
     strategic_min_x_m: float = field(metadata={"min": -15.0, "max": 15.0})

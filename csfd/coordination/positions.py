@@ -8,20 +8,21 @@ but no formulas; the shapes below are ours (docs/readme/08-coordination.md):
   ball, at an angle around the ball interpolated by the ball's x between a defensive variant
   (between the ball and our goal) and an offensive one (the ball between the player and the
   opponent goal);
-- strategic: behind the ball and the hindmost field teammate, inside an x band of our half,
+- strategic: behind the ball and the active position, inside an x band of our half,
   close to the horizontal centre line, repelled explicitly only by the active player;
 - support: away from all other players, at a set distance to the ball, attracted in defence
   to a point behind and aside the active player and in offence to a point near the opponent
   goal on the far side of the ball.
 
-Every field gets a persistence bonus at the current position of the role's holder, so that
+Every field gets a persistence bonus at the current position of the role's holder and at the
+role's previous target, so that
 the holder does not chase small changes. Pure numpy: situation in, grids and targets out.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import numpy.typing as npt
@@ -42,16 +43,17 @@ class Situation:
     """What the potential fields look at, from one robot's perspective.
 
     `teammates` are our other players (field players and goalkeeper) other than `me`;
-    `field_teammates` the subset that are field players; `holders` where the current holder
+    `holders` where the current holder
     of each field role is (me included), as far as this robot knows.
     """
 
     me: Pose2D
     ball: Point
     teammates: tuple[Point, ...]
-    field_teammates: tuple[Point, ...]
     opponents: tuple[Point, ...]
     holders: dict[Role, Point]
+    # The role targets this robot chose in the previous cycle.
+    previous: dict[Role, Point] = field(default_factory=dict)
 
 
 @dataclass(frozen=True, slots=True)
@@ -102,13 +104,28 @@ def _repulsion(
     return cost
 
 
+def _others(s: Situation, role: Role) -> tuple[Point, ...]:
+    """The players a role's position keeps away from: all but the role's own holder (who
+    is meant to stand there)."""
+    holder = s.holders.get(role)
+    mates = tuple(p for p in s.teammates if p != holder)
+    return mates + s.opponents
+
+
 def _persistence(
-    gx: FloatArray, gy: FloatArray, holder: Point | None, config: CoordinationConfig
+    gx: FloatArray, gy: FloatArray, s: Situation, role: Role, config: CoordinationConfig
 ) -> FloatArray:
-    if holder is None or config.persistence_gain == 0.0:
-        return np.zeros_like(gx)
-    d2 = (gx - holder.x_m) ** 2 + (gy - holder.y_m) ** 2
-    return -config.persistence_gain * np.exp(-d2 / (2.0 * config.persistence_radius_m**2))
+    """The persistence value: a bonus at the role holder's current position and at the
+    role's previous target, so that neither the holder nor the target jumps between two
+    nearly equal minima when the inputs change a little."""
+    cost = np.zeros_like(gx)
+    if config.persistence_gain == 0.0:
+        return cost
+    for p in (s.holders.get(role), s.previous.get(role)):
+        if p is not None:
+            d2 = (gx - p.x_m) ** 2 + (gy - p.y_m) ** 2
+            cost -= config.persistence_gain * np.exp(-d2 / (2.0 * config.persistence_radius_m**2))
+    return cost
 
 
 def _unit(dx: float, dy: float, fallback: tuple[float, float]) -> tuple[float, float]:
@@ -143,12 +160,18 @@ def active_cost(
     want = active_direction_rad(s.ball, config, field)
     cost = config.active_distance_gain * (r - config.active_ball_distance_m) ** 2
     cost += config.active_angle_gain * (1.0 - np.cos(phi - want))
-    cost += _repulsion(gx, gy, s.teammates + s.opponents, config.active_clearance_m, config)
-    return cost + _persistence(gx, gy, s.holders.get(Role.ACTIVE), config)
+    others = _others(s, Role.ACTIVE)
+    cost += _repulsion(gx, gy, others, config.active_clearance_m, config)
+    return cost + _persistence(gx, gy, s, Role.ACTIVE, config)
 
 
 def _active_player(s: Situation, active_target: Point) -> Point:
-    return s.holders.get(Role.ACTIVE, active_target)
+    """Where the other fields take the active player to be: at the active target, not at the
+    current holder's position. Otherwise the positions would depend on who holds which
+    role, and a swap could make itself look bad (a limit cycle of swaps, found by the
+    property tests); the active player is near its target anyway (paper: 973 mm)."""
+    del s
+    return active_target
 
 
 def strategic_cost(
@@ -158,10 +181,11 @@ def strategic_cost(
     active_target: Point,
     config: CoordinationConfig,
 ) -> FloatArray:
-    # "Behind all players": the field teammates other than the strategic player itself
-    # (which would otherwise push its own position back without end).
-    holder = s.holders.get(Role.STRATEGIC)
-    hindmost = min([s.ball.x_m] + [p.x_m for p in s.field_teammates if p != holder])
+    # "Well behind all players and the ball": behind the ball and the active position. Not
+    # behind the robots themselves: that would make the position depend on who holds which
+    # role, and a swap could make itself look bad (a limit cycle, found by the property
+    # tests); the supporter's position depends on the active one, which is near the ball.
+    hindmost = min(s.ball.x_m, active_target.x_m)
     x_pref = min(
         config.strategic_max_x_m,
         max(config.strategic_min_x_m, hindmost - config.strategic_behind_m),
@@ -169,7 +193,15 @@ def strategic_cost(
     cost = config.strategic_x_gain * (gx - x_pref) ** 2 + config.strategic_y_gain * gy**2
     active = _active_player(s, active_target)
     cost += _repulsion(gx, gy, (active,), config.strategic_clearance_m, config)
-    return cost + _persistence(gx, gy, s.holders.get(Role.STRATEGIC), config)
+    return cost + _persistence(gx, gy, s, Role.STRATEGIC, config)
+
+
+# Within this distance of the centre line a side (+1 left, -1 right) blends linearly.
+_SIDE_BLEND_M = 0.5
+
+
+def _side(y_m: float) -> float:
+    return max(-1.0, min(1.0, y_m / _SIDE_BLEND_M))
 
 
 def support_points(
@@ -178,11 +210,13 @@ def support_points(
     """The defensive (behind and aside the active player) and offensive (near the opponent
     goal, on the far side of the ball) attraction points of the support field."""
     active = _active_player(s, active_target)
-    side = 1.0 if active.y_m < 0.0 else -1.0  # towards the open side of the field
+    # Towards the open side of the field, and on the far side of the ball: blended through
+    # the centre line, so that noise around y = 0 does not flip the point to the other wing.
+    side = -_side(active.y_m)
     defence = Point(
         active.x_m - config.support_behind_m, active.y_m + side * config.support_aside_m
     )
-    far = -1.0 if s.ball.y_m > 0.0 else 1.0
+    far = -_side(s.ball.y_m)
     offence = Point(
         field.half_length_m - config.support_offence_goal_distance_m,
         far * config.support_offence_y_m,
@@ -205,8 +239,8 @@ def support_cost(
     cost = config.support_formation_gain * ((1.0 - w) * d_def + w * d_off)
     r = np.hypot(gx - s.ball.x_m, gy - s.ball.y_m)
     cost += config.support_distance_gain * (r - config.support_ball_distance_m) ** 2
-    cost += _repulsion(gx, gy, s.teammates + s.opponents, config.support_clearance_m, config)
-    return cost + _persistence(gx, gy, s.holders.get(Role.SUPPORT), config)
+    cost += _repulsion(gx, gy, _others(s, Role.SUPPORT), config.support_clearance_m, config)
+    return cost + _persistence(gx, gy, s, Role.SUPPORT, config)
 
 
 def _argmin(xs: FloatArray, ys: FloatArray, cost: FloatArray) -> Point:

@@ -390,17 +390,3 @@ def test_disagreeing_world_models_still_give_unique_roles(
     hist = t.run(40)
     assert unique(hist[-1])
     assert all(h == hist[-1] for h in t.run(10))
-
-
-def test_the_goalkeeper_does_not_pull_the_strategic_position_back(
-    cfg: CoordinationConfig, fg: FieldGeometry
-) -> None:
-    # The world model does not know the goalkeeper's role, but its report says so.
-    poses = {"alpha": Pose2D(0.0, 1.0, 0.0), "goalie": Pose2D(-4.2, 0.0, 0.0)}
-    ball = Point(1.0, 0.0)
-    keeper = UtilityReport("goalie", {}, "goalkeeper", "goalkeeper", 0.0)
-    state = CoordinationState.initial("alpha", False)
-    d, _ = decide(world("alpha", poses, ball), {"goalie": keeper}, state, cfg, fg, 0.0)
-    assert d.positions[Role.STRATEGIC].x_m > cfg.strategic_min_x_m + 1.0
-    d_unknown, _ = decide(world("alpha", poses, ball), {}, state, cfg, fg, 0.0)
-    assert d_unknown.positions[Role.STRATEGIC].x_m < d.positions[Role.STRATEGIC].x_m

@@ -32,7 +32,7 @@ def sit(
     holders: dict[Role, Point] | None = None,
     me: Pose2D = _ME,
 ) -> Situation:
-    return Situation(me, ball, teammates, teammates, opponents, holders or {})
+    return Situation(me, ball, teammates, opponents, holders or {})
 
 
 def angle_between(a: float, b: float) -> float:
@@ -83,17 +83,19 @@ def test_active_keeps_its_clearance_from_other_players(
     assert blocked.distance_to(free) >= cfg.active_clearance_m - cfg.grid_cell_m
 
 
-def test_strategic_is_behind_ball_and_players_near_the_centre_line(
+def test_strategic_is_behind_ball_and_active_near_the_centre_line(
     cfg: CoordinationConfig, fg: FieldGeometry
 ) -> None:
-    ball = Point(1.0, 1.5)
-    mates = (Point(0.5, 0.0), Point(-1.0, -1.0))
-    t = role_fields(sit(ball, mates), cfg, fg)[Role.STRATEGIC].target
-    expected_x = max(cfg.strategic_min_x_m, -1.0 - cfg.strategic_behind_m)
-    assert abs(t.x_m - expected_x) <= cfg.grid_cell_m
-    assert abs(t.y_m) <= cfg.grid_cell_m
-    # Well back: behind the ball and behind all field teammates.
-    assert t.x_m < min(p.x_m for p in (ball, *mates))
+    for ball in (Point(1.0, 1.5), Point(-1.2, -1.0), Point(-4.0, 2.0)):
+        fields = role_fields(sit(ball, (Point(0.5, 0.0),)), cfg, fg)
+        active, t = fields[Role.ACTIVE].target, fields[Role.STRATEGIC].target
+        wanted = min(ball.x_m, active.x_m) - cfg.strategic_behind_m
+        expected_x = min(cfg.strategic_max_x_m, max(cfg.strategic_min_x_m, wanted))
+        if t.distance_to(active) > cfg.strategic_clearance_m + 3 * cfg.repulsion_length_m:
+            # Out of the active player's way: exactly where the field wants it.
+            assert abs(t.x_m - expected_x) <= 2 * cfg.grid_cell_m
+            assert abs(t.y_m) <= 2 * cfg.grid_cell_m
+        assert t.x_m < 0.0  # in our half
 
 
 def test_strategic_is_repelled_only_by_the_active_player(
@@ -101,12 +103,17 @@ def test_strategic_is_repelled_only_by_the_active_player(
 ) -> None:
     ball = Point(1.0, 0.0)
     base = role_fields(sit(ball), cfg, fg)[Role.STRATEGIC].target
-    # An opponent on the spot does not move it (the path planner avoids it) ...
+    # An opponent on the spot does not move it (the path planner avoids it).
     with_opponent = role_fields(sit(ball, opponents=(base,)), cfg, fg)[Role.STRATEGIC].target
     assert with_opponent == base
-    # ... the active player does.
-    with_active = role_fields(sit(ball, holders={Role.ACTIVE: base}), cfg, fg)
-    assert with_active[Role.STRATEGIC].target.distance_to(base) >= 0.5
+    # The active player does: with the ball deep in our half the active position is right
+    # where the strategic one would be.
+    deep = Point(-2.6, 0.0)
+    fields = role_fields(sit(deep), cfg, fg)
+    active = fields[Role.ACTIVE].target
+    unrepelled = role_fields(sit(deep), dataclasses.replace(cfg, repulsion_gain=0.0), fg)
+    assert unrepelled[Role.STRATEGIC].target.distance_to(active) < 0.4
+    assert fields[Role.STRATEGIC].target.distance_to(active) >= 0.6
 
 
 def test_support_defends_behind_and_aside_the_active_player(
