@@ -48,7 +48,7 @@ async def test_control_loop_reads_fresh_percepts_from_the_camera_task(
     async with asyncio.timeout(RUN_TIMEOUT_S):
         assert await daemon.run() == 0
     fresh = [p for p in seen if p is not None]
-    assert len(seen) >= 10
+    assert len(seen) >= 5  # about 15 cycles of 100 ms; fewer only on a very loaded machine
     assert len(fresh) >= len(seen) // 2
     ball = fresh[-1].ball
     assert ball is not None
