@@ -254,6 +254,7 @@ class TeamNode:
         alive: _Inbox[tuple[str, bool]] = _Inbox(loop, wake, self._inbox_size)
         queries: _Inbox[zenoh.Query] = _Inbox(loop, wake, QUERY_INBOX_SIZE)
         self._data, self._alive, self._queries = data, alive, queries
+        # On a timeout the opening thread cannot be stopped; the daemon then exits anyway.
         async with asyncio.timeout(OPEN_TIMEOUT_S):
             try:
                 session = await asyncio.to_thread(zenoh.open, self._zconfig)
@@ -335,7 +336,8 @@ class TeamNode:
             return
         try:
             if self._token is not None:
-                self._token.undeclare()  # type: ignore[no-untyped-call]  # first: teammates see the leave at once
+                # First: the teammates see us leave at once.
+                self._token.undeclare()  # type: ignore[no-untyped-call]
             for e in self._entities:
                 e.undeclare()
             for p in self._pub.values():
