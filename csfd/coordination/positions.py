@@ -165,15 +165,6 @@ def active_cost(
     return cost + _persistence(gx, gy, s, Role.ACTIVE, config)
 
 
-def _active_player(s: Situation, active_target: Point) -> Point:
-    """Where the other fields take the active player to be: at the active target, not at the
-    current holder's position. Otherwise the positions would depend on who holds which
-    role, and a swap could make itself look bad (a limit cycle of swaps, found by the
-    property tests); the active player is near its target anyway (paper: 973 mm)."""
-    del s
-    return active_target
-
-
 def strategic_cost(
     gx: FloatArray,
     gy: FloatArray,
@@ -191,8 +182,8 @@ def strategic_cost(
         max(config.strategic_min_x_m, hindmost - config.strategic_behind_m),
     )
     cost = config.strategic_x_gain * (gx - x_pref) ** 2 + config.strategic_y_gain * gy**2
-    active = _active_player(s, active_target)
-    cost += _repulsion(gx, gy, (active,), config.strategic_clearance_m, config)
+    # The active player is taken to be at the active position (see support_points).
+    cost += _repulsion(gx, gy, (active_target,), config.strategic_clearance_m, config)
     return cost + _persistence(gx, gy, s, Role.STRATEGIC, config)
 
 
@@ -209,7 +200,11 @@ def support_points(
 ) -> tuple[Point, Point]:
     """The defensive (behind and aside the active player) and offensive (near the opponent
     goal, on the far side of the ball) attraction points of the support field."""
-    active = _active_player(s, active_target)
+    # The active player is taken to be at the active position, not at the holder's pose:
+    # positions that depend on who holds which role let a swap make itself look bad (a
+    # limit cycle of swaps, found by the property tests); the active player is near its
+    # target anyway (paper: 973 mm on average).
+    active = active_target
     # Towards the open side of the field, and on the far side of the ball: blended through
     # the centre line, so that noise around y = 0 does not flip the point to the other wing.
     side = -_side(active.y_m)
