@@ -29,6 +29,9 @@ _LOGGER = logging.getLogger(__name__)
 # Stopping motion is the first thing shutdown does; a base that does not confirm within this
 # long is left to its own watchdog (P2OS stops by itself), so shutdown stays under 1 s.
 STOP_MOTION_TIMEOUT_S = 0.4
+# Everything that shutdown waits for (stopping motion, each component's goodbye to its
+# device) shares this budget, so the daemon exits within 1 s of SIGTERM.
+SHUTDOWN_BUDGET_S = 0.8
 # In simulation, SIGUSR2 makes one control cycle stall this long (fault injection that lets
 # tests check that a stuck loop stops the systemd watchdog pings).
 INJECTED_STALL_S = 3.0
@@ -157,6 +160,7 @@ class Daemon:
         self.notifier.stopping()
         _LOGGER.info("stopping")
         self.loop.stop()
+        deadline = asyncio.get_running_loop().time() + SHUTDOWN_BUDGET_S
         if self.motion is not None:
             try:
                 async with asyncio.timeout(STOP_MOTION_TIMEOUT_S):
@@ -165,9 +169,16 @@ class Daemon:
                 _LOGGER.warning(
                     "the base did not confirm the stop within %.1f s", STOP_MOTION_TIMEOUT_S
                 )
-        for name, task in tg_tasks.items():
-            if name != "shutdown":
-                task.cancel()
+        # Components stop in the reverse order of their start: the drivers say goodbye to
+        # their devices (stop the laser, CLOSE the base) before the simulators go away.
+        order = [c.name for c in reversed(self.components)]
+        rest = [n for n in tg_tasks if n not in order and n != "shutdown"]
+        for name in order + rest:
+            task = tg_tasks[name]
+            task.cancel()
+            remaining = deadline - asyncio.get_running_loop().time()
+            if name in order and remaining > 0:
+                await asyncio.wait({task}, timeout=remaining)
 
     def _install_signals(self) -> list[signal.Signals]:
         loop = asyncio.get_running_loop()

@@ -47,6 +47,8 @@ class StatusBoard:
         self._devices[name] = provider
 
     def add_part(self, name: str, provider: StatusProvider) -> None:
+        if name in _RESERVED:
+            raise ValueError(f"status part name {name!r} is taken by the snapshot itself")
         self._parts[name] = provider
 
     def snapshot(self) -> dict[str, Any]:
@@ -63,6 +65,9 @@ class StatusBoard:
         for name, provider in self._parts.items():
             snap[name] = dict(provider())
         return snap
+
+
+_RESERVED = frozenset({"robot", "state", "pid", "uptime_s", "loop", "tasks", "faults", "devices"})
 
 
 def _finite(d: Mapping[str, float | int]) -> dict[str, float | int | None]:

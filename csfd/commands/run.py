@@ -30,6 +30,9 @@ def register(sub: argparse._SubParsersAction[Any]) -> None:
         help="virtual: run as fast as the CPU allows (simulation only)",
     )
     p.add_argument("--duration", type=float, metavar="S", help="stop after S seconds")
+    p.add_argument(
+        "--no-devices", action="store_true", help="simulation: run the loop without devices"
+    )
     p.add_argument("--log-format", choices=("human", "json"), help="override [log] format")
     p.add_argument(
         "--log-level", choices=("trace", "debug", "info", "warning", "error"), help="override"
@@ -47,9 +50,14 @@ def handle(args: argparse.Namespace) -> int:
     )
     if args.clock == "virtual" and not args.sim:
         raise UsageError("--clock virtual needs --sim (real devices run on real time)")
+    if args.no_devices and not args.sim:
+        raise UsageError("--no-devices needs --sim")
     if args.duration is not None and args.duration <= 0:
         raise UsageError("--duration must be positive")
     clock: Clock = VirtualClock(autojump=True) if args.clock == "virtual" else MonotonicClock()
     _LOGGER.info("configuration", extra={"config": to_dict(config)})
-    daemon = build_daemon(config, clock, sim=args.sim, duration_s=args.duration)
+    # The device simulators pace themselves on real time (pty I/O), so the virtual clock
+    # runs the loop without them.
+    devices = not args.no_devices and args.clock == "real"
+    daemon = build_daemon(config, clock, sim=args.sim, devices=devices, duration_s=args.duration)
     return asyncio.run(run_until_stopped(daemon))

@@ -1,7 +1,7 @@
 """Obstacles from a laser scan: the points the walled field does not explain, as discs.
 
 The 2001 field was walled, so every return that does not lie on a wall or in a goal is a
-player (or the ball, which is too small to pass the size filter). Scan points are put into
+player (or the ball, which the size filter keeps out). Scan points are put into
 the field frame with the robot's pose and the laser's mount, points near the boundary are
 dropped, the rest are split into clusters where consecutive points jump apart, and each
 cluster of player size becomes a disc whose centre lies one radius behind the cluster's
@@ -29,10 +29,11 @@ class ObstacleDetectionParams:
     wall_margin_m: float = 0.15
     # Consecutive points farther apart than this start a new cluster.
     cluster_gap_m: float = 0.2
-    # A player shows at least this many points and at most this extent.
+    # A player shows at least this many points, and its silhouette spans about its diameter
+    # (0.5 m) from any side. The lower bound keeps the ball (0.22 m) out.
     min_points: int = 3
     max_extent_m: float = 0.7
-    min_extent_m: float = 0.12
+    min_extent_m: float = 0.28
     # The disc reported for a player (the 2001 robots: about 0.25 m).
     radius_m: float = 0.25
     sigma_m: float = 0.1

@@ -154,9 +154,8 @@ async def test_status_reports_loop_figures_and_tasks(daemon: DaemonProcess) -> N
     assert loop["lateness_p99_s"] is not None
     assert loop["lateness_max_s"] >= loop["lateness_p50_s"] >= -1e-3
     assert loop["compute_p50_s"] >= 0
-    assert status["tasks"] == {"status-server": "running", "control-loop": "running"} | {
-        k: v for k, v in status["tasks"].items() if k not in {"status-server", "control-loop"}
-    }
+    tasks = ("status-server", "control-loop", "sim-pioneer", "sim-lms200", "pioneer", "lms200")
+    assert status["tasks"] == dict.fromkeys(tasks, "running")
     # The CLI prints the same snapshot.
     cli = await asyncio.create_subprocess_exec(
         sys.executable, "-m", "csfd", "status", "--robot", "alpha",
@@ -167,6 +166,39 @@ async def test_status_reports_loop_figures_and_tasks(daemon: DaemonProcess) -> N
     assert cli.returncode == 0
     assert json.loads(out)["robot"] == "alpha"
     assert await daemon.stop() == 0
+
+
+async def test_the_simulated_robot_drives_to_its_role_position(daemon: DaemonProcess) -> None:
+    # The whole chain: sim devices on ptys -> drivers -> pose, obstacles -> coordination ->
+    # planner -> follower -> P2OS commands -> the simulated base moves in the world.
+    previous_pose = None
+    async with asyncio.timeout(START_TIMEOUT_S):
+        while True:  # until it rests at its target (the same pose twice in a row)
+            status = await daemon.status()
+            devices = status["devices"]
+            robot = status["control"]
+            assert isinstance(devices, dict) and isinstance(robot, dict)
+            if robot["note"] == "at target" and robot["pose"] == previous_pose:
+                break
+            previous_pose = robot["pose"]
+            await asyncio.sleep(0.3)
+    assert devices["pioneer"]["state"] == "connected"
+    assert devices["lms200"]["state"] == "streaming"
+    assert devices["lms200"]["baud"] == 500000
+    assert robot["role"] == "active"  # alone, a field player takes the most useful role
+    truth = devices["sim-pioneer"]["pose"]
+    start_x_m = -0.8  # etc/robots/alpha.toml
+    assert truth["x_m"] != pytest.approx(start_x_m, abs=0.05)  # it moved ...
+    # ... and the dead-reckoned pose matches the ground truth.
+    assert robot["pose"]["x_m"] == pytest.approx(truth["x_m"], abs=0.05)
+    assert robot["pose"]["y_m"] == pytest.approx(truth["y_m"], abs=0.05)
+    assert await daemon.stop() == 0
+    assert daemon.proc.stderr is not None
+    log = [json.loads(line) for line in (await daemon.proc.stderr.read()).decode().splitlines()]
+    goodbyes = [e["msg"] for e in log if e["logger"].startswith("drivers.")]
+    # Shutdown order: the drivers leave their devices clean before the simulators go away.
+    assert any("back at 9600 baud" in m for m in goodbyes)
+    assert any("stopped, motors off, closed" in m for m in goodbyes)
 
 
 async def test_second_daemon_for_the_same_robot_refuses(
