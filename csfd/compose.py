@@ -2,22 +2,26 @@
 
 The only module that knows every part; `csfd run` calls `build_daemon`.
 
-    hardware: pioneer (P2OS client), lms200 (laser client), the control step
+    hardware: pioneer (P2OS client), lms200 (laser client), camera-<name> (one per
+              [vision.cameras.<name>]), the control step
     --sim:    the same, plus sim-pioneer and sim-lms200 serving the devices on ptys, both
-              moving in / ray-casting the daemon's ground-truth World
+              moving in / ray-casting the daemon's ground-truth World; the cameras render
+              that World (synthetic source)
 """
 
 from __future__ import annotations
 
 import logging
+from pathlib import Path
 
 from csfd.app import Daemon
 from csfd.clock import Clock
 from csfd.config import Config
 from csfd.model.geometry import Pose2D
-from csfd.robot import Robot
+from csfd.robot import CameraBall, Robot
 from csfd.sim.lms200 import SimulatedLms200Device
 from csfd.sim.pioneer import SimulatedPioneerDevice
+from csfd.vision.task import build_camera_tasks
 from drivers.lms200.client import Lms200Client
 from drivers.p2os.client import PioneerClient
 
@@ -25,10 +29,11 @@ _LOGGER = logging.getLogger(__name__)
 
 
 def build_daemon(
-    config: Config, clock: Clock, *, sim: bool, devices: bool = True,
+    config: Config, clock: Clock, *, sim: bool, config_dir: Path, devices: bool = True,
     duration_s: float | None = None,
 ) -> Daemon:  # fmt: skip
-    """The daemon of one robot. `devices=False` runs the loop alone (no drivers)."""
+    """The daemon of one robot. `devices=False` runs the loop alone (no drivers, no cameras).
+    `config_dir` is where camera calibrations are found (etc/calibration/)."""
     daemon = Daemon(config, clock, sim=sim, duration_s=duration_s)
     pioneer_port, laser_port = config.pioneer.port, config.laser.port
     if sim:
@@ -50,7 +55,14 @@ def build_daemon(
         daemon.add_component(pioneer, critical=True)
         daemon.add_component(laser, critical=True)
         daemon.motion = pioneer
-        robot = Robot(config, pioneer, laser)
+        cameras = build_camera_tasks(
+            config.vision, clock, config_dir=config_dir,
+            ball_radius_m=config.field.ball_radius_m, robot_radius_m=config.field.robot_radius_m,
+            world=daemon.world, robot=config.robot.name,
+        )  # fmt: skip
+        for camera in cameras:
+            daemon.add_component(camera)
+        robot = Robot(config, pioneer, laser, camera=CameraBall(cameras) if cameras else None)
         daemon.add_step(robot.step)
         daemon.board.add_part("control", robot.status)
     daemon.board.add_part(

@@ -36,6 +36,7 @@ from csfd.model.world import (
     WorldModel,
 )
 from csfd.perception.obstacles import detect_obstacles
+from csfd.vision.task import CameraTask
 from drivers.errors import DeviceUnavailable
 from drivers.lms200.client import Lms200Client
 from drivers.p2os.client import Odometry, PioneerClient
@@ -57,11 +58,19 @@ BALL_MAX_AGE_S = 0.5
 ODOMETRY_DRIFT_PER_M = 0.03
 START_SIGMA_XY_M = 0.05
 START_SIGMA_THETA_RAD = 0.05
+# The ball's uncertainty: a few cm, growing with distance (vision.md's error budget: about
+# 2 % of the distance), plus our own pose's.
+BALL_SIGMA_M = 0.03
+BALL_SIGMA_PER_M = 0.02
 # An odometry jump this large between two SIPs is a reset (the base was reconnected or
 # power-cycled): keep the last field pose and re-anchor there.
 ODOMETRY_RESET_JUMP_M = 0.5
 # A laser obstacle this close to a teammate's reported pose is that teammate.
 TEAMMATE_MATCH_M = 0.5
+# Once arrived, the robot holds its place until its target moves farther than this: turning
+# to face the ball changes the angle to a target a few cm away, and with it the coordination's
+# angle-dependent tolerance, which must not send it driving in circles.
+HOLD_RADIUS_M = 0.3
 # At the target: turn to face the ball at this gain (rad/s per rad), within the tolerance.
 FACE_GAIN_PER_S = 2.0
 FACE_TOLERANCE_RAD = 0.15
@@ -71,6 +80,34 @@ class BallSource(Protocol):
     """Where the ball is, as this robot's own camera sees it (field frame)."""
 
     def ball(self, pose: PoseEstimate, now_s: float) -> BallEstimate | None: ...
+
+
+class CameraBall:
+    """The ball from the robot's cameras: the freshest sighting with a field position.
+
+    Percepts are in the robot frame of the moment the frame was taken; they are put into the
+    field with the current pose (a frame is at most `stale_after_s` old, and the robot moves
+    little meanwhile near the ball, where it matters).
+    """
+
+    def __init__(self, cameras: Sequence[CameraTask]) -> None:
+        self.cameras = cameras
+
+    def ball(self, pose: PoseEstimate, now_s: float) -> BallEstimate | None:
+        best: tuple[float, Point, float] | None = None
+        for camera in self.cameras:
+            percepts = camera.fresh(now_s)
+            if percepts is None or percepts.ball is None or percepts.ball.position is None:
+                continue
+            seen = percepts.ball
+            assert seen.position is not None
+            if best is None or percepts.stamp_s > best[0]:
+                best = (percepts.stamp_s, seen.position, seen.distance_m or 0.0)
+        if best is None:
+            return None
+        stamp, local, distance = best
+        sigma = BALL_SIGMA_M + BALL_SIGMA_PER_M * distance + pose.sigma_xy_m
+        return BallEstimate(pose.pose.to_field(local), 0.0, 0.0, sigma, stamp)
 
 
 class TeamLink(Protocol):
@@ -93,6 +130,8 @@ class CycleOutcome:
     role: str | None
     target: Pose2D | None
     waypoints: int
+    obstacles: tuple[Point, ...]
+    ball: Point | None
     v_m_s: float
     omega_rad_s: float
     note: str
@@ -159,7 +198,9 @@ class Robot:
         m = config.laser.mount
         self._mount = Pose2D(m.x_m, m.y_m, m.theta_rad)
         self._previous_path: tuple[Point, ...] = ()
-        self.last = CycleOutcome(None, None, None, 0, 0.0, 0.0, "starting")
+        # Where the robot arrived; it stays there, facing the ball, until the target moves on.
+        self._holding: Point | None = None
+        self.last = CycleOutcome(None, None, None, 0, (), None, 0.0, 0.0, "starting")
         self.counters = {"cycles": 0, "planner_failures": 0, "refused_commands": 0,
                          "stale_odometry": 0, "odometry_resets": 0}  # fmt: skip
         self._warm_up_planner()
@@ -184,6 +225,8 @@ class Robot:
             "role": last.role,
             "target": None if last.target is None else _pose_dict(last.target),
             "waypoints": last.waypoints,
+            "obstacles": [_point_dict(p) for p in last.obstacles],
+            "ball": None if last.ball is None else _point_dict(last.ball),
             "command": {"v_m_s": last.v_m_s, "omega_rad_s": last.omega_rad_s},
             **self.counters,
             "odometry_resets": self.odometry.resets,
@@ -197,7 +240,8 @@ class Robot:
         odo = self.pioneer.latest
         if odo is None or now - odo.stamp_s > ODOMETRY_MAX_AGE_S:
             self.counters["stale_odometry"] += odo is not None
-            self.last = CycleOutcome(None, None, None, 0, 0.0, 0.0, "waiting for odometry")
+            self.last = CycleOutcome(None, None, None, 0, (), None, 0.0, 0.0,
+                                     "waiting for odometry")  # fmt: skip
             return
         pose = self.odometry.update(odo)
         world = self._world_model(pose, now)
@@ -206,8 +250,11 @@ class Robot:
             world, reports, self.coordination, self.config.coordination, self.config.field, now
         )
         v, w, waypoints, note = self._drive(world, decision)
-        self.last = CycleOutcome(pose.pose, decision.role.value, decision.target,
-                                 waypoints, v, w, note)  # fmt: skip
+        self.last = CycleOutcome(
+            pose.pose, decision.role.value, decision.target, waypoints,
+            tuple(o.position for o in world.opponents),
+            None if world.ball is None else world.ball.position, v, w, note,
+        )  # fmt: skip
         if self.team is not None:
             obstacles = world.opponents
             self.team.publish(Observation(world.me, pose, world.ball, obstacles, now), decision)
@@ -255,6 +302,10 @@ class Robot:
         target = decision.target
         note = "driving"
         if decision.at_target:
+            self._holding = target.point
+        elif self._holding is not None and self._holding.distance_to(target.point) > HOLD_RADIUS_M:
+            self._holding = None
+        if self._holding is not None:
             # Arrived: face the ball (the target's heading), turning on the spot.
             err = wrap_angle(target.theta_rad - pose.theta_rad)
             v, w, n = 0.0, (0.0 if abs(err) < FACE_TOLERANCE_RAD else FACE_GAIN_PER_S * err), 0
@@ -292,3 +343,7 @@ class Robot:
 
 def _pose_dict(p: Pose2D) -> dict[str, float]:
     return {"x_m": round(p.x_m, 3), "y_m": round(p.y_m, 3), "theta_rad": round(p.theta_rad, 3)}
+
+
+def _point_dict(p: Point) -> dict[str, float]:
+    return {"x_m": round(p.x_m, 3), "y_m": round(p.y_m, 3)}

@@ -59,5 +59,8 @@ def handle(args: argparse.Namespace) -> int:
     # The device simulators pace themselves on real time (pty I/O), so the virtual clock
     # runs the loop without them.
     devices = not args.no_devices and args.clock == "real"
-    daemon = build_daemon(config, clock, sim=args.sim, devices=devices, duration_s=args.duration)
+    daemon = build_daemon(
+        config, clock, sim=args.sim, config_dir=args.config_dir, devices=devices,
+        duration_s=args.duration,
+    )  # fmt: skip
     return asyncio.run(run_until_stopped(daemon))
