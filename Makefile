@@ -1,4 +1,4 @@
-# Two entry points: `make run` (a simulated robot) and `make test` (lint, types, imports, unit, tests).
+# Two entry points: `make run` (the simulated team) and `make test` (lint, types, imports, unit, tests).
 PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
@@ -6,7 +6,7 @@ STAMP := $(VENV)/.installed-stamp
 ROBOT ?= alpha
 RUN_ARGS ?=
 
-.PHONY: run test lint setup bench clean
+.PHONY: run run-robot test lint setup bench clean
 
 $(STAMP): pyproject.toml requirements.lock
 	$(PYTHON) -m venv $(VENV)
@@ -15,7 +15,12 @@ $(STAMP): pyproject.toml requirements.lock
 
 setup: $(STAMP)
 
+# The whole simulated team: four daemons (goalkeeper and three field players) over zenoh.
 run: $(STAMP)
+	$(BIN)/csfd team run --sim $(RUN_ARGS)
+
+# One robot's daemon on simulated devices.
+run-robot: $(STAMP)
 	$(BIN)/csfd run --sim --robot $(ROBOT) $(RUN_ARGS)
 
 lint: $(STAMP)

@@ -6,7 +6,7 @@ The only module that knows every part; `csfd run` calls `build_daemon`.
               [vision.cameras.<name>]), the control step
     --sim:    the same, plus sim-pioneer and sim-lms200 serving the devices on ptys, both
               moving in / ray-casting the daemon's ground-truth World; the cameras render
-              that World (synthetic source)
+              that World (synthetic source); teamnet joins the team over zenoh
 """
 
 from __future__ import annotations
@@ -21,6 +21,7 @@ from csfd.model.geometry import Pose2D
 from csfd.robot import CameraBall, Robot
 from csfd.sim.lms200 import SimulatedLms200Device
 from csfd.sim.pioneer import SimulatedPioneerDevice
+from csfd.team import TeamComponent
 from csfd.vision.task import build_camera_tasks
 from drivers.lms200.client import Lms200Client
 from drivers.p2os.client import PioneerClient
@@ -62,7 +63,11 @@ def build_daemon(
         )  # fmt: skip
         for camera in cameras:
             daemon.add_component(camera)
-        robot = Robot(config, pioneer, laser, camera=CameraBall(cameras) if cameras else None)
+        team = TeamComponent(config, clock, config_dir, daemon.board.snapshot)
+        daemon.add_component(team)
+        robot = Robot(
+            config, pioneer, laser, camera=CameraBall(cameras) if cameras else None, team=team
+        )
         daemon.add_step(robot.step)
         daemon.board.add_part("control", robot.status)
     daemon.board.add_part(

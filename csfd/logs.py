@@ -44,8 +44,14 @@ class JsonFormatter(logging.Formatter):
 
 class HumanFormatter(logging.Formatter):
     def format(self, record: logging.LogRecord) -> str:
-        extras = " ".join(f"{k}={v}" for k, v in _extras(record).items())
-        line = f"{_utc(record.created)} {record.levelname:<7} {record.name}: {record.getMessage()}"
+        extra = _extras(record)
+        robot = extra.pop("robot", None)
+        extras = " ".join(f"{k}={v}" for k, v in extra.items())
+        who = f"[{robot}] " if robot is not None else ""
+        line = (
+            f"{_utc(record.created)} {record.levelname:<7} {who}{record.name}: "
+            f"{record.getMessage()}"
+        )
         if extras:
             line += f"  {extras}"
         if record.exc_info:
@@ -54,7 +60,19 @@ class HumanFormatter(logging.Formatter):
         return line
 
 
-def setup_logging(fmt: str, level: str, file: str = "") -> None:
+class _RobotFilter(logging.Filter):
+    """Stamps every event with the robot's name (a team's logs interleave on one machine)."""
+
+    def __init__(self, robot: str) -> None:
+        super().__init__()
+        self.robot = robot
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        record.robot = self.robot
+        return True
+
+
+def setup_logging(fmt: str, level: str, file: str = "", robot: str | None = None) -> None:
     """Configure the root logger once for the process. An unwritable file is a UsageError."""
     stream: TextIO
     if file:
@@ -67,6 +85,8 @@ def setup_logging(fmt: str, level: str, file: str = "") -> None:
         stream = sys.stderr
     handler = logging.StreamHandler(stream)
     handler.setFormatter(JsonFormatter() if fmt == "json" else HumanFormatter())
+    if robot is not None:
+        handler.addFilter(_RobotFilter(robot))
     root = logging.getLogger()
     root.handlers[:] = [handler]
     root.setLevel(TRACE if level == "trace" else getattr(logging, level.upper()))

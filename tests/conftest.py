@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import asyncio
 import shutil
+import socket
 from collections.abc import AsyncIterator
 from pathlib import Path
 
@@ -11,6 +12,8 @@ import pytest
 
 REPO = Path(__file__).resolve().parent.parent
 ETC = REPO / "etc"
+# The loopback mesh of the shipped simulated team (etc/robots/*.toml [teamnet]).
+SHIPPED_TEAM_PORTS = (7451, 7452, 7453, 7454)
 
 
 @pytest.fixture(autouse=True)
@@ -27,13 +30,33 @@ async def no_lingering_tasks() -> AsyncIterator[None]:
     assert not left, f"test left tasks behind: {[t.get_name() for t in left]}"
 
 
+def free_tcp_ports(n: int) -> list[int]:
+    """n loopback TCP ports that were free a moment ago."""
+    socks = [socket.socket() for _ in range(n)]
+    try:
+        for s in socks:
+            s.bind(("127.0.0.1", 0))
+        return [s.getsockname()[1] for s in socks]
+    finally:
+        for s in socks:
+            s.close()
+
+
 def copy_etc(target_dir: Path, team_overrides: str = "") -> Path:
-    """A private copy of etc/ whose status sockets live under `target_dir`.
+    """A private copy of etc/ whose status sockets live under `target_dir` and whose team
+    mesh uses its own loopback ports (tests in parallel must not join each other's team).
 
     `team_overrides` is TOML appended to the copy's team.toml (the team layer).
     """
     etc = target_dir / "etc"
     shutil.copytree(ETC, etc)
+    shipped = [f"127.0.0.1:{p}" for p in SHIPPED_TEAM_PORTS]
+    ports = [f"127.0.0.1:{p}" for p in free_tcp_ports(len(shipped))]
+    for robot_file in (etc / "robots").glob("*.toml"):
+        text = robot_file.read_text()
+        for old, new in zip(shipped, ports, strict=True):
+            text = text.replace(old, new)
+        robot_file.write_text(text)
     with (etc / "team.toml").open("a") as f:
         f.write(f'\n[status]\nsocket_dir = "{target_dir / "run"}"\n{team_overrides}')
     return etc

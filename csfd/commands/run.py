@@ -47,6 +47,7 @@ def handle(args: argparse.Namespace) -> int:
         args.log_format or config.log.format,
         args.log_level or config.log.level,
         config.log.file if args.log_file is None else args.log_file,
+        robot=config.robot.name,
     )
     if args.clock == "virtual" and not args.sim:
         raise UsageError("--clock virtual needs --sim (real devices run on real time)")

@@ -1,4 +1,6 @@
-"""`csfd team watch`: a live table of the teammates, read from the team's zenoh traffic.
+"""`csfd team run`: the whole team (csfd.teamrun).
+
+`csfd team watch`: a live table of the teammates, read from the team's zenoh traffic.
 
 The watcher is a silent observer (it announces and publishes nothing) that logs in as the
 user "watch" of the credentials file (with mtls: a certificate named in teamnet.readers).
@@ -18,6 +20,7 @@ from csfd.cli import add_config_dir
 from csfd.clock import MonotonicClock
 from csfd.config import build_section, load_layers
 from csfd.errors import UsageError
+from csfd.teamrun import run_team
 from teamnet.config import TeamnetConfig
 from teamnet.errors import TeamnetError
 from teamnet.node import Teammate, TeamNode
@@ -46,6 +49,33 @@ def register(sub: argparse._SubParsersAction[Any]) -> None:
     w.add_argument("--no-multicast", action="store_true", help="no multicast scouting")
     w.add_argument("--json", action="store_true", help="print each snapshot as one JSON line")
     w.set_defaults(handler=handle)
+    r = team_sub.add_parser("run", help="run every robot of the team, one daemon process each")
+    add_config_dir(r)
+    r.add_argument("--sim", action="store_true", help="simulated devices under every daemon")
+    r.add_argument("--robots", nargs="+", metavar="NAME", help="a subset of team.members")
+    r.add_argument("--duration", type=float, metavar="S", help="stop after S seconds")
+    r.add_argument("--log-format", choices=("human", "json"), help="override [log] format")
+    r.set_defaults(handler=handle_run)
+
+
+def handle_run(args: argparse.Namespace) -> int:
+    merged, _ = load_layers(args.config_dir, None)
+    members = list(merged.get("team", {}).get("members", []))
+    robots = args.robots or members
+    unknown = [r for r in robots if r not in members]
+    if unknown:
+        raise UsageError(f"not in team.members {members}: {', '.join(unknown)}")
+    if args.duration is not None and args.duration <= 0:
+        raise UsageError("--duration must be positive")
+    daemon_args = [
+        *(["--sim"] if args.sim else []),
+        *(["--duration", str(args.duration)] if args.duration else []),
+        *(["--log-format", args.log_format] if args.log_format else []),
+    ]
+    codes = asyncio.run(run_team(args.config_dir, robots, daemon_args))
+    for robot, code in codes.items():
+        print(f"{robot}: exit {code}", file=sys.stderr)
+    return 0 if all(c == 0 for c in codes.values()) else 1
 
 
 def _r(v: float | None, nd: int = 2) -> float | None:

@@ -154,7 +154,8 @@ async def test_status_reports_loop_figures_and_tasks(daemon: DaemonProcess) -> N
     assert loop["lateness_p99_s"] is not None
     assert loop["lateness_max_s"] >= loop["lateness_p50_s"] >= -1e-3
     assert loop["compute_p50_s"] >= 0
-    tasks = ("status-server", "control-loop", "sim-pioneer", "sim-lms200", "pioneer", "lms200")
+    tasks = ("status-server", "control-loop", "sim-pioneer", "sim-lms200", "pioneer", "lms200",
+             "camera-front", "teamnet")  # fmt: skip
     assert status["tasks"] == dict.fromkeys(tasks, "running")
     # The CLI prints the same snapshot.
     cli = await asyncio.create_subprocess_exec(
@@ -177,7 +178,8 @@ async def test_the_simulated_robot_drives_to_its_role_position(daemon: DaemonPro
             status = await daemon.status()
             devices = status["devices"]
             robot = status["control"]
-            assert isinstance(devices, dict) and isinstance(robot, dict)
+            assert isinstance(devices, dict)
+            assert isinstance(robot, dict)
             if robot["note"] == "at target" and robot["pose"] == previous_pose:
                 break
             previous_pose = robot["pose"]

@@ -1,0 +1,108 @@
+"""The daemon's side of teamnet: the node as a supervised component, and the team link that
+the control cycle reads teammates from and publishes to.
+
+The node opens its zenoh session inside its own task (so the daemon is READY without
+waiting for the WLAN), and until it is open every publish is skipped and counted. A
+teammate's data older than `[teamnet] stale_after_s` is absent, never current.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Callable, Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+from csfd.clock import Clock
+from csfd.config import Config
+from csfd.coordination.assignment import Decision, UtilityReport
+from csfd.errors import ConfigError
+from csfd.model.world import BallEstimate, Observation, TeammateState
+from teamnet.errors import TeamnetError
+from teamnet.messages import Utilities
+from teamnet.node import TeamNode
+
+_LOGGER = logging.getLogger(__name__)
+
+# A teammate "has the ball" when the ball it sees is this close to its front: its radius
+# plus the ball's radius plus a margin for their estimates.
+HAS_BALL_MARGIN_M = 0.15
+
+
+class TeamComponent:
+    """teamnet's TeamNode under the daemon's TaskGroup, and the control cycle's TeamLink."""
+
+    name = "teamnet"
+
+    def __init__(
+        self,
+        config: Config,
+        clock: Clock,
+        config_dir: Path,
+        status: Callable[[], Mapping[str, Any]],
+    ) -> None:
+        self._config = config
+        self._clock = clock
+        try:
+            self.node = TeamNode.from_config(
+                config.teamnet, team=config.team.name, robot=config.robot.name,
+                roster=config.team.members, base_dir=config_dir, clock=clock,
+            )  # fmt: skip
+        except TeamnetError as e:
+            raise ConfigError(str(config_dir / "team.toml"), "teamnet", str(e)) from None
+        self.node.set_status_provider(status)
+        self._open = False
+        self.skipped_publishes = 0
+
+    async def run(self) -> None:
+        async with self.node:
+            self._open = True
+            try:
+                await self.node.run()
+            finally:
+                self._open = False
+
+    def status(self) -> dict[str, Any]:
+        if not self._open:
+            return {"state": "opening", "skipped_publishes": self.skipped_publishes}
+        return {"state": "open", "skipped_publishes": self.skipped_publishes,
+                **self.node.status()}  # fmt: skip
+
+    # -- TeamLink ----------------------------------------------------------------------------
+
+    def teammates(self, now_s: float) -> Sequence[tuple[TeammateState, BallEstimate | None]]:
+        if not self._open:
+            return ()
+        field = self._config.field
+        reach = field.robot_radius_m + field.ball_radius_m + HAS_BALL_MARGIN_M
+        out = []
+        for mate in self.node.teammates().values():
+            obs = mate.observation
+            if obs is None:
+                continue
+            role = mate.util.held if mate.util is not None else None
+            ball = obs.ball
+            has_ball = ball is not None and obs.pose.pose.point.distance_to(ball.position) < reach
+            out.append((TeammateState(mate.name, obs.pose, role, has_ball, obs.stamp_s), ball))
+        return out
+
+    def utility_reports(self, now_s: float) -> Mapping[str, UtilityReport]:
+        if not self._open:
+            return {}
+        reports = {}
+        for mate in self.node.teammates().values():
+            if mate.util is None or mate.util_age_s is None:
+                continue
+            u = mate.util
+            reports[mate.name] = UtilityReport(
+                mate.name, u.utilities, u.held, u.wanted, now_s - mate.util_age_s
+            )
+        return reports
+
+    def publish(self, observation: Observation, decision: Decision) -> None:
+        if not self._open:
+            self.skipped_publishes += 1
+            return
+        r = decision.report
+        self.node.publish_observation(observation)
+        self.node.publish_utilities(Utilities(dict(r.utilities), r.role_held, r.role_wanted))

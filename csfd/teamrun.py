@@ -1,0 +1,63 @@
+"""`csfd team run`: the whole team on one machine, one `csfd run` process per robot.
+
+Each robot is its own daemon process, exactly as systemd runs them on the robots; they talk
+over zenoh on loopback (etc/robots/*.toml give the simulated team a full mesh). SIGINT or
+SIGTERM stops all of them; a robot that dies does not take the others down (on a robot,
+systemd would restart it), it is reported when the team stops.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import logging
+import signal
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+_LOGGER = logging.getLogger(__name__)
+
+# Each daemon stops within 1 s of SIGTERM; past this bound it is killed.
+TEAM_STOP_TIMEOUT_S = 5.0
+
+
+async def run_team(
+    config_dir: Path, robots: Sequence[str], daemon_args: Sequence[str]
+) -> dict[str, int]:
+    """Run one daemon per robot until all exit or a signal arrives; their exit codes."""
+    procs: dict[str, asyncio.subprocess.Process] = {}
+    for robot in robots:
+        procs[robot] = await asyncio.create_subprocess_exec(
+            sys.executable, "-m", "csfd", "run", "--robot", robot,
+            "--config-dir", str(config_dir), *daemon_args,
+        )  # fmt: skip
+    loop = asyncio.get_running_loop()
+    stop = asyncio.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        loop.add_signal_handler(sig, stop.set)
+    waits = {robot: asyncio.ensure_future(p.wait()) for robot, p in procs.items()}
+    stopper = asyncio.ensure_future(stop.wait())
+    try:
+        all_done: asyncio.Future[Any] = asyncio.gather(*waits.values())
+        either: set[asyncio.Future[Any]] = {all_done, stopper}
+        await asyncio.wait(either, return_when=asyncio.FIRST_COMPLETED)
+        if stop.is_set():
+            for p in procs.values():
+                if p.returncode is None:
+                    p.send_signal(signal.SIGTERM)
+            with contextlib.suppress(TimeoutError):
+                async with asyncio.timeout(TEAM_STOP_TIMEOUT_S):
+                    await all_done
+        for robot, p in procs.items():
+            if p.returncode is None:
+                _LOGGER.error("%s did not stop within %.0f s: killed", robot, TEAM_STOP_TIMEOUT_S)
+                p.kill()
+                await p.wait()
+        await all_done
+    finally:
+        stopper.cancel()
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            loop.remove_signal_handler(sig)
+    return {robot: p.returncode if p.returncode is not None else 1 for robot, p in procs.items()}
