@@ -40,13 +40,14 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def art_baseline(config: CoordinationConfig) -> CoordinationConfig:
-    """ART-style assignment: no claim rule, no hysteresis, no minimum role time."""
+    """ART-style assignment: no claim rule, no hysteresis, no minimum role time, no swap delay."""
     return dataclasses.replace(
         config,
         claim_rule=False,
         hysteresis_factor=1.0,
         hysteresis_bonus_s=0.0,
         min_role_time_s=0.0,
+        swap_delay_s=0.0,
     )
 
 

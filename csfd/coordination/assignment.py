@@ -63,6 +63,17 @@ class UtilityReport:
 
 
 @dataclass(frozen=True, slots=True)
+class TeammateView:
+    """A teammate's held and wanted role as its reports show them, each with the stamp of
+    the first report that showed it."""
+
+    role: Role | None
+    role_since_s: float
+    wanted: Role | None
+    wanted_since_s: float
+
+
+@dataclass(frozen=True, slots=True)
 class CoordinationState:
     """What `decide` carries from one cycle to the next for one robot."""
 
@@ -74,9 +85,11 @@ class CoordinationState:
     committed: Point | None
     last_ball: Point | None
     last_report: UtilityReport | None
-    # Each fresh teammate's role as last reported, and since when (its report's stamp) it
-    # has reported it: only a role held for min_role_time_s gets the hysteresis.
-    teammate_roles: Mapping[str, tuple[Role | None, float]] = field(default_factory=dict)
+    # The role this robot's assignment wants, and since when.
+    wanted: Role | None = None
+    wanted_since_s: float = 0.0
+    # What each fresh teammate reported, with since when (its reports' stamps).
+    teammates: Mapping[str, TeammateView] = field(default_factory=dict)
     # The three role targets of the previous cycle (the fields' persistence).
     positions: Mapping[Role, Point] = field(default_factory=dict)
 
@@ -235,6 +248,41 @@ def _best_free(
     return max(free, key=lambda r: (mine[r], -roles.index(r)))
 
 
+def _view(before: TeammateView | None, r: UtilityReport) -> TeammateView:
+    role, want = parse_role(r.role_held), wanted_role(r)
+    if before is None:
+        return TeammateView(role, r.stamp_s, want, r.stamp_s)
+    return TeammateView(
+        role,
+        before.role_since_s if before.role is role else r.stamp_s,
+        want,
+        before.wanted_since_s if before.wanted is want else r.stamp_s,
+    )
+
+
+def swap_due(
+    role: Role,
+    wanted_since_s: float,
+    fresh: Mapping[str, UtilityReport],
+    views: Mapping[str, TeammateView],
+    config: CoordinationConfig,
+    now_s: float,
+) -> bool:
+    """Whether taking `role` from the teammates pursuing it (that want to change) is due.
+
+    Both sides of a swap compute the same moment from the stamps they both know: the later
+    of the two wishes, plus swap_delay_s (longer than a message takes). So both change in
+    the same cycle instead of one after the other, which would leave a role doubled and
+    another one empty for a latency. A free role is always due.
+    """
+    for r in _holders(fresh, role):
+        v = views.get(r.robot)
+        since = v.wanted_since_s if v is not None else r.stamp_s
+        if now_s < max(wanted_since_s, since) + config.swap_delay_s - 1e-9:
+            return False
+    return True
+
+
 def claim(
     me: str,
     held: Role | None,
@@ -244,19 +292,28 @@ def claim(
     last_report: UtilityReport | None,
     config: CoordinationConfig,
     settled: bool = True,
+    due: Mapping[Role, bool] | None = None,
 ) -> Role:
     """The role to pursue this cycle, given the one held and the one the assignment wants.
 
     `settled`: the held role has been pursued for min_role_time_s. Until then the robot
     changes only to end a double role, because its teammates' reports still show the time
     before its change (a swap seen half-done would otherwise be undone).
+    `due`: per role, whether a change into it from a holder that wants to change is due
+    (see `swap_due`); missing roles are due.
     """
     roles = config.role_priority[: min(len(fresh) + 1, len(FIELD_ROLES))]
     if not config.claim_rule:
         # ART: the role the assignment gives is taken at once.
         return wanted or held or roles[0]
     switch = settled or held is None
-    if switch and wanted is not None and wanted is not held and may_take(wanted, held, fresh):
+    if (
+        switch
+        and wanted is not None
+        and wanted is not held
+        and (due is None or due.get(wanted, True))
+        and may_take(wanted, held, fresh)
+    ):
         return wanted
     if held is None:
         # Nothing held yet and the wanted role is taken: the best free role, else wait on
@@ -322,17 +379,17 @@ def decide(
     settled = now_s - state.role_since_s >= settle_s
     table: dict[str, Mapping[Role, float]] = {world.me: mine}
     held: dict[str, Role | None] = {world.me: state.role if settled else None}
-    teammate_roles: dict[str, tuple[Role | None, float]] = {}
+    views: dict[str, TeammateView] = {}
     for name, r in fresh.items():
         table[name] = {role: float(r.utilities[role.value]) for role in FIELD_ROLES}
-        their = parse_role(r.role_held)
-        before = state.teammate_roles.get(name)
-        since = before[1] if before is not None and before[0] is their else r.stamp_s
-        teammate_roles[name] = (their, since)
-        held[name] = their if r.stamp_s - since >= settle_s else None
+        views[name] = _view(state.teammates.get(name), r)
+        their = views[name].role
+        held[name] = their if r.stamp_s - views[name].role_since_s >= settle_s else None
     assignment = optimal_assignment(table, held, config)
     wanted = assignment.get(world.me)
-    role = claim(world.me, state.role, wanted, mine, fresh, state.last_report, config, settled)
+    wanted_since = state.wanted_since_s if wanted is state.wanted else now_s
+    due = {r: swap_due(r, wanted_since, fresh, views, config, now_s) for r in FIELD_ROLES}
+    role = claim(world.me, state.role, wanted, mine, fresh, state.last_report, config, settled, due)
 
     target_point = positions[role]
     angle = wrap_angle(me.point.bearing_to(target_point) - me.theta_rad)
@@ -363,7 +420,9 @@ def decide(
         committed=target_point,
         last_ball=ball,
         last_report=report,
-        teammate_roles=teammate_roles,
+        wanted=wanted,
+        wanted_since_s=wanted_since,
+        teammates=views,
         positions=positions,
     )
     return decision, new_state

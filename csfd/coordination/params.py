@@ -49,6 +49,9 @@ class CoordinationConfig:
     # The paper's rule: take a role only if nobody pursues it or its pursuer wants to change.
     # false: take the wanted role at once, as ART does (the benchmark's baseline).
     claim_rule: bool
+    # A swap with a teammate happens this long after the later of the two wishes (both
+    # compute the same moment from the report stamps): more than one message latency.
+    swap_delay_s: float = field(metadata={"min": 0.0, "max": 5.0})
     # After a change a robot keeps its new role at least this long (unless it is a double
     # role), until its teammates' reports show the change: about two message latencies.
     min_role_time_s: float = field(metadata={"min": 0.0, "max": 10.0})

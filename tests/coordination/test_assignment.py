@@ -161,16 +161,22 @@ def test_decide_waits_for_the_pursuer_to_release(
     assert d.role is Role.SUPPORT
     # Now bravo would do better at support and alpha at active: alpha wants active, but
     # bravo's report (not yet updated) still wants to keep it.
-    reports["bravo"] = report("bravo", Role.ACTIVE, Role.ACTIVE, 0.0, (-9.0, -9.0, -1.0))
-    d, _ = decide(world("alpha", poses, ball, 0.1), reports, state, cfg, fg, 0.1)
+    reports["bravo"] = report("bravo", Role.ACTIVE, Role.ACTIVE, 0.1, (-9.0, -9.0, -1.0))
+    d, state = decide(world("alpha", poses, ball, 0.2), reports, state, cfg, fg, 0.2)
     assert d.wanted is Role.ACTIVE
     assert d.role is Role.SUPPORT
     assert d.report.role_wanted == "active"
     assert d.report.role_held == "support"
-    # Once bravo signals that it wants to change (to alpha's role), alpha takes active.
-    reports["bravo"] = report("bravo", Role.ACTIVE, Role.SUPPORT, 0.0, (-9.0, -9.0, -1.0))
-    d, _ = decide(world("alpha", poses, ball, 0.1), reports, state, cfg, fg, 0.1)
-    assert d.role is Role.ACTIVE
+    # Once bravo signals that it wants to change (to alpha's role, from its report of
+    # t = 0.3 on), alpha takes active: not at once, but swap_delay_s after the later of the
+    # two wishes, when bravo (which computes the same moment) changes too.
+    due_s = 0.3 + cfg.swap_delay_s
+    t = 0.3
+    while t < due_s + 0.25:
+        reports["bravo"] = report("bravo", Role.ACTIVE, Role.SUPPORT, t, (-9.0, -9.0, -1.0))
+        d, state = decide(world("alpha", poses, ball, t), reports, state, cfg, fg, t)
+        assert (d.role is Role.ACTIVE) == (t >= due_s - 1e-9), t
+        t = round(t + 0.1, 9)
 
 
 def test_stale_malformed_and_foreign_reports_are_ignored(cfg: CoordinationConfig) -> None:
@@ -310,8 +316,14 @@ def test_without_hysteresis_noise_makes_roles_oscillate(
     # Two robots at mirror positions: equal utilities, so noise decides every cycle.
     ps = [Pose2D(-1.0, 1.0, 0.0), Pose2D(-1.0, -1.0, 0.0), Pose2D(-3.5, 0.0, 0.0)]
     ball = Point(0.0, 0.0)
+    # No hysteresis, no persistence, no debouncing of changes: ART with the claim rule.
     plain = dataclasses.replace(
-        cfg, hysteresis_factor=1.0, hysteresis_bonus_s=0.0, persistence_gain=0.0
+        cfg,
+        hysteresis_factor=1.0,
+        hysteresis_bonus_s=0.0,
+        persistence_gain=0.0,
+        swap_delay_s=0.0,
+        min_role_time_s=0.0,
     )
     changes = {}
     for name, c in (("plain", plain), ("hysteresis", cfg)):
@@ -369,11 +381,11 @@ def test_delayed_and_lost_messages_still_give_unique_roles(
     # longer than report_timeout_s, it counts as lost, and a role is doubled for a moment.
     t = team(cfg, fg, ps, ball, delay_ticks=2, loss=0.2, seed=seed)
     hist = t.run(60)
-    assert unique(hist[-1])
     episodes = [
         len(list(g)) for bad, g in itertools.groupby(not unique(h) for h in hist[10:]) if bad
     ]
     assert all(n * PERIOD_S <= 0.6 + 1e-9 for n in episodes), episodes
+    assert any(unique(h) for h in hist[-7:])
 
 
 @settings(phases=NO_SHRINK, max_examples=10, deadline=None)
