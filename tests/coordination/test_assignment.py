@@ -402,3 +402,35 @@ def test_disagreeing_world_models_still_give_unique_roles(
     hist = t.run(40)
     assert unique(hist[-1])
     assert all(h == hist[-1] for h in t.run(10))
+
+
+@settings(phases=NO_SHRINK, max_examples=10, deadline=None)
+@given(ps=poses, ball=balls, moved=balls)
+def test_a_swap_happens_on_both_robots_in_the_same_cycle(
+    cfg: CoordinationConfig,
+    fg: FieldGeometry,
+    ps: list[Pose2D],
+    ball: Point,
+    moved: Point,
+) -> None:
+    # Exact world models, no loss: when the ball moves, every robot's wish changes in the
+    # same cycle, so the swap moment is the same for all and no role is ever doubled.
+    t = team(cfg, fg, ps, ball)
+    before = t.run(20)[-1]
+    assert unique(before)
+    t.ball = moved
+    after = t.run(30)
+    assert all(unique(h) for h in after)
+
+
+def test_a_swap_from_wing_to_wing_is_never_half_done(
+    cfg: CoordinationConfig, fg: FieldGeometry
+) -> None:
+    ps = [Pose2D(-2.0, 1.8, 0.0), Pose2D(2.0, -1.8, 0.0), Pose2D(-3.0, 0.0, 0.0)]
+    t = team(cfg, fg, ps, Point(-2.5, 1.5))
+    before = t.run(20)[-1]
+    assert before["bravo"] is not Role.ACTIVE  # far from the ball on the other wing
+    t.ball = Point(2.5, -1.5)
+    after = t.run(30)
+    assert after[-1]["bravo"] is Role.ACTIVE
+    assert all(unique(h) for h in after)
