@@ -23,9 +23,9 @@ from typing import Any, Literal
 from csfd.coordination.params import CoordinationConfig
 from csfd.errors import ConfigError
 from csfd.model.field import FieldGeometry
+from csfd.vision.config import VisionConfig
 from drivers.lms200.config import LaserConfig
 from drivers.p2os.config import PioneerConfig
-from csfd.vision.config import VisionConfig
 from planners.params import PlannerConfig
 from teamnet.config import TeamnetConfig
 
