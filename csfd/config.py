@@ -168,6 +168,12 @@ class _Builder:
         for k, f in self._origin.items():
             if k.startswith(key + "."):
                 return f
+        # A key inside a table that a single layer set as a whole: that layer's file.
+        parent = key
+        while "." in parent:
+            parent = parent.rsplit(".", 1)[0]
+            if parent in self._origin:
+                return self._origin[parent]
         return self._fallback
 
     def fail(self, key: str, expected: str) -> typing.NoReturn:
