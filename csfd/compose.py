@@ -12,12 +12,13 @@ The only module that knows every part; `csfd run` calls `build_daemon`.
 from __future__ import annotations
 
 import logging
+from collections.abc import Sequence
 from pathlib import Path
 
 from csfd.app import Daemon
 from csfd.clock import Clock
 from csfd.config import Config
-from csfd.model.geometry import Pose2D
+from csfd.model.geometry import Point, Pose2D
 from csfd.robot import CameraBall, Robot
 from csfd.sim.lms200 import SimulatedLms200Device
 from csfd.sim.pioneer import SimulatedPioneerDevice
@@ -31,16 +32,21 @@ _LOGGER = logging.getLogger(__name__)
 
 def build_daemon(
     config: Config, clock: Clock, *, sim: bool, config_dir: Path, devices: bool = True,
-    duration_s: float | None = None,
+    duration_s: float | None = None, goto: Point | None = None,
+    sim_obstacles: Sequence[Point] = (),
 ) -> Daemon:  # fmt: skip
     """The daemon of one robot. `devices=False` runs the loop alone (no drivers, no cameras).
-    `config_dir` is where camera calibrations are found (etc/calibration/)."""
+    `config_dir` is where camera calibrations are found (etc/calibration/). `goto` drives to
+    a field position instead of the role's; `sim_obstacles` puts robot-sized discs (players
+    of no team of ours) into the simulated world."""
     daemon = Daemon(config, clock, sim=sim, duration_s=duration_s)
     pioneer_port, laser_port = config.pioneer.port, config.laser.port
     if sim:
         assert daemon.world is not None
         start = config.robot.sim_start
         daemon.world.add_robot(config.robot.name, Pose2D(start.x_m, start.y_m, start.theta_rad))
+        for i, p in enumerate(sim_obstacles):
+            daemon.world.add_robot(f"obstacle-{i + 1}", Pose2D(p.x_m, p.y_m, 0.0))
     if devices:
         if sim:
             assert daemon.world is not None
@@ -66,8 +72,9 @@ def build_daemon(
         team = TeamComponent(config, clock, config_dir, daemon.board.snapshot)
         daemon.add_component(team)
         robot = Robot(
-            config, pioneer, laser, camera=CameraBall(cameras) if cameras else None, team=team
-        )
+            config, pioneer, laser, camera=CameraBall(cameras) if cameras else None, team=team,
+            goto=goto,
+        )  # fmt: skip
         daemon.add_step(robot.step)
         daemon.board.add_part("control", robot.status)
     daemon.board.add_part(

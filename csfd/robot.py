@@ -35,7 +35,7 @@ from csfd.model.world import (
     TeammateState,
     WorldModel,
 )
-from csfd.perception.obstacles import detect_obstacles
+from csfd.perception.obstacles import ObstacleMemory, detect_obstacles
 from csfd.vision.task import CameraTask
 from drivers.errors import DeviceUnavailable
 from drivers.lms200.client import Lms200Client
@@ -67,6 +67,8 @@ BALL_SIGMA_PER_M = 0.02
 ODOMETRY_RESET_JUMP_M = 0.5
 # A laser obstacle this close to a teammate's reported pose is that teammate.
 TEAMMATE_MATCH_M = 0.5
+# `--goto`: arrived when this close to the commanded position.
+GOTO_ARRIVED_M = 0.05
 # Once arrived, the robot holds its place until its target moves farther than this: turning
 # to face the ball changes the angle to a target a few cm away, and with it the coordination's
 # angle-dependent tolerance, which must not send it driving in circles.
@@ -119,7 +121,9 @@ class TeamLink(Protocol):
 
     def utility_reports(self, now_s: float) -> Mapping[str, UtilityReport]: ...
 
-    def publish(self, observation: Observation, decision: Decision) -> None: ...
+    def publish(self, observation: Observation, decision: Decision | None) -> None:
+        """Send the observation, and the utility report when coordination ran."""
+        ...
 
 
 @dataclass(frozen=True, slots=True)
@@ -185,12 +189,14 @@ class Robot:
         *,
         camera: BallSource | None = None,
         team: TeamLink | None = None,
+        goto: Point | None = None,
     ) -> None:
         self.config = config
         self.pioneer = pioneer
         self.laser = laser
         self.camera = camera
         self.team = team
+        self.goto = goto
         start = config.robot.sim_start
         self.odometry = DeadReckoning(Pose2D(start.x_m, start.y_m, start.theta_rad))
         goalkeeper = "goalkeeper" in config.robot.roles
@@ -198,6 +204,7 @@ class Robot:
         m = config.laser.mount
         self._mount = Pose2D(m.x_m, m.y_m, m.theta_rad)
         self._previous_path: tuple[Point, ...] = ()
+        self._obstacles = ObstacleMemory()
         # Where the robot arrived; it stays there, facing the ball, until the target moves on.
         self._holding: Point | None = None
         self.last = CycleOutcome(None, None, None, 0, (), None, 0.0, 0.0, "starting")
@@ -245,14 +252,21 @@ class Robot:
             return
         pose = self.odometry.update(odo)
         world = self._world_model(pose, now)
-        reports = self.team.utility_reports(now) if self.team is not None else {}
-        decision, self.coordination = decide(
-            world, reports, self.coordination, self.config.coordination, self.config.field, now
-        )
-        v, w, waypoints, note = self._drive(world, decision)
+        decision: Decision | None = None
+        if self.goto is None:
+            reports = self.team.utility_reports(now) if self.team is not None else {}
+            decision, self.coordination = decide(
+                world, reports, self.coordination, self.config.coordination, self.config.field,
+                now,
+            )  # fmt: skip
+            target, at_target, role = decision.target, decision.at_target, decision.role.value
+        else:
+            # A commanded destination instead of the role's position (csfd run --goto).
+            target = Pose2D(self.goto.x_m, self.goto.y_m, pose.pose.theta_rad)
+            at_target, role = pose.pose.point.distance_to(self.goto) < GOTO_ARRIVED_M, None
+        v, w, waypoints, note = self._drive(world, target, at_target)
         self.last = CycleOutcome(
-            pose.pose, decision.role.value, decision.target, waypoints,
-            tuple(o.position for o in world.opponents),
+            pose.pose, role, target, waypoints, tuple(o.position for o in world.opponents),
             None if world.ball is None else world.ball.position, v, w, note,
         )  # fmt: skip
         if self.team is not None:
@@ -287,6 +301,7 @@ class Robot:
         found = detect_obstacles(
             pose.pose, self._mount, scan.range_m, scan.angle_rad, self.config.field, scan.stamp_s
         )
+        found = self._obstacles.update(pose.pose.compose(self._mount), found, now)
         named = []
         for o in found:
             mate = min(teammates, key=lambda t: t.pose.pose.point.distance_to(o.position),
@@ -296,12 +311,13 @@ class Robot:
             named.append(o)
         return tuple(named)
 
-    def _drive(self, world: WorldModel, decision: Decision) -> tuple[float, float, int, str]:
+    def _drive(
+        self, world: WorldModel, target: Pose2D, at_target: bool
+    ) -> tuple[float, float, int, str]:
         cfg = self.config
         pose = world.pose.pose
-        target = decision.target
         note = "driving"
-        if decision.at_target:
+        if at_target:
             self._holding = target.point
         elif self._holding is not None and self._holding.distance_to(target.point) > HOLD_RADIUS_M:
             self._holding = None

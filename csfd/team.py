@@ -99,10 +99,11 @@ class TeamComponent:
             )
         return reports
 
-    def publish(self, observation: Observation, decision: Decision) -> None:
+    def publish(self, observation: Observation, decision: Decision | None) -> None:
         if not self._open:
             self.skipped_publishes += 1
             return
-        r = decision.report
         self.node.publish_observation(observation)
-        self.node.publish_utilities(Utilities(dict(r.utilities), r.role_held, r.role_wanted))
+        if decision is not None:
+            r = decision.report
+            self.node.publish_utilities(Utilities(dict(r.utilities), r.role_held, r.role_wanted))

@@ -14,6 +14,7 @@ from csfd.compose import build_daemon
 from csfd.config import load_config, to_dict
 from csfd.errors import UsageError
 from csfd.logs import setup_logging
+from csfd.model.geometry import Point
 
 _LOGGER = logging.getLogger(__name__)
 
@@ -33,12 +34,27 @@ def register(sub: argparse._SubParsersAction[Any]) -> None:
     p.add_argument(
         "--no-devices", action="store_true", help="simulation: run the loop without devices"
     )
+    p.add_argument(
+        "--goto", type=_point, metavar="X,Y", help="drive to this field position (m), not a role's"
+    )
+    p.add_argument(
+        "--sim-obstacle", type=_point, action="append", default=[], metavar="X,Y",
+        help="simulation: a robot-sized obstacle at this field position (repeatable)",
+    )  # fmt: skip
     p.add_argument("--log-format", choices=("human", "json"), help="override [log] format")
     p.add_argument(
         "--log-level", choices=("trace", "debug", "info", "warning", "error"), help="override"
     )
     p.add_argument("--log-file", metavar="PATH", help="override [log] file")
     p.set_defaults(handler=handle)
+
+
+def _point(text: str) -> Point:
+    try:
+        x, y = (float(v) for v in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected X,Y in metres, got {text!r}") from None
+    return Point(x, y)
 
 
 def handle(args: argparse.Namespace) -> int:
@@ -53,6 +69,13 @@ def handle(args: argparse.Namespace) -> int:
         raise UsageError("--clock virtual needs --sim (real devices run on real time)")
     if args.no_devices and not args.sim:
         raise UsageError("--no-devices needs --sim")
+    if args.sim_obstacle and not args.sim:
+        raise UsageError("--sim-obstacle needs --sim")
+    field = config.field
+    for p in [args.goto] if args.goto is not None else []:
+        if abs(p.x_m) > field.half_length_m or abs(p.y_m) > field.half_width_m:
+            raise UsageError(f"--goto {p.x_m},{p.y_m} is outside the {field.length_m} x "
+                             f"{field.width_m} m field")  # fmt: skip
     if args.duration is not None and args.duration <= 0:
         raise UsageError("--duration must be positive")
     clock: Clock = VirtualClock(autojump=True) if args.clock == "virtual" else MonotonicClock()
@@ -62,6 +85,6 @@ def handle(args: argparse.Namespace) -> int:
     devices = not args.no_devices and args.clock == "real"
     daemon = build_daemon(
         config, clock, sim=args.sim, config_dir=args.config_dir, devices=devices,
-        duration_s=args.duration,
+        duration_s=args.duration, goto=args.goto, sim_obstacles=args.sim_obstacle,
     )  # fmt: skip
     return asyncio.run(run_until_stopped(daemon))

@@ -5,7 +5,8 @@ player (or the ball, which the size filter keeps out). Scan points are put into
 the field frame with the robot's pose and the laser's mount, points near the boundary are
 dropped, the rest are split into clusters where consecutive points jump apart, and each
 cluster of player size becomes a disc whose centre lies one radius behind the cluster's
-centroid, as seen from the laser.
+nearest return, as seen from the laser. A cluster too small for a player counts when a
+nearer cluster right beside it hides the rest (a player behind the ball).
 """
 
 from __future__ import annotations
@@ -57,6 +58,47 @@ def _inside_boundary(
     return (np.abs(pts[:, 0]) < hl) & (np.abs(pts[:, 1]) < hw)
 
 
+# Gauss-Newton steps of the disc fit; it converges in a handful from its start.
+DISC_FIT_ITERATIONS = 8
+
+
+def _fit_disc(points: FloatArray, dist: FloatArray, laser: Point, radius_m: float) -> Point:
+    """The centre of a disc of known radius through the points, on their far side.
+
+    Starts one radius behind the nearest return (exact for a disc seen whole) and refines by
+    least squares on |p - c| - r, which also places a disc seen only in part (its edge
+    peeking out behind the ball) where it is.
+    """
+    k = int(np.argmin(dist))
+    bearing = math.atan2(points[k, 1] - laser.y_m, points[k, 0] - laser.x_m)
+    start = np.array([laser.x_m, laser.y_m]) + (dist[k] + radius_m) * np.array(
+        [math.cos(bearing), math.sin(bearing)]
+    )
+    c = start.copy()
+    for _ in range(DISC_FIT_ITERATIONS):
+        d = points - c
+        norm = np.maximum(np.hypot(d[:, 0], d[:, 1]), 1e-9)
+        residual = norm - radius_m
+        jac = -d / norm[:, None]
+        step, *_ = np.linalg.lstsq(jac, -residual, rcond=None)
+        c = c + step
+    # A circle fits on either side of an arc; ours lies beyond the points, never before them.
+    beyond = math.hypot(c[0] - laser.x_m, c[1] - laser.y_m) > float(dist.min())
+    ok = beyond and np.all(np.isfinite(c)) and np.hypot(*(c - start)) < 2 * radius_m
+    return Point(float(c[0]), float(c[1])) if ok else Point(float(start[0]), float(start[1]))
+
+
+def _occluded(
+    clusters: list[tuple[int, int]], k: int, dist: FloatArray, margin_m: float = 0.1
+) -> bool:
+    """Whether cluster k is cut off by a nearer cluster right beside it (a player partly
+    hidden behind the ball or another player), so that its small extent says nothing."""
+    s, e = clusters[k]
+    before = k > 0 and clusters[k - 1][1] == s and dist[s - 1] < dist[s] - margin_m
+    after = k + 1 < len(clusters) and clusters[k + 1][0] == e and dist[e] < dist[e - 1] - margin_m
+    return bool(before or after)
+
+
 def detect_obstacles(
     pose: Pose2D,
     mount: Pose2D,
@@ -79,19 +121,55 @@ def detect_obstacles(
     breaks = jumps | (np.diff(index) > 1)
     starts = np.concatenate([[0], np.flatnonzero(breaks) + 1])
     ends = np.concatenate([starts[1:], [len(inner)]])
+    dist = np.hypot(inner[:, 0] - laser.x_m, inner[:, 1] - laser.y_m)
+    clusters = list(zip(starts, ends, strict=True))
     found = []
-    for s, e in zip(starts, ends, strict=True):
+    for k, (s, e) in enumerate(clusters):
         cluster = inner[s:e]
         extent = float(np.hypot(*(cluster[-1] - cluster[0])))
-        if e - s < params.min_points or not params.min_extent_m <= extent <= params.max_extent_m:
+        if e - s < params.min_points or extent > params.max_extent_m:
             continue
-        cx, cy = cluster.mean(axis=0)
-        bearing = math.atan2(cy - laser.y_m, cx - laser.x_m)
-        # The laser sees the near half of the disc; the mean of points spread evenly over a
-        # half circle lies 2/pi of a radius in front of the centre.
-        back_m = params.radius_m * 2.0 / math.pi
-        centre = Point(
-            float(cx + back_m * math.cos(bearing)), float(cy + back_m * math.sin(bearing))
-        )
+        if extent < params.min_extent_m and not _occluded(clusters, k, dist):
+            continue  # too small for a player, and nothing in front cuts it: the ball, noise
+        centre = _fit_disc(cluster, dist[s:e], laser, params.radius_m)
         found.append(ObstacleEstimate(centre, params.radius_m, params.sigma_m, stamp_s))
     return tuple(found)
+
+
+# An obstacle out of the laser's view is remembered this long: the laser sees 180 degrees,
+# and a robot turning away from a player must not forget it and plan straight through it.
+OBSTACLE_MEMORY_S = 3.0
+# A new sighting this close to a remembered obstacle is the same obstacle.
+SAME_OBSTACLE_M = 0.5
+# The laser sees +-90 degrees; a remembered obstacle wholly this far inside the edge, and
+# nearer than this range, would have been seen if it were still there.
+VIEW_EDGE_MARGIN_RAD = math.radians(10.0)
+VIEW_RANGE_M = 6.0
+
+
+class ObstacleMemory:
+    """Short-term memory of obstacles: what the laser saw, kept while it is out of view."""
+
+    def __init__(self) -> None:
+        self._known: tuple[ObstacleEstimate, ...] = ()
+
+    def update(
+        self, laser: Pose2D, seen: tuple[ObstacleEstimate, ...], now_s: float
+    ) -> tuple[ObstacleEstimate, ...]:
+        """Merge one scan's obstacles (`laser` = the laser's pose); the obstacles to plan with."""
+        kept = list(seen)
+        for old in self._known:
+            if now_s - old.stamp_s > OBSTACLE_MEMORY_S:
+                continue  # too old
+            if any(s.position.distance_to(old.position) < SAME_OBSTACLE_M for s in seen):
+                continue  # seen again: the new sighting replaces it
+            local = laser.to_local(old.position)
+            distance = math.hypot(local.x_m, local.y_m)
+            # The whole disc must be in view (a player half out of the scan is not detected).
+            half_width = math.asin(min(1.0, old.radius_m / max(distance, 1e-6)))
+            bearing = abs(math.atan2(local.y_m, local.x_m)) + half_width
+            if bearing < math.pi / 2 - VIEW_EDGE_MARGIN_RAD and distance < VIEW_RANGE_M:
+                continue  # in plain view and not seen: it has gone
+            kept.append(old)
+        self._known = tuple(kept)
+        return self._known

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import asyncio
 import json
+import math
 import os
 import signal
 import socket
@@ -203,6 +204,40 @@ async def test_the_simulated_robot_drives_to_its_role_position(daemon: DaemonPro
     assert any("stopped, motors off, closed" in m for m in goodbyes)
 
 
+async def test_goto_drives_around_simulated_obstacles(
+    tmp_path: Path, notify: NotifyListener
+) -> None:
+    obstacles = [(0.6, 0.0), (1.4, 0.5)]
+    args = [arg for x, y in obstacles for arg in ("--sim-obstacle", f"{x},{y}")]
+    d = await start_daemon(tmp_path, notify, "--goto", "2.5,0.0", *args)
+    try:
+        async with asyncio.timeout(START_TIMEOUT_S):
+            await notify.wait_for("READY=1")
+        closest_m = math.inf
+        async with asyncio.timeout(START_TIMEOUT_S * 2):
+            while True:
+                status = await d.status()
+                devices, control = status["devices"], status["control"]
+                assert isinstance(devices, dict)
+                assert isinstance(control, dict)
+                truth = devices["sim-pioneer"]["pose"]
+                for x, y in obstacles:
+                    closest_m = min(closest_m, math.hypot(truth["x_m"] - x, truth["y_m"] - y))
+                if control["note"] == "at target":
+                    break
+                await asyncio.sleep(0.1)
+        assert math.hypot(truth["x_m"] - 2.5, truth["y_m"]) < 0.3
+        # It went around, not into them: never stalled against a disc, always clear of them
+        # (0.5 m is contact between two 0.25 m robots).
+        assert devices["sim-pioneer"]["stalls"] == 0
+        assert closest_m > 0.5
+        assert await d.stop() == 0
+    finally:
+        if d.proc.returncode is None:
+            d.proc.kill()
+            await d.proc.wait()
+
+
 async def test_second_daemon_for_the_same_robot_refuses(
     daemon: DaemonProcess, tmp_path: Path
 ) -> None:
@@ -241,6 +276,8 @@ def run_cli(*args: str) -> subprocess.CompletedProcess[str]:
         (["run", "--robot", "alpha", "--log-file", "/proc/none/x.log"], "cannot write the log"),
         (["run", "--robot", "alpha", "--frobnicate"], "unrecognized arguments"),
         (["run", "--robot", "alpha", "--clock", "virtual"], "needs --sim"),
+        (["run", "--robot", "alpha", "--sim", "--goto", "9,0"], "outside the 9.0 x 5.0 m field"),
+        (["run", "--robot", "alpha", "--sim", "--goto", "north"], "expected X,Y"),
         (["status", "--robot", "alpha", "--config-dir", "/nonexistent"], "the file to exist"),
     ],
 )

@@ -10,7 +10,8 @@ from hypothesis import strategies as st
 
 from csfd.config import load_config
 from csfd.model.geometry import Point, Pose2D
-from csfd.perception.obstacles import detect_obstacles
+from csfd.model.world import ObstacleEstimate
+from csfd.perception.obstacles import ObstacleMemory, detect_obstacles
 from csfd.sim.world import World
 from tests.conftest import ETC
 
@@ -66,3 +67,51 @@ def test_two_robots_side_by_side_are_two_obstacles() -> None:
     ys = sorted(o.position.y_m for o in found)
     assert abs(ys[0] + 0.4) < 0.1
     assert abs(ys[1] - 0.4) < 0.1
+
+
+def test_the_ball_is_no_obstacle_but_a_player_behind_it_is() -> None:
+    w = World(FIELD)
+    me = Pose2D(-2.0, 0.0, 0.0)
+    w.add_robot("me", me)
+    w.ball = Point(-1.0, 0.0)
+    laser = me.compose(MOUNT)
+    with_ball = w.cast_rays(laser.point, ANGLES + laser.theta_rad, 8.0, ignore="me")
+    r = with_ball.range_m.copy()
+    r[np.isinf(r)] = np.nan
+    assert detect_obstacles(me, MOUNT, r, ANGLES, FIELD, 0.0) == ()
+    w.add_robot("hidden", Pose2D(0.0, 0.05, 0.0))  # mostly behind the ball
+    hits = w.cast_rays(laser.point, ANGLES + laser.theta_rad, 8.0, ignore="me")
+    r = hits.range_m.copy()
+    r[np.isinf(r)] = np.nan
+    found = detect_obstacles(me, MOUNT, r, ANGLES, FIELD, 0.0)
+    assert found
+    assert all(o.position.distance_to(Point(0.0, 0.05)) < 0.15 for o in found)
+
+
+def test_nearest_point_gives_an_unbiased_centre_up_close() -> None:
+    w = World(FIELD)
+    me = Pose2D(0.0, 0.0, 0.0)
+    w.add_robot("me", me)
+    w.ball = Point(-3.0, 2.0)
+    w.add_robot("close", Pose2D(0.62, 0.0, 0.0))  # just clear of our own disc
+    found = detect_obstacles(me, MOUNT, scan(w, me), ANGLES, FIELD, 0.0)
+    assert len(found) == 1
+    assert found[0].position.distance_to(Point(0.62, 0.0)) < 0.02
+
+
+def test_memory_keeps_what_is_out_of_view_and_drops_what_is_gone() -> None:
+    memory = ObstacleMemory()
+    seen = (ObstacleEstimate(Point(1.0, 0.0), 0.25, 0.1, 0.0),)
+    laser = Pose2D(0.0, 0.0, 0.0)
+    assert memory.update(laser, seen, 0.0) == seen
+    # Turned away: the obstacle is behind the laser, so it is kept though not seen.
+    assert memory.update(Pose2D(0.0, 0.0, math.pi), (), 1.0) == seen
+    # ... but not for ever.
+    assert memory.update(Pose2D(0.0, 0.0, math.pi), (), 3.5) == ()
+    # In plain view and not seen: gone at once.
+    memory.update(laser, seen, 4.0)
+    assert memory.update(laser, (), 4.1) == ()
+    # Seen again nearby: the new sighting replaces the old one.
+    memory.update(laser, seen, 5.0)
+    moved = (ObstacleEstimate(Point(1.2, 0.1), 0.25, 0.1, 5.1),)
+    assert memory.update(laser, moved, 5.1) == moved
