@@ -344,6 +344,8 @@ def decide(
     `reports` are the teammates' latest utility reports by robot name (old and malformed
     ones are ignored here, so the caller may pass whatever it last received).
     """
+    if world.me != state.robot:
+        raise ValueError(f"the world model is {world.me}'s, the state {state.robot}'s")
     ball = world.ball.position if world.ball is not None else state.last_ball or _KICKOFF_SPOT
     me = world.pose.pose
     if state.goalkeeper:

@@ -192,6 +192,7 @@ def test_stale_malformed_and_foreign_reports_are_ignored(cfg: CoordinationConfig
         "foxtrot": report("golf", Role.SUPPORT, Role.SUPPORT, now),
         "goalie": UtilityReport("goalie", {}, "goalkeeper", "goalkeeper", now),
         "alpha": report("alpha", Role.SUPPORT, Role.SUPPORT, now),
+        "hotel": report("hotel", Role.SUPPORT, Role.SUPPORT, now + cfg.report_timeout_s + 0.01),
     }
     assert fresh_reports(reports, "alpha", cfg, now) == {"bravo": good}
 
