@@ -5,9 +5,12 @@ model, and receives its teammates' latest utility reports. It then
 
 1. finds the assignment of roles to the field players that are up (its own fresh utilities,
    the teammates' reported ones) that maximises the team's summed utility, with a hysteresis
-   on every player's current role (`optimal_assignment`);
+   on every player's established role (`optimal_assignment`);
 2. takes the role that assignment gives it only if no teammate pursues that role, or every
-   teammate pursuing it signals that it wants to change (the paper's rule, `claim`);
+   teammate pursuing it signals that it wants to change (the paper's rule, `may_take`);
+   a swap with such a teammate happens swap_delay_s after the later of the two wishes, a
+   moment both compute from the report stamps (`swap_due`), and a new role is kept for
+   min_role_time_s;
 3. if a teammate pursues the same role and wants to keep it, the one of the two whose
    published utility for it is lower yields to the best free role: both see the same two
    published numbers, so exactly one yields (this ends double roles that world-model
@@ -16,7 +19,7 @@ model, and receives its teammates' latest utility reports. It then
 
 A teammate whose last report is older than `report_timeout_s` is lost: its role counts as
 free and it is left out of the assignment, so its role is taken over within the timeout plus
-one cycle. Reports that are malformed (a field role missing, a non-finite utility) are
+a cycle or two. Reports that are malformed (a field role missing, a non-finite utility) are
 ignored. No asyncio, no I/O: the daemon calls `decide` once per cycle.
 """
 
@@ -51,8 +54,8 @@ class UtilityReport:
     `utilities` maps each field role name to its utility (negated seconds, raw: without
     hysteresis); `role_held` is the role the robot pursues, `role_wanted` the role the
     optimal assignment gives it (equal to role_held unless it wants to change; None is read
-    as "keep role_held", teamnet's nil); `stamp_s` is
-    when it was computed. The goalkeeper publishes empty utilities and role "goalkeeper".
+    as "keep role_held", teamnet's nil); `stamp_s` is when it was computed. The goalkeeper
+    publishes empty utilities and role "goalkeeper".
     """
 
     robot: str
