@@ -473,3 +473,75 @@ class _FaultyLink:
     @property
     def connected(self) -> bool:
         return self._link.connected
+
+
+class ServedDevice:
+    """What every simulated device shares: its simulator served on a pty (or on TCP when
+    `tcp_port` is given), optionally behind FaultySim, with an unplug/replug drill.
+
+    PtyHost works synchronously and TcpHost needs the loop for its server; this class gives
+    both one async face, so that composing code needs no `isinstance` of its own.
+    """
+
+    def __init__(
+        self,
+        sim: DeviceSim,
+        *,
+        faults: Faults | None = None,
+        tcp_port: int | None = None,
+        link_path: Path | None = None,
+    ) -> None:
+        self.faulty = FaultySim(sim, faults) if faults is not None else None
+        device: DeviceSim = self.faulty if self.faulty is not None else sim
+        self.host: PtyHost | TcpHost = (
+            TcpHost(device, tcp_port) if tcp_port is not None else PtyHost(device, link_path)
+        )
+        self.vanished = 0
+        self._started = False
+
+    @property
+    def port_url(self) -> str:
+        return self.host.port_url
+
+    @property
+    def connected(self) -> bool:
+        return self.host.connected
+
+    async def start(self) -> None:
+        """Make the device appear (the pty and its symlink, or the TCP listener). Idempotent.
+        OSError if the TCP port cannot be bound."""
+        if self._started:
+            return
+        if isinstance(self.host, TcpHost):
+            await self.host.start()
+        else:
+            self.host.start()
+        self._started = True
+
+    async def close(self) -> None:
+        if isinstance(self.host, TcpHost):
+            await self.host.close()
+        else:
+            self.host.close()
+
+    async def unplug(self) -> None:
+        if isinstance(self.host, TcpHost):
+            await self.host.unplug()
+        else:
+            self.host.unplug()
+        self.vanished += 1
+
+    async def replug(self) -> None:
+        if isinstance(self.host, TcpHost):
+            await self.host.replug()
+        else:
+            self.host.replug()
+
+    async def vanish_every(self, every_s: float, for_s: float) -> None:
+        """The device disappears every `every_s` seconds of presence for `for_s` seconds
+        (the USB cable pulled and plugged back in), until cancelled."""
+        while True:
+            await asyncio.sleep(every_s)
+            await self.unplug()
+            await asyncio.sleep(for_s)
+            await self.replug()

@@ -18,7 +18,7 @@ from csfd.sim.world import FloatArray, World
 from drivers.lms200.codec import POWER_ON_BAUD, Mode, Units
 from drivers.lms200.config import LaserConfig
 from drivers.lms200.sim import SimulatedLms200
-from drivers.simhost import DeviceSim, Faults, FaultySim, PtyHost, TcpHost
+from drivers.simhost import Faults, ServedDevice
 
 
 class WorldLaserView:
@@ -118,30 +118,24 @@ class SimulatedLms200Device:
     ) -> None:
         self.name = name
         self.sim = simulated_lms200(world, robot, laser, now_s=now_s)
-        self.faulty = FaultySim(self.sim, faults) if faults is not None else None
-        device: DeviceSim = self.faulty if self.faulty is not None else self.sim
-        self.host: PtyHost | TcpHost = (
-            TcpHost(device, tcp_port) if tcp_port is not None else PtyHost(device, link_path)
-        )
+        self.served = ServedDevice(self.sim, faults=faults, tcp_port=tcp_port, link_path=link_path)
+        self.host = self.served.host
+        self.faulty = self.served.faulty
         self.vanish = vanish
         self.power_cycle = power_cycle
         self.hang = hang
-        self.vanished = 0
-        self._started = False
 
     @property
     def port_url(self) -> str:
-        return self.host.port_url
+        return self.served.port_url
+
+    @property
+    def vanished(self) -> int:
+        return self.served.vanished
 
     async def start(self) -> None:
         """Make the device appear. Idempotent; `run()` calls it. OSError if TCP cannot bind."""
-        if self._started:
-            return
-        if isinstance(self.host, TcpHost):
-            await self.host.start()
-        else:
-            self.host.start()
-        self._started = True
+        await self.served.start()
 
     async def run(self) -> None:
         await self.start()
@@ -149,17 +143,14 @@ class SimulatedLms200Device:
             async with asyncio.TaskGroup() as tg:
                 tg.create_task(self.sim.run(), name="sim-lms200-scans")
                 if self.vanish is not None:
-                    tg.create_task(self._vanish(*self.vanish), name="sim-lms200-vanish")
+                    tg.create_task(self.served.vanish_every(*self.vanish), name="sim-lms200-vanish")
                 if self.power_cycle is not None:
                     tg.create_task(self._power(*self.power_cycle), name="sim-lms200-power")
                 if self.hang is not None:
                     tg.create_task(self._hang(*self.hang), name="sim-lms200-hang")
         finally:
             await self._grace()
-            if isinstance(self.host, TcpHost):
-                await self.host.close()
-            else:
-                self.host.close()
+            await self.served.close()
 
     async def _grace(self) -> None:
         """The daemon cancels the driver and this device together: keep answering until the
@@ -171,21 +162,6 @@ class SimulatedLms200Device:
                     await self.sim.telegram_handled.wait()
         except TimeoutError:
             pass
-
-    async def _vanish(self, every_s: float, for_s: float) -> None:
-        host = self.host
-        while True:
-            await asyncio.sleep(every_s)
-            if isinstance(host, TcpHost):
-                await host.unplug()
-            else:
-                host.unplug()
-            self.vanished += 1
-            await asyncio.sleep(for_s)
-            if isinstance(host, TcpHost):
-                await host.replug()
-            else:
-                host.replug()
 
     async def _power(self, every_s: float, off_s: float) -> None:
         while True:

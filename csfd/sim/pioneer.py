@@ -18,7 +18,7 @@ from csfd.sim.world import World
 from drivers.p2os.codec import Identity
 from drivers.p2os.config import PioneerConfig
 from drivers.p2os.sim import PioneerSim, SimPose, settings_from_config
-from drivers.simhost import DeviceSim, Faults, FaultySim, PtyHost, TcpHost
+from drivers.simhost import Faults, ServedDevice
 
 
 class WorldBody:
@@ -95,59 +95,35 @@ class SimulatedPioneerDevice:
         # vanish = (every_s, for_s): the device disappears every `every_s` seconds of presence
         # for `for_s` seconds (the USB cable pulled and plugged back in).
         self.vanish = vanish
-        self.vanished = 0
         self.sim = simulated_pioneer(world, robot, pioneer, now=now, line_baud=line_baud)
-        self.faulty = FaultySim(self.sim, faults) if faults is not None else None
-        device: DeviceSim = self.faulty if self.faulty is not None else self.sim
-        self.host: PtyHost | TcpHost = (
-            TcpHost(device, tcp_port) if tcp_port is not None else PtyHost(device, link_path)
-        )
-        self._started = False
+        self.served = ServedDevice(self.sim, faults=faults, tcp_port=tcp_port, link_path=link_path)
+        self.host = self.served.host
+        self.faulty = self.served.faulty
 
     @property
     def port_url(self) -> str:
-        return self.host.port_url
+        return self.served.port_url
+
+    @property
+    def vanished(self) -> int:
+        return self.served.vanished
 
     async def start(self) -> None:
         """Make the device appear (the pty and its symlink, or the TCP listener). Idempotent;
         `run()` calls it. OSError if the TCP port cannot be bound."""
-        if self._started:
-            return
-        host = self.host
-        if isinstance(host, TcpHost):
-            await host.start()
-        else:
-            host.start()
-        self._started = True
+        await self.served.start()
 
     async def run(self) -> None:
         await self.start()
-        host = self.host
         try:
             async with asyncio.TaskGroup() as tg:
                 tg.create_task(self.sim.run(), name="sim-pioneer-tick")
                 if self.vanish is not None:
-                    tg.create_task(self._vanish(*self.vanish), name="sim-pioneer-vanish")
+                    tg.create_task(
+                        self.served.vanish_every(*self.vanish), name="sim-pioneer-vanish"
+                    )
         finally:
-            if isinstance(host, TcpHost):
-                await host.close()
-            else:
-                host.close()
-
-    async def _vanish(self, every_s: float, for_s: float) -> None:
-        host = self.host
-        while True:
-            await asyncio.sleep(every_s)
-            if isinstance(host, TcpHost):
-                await host.unplug()
-            else:
-                host.unplug()
-            self.vanished += 1
-            await asyncio.sleep(for_s)
-            if isinstance(host, TcpHost):
-                await host.replug()
-            else:
-                host.replug()
+            await self.served.close()
 
     def status(self) -> dict[str, object]:
         p = self.sim.pose()
