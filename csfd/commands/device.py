@@ -23,7 +23,7 @@ import math
 import os
 import signal
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Coroutine
 from pathlib import Path
 from typing import Any
 
@@ -107,7 +107,7 @@ def _pioneer(args: argparse.Namespace) -> int:
         raise UsageError("--count must be positive")
     client = PioneerClient(pioneer)
     path: list[Odometry] = []
-    code = asyncio.run(_talk(client, args, path))
+    code = asyncio.run(talk(_session(client, args, path)))
     if args.plot is not None:
         _plot(path, args.plot, pioneer.port)
     return code
@@ -126,7 +126,9 @@ def _human(o: Odometry) -> str:
     )
 
 
-async def _talk(client: PioneerClient, args: argparse.Namespace, path: list[Odometry]) -> int:
+async def talk(session: Coroutine[Any, Any, int]) -> int:
+    """Run a device session until it ends, SIGTERM or Ctrl-C cancels it, or the reader of
+    stdout goes away (`| head`); the session's own cleanup (stop, close) runs in every case."""
     main = asyncio.current_task()
     assert main is not None
     loop = asyncio.get_running_loop()
@@ -134,9 +136,8 @@ async def _talk(client: PioneerClient, args: argparse.Namespace, path: list[Odom
         loop.add_signal_handler(signal.SIGTERM, main.cancel)
     try:
         try:
-            return await _session(client, args, path)
+            return await session
         except* BrokenPipeError:
-            # The reader went away (`| head`); the robot was still stopped and closed.
             # Point stdout at /dev/null so the interpreter's final flush does not fail too.
             with contextlib.suppress(OSError, ValueError):
                 os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())

@@ -21,7 +21,6 @@ import contextlib
 import dataclasses
 import json
 import math
-import os
 import signal
 import sys
 from pathlib import Path
@@ -30,6 +29,7 @@ from typing import Any
 import numpy as np
 
 from csfd.cli import EXIT_FAILURE, add_config_dir
+from csfd.commands.device import talk
 from csfd.config import load_config
 from csfd.errors import UsageError
 from csfd.model.geometry import Pose2D
@@ -109,7 +109,7 @@ def _device(args: argparse.Namespace) -> int:
         raise UsageError("--scans must be positive")
     client = Lms200Client(laser)
     last: list[Scan] = []
-    code = asyncio.run(_talk(client, args, last))
+    code = asyncio.run(talk(_session(client, args, last)))
     if args.plot is not None and last:
         _plot(last[-1], args.plot, laser.port)
     return code
@@ -144,24 +144,6 @@ def _human(scan: Scan) -> str:
         f"#{scan.scan_counter:5d} t={scan.stamp_s:.3f} valid={int(valid.sum())}/{len(r)} "
         f"{near} {median}"
     )
-
-
-async def _talk(client: Lms200Client, args: argparse.Namespace, last: list[Scan]) -> int:
-    main = asyncio.current_task()
-    assert main is not None
-    loop = asyncio.get_running_loop()
-    with contextlib.suppress(NotImplementedError):
-        loop.add_signal_handler(signal.SIGTERM, main.cancel)
-    try:
-        try:
-            return await _session(client, args, last)
-        except* BrokenPipeError:
-            # The reader went away (`| head`); the laser was still stopped and reset to 9600.
-            with contextlib.suppress(OSError, ValueError):
-                os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
-    except asyncio.CancelledError:
-        print("stopped", file=sys.stderr)
-    return 0
 
 
 def _out(args: argparse.Namespace, record: dict[str, Any], human: str) -> None:
