@@ -20,7 +20,7 @@ from csfd.coordination.scenario import Scenario, ScenarioResult  # noqa: E402
 from csfd.coordination.simulation import SimResult  # noqa: E402
 from csfd.model.field import FieldGeometry  # noqa: E402
 
-_ROLE_COLOURS = {
+ROLE_COLOURS = {
     Role.GOALKEEPER: "tab:gray",
     Role.ACTIVE: "tab:red",
     Role.STRATEGIC: "tab:blue",
@@ -28,7 +28,8 @@ _ROLE_COLOURS = {
 }
 
 
-def _draw_field(ax: Axes, fg: FieldGeometry) -> None:
+def draw_field(ax: Axes, fg: FieldGeometry) -> None:
+    """The walled field with its goals (own goal yellow at -x, opponent blue at +x)."""
     hx, hy = fg.half_length_m, fg.half_width_m
     ax.add_patch(Rectangle((-hx, -hy), fg.length_m, fg.width_m, fill=False, lw=1.5))
     ax.plot([0, 0], [-hy, hy], color="k", lw=0.5)
@@ -66,10 +67,10 @@ def plot_fields(res: ScenarioResult, scn: Scenario, fg: FieldGeometry, path: Pat
             cmap="gray",
             interpolation="nearest",
         )
-        _draw_field(ax, fg)
+        draw_field(ax, fg)
         for r in scn.robot:
             d = res.decisions.get(r.name)
-            colour = _ROLE_COLOURS.get(d.role, "k") if d is not None else "k"
+            colour = ROLE_COLOURS.get(d.role, "k") if d is not None else "k"
             ax.add_patch(Circle((r.x_m, r.y_m), fg.robot_radius_m, color=colour, alpha=0.9))
             ax.annotate(
                 r.name + ("*" if r.name == scn.view else ""),
@@ -94,7 +95,7 @@ def plot_timeline(result: SimResult, path: Path) -> None:
     names = sorted({s.robot for t in result.ticks for s in t.robots})
     fig, ax = plt.subplots(figsize=(14, 1.0 + 0.6 * len(names)), constrained_layout=True)
     for i, name in enumerate(names):
-        for role, colour in _ROLE_COLOURS.items():
+        for role, colour in ROLE_COLOURS.items():
             ts = [
                 t.t_s for t in result.ticks for s in t.robots if s.robot == name and s.role is role
             ]

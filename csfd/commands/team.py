@@ -13,13 +13,16 @@ import asyncio
 import contextlib
 import dataclasses
 import json
+import math
 import sys
+from pathlib import Path
 from typing import Any
 
 from csfd.cli import add_config_dir
 from csfd.clock import MonotonicClock
 from csfd.config import build_section, load_layers
 from csfd.errors import UsageError
+from csfd.model.field import FieldGeometry
 from csfd.teamrun import run_team
 from teamnet.config import TeamnetConfig
 from teamnet.errors import TeamnetError
@@ -48,6 +51,9 @@ def register(sub: argparse._SubParsersAction[Any]) -> None:
     w.add_argument("--once", action="store_true", help="print one table after --seconds")
     w.add_argument("--no-multicast", action="store_true", help="no multicast scouting")
     w.add_argument("--json", action="store_true", help="print each snapshot as one JSON line")
+    w.add_argument(
+        "--plot", type=Path, metavar="FILE.png", help="draw the last snapshot on the field"
+    )
     w.set_defaults(handler=handle)
     r = team_sub.add_parser("run", help="run every robot of the team, one daemon process each")
     add_config_dir(r)
@@ -199,6 +205,8 @@ async def watch(args: argparse.Namespace) -> None:
                     if args.once and not done:
                         continue
                     snap = snapshot(node)
+                    if args.plot is not None:
+                        plot_team(snap, _field(args), args.plot)
                     if args.json:
                         print(json.dumps(snap), flush=True)
                     else:
@@ -211,6 +219,45 @@ async def watch(args: argparse.Namespace) -> None:
                     await run
     except TeamnetError as e:
         raise UsageError(str(e)) from None
+
+
+def _field(args: argparse.Namespace) -> FieldGeometry:
+    merged, origin = load_layers(args.config_dir, None)
+    file = origin.get("field.length_m", str(args.config_dir / "defaults.toml"))
+    geometry: FieldGeometry = build_section(FieldGeometry, merged.get("field", {}), file)
+    return geometry
+
+
+def plot_team(snap: dict[str, Any], fg: FieldGeometry, path: Path) -> None:
+    """The team as its messages show it: each robot in its role's colour with its heading,
+    and the ball where each robot believes it is."""
+    # matplotlib only when drawing: every csfd command imports this module.
+    import matplotlib.pyplot as plt
+    from matplotlib.patches import Circle
+
+    from csfd.commands.roles_plot import ROLE_COLOURS, draw_field
+
+    fig, ax = plt.subplots(figsize=(9, 5.6))
+    draw_field(ax, fg)
+    colours = {role.value: colour for role, colour in ROLE_COLOURS.items()}
+    for name, r in snap["robots"].items():
+        if r["pose"] is None:
+            continue
+        x, y, th = r["pose"]
+        colour = colours.get(r["role"] or "", "black")
+        ax.add_patch(Circle((x, y), fg.robot_radius_m, color=colour, alpha=0.8))
+        ax.annotate("", (x + 0.45 * math.cos(th), y + 0.45 * math.sin(th)), (x, y),
+                    arrowprops={"arrowstyle": "->", "color": "k"})  # fmt: skip
+        ax.text(x, y - fg.robot_radius_m - 0.18, f"{name}\n{r['role'] or '-'}", ha="center",
+                va="top", fontsize=8)  # fmt: skip
+        if r["ball"] is not None:
+            bx, by = r["ball"]
+            ax.plot([x, bx], [y, by], color=colour, lw=0.6, ls=":")
+            ax.add_patch(Circle((bx, by), fg.ball_radius_m, color="orange", alpha=0.6))
+    ax.set_title(f"team {snap['team']}: roles and ball sightings from the team's messages")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
 
 
 def handle(args: argparse.Namespace) -> int:

@@ -6,6 +6,7 @@ import asyncio
 import contextlib
 import json
 import sys
+from pathlib import Path
 
 from csfd.clock import MonotonicClock
 from teamnet.messages import Utilities
@@ -22,7 +23,8 @@ from tests.teamnet.helpers import (
 )
 
 
-async def test_team_watch_shows_pose_role_utilities_and_link() -> None:
+async def test_team_watch_shows_pose_role_utilities_and_link(tmp_path: Path) -> None:
+    picture = tmp_path / "team.png"
     port = free_port()
     clock = MonotonicClock()
     node = TeamNode.from_config(
@@ -62,6 +64,8 @@ async def test_team_watch_shows_pose_role_utilities_and_link() -> None:
                 "--seconds",
                 "1.0",
                 "--json",
+                "--plot",
+                str(picture),
                 stdout=asyncio.subprocess.PIPE,
             )
             async with asyncio.timeout(WAIT_S * 2):
@@ -78,6 +82,7 @@ async def test_team_watch_shows_pose_role_utilities_and_link() -> None:
     assert bravo["pose"] == [1.5, 1.0, 0.5]
     assert bravo["role"] == "support"
     assert bravo["wants"] == "active"
+    assert picture.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"  # the snapshot, drawn
     assert bravo["utilities"] == {"active": -1.25, "strategic": -2.5, "support": -0.75}
     assert 0 <= bravo["obs_age_s"] <= 0.5
     assert bravo["received"] > 0
