@@ -5,9 +5,13 @@ CMVision's: three 256-entry lookup tables of class bitmasks, one per channel, an
 mask is Ylut[y] & Ulut[u] & Vlut[v] (two ANDs per pixel). With up to 8 classes the masks are
 bytes and OpenCV does the three lookups in one `cv2.LUT` pass; up to 32 classes use numpy
 uint32 tables. A pixel in several boxes belongs to the class of the lowest bit (CMVision's
-rule). Regions are 4-connected components (`cv2.connectedComponentsWithStats`) of each class,
-with area, bounding box and centroid, filtered by the class's minimum area and sorted by area,
-largest first.
+rule). Regions are 4-connected components of each class, with area, bounding box and
+centroid, filtered by the class's minimum area and sorted by area, largest first.
+
+`ColourTable.segment` runs CMVision's own algorithm compiled (csfd/vision/_kernels.py: lookup
+tables, run-length encoding, union-find on runs, region statistics, all classes in one pass
+over the pixels). `ColourTable.segment_reference` is the readable specification it is tested
+against: the same lookup tables, then `cv2.connectedComponentsWithStats` per class.
 
 Images are (H, W, 3) uint8 arrays with channels Y, U (Cb), V (Cr), chroma already shared by
 horizontal pixel pairs when the source was 4:2:2.
@@ -15,6 +19,7 @@ horizontal pixel pairs when the source was 4:2:2.
 
 from __future__ import annotations
 
+import threading
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -23,6 +28,7 @@ import cv2
 import numpy as np
 import numpy.typing as npt
 
+from csfd.vision import _kernels
 from csfd.vision.config import ColourClass
 
 U8Image = npt.NDArray[np.uint8]
@@ -80,6 +86,12 @@ class ColourTable:
             self.ulut[c.u_min : c.u_max + 1] |= b
             self.vlut[c.v_min : c.v_max + 1] |= b
         self._small = dtype == np.uint8
+        # the compiled path's tables (uint32 whatever the class count) and per-class limits
+        self._ylut32, self._ulut32, self._vlut32 = (
+            np.ascontiguousarray(t, dtype=np.uint32) for t in (self.ylut, self.ulut, self.vlut)
+        )
+        self._min_area = np.array([c.min_area_px for c in classes.values()], dtype=np.int64)
+        self._buffers = threading.local()  # run buffers per thread (two cameras may share a table)
         if self._small:
             # mask -> its lowest set bit (CMVision's region colour for overlapping boxes)
             m = np.arange(256, dtype=np.int32)
@@ -107,8 +119,43 @@ class ColourTable:
         ids[nz] = np.log2(low[nz]).astype(np.int16)
         return ids
 
+    def _run_buffers(self, n_pixels: int, height: int) -> list[npt.NDArray[np.int32]]:
+        """x0, x1, class and parent of up to one run per pixel, and each row's first run."""
+        bufs: list[npt.NDArray[np.int32]] | None = getattr(self._buffers, "runs", None)
+        if bufs is None or bufs[0].shape[0] < n_pixels or bufs[4].shape[0] < height + 1:
+            bufs = [np.empty(n_pixels, dtype=np.int32) for _ in range(4)]
+            bufs.append(np.empty(height + 1, dtype=np.int32))
+            self._buffers.runs = bufs
+        return bufs
+
     def segment(self, yuv: U8Image) -> Segmentation:
-        """Classify, find the connected regions of each class, filter and sort them."""
+        """Classify, find the connected regions of each class, filter and sort them
+        (CMVision's runs and union-find, compiled; the same regions as `segment_reference`)."""
+        _check_image(yuv)
+        h, w = int(yuv.shape[0]), int(yuv.shape[1])
+        x0s, x1s, classes, parents, row_first = self._run_buffers(h * w, h)
+        table = _kernels.segment_image(
+            np.ascontiguousarray(yuv),
+            self._ylut32,
+            self._ulut32,
+            self._vlut32,
+            self._min_area,
+            MAX_REGIONS_PER_CLASS,
+            x0s,
+            x1s,
+            classes,
+            parents,
+            row_first,
+        )
+        found: list[list[Region]] = [[] for _ in self.names]
+        names = self.names
+        for c, a, x0, y0, x1, y1, sx, sy in table.tolist():
+            found[c].append(Region(names[c], a, x0, y0, x1, y1, sx / a, sy / a))
+        return Segmentation(w, h, {n: tuple(r) for n, r in zip(names, found, strict=True)})
+
+    def segment_reference(self, yuv: U8Image) -> Segmentation:
+        """The readable specification of `segment`: classify, then OpenCV's connected
+        components of each class (on the class's bounding box), filtered and sorted."""
         mask = self.classify(yuv)
         if self._small:
             low = np.asarray(cv2.LUT(mask, self._lowbit))
