@@ -128,6 +128,10 @@ class ColourTable:
             self._buffers.runs = bufs
         return bufs
 
+    def warm_up(self) -> None:
+        """Load the compiled segmentation (on a fresh install: compile it, a few seconds)."""
+        self.segment(np.zeros((1, 1, 3), dtype=np.uint8))
+
     def segment(self, yuv: U8Image) -> Segmentation:
         """Classify, find the connected regions of each class, filter and sort them
         (CMVision's runs and union-find, compiled; the same regions as `segment_reference`)."""

@@ -104,6 +104,9 @@ class CameraTask:
 
     async def run(self, max_frames: int | None = None) -> None:
         """Process frames until cancelled (or the end of a replay, or `max_frames`)."""
+        # The first segmentation loads the compiled code (compiles it on a fresh install, a few
+        # seconds): done here, so that it never counts as a stalled camera.
+        await asyncio.get_running_loop().run_in_executor(None, self.pipeline.table.warm_up)
         self._state = "running"
         next_s = self.clock.now_s()
         try:
