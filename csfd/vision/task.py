@@ -10,6 +10,7 @@ control loop reads `fresh(now_s)`, which is None when the newest percepts are st
 from __future__ import annotations
 
 import asyncio
+import dataclasses
 import logging
 import statistics
 import zlib
@@ -229,12 +230,16 @@ def build_camera_tasks(
     robot: str | None = None,
     on_percepts: Callable[[VisionPercepts], None] | None = None,
 ) -> list[CameraTask]:
-    """One CameraTask per configured camera (none when vision is disabled); `world` and
-    `robot` are needed for synthetic cameras (`csfd run --sim`)."""
+    """One CameraTask per configured camera (none when vision is disabled). Given the
+    simulated `world` (and the `robot` in it), every camera renders it, whatever source its
+    table names: `csfd run --sim` simulates all devices."""
     if not cfg.enabled:
         return []
     tasks = []
-    for name, camera in cfg.cameras.items():
+    for name, configured in cfg.cameras.items():
+        camera = (
+            dataclasses.replace(configured, source="synthetic") if world is not None else configured
+        )
         mapper = load_camera_mapper(camera, config_dir)
         source = open_source(
             cfg, camera, config_dir=config_dir, name=name, world=world, robot=robot

@@ -20,7 +20,7 @@ BACKENDS = {"any": cv2.CAP_ANY, "v4l2": cv2.CAP_V4L2, "firewire": cv2.CAP_FIREWI
 
 
 class CaptureSource:
-    """`device` is an index (`0`) or a device path (`/dev/video0`)."""
+    """`device` is an index (`0`) or a device path (`/dev/video0`); opened on first read."""
 
     def __init__(
         self,
@@ -34,25 +34,40 @@ class CaptureSource:
         if backend not in BACKENDS:
             raise CameraError(f"unknown capture backend {backend!r}; one of {sorted(BACKENDS)}")
         self.name = f"opencv:{device}"
-        target: int | str = int(device) if device.isdigit() else device
-        self._cap = cv2.VideoCapture(target, BACKENDS[backend])
-        if not self._cap.isOpened():
-            raise CameraError(f"{self.name}: cannot open the camera")
-        self._cap.set(cv2.CAP_PROP_FRAME_WIDTH, width_px)
-        self._cap.set(cv2.CAP_PROP_FRAME_HEIGHT, height_px)
-        self._cap.set(cv2.CAP_PROP_FPS, rate_hz)
-        # One buffered frame at most: the newest frame, never a queue.
-        self._cap.set(cv2.CAP_PROP_BUFFERSIZE, 1)
+        self._target: int | str = int(device) if device.isdigit() else device
+        self._backend = BACKENDS[backend]
+        self._size = (width_px, height_px)
+        self._rate_hz = rate_hz
+        self._cap: cv2.VideoCapture | None = None
         self._index = 0
+
+    def _open(self) -> cv2.VideoCapture:
+        # Opened on first use and again after a failure: a camera that is absent at start or
+        # unplugged later is retried by the camera task, never fatal to the daemon.
+        cap = cv2.VideoCapture(self._target, self._backend)
+        if not cap.isOpened():
+            cap.release()
+            raise CameraError(f"{self.name}: cannot open the camera")
+        cap.set(cv2.CAP_PROP_FRAME_WIDTH, self._size[0])
+        cap.set(cv2.CAP_PROP_FRAME_HEIGHT, self._size[1])
+        cap.set(cv2.CAP_PROP_FPS, self._rate_hz)
+        # One buffered frame at most: the newest frame, never a queue.
+        cap.set(cv2.CAP_PROP_BUFFERSIZE, 1)
         _LOGGER.info("opened %s", self.name)
+        return cap
 
     def read(self) -> Frame:
+        if self._cap is None:
+            self._cap = self._open()
         ok, bgr = self._cap.read()
         if not ok or bgr is None:
+            self.close()
             raise CameraError(f"{self.name}: the camera delivered no frame")
         frame = Frame(bgr_to_yuv(np.asarray(bgr, dtype=np.uint8)), self._index)
         self._index += 1
         return frame
 
     def close(self) -> None:
-        self._cap.release()
+        if self._cap is not None:
+            self._cap.release()
+            self._cap = None

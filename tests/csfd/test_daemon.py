@@ -82,12 +82,12 @@ async def notify(tmp_path: Path) -> AsyncIterator[NotifyListener]:
 
 
 async def start_daemon(
-    tmp_path: Path, notify: NotifyListener, *extra: str, robot: str = "alpha"
+    tmp_path: Path, notify: NotifyListener, *extra: str, robot: str = "alpha", sim: bool = True
 ) -> DaemonProcess:
     etc = copy_etc(tmp_path)
     env = dict(os.environ, NOTIFY_SOCKET=str(notify.path), WATCHDOG_USEC="2000000")
     proc = await asyncio.create_subprocess_exec(
-        sys.executable, "-m", "csfd", "run", "--sim", "--robot", robot,
+        sys.executable, "-m", "csfd", "run", *(["--sim"] if sim else []), "--robot", robot,
         "--config-dir", str(etc), "--log-format", "json", *extra,
         env=env, stdout=asyncio.subprocess.DEVNULL, stderr=asyncio.subprocess.PIPE,
     )  # fmt: skip
@@ -231,6 +231,39 @@ async def test_goto_drives_around_simulated_obstacles(
         # (0.5 m is contact between two 0.25 m robots).
         assert devices["sim-pioneer"]["stalls"] == 0
         assert closest_m > 0.5
+        assert await d.stop() == 0
+    finally:
+        if d.proc.returncode is None:
+            d.proc.kill()
+            await d.proc.wait()
+
+
+async def test_without_its_devices_the_daemon_runs_on_and_says_so(
+    tmp_path: Path, notify: NotifyListener
+) -> None:
+    # Hardware mode on a machine with no robot: /dev/csf-pioneer, /dev/csf-lms200 and
+    # /dev/video0 are absent. The daemon keeps its loop, pings systemd and reports.
+    d = await start_daemon(tmp_path, notify, sim=False)
+    try:
+        async with asyncio.timeout(START_TIMEOUT_S):
+            await notify.wait_for("READY=1")
+        for _ in range(3):
+            await notify.wait_for("WATCHDOG=1")
+        async with asyncio.timeout(START_TIMEOUT_S):
+            while True:
+                status = await d.status()
+                devices = status["devices"]
+                assert isinstance(devices, dict)
+                if devices["camera-front"]["errors"] >= 1:
+                    break
+                await asyncio.sleep(0.2)
+        assert devices["pioneer"]["state"] == "disconnected"
+        assert devices["lms200"]["state"] in ("backoff", "disconnected", "connecting")
+        assert devices["camera-front"]["state"] == "error"
+        control = status["control"]
+        assert isinstance(control, dict)
+        assert control["note"] == "waiting for odometry"
+        assert status["state"] == "running"
         assert await d.stop() == 0
     finally:
         if d.proc.returncode is None:
