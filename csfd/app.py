@@ -197,6 +197,13 @@ class Daemon:
     async def run(self) -> int:
         """Run until stopped; the exit code for systemd (0 clean stop, 1 failure)."""
         self._t0_s = self.clock.now_s()
+        timeout_s = self.notifier.watchdog_timeout_s
+        ping_s = self.config.loop.period_s * self.config.loop.watchdog_every_cycles
+        if timeout_s is not None and ping_s > timeout_s / 2:
+            _LOGGER.warning(
+                "watchdog pings every %.2f s but systemd's WatchdogSec is %.2f s: ping at least "
+                "twice per timeout (loop.watchdog_every_cycles)", ping_s, timeout_s,
+            )  # fmt: skip
         status_path = socket_path(self.config.status.socket_dir, self.config.robot.name)
         installed = self._install_signals()
         try:
