@@ -33,7 +33,7 @@ WATCH_USER = "watch"
 
 
 def register(sub: argparse._SubParsersAction[Any]) -> None:
-    p = sub.add_parser("team", help="look at the team on the network")
+    p = sub.add_parser("team", help="run the whole team, or watch it on the network")
     team_sub = p.add_subparsers(dest="team_command", required=True, parser_class=type(p))
     w = team_sub.add_parser("watch", help="live table of the teammates")
     add_config_dir(w)
