@@ -36,6 +36,11 @@ class TeamnetConfig:
     max_message_bytes: int = field(metadata={"min": 256, "max": 65536})
     # Capacity of the bounded zenoh-thread -> asyncio inbox; on overflow the oldest go.
     inbox_size: int = field(metadata={"min": 8, "max": 100000})
+    # Worker threads of zenoh's runtime in this process (one runtime for receiving, sending,
+    # accepting and the rest); 0: zenoh's defaults (six threads). The environment variable
+    # ZENOH_RUNTIME, when set, wins. One thread carries a team of four at 10 Hz with the
+    # fewest thread wake-ups (see `csfd bench teamnet`).
+    zenoh_threads: int = field(metadata={"min": 0, "max": 16})
     # zenoh user/password authentication: only holders of the team's credentials can link.
     usrpwd: bool
     # This node's user name; empty: the robot's name.

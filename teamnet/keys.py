@@ -25,7 +25,8 @@ TOPICS: Final[tuple[Topic, ...]] = ("obs", "util", "status")
 ALIVE: Final = "alive"
 
 # A name becomes one key chunk: no wildcards, separators, selectors or verbatim chunks.
-_NAME = re.compile(r"^[a-z0-9][a-z0-9_-]{0,31}$")
+NAME_PATTERN: Final = re.compile(r"^[a-z0-9][a-z0-9_-]{0,31}$")
+_NAME = NAME_PATTERN
 
 
 def check_name(name: str, what: str = "name") -> str:

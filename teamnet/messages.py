@@ -46,7 +46,7 @@ import msgpack
 from csfd.model.geometry import Point, Pose2D
 from csfd.model.world import BallEstimate, Observation, ObstacleEstimate, PoseEstimate
 from teamnet.errors import DropReason, MessageError
-from teamnet.keys import check_name
+from teamnet.keys import NAME_PATTERN, check_name
 
 SCHEMA_VERSION: Final = 1
 # The roles a `util` message may name (CS Freiburg 2001: one goalkeeper, three field roles).
@@ -357,6 +357,144 @@ def _decode_util(m: Mapping[str, Any], h: Header) -> UtilMessage:
     return UtilMessage(h, util)
 
 
+# The fast path: one pass over a well-formed obs or util message, with the same checks as
+# the validators above inlined (type is float or int, never bool; NaN fails every bound).
+# Anything it does not accept goes through those validators, which name the error; so the
+# fast path only decides *faster*, never differently (tests compare both on mutated input).
+_NUMBER: Final = (float, int)
+_OBS_COLUMNS: Final = ("x_m", "y_m", "r_m", "s_m", "age_ms", "mate")
+_ROLE_SET: Final = frozenset(ROLES)
+_MAX_AGE_MS: Final = MAX_AGE_S * 1000
+_name_ok = NAME_PATTERN.fullmatch
+
+
+def _fast(raw: dict[Any, Any], now_s: float | None) -> Message | None:
+    """The message in a decoded map if it is a valid obs or util message, else None."""
+    try:
+        v, kind, src, seq, t_ms = raw["v"], raw["k"], raw["src"], raw["seq"], raw["t_ms"]
+    except KeyError:
+        return None
+    if not (
+        type(v) is int
+        and v == SCHEMA_VERSION
+        and type(src) is str
+        and _name_ok(src)
+        and type(seq) is int
+        and 0 <= seq <= MAX_SEQ
+        and type(t_ms) is int
+        and 0 <= t_ms <= 2**63 - 1
+    ):
+        return None
+    header = Header(src, seq, t_ms / 1000.0)
+    try:
+        if kind == "obs":
+            return _fast_obs(raw, header, header.stamp_s if now_s is None else now_s)
+        if kind == "util":
+            return _fast_util(raw, header)
+    except (KeyError, TypeError):
+        return None
+    return None
+
+
+def _fast_obs(m: dict[Any, Any], h: Header, t: float) -> ObsMessage | None:
+    c, tau, num, max_age = MAX_COORD_M, 2 * math.pi, _NUMBER, _MAX_AGE_MS
+    p = m["pose"]
+    if type(p) is not dict:
+        return None
+    x, y, th, sxy, sth, age = p["x_m"], p["y_m"], p["th_rad"], p["sxy_m"], p["sth_rad"], p["age_ms"]
+    if not (
+        type(x) in num
+        and -c <= x <= c
+        and type(y) in num
+        and -c <= y <= c
+        and type(th) in num
+        and -tau <= th <= tau
+        and type(sxy) in num
+        and 0.0 <= sxy <= c
+        and type(sth) in num
+        and 0.0 <= sth <= tau
+        and type(age) is int
+        and 0 <= age <= max_age
+    ):
+        return None
+    pose = PoseEstimate(
+        Pose2D(float(x), float(y), float(th)), float(sxy), float(sth), t - age / 1000.0
+    )
+    b = m["ball"]
+    ball = None
+    if b is not None:
+        if type(b) is not dict:
+            return None
+        bx, by, bs, age = b["x_m"], b["y_m"], b["s_m"], b["age_ms"]
+        vx, vy = b["vx_m_s"], b["vy_m_s"]
+        vm = MAX_SPEED_M_S
+        if not (
+            type(bx) in num
+            and -c <= bx <= c
+            and type(by) in num
+            and -c <= by <= c
+            and type(vx) in num
+            and -vm <= vx <= vm
+            and type(vy) in num
+            and -vm <= vy <= vm
+            and type(bs) in num
+            and 0.0 <= bs <= c
+            and type(age) is int
+            and 0 <= age <= max_age
+        ):
+            return None
+        ball = BallEstimate(
+            Point(float(bx), float(by)), float(vx), float(vy), float(bs), t - age / 1000.0
+        )
+    o = m["obst"]
+    if type(o) is not dict:
+        return None
+    cols = [o[k] for k in _OBS_COLUMNS]
+    n = len(cols[0])
+    if n > MAX_OBSTACLES or any(type(col) is not list or len(col) != n for col in cols):
+        return None
+    obstacles = []
+    for ox, oy, r, s, age, mate in zip(*cols, strict=True):
+        if not (
+            type(ox) in num
+            and -c <= ox <= c
+            and type(oy) in num
+            and -c <= oy <= c
+            and type(r) in num
+            and 0.0 <= r <= c
+            and type(s) in num
+            and 0.0 <= s <= c
+            and type(age) is int
+            and 0 <= age <= max_age
+            and (mate is None or (type(mate) is str and _name_ok(mate)))
+        ):
+            return None
+        obstacles.append(
+            ObstacleEstimate(
+                Point(float(ox), float(oy)), float(r), float(s), t - age / 1000.0, mate
+            )
+        )
+    return ObsMessage(h, Observation(h.sender, pose, ball, tuple(obstacles), t))
+
+
+def _fast_util(m: dict[Any, Any], h: Header) -> UtilMessage | None:
+    u, held, want = m["u"], m["held"], m["want"]
+    roles = _ROLE_SET
+    if (
+        type(u) is not dict
+        or not (held is None or held in roles)
+        or not (want is None or want in roles)
+    ):
+        return None
+    lim = MAX_UTILITY
+    utilities: dict[str, float] = {}
+    for role, x in u.items():
+        if not (role in roles and type(x) in _NUMBER and -lim <= x <= lim):
+            return None
+        utilities[role] = float(x)
+    return UtilMessage(h, Utilities(utilities, held, want))
+
+
 def decode(data: bytes, max_bytes: int = DEFAULT_MAX_BYTES, now_s: float | None = None) -> Message:
     """The message in `data`; raises MessageError (with the DropReason) for anything invalid.
 
@@ -370,6 +508,14 @@ def decode(data: bytes, max_bytes: int = DEFAULT_MAX_BYTES, now_s: float | None 
         raise MessageError(DropReason.NOT_MSGPACK, f"{type(e).__name__}: {e}") from None
     if not isinstance(raw, dict):
         raise MessageError(DropReason.NOT_A_MAP, f"a {type(raw).__name__}, not a map")
+    fast = _fast(raw, now_s)
+    if fast is not None:
+        return fast
+    return _decode_checked(raw, now_s)
+
+
+def _decode_checked(raw: dict[Any, Any], now_s: float | None) -> Message:
+    """The validators' way: slower, and names what is wrong."""
     version = _get(raw, "v", "")
     if isinstance(version, bool) or version != SCHEMA_VERSION:
         raise MessageError(DropReason.VERSION, f"schema version {version!r} != {SCHEMA_VERSION}")

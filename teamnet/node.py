@@ -2,10 +2,16 @@
 
 Threads: zenoh delivers samples, liveliness changes and queries on its own threads. Each
 callback only copies what it needs into a bounded `_Inbox` (a deque under a lock held for
-microseconds; when full the oldest item goes, so the newest data wins) and wakes the event
-loop with one `call_soon_threadsafe` per batch. It never calls zenoh, never blocks, never
-awaits. Everything else (decoding, validation, the store, replies) runs on the event loop in
-`TeamNode.run()`. Publishing uses `CongestionControl.DROP`: a congested link drops data
+microseconds; when full the oldest item goes, so the newest data wins). It never calls
+zenoh, never blocks, never awaits. Everything else (decoding, validation, the store,
+replies) runs on the event loop. Liveliness changes and queries wake the loop at once (one
+`call_soon_threadsafe` per batch). Data samples do not: each is stamped with its time of
+receipt in the callback and handled when a consumer reads (`teammates()`, `status()`,
+`teammate_status()`: the control loop reads every cycle) or by `run()` every
+`IDLE_DRAIN_PERIOD_S`, whichever comes first. So a node costs no event-loop wake-up per
+received message (about 60 a second in a team of four), and ages stay exact. With a
+listener (`add_listener`), data wakes the loop at once again, as listeners react to
+messages as they arrive. Publishing uses `CongestionControl.DROP`: a congested link drops data
 after at most zenoh's `wait_before_drop` (1 ms) instead of blocking the control loop, and
 zenoh keeps only two batches queued per priority, so stale data never piles up.
 
@@ -23,6 +29,7 @@ import asyncio
 import collections
 import dataclasses
 import logging
+import math
 import threading
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
@@ -47,7 +54,7 @@ from teamnet.messages import (
     decode,
     encode,
 )
-from teamnet.zconfig import zenoh_config
+from teamnet.zconfig import use_runtime_threads, zenoh_config
 
 _LOGGER = logging.getLogger(__name__)
 
@@ -61,13 +68,21 @@ QUERY_INBOX_SIZE: Final = 16
 # A sequence number this far below the last one is a restarted sender, not a late message.
 RESTART_WINDOW: Final = 1000
 PRESENCE_QUEUE_SIZE: Final = 64
+# Received data nobody has read yet is handled at least this often, by run()'s one timer
+# (counters and stored status stay current without a reader, and the inbox cannot fill up
+# at team rates: inbox_size 256 holds 4 s of a team of four). Consumers such as the control
+# loop read every cycle; they drain first.
+IDLE_DRAIN_PERIOD_S: Final = 1.0
 ENCODING: Final = "application/msgpack"
 
 T = TypeVar("T")
 
 
 class Clock(Protocol):
-    """What the node needs of a clock (csfd.clock.MonotonicClock and VirtualClock fit)."""
+    """What the node needs of a clock (csfd.clock.MonotonicClock and VirtualClock fit).
+
+    now_s() is also called on zenoh's threads, to stamp data on receipt: it must be
+    thread-safe (reading a float is)."""
 
     def now_s(self) -> float: ...
 
@@ -84,14 +99,15 @@ class _Inbox(Generic[T]):
         self._pending = False
         self.overflowed = 0
 
-    def push(self, item: T) -> None:
-        """Any thread. When full, the oldest item is dropped (and counted)."""
+    def push(self, item: T, wake: bool = True) -> None:
+        """Any thread. When full, the oldest item is dropped (and counted). `wake=False`
+        queues without waking the loop (the item waits for the next drain)."""
         with self._lock:
             if len(self._items) >= self._size:
                 self._items.popleft()
                 self.overflowed += 1
             self._items.append(item)
-            if self._pending:
+            if self._pending or not wake:
                 return
             self._pending = True
         try:
@@ -102,6 +118,9 @@ class _Inbox(Generic[T]):
     def drain(self) -> list[T]:
         """Event-loop thread: everything queued so far, oldest first."""
         with self._lock:
+            if not self._items:
+                self._pending = False
+                return []
             items = list(self._items)
             self._items.clear()
             self._pending = False
@@ -180,11 +199,13 @@ class TeamNode:
         inbox_size: int,
         rx_filter: RxFilter | None = None,
         member: bool = True,
+        zenoh_threads: int = 0,
     ) -> None:
         """`rx_filter` is a test hook: called with (key, payload) of every received sample;
         True drops it (counted as `injected`), to simulate WLAN loss. `member=False` makes a
         silent observer (`csfd team watch`): it reads the team, announces and publishes
-        nothing, and its name need not be in the roster."""
+        nothing, and its name need not be in the roster. `zenoh_threads`: see
+        `use_runtime_threads` (applied when the node opens, if zenoh has not started yet)."""
         self.team = keys.check_name(team, "team")
         self.robot = keys.check_name(robot, "robot")
         self.roster = frozenset(keys.check_name(r, "robot") for r in roster)
@@ -198,6 +219,9 @@ class TeamNode:
         self._max_bytes = max_message_bytes
         self._inbox_size = inbox_size
         self._rx_filter = rx_filter
+        self._zenoh_threads = zenoh_threads
+        self._last_publish_s = -math.inf  # the last obs/util put (our clock)
+        self._status_due_s = -math.inf  # when the cycle's publishing should add the status
         self._session: zenoh.Session | None = None
         self._entities: list[Any] = []
         self._token: zenoh.LivelinessToken | None = None
@@ -211,7 +235,7 @@ class TeamNode:
         self._presence_queues: list[asyncio.Queue[PresenceEvent]] = []
         self._status_provider: StatusProvider | None = None
         self._wake: asyncio.Event | None = None
-        self._data: _Inbox[tuple[str, bytes | int]] | None = None
+        self._data: _Inbox[tuple[str, bytes | int, float]] | None = None
         self._alive: _Inbox[tuple[str, bool]] | None = None
         self._queries: _Inbox[zenoh.Query] | None = None
         self._queries_served = 0
@@ -243,6 +267,7 @@ class TeamNode:
             inbox_size=cfg.inbox_size,
             rx_filter=rx_filter,
             member=member,
+            zenoh_threads=cfg.zenoh_threads,
         )
 
     # -- life cycle ----------------------------------------------------------------------
@@ -250,10 +275,11 @@ class TeamNode:
     async def __aenter__(self) -> Self:
         loop = asyncio.get_running_loop()
         self._wake = wake = asyncio.Event()
-        data: _Inbox[tuple[str, bytes | int]] = _Inbox(loop, wake, self._inbox_size)
+        data: _Inbox[tuple[str, bytes | int, float]] = _Inbox(loop, wake, self._inbox_size)
         alive: _Inbox[tuple[str, bool]] = _Inbox(loop, wake, self._inbox_size)
         queries: _Inbox[zenoh.Query] = _Inbox(loop, wake, QUERY_INBOX_SIZE)
         self._data, self._alive, self._queries = data, alive, queries
+        use_runtime_threads(self._zenoh_threads)
         # On a timeout the opening thread cannot be stopped; the daemon then exits anyway.
         async with asyncio.timeout(OPEN_TIMEOUT_S):
             try:
@@ -272,16 +298,20 @@ class TeamNode:
     def _declare(
         self,
         s: zenoh.Session,
-        data: _Inbox[tuple[str, bytes | int]],
+        data: _Inbox[tuple[str, bytes | int, float]],
         alive: _Inbox[tuple[str, bool]],
         queries: _Inbox[zenoh.Query],
     ) -> None:
         max_bytes = self._max_bytes
+        now_s = self._clock.now_s
+        listeners = self._listeners
 
         def on_sample(sample: zenoh.Sample) -> None:  # zenoh thread: copy out, nothing else
             key = str(sample.key_expr)
             n = len(sample.payload)
-            data.push((key, n if n > max_bytes else sample.payload.to_bytes()))
+            payload = n if n > max_bytes else sample.payload.to_bytes()
+            # Without listeners, nobody needs the loop woken: consumers drain on reading.
+            data.push((key, payload, now_s()), bool(listeners))
 
         def on_alive(sample: zenoh.Sample) -> None:  # zenoh thread
             alive.push((str(sample.key_expr), sample.kind == zenoh.SampleKind.PUT))
@@ -306,16 +336,16 @@ class TeamNode:
         if not self.member:
             return  # an observer: no queryable, no publishers, no token
         self._entities.append(s.declare_queryable(self._status_key, queries.push))
-        for topic, prio in (
-            ("obs", zenoh.Priority.DATA),
-            ("util", zenoh.Priority.INTERACTIVE_HIGH),
-            ("status", zenoh.Priority.DATA_LOW),
-        ):
+        # One priority for all three: zenoh batches per priority, so a cycle's obs, util
+        # (and now and then the status) share one frame per link: one send and one receive
+        # per teammate instead of two or three (measured: a third fewer sendto and recvfrom).
+        # Under congestion all are dropped alike, and the next cycle carries newer data.
+        for topic in ("obs", "util", "status"):
             self._pub[topic] = s.declare_publisher(
-                keys.topic_key(self.team, self.robot, topic),  # type: ignore[arg-type]
+                keys.topic_key(self.team, self.robot, topic),
                 encoding=ENCODING,
                 congestion_control=zenoh.CongestionControl.DROP,
-                priority=prio,
+                priority=zenoh.Priority.DATA,
             )
         # Last: teammates see us once we can hear them.
         self._token = s.liveliness().declare_token(keys.alive_key(self.team, self.robot))
@@ -363,27 +393,41 @@ class TeamNode:
         loop = asyncio.get_running_loop()
         timer: asyncio.TimerHandle | None = None
 
-        def status_tick() -> None:  # a plain timer: no per-wake-up timeout bookkeeping
-            nonlocal timer
-            timer = loop.call_later(self._status_period_s, status_tick)
-            if self.member:
-                self._publish_status()
+        period = self._status_period_s
+        tick_s = min(period, IDLE_DRAIN_PERIOD_S)
 
-        status_tick()
+        def tick() -> None:  # one plain timer: no per-wake-up timeout bookkeeping
+            nonlocal timer
+            timer = loop.call_later(tick_s, tick)
+            self._drain_data()  # what nobody read for a while
+            now = self._clock.now_s()
+            # The control cycle's publishing carries the status when due (same frame); this
+            # timer sends it only while no cycle publishes.
+            if self.member and now >= self._status_due_s and now - self._last_publish_s >= period:
+                self._publish_status()
+                self._status_due_s = now + period
+
+        tick()
         try:
             while True:
                 await wake.wait()
                 wake.clear()
+                # Data first: what a teammate sent before it left is older than its leave.
+                self._drain_data()
                 now = self._clock.now_s()
                 for key, joined in alive.drain():
                     self._on_presence(key, joined, now)
-                for key, payload in data.drain():
-                    self._on_data(key, payload, now)
                 for query in queries.drain():
                     self._answer(query)
         finally:
             if timer is not None:
                 timer.cancel()
+
+    def _drain_data(self) -> None:
+        """Event-loop thread: handle the data received so far, each at its receipt time."""
+        if self._data is not None:
+            for key, payload, rx_s in self._data.drain():
+                self._on_data(key, payload, rx_s)
 
     # -- publishing (event-loop thread) --------------------------------------------------
 
@@ -411,6 +455,11 @@ class TeamNode:
             _LOGGER.warning("teamnet: sending %s failed: %s", kind, e)
             return
         self._sent[kind] += 1
+        now = self._clock.now_s()
+        self._last_publish_s = now
+        if now >= self._status_due_s:
+            self._status_due_s = now + self._status_period_s
+            self._publish_status()
 
     def publish_observation(self, observation: Observation) -> None:
         """Send this robot's observation (stamps on our clock). Never blocks.
@@ -429,7 +478,9 @@ class TeamNode:
     def add_listener(self, listener: Listener) -> None:
         """Call `listener(robot, message)` on the event loop for every accepted message
         (after the store is updated), e.g. to react to utilities as soon as they arrive.
-        An observation's stamps are on our clock; the header's stamp_s is the sender's."""
+        An observation's stamps are on our clock; the header's stamp_s is the sender's.
+        With a listener, every received sample wakes the event loop (without one, data
+        waits for the next read or drain tick). A listener that raises is logged."""
         self._listeners.append(listener)
 
     def set_status_provider(self, provider: StatusProvider) -> None:
@@ -553,7 +604,10 @@ class TeamNode:
         else:
             peer.status = msg.status
         for listener in self._listeners:
-            listener(parsed.robot, msg)
+            try:
+                listener(parsed.robot, msg)
+            except Exception:  # noqa: BLE001 - a faulty listener must not cut the team link
+                _LOGGER.exception("teamnet: a listener failed on a %s message", msg.kind)
 
     # -- what consumers read (event-loop thread) -----------------------------------------
 
@@ -564,6 +618,7 @@ class TeamNode:
     def teammates(self) -> dict[str, Teammate]:
         """Teammates with fresh data (an observation or utilities younger than the stale
         limit), by name. A teammate whose data are all stale is absent."""
+        self._drain_data()
         now = self._clock.now_s()
         out: dict[str, Teammate] = {}
         for name, p in sorted(self._peers.items()):
@@ -606,11 +661,13 @@ class TeamNode:
 
     def teammate_status(self, robot: str) -> Mapping[str, Any] | None:
         """The last periodic status a teammate published (None if none yet)."""
+        self._drain_data()
         p = self._peers.get(robot)
         return None if p is None else p.status
 
     def status(self) -> dict[str, Any]:
         """Counters and link health as JSON-like data (for the daemon's status)."""
+        self._drain_data()
         now = self._clock.now_s()
         session = self._session
         inboxes = (self._data, self._alive, self._queries)

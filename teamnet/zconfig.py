@@ -26,6 +26,8 @@ Security, as configured in etc/:
 from __future__ import annotations
 
 import json
+import logging
+import os
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any, Final, Literal
@@ -44,6 +46,30 @@ _RETRY: Final = {"period_init_ms": 200, "period_max_ms": 1000, "period_increase_
 _WRITE: Final = ["put", "delete", "liveliness_token", "declare_queryable", "reply"]
 _READ: Final = ["declare_subscriber", "query", "declare_liveliness_subscriber", "liveliness_query"]
 _ALL: Final = _WRITE + _READ
+
+
+_LOGGER = logging.getLogger(__name__)
+
+RUNTIME_ENV: Final = "ZENOH_RUNTIME"
+
+
+def runtime_spec(threads: int) -> str:
+    """zenoh's runtime parameters (RON, as its ZENOH_RUNTIME environment variable) that run
+    all of zenoh's runtimes (app, rx, tx, acc, net) on `threads` worker threads."""
+    rest = ", ".join(f"{name}: (handover: app)" for name in ("rx", "tx", "acc", "net"))
+    return f"(app: (worker_threads: {threads}), {rest})"
+
+
+def use_runtime_threads(threads: int) -> str | None:
+    """Make this process's zenoh run on `threads` worker threads (0: zenoh's defaults, two
+    rx and one each of app, tx, acc, net). zenoh reads ZENOH_RUNTIME once, when its first
+    session in the process opens: call this before that. A ZENOH_RUNTIME already set in
+    the environment wins (an operator's override). Returns the value in effect."""
+    current = os.environ.get(RUNTIME_ENV)
+    if current is None and threads > 0:
+        current = os.environ[RUNTIME_ENV] = runtime_spec(threads)
+        _LOGGER.debug("teamnet: %s=%s", RUNTIME_ENV, current)
+    return current
 
 
 class SecurityConfigError(TeamnetError):
@@ -201,6 +227,9 @@ def zenoh_config(
             )
         tls["enable_mtls"] = cfg.tls == "mtls"
         put("transport/link/tls", tls)
+    # No shared memory: teammates are on other machines, and our messages are far below its
+    # size threshold anyway.
+    put("transport/shared_memory/enabled", False)
     if cfg.acl:
         relays = (ROUTER_NAME,) if mode == "client" else ()
         put("access_control", acl_rules(team, roster, cfg.readers, relays))

@@ -143,8 +143,9 @@ async def _child(spec: dict[str, Any]) -> None:
             u = {**util.utilities, "active": float(msg.header.seq)}
             node.publish_utilities(Utilities(u, util.held, util.wanted))
 
-    async def publish() -> None:
+    async def publish() -> None:  # what the daemon's control cycle does with the node
         while True:
+            node.teammates()
             node.publish_observation(observation(robot, clock.now_s()))
             node.publish_utilities(util)
             await asyncio.sleep(PERIOD_S)

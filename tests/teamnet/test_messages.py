@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import msgpack
 import pytest
@@ -324,3 +325,89 @@ def test_every_truncation_and_any_garbage_around_a_message_is_rejected(vector: s
             decode(garbage + data)
         with pytest.raises(MessageError):
             decode(data + garbage)
+
+
+# The decoder's fast path must decide exactly like the validators: the same message for
+# valid input, and no message where they reject (they then name the reason).
+_SCALARS = st.one_of(
+    st.none(),
+    st.booleans(),
+    st.integers(-(2**40), 2**40),
+    st.floats(allow_nan=True, allow_infinity=True),
+    st.sampled_from(["alpha", "Bravo", "", "support", "x" * 40, "a/b"]),
+    st.binary(max_size=3),
+    st.just([]),
+    st.just({}),
+    st.lists(st.floats(-200, 200), max_size=3),
+)
+# Around the bounds (coordinates 100 m, angles 2 pi, speeds 20 m/s, ages 60000 ms), drawn
+# as often as everything else together.
+_BOUND_VALUES = [-100.5, -7.0, -1, 0, 0.5, 6.5, 7.0, 21.0, 99.0, 101.0, 60000, 60001]
+_VALUES = st.one_of(st.sampled_from(_BOUND_VALUES), _SCALARS)
+_TEMPLATES = [
+    msgpack.unpackb(encode(ObsMessage(Header("alpha", 7, T), OBS))),
+    msgpack.unpackb(encode(UtilMessage(Header("alpha", 7, T), UTIL))),
+]
+
+
+def _paths(v: object, prefix: tuple[object, ...] = ()) -> list[tuple[object, ...]]:
+    out: list[tuple[object, ...]] = [prefix] if prefix else []
+    if isinstance(v, dict):
+        for k, x in v.items():
+            out += _paths(x, (*prefix, k))
+    elif isinstance(v, list):
+        for i, x in enumerate(v):
+            out += _paths(x, (*prefix, i))
+    return out
+
+
+@settings(max_examples=1500, deadline=None)
+@given(st.data())
+def test_the_fast_path_decides_like_the_validators(data: st.DataObject) -> None:
+    from teamnet.messages import _decode_checked, _fast
+
+    raw = msgpack.unpackb(msgpack.packb(data.draw(st.sampled_from(_TEMPLATES))))
+    mutations = data.draw(st.integers(0, 3))
+    for _ in range(mutations):
+        path = data.draw(st.sampled_from(_paths(raw)))
+        parent: Any = raw
+        for step in path[:-1]:
+            parent = parent[step]
+        if data.draw(st.booleans()) or isinstance(parent, list):
+            parent[path[-1]] = data.draw(_VALUES)
+        else:
+            del parent[path[-1]]
+    now = data.draw(st.sampled_from([None, 500.0]))
+    fast = _fast(raw, now)
+    try:
+        checked = _decode_checked(raw, now)
+    except MessageError:
+        assert fast is None
+        return
+    assert fast == checked if mutations == 0 else fast is None or fast == checked
+
+
+def test_the_fast_path_decides_like_the_validators_on_every_single_change() -> None:
+    from teamnet.messages import _decode_checked, _fast
+
+    values: list[object] = [*_BOUND_VALUES, None, True, "alpha", "x" * 40, b"", [], {}, math.nan]
+    for template in _TEMPLATES:
+        for path in _paths(template):
+            for value in [*values, _DELETE]:
+                raw = msgpack.unpackb(msgpack.packb(template))
+                parent: Any = raw
+                for step in path[:-1]:
+                    parent = parent[step]
+                if value is _DELETE:
+                    if isinstance(parent, list):
+                        continue
+                    del parent[path[-1]]
+                else:
+                    parent[path[-1]] = value
+                fast = _fast(raw, None)
+                try:
+                    checked = _decode_checked(raw, None)
+                except MessageError:
+                    assert fast is None, (path, value)
+                    continue
+                assert fast is None or fast == checked, (path, value)
