@@ -50,7 +50,8 @@ _PORT_BASE = 27400
 def add_arguments(p: argparse.ArgumentParser) -> None:
     add_config_dir(p)
     p.add_argument("--pings", type=int, default=500, help="round trips for the latency")
-    p.add_argument("--cpu-seconds", type=float, default=5.0, help="CPU measuring window")
+    # 10 s: the CPU time from /proc has 10 ms ticks, so 0.1 % of a core resolution per node.
+    p.add_argument("--cpu-seconds", type=float, default=10.0, help="CPU measuring window")
     p.add_argument("--detections", type=int, default=3, help="repeats of each detection")
     p.add_argument("--port-base", type=int, default=_PORT_BASE, help="first loopback port")
 
