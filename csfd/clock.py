@@ -33,13 +33,13 @@ class MonotonicClock:
     """The real clock: the event loop's monotonic time."""
 
     def __init__(self, spin_s: float = SPIN_BEFORE_DEADLINE_S) -> None:
-        self._spin_s = spin_s
+        self.spin_s = spin_s
 
     def now_s(self) -> float:
         return time.monotonic()
 
     async def sleep_until(self, deadline_s: float) -> None:
-        delay = deadline_s - time.monotonic() - self._spin_s
+        delay = deadline_s - time.monotonic() - self.spin_s
         if delay > 0:
             await asyncio.sleep(delay)
         # Other tasks still run while we yield; asyncio may also fire a timer early.

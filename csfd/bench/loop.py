@@ -1,10 +1,11 @@
 """Control-loop timing: lateness and compute time per cycle under a synthetic load.
 
 Runs csfd's deadline-scheduled ControlLoop for N seconds on the real monotonic clock, each
-cycle burning `--load-ms` of CPU, then the baseline for the same time: a naive loop that
-sleeps one period after each cycle (`await asyncio.sleep(period)`), whose lateness against
-the ideal grid t0 + k * period grows without bound (drift). Prints p50/p99/max lateness,
-median compute time, overruns, and the ratio of the two loops' p99 lateness.
+cycle burning `--load-ms` of CPU, then two baselines for the same time: the same loop with a
+plain `asyncio.sleep` to the deadline (no short yield-spin before it: the selector's 1 ms
+rounding shows), and a naive loop that sleeps one period after each cycle, whose lateness
+against the ideal grid t0 + k * period grows without bound (drift). Prints p50/p99/max
+lateness, median compute time, overruns, and csfd's p99 lateness as a ratio of each.
 """
 
 from __future__ import annotations
@@ -48,8 +49,9 @@ def _burn(load_s: float) -> None:
         a = a @ a / 32.0  # keeps the CPU busy in numpy, as perception would
 
 
-async def _deadline_loop(seconds: float, period_s: float, load_s: float) -> LoopRun:
-    clock = MonotonicClock()
+async def _deadline_loop(
+    seconds: float, period_s: float, load_s: float, clock: MonotonicClock
+) -> LoopRun:
     stats = LoopStats(window=int(seconds / period_s) + 10)
 
     async def cycle(_c: Cycle) -> None:
@@ -59,7 +61,7 @@ async def _deadline_loop(seconds: float, period_s: float, load_s: float) -> Loop
     await loop.run(max_cycles=int(seconds / period_s))
     f = stats.figures()
     return LoopRun(
-        "deadline loop (csfd)",
+        "deadline loop (csfd)" if clock.spin_s > 0 else "deadline loop, plain sleep (baseline)",
         f.cycles,
         f.lateness_p50_s * 1e3,
         f.lateness_p99_s * 1e3,
@@ -95,28 +97,29 @@ async def _naive_loop(seconds: float, period_s: float, load_s: float) -> LoopRun
 
 def run(args: argparse.Namespace) -> int:
     load_s = args.load_ms / 1e3
-    ours = asyncio.run(_deadline_loop(args.seconds, args.period_s, load_s))
-    runs = [ours]
+    runs = [asyncio.run(_deadline_loop(args.seconds, args.period_s, load_s, MonotonicClock()))]
     if not args.no_baseline:
+        plain = MonotonicClock(spin_s=0.0)
+        runs.append(asyncio.run(_deadline_loop(args.seconds, args.period_s, load_s, plain)))
         runs.append(asyncio.run(_naive_loop(args.seconds, args.period_s, load_s)))
-    ratio = runs[0].lateness_p99_ms / runs[1].lateness_p99_ms if len(runs) == 2 else None
+    ratios = {r.name: runs[0].lateness_p99_ms / r.lateness_p99_ms for r in runs[1:]}
     if args.json:
-        print(json.dumps({"runs": [dataclasses.asdict(r) for r in runs], "p99_ratio": ratio}))
+        print(json.dumps({"runs": [dataclasses.asdict(r) for r in runs], "p99_ratios": ratios}))
         return 0
     print(
         f"{args.seconds:g} s per loop, period {args.period_s * 1e3:g} ms, "
         f"load {args.load_ms:g} ms/cycle"
     )
     print(
-        f"{'loop':<38}{'cycles':>7}{'late p50':>10}{'p99':>9}{'max':>9}{'compute p50':>13}"
+        f"{'loop':<42}{'cycles':>7}{'late p50':>13}{'p99':>13}{'max':>13}{'compute p50':>13}"
         f"{'overruns':>10}{'skipped':>9}"
     )
     for r in runs:
         print(
-            f"{r.name:<38}{r.cycles:>7}{r.lateness_p50_ms:>8.3f}ms{r.lateness_p99_ms:>7.3f}ms"
-            f"{r.lateness_max_ms:>7.3f}ms{r.compute_p50_ms:>11.3f}ms{r.overruns:>10}"
+            f"{r.name:<42}{r.cycles:>7}{r.lateness_p50_ms:>11.3f}ms{r.lateness_p99_ms:>11.3f}ms"
+            f"{r.lateness_max_ms:>11.3f}ms{r.compute_p50_ms:>11.3f}ms{r.overruns:>10}"
             f"{r.skipped_ticks:>9}"
         )
-    if ratio is not None:
-        print(f"p99 lateness ratio, csfd / baseline: {ratio:.4f}")
+    for name, ratio in ratios.items():
+        print(f"p99 lateness ratio, csfd / {name}: {ratio:.3g}")
     return 0
