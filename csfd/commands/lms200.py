@@ -17,11 +17,9 @@ from __future__ import annotations
 
 import argparse
 import asyncio
-import contextlib
 import dataclasses
 import json
 import math
-import signal
 import sys
 from pathlib import Path
 from typing import Any
@@ -264,7 +262,7 @@ def _sim_laser(args: argparse.Namespace, laser: LaserConfig) -> LaserConfig:
 
 
 def _sim_device(args: argparse.Namespace) -> int:
-    from csfd.commands.sim_device import _faults
+    from csfd.commands.sim_device import _faults, serve
 
     config = load_config(args.config_dir, args.robot)
     laser = _sim_laser(args, config.laser)
@@ -287,45 +285,13 @@ def _sim_device(args: argparse.Namespace) -> int:
     )
     if args.start_baud is not None:
         dev.sim.baud = args.start_baud
-    return asyncio.run(_serve(dev, args))
+    banner = ({"type": dev.sim.type_string.strip()}, "simulated LMS200")
+    return asyncio.run(serve(dev, args, banner, _sim_line))
 
 
-async def _serve(dev: SimulatedLms200Device, args: argparse.Namespace) -> int:
-    main = asyncio.current_task()
-    assert main is not None
-    loop = asyncio.get_running_loop()
-    with contextlib.suppress(NotImplementedError):
-        loop.add_signal_handler(signal.SIGTERM, main.cancel)
-    try:
-        await dev.start()
-    except OSError as e:
-        raise UsageError(f"cannot serve on {dev.port_url}: {e}") from e
-    try:
-        async with asyncio.TaskGroup() as tg:
-            task = tg.create_task(dev.run(), name="sim-device")
-            slave = getattr(dev.host, "slave_path", None)
-            _out(
-                args,
-                {"port": dev.port_url, "device": slave, "type": dev.sim.type_string.strip()},
-                f"simulated LMS200 on {dev.port_url}" + (f" -> {slave}" if slave else ""),
-            )
-            deadline = None if args.for_s is None else loop.time() + args.for_s
-            every = args.status_every
-            while deadline is None or loop.time() < deadline:
-                wait = every if every is not None else 3600.0
-                if deadline is not None:
-                    wait = min(wait, max(0.0, deadline - loop.time()))
-                await asyncio.sleep(wait)
-                if every is not None:
-                    st = dev.status()
-                    _out(
-                        args,
-                        {"status": st},
-                        f"baud={st['baud']} mode={st['mode']} scans_sent={st['scans_sent']} "
-                        f"lost_line_busy={st['scans_lost_line_busy']} naks={st['naks']} "
-                        f"power_cycles={st['power_cycles']}",
-                    )
-            task.cancel()
-    except asyncio.CancelledError:
-        print("stopped", file=sys.stderr)
-    return 0
+def _sim_line(st: dict[str, object]) -> str:
+    return (
+        f"baud={st['baud']} mode={st['mode']} scans_sent={st['scans_sent']} "
+        f"lost_line_busy={st['scans_lost_line_busy']} naks={st['naks']} "
+        f"power_cycles={st['power_cycles']}"
+    )

@@ -20,7 +20,7 @@ import json
 import signal
 import sys
 from collections.abc import Callable
-from typing import Any
+from typing import Any, Protocol
 
 from csfd.cli import add_config_dir
 from csfd.config import load_config
@@ -30,7 +30,7 @@ from csfd.sim.pioneer import SimulatedPioneerDevice
 from csfd.sim.world import World
 from drivers.p2os.config import PioneerConfig, PioneerSimConfig
 from drivers.p2os.models import MODEL_NAMES
-from drivers.simhost import Faults
+from drivers.simhost import Faults, PtyHost, TcpHost
 
 
 def register(sub: argparse._SubParsersAction[Any]) -> None:
@@ -152,14 +152,39 @@ def _pioneer(args: argparse.Namespace) -> int:
         vanish=args.vanish,
         line_baud=args.line_baud,
     )
-    return asyncio.run(_serve(dev, args))
+    model = dev.sim.params.subclass
+    banner = ({"model": model}, f"simulated Pioneer ({model})")
+    return asyncio.run(serve(dev, args, banner, _pioneer_line))
 
 
 def _emit(args: argparse.Namespace, record: dict[str, Any], human: str) -> None:
     print(json.dumps(record) if args.json else human, flush=True)
 
 
-async def _serve(dev: SimulatedPioneerDevice, args: argparse.Namespace) -> int:
+class ServableSim(Protocol):
+    """What `serve` needs of a simulated device (SimulatedPioneerDevice, ...Lms200Device)."""
+
+    host: PtyHost | TcpHost
+
+    @property
+    def port_url(self) -> str: ...
+
+    async def start(self) -> None: ...
+
+    async def run(self) -> None: ...
+
+    def status(self) -> dict[str, object]: ...
+
+
+async def serve(
+    dev: ServableSim,
+    args: argparse.Namespace,
+    banner: tuple[dict[str, Any], str],
+    status_line: Callable[[dict[str, object]], str],
+) -> int:
+    """Serve a simulated device until SIGTERM, Ctrl-C or `--for`: print where it is
+    (`banner`: JSON record and human text, the device path added), then a status line every
+    `--status-every` seconds."""
     main = asyncio.current_task()
     assert main is not None
     loop = asyncio.get_running_loop()
@@ -172,13 +197,12 @@ async def _serve(dev: SimulatedPioneerDevice, args: argparse.Namespace) -> int:
     try:
         async with asyncio.TaskGroup() as tg:
             task = tg.create_task(dev.run(), name="sim-device")
-            host = dev.host
-            slave = getattr(host, "slave_path", None)
+            slave = getattr(dev.host, "slave_path", None)
+            record, human = banner
             _emit(
                 args,
-                {"port": dev.port_url, "device": slave, "model": dev.sim.params.subclass},
-                f"simulated Pioneer ({dev.sim.params.subclass}) on {dev.port_url}"
-                + (f" -> {slave}" if slave else ""),
+                {"port": dev.port_url, "device": slave, **record},
+                f"{human} on {dev.port_url}" + (f" -> {slave}" if slave else ""),
             )
             deadline = None if args.for_s is None else loop.time() + args.for_s
             every = args.status_every
@@ -189,15 +213,17 @@ async def _serve(dev: SimulatedPioneerDevice, args: argparse.Namespace) -> int:
                 await asyncio.sleep(wait)
                 if every is not None:
                     st = dev.status()
-                    pose = st["pose"]
-                    assert isinstance(pose, dict)
-                    _emit(
-                        args,
-                        {"status": st},
-                        f"{st['state']}: x={pose['x_m']:.3f} y={pose['y_m']:.3f} "
-                        f"th={pose['theta_rad']:.3f} v={st['v_m_s']:.2f} packets={st['packets']}",
-                    )
+                    _emit(args, {"status": st}, status_line(st))
             task.cancel()
     except asyncio.CancelledError:
         print("stopped", file=sys.stderr)
     return 0
+
+
+def _pioneer_line(st: dict[str, object]) -> str:
+    pose = st["pose"]
+    assert isinstance(pose, dict)
+    return (
+        f"{st['state']}: x={pose['x_m']:.3f} y={pose['y_m']:.3f} "
+        f"th={pose['theta_rad']:.3f} v={st['v_m_s']:.2f} packets={st['packets']}"
+    )
