@@ -3,10 +3,13 @@
 from __future__ import annotations
 
 import asyncio
+import json
 import shutil
 import socket
+import sys
 from collections.abc import AsyncIterator
 from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -65,3 +68,25 @@ def copy_etc(target_dir: Path, team_overrides: str = "") -> Path:
 @pytest.fixture
 def etc_copy(tmp_path: Path) -> Path:
     return copy_etc(tmp_path)
+
+
+# Bound on each step of a `csfd` process in a test (start-up imports numpy and friends).
+CLI_STEP_S = 20.0
+
+
+async def csfd_process(*args: str) -> asyncio.subprocess.Process:
+    """`python -m csfd ARGS` with piped stdout and stderr, from the repository root."""
+    return await asyncio.create_subprocess_exec(
+        sys.executable, "-m", "csfd", *args,
+        stdout=asyncio.subprocess.PIPE, stderr=asyncio.subprocess.PIPE, cwd=REPO,
+    )  # fmt: skip
+
+
+async def json_line(proc: asyncio.subprocess.Process) -> dict[str, Any]:
+    """The next line the process prints, parsed as a JSON object."""
+    assert proc.stdout is not None
+    async with asyncio.timeout(CLI_STEP_S):
+        raw = await proc.stdout.readline()
+    assert raw, "process ended early"
+    record: dict[str, Any] = json.loads(raw)
+    return record

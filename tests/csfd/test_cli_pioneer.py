@@ -5,43 +5,23 @@ from __future__ import annotations
 import asyncio
 import json
 import signal
-import sys
 from pathlib import Path
-from typing import Any
 
 import pytest
 
-from tests.conftest import REPO
-
-STEP_S = 20.0  # bound on each process step (start-up imports numpy and friends)
-
-
-async def csfd(*args: str) -> asyncio.subprocess.Process:
-    return await asyncio.create_subprocess_exec(
-        sys.executable, "-m", "csfd", *args,
-        stdout=asyncio.subprocess.PIPE, stderr=asyncio.subprocess.PIPE, cwd=REPO,
-    )  # fmt: skip
-
-
-async def line(proc: asyncio.subprocess.Process) -> dict[str, Any]:
-    assert proc.stdout is not None
-    async with asyncio.timeout(STEP_S):
-        raw = await proc.stdout.readline()
-    assert raw, "process ended early"
-    record: dict[str, Any] = json.loads(raw)
-    return record
+from tests.conftest import CLI_STEP_S, csfd_process, json_line
 
 
 async def test_device_drives_the_simulator_and_leaves_it_closed(tmp_path: Path) -> None:
-    sim = await csfd("sim-device", "pioneer", "--pty", "--json", "--status-every", "0.2")
+    sim = await csfd_process("sim-device", "pioneer", "--pty", "--json", "--status-every", "0.2")
     try:
-        port = (await line(sim))["port"]
+        port = (await json_line(sim))["port"]
         plot = tmp_path / "path.png"
-        dev = await csfd(
+        dev = await csfd_process(
             "device", "pioneer", "--port", port, "--drive", "0.4,0.0", "--for", "1.5", "--json",
             "--plot", str(plot),
         )  # fmt: skip
-        async with asyncio.timeout(STEP_S):
+        async with asyncio.timeout(CLI_STEP_S):
             out, err = await dev.communicate()
         assert dev.returncode == 0, err.decode()
         records = [json.loads(x) for x in out.decode().splitlines()]
@@ -54,31 +34,31 @@ async def test_device_drives_the_simulator_and_leaves_it_closed(tmp_path: Path) 
         assert plot.stat().st_size > 1000
         # The simulator reports the robot closed, its motors off, where the odometry said.
         # (Status lines from before the client connected say "wait" too: skip to the last.)
-        async with asyncio.timeout(STEP_S):
+        async with asyncio.timeout(CLI_STEP_S):
             while True:
-                st = (await line(sim))["status"]
+                st = (await json_line(sim))["status"]
                 if st["state"] == "wait" and st["packets"] > 0:
                     break
         assert not st["motors_enabled"]
         assert st["pose"]["x_m"] - (-0.8) == pytest.approx(odos[-1]["x_m"], abs=0.1)
     finally:
         sim.send_signal(signal.SIGTERM)
-        async with asyncio.timeout(STEP_S):
+        async with asyncio.timeout(CLI_STEP_S):
             await sim.communicate()
     assert sim.returncode == 0
 
 
 async def test_device_errors_are_one_line() -> None:
-    bad = await csfd("device", "pioneer", "--port", "ttyUSB0")
-    async with asyncio.timeout(STEP_S):
+    bad = await csfd_process("device", "pioneer", "--port", "ttyUSB0")
+    async with asyncio.timeout(CLI_STEP_S):
         _, err = await bad.communicate()
     assert bad.returncode == 2
     assert err.decode().count("\n") == 1
     assert "device path" in err.decode()
-    absent = await csfd(
+    absent = await csfd_process(
         "device", "pioneer", "--port", "/nonexistent/tty", "--connect-timeout", "0.5"
     )
-    async with asyncio.timeout(STEP_S):
+    async with asyncio.timeout(CLI_STEP_S):
         _, err = await absent.communicate()
     assert absent.returncode == 1
     assert "not connected" in err.decode()

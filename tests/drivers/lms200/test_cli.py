@@ -5,48 +5,28 @@ from __future__ import annotations
 import asyncio
 import json
 import signal
-import sys
 from pathlib import Path
-from typing import Any
 
-from tests.conftest import REPO
-
-STEP_S = 20.0  # bound on each process step (start-up imports numpy and friends)
-
-
-async def csfd(*args: str) -> asyncio.subprocess.Process:
-    return await asyncio.create_subprocess_exec(
-        sys.executable, "-m", "csfd", *args,
-        stdout=asyncio.subprocess.PIPE, stderr=asyncio.subprocess.PIPE, cwd=REPO,
-    )  # fmt: skip
-
-
-async def line(proc: asyncio.subprocess.Process) -> dict[str, Any]:
-    assert proc.stdout is not None
-    async with asyncio.timeout(STEP_S):
-        raw = await proc.stdout.readline()
-    assert raw, "process ended early"
-    record: dict[str, Any] = json.loads(raw)
-    return record
+from tests.conftest import CLI_STEP_S, csfd_process, json_line
 
 
 async def stop(proc: asyncio.subprocess.Process) -> None:
     if proc.returncode is None:
         proc.send_signal(signal.SIGTERM)
-    async with asyncio.timeout(STEP_S):
+    async with asyncio.timeout(CLI_STEP_S):
         await proc.communicate()
 
 
 async def test_device_prints_type_status_and_scans_then_leaves_9600(tmp_path: Path) -> None:
-    sim = await csfd(
+    sim = await csfd_process(
         "sim-device", "lms200", "--pty", "--json", "--status-every", "0.2", "--start-baud", "19200"
     )  # fmt: skip
     try:
-        port = (await line(sim))["port"]
+        port = (await json_line(sim))["port"]
         plot = tmp_path / "scan.png"
-        dev = await csfd("device", "lms200", "--port", port, "--scans", "5", "--json",
+        dev = await csfd_process("device", "lms200", "--port", port, "--scans", "5", "--json",
                          "--plot", str(plot))  # fmt: skip
-        async with asyncio.timeout(STEP_S):
+        async with asyncio.timeout(CLI_STEP_S):
             out, err = await dev.communicate()
         assert dev.returncode == 0, err.decode()
         records = [json.loads(x) for x in out.decode().splitlines()]
@@ -65,9 +45,9 @@ async def test_device_prints_type_status_and_scans_then_leaves_9600(tmp_path: Pa
         assert records[-1]["status"]["scans"] >= 5
         assert plot.stat().st_size > 1000
         # The simulator: output stopped and back at 9600 baud.
-        async with asyncio.timeout(STEP_S):
+        async with asyncio.timeout(CLI_STEP_S):
             while True:
-                st = (await line(sim))["status"]
+                st = (await json_line(sim))["status"]
                 if st["scans_sent"] >= 5 and st["baud"] == 9600:
                     break
         assert st["mode"] == "25h"
@@ -76,10 +56,10 @@ async def test_device_prints_type_status_and_scans_then_leaves_9600(tmp_path: Pa
 
 
 async def test_device_reports_a_missing_laser_and_fails(tmp_path: Path) -> None:
-    dev = await csfd(
+    dev = await csfd_process(
         "device", "lms200", "--port", str(tmp_path / "nothing"), "--connect-timeout", "0.5"
     )
-    async with asyncio.timeout(STEP_S):
+    async with asyncio.timeout(CLI_STEP_S):
         _, err = await dev.communicate()
     assert dev.returncode == 1
     assert "no LMS200 streaming" in err.decode()
@@ -92,8 +72,8 @@ async def test_bad_options_are_usage_errors() -> None:
         ("device", "lms200", "--variant", "180/0.25"),
         ("sim-device", "lms200", "--power-on-delay", "99"),
     ):
-        proc = await csfd(*args)
-        async with asyncio.timeout(STEP_S):
+        proc = await csfd_process(*args)
+        async with asyncio.timeout(CLI_STEP_S):
             _, err = await proc.communicate()
         assert proc.returncode == 2, args
         assert err.decode().count("\n") == 1, err.decode()
