@@ -20,7 +20,7 @@ from csfd.errors import ConfigError
 from csfd.model.world import BallEstimate, Observation, TeammateState
 from teamnet.errors import TeamnetError
 from teamnet.messages import Utilities
-from teamnet.node import TeamNode
+from teamnet.node import Teammate, TeamNode
 
 _LOGGER = logging.getLogger(__name__)
 
@@ -53,6 +53,8 @@ class TeamComponent:
         self.node.set_status_provider(status)
         self._open = False
         self.skipped_publishes = 0
+        # The control cycle reads teammates and utilities in the same cycle: one snapshot.
+        self._cycle_view: tuple[float, Mapping[str, Teammate]] = (-1.0, {})
 
     async def run(self) -> None:
         async with self.node:
@@ -70,13 +72,20 @@ class TeamComponent:
 
     # -- TeamLink ----------------------------------------------------------------------------
 
+    def _mates(self, now_s: float) -> Mapping[str, Teammate]:
+        stamp, mates = self._cycle_view
+        if stamp != now_s:
+            mates = self.node.teammates()
+            self._cycle_view = (now_s, mates)
+        return mates
+
     def teammates(self, now_s: float) -> Sequence[tuple[TeammateState, BallEstimate | None]]:
         if not self._open:
             return ()
         field = self._config.field
         reach = field.robot_radius_m + field.ball_radius_m + HAS_BALL_MARGIN_M
         out = []
-        for mate in self.node.teammates().values():
+        for mate in self._mates(now_s).values():
             obs = mate.observation
             if obs is None:
                 continue
@@ -90,7 +99,7 @@ class TeamComponent:
         if not self._open:
             return {}
         reports = {}
-        for mate in self.node.teammates().values():
+        for mate in self._mates(now_s).values():
             if mate.util is None or mate.util_age_s is None:
                 continue
             u = mate.util
