@@ -1,24 +1,27 @@
 """The node the daemon runs: publishes this robot's data, keeps the teammates' latest data.
 
-Threads: zenoh delivers samples, liveliness changes and queries on its own threads. Each
-callback only copies what it needs into a bounded `_Inbox` (a deque under a lock held for
-microseconds; when full the oldest item goes, so the newest data wins). It never calls
-zenoh, never blocks, never awaits. Everything else (decoding, validation, the store,
-replies) runs on the event loop. Liveliness changes and queries wake the loop at once (one
-`call_soon_threadsafe` per batch). Data samples do not: each is stamped with its time of
-receipt in the callback and handled when a consumer reads (`teammates()`, `status()`,
-`teammate_status()`: the control loop reads every cycle) or by `run()` every
-`IDLE_DRAIN_PERIOD_S`, whichever comes first. So a node costs no event-loop wake-up per
-received message (about 60 a second in a team of four), and ages stay exact. With a
-listener (`add_listener`), data wakes the loop at once again, as listeners react to
-messages as they arrive. Publishing uses `CongestionControl.DROP`: a congested link drops data
-after at most zenoh's `wait_before_drop` (1 ms) instead of blocking the control loop, and
-zenoh keeps only two batches queued per priority, so stale data never piles up.
+Threads: zenoh delivers samples, liveliness changes and queries on its own threads.
+Teammates' data go into a bounded ring inside zenoh (`RingChannel(inbox_size)`: when full
+the oldest sample goes, so the newest data wins) without touching Python: no GIL and no
+Python code on zenoh's thread per message. The event loop takes them out when a consumer
+reads (`teammates()`, `status()`, `teammate_status()`: the control loop reads every cycle)
+or when `run()`'s timer finds nothing read for `DRAIN_PERIOD_S`; decoding, validation and
+the store run there. A sample is stamped with the time of the drain before the one that
+takes it out (it was not there yet then): the ages a consumer sees are upper bounds, too
+old by at most the time between two drains (one control cycle in the daemon), never too
+young. (A Python callback per sample on zenoh's thread, stamping on arrival, cost about
+0.25 % of a core of the node's 1.9 %, in paired runs of the `csfd bench teamnet` setup.)
+Liveliness changes and queries are rare: their callbacks copy into a bounded `_Inbox` (a
+deque under a lock held for microseconds) and wake the loop at once. With listeners
+(`add_listener`, to react to each message as it arrives) data take that way too.
+Publishing uses `CongestionControl.DROP`: a congested link drops data after at most
+zenoh's `wait_before_drop` (1 ms) instead of blocking the control loop, and zenoh keeps
+only two batches queued per priority, so stale data never piles up.
 
 Life cycle (close sessions, release queries, see shared/reference/stack.md 1.8-1.9):
 
     async with TeamNode.from_config(...) as node:   # opens the session, declares everything
-        tg.create_task(node.run(), name="teamnet")   # drains the inbox until cancelled
+        tg.create_task(node.run(), name="teamnet")   # presence, queries, drains; until cancelled
         node.publish_observation(obs)                # from the control loop, every cycle
     # leaving the block undeclares the token (teammates see us leave) and closes the session
 """
@@ -68,11 +71,12 @@ QUERY_INBOX_SIZE: Final = 16
 # A sequence number this far below the last one is a restarted sender, not a late message.
 RESTART_WINDOW: Final = 1000
 PRESENCE_QUEUE_SIZE: Final = 64
-# Received data nobody has read yet is handled at least this often, by run()'s one timer
-# (counters and stored status stay current without a reader, and the inbox cannot fill up
-# at team rates: inbox_size 256 holds 4 s of a team of four). Consumers such as the control
-# loop read every cycle; they drain first.
-IDLE_DRAIN_PERIOD_S: Final = 1.0
+# Received data nobody has read yet are taken out of zenoh's ring at least this often, by
+# run()'s one timer: it bounds how much too old an age can be when nobody reads (`csfd team
+# watch` reads every 0.5 s), keeps counters and the stored status current, and empties the
+# ring (inbox_size 256 holds 4 s of a team of four) long before it fills. The control loop
+# reads every cycle, so in the daemon the timer mostly finds the ring drained already.
+DRAIN_PERIOD_S: Final = 0.25
 ENCODING: Final = "application/msgpack"
 
 T = TypeVar("T")
@@ -99,15 +103,14 @@ class _Inbox(Generic[T]):
         self._pending = False
         self.overflowed = 0
 
-    def push(self, item: T, wake: bool = True) -> None:
-        """Any thread. When full, the oldest item is dropped (and counted). `wake=False`
-        queues without waking the loop (the item waits for the next drain)."""
+    def push(self, item: T) -> None:
+        """Any thread. When full, the oldest item is dropped (and counted)."""
         with self._lock:
             if len(self._items) >= self._size:
                 self._items.popleft()
                 self.overflowed += 1
             self._items.append(item)
-            if self._pending or not wake:
+            if self._pending:
                 return
             self._pending = True
         try:
@@ -232,9 +235,18 @@ class TeamNode:
         self._unsendable: collections.Counter[str] = collections.Counter()
         self._dropped: collections.Counter[str] = collections.Counter()
         self._peers = {r: _Peer({}) for r in self.roster if r != robot}
+        # The keys teammates publish on, looked up per message instead of parsed.
+        self._teammate_keys = {
+            keys.topic_key(self.team, r, topic): (r, topic, peer)
+            for r, peer in self._peers.items()
+            for topic in keys.TOPICS
+        }
         self._presence_queues: list[asyncio.Queue[PresenceEvent]] = []
         self._status_provider: StatusProvider | None = None
         self._wake: asyncio.Event | None = None
+        # Teammates' data: zenoh's ring (the normal way), or the inbox when there are listeners.
+        self._ring: zenoh.Subscriber[zenoh.Handler[zenoh.Sample]] | None = None
+        self._drained_s = 0.0  # when the ring was last emptied (our clock)
         self._data: _Inbox[tuple[str, bytes | int, float]] | None = None
         self._alive: _Inbox[tuple[str, bool]] | None = None
         self._queries: _Inbox[zenoh.Query] | None = None
@@ -304,27 +316,34 @@ class TeamNode:
     ) -> None:
         max_bytes = self._max_bytes
         now_s = self._clock.now_s
-        listeners = self._listeners
 
         def on_sample(sample: zenoh.Sample) -> None:  # zenoh thread: copy out, nothing else
             key = str(sample.key_expr)
             n = len(sample.payload)
-            payload = n if n > max_bytes else sample.payload.to_bytes()
-            # Without listeners, nobody needs the loop woken: consumers drain on reading.
-            data.push((key, payload, now_s()), bool(listeners))
+            data.push((key, n if n > max_bytes else sample.payload.to_bytes(), now_s()))
 
         def on_alive(sample: zenoh.Sample) -> None:  # zenoh thread
             alive.push((str(sample.key_expr), sample.kind == zenoh.SampleKind.PUT))
 
-        self._entities.append(
-            s.declare_subscriber(
-                keys.team_data_pattern(self.team),
-                # Run on zenoh's receive thread (no Python thread hop per message): the
-                # callback only copies and appends under a lock held for microseconds.
-                zenoh.handlers.Callback(on_sample, indirect=False),
+        data_keys = keys.team_data_pattern(self.team)
+        if self._listeners:
+            self._entities.append(
+                s.declare_subscriber(
+                    data_keys,
+                    # On zenoh's receive thread (no Python thread hop per message): the
+                    # callback only copies and appends under a lock held for microseconds.
+                    zenoh.handlers.Callback(on_sample, indirect=False),
+                    allowed_origin=zenoh.Locality.REMOTE,
+                )
+            )
+        else:
+            self._drained_s = now_s()
+            self._ring = s.declare_subscriber(
+                data_keys,
+                zenoh.handlers.RingChannel(self._inbox_size),
                 allowed_origin=zenoh.Locality.REMOTE,
             )
-        )
+            self._entities.append(self._ring)
         self._entities.append(
             s.liveliness().declare_subscriber(
                 keys.team_alive_pattern(self.team),
@@ -376,6 +395,7 @@ class TeamNode:
             _LOGGER.warning("teamnet: undeclaring failed: %s", e)
         finally:
             self._token = None
+            self._ring = None
             self._entities.clear()
             self._pub.clear()
             try:
@@ -394,13 +414,14 @@ class TeamNode:
         timer: asyncio.TimerHandle | None = None
 
         period = self._status_period_s
-        tick_s = min(period, IDLE_DRAIN_PERIOD_S)
+        tick_s = min(period, DRAIN_PERIOD_S)
 
         def tick() -> None:  # one plain timer: no per-wake-up timeout bookkeeping
             nonlocal timer
             timer = loop.call_later(tick_s, tick)
-            self._drain_data()  # what nobody read for a while
             now = self._clock.now_s()
+            if now - self._drained_s >= tick_s / 2:
+                self._drain_data()  # nobody read for a while
             # The control cycle's publishing carries the status when due (same frame); this
             # timer sends it only while no cycle publishes.
             if self.member and now >= self._status_due_s and now - self._last_publish_s >= period:
@@ -424,8 +445,18 @@ class TeamNode:
                 timer.cancel()
 
     def _drain_data(self) -> None:
-        """Event-loop thread: handle the data received so far, each at its receipt time."""
-        if self._data is not None:
+        """Event-loop thread: handle the data received so far (see the module's docstring
+        for the stamps)."""
+        ring = self._ring
+        if ring is not None:
+            # Whatever is in the ring now arrived after the last drain emptied it.
+            rx_s, self._drained_s = self._drained_s, self._clock.now_s()
+            max_bytes = self._max_bytes
+            while (sample := ring.try_recv()) is not None:
+                n = len(sample.payload)
+                payload = n if n > max_bytes else sample.payload.to_bytes()
+                self._on_data(str(sample.key_expr), payload, rx_s)
+        elif self._data is not None:
             for key, payload, rx_s in self._data.drain():
                 self._on_data(key, payload, rx_s)
 
@@ -479,8 +510,14 @@ class TeamNode:
         """Call `listener(robot, message)` on the event loop for every accepted message
         (after the store is updated), e.g. to react to utilities as soon as they arrive.
         An observation's stamps are on our clock; the header's stamp_s is the sender's.
-        With a listener, every received sample wakes the event loop (without one, data
-        waits for the next read or drain tick). A listener that raises is logged."""
+        Add listeners before entering the node: with one, it subscribes with a callback,
+        and every received sample wakes the event loop and is stamped on arrival (without
+        one, data wait in zenoh's ring for the next read). A listener that raises is
+        logged."""
+        if self._session is not None:
+            raise TeamnetError(
+                "add listeners before entering the node: they decide how it subscribes"
+            )
         self._listeners.append(listener)
 
     def set_status_provider(self, provider: StatusProvider) -> None:
@@ -557,18 +594,22 @@ class TeamNode:
                 q.get_nowait()  # a consumer that does not keep up loses the oldest events
             q.put_nowait(event)
 
-    def _on_data(self, key: str, payload: bytes | int, now: float) -> None:
+    def _drop_foreign_key(self, key: str) -> None:
+        """A data key that is not a teammate's topic: say why."""
         parsed = keys.parse_key(key)
         if parsed is None or parsed.team != self.team or parsed.topic == keys.ALIVE:
             self._drop(DropReason.BAD_KEY, key, "not a team data key")
-            return
-        if parsed.robot == self.robot:
+        elif parsed.robot == self.robot:
             self._drop(DropReason.FORGED, key, "someone else writes under our name")
-            return
-        peer = self._peers.get(parsed.robot)
-        if peer is None:
+        else:
             self._drop(DropReason.INTRUDER, key, "not in the roster")
+
+    def _on_data(self, key: str, payload: bytes | int, now: float) -> None:
+        known = self._teammate_keys.get(key)
+        if known is None:
+            self._drop_foreign_key(key)
             return
+        robot, topic, peer = known
         if isinstance(payload, int):
             self._drop(DropReason.OVERSIZED, key, f"{payload} bytes > {self._max_bytes}")
             return
@@ -580,10 +621,10 @@ class TeamNode:
         except MessageError as e:
             self._drop(e.reason, key, e.detail)
             return
-        if msg.kind != parsed.topic:
+        if msg.kind != topic:
             self._drop(DropReason.KIND_MISMATCH, key, f"a {msg.kind} message")
             return
-        if msg.header.sender != parsed.robot:
+        if msg.header.sender != robot:
             self._drop(DropReason.FORGED, key, f"claims to be from {msg.header.sender!r}")
             return
         seq, last = msg.header.seq, peer.last_seq.get(msg.kind)
@@ -605,7 +646,7 @@ class TeamNode:
             peer.status = msg.status
         for listener in self._listeners:
             try:
-                listener(parsed.robot, msg)
+                listener(robot, msg)
             except Exception:  # noqa: BLE001 - a faulty listener must not cut the team link
                 _LOGGER.exception("teamnet: a listener failed on a %s message", msg.kind)
 

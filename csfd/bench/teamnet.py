@@ -151,11 +151,11 @@ async def _child(spec: dict[str, Any]) -> None:
             node.publish_utilities(util)
             await asyncio.sleep(PERIOD_S)
 
+    if role == "echo":
+        node.add_listener(echo)  # before entering: the node then subscribes with a callback
     async with node, asyncio.TaskGroup() as tg:
         tasks = [tg.create_task(node.run(), name="teamnet")]
-        if role == "echo":
-            node.add_listener(echo)
-        elif role == "team":
+        if role == "team":
             tasks.append(tg.create_task(publish(), name="publish"))
         print(json.dumps({"ready": True}), flush=True)
         await reader.read()

@@ -141,6 +141,79 @@ async def test_stale_data_is_absent_and_ages_follow_the_clock() -> None:
         assert b.status()["teammates"]["alpha"]["received"] >= 1
 
 
+def _util(active: float) -> Utilities:
+    return Utilities({**UTIL.utilities, "active": active}, UTIL.held, UTIL.wanted)
+
+
+async def test_data_are_stamped_with_the_drain_before_so_ages_are_never_too_young() -> None:
+    port = free_port()
+    clock = VirtualClock(1000.0)
+    a_cfg = net_config([loopback(port)])
+    b_cfg = net_config([loopback(free_port())], [loopback(port)], stale_after_s=2.0)
+    # bravo without run(): only its reads take data out of zenoh's ring.
+    async with running(make_node("alpha", a_cfg)) as a, make_node("bravo", b_cfg, clock) as b:
+
+        def received() -> bool:
+            a.publish_utilities(_util(0.0))
+            return "alpha" in b.teammates()
+
+        await wait_until(received)  # bravo last drained at 1000.0
+        await asyncio.sleep(0.05)  # in-flight duplicates land...
+        b.teammates()  # ...and go
+        clock.advance(0.3)
+        a.publish_utilities(_util(7.0))
+        await asyncio.sleep(0.2)  # it lands in the ring (virtual time stands still)
+        reads = 0
+
+        def arrived() -> bool:
+            nonlocal reads
+            reads += 1
+            mate = b.teammates()["alpha"]
+            return mate.util is not None and mate.util.utilities["active"] == 7.0
+
+        await wait_until(arrived)
+        age = b.teammates()["alpha"].util_age_s
+        # Taken out by the first read at 1000.3: it came after the drain at 1000.0, which
+        # is its stamp (age 0.3 where its true age is at most 0.3). By a later read: it
+        # came after the first read's drain at 1000.3.
+        assert age == pytest.approx(0.3 if reads == 1 else 0.0, abs=1e-9)
+        clock.advance(0.2)
+        assert b.teammates()["alpha"].util_age_s == pytest.approx(age + 0.2, abs=1e-9)
+
+
+async def test_unread_data_are_bounded_by_the_ring_and_the_newest_wins() -> None:
+    port = free_port()
+    a_cfg = net_config([loopback(port)])
+    b_cfg = net_config([loopback(free_port())], [loopback(port)], inbox_size=4)
+    async with running(make_node("alpha", a_cfg)) as a, make_node("bravo", b_cfg) as b:
+
+        def received() -> bool:
+            a.publish_utilities(_util(0.0))
+            return "alpha" in b.teammates()
+
+        await wait_until(received)
+        await asyncio.sleep(0.05)
+        b.teammates()
+        before = b.status()["teammates"]["alpha"]
+        for i in range(1, 21):
+            a.publish_utilities(_util(float(i)))
+        await asyncio.sleep(0.3)  # nobody reads: the ring keeps the 4 newest
+        b.teammates()
+        first = b.status()["teammates"]["alpha"]
+        assert first["received"] - before["received"] <= 4
+
+        def newest() -> bool:
+            mate = b.teammates()["alpha"]
+            return mate.util is not None and mate.util.utilities["active"] == 20.0
+
+        await wait_until(newest)
+        after = b.status()["teammates"]["alpha"]
+    # Every one of the 20 is either received or counted lost (a gap in the sequence).
+    got = after["received"] - before["received"]
+    assert got + after["lost"] - before["lost"] == 20
+    assert got < 20
+
+
 async def test_status_queryable_answers_with_the_provider_snapshot() -> None:
     port = free_port()
     async with running(make_node("alpha", net_config([loopback(port)]))) as a:
