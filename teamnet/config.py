@@ -34,7 +34,7 @@ class TeamnetConfig:
     status_period_s: float = field(metadata={"min": 0.1, "max": 60.0})
     # Received payloads longer than this are dropped unread.
     max_message_bytes: int = field(metadata={"min": 256, "max": 65536})
-    # Capacity of the bounded zenoh-thread -> asyncio inbox; on overflow the oldest go.
+    # Teammates' samples held until the event loop reads (zenoh's ring); the oldest go first.
     inbox_size: int = field(metadata={"min": 8, "max": 100000})
     # Worker threads of zenoh's runtime in this process (one runtime for receiving, sending,
     # accepting and the rest); 0: zenoh's defaults (six threads). The environment variable
@@ -51,6 +51,8 @@ class TeamnetConfig:
     # "mtls": both sides present certificates (the certificate's CN is the robot's name).
     tls: Tls
     tls_root_ca: str
+    # This node's certificate and key; `{name}` stands for the node's name (robot, "router",
+    # or the reader's user), so one line in etc/team.toml serves every node.
     tls_certificate: str
     tls_private_key: str
     # With mtls: zenoh's access control on every node lets the robot named by a certificate

@@ -217,8 +217,9 @@ def zenoh_config(
     if cfg.tls != "off":
         tls: dict[str, Any] = {"root_ca_certificate": _resolve(base_dir, cfg.tls_root_ca)}
         if cfg.tls_certificate:
-            crt = _resolve(base_dir, cfg.tls_certificate)
-            key = _resolve(base_dir, cfg.tls_private_key)
+            me = cfg.user or user
+            crt = _resolve(base_dir, cfg.tls_certificate.replace("{name}", me))
+            key = _resolve(base_dir, cfg.tls_private_key.replace("{name}", me))
             tls.update(
                 listen_certificate=crt,
                 listen_private_key=key,

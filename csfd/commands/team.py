@@ -2,6 +2,8 @@
 
 `csfd team watch`: a live table of the teammates, read from the team's zenoh traffic.
 
+`csfd team certs`: the team's CA and a certificate per robot, router and reader (mtls).
+
 The watcher is a silent observer (it announces and publishes nothing) that logs in as the
 user "watch" of the credentials file (with mtls: a certificate named in teamnet.readers).
 """
@@ -27,7 +29,8 @@ from csfd.teamrun import run_team
 from teamnet.config import TeamnetConfig
 from teamnet.errors import TeamnetError
 from teamnet.node import Teammate, TeamNode
-from teamnet.zconfig import SecurityConfigError
+from teamnet.pki import CA_CERTIFICATE, IssuedFiles, PkiError, TeamCA
+from teamnet.zconfig import ROUTER_NAME, SecurityConfigError
 
 WATCH_USER = "watch"
 
@@ -62,6 +65,29 @@ def register(sub: argparse._SubParsersAction[Any]) -> None:
     r.add_argument("--duration", type=float, metavar="S", help="stop after S seconds")
     r.add_argument("--log-format", choices=("human", "json"), help="override [log] format")
     r.set_defaults(handler=handle_run)
+    c = team_sub.add_parser(
+        "certs", help="make the team's CA and certificates for mutual TLS (teamnet.tls = mtls)"
+    )
+    add_config_dir(c)
+    c.add_argument(
+        "--out", type=Path, required=True, help="directory for ca.pem, ca.key, NAME.crt/.key"
+    )
+    c.add_argument(
+        "--host",
+        action="append",
+        default=[],
+        metavar="NAME=ADDR",
+        help="an address or host name NAME is reached at (repeat; localhost is always in)",
+    )
+    c.add_argument(
+        "--reader",
+        action="append",
+        default=[],
+        metavar="NAME",
+        help=f"a read-only certificate besides teamnet.readers and {WATCH_USER!r}",
+    )
+    c.add_argument("--days", type=int, default=365, help="validity of each certificate")
+    c.set_defaults(handler=handle_certs)
 
 
 def handle_run(args: argparse.Namespace) -> int:
@@ -82,6 +108,53 @@ def handle_run(args: argparse.Namespace) -> int:
     for robot, code in codes.items():
         print(f"{robot}: exit {code}", file=sys.stderr)
     return 0 if all(c == 0 for c in codes.values()) else 1
+
+
+def _hosts(specs: list[str], names: list[str]) -> dict[str, list[str]]:
+    hosts: dict[str, list[str]] = {}
+    for spec in specs:
+        name, sep, addr = spec.partition("=")
+        if not sep or not addr:
+            raise UsageError(f"--host {spec!r}: expected NAME=ADDR, e.g. alpha=10.0.0.12")
+        if name not in names:
+            raise UsageError(f"--host {spec!r}: {name!r} is not one of {names}")
+        hosts.setdefault(name, []).append(addr)
+    return hosts
+
+
+def handle_certs(args: argparse.Namespace) -> int:
+    merged, _ = load_layers(args.config_dir, None)
+    members = [str(m) for m in merged.get("team", {}).get("members", [])]
+    readers = [str(r) for r in merged.get("teamnet", {}).get("readers", [])]
+    names = list(dict.fromkeys([*members, ROUTER_NAME, WATCH_USER, *readers, *args.reader]))
+    hosts = _hosts(args.host, names)
+    if args.days < 1:
+        raise UsageError("--days must be at least 1")
+    out: Path = args.out
+    try:
+        if (out / CA_CERTIFICATE).exists():
+            ca = TeamCA.load(out)
+            print(f"team CA: {ca.root} (existing)")
+        else:
+            ca = TeamCA.create(out, f"{merged.get('team', {}).get('name', 'csf')}-team-ca")
+            print(f"team CA: {ca.root} (new; keep {out / 'ca.key'} off the robots)")
+        for name in names:
+            files = IssuedFiles(out / f"{name}.crt", out / f"{name}.key")
+            if files.certificate.exists() and files.private_key.exists():
+                print(f"{name}: {files.certificate} (existing, kept)")
+                continue
+            ca.issue(name, hosts.get(name, ()), args.days)
+            print(f"{name}: {files.certificate}, {files.private_key}")
+    except PkiError as e:
+        raise UsageError(str(e)) from None
+    print(
+        'To use them, set in etc/team.toml [teamnet]: tls = "mtls", acl = true, '
+        f'readers = ["{WATCH_USER}"]; with tls_root_ca = "{out / CA_CERTIFICATE}", '
+        f'tls_certificate = "{out}/{{name}}.crt", tls_private_key = "{out}/{{name}}.key" '
+        "unless the files are in etc/zenoh/pki/ (the defaults); and tls/ endpoints in "
+        "etc/robots/*.toml."
+    )
+    return 0
 
 
 def _r(v: float | None, nd: int = 2) -> float | None:

@@ -18,8 +18,8 @@ from csfd.clock import MonotonicClock
 from teamnet import keys
 from teamnet.config import TeamnetConfig
 from teamnet.node import TeamNode
+from teamnet.pki import TeamCA
 from teamnet.zconfig import zenoh_config
-from tests.teamnet.certs import ThrowawayCA
 from tests.teamnet.helpers import (
     ETC_DIR,
     ROSTER,
@@ -105,7 +105,7 @@ async def test_clients_exchange_through_csfd_router() -> None:
 
 
 async def test_router_with_mtls_acl_stops_a_client_speaking_for_another(tmp_path: Path) -> None:
-    ca = ThrowawayCA(tmp_path)
+    ca = TeamCA.create(tmp_path)
     router_files = ca.issue("router")
     port = free_port()
     etc = tmp_path / "etc"

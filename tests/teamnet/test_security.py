@@ -1,6 +1,6 @@
 """Security: outsiders can neither publish nor read; a teammate cannot speak for another.
 
-Certificates come from a throw-away CA made per test (tests/teamnet/certs.py).
+Certificates come from a throw-away team CA made per test (teamnet.pki).
 """
 
 from __future__ import annotations
@@ -22,8 +22,8 @@ from teamnet.config import TeamnetConfig
 from teamnet.errors import TeamnetError
 from teamnet.messages import Header, ObsMessage, encode
 from teamnet.node import TeamNode
+from teamnet.pki import TeamCA
 from teamnet.zconfig import SecurityConfigError, zenoh_config
-from tests.teamnet.certs import ThrowawayCA
 from tests.teamnet.helpers import (
     ETC_DIR,
     ROSTER,
@@ -139,9 +139,7 @@ async def test_wrong_credentials_in_client_mode_fail_at_once(tmp_path: Path) -> 
                 pass
 
 
-def mtls(
-    ca: ThrowawayCA, name: str, listen: list[str], connect: list[str], acl: bool
-) -> TeamnetConfig:
+def mtls(ca: TeamCA, name: str, listen: list[str], connect: list[str], acl: bool) -> TeamnetConfig:
     files = ca.issue(name)
     return net_config(
         listen,
@@ -159,7 +157,7 @@ async def test_a_teammate_cannot_send_in_another_robots_name(
     tmp_path: Path, member_listens: bool
 ) -> None:
     """mtls + acl: bravo (a member with its own valid certificate) tries to speak for alpha."""
-    ca = ThrowawayCA(tmp_path)
+    ca = TeamCA.create(tmp_path)
     g_ep, b_ep = f"tls/127.0.0.1:{free_port()}", f"tls/localhost:{free_port()}"
     if member_listens:
         goalie_cfg = mtls(ca, "goalie", [], [b_ep], acl=True)
@@ -204,9 +202,8 @@ async def test_a_teammate_cannot_send_in_another_robots_name(
 
 
 async def test_certificates_from_another_ca_get_no_link(tmp_path: Path) -> None:
-    (tmp_path / "team").mkdir()
-    (tmp_path / "rogue").mkdir()
-    team_ca, rogue_ca = ThrowawayCA(tmp_path / "team"), ThrowawayCA(tmp_path / "rogue", "rogue-ca")
+    team_ca = TeamCA.create(tmp_path / "team")
+    rogue_ca = TeamCA.create(tmp_path / "rogue", "rogue-ca")
     ep = free_port()
     goalie_cfg = mtls(team_ca, "goalie", [f"tls/127.0.0.1:{ep}"], [], acl=True)
     alpha_cfg = mtls(team_ca, "alpha", [], [f"tls/localhost:{ep}"], acl=True)
