@@ -10,6 +10,8 @@ each uses (from /proc) over the window, against four idle nodes (sessions open, 
 and four bare zenoh processes with the same traffic (no asyncio bridge, no msgpack).
 Detection: a child is SIGKILLed (process death) or SIGSTOPped (silence: the lease decides);
 the time until this process's node reports the leave.
+With --mtls every node's links use mutual TLS and zenoh's access control, as a secured team
+runs (throw-away certificates in a temporary directory); the bare baselines stay plain tcp.
 """
 
 from __future__ import annotations
@@ -23,6 +25,7 @@ import os
 import signal
 import statistics
 import sys
+import tempfile
 import time
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
@@ -39,6 +42,7 @@ from csfd.model.world import BallEstimate, Observation, ObstacleEstimate, PoseEs
 from teamnet.config import TeamnetConfig
 from teamnet.messages import Header, Message, ObsMessage, Utilities, UtilMessage, encode
 from teamnet.node import PresenceEvent, TeamNode
+from teamnet.pki import CA_CERTIFICATE, TeamCA
 
 # Every wait on a child process or a reply: generous for a loaded 2-core machine.
 WAIT_S = 10.0
@@ -54,6 +58,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--cpu-seconds", type=float, default=10.0, help="CPU measuring window")
     p.add_argument("--detections", type=int, default=3, help="repeats of each detection")
     p.add_argument("--port-base", type=int, default=_PORT_BASE, help="first loopback port")
+    p.add_argument(
+        "--mtls",
+        action="store_true",
+        help="the nodes' links with mutual TLS and access control (throw-away certificates)",
+    )
 
 
 def observation(robot: str, t: float) -> Observation:
@@ -70,10 +79,30 @@ def observation(robot: str, t: float) -> Observation:
     )
 
 
-def _cfg(config_dir: Path, robot: str, listen: list[str], connect: list[str]) -> TeamnetConfig:
+def _cfg(
+    config_dir: Path, robot: str, listen: list[str], connect: list[str], pki: str | None
+) -> TeamnetConfig:
+    """The robot's [teamnet] on the given loopback endpoints; with `pki` (a directory made
+    by teamnet.pki): mtls + acl over tls/ endpoints, as a secured team runs."""
     base: TeamnetConfig = load_config(config_dir, robot).teamnet
+    if pki is None:
+        return dataclasses.replace(
+            base, listen=tuple(listen), connect=tuple(connect), multicast_scouting=False
+        )
+
+    def tls(endpoints: list[str]) -> tuple[str, ...]:
+        return tuple(e.replace("tcp/", "tls/", 1) for e in endpoints)
+
     return dataclasses.replace(
-        base, listen=tuple(listen), connect=tuple(connect), multicast_scouting=False
+        base,
+        listen=tls(listen),
+        connect=tls(connect),
+        multicast_scouting=False,
+        tls="mtls",
+        acl=True,
+        tls_root_ca=f"{pki}/{CA_CERTIFICATE}",
+        tls_certificate=f"{pki}/{{name}}.crt",
+        tls_private_key=f"{pki}/{{name}}.key",
     )
 
 
@@ -133,7 +162,7 @@ async def _child(spec: dict[str, Any]) -> None:
         return
     robot = spec["robot"]
     clock = MonotonicClock()
-    cfg = _cfg(config_dir, robot, spec["listen"], spec["connect"])
+    cfg = _cfg(config_dir, robot, spec["listen"], spec["connect"], spec.get("pki"))
     node = TeamNode.from_config(
         cfg, team=spec["team"], robot=robot, roster=ROBOTS, base_dir=config_dir, clock=clock
     )
@@ -214,7 +243,7 @@ def _summary_ms(rtts_s: list[float]) -> dict[str, float]:
 
 async def latency_teamnet(args: argparse.Namespace, team: str, port: int) -> dict[str, float]:
     clock = MonotonicClock()
-    cfg = _cfg(args.config_dir, "alpha", [_ep(port)], [])
+    cfg = _cfg(args.config_dir, "alpha", [_ep(port)], [], args.pki)
     node = TeamNode.from_config(
         cfg, team=team, robot="alpha", roster=ROBOTS, base_dir=args.config_dir, clock=clock
     )
@@ -228,7 +257,7 @@ async def latency_teamnet(args: argparse.Namespace, team: str, port: int) -> dic
 
     node.add_listener(on_util)
     spec = {"mode": "echo", "robot": "bravo", "team": team, "listen": [], "connect": [_ep(port)]}
-    async with node, child({**spec, "config_dir": str(args.config_dir)}):
+    async with node, child({**spec, "config_dir": str(args.config_dir), "pki": args.pki}):
         run = asyncio.create_task(node.run(), name="teamnet")
         rtts: list[float] = []
         loop = asyncio.get_running_loop()
@@ -320,6 +349,7 @@ async def cpu(args: argparse.Namespace, team: str, port0: int, mode: str) -> lis
                 "listen": [eps[i]],
                 "connect": eps[:i],
                 "config_dir": str(args.config_dir),
+                "pki": args.pki,
             }
             procs.append(await stack.enter_async_context(child(spec)))
         await asyncio.sleep(1.0)  # let the mesh form and the first messages flow
@@ -332,7 +362,7 @@ async def cpu(args: argparse.Namespace, team: str, port0: int, mode: str) -> lis
 
 
 async def detection(args: argparse.Namespace, team: str, port: int, sig: int) -> list[float]:
-    cfg = _cfg(args.config_dir, "goalie", [_ep(port)], [])
+    cfg = _cfg(args.config_dir, "goalie", [_ep(port)], [], args.pki)
     node = TeamNode.from_config(
         cfg,
         team=team,
@@ -354,6 +384,7 @@ async def detection(args: argparse.Namespace, team: str, port: int, sig: int) ->
                     "listen": [],
                     "connect": [_ep(port)],
                     "config_dir": str(args.config_dir),
+                    "pki": args.pki,
                 }
                 async with child(spec) as proc:
                     async with asyncio.timeout(WAIT_S):
@@ -385,6 +416,7 @@ async def _bench(args: argparse.Namespace) -> dict[str, Any]:
     killed = await detection(args, team, p + 30, signal.SIGKILL)
     frozen = await detection(args, team, p + 31, signal.SIGSTOP)
     return {
+        "links": "mtls + acl" if args.pki else "tcp + usrpwd (etc/ as shipped)",
         "obs_message_bytes": size,
         "latency_teamnet": ours,
         "latency_bare_zenoh": raw,
@@ -405,11 +437,19 @@ async def _bench(args: argparse.Namespace) -> dict[str, Any]:
 
 
 def run(args: argparse.Namespace) -> int:
-    figures = asyncio.run(_bench(args))
+    with tempfile.TemporaryDirectory(prefix="csfd-bench-pki-") as pki:
+        args.pki = None
+        if args.mtls:
+            ca = TeamCA.create(Path(pki), valid_days=1)
+            for robot in ROBOTS:
+                ca.issue(robot, valid_days=1)
+            args.pki = pki
+        figures = asyncio.run(_bench(args))
     if args.json:
         print(json.dumps(figures))
         return 0
     lt, lr = figures["latency_teamnet"], figures["latency_bare_zenoh"]
+    print(f"links: {figures['links']} (the bare zenoh baselines: plain tcp)")
     print(f"obs message: {figures['obs_message_bytes']} bytes (target <= 300)")
     print(
         f"one-way latency teamnet: p50 {lt['one_way_p50_ms']} ms, p99 {lt['one_way_p99_ms']} ms "
