@@ -85,8 +85,8 @@ T = TypeVar("T")
 class Clock(Protocol):
     """What the node needs of a clock (csfd.clock.MonotonicClock and VirtualClock fit).
 
-    now_s() is also called on zenoh's threads, to stamp data on receipt: it must be
-    thread-safe (reading a float is)."""
+    With listeners, now_s() is also called on zenoh's thread, to stamp data on arrival: it
+    must be thread-safe (reading a float is)."""
 
     def now_s(self) -> float: ...
 
