@@ -47,6 +47,11 @@ class IssuedFiles:
     private_key: Path
 
 
+def files_for(directory: Path, name: str) -> IssuedFiles:
+    """Where the certificate and key of `name` live in a team's certificate directory."""
+    return IssuedFiles(directory / f"{name}.crt", directory / f"{name}.key")
+
+
 def _write_new(path: Path, data: bytes, mode: int) -> None:
     """Write a file that must not exist yet (a key is never silently replaced)."""
     try:
@@ -151,9 +156,7 @@ class TeamCA:
         check_name(common_name, "certificate name")
         if valid_days < 1:
             raise PkiError(f"valid_days={valid_days}: must be at least 1")
-        files = IssuedFiles(
-            self.directory / f"{common_name}.crt", self.directory / f"{common_name}.key"
-        )
+        files = files_for(self.directory, common_name)
         for path in (files.certificate, files.private_key):
             if path.exists():
                 raise PkiError(f"{path} exists already: not overwritten (move it away first)")

@@ -29,7 +29,7 @@ from csfd.teamrun import run_team
 from teamnet.config import TeamnetConfig
 from teamnet.errors import TeamnetError
 from teamnet.node import Teammate, TeamNode
-from teamnet.pki import CA_CERTIFICATE, IssuedFiles, PkiError, TeamCA
+from teamnet.pki import CA_CERTIFICATE, CA_KEY, PkiError, TeamCA, files_for
 from teamnet.zconfig import ROUTER_NAME, SecurityConfigError
 
 WATCH_USER = "watch"
@@ -137,9 +137,9 @@ def handle_certs(args: argparse.Namespace) -> int:
             print(f"team CA: {ca.root} (existing)")
         else:
             ca = TeamCA.create(out, f"{merged.get('team', {}).get('name', 'csf')}-team-ca")
-            print(f"team CA: {ca.root} (new; keep {out / 'ca.key'} off the robots)")
+            print(f"team CA: {ca.root} (new; keep {out / CA_KEY} off the robots)")
         for name in names:
-            files = IssuedFiles(out / f"{name}.crt", out / f"{name}.key")
+            files = files_for(out, name)
             if files.certificate.exists() and files.private_key.exists():
                 print(f"{name}: {files.certificate} (existing, kept)")
                 continue
