@@ -13,7 +13,8 @@ young. (A Python callback per sample on zenoh's thread, stamping on arrival, cos
 0.25 % of a core of the node's 1.9 %, in paired runs of the `csfd bench teamnet` setup.)
 Liveliness changes and queries are rare: their callbacks copy into a bounded `_Inbox` (a
 deque under a lock held for microseconds) and wake the loop at once. With listeners
-(`add_listener`, to react to each message as it arrives) data take that way too.
+(`add_listener`, to react to each message as it arrives), and in observers (`member=False`:
+exact ages for `csfd team watch`), data take that way too.
 Publishing uses `CongestionControl.DROP`: a congested link drops data after at most
 zenoh's `wait_before_drop` (1 ms) instead of blocking the control loop, and zenoh keeps
 only two batches queued per priority, so stale data never piles up.
@@ -207,7 +208,8 @@ class TeamNode:
         """`rx_filter` is a test hook: called with (key, payload) of every received sample;
         True drops it (counted as `injected`), to simulate WLAN loss. `member=False` makes a
         silent observer (`csfd team watch`): it reads the team, announces and publishes
-        nothing, and its name need not be in the roster. `zenoh_threads`: see
+        nothing, and its name need not be in the roster; it stamps each sample on arrival
+        (exact ages for display, for the CPU of a callback per sample). `zenoh_threads`: see
         `use_runtime_threads` (applied when the node opens, if zenoh has not started yet)."""
         self.team = keys.check_name(team, "team")
         self.robot = keys.check_name(robot, "robot")
@@ -326,7 +328,7 @@ class TeamNode:
             alive.push((str(sample.key_expr), sample.kind == zenoh.SampleKind.PUT))
 
         data_keys = keys.team_data_pattern(self.team)
-        if self._listeners:
+        if self._listeners or not self.member:  # stamped on arrival (see the docstrings)
             self._entities.append(
                 s.declare_subscriber(
                     data_keys,
