@@ -52,6 +52,13 @@ def files_for(directory: Path, name: str) -> IssuedFiles:
     return IssuedFiles(directory / f"{name}.crt", directory / f"{name}.key")
 
 
+def _refuse_existing(*paths: Path) -> None:
+    """Before writing a pair: neither may exist (no half-replaced pair)."""
+    for path in paths:
+        if path.exists():
+            raise PkiError(f"{path} exists already: not overwritten (move it away first)")
+
+
 def _write_new(path: Path, data: bytes, mode: int) -> None:
     """Write a file that must not exist yet (a key is never silently replaced)."""
     try:
@@ -102,6 +109,7 @@ class TeamCA:
         if valid_days < 1:
             raise PkiError(f"valid_days={valid_days}: must be at least 1")
         directory.mkdir(parents=True, exist_ok=True)
+        _refuse_existing(directory / CA_KEY, directory / CA_CERTIFICATE)
         key = ec.generate_private_key(ec.SECP256R1())
         subject = x509.Name([x509.NameAttribute(NameOID.COMMON_NAME, name)])
         now = datetime.datetime.now(datetime.UTC)
@@ -157,9 +165,7 @@ class TeamCA:
         if valid_days < 1:
             raise PkiError(f"valid_days={valid_days}: must be at least 1")
         files = files_for(self.directory, common_name)
-        for path in (files.certificate, files.private_key):
-            if path.exists():
-                raise PkiError(f"{path} exists already: not overwritten (move it away first)")
+        _refuse_existing(files.certificate, files.private_key)
         key = ec.generate_private_key(ec.SECP256R1())
         now = datetime.datetime.now(datetime.UTC)
         not_after = min(now + datetime.timedelta(days=valid_days), self._cert.not_valid_after_utc)
