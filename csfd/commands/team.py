@@ -147,10 +147,11 @@ def handle_certs(args: argparse.Namespace) -> int:
             print(f"{name}: {files.certificate}, {files.private_key}")
     except PkiError as e:
         raise UsageError(str(e)) from None
+    where = out.resolve()  # config paths are relative to etc/, not to where this ran
     print(
         'To use them, set in etc/team.toml [teamnet]: tls = "mtls", acl = true, '
-        f'readers = ["{WATCH_USER}"]; with tls_root_ca = "{out / CA_CERTIFICATE}", '
-        f'tls_certificate = "{out}/{{name}}.crt", tls_private_key = "{out}/{{name}}.key" '
+        f'readers = ["{WATCH_USER}"]; with tls_root_ca = "{where / CA_CERTIFICATE}", '
+        f'tls_certificate = "{where}/{{name}}.crt", tls_private_key = "{where}/{{name}}.key" '
         "unless the files are in etc/zenoh/pki/ (the defaults); and tls/ endpoints in "
         "etc/robots/*.toml."
     )
