@@ -3,7 +3,10 @@
 from __future__ import annotations
 
 import argparse
+import asyncio
+import contextlib
 import importlib
+import signal
 import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -34,6 +37,15 @@ def add_config_dir(parser: argparse.ArgumentParser) -> None:
         default=DEFAULT_CONFIG_DIR,
         help="directory with defaults.toml, team.toml and robots/ (default: %(default)s)",
     )
+
+
+def cancel_on_sigterm() -> None:
+    """From now on SIGTERM cancels the running task (a command's main), as Ctrl-C does, so
+    its cleanup runs."""
+    main = asyncio.current_task()
+    assert main is not None
+    with contextlib.suppress(NotImplementedError):  # no loop signal handlers outside Unix
+        asyncio.get_running_loop().add_signal_handler(signal.SIGTERM, main.cancel)
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -545,3 +545,32 @@ class ServedDevice:
             await self.unplug()
             await asyncio.sleep(for_s)
             await self.replug()
+
+
+class ServedSimDevice:
+    """Base of a simulated device a daemon supervises: it serves its simulator through
+    `self.served` (a ServedDevice, set by the subclass) and forwards what supervisors use."""
+
+    served: ServedDevice
+
+    @property
+    def host(self) -> PtyHost | TcpHost:
+        return self.served.host
+
+    @property
+    def faulty(self) -> FaultySim | None:
+        return self.served.faulty
+
+    @property
+    def port_url(self) -> str:
+        """Known at once: a stable symlink, or socket://127.0.0.1:PORT once started (TCP)."""
+        return self.served.port_url
+
+    @property
+    def vanished(self) -> int:
+        return self.served.vanished
+
+    async def start(self) -> None:
+        """Make the device appear (the pty and its symlink, or the TCP listener). Idempotent;
+        `run()` calls it. OSError if the TCP port cannot be bound."""
+        await self.served.start()

@@ -289,7 +289,11 @@ class TeamNode:
     async def __aenter__(self) -> Self:
         loop = asyncio.get_running_loop()
         self._wake = wake = asyncio.Event()
-        data: _Inbox[tuple[str, bytes | int, float]] = _Inbox(loop, wake, self._inbox_size)
+        # Data go through an inbox only when stamped on arrival; else they wait in zenoh's ring.
+        stamp_on_arrival = bool(self._listeners) or not self.member
+        data: _Inbox[tuple[str, bytes | int, float]] | None = (
+            _Inbox(loop, wake, self._inbox_size) if stamp_on_arrival else None
+        )
         alive: _Inbox[tuple[str, bool]] = _Inbox(loop, wake, self._inbox_size)
         queries: _Inbox[zenoh.Query] = _Inbox(loop, wake, QUERY_INBOX_SIZE)
         self._data, self._alive, self._queries = data, alive, queries
@@ -312,23 +316,25 @@ class TeamNode:
     def _declare(
         self,
         s: zenoh.Session,
-        data: _Inbox[tuple[str, bytes | int, float]],
+        data: _Inbox[tuple[str, bytes | int, float]] | None,
         alive: _Inbox[tuple[str, bool]],
         queries: _Inbox[zenoh.Query],
     ) -> None:
         max_bytes = self._max_bytes
         now_s = self._clock.now_s
 
-        def on_sample(sample: zenoh.Sample) -> None:  # zenoh thread: copy out, nothing else
-            key = str(sample.key_expr)
-            n = len(sample.payload)
-            data.push((key, n if n > max_bytes else sample.payload.to_bytes(), now_s()))
-
         def on_alive(sample: zenoh.Sample) -> None:  # zenoh thread
             alive.push((str(sample.key_expr), sample.kind == zenoh.SampleKind.PUT))
 
         data_keys = keys.team_data_pattern(self.team)
-        if self._listeners or not self.member:  # stamped on arrival (see the docstrings)
+        if data is not None:  # stamped on arrival (listeners, observers: see the docstrings)
+            inbox = data
+
+            def on_sample(sample: zenoh.Sample) -> None:  # zenoh thread: copy out, no more
+                key = str(sample.key_expr)
+                n = len(sample.payload)
+                inbox.push((key, n if n > max_bytes else sample.payload.to_bytes(), now_s()))
+
             self._entities.append(
                 s.declare_subscriber(
                     data_keys,
@@ -409,8 +415,8 @@ class TeamNode:
 
     async def run(self) -> None:
         """Handle what zenoh delivered, and publish the status now and then. Until cancelled."""
-        wake, data, alive, queries = self._wake, self._data, self._alive, self._queries
-        if wake is None or data is None or alive is None or queries is None:
+        wake, alive, queries = self._wake, self._alive, self._queries
+        if wake is None or alive is None or queries is None:
             raise TeamnetError("TeamNode.run() needs the node entered (`async with node:`)")
         loop = asyncio.get_running_loop()
         timer: asyncio.TimerHandle | None = None

@@ -16,13 +16,13 @@ import asyncio
 import contextlib
 import dataclasses
 import json
-import statistics
 import time
 import tomllib
 from typing import Any
 
 import numpy as np
 
+from csfd.bench import median_us
 from csfd.config import DEFAULT_CONFIG_DIR, build_section
 from drivers.lms200 import codec
 from drivers.lms200.client import Lms200Client
@@ -49,15 +49,6 @@ def _telegram() -> bytes:
     words = codec.encode_ranges(ranges, codec.Units.MM, codec.MeasuringMode.MM8_FIELDS_DAZZLE)
     values = codec.MeasuredValues(tuple(words.tolist()), codec.Units.MM)
     return codec.reply(codec.Response.VALUES, values.to_data()).to_bytes()
-
-
-def _median_us(fn: Any, repeat: int) -> float:
-    times = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times) * 1e6
 
 
 def _baseline_decode(raw: bytes) -> list[float]:
@@ -89,11 +80,11 @@ def bench_decode(repeat: int) -> dict[str, float]:
 
     telegram = codec.Telegram.from_bytes(raw)
     return {
-        "framer_crc_decode_us": _median_us(ours, repeat),
-        "crc_us": _median_us(crc_only, repeat),
-        "crc_byte_loop_us": _median_us(crc_loop, repeat),
-        "decode_only_us": _median_us(lambda: decode_scan(telegram, mode, 0.0, 1), repeat),
-        "baseline_loop_us": _median_us(lambda: _baseline_decode(raw), repeat),
+        "framer_crc_decode_us": median_us(ours, repeat),
+        "crc_us": median_us(crc_only, repeat),
+        "crc_byte_loop_us": median_us(crc_loop, repeat),
+        "decode_only_us": median_us(lambda: decode_scan(telegram, mode, 0.0, 1), repeat),
+        "baseline_loop_us": median_us(lambda: _baseline_decode(raw), repeat),
     }
 
 

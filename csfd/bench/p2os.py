@@ -19,8 +19,8 @@ import json
 import statistics
 import time
 import tomllib
-from typing import Any
 
+from csfd.bench import median_us
 from csfd.config import DEFAULT_CONFIG_DIR, build_section
 from drivers.p2os import codec
 from drivers.p2os.client import PioneerClient, odometry_from_sip
@@ -68,15 +68,6 @@ def _baseline(raw: bytes) -> tuple[float, float, float]:
     return x * 0.84, y * 0.84, th * 0.001534
 
 
-def _median_us(fn: Any, repeat: int) -> float:
-    times = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times) * 1e6
-
-
 def bench_decode(repeat: int) -> dict[str, float]:
     raw = _sip()
     params = params_for("p2dx")
@@ -87,8 +78,8 @@ def bench_decode(repeat: int) -> dict[str, float]:
         (body,) = framer.feed(raw)
         odometry_from_sip(codec.decode_sip(body), params, odo, 0.0, 1)
 
-    ours_us = _median_us(ours, repeat)
-    base_us = _median_us(lambda: _baseline(raw), repeat)
+    ours_us = median_us(ours, repeat)
+    base_us = median_us(lambda: _baseline(raw), repeat)
     stream = raw * 2000
     f2, o2 = Framer(), Odometer(params)
     t0 = time.perf_counter()

@@ -21,13 +21,12 @@ import dataclasses
 import json
 import math
 import os
-import signal
 import sys
 from collections.abc import Callable, Coroutine
 from pathlib import Path
 from typing import Any
 
-from csfd.cli import EXIT_FAILURE, add_config_dir
+from csfd.cli import EXIT_FAILURE, add_config_dir, cancel_on_sigterm
 from csfd.config import load_config
 from csfd.errors import UsageError
 from drivers.errors import DeviceTimeout, DeviceUnavailable
@@ -129,11 +128,7 @@ def _human(o: Odometry) -> str:
 async def talk(session: Coroutine[Any, Any, int]) -> int:
     """Run a device session until it ends, SIGTERM or Ctrl-C cancels it, or the reader of
     stdout goes away (`| head`); the session's own cleanup (stop, close) runs in every case."""
-    main = asyncio.current_task()
-    assert main is not None
-    loop = asyncio.get_running_loop()
-    with contextlib.suppress(NotImplementedError):
-        loop.add_signal_handler(signal.SIGTERM, main.cancel)
+    cancel_on_sigterm()
     try:
         try:
             return await session

@@ -14,15 +14,13 @@ from __future__ import annotations
 
 import argparse
 import asyncio
-import contextlib
 import dataclasses
 import json
-import signal
 import sys
 from collections.abc import Callable
 from typing import Any, Protocol
 
-from csfd.cli import add_config_dir
+from csfd.cli import add_config_dir, cancel_on_sigterm
 from csfd.config import load_config
 from csfd.errors import UsageError
 from csfd.model.geometry import Pose2D
@@ -164,7 +162,8 @@ def _emit(args: argparse.Namespace, record: dict[str, Any], human: str) -> None:
 class ServableSim(Protocol):
     """What `serve` needs of a simulated device (SimulatedPioneerDevice, ...Lms200Device)."""
 
-    host: PtyHost | TcpHost
+    @property
+    def host(self) -> PtyHost | TcpHost: ...
 
     @property
     def port_url(self) -> str: ...
@@ -185,11 +184,8 @@ async def serve(
     """Serve a simulated device until SIGTERM, Ctrl-C or `--for`: print where it is
     (`banner`: JSON record and human text, the device path added), then a status line every
     `--status-every` seconds."""
-    main = asyncio.current_task()
-    assert main is not None
+    cancel_on_sigterm()
     loop = asyncio.get_running_loop()
-    with contextlib.suppress(NotImplementedError):
-        loop.add_signal_handler(signal.SIGTERM, main.cancel)
     try:
         await dev.start()
     except OSError as e:

@@ -18,7 +18,7 @@ from csfd.sim.world import FloatArray, World
 from drivers.lms200.codec import POWER_ON_BAUD, Mode, Units
 from drivers.lms200.config import LaserConfig
 from drivers.lms200.sim import SimulatedLms200
-from drivers.simhost import Faults, ServedDevice
+from drivers.simhost import Faults, ServedDevice, ServedSimDevice
 
 
 class WorldLaserView:
@@ -86,7 +86,7 @@ def simulated_lms200(
 SHUTDOWN_GRACE_S = 0.5
 
 
-class SimulatedLms200Device:
+class SimulatedLms200Device(ServedSimDevice):
     """A simulated LMS200 served on a pty (or TCP), ready to supervise:
 
         dev = SimulatedLms200Device(world, "alpha", config.laser)
@@ -119,23 +119,9 @@ class SimulatedLms200Device:
         self.name = name
         self.sim = simulated_lms200(world, robot, laser, now_s=now_s)
         self.served = ServedDevice(self.sim, faults=faults, tcp_port=tcp_port, link_path=link_path)
-        self.host = self.served.host
-        self.faulty = self.served.faulty
         self.vanish = vanish
         self.power_cycle = power_cycle
         self.hang = hang
-
-    @property
-    def port_url(self) -> str:
-        return self.served.port_url
-
-    @property
-    def vanished(self) -> int:
-        return self.served.vanished
-
-    async def start(self) -> None:
-        """Make the device appear. Idempotent; `run()` calls it. OSError if TCP cannot bind."""
-        await self.served.start()
 
     async def run(self) -> None:
         await self.start()

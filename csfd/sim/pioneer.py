@@ -18,7 +18,7 @@ from csfd.sim.world import World
 from drivers.p2os.codec import Identity
 from drivers.p2os.config import PioneerConfig
 from drivers.p2os.sim import PioneerSim, SimPose, settings_from_config
-from drivers.simhost import Faults, ServedDevice
+from drivers.simhost import Faults, ServedDevice, ServedSimDevice
 
 
 class WorldBody:
@@ -64,7 +64,7 @@ def simulated_pioneer(
     return PioneerSim(body, settings, now=now)
 
 
-class SimulatedPioneerDevice:
+class SimulatedPioneerDevice(ServedSimDevice):
     """A simulated Pioneer served on a pty (or TCP), ready to supervise:
 
         dev = SimulatedPioneerDevice(world, "alpha", config.pioneer)
@@ -97,21 +97,6 @@ class SimulatedPioneerDevice:
         self.vanish = vanish
         self.sim = simulated_pioneer(world, robot, pioneer, now=now, line_baud=line_baud)
         self.served = ServedDevice(self.sim, faults=faults, tcp_port=tcp_port, link_path=link_path)
-        self.host = self.served.host
-        self.faulty = self.served.faulty
-
-    @property
-    def port_url(self) -> str:
-        return self.served.port_url
-
-    @property
-    def vanished(self) -> int:
-        return self.served.vanished
-
-    async def start(self) -> None:
-        """Make the device appear (the pty and its symlink, or the TCP listener). Idempotent;
-        `run()` calls it. OSError if the TCP port cannot be bound."""
-        await self.served.start()
 
     async def run(self) -> None:
         await self.start()
