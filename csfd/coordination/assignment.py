@@ -263,6 +263,12 @@ def _view(before: TeammateView | None, r: UtilityReport) -> TeammateView:
     )
 
 
+def _settled(stamp_s: float, role_since_s: float, config: CoordinationConfig) -> bool:
+    """A role held since `role_since_s` is established, as a report stamped `stamp_s` shows
+    it: held for min_role_time_s (every robot judges itself and the others this way)."""
+    return stamp_s - role_since_s >= config.min_role_time_s - 1e-9
+
+
 def swap_due(
     role: Role,
     wanted_since_s: float,
@@ -278,10 +284,25 @@ def swap_due(
     the same cycle instead of one after the other, which would leave a role doubled and
     another one empty for a latency. A free role is always due.
     """
-    for r in _holders(fresh, role):
+
+    def since(r: UtilityReport) -> float:
         v = views.get(r.robot)
-        since = v.wanted_since_s if v is not None else r.stamp_s
-        if now_s < max(wanted_since_s, since) + config.swap_delay_s - 1e-9:
+        return v.wanted_since_s if v is not None else r.stamp_s
+
+    def free_to_move(r: UtilityReport) -> bool:  # as `decide` judges itself, from its report
+        v = views.get(r.robot)
+        return v is not None and _settled(r.stamp_s, v.role_since_s, config)
+
+    for r in _holders(fresh, role):
+        movers = [r]
+        # In a rotation of three the holder's own move waits on the holder of its wanted
+        # role: every wish of the rotation counts, so all three change in the same cycle.
+        target = wanted_role(r)
+        if target is not None and target is not role:
+            movers += [o for o in _holders(fresh, target) if o.robot != r.robot]
+        if not all(free_to_move(m) for m in movers):
+            return False  # one of them may not change yet: it would leave a role doubled
+        if now_s < max([wanted_since_s, *map(since, movers)]) + config.swap_delay_s - 1e-9:
             return False
     return True
 
@@ -380,8 +401,11 @@ def decide(
     }
     # The hysteresis favours a role that is established: held for min_role_time_s. A role
     # just taken (perhaps on stale or missing reports) does not push the others around.
-    settle_s = config.min_role_time_s - 1e-9
-    settled = now_s - state.role_since_s >= settle_s
+    # Established as the teammates see it, from our last published report: all robots then
+    # put the same hysteresis into the same assignment, and we change only when they see us
+    # free to.
+    seen_at_s = state.last_report.stamp_s if state.last_report is not None else now_s
+    settled = _settled(seen_at_s, state.role_since_s, config)
     table: dict[str, Mapping[Role, float]] = {world.me: mine}
     held: dict[str, Role | None] = {world.me: state.role if settled else None}
     views: dict[str, TeammateView] = {}
@@ -389,7 +413,7 @@ def decide(
         table[name] = {role: float(r.utilities[role.value]) for role in FIELD_ROLES}
         views[name] = _view(state.teammates.get(name), r)
         their = views[name].role
-        held[name] = their if r.stamp_s - views[name].role_since_s >= settle_s else None
+        held[name] = their if _settled(r.stamp_s, views[name].role_since_s, config) else None
     assignment = optimal_assignment(table, held, config)
     wanted = assignment.get(world.me)
     wanted_since = state.wanted_since_s if wanted is state.wanted else now_s
