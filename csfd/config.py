@@ -23,6 +23,7 @@ from typing import Any, Literal
 from csfd.coordination.params import CoordinationConfig
 from csfd.errors import ConfigError
 from csfd.model.field import FieldGeometry
+from csfd.model.roles import Role
 from csfd.vision.config import VisionConfig
 from drivers.lms200.config import LaserConfig
 from drivers.p2os.config import PioneerConfig
@@ -31,7 +32,6 @@ from teamnet.config import TeamnetConfig
 
 DEFAULT_CONFIG_DIR = Path(__file__).resolve().parent.parent / "etc"
 
-RoleName = Literal["goalkeeper", "active", "strategic", "support"]
 LogFormat = Literal["human", "json"]
 LogLevel = Literal["trace", "debug", "info", "warning", "error"]
 
@@ -84,7 +84,7 @@ class RobotConfig:
 
     name: str
     number: int = field(metadata={"min": 1, "max": 99})
-    roles: tuple[RoleName, ...]
+    roles: tuple[Role, ...]
     sim_start: StartPose
 
 

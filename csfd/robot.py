@@ -27,6 +27,7 @@ from csfd.config import Config
 from csfd.coordination.assignment import CoordinationState, Decision, UtilityReport, decide
 from csfd.loop import Cycle
 from csfd.model.geometry import Point, Pose2D, wrap_angle
+from csfd.model.roles import Role
 from csfd.model.world import (
     BallEstimate,
     Observation,
@@ -199,7 +200,7 @@ class Robot:
         self.goto = goto
         start = config.robot.sim_start
         self.odometry = DeadReckoning(Pose2D(start.x_m, start.y_m, start.theta_rad))
-        goalkeeper = "goalkeeper" in config.robot.roles
+        goalkeeper = Role.GOALKEEPER in config.robot.roles
         self.coordination = CoordinationState.initial(config.robot.name, goalkeeper)
         m = config.laser.mount
         self._mount = Pose2D(m.x_m, m.y_m, m.theta_rad)

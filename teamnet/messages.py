@@ -44,13 +44,14 @@ from typing import Any, Final, Literal
 import msgpack
 
 from csfd.model.geometry import Point, Pose2D
+from csfd.model.roles import Role
 from csfd.model.world import BallEstimate, Observation, ObstacleEstimate, PoseEstimate
 from teamnet.errors import DropReason, MessageError
 from teamnet.keys import NAME_PATTERN, check_name
 
 SCHEMA_VERSION: Final = 1
-# The roles a `util` message may name (CS Freiburg 2001: one goalkeeper, three field roles).
-ROLES: Final = ("goalkeeper", "active", "strategic", "support")
+# The roles a `util` message may name: the wire names of the one Role vocabulary.
+ROLES: Final = tuple(role.value for role in Role)
 MAX_OBSTACLES: Final = 16
 # Plausibility bounds: nothing on or near a soccer field is farther than this from the centre.
 MAX_COORD_M: Final = 100.0

@@ -27,10 +27,10 @@ from csfd.commands.roles import (
 )
 from csfd.coordination.assignment import CoordinationState, decide
 from csfd.coordination.params import CoordinationConfig
-from csfd.coordination.roles import FIELD_ROLES
 from csfd.coordination.simulation import SimResult, simulate
 from csfd.coordination.stats import team_stats
 from csfd.model.field import FieldGeometry
+from csfd.model.roles import FIELD_ROLES
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:

@@ -22,7 +22,6 @@ from typing import Any
 from csfd.cli import add_config_dir
 from csfd.config import build_section, load_team
 from csfd.coordination.params import CoordinationConfig
-from csfd.coordination.roles import FIELD_ROLES
 from csfd.coordination.scenario import Scenario, ScenarioResult, run_scenario
 from csfd.coordination.simulation import Dropout, SimParams, SimResult, simulate
 from csfd.coordination.stats import (
@@ -36,6 +35,7 @@ from csfd.coordination.stats import (
 )
 from csfd.errors import ConfigError, UsageError
 from csfd.model.field import FieldGeometry
+from csfd.model.roles import FIELD_ROLES, Role
 
 # The targets for the simulated match with 100 ms latency and 10 % loss.
 TARGET_NOT_UNIQUE_MEAN_S = 0.25
@@ -74,7 +74,7 @@ def team_coordination(config_dir: Path) -> tuple[CoordinationConfig, FieldGeomet
     if not team:
         raise ConfigError(str(config_dir / "team.toml"), "team.members", "at least one robot")
     any_config = next(iter(team.values()))
-    keepers = [n for n, c in team.items() if c.robot.roles == ("goalkeeper",)]
+    keepers = [n for n, c in team.items() if c.robot.roles == (Role.GOALKEEPER,)]
     return any_config.coordination, any_config.field, list(team), keepers[0] if keepers else ""
 
 

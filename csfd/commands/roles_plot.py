@@ -15,10 +15,10 @@ import numpy as np  # noqa: E402
 from matplotlib.axes import Axes  # noqa: E402
 from matplotlib.patches import Circle, Rectangle  # noqa: E402
 
-from csfd.coordination.roles import FIELD_ROLES, Role  # noqa: E402
 from csfd.coordination.scenario import Scenario, ScenarioResult  # noqa: E402
 from csfd.coordination.simulation import SimResult  # noqa: E402
 from csfd.model.field import FieldGeometry  # noqa: E402
+from csfd.model.roles import FIELD_ROLES, Role  # noqa: E402
 
 ROLE_COLOURS = {
     Role.GOALKEEPER: "tab:gray",

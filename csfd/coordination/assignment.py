@@ -37,10 +37,10 @@ from csfd.coordination.positions import (
     reach_tolerance_m,
     role_fields,
 )
-from csfd.coordination.roles import FIELD_ROLES, Role, parse_role
 from csfd.coordination.utility import criteria, utility, with_hysteresis
 from csfd.model.field import FieldGeometry
 from csfd.model.geometry import Point, Pose2D, wrap_angle
+from csfd.model.roles import FIELD_ROLES, Role, parse_role
 from csfd.model.world import WorldModel
 
 # Where the ball is assumed to be before anyone has seen it: the kick-off spot.

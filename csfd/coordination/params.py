@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from csfd.coordination.roles import FIELD_ROLES, Role
+from csfd.model.roles import FIELD_ROLES, Role
 
 
 @dataclass(frozen=True, slots=True)

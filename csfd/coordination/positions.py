@@ -28,9 +28,9 @@ import numpy as np
 import numpy.typing as npt
 
 from csfd.coordination.params import CoordinationConfig
-from csfd.coordination.roles import FIELD_ROLES, Role
 from csfd.model.field import FieldGeometry
 from csfd.model.geometry import Point, Pose2D, wrap_angle
+from csfd.model.roles import FIELD_ROLES, Role
 
 FloatArray = npt.NDArray[np.float64]
 

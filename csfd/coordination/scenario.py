@@ -17,9 +17,9 @@ from csfd.coordination.assignment import (
 from csfd.coordination.assignment import situation as situation_of
 from csfd.coordination.params import CoordinationConfig
 from csfd.coordination.positions import RoleField, Situation, role_fields
-from csfd.coordination.roles import Role, parse_role
 from csfd.model.field import FieldGeometry
 from csfd.model.geometry import Point, Pose2D
+from csfd.model.roles import Role, parse_role
 from csfd.model.world import (
     BallEstimate,
     ObstacleEstimate,

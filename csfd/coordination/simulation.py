@@ -20,10 +20,10 @@ from dataclasses import dataclass, field
 
 from csfd.coordination.assignment import CoordinationState, UtilityReport, decide
 from csfd.coordination.params import CoordinationConfig
-from csfd.coordination.roles import Role
 from csfd.coordination.stats import RobotSample, Tick
 from csfd.model.field import FieldGeometry
 from csfd.model.geometry import Point, Pose2D, wrap_angle
+from csfd.model.roles import Role
 from csfd.model.world import (
     BallEstimate,
     ObstacleEstimate,

@@ -19,8 +19,8 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-from csfd.coordination.roles import FIELD_ROLES, Role
 from csfd.model.geometry import Point
+from csfd.model.roles import FIELD_ROLES, Role
 
 
 @dataclass(frozen=True, slots=True)

@@ -19,8 +19,8 @@ from collections.abc import Iterable
 from dataclasses import dataclass
 
 from csfd.coordination.params import CoordinationConfig
-from csfd.coordination.roles import Role
 from csfd.model.geometry import Point, Pose2D, wrap_angle
+from csfd.model.roles import Role
 
 # Below this distance the robot is at its target: there is no turn "towards" it.
 _AT_TARGET_M = 0.05

@@ -10,9 +10,9 @@ from dataclasses import dataclass, field
 
 from csfd.coordination.assignment import CoordinationState, Decision, UtilityReport, decide
 from csfd.coordination.params import CoordinationConfig
-from csfd.coordination.roles import FIELD_ROLES, Role
 from csfd.model.field import FieldGeometry
 from csfd.model.geometry import Point, Pose2D
+from csfd.model.roles import FIELD_ROLES, Role
 from csfd.model.world import BallEstimate, PoseEstimate, TeammateState, WorldModel
 
 PERIOD_S = 0.1

@@ -21,9 +21,9 @@ from csfd.coordination.assignment import (
 )
 from csfd.coordination.params import CoordinationConfig
 from csfd.coordination.positions import reach_tolerance_m
-from csfd.coordination.roles import FIELD_ROLES, Role
 from csfd.model.field import FieldGeometry
 from csfd.model.geometry import Point, Pose2D
+from csfd.model.roles import FIELD_ROLES, Role
 from tests.coordination.team import PERIOD_S, Team, unique, world
 
 NAMES = ("alpha", "bravo", "charlie")

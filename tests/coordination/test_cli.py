@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 
 from csfd.cli import main
-from csfd.coordination.roles import FIELD_ROLES
+from csfd.model.roles import FIELD_ROLES
 from tests.conftest import ETC, REPO
 
 SCENARIOS = ETC / "scenarios" / "roles"

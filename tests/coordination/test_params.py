@@ -9,8 +9,8 @@ import pytest
 
 from csfd.config import load_config
 from csfd.coordination.params import CoordinationConfig
-from csfd.coordination.roles import FIELD_ROLES
 from csfd.errors import ConfigError
+from csfd.model.roles import FIELD_ROLES
 from tests.conftest import ETC
 
 

@@ -18,9 +18,9 @@ from csfd.coordination.positions import (
     role_fields,
     support_points,
 )
-from csfd.coordination.roles import Role
 from csfd.model.field import FieldGeometry
 from csfd.model.geometry import Point, Pose2D, wrap_angle
+from csfd.model.roles import Role
 
 _ME = Pose2D(0.0, -2.0, 0.0)
 

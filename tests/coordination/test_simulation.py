@@ -3,10 +3,10 @@
 from __future__ import annotations
 
 from csfd.coordination.params import CoordinationConfig
-from csfd.coordination.roles import FIELD_ROLES, Role
 from csfd.coordination.simulation import Dropout, SimParams, simulate
 from csfd.coordination.stats import team_stats
 from csfd.model.field import FieldGeometry
+from csfd.model.roles import FIELD_ROLES, Role
 
 
 def test_match_with_dropouts(cfg: CoordinationConfig, fg: FieldGeometry) -> None:

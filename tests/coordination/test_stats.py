@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import math
 
-from csfd.coordination.roles import Role
 from csfd.coordination.stats import RobotSample, Tick, team_stats
 from csfd.model.geometry import Point
+from csfd.model.roles import Role
 
 A, S, U = Role.ACTIVE, Role.STRATEGIC, Role.SUPPORT
 

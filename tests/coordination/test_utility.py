@@ -11,9 +11,9 @@ from hypothesis import strategies as st
 
 from csfd.config import load_config
 from csfd.coordination.params import CoordinationConfig
-from csfd.coordination.roles import FIELD_ROLES, Role
 from csfd.coordination.utility import blocking_count, criteria, utility, with_hysteresis
 from csfd.model.geometry import Point, Pose2D
+from csfd.model.roles import FIELD_ROLES, Role
 from tests.conftest import ETC
 
 TARGET = Point(2.0, 0.0)
