@@ -21,9 +21,16 @@ import numpy.typing as npt
 
 from csfd.model.geometry import Pose2D
 from csfd.sim.world import HitKind, World
+from csfd.vision import _render
 from csfd.vision.config import CameraMount
 from csfd.vision.tsai import CameraConstants, TsaiCamera, rpy_angles
-from drivers.camera.colour import quantize, rgb_float_to_yuv, subsample_422
+from drivers.camera.colour import (
+    RGB_TO_YUV,
+    YUV_OFFSET,
+    quantize,
+    rgb_float_to_yuv,
+    subsample_422,
+)
 from drivers.camera.source import Frame
 
 FloatArray = npt.NDArray[np.float64]
@@ -40,6 +47,16 @@ BACKGROUND_RGB = (0.45, 0.45, 0.45)  # the hall above the walls: grey, in no col
 BALL_AMBIENT = 0.75  # ball shading: ambient + diffuse from overhead lights
 BALL_DIFFUSE = 0.3
 SHADOW_FACTOR = 0.7  # floor darkening under the ball
+# The compiled renderer's tables, rows in the order of its material numbers.
+_COLOURS = np.array(
+    [CARPET_RGB, LINE_RGB, WALL_RGB, YELLOW_RGB, BLUE_RGB, BALL_RGB, ROBOT_RGB, BACKGROUND_RGB]
+)
+_BALL_LIGHT = np.array([BALL_AMBIENT, BALL_DIFFUSE, SHADOW_FACTOR])
+_RGB_TO_YUV = np.asarray(RGB_TO_YUV, dtype=np.float64)
+_YUV_OFFSET = np.asarray(YUV_OFFSET, dtype=np.float64)
+_NO_NOISE = np.zeros(1, dtype=np.float32)
+# Sensor noise is read from a bank this many frames long, at a random offset per frame.
+NOISE_BANK_FRAMES = 4
 
 
 def mount_camera(m: CameraMount, *, sx: float = 1.0, dcx_px: float = 0.0) -> TsaiCamera:
@@ -107,7 +124,15 @@ class Renderer:
         d = d_cam @ camera.rotation
         self._dirs = d / np.linalg.norm(d, axis=1, keepdims=True)  # robot frame
         self._origin = camera.centre
+        # Where each ray meets the floor does not depend on the pose (the camera's height is
+        # fixed), nor does its horizontal length: both are computed once.
+        with np.errstate(divide="ignore"):
+            down = self._dirs[:, 2] < -1e-9
+            self._t_floor = np.where(down, -self._origin[2] / self._dirs[:, 2], np.inf)
+        self._dh = np.hypot(self._dirs[:, 0], self._dirs[:, 1])
         self._cache: tuple[object, tuple[FloatArray, ...]] | None = None
+        self._segments: tuple[World, FloatArray] | None = None
+        self._noise_bank: tuple[tuple[float, float], npt.NDArray[np.float32]] | None = None
 
     def render(
         self,
@@ -119,9 +144,80 @@ class Renderer:
         noise_y: float = 0.0,
         noise_uv: float = 0.0,
     ) -> npt.NDArray[np.uint8]:
-        """The YUV image the camera sees with the robot at `pose` (`ignore`: its own body)."""
+        """The YUV image the camera sees with the robot at `pose` (`ignore`: its own body).
+
+        One compiled pass (`_render.render_yuv`); `render_reference` is the same scene in
+        numpy, the readable specification the tests compare this with."""
+        robots = [b for b in world.robots() if b.name != ignore]
+        robot_table = np.array([[b.pose.x_m, b.pose.y_m, b.radius_m] for b in robots])
+        out = np.empty((self.height_px, self.width_px, 3), dtype=np.uint8)
+        noise, start = self._noise(rng, noise_y, noise_uv)
+        _render.render_yuv(
+            self._dirs, self._t_floor, self._dh, self._origin,
+            np.array([pose.x_m, pose.y_m, pose.theta_rad]), self._segment_table(world),
+            robot_table.reshape(-1, 3), self.robot_height_m,
+            np.array([world.ball.x_m, world.ball.y_m, world.geometry.ball_radius_m]),
+            self._field_table(world), _COLOURS, _BALL_LIGHT, _RGB_TO_YUV, _YUV_OFFSET,
+            self.width_px, self.height_px, self.k, noise, start, out,
+        )  # fmt: skip
+        return out
+
+    def _noise(
+        self, rng: np.random.Generator | None, noise_y: float, noise_uv: float
+    ) -> tuple[npt.NDArray[np.float32], int]:
+        """The bank of scaled sensor noise and this frame's offset into it (drawn from `rng`,
+        so a seeded camera is deterministic)."""
+        if rng is None or (noise_y <= 0.0 and noise_uv <= 0.0):
+            return _NO_NOISE, 0
+        key = (noise_y, noise_uv)
+        if self._noise_bank is None or self._noise_bank[0] != key:
+            # A few frames' worth plus an odd extra, so offsets do not line up with rows.
+            n = NOISE_BANK_FRAMES * self.width_px * self.height_px + 7
+            sigma = np.array([noise_y, noise_uv, noise_uv], dtype=np.float32)
+            bank = (rng.standard_normal(size=(n, 3), dtype=np.float32) * sigma).ravel()
+            self._noise_bank = (key, bank)
+        bank = self._noise_bank[1]
+        return bank, int(rng.integers(0, len(bank)))
+
+    def _segment_table(self, world: World) -> FloatArray:
+        if self._segments is None or self._segments[0] is not world:
+            g = world.geometry
+            yellow = self.opponent_goal == "yellow"
+            material = {
+                HitKind.WALL: _render.WALL,
+                HitKind.OPPONENT_GOAL: _render.YELLOW if yellow else _render.BLUE,
+                HitKind.OWN_GOAL: _render.BLUE if yellow else _render.YELLOW,
+            }
+            rows = [
+                [s.x0_m, s.y0_m, s.x1_m, s.y1_m,
+                 g.wall_height_m if s.kind == HitKind.WALL else g.goal_height_m,
+                 material[s.kind]]
+                for s in world.segments
+            ]  # fmt: skip
+            self._segments = (world, np.array(rows, dtype=np.float64))
+        return self._segments[1]
+
+    @staticmethod
+    def _field_table(world: World) -> FloatArray:
+        g = world.geometry
+        return np.array([
+            g.half_length_m, g.half_width_m, g.line_width_m, g.centre_circle_radius_m,
+            g.penalty_area_depth_m, g.penalty_area_width_m / 2.0,
+        ])  # fmt: skip
+
+    def render_reference(
+        self,
+        world: World,
+        pose: Pose2D,
+        *,
+        ignore: str | None = None,
+        rng: np.random.Generator | None = None,
+        noise_y: float = 0.0,
+        noise_uv: float = 0.0,
+    ) -> npt.NDArray[np.uint8]:
+        """`render` in numpy, one array operation per object (the specification)."""
         # The static scene (floor, walls, goals, robots) is cached per pose and robot layout:
-        # a moving ball alone (the accuracy study) re-shades only the ball and its shadow.
+        # a moving ball alone re-shades only the ball and its shadow.
         key = (pose, ignore, tuple((b.name, b.pose, b.radius_m) for b in world.robots()))
         if self._cache is None or self._cache[0] != key:
             c, s = math.cos(pose.theta_rad), math.sin(pose.theta_rad)

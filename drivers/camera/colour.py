@@ -14,20 +14,20 @@ U8Image = npt.NDArray[np.uint8]
 FloatImage = npt.NDArray[np.float64]
 
 # R'G'B' in 0..1 -> Y'CbCr studio range (ITU-R BT.601).
-_RGB_TO_YUV = np.array(
+RGB_TO_YUV = np.array(
     [
         [65.481, 128.553, 24.966],
         [-37.797, -74.203, 112.0],
         [112.0, -93.786, -18.214],
     ]
 )
-_OFFSET = np.array([16.0, 128.0, 128.0])
-_YUV_TO_RGB = np.linalg.inv(_RGB_TO_YUV)
+YUV_OFFSET = np.array([16.0, 128.0, 128.0])
+_YUV_TO_RGB = np.linalg.inv(RGB_TO_YUV)
 
 
 def rgb_float_to_yuv(rgb: FloatImage) -> FloatImage:
     """(..., 3) RGB in 0..1 -> (..., 3) float Y, U, V in studio range."""
-    return np.asarray(rgb @ _RGB_TO_YUV.T + _OFFSET, dtype=np.float64)
+    return np.asarray(rgb @ RGB_TO_YUV.T + YUV_OFFSET, dtype=np.float64)
 
 
 def subsample_422(yuv: FloatImage) -> FloatImage:
@@ -83,7 +83,7 @@ def bgr_to_yuv(bgr: U8Image) -> U8Image:
 
 
 def yuv_to_bgr(yuv: U8Image) -> U8Image:
-    rgb = (yuv.astype(np.float64) - _OFFSET) @ _YUV_TO_RGB.T
+    rgb = (yuv.astype(np.float64) - YUV_OFFSET) @ _YUV_TO_RGB.T
     out: U8Image = np.clip(np.rint(rgb[..., ::-1] * 255.0), 0, 255).astype(np.uint8)
     return out
 
