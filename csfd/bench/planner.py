@@ -22,10 +22,10 @@ from typing import Any, TypeVar
 
 import numpy as np
 
-from csfd.commands.plan import parse_scenario, run_scenario
 from csfd.config import DEFAULT_CONFIG_DIR, build_section, load_layers
 from csfd.model.field import FieldGeometry
 from csfd.model.geometry import Point, Pose2D
+from csfd.scenarios.planner import parse_scenario, run_scenario
 from planners.baseline import grid_dijkstra
 from planners.errors import PlannerError
 from planners.geometry import discs_array, points_array, polyline_clearance

@@ -20,7 +20,7 @@ from matplotlib.patches import Circle, Rectangle  # noqa: E402
 from planners.potential_field import potential_grid  # noqa: E402
 
 if TYPE_CHECKING:
-    from csfd.commands.plan import Outcome, Scenario
+    from csfd.scenarios.planner import Outcome, Scenario
 
 _STYLE = {"potential_field": ("tab:red", "-"), "visibility": ("tab:blue", "--")}
 _LABEL = {"potential_field": "potential field", "visibility": "extended visibility graph"}

@@ -1,0 +1,1 @@
+"""Situations the tools and benchmarks run the library on: planner scenarios (JSON)."""
