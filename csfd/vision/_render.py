@@ -46,7 +46,7 @@ def _on_line(px: float, py: float, field: FloatArray) -> bool:
     pa_x = hl - pa_depth
     if abs(ax - pa_x) <= half and ay <= pa_hw:
         return True
-    return abs(ay - pa_hw) <= half and ax >= pa_x
+    return bool(abs(ay - pa_hw) <= half and ax >= pa_x)
 
 
 @njit(cache=True, nogil=True)
