@@ -3,8 +3,10 @@
 Each layer may only set keys that the schema knows; every value is type- and range-checked,
 and any problem becomes one ConfigError naming the file, the key and what was expected.
 The schema is a tree of frozen dataclasses. A dataclass field's metadata may carry `min`,
-`max` (inclusive bounds) and `choices`; nothing else is needed to declare a config section,
-so drivers and planners declare theirs without importing this module.
+`max` (inclusive bounds), `choices`, `check` (a function from the value to what is wrong with
+it, or None) and `finite` (False lets a float be inf or nan; every other float must be
+finite); nothing else is needed to declare a config section, so drivers and planners declare
+theirs without importing this module.
 Every value has exactly one source of defaults: etc/defaults.toml (the dataclasses have none).
 """
 
@@ -12,6 +14,9 @@ from __future__ import annotations
 
 import dataclasses
 import enum
+import math
+import os
+import tempfile
 import tomllib
 import types
 import typing
@@ -31,6 +36,8 @@ from planners.params import PlannerConfig
 from teamnet.config import TeamnetConfig
 
 DEFAULT_CONFIG_DIR = Path(__file__).resolve().parent.parent / "etc"
+# sun_path of a Unix socket address holds 108 bytes on Linux, the terminating NUL included.
+UNIX_SOCKET_PATH_MAX_BYTES = 107
 
 LogFormat = Literal["human", "json"]
 LogLevel = Literal["trace", "debug", "info", "warning", "error"]
@@ -116,16 +123,24 @@ class _Layer:
     data: dict[str, Any]
 
 
-def _read_toml(path: Path) -> dict[str, Any]:
+def _read_toml(path: Path, missing: str = "") -> dict[str, Any]:
+    """A TOML file's tables; `missing` says what its absence means to the user."""
     try:
         with path.open("rb") as f:
             return tomllib.load(f)
     except FileNotFoundError:
-        raise ConfigError(str(path), "-", "the file to exist") from None
+        if not path.parent.is_dir():
+            where = path.parent if path.parent.name != "robots" else path.parent.parent
+            raise ConfigError(
+                str(path), "", f"no such file: {where} is not a directory (see --config-dir)"
+            ) from None
+        raise ConfigError(str(path), "", f"no such file{missing}") from None
     except PermissionError:
-        raise ConfigError(str(path), "-", "a readable file") from None
+        raise ConfigError(str(path), "", "cannot read the file (permission denied)") from None
+    except IsADirectoryError:
+        raise ConfigError(str(path), "", "is a directory, not a TOML file") from None
     except tomllib.TOMLDecodeError as e:
-        raise ConfigError(str(path), "-", f"valid TOML ({e})") from None
+        raise ConfigError(str(path), "", f"not valid TOML ({e})") from None
 
 
 def _merge(base: dict[str, Any], origin: dict[str, str], layer: _Layer, prefix: str = "") -> None:
@@ -136,6 +151,8 @@ def _merge(base: dict[str, Any], origin: dict[str, str], layer: _Layer, prefix: 
             _merge(base[key], origin, _Layer(layer.path, value), dotted + ".")
         else:
             base[key] = value
+            # Re-inserted, so `origin` lists leaves in the order the layers set them.
+            origin.pop(dotted, None)
             origin[dotted] = str(layer.path)
 
 
@@ -162,12 +179,14 @@ class _Builder:
         self._fallback = fallback_file
 
     def file_of(self, key: str) -> str:
-        # A table key's file is the file of its first leaf (tables can span layers).
+        # A list item's file is the list's. A table can span layers: its file is the last
+        # layer that set a key in it (the most specific, where a conflict was introduced).
+        key = key.split("[", 1)[0]
+        inside = [f for k, f in self._origin.items() if k.startswith(key + ".")]
+        if inside:
+            return inside[-1]
         if key in self._origin:
             return self._origin[key]
-        for k, f in self._origin.items():
-            if k.startswith(key + "."):
-                return f
         # A key inside a table that a single layer set as a whole: that layer's file.
         parent = key
         while "." in parent:
@@ -221,6 +240,9 @@ class _Builder:
         if tp is float:
             if isinstance(raw, bool) or not isinstance(raw, int | float):
                 self.fail(key, f"a number, got {raw!r}")
+            # NaN compares false with every bound, so it would pass any range check.
+            if not math.isfinite(raw) and meta.get("finite", True):
+                self.fail(key, f"a finite number, got {raw!r}")
             return self.bounded(float(raw), key, meta)
         if tp is str:
             if not isinstance(raw, str):
@@ -228,13 +250,20 @@ class _Builder:
             choices = meta.get("choices")
             if choices is not None and raw not in choices:
                 self.fail(key, f"one of {', '.join(map(repr, choices))}, got {raw!r}")
-            return raw
+            return self.checked(raw, key, meta)
         raise TypeError(f"config schema type {tp!r} at {key} is not supported")
 
     def bounded(self, v: float, key: str, meta: Mapping[str, Any]) -> Any:
         lo, hi = meta.get("min"), meta.get("max")
         if (lo is not None and v < lo) or (hi is not None and v > hi):
             self.fail(key, f"a value in [{lo}, {hi}], got {v!r}")
+        return self.checked(v, key, meta)
+
+    def checked(self, v: Any, key: str, meta: Mapping[str, Any]) -> Any:
+        check = meta.get("check")
+        problem = check(v) if check is not None else None
+        if problem is not None:
+            self.fail(key, problem)
         return v
 
     def table(self, cls: type[Any], raw: Mapping[str, Any], prefix: str) -> Any:
@@ -271,34 +300,104 @@ def robot_file(config_dir: Path, robot: str) -> Path:
     return config_dir / "robots" / f"{robot}.toml"
 
 
+def _members(team_file: Path, team_layer: Mapping[str, Any]) -> list[str]:
+    team = team_layer.get("team", {})
+    members = team.get("members", []) if isinstance(team, dict) else []
+    if not isinstance(members, list) or not all(isinstance(m, str) for m in members):
+        raise ConfigError(str(team_file), "team.members", "a list of robot names")
+    return members
+
+
 def load_layers(config_dir: Path, robot: str | None) -> tuple[dict[str, Any], dict[str, str]]:
     """Read and merge the layers; the robot layer is skipped when `robot` is None."""
-    paths = [config_dir / "defaults.toml", config_dir / "team.toml"]
+    defaults = config_dir / "defaults.toml"
+    layers = [_Layer(defaults, _read_toml(defaults, " (every configuration directory has one)"))]
+    team_file = config_dir / "team.toml"
+    layers.append(_Layer(team_file, _read_toml(team_file, " (it lists the team's members)")))
     if robot is not None:
-        team = _read_toml(paths[1]).get("team", {})
-        members = team.get("members", []) if isinstance(team, dict) else []
+        members = _members(team_file, layers[1].data)
         if robot not in members:
             raise ConfigError(
-                str(paths[1]), "team.members", f"a list naming robot {robot!r} (it has {members})"
+                str(team_file),
+                "",
+                f"there is no robot {robot!r} in the team "
+                f"(team.members: {', '.join(members) or 'none'})",
             )
-        paths.append(robot_file(config_dir, robot))
+        path = robot_file(config_dir, robot)
+        missing = f" (robot {robot!r} is in team.members, so it needs this file)"
+        layers.append(_Layer(path, _read_toml(path, missing)))
     merged: dict[str, Any] = {}
     origin: dict[str, str] = {}
-    for path in paths:
-        _merge(merged, origin, _Layer(path, _read_toml(path)))
+    for layer in layers:
+        _merge(merged, origin, layer)
     return merged, origin
+
+
+def _check_socket_dir(config: Config, origin: Mapping[str, str], fallback: str) -> None:
+    """The status socket must fit a Unix socket address, and its directory be there (made
+    if missing, as the daemon would) and writable."""
+    file = origin.get("status.socket_dir", fallback)
+    directory = Path(config.status.socket_dir)
+    sock = directory / f"{config.robot.name}.sock"
+    if len(os.fsencode(sock)) > UNIX_SOCKET_PATH_MAX_BYTES:
+        raise ConfigError(
+            file,
+            "status.socket_dir",
+            f"a shorter directory: {str(sock)!r} is {len(os.fsencode(sock))} bytes, "
+            f"a Unix socket path holds at most {UNIX_SOCKET_PATH_MAX_BYTES}",
+        )
+    # Tried, not judged by permission bits: root passes every access() check, and a
+    # read-only file system or /proc refuses even root.
+    try:
+        directory.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryFile(dir=directory):
+            pass
+    except OSError as e:
+        raise ConfigError(
+            file,
+            "status.socket_dir",
+            f"a directory the daemon can write in: {directory} ({e.strerror})",
+        ) from None
+
+
+def _robot_numbers(config_dir: Path, members: list[str], robot: str) -> dict[int, str]:
+    """The shirt numbers of `robot`'s teammates that their files set (unreadable files are
+    their own robot's problem, reported when that robot loads)."""
+    numbers: dict[int, str] = {}
+    for name in members:
+        if name == robot:
+            continue
+        try:
+            data = _read_toml(robot_file(config_dir, name))
+        except ConfigError:
+            continue
+        table = data.get("robot", {})
+        number = table.get("number") if isinstance(table, dict) else None
+        if isinstance(number, int):
+            numbers.setdefault(number, name)
+    return numbers
 
 
 def load_config(config_dir: Path, robot: str) -> Config:
     """The validated configuration of `robot`."""
     merged, origin = load_layers(config_dir, robot)
-    config: Config = build(Config, merged, origin, str(robot_file(config_dir, robot)))
+    own_file = str(robot_file(config_dir, robot))
+    config: Config = build(Config, merged, origin, own_file)
     if config.robot.name != robot:
         raise ConfigError(
-            origin.get("robot.name", str(robot_file(config_dir, robot))),
+            origin.get("robot.name", own_file),
             "robot.name",
             f"{robot!r}, the name of the file",
         )
+    taken = _robot_numbers(config_dir, list(config.team.members), robot)
+    if config.robot.number in taken:
+        raise ConfigError(
+            origin.get("robot.number", own_file),
+            "robot.number",
+            f"a number no teammate has: {taken[config.robot.number]!r} "
+            f"is number {config.robot.number} too",
+        )
+    _check_socket_dir(config, origin, own_file)
     return config
 
 

@@ -6,11 +6,72 @@ choices). File paths are relative to the configuration directory.
 
 from __future__ import annotations
 
+import ipaddress
+import re
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import Final, Literal
+
+from teamnet.errors import TeamnetError
 
 Mode = Literal["peer", "client"]
 Tls = Literal["off", "tls", "mtls"]
+
+# The zenoh link protocols whose address is host:port (the ones a team uses).
+IP_PROTOCOLS: Final = ("tcp", "udp", "tls", "quic", "ws")
+SECURE_PROTOCOLS: Final = ("tls", "quic")
+_HOST_LABEL: Final = re.compile(r"^(?!-)[A-Za-z0-9-]{1,63}(?<!-)$")
+_MAX_PORT: Final = 65535
+
+
+class SecurityConfigError(TeamnetError, ValueError):
+    """The security settings cannot work together (named in the message)."""
+
+
+def endpoint_problem(endpoint: str) -> str | None:
+    """What is wrong with a zenoh endpoint `<protocol>/<host>:<port>[?...][#...]` (None: ok).
+
+    Checked when the configuration loads, so a typo fails at once (exit 2) instead of after
+    the devices started."""
+    proto, sep, rest = endpoint.partition("/")
+    if not sep or not proto:
+        return f"{endpoint!r} is not an endpoint: expected <protocol>/<host>:<port>"
+    if proto not in IP_PROTOCOLS:
+        return f"{endpoint!r}: unknown protocol {proto!r} (one of {', '.join(IP_PROTOCOLS)})"
+    address = re.split(r"[?#]", rest, maxsplit=1)[0]
+    host, colon, port = address.rpartition(":")
+    if not colon or not host:
+        return f"{endpoint!r}: expected {proto}/<host>:<port>"
+    if not port.isdigit() or not 0 <= int(port) <= _MAX_PORT:
+        return f"{endpoint!r}: port {port!r} is not a number in [0, {_MAX_PORT}]"
+    if host.startswith("[") and host.endswith("]"):
+        host = host[1:-1]
+        try:
+            ipaddress.IPv6Address(host)
+        except ValueError:
+            return f"{endpoint!r}: {host!r} is not an IPv6 address"
+        return None
+    try:
+        ipaddress.IPv4Address(host)
+    except ValueError:
+        if host[0].isdigit() and host.replace(".", "").isdigit():
+            return f"{endpoint!r}: {host!r} is not an IPv4 address"
+        if not all(_HOST_LABEL.fullmatch(label) for label in host.rstrip(".").split(".")):
+            return f"{endpoint!r}: {host!r} is not a host name or address"
+    return None
+
+
+def security_problem(tls: str, acl: bool, endpoints: tuple[str, ...] | list[str]) -> str | None:
+    """Why these security settings cannot work together (None: they can)."""
+    if tls != "off":
+        for ep in endpoints:
+            if not ep.startswith(tuple(f"{p}/" for p in SECURE_PROTOCOLS)):
+                return f"teamnet.tls = {tls!r} but endpoint {ep!r} is not tls/ or quic/"
+    if acl and tls != "mtls":
+        return (
+            "teamnet.acl needs teamnet.tls = 'mtls': only certificates name the robot on "
+            "both ends of a link (user/password proves the connecting side only)"
+        )
+    return None
 
 
 @dataclass(frozen=True, slots=True)
@@ -18,9 +79,9 @@ class TeamnetConfig:
     # "peer": the robots form a mesh on one LAN (default); "client": through a `csfd router`.
     mode: Mode
     # Where this robot listens (per robot), e.g. "tcp/0.0.0.0:7447" or "tls/0.0.0.0:7447".
-    listen: tuple[str, ...]
+    listen: tuple[str, ...] = field(metadata={"check": endpoint_problem})
     # Endpoints to connect to: teammates (peer mode, besides scouting) or the router (client).
-    connect: tuple[str, ...]
+    connect: tuple[str, ...] = field(metadata={"check": endpoint_problem})
     # Multicast scouting finds teammates on the LAN (the field WLAN); off for tests.
     multicast_scouting: bool
     # The interface scouting uses: "auto" or an interface name such as "wlan0".
@@ -58,6 +119,12 @@ class TeamnetConfig:
     # With mtls: zenoh's access control on every node lets the robot named by a certificate
     # write only below csf/<team>/<that robot>/ (the sender is bound to its identity).
     acl: bool
-    # Certificate names (mtls) allowed to read the team's key space but write nothing
-    # (inspection tools such as the zenoh CLI or `csfd team watch`).
+    # Node names allowed to read the team's key space but write nothing (inspection tools
+    # such as the zenoh CLI or `csfd team watch`): certificate names with mtls, user names
+    # with usrpwd; every receiving node refuses their writes in both modes.
     readers: tuple[str, ...]
+
+    def __post_init__(self) -> None:
+        problem = security_problem(self.tls, self.acl, (*self.listen, *self.connect))
+        if problem is not None:
+            raise SecurityConfigError(problem)

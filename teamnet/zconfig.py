@@ -34,8 +34,9 @@ from typing import Any, Final, Literal
 
 import zenoh
 
+# SecurityConfigError is re-exported: callers of zenoh_config catch it from here.
+from teamnet.config import SecurityConfigError as SecurityConfigError
 from teamnet.config import TeamnetConfig
-from teamnet.errors import TeamnetError
 from teamnet.keys import ROOT, check_name, robot_prefix
 
 ZenohMode = Literal["peer", "client", "router"]
@@ -70,10 +71,6 @@ def use_runtime_threads(threads: int) -> str | None:
         current = os.environ[RUNTIME_ENV] = runtime_spec(threads)
         _LOGGER.debug("teamnet: %s=%s", RUNTIME_ENV, current)
     return current
-
-
-class SecurityConfigError(TeamnetError):
-    """The security settings cannot work together (named in the message)."""
 
 
 def read_credentials(path: Path) -> dict[str, str]:
@@ -177,18 +174,8 @@ def zenoh_config(
     allowed to write; `base_dir` anchors the relative file names of the section.
     """
     mode = mode or cfg.mode
-    secure = ("tls/", "quic/")
-    if cfg.tls != "off":
-        for ep in (*cfg.listen, *cfg.connect):
-            if not ep.startswith(secure):
-                raise SecurityConfigError(
-                    f"teamnet.tls = {cfg.tls!r} but endpoint {ep!r} is not tls/ or quic/"
-                )
-    if cfg.acl and cfg.tls != "mtls":
-        raise SecurityConfigError(
-            "teamnet.acl needs teamnet.tls = 'mtls': only certificates name the robot on "
-            "both ends of a link (user/password proves the connecting side only)"
-        )
+    # TeamnetConfig refuses inconsistent security settings when it is made (tls endpoints,
+    # acl only with mtls): see teamnet.config.security_problem.
     c = zenoh.Config()
 
     def put(key: str, value: Any) -> None:

@@ -2,14 +2,21 @@
 
 from __future__ import annotations
 
+import asyncio
+import copy
+import math
+import os
 import re
+import signal
+import sys
 from pathlib import Path
+from typing import Any
 
 import pytest
 
-from csfd.config import load_config, load_team
+from csfd.config import Config, build, load_config, load_layers, load_team
 from csfd.errors import ConfigError
-from tests.conftest import ETC, copy_etc
+from tests.conftest import CLI_STEP_S, ETC, REPO, copy_etc
 
 
 def test_shipped_team_has_goalkeeper_and_three_field_players() -> None:
@@ -79,12 +86,12 @@ def test_missing_key_in_defaults_is_named(tmp_path: Path) -> None:
 
 def test_unknown_robot_and_broken_toml(tmp_path: Path) -> None:
     etc = copy_etc(tmp_path)
-    with pytest.raises(ConfigError, match="team.members"):
+    with pytest.raises(ConfigError, match="there is no robot 'zeta'"):
         load_config(etc, "zeta")
     (etc / "robots" / "alpha.toml").write_text("[robot\n")
-    with pytest.raises(ConfigError, match="valid TOML"):
+    with pytest.raises(ConfigError, match="not valid TOML"):
         load_config(etc, "alpha")
-    with pytest.raises(ConfigError, match="the file to exist"):
+    with pytest.raises(ConfigError, match="nowhere is not a directory"):
         load_config(tmp_path / "nowhere", "alpha")
 
 
@@ -94,3 +101,201 @@ def test_robot_name_must_match_its_file(tmp_path: Path) -> None:
     f.write_text(f.read_text().replace('name = "alpha"', 'name = "bravo"'))
     with pytest.raises(ConfigError, match="robot.name"):
         load_config(etc, "alpha")
+
+
+# ---------------------------------------------------------------------------------------------
+# Values that used to pass (issue 17 item 6) and messages in the user's words (issue 18 item 2)
+
+
+def _set_in_robot_file(etc: Path, robot: str, table: str, line: str) -> Path:
+    """Set `line` (key = value) in `table` of the robot's file, replacing the key if the
+    table already sets it there."""
+    path = etc / "robots" / f"{robot}.toml"
+    text = path.read_text()
+    key = line.split(" = ")[0]
+    header = f"[{table}]\n"
+    if header in text:
+        head, _, body = text.partition(header)
+        body = re.sub(rf"^{re.escape(key)} = .*\n", "", body, count=1, flags=re.M)
+        text = f"{head}{header}{line}\n{body}"
+    else:
+        text += f"\n{header}{line}\n"
+    path.write_text(text)
+    return path
+
+
+def _float_leaves(data: Any, prefix: str = "") -> list[tuple[str, list[Any], Any]]:
+    """(dotted key, path of keys and indices, value) of every float in a TOML tree."""
+    leaves: list[tuple[str, list[Any], Any]] = []
+    items = data.items() if isinstance(data, dict) else enumerate(data)
+    for k, v in items:
+        dotted = f"{prefix}[{k}]" if isinstance(k, int) else f"{prefix}.{k}".lstrip(".")
+        if isinstance(v, float):
+            leaves.append((dotted, [k], v))
+        elif isinstance(v, dict | list):
+            leaves.extend((d, [k, *path], x) for d, path, x in _float_leaves(v, dotted))
+    return leaves
+
+
+@pytest.mark.parametrize("bad", [math.nan, math.inf, -math.inf], ids=["nan", "inf", "-inf"])
+def test_no_float_of_the_config_may_be_nan_or_infinite(bad: float) -> None:
+    """Every float the shipped configuration sets, one at a time: nan compares false with
+    every bound, so only a finiteness check stops it."""
+    merged, origin = load_layers(ETC, "alpha")
+    leaves = _float_leaves(merged)
+    assert len(leaves) > 100  # the walk sees the whole tree
+    for dotted, path, _value in leaves:
+        data = copy.deepcopy(merged)
+        holder: Any = data
+        for k in path[:-1]:
+            holder = holder[k]
+        holder[path[-1]] = bad
+        with pytest.raises(ConfigError) as info:
+            build(Config, data, origin, "alpha.toml")
+        assert info.value.key == dotted
+        assert info.value.expected == f"a finite number, got {bad!r}"
+
+
+@pytest.mark.parametrize(
+    ("table", "line", "key"),
+    [
+        ("loop", "period_s = nan", "loop.period_s"),
+        ("loop", "overrun_fraction = nan", "loop.overrun_fraction"),
+        ("teamnet", "lease_s = nan", "teamnet.lease_s"),
+        ("teamnet", "stale_after_s = inf", "teamnet.stale_after_s"),
+        ("pioneer", "max_v_m_s = nan", "pioneer.max_v_m_s"),
+        ("robot", "sim_start = { x_m = nan, y_m = 0.0, theta_rad = 0.0 }", "robot.sim_start.x_m"),
+    ],
+)
+def test_nan_and_inf_in_a_file_are_named(tmp_path: Path, table: str, line: str, key: str) -> None:
+    etc = copy_etc(tmp_path)
+    path = _set_in_robot_file(etc, "alpha", table, line)
+    with pytest.raises(ConfigError) as info:
+        load_config(etc, "alpha")
+    assert (info.value.file, info.value.key) == (str(path), key)
+    assert "a finite number" in info.value.expected
+
+
+@pytest.mark.parametrize(
+    ("endpoint", "problem"),
+    [
+        ("tcp/127.0.0.1:99999", "port '99999' is not a number in [0, 65535]"),
+        ("tcp/not-an-endpoint", "expected tcp/<host>:<port>"),
+        ("bogus/1.2.3.4:1", "unknown protocol 'bogus'"),
+        ("", "'' is not an endpoint"),
+        ("tcp/300.1.2.3:7447", "'300.1.2.3' is not an IPv4 address"),
+        ("tcp/[::g]:7447", "'::g' is not an IPv6 address"),
+        ("tcp/bad_host:7447", "'bad_host' is not a host name or address"),
+        ("tcp/127.0.0.1:", "port '' is not a number"),
+    ],
+)
+def test_invalid_zenoh_endpoints_fail_at_load(tmp_path: Path, endpoint: str, problem: str) -> None:
+    etc = copy_etc(tmp_path)
+    path = _set_in_robot_file(
+        etc, "alpha", "teamnet", f"connect = [{endpoint!r}]".replace("'", '"')
+    )
+    with pytest.raises(ConfigError) as info:
+        load_config(etc, "alpha")
+    assert (info.value.file, info.value.key) == (str(path), "teamnet.connect[0]")
+    assert problem in info.value.expected
+
+
+@pytest.mark.parametrize(
+    "endpoint",
+    ["tls/localhost:7447", "tls/[::1]:7447", "tls/0.0.0.0:0", "quic/robot-2.field.lan:7447"],
+)
+def test_valid_zenoh_endpoints_load(tmp_path: Path, endpoint: str) -> None:
+    etc = copy_etc(tmp_path)
+    _set_in_robot_file(etc, "alpha", "teamnet", f'listen = ["{endpoint}"]')
+    assert load_config(etc, "alpha").teamnet.listen == (endpoint,)
+
+
+def test_endpoints_must_match_the_security_mode(tmp_path: Path) -> None:
+    etc = copy_etc(tmp_path)
+    _set_in_robot_file(etc, "alpha", "teamnet", 'listen = ["tcp/127.0.0.1:7447"]')
+    path = _set_in_robot_file(etc, "alpha", "teamnet", 'tls = "mtls"')
+    with pytest.raises(ConfigError) as info:
+        load_config(etc, "alpha")
+    assert (info.value.file, info.value.key) == (str(path), "teamnet")
+    assert "endpoint 'tcp/127.0.0.1:7447' is not tls/ or quic/" in info.value.expected
+
+
+def test_duplicate_robot_numbers_are_refused(tmp_path: Path) -> None:
+    etc = copy_etc(tmp_path)
+    alpha = load_config(etc, "alpha").robot.number
+    path = _set_in_robot_file(etc, "bravo", "robot", f"number = {alpha}")
+    with pytest.raises(ConfigError) as info:
+        load_config(etc, "bravo")
+    assert (info.value.file, info.value.key) == (str(path), "robot.number")
+    assert f"'alpha' is number {alpha} too" in info.value.expected
+    with pytest.raises(ConfigError, match="no teammate has"):
+        load_team(etc)
+
+
+def test_a_socket_dir_too_long_for_a_unix_socket_is_refused(tmp_path: Path) -> None:
+    etc = copy_etc(tmp_path)
+    long_dir = tmp_path / ("d" * 100)
+    _set_in_robot_file(etc, "alpha", "status", f'socket_dir = "{long_dir}"')
+    with pytest.raises(ConfigError) as info:
+        load_config(etc, "alpha")
+    assert info.value.key == "status.socket_dir"
+    assert "a Unix socket path holds at most 107" in info.value.expected
+
+
+@pytest.mark.parametrize("where", ["under-a-file", "proc"])
+def test_a_socket_dir_the_daemon_cannot_write_is_refused(tmp_path: Path, where: str) -> None:
+    """Tried for real (the suite may run as root, whom permission bits do not stop)."""
+    etc = copy_etc(tmp_path)
+    (tmp_path / "a-file").write_text("")
+    target = tmp_path / "a-file" / "sockets" if where == "under-a-file" else Path("/proc/csfd")
+    _set_in_robot_file(etc, "alpha", "status", f'socket_dir = "{target}"')
+    with pytest.raises(ConfigError) as info:
+        load_config(etc, "alpha")
+    assert info.value.key == "status.socket_dir"
+    assert f"a directory the daemon can write in: {target}" in info.value.expected
+
+
+def test_messages_say_what_is_wrong_in_the_users_words(tmp_path: Path) -> None:
+    etc = copy_etc(tmp_path)
+    with pytest.raises(ConfigError) as info:
+        load_config(etc, "zeta")
+    assert str(info.value) == (
+        f"{etc / 'team.toml'}: there is no robot 'zeta' in the team "
+        "(team.members: goalie, alpha, bravo, charlie)"
+    )
+    (etc / "robots" / "charlie.toml").unlink()
+    with pytest.raises(ConfigError) as info:
+        load_config(etc, "charlie")
+    assert str(info.value) == (
+        f"{etc / 'robots' / 'charlie.toml'}: no such file "
+        "(robot 'charlie' is in team.members, so it needs this file)"
+    )
+    (etc / "team.toml").unlink()
+    with pytest.raises(ConfigError) as info:
+        load_config(etc, "alpha")
+    assert str(info.value) == f"{etc / 'team.toml'}: no such file (it lists the team's members)"
+    assert ": -:" not in str(info.value)
+
+
+async def test_a_bad_value_stops_csfd_run_at_once_with_one_line(tmp_path: Path) -> None:
+    """`loop.period_s = nan` used to spin the daemon at 100 % CPU, deaf to signals."""
+    etc = copy_etc(tmp_path)
+    path = _set_in_robot_file(etc, "alpha", "loop", "period_s = nan")
+    proc = await asyncio.create_subprocess_exec(
+        sys.executable, "-m", "csfd", "run", "--sim", "--robot", "alpha",
+        "--config-dir", str(etc), "--duration", "5",
+        stdout=asyncio.subprocess.PIPE, stderr=asyncio.subprocess.PIPE, cwd=REPO,
+        start_new_session=True,
+    )  # fmt: skip
+    try:
+        async with asyncio.timeout(CLI_STEP_S):
+            out, err = await proc.communicate()
+    finally:
+        if proc.returncode is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            await proc.wait()
+    assert proc.returncode == 2
+    assert err.decode().splitlines() == [
+        f"csfd: error: {path}: loop.period_s: a finite number, got nan"
+    ]
+    assert out == b""
