@@ -115,9 +115,11 @@ def snapshot_from_world(
     """The planning snapshot of one cycle of the daemon.
 
     Teammates become discs of the field's robot radius (their headings are kept for the lane);
-    opponents and unknown objects keep their own radius. An opponent entry that names a
-    teammate already listed is a duplicate sighting and is left out.
+    opponents and unknown objects keep their own radius. A laser obstacle tagged with a
+    teammate's name is that teammate seen by us: the strictly fresher laser sighting stands for
+    it (with the teammate's reported heading), else its self-report; the other is left out.
     """
+    tagged = {o.teammate: o for o in world.opponents if o.teammate is not None}
     obstacles: list[Obstacle] = []
     owner: Pose2D | None = None
     names = set()
@@ -126,6 +128,9 @@ def snapshot_from_world(
             continue
         names.add(t.name)
         pose = t.pose.pose
+        laser = tagged.get(t.name)
+        if laser is not None and laser.stamp_s > t.stamp_s:
+            pose = Pose2D(laser.position.x_m, laser.position.y_m, pose.theta_rad)
         obstacles.append(Obstacle(pose.x_m, pose.y_m, field.robot_radius_m, t.name, pose.theta_rad))
         if t.has_ball and owner is None:
             owner = pose
