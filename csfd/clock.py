@@ -1,7 +1,9 @@
 """Time for the daemon: a real monotonic clock in production, a virtual one in tests.
 
 Nothing in csfd reads `time` directly; every stamp_s comes from a Clock, and the control loop
-sleeps through it, so a VirtualClock runs the same code as fast as the CPU allows.
+sleeps through it, so a VirtualClock runs the same code as fast as the CPU allows. The drivers
+and the device simulators wait on the same object (drivers.clock.Clock is the same protocol,
+declared there because drivers/ imports nothing of csfd).
 """
 
 from __future__ import annotations
@@ -10,17 +12,11 @@ import asyncio
 import heapq
 import itertools
 import time
-from typing import Protocol
+from contextlib import AbstractAsyncContextManager
 
+from drivers.clock import Clock, SystemClock, timeout_by_sleeping
 
-class Clock(Protocol):
-    def now_s(self) -> float:
-        """Monotonic seconds since an arbitrary origin."""
-        ...
-
-    async def sleep_until(self, deadline_s: float) -> None:
-        """Return once now_s() >= deadline_s (immediately if it already is)."""
-        ...
+__all__ = ["Clock", "MonotonicClock", "VirtualClock"]
 
 
 # The event loop's selector rounds its timeout up to whole milliseconds, so a plain sleep
@@ -29,14 +25,11 @@ class Clock(Protocol):
 SPIN_BEFORE_DEADLINE_S = 0.0012
 
 
-class MonotonicClock:
-    """The real clock: the event loop's monotonic time."""
+class MonotonicClock(SystemClock):
+    """The real clock: the event loop's monotonic time; sleeps end within a fraction of a ms."""
 
     def __init__(self, spin_s: float = SPIN_BEFORE_DEADLINE_S) -> None:
         self.spin_s = spin_s
-
-    def now_s(self) -> float:
-        return time.monotonic()
 
     async def sleep_until(self, deadline_s: float) -> None:
         delay = deadline_s - time.monotonic() - self.spin_s
@@ -50,10 +43,11 @@ class MonotonicClock:
 class VirtualClock:
     """A clock that only moves when told to, or by jumping to the next sleeper's deadline.
 
-    With `autojump=True`, one event-loop iteration after a task goes to sleep on it the clock
-    jumps to the earliest pending deadline (a simple form of trio's MockClock autojump): the
-    daemon's loop then runs as fast as it computes, and tests never wait on wall-clock time.
-    Tasks that wait on real I/O meanwhile see virtual time race ahead; use it for pure code.
+    With `autojump=True`, once the event loop has nothing else ready to run the clock jumps to
+    the earliest pending deadline (trio's MockClock autojump): the daemon's loop, the drivers
+    and the device simulators over in-memory links then run as fast as they compute, and tests
+    never wait on wall-clock time. Tasks that wait on real I/O (a pty, a socket) meanwhile see
+    virtual time race ahead: use it with pure code and in-memory byte streams.
     """
 
     def __init__(self, start_s: float = 0.0, *, autojump: bool = False) -> None:
@@ -61,6 +55,7 @@ class VirtualClock:
         self._autojump = autojump
         self._sleepers: list[tuple[float, int, asyncio.Future[None]]] = []
         self._order = itertools.count()
+        self._jump_scheduled = False
 
     def now_s(self) -> float:
         return self._now_s
@@ -79,10 +74,27 @@ class VirtualClock:
                 fut.set_result(None)
 
     def _jump(self) -> None:
-        live = [s for s in self._sleepers if not s[2].done()]
-        if live:
-            self._now_s = max(self._now_s, min(s[0] for s in live))
-            self._wake()
+        loop = asyncio.get_running_loop()
+        # Other callbacks ready (a task woken by bytes, a future resolved): time must not move
+        # before they have run, or a reply already on its way would look late. The standard
+        # loop's ready queue is private; without it, jump after one iteration as before.
+        ready = getattr(loop, "_ready", ())
+        if ready:
+            loop.call_soon(self._jump)
+            return
+        sleepers = self._sleepers
+        while sleepers and sleepers[0][2].done():  # cancelled (a timeout that did not fire)
+            heapq.heappop(sleepers)
+        if not sleepers:
+            self._jump_scheduled = False
+            return
+        self._now_s = max(self._now_s, sleepers[0][0])
+        self._wake()
+        # Whoever sleeps on past this deadline must not depend on a woken task sleeping again.
+        loop.call_soon(self._jump)
+
+    def timeout_at(self, deadline_s: float) -> AbstractAsyncContextManager[object]:
+        return timeout_by_sleeping(self, deadline_s)
 
     async def sleep_until(self, deadline_s: float) -> None:
         if deadline_s <= self._now_s:
@@ -90,7 +102,8 @@ class VirtualClock:
             return
         fut: asyncio.Future[None] = asyncio.get_running_loop().create_future()
         heapq.heappush(self._sleepers, (deadline_s, next(self._order), fut))
-        if self._autojump:
-            # Let every other ready task run first; then jump if we are still the earliest.
+        if self._autojump and not self._jump_scheduled:
+            # Let every other ready task run first; then jump to the earliest deadline.
+            self._jump_scheduled = True
             asyncio.get_running_loop().call_soon(self._jump)
         await fut

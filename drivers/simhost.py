@@ -12,6 +12,10 @@ driver client, through its real pyserial-asyncio path, talks to it:
 * `TcpHost`: an asyncio server on 127.0.0.1 (one client at a time; a second one is refused by
   closing it). `port_url` is `socket://127.0.0.1:PORT`. `unplug()` drops the client and stops
   listening; `replug()` listens again on the same port.
+* `MemoryHost`: an in-process line, `memory://NAME` (drivers.transport opens it): bytes go
+  each way on the next event-loop turn, the client's line speed reaches the simulator at once,
+  and no kernel or thread is involved, so a virtual clock drives client and simulator
+  together (a fast simulated match). `unplug()` drops the client and the name, as a pty's.
 
 The simulator side is two small Protocols:
 
@@ -41,10 +45,11 @@ Fault injection lives in a wrapper, never in the simulators: `FaultySim(sim, Fau
 is itself a DeviceSim that applies the faults to the bytes in both directions (byte-at-a-time
 delivery, loss, bit flips, garbage bursts, delay) and forwards everything else. Unplugging is
 the host's job (above). Random faults use their own seeded `random.Random`, so a failing test
-replays.
+replays. Delays and byte gaps are timed on the injected clock (drivers.clock), as is the
+unplug drill.
 
 The simulator's own timing (a SIP every 100 ms, a scan every 26.6 ms) is the simulator's
-business: it runs its own `async def run()` task beside the host.
+business: it runs its own `async def run()` task beside the host, on the same clock.
 """
 
 from __future__ import annotations
@@ -52,6 +57,8 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import errno
+import heapq
+import itertools
 import logging
 import os
 import random
@@ -62,7 +69,10 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from types import TracebackType
-from typing import Protocol, Self
+from typing import Any, Protocol, Self
+
+from drivers.clock import SYSTEM_CLOCK, Clock, sleep
+from drivers.transport import LineTransport, register_memory_device, unregister_memory_device
 
 _LOGGER = logging.getLogger(__name__)
 
@@ -354,6 +364,131 @@ class TcpHost:
 
 
 # ---------------------------------------------------------------------------------------------
+# In memory
+
+_MEMORY_NAMES = itertools.count(1)
+
+
+class _MemoryLine(LineTransport):
+    """The client's end of a MemoryHost line."""
+
+    def __init__(self, host: MemoryHost, protocol: asyncio.Protocol) -> None:
+        super().__init__()
+        self._host = host
+        self.protocol = protocol
+        self._closing = False
+        self._loop = asyncio.get_running_loop()
+
+    def write(self, data: bytes | bytearray | memoryview) -> None:
+        if self._closing or not data:
+            return
+        self._loop.call_soon(self._host._client_data, self, bytes(data))
+
+    def set_baudrate(self, baudrate: int) -> None:
+        self._host._client_baud(self, baudrate)
+
+    def is_closing(self) -> bool:
+        return self._closing
+
+    def close(self) -> None:
+        self._lose(None)
+
+    def abort(self) -> None:
+        self._lose(None)
+
+    def get_extra_info(self, name: str, default: Any = None) -> Any:
+        return default
+
+    def _lose(self, exc: Exception | None) -> None:
+        if self._closing:
+            return
+        self._closing = True
+        self._host._client_left(self)
+        self._loop.call_soon(self.protocol.connection_lost, exc)
+
+
+class MemoryHost:
+    """Hosts a DeviceSim on an in-process line `memory://NAME` (see the module doc)."""
+
+    def __init__(self, sim: DeviceSim, name: str | None = None) -> None:
+        self._sim = sim
+        self.name = name if name is not None else f"sim-{os.getpid()}-{next(_MEMORY_NAMES)}"
+        self._client: _MemoryLine | None = None
+        self._baud: int | None = None
+        self._plugged = False
+        self.bytes_in = 0
+        self.bytes_out = 0
+        self.clients_refused = 0
+        sim.attach(self)
+
+    @property
+    def port_url(self) -> str:
+        return f"memory://{self.name}"
+
+    @property
+    def connected(self) -> bool:
+        return self._plugged
+
+    def line_baud(self) -> int | None:
+        return self._baud
+
+    def start(self) -> None:
+        self.replug()
+
+    def replug(self) -> None:
+        if not self._plugged:
+            register_memory_device(self.name, self._connect)
+            self._plugged = True
+
+    def unplug(self) -> None:
+        if not self._plugged:
+            return
+        unregister_memory_device(self.name)
+        self._plugged = False
+        if self._client is not None:
+            self._client._lose(DeviceGone(f"{self.port_url} unplugged"))
+        self._client = None
+
+    def close(self) -> None:
+        self.unplug()
+
+    def _connect(self, protocol: asyncio.Protocol) -> LineTransport:
+        line = _MemoryLine(self, protocol)
+        if self._client is not None:
+            # One client at a time, as a serial port opened exclusively.
+            self.clients_refused += 1
+            line._lose(DeviceGone(f"{self.port_url} is busy"))
+            return line
+        self._client = line
+        return line
+
+    def _client_baud(self, line: _MemoryLine, baud: int) -> None:
+        if line is self._client and baud != self._baud:
+            self._baud = baud
+            self._sim.line_settings_changed(baud)
+
+    def _client_data(self, line: _MemoryLine, data: bytes) -> None:
+        if line is self._client:
+            self.bytes_in += len(data)
+            self._sim.feed(data)
+
+    def _client_left(self, line: _MemoryLine) -> None:
+        if line is self._client:
+            self._client = None
+
+    def write(self, data: bytes) -> None:
+        c = self._client
+        if c is None or c.is_closing() or not data:
+            return
+        self.bytes_out += len(data)
+        c._loop.call_soon(c.protocol.data_received, bytes(data))
+
+
+class DeviceGone(ConnectionError):
+    """Why an in-memory line was lost (the client sees it as DeviceUnavailable)."""
+
+
+# ---------------------------------------------------------------------------------------------
 # Fault injection
 
 
@@ -384,14 +519,19 @@ class FaultySim:
     """A DeviceSim wrapper applying `Faults` to both directions (see the module doc).
     Counts what it did in `injected` (bytes lost, bits flipped, garbage bytes)."""
 
-    def __init__(self, inner: DeviceSim, faults: Faults) -> None:
+    def __init__(self, inner: DeviceSim, faults: Faults, clock: Clock = SYSTEM_CLOCK) -> None:
         self._inner = inner
         self.faults = faults
+        self._clock = clock
         self._rng = random.Random(faults.seed)
         self._link: SimLink | None = None
         self.injected = {"lost": 0, "flipped": 0, "garbage": 0}
         self.enabled = True
         self._out_next_t = 0.0
+        # (due_s, order, deliver, bytes), released by one task on the clock.
+        self._timed: list[tuple[float, int, Callable[[bytes], None], bytes]] = []
+        self._order = itertools.count()
+        self._pump: asyncio.Task[None] | None = None
 
     # DeviceSim, towards the host
     def attach(self, link: SimLink) -> None:
@@ -419,11 +559,10 @@ class FaultySim:
         assert self._link is not None
         link = self._link
         if self.faults.byte_at_a_time:
-            loop = asyncio.get_running_loop()
-            t = max(loop.time(), self._out_next_t)
+            t = max(self._clock.now_s(), self._out_next_t)
             for i in range(len(data)):
                 t += self.faults.byte_gap_s
-                loop.call_at(t, link.write, data[i : i + 1])
+                self._at(t, link.write, data[i : i + 1])
             self._out_next_t = t
         elif data:
             link.write(data)
@@ -437,9 +576,31 @@ class FaultySim:
 
     def _later(self, data: bytes, deliver: Callable[[bytes], None]) -> None:
         if self.faults.delay_s > 0:
-            asyncio.get_running_loop().call_later(self.faults.delay_s, deliver, data)
+            self._at(self._clock.now_s() + self.faults.delay_s, deliver, data)
         else:
             deliver(data)
+
+    def _at(self, due_s: float, deliver: Callable[[bytes], None], data: bytes) -> None:
+        """Deliver `data` at `due_s` on the clock (entries due at once keep their order)."""
+        heapq.heappush(self._timed, (due_s, next(self._order), deliver, data))
+        if self._pump is None or self._pump.done():
+            self._pump = asyncio.get_running_loop().create_task(self._release(), name="faults")
+
+    async def _release(self) -> None:
+        timed = self._timed
+        while timed:
+            await self._clock.sleep_until(timed[0][0])
+            now = self._clock.now_s()
+            # One call per entry, so that single bytes stay single writes.
+            while timed and timed[0][0] <= now:
+                _, _, deliver, data = heapq.heappop(timed)
+                deliver(data)
+
+    def close(self) -> None:
+        """Forget what is still in flight (the device is going away)."""
+        if self._pump is not None:
+            self._pump.cancel()
+        self._timed.clear()
 
     def _mangle(self, data: bytes) -> bytes:
         f, rng = self.faults, self._rng
@@ -476,11 +637,12 @@ class _FaultyLink:
 
 
 class ServedDevice:
-    """What every simulated device shares: its simulator served on a pty (or on TCP when
-    `tcp_port` is given), optionally behind FaultySim, with an unplug/replug drill.
+    """What every simulated device shares: its simulator served on a pty (on TCP when
+    `tcp_port` is given, in memory when `memory` is set), optionally behind FaultySim, with
+    an unplug/replug drill timed on `clock`.
 
-    PtyHost works synchronously and TcpHost needs the loop for its server; this class gives
-    both one async face, so that composing code needs no `isinstance` of its own.
+    PtyHost and MemoryHost work synchronously and TcpHost needs the loop for its server; this
+    class gives them one async face, so that composing code needs no `isinstance` of its own.
     """
 
     def __init__(
@@ -490,12 +652,19 @@ class ServedDevice:
         faults: Faults | None = None,
         tcp_port: int | None = None,
         link_path: Path | None = None,
+        memory: bool = False,
+        clock: Clock = SYSTEM_CLOCK,
     ) -> None:
-        self.faulty = FaultySim(sim, faults) if faults is not None else None
+        self.clock = clock
+        self.faulty = FaultySim(sim, faults, clock) if faults is not None else None
         device: DeviceSim = self.faulty if self.faulty is not None else sim
-        self.host: PtyHost | TcpHost = (
-            TcpHost(device, tcp_port) if tcp_port is not None else PtyHost(device, link_path)
-        )
+        self.host: PtyHost | TcpHost | MemoryHost
+        if memory:
+            self.host = MemoryHost(device)
+        elif tcp_port is not None:
+            self.host = TcpHost(device, tcp_port)
+        else:
+            self.host = PtyHost(device, link_path)
         self.vanished = 0
         self._started = False
 
@@ -508,8 +677,8 @@ class ServedDevice:
         return self.host.connected
 
     async def start(self) -> None:
-        """Make the device appear (the pty and its symlink, or the TCP listener). Idempotent.
-        OSError if the TCP port cannot be bound."""
+        """Make the device appear (the pty and its symlink, the TCP listener, the memory
+        name). Idempotent. OSError if the TCP port cannot be bound."""
         if self._started:
             return
         if isinstance(self.host, TcpHost):
@@ -519,6 +688,8 @@ class ServedDevice:
         self._started = True
 
     async def close(self) -> None:
+        if self.faulty is not None:
+            self.faulty.close()
         if isinstance(self.host, TcpHost):
             await self.host.close()
         else:
@@ -541,9 +712,9 @@ class ServedDevice:
         """The device disappears every `every_s` seconds of presence for `for_s` seconds
         (the USB cable pulled and plugged back in), until cancelled."""
         while True:
-            await asyncio.sleep(every_s)
+            await sleep(self.clock, every_s)
             await self.unplug()
-            await asyncio.sleep(for_s)
+            await sleep(self.clock, for_s)
             await self.replug()
 
 
@@ -554,7 +725,7 @@ class ServedSimDevice:
     served: ServedDevice
 
     @property
-    def host(self) -> PtyHost | TcpHost:
+    def host(self) -> PtyHost | TcpHost | MemoryHost:
         return self.served.host
 
     @property

@@ -8,7 +8,10 @@ Every driver client talks to its device through a `ByteStream`, whatever the lin
 * `serial:///dev/ttyUSB0?baud=38400`: the same, with the baud rate in the URL (the URL's rate
   wins over the caller's default);
 * `socket://host:port`: a TCP connection (a simulator's TCP port, or a serial-to-TCP server).
-  A baud rate means nothing here: `set_baudrate` only records the value.
+  A baud rate means nothing here: `set_baudrate` only records the value;
+* `memory://NAME`: an in-process link to a device simulator registered under NAME (a
+  drivers.simhost.MemoryHost): no kernel, no threads, so a virtual clock can drive both ends.
+  It behaves as a serial line: the rate the client sets reaches the simulator.
 
 The stream is a small asyncio.Protocol with a byte buffer: `read()` returns whatever has
 arrived (at least one byte), `write()` queues bytes, `drain()` waits for the kernel to take
@@ -17,7 +20,9 @@ a handshake), `set_baudrate(n)` changes the line speed of an open serial port at
 LMS200 client goes 9600 -> 500000 baud without reopening), and `close()` closes the port.
 When the device vanishes (USB unplugged, the simulator's pty closed, TCP reset) every pending
 and later `read()`/`write()` raises `DeviceUnavailable`, so a client's reconnect loop catches
-one exception type.
+one exception type. Every chunk received is stamped on arrival with the stream's clock
+(`last_arrival_s`), so that a client judges the device by when its bytes came, not by when
+its own task got round to looking.
 
     stream = await open_stream("serial:///dev/ttyUSB0?baud=9600")
     stream.write(b"...")
@@ -32,12 +37,14 @@ import asyncio
 import logging
 import termios
 import urllib.parse
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, Literal
 
 import serial
 import serial_asyncio
 
+from drivers.clock import SYSTEM_CLOCK, Clock, timeout
 from drivers.errors import DeviceTimeout, DeviceUnavailable, DriverError
 
 _LOGGER = logging.getLogger(__name__)
@@ -60,8 +67,8 @@ class PortUrlError(DriverError, ValueError):
 class PortUrl:
     """A parsed port URL."""
 
-    kind: Literal["serial", "tcp"]
-    # Serial: the device path. TCP: the host name.
+    kind: Literal["serial", "tcp", "memory"]
+    # Serial: the device path. TCP: the host name. Memory: the registered name.
     path_or_host: str
     # TCP only.
     port: int | None
@@ -71,6 +78,8 @@ class PortUrl:
     def __str__(self) -> str:
         if self.kind == "tcp":
             return f"socket://{self.path_or_host}:{self.port}"
+        if self.kind == "memory":
+            return f"memory://{self.path_or_host}"
         q = f"?baud={self.baudrate}" if self.baudrate is not None else ""
         return f"serial://{self.path_or_host}{q}"
 
@@ -107,17 +116,48 @@ def parse_port_url(url: str) -> PortUrl:
         if not host or port is None:
             raise PortUrlError(f"{url!r}: expected socket://HOST:PORT")
         return PortUrl("tcp", host, port, None)
+    if parts.scheme == "memory":
+        name = parts.netloc + parts.path
+        if not name:
+            raise PortUrlError(f"{url!r}: expected memory://NAME")
+        return PortUrl("memory", name, None, None)
     raise PortUrlError(
         f"{url!r}: expected a device path, serial:///dev/...?baud=N or socket://HOST:PORT"
     )
 
 
+class LineTransport(asyncio.Transport):
+    """An in-process transport whose line speed can be set (a MemoryHost's client side)."""
+
+    def set_baudrate(self, baudrate: int) -> None:
+        raise NotImplementedError
+
+
+# memory://NAME -> what connects a client's protocol to the simulator registered there.
+MemoryConnect = Callable[[asyncio.Protocol], LineTransport]
+_MEMORY_DEVICES: dict[str, MemoryConnect] = {}
+
+
+def register_memory_device(name: str, connect: MemoryConnect) -> None:
+    """Make `memory://name` openable (a device appears); ValueError if the name is taken."""
+    if name in _MEMORY_DEVICES:
+        raise ValueError(f"memory://{name} is already registered")
+    _MEMORY_DEVICES[name] = connect
+
+
+def unregister_memory_device(name: str) -> None:
+    """The device vanishes: `memory://name` can no longer be opened."""
+    _MEMORY_DEVICES.pop(name, None)
+
+
 class _StreamProtocol(asyncio.Protocol):
     """Collects received bytes; wakes one reader; remembers why the link was lost."""
 
-    def __init__(self) -> None:
+    def __init__(self, clock: Clock) -> None:
+        self._clock = clock
         self.transport: asyncio.BaseTransport | None = None
         self.buffer = bytearray()
+        self.last_arrival_s: float | None = None
         self.data_ready = asyncio.Event()
         self.lost: BaseException | None = None
         self.is_lost = False
@@ -128,6 +168,7 @@ class _StreamProtocol(asyncio.Protocol):
         self.transport = transport
 
     def data_received(self, data: bytes) -> None:
+        self.last_arrival_s = self._clock.now_s()
         self.buffer += data
         self.data_ready.set()
 
@@ -156,8 +197,10 @@ class ByteStream:
         transport: asyncio.Transport,
         protocol: _StreamProtocol,
         baudrate: int | None,
+        clock: Clock = SYSTEM_CLOCK,
     ) -> None:
         self.url = url
+        self.clock = clock
         self._transport = transport
         self._protocol = protocol
         self._baudrate = baudrate
@@ -166,7 +209,18 @@ class ByteStream:
 
     @property
     def is_serial(self) -> bool:
-        return self.url.kind == "serial"
+        """A line with a speed (a serial port, or an in-memory line to a simulator)."""
+        return self.url.kind in ("serial", "memory")
+
+    @property
+    def last_arrival_s(self) -> float | None:
+        """When the newest received bytes arrived (clock time; None before any)."""
+        return self._protocol.last_arrival_s
+
+    @property
+    def buffered(self) -> int:
+        """Bytes received and not yet read."""
+        return len(self._protocol.buffer)
 
     @property
     def baudrate(self) -> int | None:
@@ -238,6 +292,8 @@ class ByteStream:
                 port.baudrate = baudrate
             except (serial.SerialException, OSError, ValueError) as e:
                 raise DeviceUnavailable(f"{self.url}: cannot set {baudrate} baud: {e}") from e
+        elif isinstance(self._transport, LineTransport) and self.is_open:
+            self._transport.set_baudrate(baudrate)
         self._baudrate = baudrate
         _LOGGER.debug("%s: line speed now %d baud", self.url, baudrate)
 
@@ -248,7 +304,7 @@ class ByteStream:
         if not self._transport.is_closing():
             self._transport.close()
         try:
-            async with asyncio.timeout(CLOSE_DRAIN_TIMEOUT_S):
+            async with timeout(self.clock, CLOSE_DRAIN_TIMEOUT_S):
                 while not self._protocol.is_lost:
                     self._protocol.data_ready.clear()
                     await self._protocol.data_ready.wait()
@@ -264,14 +320,25 @@ async def open_stream(
     *,
     baudrate: int = DEFAULT_BAUDRATE,
     timeout_s: float = OPEN_TIMEOUT_S,
+    clock: Clock = SYSTEM_CLOCK,
 ) -> ByteStream:
     """Open the link a port URL names. Raises DeviceUnavailable if the device is not there
     (missing path, busy port, refused connection), DeviceTimeout if TCP does not connect in
-    `timeout_s`, and PortUrlError for a malformed URL."""
+    `timeout_s`, and PortUrlError for a malformed URL. `clock` stamps arrivals and bounds
+    the waits."""
     parsed = parse_port_url(url)
     loop = asyncio.get_running_loop()
-    protocol = _StreamProtocol()
+    protocol = _StreamProtocol(clock)
     transport: Any
+    if parsed.kind == "memory":
+        connect = _MEMORY_DEVICES.get(parsed.path_or_host)
+        if connect is None:
+            raise DeviceUnavailable(f"{parsed}: no such device")
+        rate = parsed.baudrate or baudrate
+        line = connect(protocol)
+        protocol.connection_made(line)
+        line.set_baudrate(rate)
+        return ByteStream(parsed, line, protocol, rate, clock)
     if parsed.kind == "serial":
         rate = parsed.baudrate or baudrate
         try:
@@ -292,10 +359,10 @@ async def open_stream(
             raise DeviceUnavailable(f"{parsed}: cannot open: {e}") from e
         # connection_made is scheduled with call_soon; wait for it so the stream is usable.
         await asyncio.sleep(0)
-        return ByteStream(parsed, transport, protocol, rate)
+        return ByteStream(parsed, transport, protocol, rate, clock)
     assert parsed.port is not None
     try:
-        async with asyncio.timeout(timeout_s):
+        async with timeout(clock, timeout_s):
             transport, _ = await loop.create_connection(
                 lambda: protocol, parsed.path_or_host, parsed.port
             )
@@ -303,4 +370,4 @@ async def open_stream(
         raise DeviceTimeout(f"{parsed}: no TCP connection within {timeout_s} s") from None
     except OSError as e:
         raise DeviceUnavailable(f"{parsed}: cannot connect: {e}") from e
-    return ByteStream(parsed, transport, protocol, None)
+    return ByteStream(parsed, transport, protocol, None, clock)

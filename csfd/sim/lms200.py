@@ -10,11 +10,11 @@ ball (World.cast_rays). `simulated_lms200()` builds the simulator from the `[las
 from __future__ import annotations
 
 import asyncio
-from collections.abc import Callable
 from pathlib import Path
 
 from csfd.model.geometry import Pose2D
 from csfd.sim.world import FloatArray, World
+from drivers.clock import SYSTEM_CLOCK, Clock, sleep, timeout
 from drivers.lms200.codec import POWER_ON_BAUD, Mode, Units
 from drivers.lms200.config import LaserConfig
 from drivers.lms200.sim import SimulatedLms200
@@ -64,7 +64,7 @@ def simulated_lms200(
     robot: str,
     laser: LaserConfig,
     *,
-    now_s: Callable[[], float] | None = None,
+    clock: Clock = SYSTEM_CLOCK,
 ) -> SimulatedLms200:
     """The simulated LMS200 of `robot` (which must be in `world`), configured by `[laser.sim]`."""
     sim = laser.sim
@@ -77,7 +77,7 @@ def simulated_lms200(
         range_noise_m=sim.range_noise_m,
         dropout_prob=sim.dropout_prob,
         seed=sim.seed,
-        now_s=now_s,
+        clock=clock,
     )
 
 
@@ -95,10 +95,12 @@ class SimulatedLms200Device(ServedSimDevice):
         tg.create_task(client.run(), name="lms200")
 
     `port_url` is known at once (a stable symlink, or socket://127.0.0.1:PORT once started
-    for TCP); the client's reconnect loop waits until the device appears. `faults` wraps the
-    simulator in drivers.simhost.FaultySim. The schedules are (every_s, for_s) pairs:
-    `vanish` unplugs the device, `power_cycle` switches the laser off and on (it comes back at
-    9600 baud with its 90h telegram), `hang` makes it silent and deaf for a while.
+    for TCP, memory://NAME with `memory=True`); the client's reconnect loop waits until the
+    device appears. `faults` wraps the simulator in drivers.simhost.FaultySim. Give the client
+    the same `clock`: the simulator's scans and the fault schedules are timed on it. The
+    schedules are (every_s, for_s) pairs: `vanish` unplugs the device, `power_cycle` switches
+    the laser off and on (it comes back at 9600 baud with its 90h telegram), `hang` makes it
+    silent and deaf for a while.
     """
 
     def __init__(
@@ -113,12 +115,17 @@ class SimulatedLms200Device(ServedSimDevice):
         vanish: tuple[float, float] | None = None,
         power_cycle: tuple[float, float] | None = None,
         hang: tuple[float, float] | None = None,
-        now_s: Callable[[], float] | None = None,
+        clock: Clock = SYSTEM_CLOCK,
         name: str = "sim-lms200",
+        memory: bool = False,
     ) -> None:
         self.name = name
-        self.sim = simulated_lms200(world, robot, laser, now_s=now_s)
-        self.served = ServedDevice(self.sim, faults=faults, tcp_port=tcp_port, link_path=link_path)
+        self.clock = clock
+        self.sim = simulated_lms200(world, robot, laser, clock=clock)
+        self.served = ServedDevice(
+            self.sim, faults=faults, tcp_port=tcp_port, link_path=link_path, memory=memory,
+            clock=clock,
+        )  # fmt: skip
         self.vanish = vanish
         self.power_cycle = power_cycle
         self.hang = hang
@@ -142,7 +149,7 @@ class SimulatedLms200Device(ServedSimDevice):
         """The daemon cancels the driver and this device together: keep answering until the
         driver has stopped the output and set 9600 baud, for at most SHUTDOWN_GRACE_S."""
         try:
-            async with asyncio.timeout(SHUTDOWN_GRACE_S):
+            async with timeout(self.clock, SHUTDOWN_GRACE_S):
                 while self.sim.baud != POWER_ON_BAUD or self.sim.mode == Mode.CONTINUOUS_ALL:
                     self.sim.telegram_handled.clear()
                     await self.sim.telegram_handled.wait()
@@ -151,12 +158,12 @@ class SimulatedLms200Device(ServedSimDevice):
 
     async def _power(self, every_s: float, off_s: float) -> None:
         while True:
-            await asyncio.sleep(every_s)
+            await sleep(self.clock, every_s)
             self.sim.power_cycle(off_s=off_s)
 
     async def _hang(self, every_s: float, for_s: float) -> None:
         while True:
-            await asyncio.sleep(every_s)
+            await sleep(self.clock, every_s)
             self.sim.hang(for_s)
 
     def status(self) -> dict[str, object]:

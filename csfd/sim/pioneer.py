@@ -10,11 +10,11 @@ against a wall does. `simulated_pioneer()` builds the simulator from the `[pione
 from __future__ import annotations
 
 import asyncio
-from collections.abc import Callable
 from pathlib import Path
 
 from csfd.model.geometry import Point, Pose2D
 from csfd.sim.world import World
+from drivers.clock import SYSTEM_CLOCK, Clock
 from drivers.p2os.codec import Identity
 from drivers.p2os.config import PioneerConfig
 from drivers.p2os.sim import PioneerSim, SimPose, settings_from_config
@@ -51,17 +51,15 @@ def simulated_pioneer(
     robot: str,
     pioneer: PioneerConfig,
     *,
-    now: Callable[[], float] | None = None,
+    clock: Clock = SYSTEM_CLOCK,
     line_baud: int | None = None,
 ) -> PioneerSim:
     """The simulated Pioneer of `robot` (which must be in `world`), configured by
-    `[pioneer.sim]`; it reports `[pioneer] model` as its subclass and `robot` as its name."""
+    `[pioneer.sim]`; it reports `[pioneer] model` as its subclass and `robot` as its name.
+    `clock` is the daemon's (the simulator ticks and stamps on it)."""
     identity = Identity(robot[:19], "Pioneer", pioneer.model)
     settings = settings_from_config(pioneer.sim, identity, line_baud=line_baud)
-    body = WorldBody(world, robot)
-    if now is None:
-        return PioneerSim(body, settings)
-    return PioneerSim(body, settings, now=now)
+    return PioneerSim(WorldBody(world, robot), settings, clock=clock)
 
 
 class SimulatedPioneerDevice(ServedSimDevice):
@@ -73,8 +71,9 @@ class SimulatedPioneerDevice(ServedSimDevice):
         tg.create_task(client.run(), name="pioneer")
 
     `port_url` is known at once (a stable symlink, or socket://127.0.0.1:PORT once started
-    for TCP); the client's reconnect loop simply waits until the device appears. `faults`
-    wraps the simulator in drivers.simhost.FaultySim. `run()` serves until cancelled.
+    for TCP, memory://NAME with `memory=True`); the client's reconnect loop simply waits until
+    the device appears. `faults` wraps the simulator in drivers.simhost.FaultySim. Give the
+    client the same `clock`. `run()` serves until cancelled.
     """
 
     name = "sim-pioneer"  # the daemon's component and task name
@@ -89,14 +88,18 @@ class SimulatedPioneerDevice(ServedSimDevice):
         link_path: Path | None = None,
         faults: Faults | None = None,
         vanish: tuple[float, float] | None = None,
-        now: Callable[[], float] | None = None,
+        clock: Clock = SYSTEM_CLOCK,
         line_baud: int | None = None,
+        memory: bool = False,
     ) -> None:
         # vanish = (every_s, for_s): the device disappears every `every_s` seconds of presence
         # for `for_s` seconds (the USB cable pulled and plugged back in).
         self.vanish = vanish
-        self.sim = simulated_pioneer(world, robot, pioneer, now=now, line_baud=line_baud)
-        self.served = ServedDevice(self.sim, faults=faults, tcp_port=tcp_port, link_path=link_path)
+        self.sim = simulated_pioneer(world, robot, pioneer, clock=clock, line_baud=line_baud)
+        self.served = ServedDevice(
+            self.sim, faults=faults, tcp_port=tcp_port, link_path=link_path, memory=memory,
+            clock=clock,
+        )  # fmt: skip
 
     async def run(self) -> None:
         await self.start()

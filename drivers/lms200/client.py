@@ -1,7 +1,7 @@
 """The asyncio LMS200 client: find the laser's rate, bring it to 500 kbaud continuous output,
 stream stamped scans, and keep doing so through stalls, power cycles and unplugged cables.
 
-    client = Lms200Client(config.laser, clock=clock.now_s)
+    client = Lms200Client(config.laser, clock=clock)
     async with asyncio.TaskGroup() as tg:
         tg.create_task(client.run(), name="lms200")
         async for scan in client.scans():
@@ -16,7 +16,10 @@ reopened with capped, doubling backoff. Cancelling `run()` stops the output (`20
 the laser back to 9600 (`20 42h`) so the next start is clean (7.1 of protocols.md).
 
 One task reads the port, and requests are issued from that same task, in sequence; so there is
-no response routing, and every wait has a named timeout from the config.
+no response routing, and every wait has a named timeout from the config. Stamps and waits are
+on the injected `clock` (drivers.clock; the daemon's, real or virtual). A stall is judged by
+when the laser's bytes arrived on the port (stamped on arrival), never by when this task got
+round to looking, so a late event loop on a loaded machine does not reset a healthy laser.
 """
 
 from __future__ import annotations
@@ -26,11 +29,11 @@ import collections
 import enum
 import logging
 import math
-import time
-from collections.abc import AsyncIterator, Callable
+from collections.abc import AsyncIterator
 from dataclasses import dataclass
 from typing import Any
 
+from drivers.clock import SYSTEM_CLOCK, Clock, sleep, timeout
 from drivers.errors import DeviceTimeout, DeviceUnavailable, DriverError, FrameError
 from drivers.lms200.codec import (
     BAUD_RATES,
@@ -134,7 +137,7 @@ class Lms200Client:
         config: LaserConfig,
         *,
         url: str | None = None,
-        clock: Callable[[], float] = time.monotonic,
+        clock: Clock = SYSTEM_CLOCK,
         name: str = "lms200",
     ) -> None:
         self.name = name  # the daemon's task and status name
@@ -207,7 +210,7 @@ class Lms200Client:
         return (len(a) - 1) / (a[-1] - a[0])
 
     def status(self) -> dict[str, Any]:
-        now = self._clock()
+        now = self._clock.now_s()
         latest = self.latest
         framer = self._framer.counters.as_dict()
         return {
@@ -230,7 +233,9 @@ class Lms200Client:
             while True:
                 self.state = LinkState.CONNECTING
                 try:
-                    self._stream = await open_stream(self.url, baudrate=POWER_ON_BAUD)
+                    self._stream = await open_stream(
+                        self.url, baudrate=POWER_ON_BAUD, clock=self._clock
+                    )
                 except (DeviceUnavailable, DeviceTimeout) as e:
                     self.counters["connect_failures"] += 1
                     self.last_error = str(e)
@@ -252,7 +257,7 @@ class Lms200Client:
                         backoff = self.config.reconnect_initial_s
                     await self._close()
                 self.state = LinkState.BACKOFF
-                await asyncio.sleep(backoff)
+                await sleep(self._clock, backoff)
                 backoff = min(2.0 * backoff, self.config.reconnect_max_s)
         except asyncio.CancelledError:
             await self._shutdown()
@@ -325,7 +330,7 @@ class Lms200Client:
                 raise Lms200Error(f"baud change to {cfg.baud} refused ({mode.name})")
             # The answer came at the old rate; now switch the host (6.1).
             stream.set_baudrate(cfg.baud)
-            await asyncio.sleep(cfg.baud_settle_s)
+            await sleep(self._clock, cfg.baud_settle_s)
             self._flush()
         type_string = parse_type(
             await self._transact(request(Command.TYPE, b"", cfg.address), Response.TYPE)
@@ -406,32 +411,37 @@ class Lms200Client:
         cfg = self.config
         stall_s = max(cfg.stall_periods * self.expected_interval_s(), cfg.stall_min_s)
         baud = cfg.baud
-        # Deadlines on the event loop's clock; stamps on the daemon's (which may be virtual).
-        loop = asyncio.get_running_loop()
-        last_scan = loop.time()
+        stream = self._require_stream()
+        last_scan = self._clock.now_s()
         while True:
-            remaining = last_scan + stall_s - loop.time()
-            if remaining <= 0:
+            remaining = last_scan + stall_s - self._clock.now_s()
+            # A stall only if nothing has arrived unread: bytes in the buffer mean this task
+            # is late (a loaded machine), not the laser.
+            if remaining <= 0 and not stream.buffered and not self._events:
                 self.counters["stalls"] += 1
                 _LOGGER.warning("lms200: no scan for %.3f s: re-initialising", stall_s)
                 raise _Reinit
-            events = await self._read_events(remaining)
+            events = await self._read_events(max(remaining, 0.0))
+            arrival = stream.last_arrival_s
             for ev in events:
                 if not isinstance(ev, Telegram):
                     continue
                 if ev.command == Response.VALUES:
-                    arrival = loop.time()
+                    # The B0's last byte came with the newest chunk: stamped on arrival, and
+                    # the scan itself ended one line time before that.
+                    arrived = self._clock.now_s() if arrival is None else arrival
                     line_s = line_time_s(len(ev.data) + _B0_OVERHEAD_BYTES, baud)
-                    stamp = self._clock() - line_s
                     try:
-                        scan = decode_scan(ev, self._mode, stamp, self.counters["scans"] + 1)
+                        scan = decode_scan(
+                            ev, self._mode, arrived - line_s, self.counters["scans"] + 1
+                        )
                     except FrameError as e:
                         self.counters["decode_errors"] += 1
                         _LOGGER.debug("lms200: undecodable B0h: %s", e)
                         continue
                     self.counters["scans"] += 1
-                    last_scan = arrival
-                    self._arrivals.append(arrival)
+                    last_scan = max(last_scan, arrived)
+                    self._arrivals.append(arrived)
                     self._publish(scan)
                 elif ev.command == Response.POWER_ON:
                     self.counters["power_cycles_detected"] += 1
@@ -470,24 +480,28 @@ class Lms200Client:
             self._events.clear()
             return out
         stream = self._require_stream()
-        loop = asyncio.get_running_loop()
-        deadline = loop.time() + timeout_s
+        clock = self._clock
+        deadline = clock.now_s() + timeout_s
         while True:
-            wait = deadline - loop.time()
+            wait = deadline - clock.now_s()
             partial = self._framer.pending_bytes > 0
             if partial:
                 wait = min(wait, PARTIAL_TELEGRAM_TIMEOUT_S)
             try:
-                async with asyncio.timeout(max(wait, 0.0)):
+                async with timeout(clock, max(wait, 0.0)):
                     data = await stream.read()
             except TimeoutError:
-                if partial:
+                if stream.buffered:
+                    # They arrived while this task was late: not a silence.
+                    data = await stream.read()
+                elif partial:
                     self.counters["partials_abandoned"] += 1
                     events = self._framer.abandon_partial()
-                    if events or loop.time() >= deadline:
+                    if events or clock.now_s() >= deadline:
                         return events
                     continue
-                return []
+                else:
+                    return []
             self.counters["bytes_in"] += len(data)
             return self._framer.feed(data)
 
@@ -513,10 +527,10 @@ class Lms200Client:
             stream.write(raw)
             self.counters["bytes_out"] += len(raw)
             await stream.drain()
-            deadline = asyncio.get_running_loop().time() + timeout
+            deadline = self._clock.now_s() + timeout
             nak = False
             while not nak:
-                remaining = deadline - asyncio.get_running_loop().time()
+                remaining = deadline - self._clock.now_s()
                 if remaining <= 0:
                     break
                 for i, ev in enumerate(events := await self._read_events(remaining)):
@@ -539,7 +553,7 @@ class Lms200Client:
                     if ev.command == Response.POWER_ON:
                         _LOGGER.info("lms200 power-on telegram: %s", parse_type(ev).strip())
             if nak:
-                await asyncio.sleep(NAK_RETRY_DELAY_S)
+                await sleep(self._clock, NAK_RETRY_DELAY_S)
                 self._flush()
             else:
                 self.counters["timeouts"] += 1
@@ -560,7 +574,7 @@ class Lms200Client:
         if stream is not None and stream.is_open and self._found_baud is not None:
             cfg = self.config
             try:
-                async with asyncio.timeout(cfg.shutdown_timeout_s * 3):
+                async with timeout(self._clock, cfg.shutdown_timeout_s * 3):
                     self._flush()
                     await self._transact(
                         select_mode(Mode.ON_REQUEST, address=cfg.address),

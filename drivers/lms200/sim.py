@@ -24,8 +24,9 @@ It implements the simhost `DeviceSim` protocol (attach/feed/line_settings_change
   the no-echo code 0x1FFF, a range beyond the distance bits 0x1FF7;
 * `power_cycle()`: silence, then the power-on state (9600, mode 25h) and the 90h telegram.
 
-Time comes from the `now_s` callable (time.monotonic, the event loop's clock, by default), so
-every decision is reproducible in unit tests that call `tick(now_s)` directly.
+Time comes from the injected `clock` (drivers.clock; the daemon's clock, real or virtual), and
+`run()` sleeps on it; every decision is reproducible in unit tests that call `tick(now_s)`
+directly.
 """
 
 from __future__ import annotations
@@ -35,14 +36,13 @@ import dataclasses
 import logging
 import math
 import random
-import time
-from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Protocol
 
 import numpy as np
 import numpy.typing as npt
 
+from drivers.clock import SYSTEM_CLOCK, Clock, timeout
 from drivers.lms200.codec import (
     ACK,
     BAUD_MODES,
@@ -161,7 +161,7 @@ class SimulatedLms200:
         range_noise_m: float = 0.005,
         dropout_prob: float = 0.0,
         seed: int = 0,
-        now_s: Callable[[], float] | None = None,
+        clock: Clock = SYSTEM_CLOCK,
     ) -> None:
         self.source = source
         self.address = address
@@ -175,8 +175,7 @@ class SimulatedLms200:
         self.counters = SimCounters()
         self._rng = np.random.default_rng(seed)
         self._garble = random.Random(seed + 1)
-        # The event loop's clock is time.monotonic(); a test may inject its own.
-        self._now = now_s if now_s is not None else time.monotonic
+        self.clock = clock
         self._link: _Link | None = None
         self._framer = Framer(from_device=False, address=address)
         self._host_baud: int | None = None
@@ -226,7 +225,7 @@ class SimulatedLms200:
         return self._line_free_at_s
 
     def now(self) -> float:
-        return self._now()
+        return self.clock.now_s()
 
     async def run(self) -> None:
         """Emit scheduled output (scans, power-on telegrams) at its time; runs until cancelled."""
@@ -238,7 +237,7 @@ class SimulatedLms200:
             self._wake.clear()
             if delay > 0:
                 try:
-                    async with asyncio.timeout(delay):
+                    async with timeout(self.clock, delay):
                         await self._wake.wait()
                 except TimeoutError:
                     pass

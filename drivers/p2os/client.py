@@ -1,6 +1,6 @@
 """The Pioneer 2 client: P2OS over a byte stream, supervised, reconnecting.
 
-    client = PioneerClient(config, clock=clock.now_s)
+    client = PioneerClient(config, clock=clock)
     async with asyncio.TaskGroup() as tg:
         tg.create_task(client.run(), name="pioneer")
         await client.wait_connected(5.0)
@@ -28,6 +28,9 @@ motors are on and nothing stalls), it drops the setpoints, so that what goes out
 (zero setpoints are always sent as STOP: one packet that zeroes both, so whichever packet
 revives the robot cannot leave half of the old setpoint in place). Motion resumes only when the
 caller commands it again. Setpoints also expire after `command_timeout_s` without renewal.
+
+Time: every stamp and every wait is on the injected `clock` (drivers.clock; the daemon's own,
+real or virtual), so the client runs unchanged in a fast simulated match.
 """
 
 from __future__ import annotations
@@ -37,14 +40,14 @@ import contextlib
 import enum
 import logging
 import math
-import time
 from collections import deque
-from collections.abc import AsyncIterator, Callable
+from collections.abc import AsyncIterator
 from dataclasses import dataclass
 from typing import Any
 
 import serial
 
+from drivers.clock import SYSTEM_CLOCK, Clock, sleep, timeout
 from drivers.errors import DeviceTimeout, DeviceUnavailable, DriverError, FrameError
 from drivers.p2os import codec
 from drivers.p2os.codec import Identity, Odometer, RawSip
@@ -160,7 +163,7 @@ class PioneerClient:
         self,
         config: PioneerConfig,
         *,
-        clock: Callable[[], float] = time.monotonic,
+        clock: Clock = SYSTEM_CLOCK,
         port: str | None = None,
     ) -> None:
         self.config = config
@@ -181,7 +184,7 @@ class PioneerClient:
         self.robot_config: codec.ConfigPac | None = None
         self.latest: Odometry | None = None
         self._seq = 0
-        # setpoints in device units (mm/s, deg/s) and when they were set (loop time)
+        # setpoints in device units (mm/s, deg/s) and when they were set (clock time)
         self._v_mm_s = 0
         self._rv_deg_s = 0
         self._set_at = 0.0
@@ -222,7 +225,7 @@ class PioneerClient:
     async def wait_connected(self, timeout_s: float) -> None:
         """Wait until the robot is connected (DeviceTimeout after `timeout_s`)."""
         try:
-            async with asyncio.timeout(timeout_s):
+            async with timeout(self._clock, timeout_s):
                 await self._connected.wait()
         except TimeoutError:
             raise DeviceTimeout(f"{self.port}: not connected within {timeout_s} s") from None
@@ -243,7 +246,7 @@ class PioneerClient:
         rv = round(max(-wmax, min(wmax, math.degrees(omega_rad_s))))
         changed = (v, rv) != (self._v_mm_s, self._rv_deg_s)
         self._v_mm_s, self._rv_deg_s = v, rv
-        self._set_at = asyncio.get_running_loop().time()
+        self._set_at = self._clock.now_s()
         if changed:
             self._wake.set()
 
@@ -257,7 +260,7 @@ class PioneerClient:
         if not self.connected:
             return
         with contextlib.suppress(TimeoutError):
-            async with asyncio.timeout(STOP_SENT_TIMEOUT_S):
+            async with timeout(self._clock, STOP_SENT_TIMEOUT_S):
                 await self._stop_sent.wait()
 
     def kick(self) -> None:
@@ -280,7 +283,7 @@ class PioneerClient:
             self._subscribers.discard(q)
 
     def status(self) -> dict[str, Any]:
-        loop_now = asyncio.get_running_loop().time()
+        now = self._clock.now_s()
         fr = self._framer.counters()
         return {
             "state": self._state.value,
@@ -294,7 +297,7 @@ class PioneerClient:
                 "class": self.identity.robot_class,
                 "subclass": self.identity.subclass,
             },
-            "last_sip_age_s": None if self._last_sip_t == 0.0 else loop_now - self._last_sip_t,
+            "last_sip_age_s": None if self._last_sip_t == 0.0 else now - self._last_sip_t,
             "motors_enabled": None if self.latest is None else self.latest.motors_enabled,
             "stalled": None if self.latest is None else self.latest.stalled,
             "battery_v": None if self.latest is None else self.latest.battery_v,
@@ -328,7 +331,7 @@ class PioneerClient:
                         _LOGGER.info("pioneer %s: cannot connect: %s", self.port, e)
                 finally:
                     self._set_disconnected()
-                await asyncio.sleep(backoff)
+                await sleep(self._clock, backoff)
                 backoff = min(backoff * 2.0, self.config.reconnect_max_s)
         finally:
             self._state = LinkState.CLOSED
@@ -346,12 +349,12 @@ class PioneerClient:
         self._stream = None
 
     async def _session(self) -> None:
-        stream = await open_stream(self.port, baudrate=self.config.baudrate)
+        stream = await open_stream(self.port, baudrate=self.config.baudrate, clock=self._clock)
         self._stream = stream
         try:
             await self._handshake(stream)
             self._state = LinkState.CONNECTED
-            self._connected_at = asyncio.get_running_loop().time()
+            self._connected_at = self._clock.now_s()
             self.counters["connects"] += 1
             self._connected.set()
             try:
@@ -372,7 +375,7 @@ class PioneerClient:
     async def _next_packet(self, stream: ByteStream, timeout_s: float) -> bytes:
         """The next packet body during the handshake (DeviceTimeout after `timeout_s`)."""
         try:
-            async with asyncio.timeout(timeout_s):
+            async with timeout(self._clock, timeout_s):
                 while not self._pending:
                     self._pending.extend(self._framer.feed(await stream.read()))
         except TimeoutError:
@@ -396,12 +399,18 @@ class PioneerClient:
         else:
             self.counters["other_packets"] += 1
 
+    def _arrival_s(self) -> float:
+        """When the bytes being decoded arrived (stamped by the stream, not when we looked)."""
+        stream = self._stream
+        arrived = None if stream is None else stream.last_arrival_s
+        return self._clock.now_s() if arrived is None else arrived
+
     def _on_sip(self, sip: RawSip) -> None:
-        now = asyncio.get_running_loop().time()
+        now = self._arrival_s()
         self._last_sip_t = now
         self._seq += 1
         self.counters["sips"] += 1
-        odo = odometry_from_sip(sip, self.params, self._odometer, self._clock(), self._seq)
+        odo = odometry_from_sip(sip, self.params, self._odometer, now, self._seq)
         self.latest = odo
         for q in self._subscribers:
             if q.full():
@@ -439,12 +448,11 @@ class PioneerClient:
     # -- packets out --------------------------------------------------------------------------
 
     async def _send(self, stream: ByteStream, cmd: int, arg: int | bytes | None = None) -> None:
-        loop = asyncio.get_running_loop()
-        wait = self._last_tx + COMMAND_SPACING_S - loop.time()
+        wait = self._last_tx + COMMAND_SPACING_S - self._clock.now_s()
         if wait > 0:
-            await asyncio.sleep(wait)
+            await sleep(self._clock, wait)
         stream.write(codec.encode_command(cmd, arg))
-        self._last_tx = loop.time()
+        self._last_tx = self._clock.now_s()
         self.counters["commands_sent"] += 1
 
     async def _handshake(self, stream: ByteStream) -> None:
@@ -473,10 +481,9 @@ class PioneerClient:
             )
         await self._send(stream, Command.OPEN)
         # The first SIP proves the robot is open.
-        loop = asyncio.get_running_loop()
-        deadline = loop.time() + FIRST_SIP_TIMEOUT_S
+        deadline = self._clock.now_s() + FIRST_SIP_TIMEOUT_S
         while True:
-            body = await self._next_packet(stream, max(0.0, deadline - loop.time()))
+            body = await self._next_packet(stream, max(0.0, deadline - self._clock.now_s()))
             if body[0] in codec.STANDARD_SIP_TYPES:
                 self._on_packet(body)
                 break
@@ -494,14 +501,13 @@ class PioneerClient:
         await self._enable(stream)
 
     async def _enable(self, stream: ByteStream) -> None:
-        loop = asyncio.get_running_loop()
-        deadline = loop.time() + ENABLE_TIMEOUT_S
-        while loop.time() < deadline:
+        deadline = self._clock.now_s() + ENABLE_TIMEOUT_S
+        while self._clock.now_s() < deadline:
             await self._send(stream, Command.ENABLE, 1)
-            retry_at = min(deadline, loop.time() + ENABLE_RETRY_S)
-            while loop.time() < retry_at:
+            retry_at = min(deadline, self._clock.now_s() + ENABLE_RETRY_S)
+            while self._clock.now_s() < retry_at:
                 try:
-                    body = await self._next_packet(stream, retry_at - loop.time())
+                    body = await self._next_packet(stream, retry_at - self._clock.now_s())
                 except DeviceTimeout:
                     break
                 self._on_packet(body)
@@ -541,7 +547,7 @@ class PioneerClient:
                         _LOGGER.info("pioneer %s: robot still open; closing it", self.port)
                         self.counters["resyncs"] += 1
                         await self._send(stream, Command.CLOSE)
-                        await asyncio.sleep(CLOSE_SETTLE_S)
+                        await sleep(self._clock, CLOSE_SETTLE_S)
                         break
                     if step < 2 and body == bytes([step]):
                         step += 1
@@ -559,13 +565,13 @@ class PioneerClient:
         raise DeviceTimeout(f"{self.port}: no P2OS sync after {SYNC_ATTEMPTS} attempts")
 
     async def _writer(self, stream: ByteStream) -> None:
-        loop = asyncio.get_running_loop()
         c = self.config
         kick_on = (1 << c.kicker_bit << 8) | (1 << c.kicker_bit)
         kick_off = 1 << c.kicker_bit << 8
         while True:
-            now = loop.time()
-            if now - self._last_sip_t > c.sip_timeout_s:
+            now = self._clock.now_s()
+            # Bytes waiting unread mean our own task is late, not the robot.
+            if now - self._last_sip_t > c.sip_timeout_s and not stream.buffered:
                 self.counters["sip_timeouts"] += 1
                 raise DeviceTimeout(f"{self.port}: no SIP for {c.sip_timeout_s} s")
             if now - self._last_tx > P2OS_WATCHDOG_S and (self._v_mm_s or self._rv_deg_s):
@@ -589,18 +595,18 @@ class PioneerClient:
             if self._kick_requested and self._kick_off_at is None:
                 self._kick_requested = False
                 await self._send(stream, Command.DIGOUT, kick_on)
-                self._kick_off_at = loop.time() + c.kick_pulse_s
+                self._kick_off_at = self._clock.now_s() + c.kick_pulse_s
                 self.counters["kicks"] += 1
-            elif self._kick_off_at is not None and loop.time() >= self._kick_off_at:
+            elif self._kick_off_at is not None and self._clock.now_s() >= self._kick_off_at:
                 self._kick_off_at = None
                 await self._send(stream, Command.DIGOUT, kick_off)
             await stream.drain()
             wait = c.keepalive_s
             if self._kick_off_at is not None:
-                wait = min(wait, max(0.0, self._kick_off_at - loop.time()))
+                wait = min(wait, max(0.0, self._kick_off_at - self._clock.now_s()))
             self._wake.clear()
             with contextlib.suppress(TimeoutError):
-                async with asyncio.timeout(wait):
+                async with timeout(self._clock, wait):
                     await self._wake.wait()
 
     async def _shutdown(self, stream: ByteStream) -> None:
@@ -608,7 +614,7 @@ class PioneerClient:
         self._v_mm_s = self._rv_deg_s = 0
         kick_off = 1 << self.config.kicker_bit << 8
         try:
-            async with asyncio.timeout(SHUTDOWN_TIMEOUT_S):
+            async with timeout(self._clock, SHUTDOWN_TIMEOUT_S):
                 await self._send(stream, Command.STOP)
                 await self._send(stream, Command.VEL, 0)
                 await self._send(stream, Command.RVEL, 0)

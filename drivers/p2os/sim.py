@@ -26,22 +26,21 @@ It implements the checklist of shared/reference/protocols.md section 8:
 Byte-level faults (bit flips, loss, garbage, byte-at-a-time) are applied by
 drivers.simhost.FaultySim around this simulator, and unplugging by the host.
 
-Time: `now` (injected; monotonic seconds) stamps received packets for the watchdog; `tick(now)`
-integrates the motion up to `now` and sends the SIP when one is due; `run()` calls tick every
-cycle on the event loop's clock.
+Time: `clock` (injected, drivers.clock; the daemon's clock, real or virtual) stamps received
+packets for the watchdog; `tick(now)` integrates the motion up to `now` and sends the SIP when
+one is due; `run()` calls tick every cycle, sleeping on the same clock.
 """
 
 from __future__ import annotations
 
-import asyncio
 import enum
 import logging
 import math
-import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Protocol
 
+from drivers.clock import SYSTEM_CLOCK, Clock
 from drivers.p2os import codec
 from drivers.p2os.codec import ClientCommand, ConfigPac, EncoderPac, Identity, RawSip
 from drivers.p2os.commands import Command
@@ -186,13 +185,13 @@ class PioneerSim:
         self,
         body: SimBody,
         settings: PioneerSimSettings = PioneerSimSettings(),
-        now: Callable[[], float] = time.monotonic,
+        clock: Clock = SYSTEM_CLOCK,
         sonar_range_m: Callable[[SimPose, int], float] | None = None,
     ) -> None:
         self.settings = settings
         self.params: RobotParams = params_for(settings.identity.subclass)
         self._body = body
-        self._now = now
+        self._clock = clock
         self._sonar_range = sonar_range_m
         self._link: SimLink | None = None
         self._framer = Framer()
@@ -216,7 +215,7 @@ class PioneerSim:
         self.max_rvel_deg_s = float(min(s.rot_vel_max_deg_s, self.params.max_rvel_deg_s))
         self.rot_accel_deg_s2 = float(s.rot_accel_deg_s2)
         self.rot_decel_deg_s2 = float(s.rot_decel_deg_s2)
-        t = now()
+        t = clock.now_s()
         self._last_rx_s = t
         self._last_tick_s = t
         self._next_sip_s = t
@@ -268,13 +267,13 @@ class PioneerSim:
     # -- time --------------------------------------------------------------------------------
 
     async def run(self) -> None:
-        """Tick every SIP cycle on the event loop until cancelled."""
-        loop = asyncio.get_running_loop()
-        next_s = loop.time()
+        """Tick every SIP cycle on the clock until cancelled."""
+        clock = self._clock
+        next_s = clock.now_s()
         while True:
-            self.tick(self._now())
+            self.tick(clock.now_s())
             next_s += self.settings.sip_cycle_s
-            await asyncio.sleep(max(0.0, next_s - loop.time()))
+            await clock.sleep_until(next_s)
 
     def tick(self, now_s: float) -> None:
         """Integrate the motion up to `now_s`; send the SIP (and ENCODERpac) when due."""
@@ -308,7 +307,7 @@ class PioneerSim:
 
     def _packet(self, body: bytes) -> None:
         self.counters.packets += 1
-        self._last_rx_s = self._now()
+        self._last_rx_s = self._clock.now_s()
         if self.watchdog_tripped:
             # Any packet revives the robot, towards its last setpoints (2.3).
             self.watchdog_tripped = False
@@ -339,7 +338,7 @@ class PioneerSim:
         self.motors_enabled = False  # after OPEN, whatever the earlier state (2.1)
         self.m = _Motion(heading_target_rad=self.odo.theta_rad)
         self.watchdog_tripped = False
-        now = self._now()
+        now = self._clock.now_s()
         self._last_rx_s = now
         self._next_sip_s = now
         _LOGGER.info("sim pioneer: open")
@@ -525,10 +524,13 @@ class PioneerSim:
         half_track = p.track_mm / 2.0
         left = m.v_mm_s - m.w_rad_s * half_track
         right = m.v_mm_s + m.w_rad_s * half_track
-        th = round(o.theta_rad / p.angle_conv_rad) % units
+        # Signed, -units/2 .. units/2 - 1 (a -180..180 deg heading), as the vendor's simulator
+        # sends it: a client that accumulates THPOS differences then sees a jump only at
+        # +-180 deg (protocols.md 4.2), never at 0 deg.
+        th = _signed_angle(round(o.theta_rad / p.angle_conv_rad), units)
         control = th
         if m.rot_mode is _Mode.HEADING:
-            control = round(m.heading_target_rad / p.angle_conv_rad) % units
+            control = _signed_angle(round(m.heading_target_rad / p.angle_conv_rad), units)
         moving = m.v_mm_s != 0.0 or m.w_rad_s != 0.0
         return RawSip(
             status=codec.SIP_MOVING if moving else codec.SIP_STOPPED,
@@ -585,6 +587,12 @@ class PioneerSim:
             rot_kp=100, rot_kv=50, rot_ki=0, trans_accel=round(self.accel_mm_s2),
             trans_decel=round(self.decel_mm_s2), trans_kp=40, trans_kv=10, trans_ki=0,
         )  # fmt: skip
+
+
+def _signed_angle(units_value: int, units_per_rev: int) -> int:
+    """An angle in robot units folded into -units_per_rev/2 .. units_per_rev/2 - 1."""
+    half = units_per_rev // 2
+    return (units_value + half) % units_per_rev - half
 
 
 def _s8(b: int) -> int:

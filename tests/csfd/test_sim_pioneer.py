@@ -17,17 +17,10 @@ from drivers.p2os.commands import Command
 from drivers.p2os.sim import SimPose, SimState
 from drivers.simhost import PtyHost
 from tests.conftest import ETC
+from tests.drivers.clocks import ManualClock
 
 CONFIG = load_config(ETC, "alpha")
 STEP_S = 5.0
-
-
-class Clock:
-    def __init__(self) -> None:
-        self.t = 0.0
-
-    def __call__(self) -> float:
-        return self.t
 
 
 def test_world_body_refuses_moves_into_walls_and_robots() -> None:
@@ -47,8 +40,8 @@ def test_world_body_refuses_moves_into_walls_and_robots() -> None:
 def test_simulated_pioneer_drives_its_robot_and_stalls_at_the_wall() -> None:
     w = World(CONFIG.field)
     w.add_robot("alpha", Pose2D(3.8, 0.0 + 1.5, 0.0))  # 0.7 m from the end wall at x = 4.5
-    clock = Clock()
-    sim = simulated_pioneer(w, "alpha", CONFIG.pioneer, now=clock)
+    clock = ManualClock(0.0)
+    sim = simulated_pioneer(w, "alpha", CONFIG.pioneer, clock=clock)
     assert sim.settings.identity.subclass == CONFIG.pioneer.model
     sim.attach(_NullLink())
     for cmd in (Command.SYNC0, Command.SYNC1, Command.SYNC2, Command.OPEN):

@@ -32,9 +32,9 @@ async def test_components_stream_the_world_and_stop_cleanly_together() -> None:
     world = World(build_section(FieldGeometry, DEFAULTS["field"], "defaults.toml"))
     world.ball = Point(3.0, 2.0)
     world.add_robot("alpha", Pose2D(0.0, 0.0, math.pi / 2))  # facing the left wall
-    dev = SimulatedLms200Device(world, "alpha", laser)
     clock = MonotonicClock()
-    client = Lms200Client(laser, url=dev.port_url, clock=clock.now_s)
+    dev = SimulatedLms200Device(world, "alpha", laser, clock=clock)
+    client = Lms200Client(laser, url=dev.port_url, clock=clock)
     assert (dev.name, client.name) == ("sim-lms200", "lms200")
     async with asyncio.TaskGroup() as tg:
         tasks = [tg.create_task(c.run(), name=c.name) for c in (dev, client)]

@@ -23,6 +23,7 @@ from drivers.lms200.codec import (
 )
 from drivers.lms200.framer import Framer, Signal
 from drivers.lms200.sim import FixedRanges, SimulatedLms200
+from tests.drivers.clocks import ManualClock
 
 
 class Link:
@@ -45,20 +46,12 @@ class Link:
         return data
 
 
-class Clock:
-    def __init__(self) -> None:
-        self.t = 0.0
-
-    def __call__(self) -> float:
-        return self.t
-
-
 class Rig:
     def __init__(self, **kw: object) -> None:
-        self.clock = Clock()
+        self.clock = ManualClock(0.0)
         self.link = Link()
         kw.setdefault("range_noise_m", 0.0)
-        self.sim = SimulatedLms200(FixedRanges(2.0), now_s=self.clock, **kw)  # type: ignore[arg-type]
+        self.sim = SimulatedLms200(FixedRanges(2.0), clock=self.clock, **kw)  # type: ignore[arg-type]
         self.sim.attach(self.link)
         self.framer = Framer(from_device=True)
 
@@ -296,9 +289,9 @@ def test_ranges_and_codes_in_the_b0() -> None:
             r[angles_rad > 1.0] = 9.5  # beyond the 8 m mode's reach
             return r
 
-    clock = Clock()
+    clock = ManualClock(0.0)
     link = Link()
-    sim = SimulatedLms200(Room(), now_s=clock, range_noise_m=0.01, seed=3)
+    sim = SimulatedLms200(Room(), clock=clock, range_noise_m=0.01, seed=3)
     sim.attach(link)
     sim.tick(0.0)
     link.take()
@@ -341,9 +334,9 @@ def test_power_cycle_keeps_eeprom_loses_rate_mode_and_variant(rig: Rig) -> None:
 
 
 def test_tcp_has_no_line_speed_so_no_baud_emulation() -> None:
-    clock = Clock()
+    clock = ManualClock(0.0)
     link = Link(baud=None)
-    sim = SimulatedLms200(FixedRanges(1.0), now_s=clock)
+    sim = SimulatedLms200(FixedRanges(1.0), clock=clock)
     sim.attach(link)
     sim.tick(0)
     sim.feed(codec.set_baud(500000).to_bytes())
@@ -439,9 +432,9 @@ REQUESTS = (
 )
 @settings(max_examples=60, deadline=None)
 def test_any_sequence_of_requests_garbage_and_time(steps: list[tuple[str, object]]) -> None:
-    clock = Clock()
+    clock = ManualClock(0.0)
     link = Link(baud=None)  # no line speed: every request is heard
-    sim = SimulatedLms200(FixedRanges(1.0), now_s=clock, range_noise_m=0.0)
+    sim = SimulatedLms200(FixedRanges(1.0), clock=clock, range_noise_m=0.0)
     sim.attach(link)
     sim.tick(0.0)
     host = Framer(from_device=True)

@@ -19,6 +19,7 @@ from drivers.lms200.config import LaserConfig
 from drivers.lms200.framer import Framer
 from drivers.lms200.scan import decode_scan
 from tests.conftest import ETC
+from tests.drivers.clocks import ManualClock
 
 DEFAULTS = tomllib.loads((ETC / "defaults.toml").read_text())
 
@@ -47,7 +48,7 @@ class Link:
 
 
 def one_scan(w: World, robot: str) -> tuple[np.ndarray, np.ndarray]:
-    sim = simulated_lms200(w, robot, laser(), now_s=lambda: 0.0)
+    sim = simulated_lms200(w, robot, laser(), clock=ManualClock(0.0))
     link = Link()
     sim.attach(link)
     sim.tick(0.0)

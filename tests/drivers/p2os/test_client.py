@@ -5,6 +5,7 @@ from __future__ import annotations
 import asyncio
 import dataclasses
 import math
+import time
 from collections.abc import AsyncIterator, Callable
 from contextlib import asynccontextmanager
 from typing import Any
@@ -17,6 +18,7 @@ from drivers.p2os.codec import Identity
 from drivers.p2os.config import PioneerConfig, PioneerSimConfig
 from drivers.p2os.sim import FreeBody, PioneerSim, PioneerSimSettings, SimPose, SimState
 from drivers.simhost import DeviceSim, Faults, FaultySim, PtyHost, TcpHost
+from tests.drivers.clocks import OffsetClock
 
 CONNECT_S = 5.0  # bound on waiting for a connection in these tests
 STEP_S = 5.0  # bound on any other single wait
@@ -130,10 +132,11 @@ async def test_drive_a_square_odometry_matches_ground_truth() -> None:
 
 
 async def test_odometry_stream_is_stamped_with_the_injected_clock() -> None:
-    ticks = iter(range(1000, 100000))
-    sim = PioneerSim(FreeBody(), PioneerSimSettings())
+    clock = OffsetClock(1000.0)
+    before = time.monotonic()
+    sim = PioneerSim(FreeBody(), PioneerSimSettings(), clock=clock)
     async with PtyHost(sim) as host, asyncio.TaskGroup() as tg:
-        client = PioneerClient(config(host.port_url), clock=lambda: float(next(ticks)))
+        client = PioneerClient(config(host.port_url), clock=clock)
         sim_task = tg.create_task(sim.run())
         run_task = tg.create_task(client.run())
         got: list[Odometry] = []
@@ -146,7 +149,7 @@ async def test_odometry_stream_is_stamped_with_the_injected_clock() -> None:
         sim_task.cancel()
     stamps = [o.stamp_s for o in got]
     assert stamps == sorted(stamps)
-    assert all(s >= 1000.0 for s in stamps)
+    assert all(s >= 1000.0 + before for s in stamps)
     assert [o.seq for o in got] == list(range(got[0].seq, got[0].seq + 3))
 
 

@@ -13,6 +13,7 @@ from drivers.p2os.codec import Identity, RawSip, encode_command, encode_packet
 from drivers.p2os.commands import COMMAND_TABLE, ArgType, Command
 from drivers.p2os.framer import Framer
 from drivers.p2os.sim import FreeBody, PioneerSim, PioneerSimSettings, SimPose, SimState
+from tests.drivers.clocks import ManualClock
 
 
 class Wire:
@@ -44,14 +45,6 @@ class Wire:
         return [codec.decode_sip(b) for b in self.take() if b[0] in codec.STANDARD_SIP_TYPES]
 
 
-class Clock:
-    def __init__(self) -> None:
-        self.t = 100.0
-
-    def __call__(self) -> float:
-        return self.t
-
-
 DEFAULT = PioneerSimSettings()
 
 
@@ -61,22 +54,22 @@ def state(sim: PioneerSim) -> SimState:
 
 def make(
     settings: PioneerSimSettings = DEFAULT, body: FreeBody | None = None
-) -> tuple[PioneerSim, Wire, Clock]:
-    clock = Clock()
-    sim = PioneerSim(body or FreeBody(), settings, now=clock)
+) -> tuple[PioneerSim, Wire, ManualClock]:
+    clock = ManualClock(100.0)
+    sim = PioneerSim(body or FreeBody(), settings, clock=clock)
     wire = Wire()
     sim.attach(wire)
     return sim, wire, clock
 
 
-def run_for(sim: PioneerSim, clock: Clock, seconds: float, step: float = 0.1) -> None:
+def run_for(sim: PioneerSim, clock: ManualClock, seconds: float, step: float = 0.1) -> None:
     end = clock.t + seconds
     while clock.t < end - 1e-9:
         clock.t += step
         sim.tick(clock.t)
 
 
-def open_robot(sim: PioneerSim, wire: Wire, clock: Clock) -> None:
+def open_robot(sim: PioneerSim, wire: Wire, clock: ManualClock) -> None:
     for cmd in (Command.SYNC0, Command.SYNC1, Command.SYNC2, Command.OPEN):
         sim.feed(encode_command(cmd))
     wire.take()
