@@ -50,13 +50,14 @@ def build_daemon(
     if devices:
         if sim:
             assert daemon.world is not None
-            sim_pioneer = SimulatedPioneerDevice(daemon.world, config.robot.name, config.pioneer)
-            sim_laser = SimulatedLms200Device(daemon.world, config.robot.name, config.laser)
+            name = config.robot.name
+            sim_pioneer = SimulatedPioneerDevice(daemon.world, name, config.pioneer, clock=clock)
+            sim_laser = SimulatedLms200Device(daemon.world, name, config.laser, clock=clock)
             daemon.add_component(sim_pioneer)
             daemon.add_component(sim_laser)
             pioneer_port, laser_port = sim_pioneer.port_url, sim_laser.port_url
-        pioneer = PioneerClient(config.pioneer, clock=clock.now_s, port=pioneer_port)
-        laser = Lms200Client(config.laser, url=laser_port, clock=clock.now_s)
+        pioneer = PioneerClient(config.pioneer, clock=clock, port=pioneer_port)
+        laser = Lms200Client(config.laser, url=laser_port, clock=clock)
         # The drivers reconnect inside their tasks: those tasks must stay alive for the
         # watchdog pings to go on, a disconnected device is only reported.
         daemon.add_component(pioneer, critical=True)
