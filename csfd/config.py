@@ -29,13 +29,14 @@ from csfd.coordination.params import CoordinationConfig
 from csfd.errors import ConfigError
 from csfd.model.field import FieldGeometry
 from csfd.model.roles import Role
+from csfd.paths import default_config_dir
 from csfd.vision.config import VisionConfig
 from drivers.lms200.config import LaserConfig
 from drivers.p2os.config import PioneerConfig
 from planners.params import PlannerConfig
 from teamnet.config import TeamnetConfig
 
-DEFAULT_CONFIG_DIR = Path(__file__).resolve().parent.parent / "etc"
+DEFAULT_CONFIG_DIR = default_config_dir()  # the checkout, /etc/csfd or the wheel (csfd.paths)
 # sun_path of a Unix socket address holds 108 bytes on Linux, the terminating NUL included.
 UNIX_SOCKET_PATH_MAX_BYTES = 107
 
@@ -419,3 +420,13 @@ def to_dict(value: Any) -> Any:
     if isinstance(value, enum.Enum):
         return value.value
     return value
+
+
+def config_digest(value: Any) -> str:
+    """A short fingerprint of a config tree (12 hex digits of the SHA-256 of its canonical
+    JSON): two daemons, logs or match summaries with the same digest ran the same settings."""
+    import hashlib
+    import json
+
+    canonical = json.dumps(to_dict(value), sort_keys=True, separators=(",", ":"), default=str)
+    return hashlib.sha256(canonical.encode()).hexdigest()[:12]
