@@ -1,0 +1,149 @@
+"""The drivers and their simulators on one virtual clock, over in-memory lines.
+
+The P2OS and LMS200 clients talk to their simulators through memory:// byte streams
+(drivers.simhost.MemoryHost) with the shipped timeouts; a VirtualClock with autojump moves
+time whenever the event loop is idle. So every figure here is exact (no wall clock is read),
+and the timeouts that must fire (a SIP timeout, a laser stall) fire in virtual time.
+Every wait is bounded in virtual time (BOUND_S): a hang fails instead of blocking.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import itertools
+from collections.abc import AsyncIterator, Callable, Coroutine
+from typing import Any
+
+import pytest
+
+from csfd.clock import VirtualClock
+from drivers.clock import sleep
+from drivers.lms200.client import LinkState, Lms200Client
+from drivers.lms200.codec import Mode, line_time_s
+from drivers.lms200.scan import Scan
+from drivers.lms200.sim import FixedRanges, SimulatedLms200
+from drivers.p2os.client import Odometry, PioneerClient
+from drivers.p2os.sim import FreeBody, PioneerSim, PioneerSimSettings
+from drivers.simhost import MemoryHost
+from tests.drivers.lms200.test_client import shipped_laser_config
+from tests.drivers.p2os.test_client import config as pioneer_config
+
+# Virtual seconds any one wait may take before the test fails.
+BOUND_S = 60.0
+
+
+async def until(clock: VirtualClock, pred: Callable[[], bool], what: str) -> None:
+    try:
+        async with clock.timeout_at(clock.now_s() + BOUND_S):
+            while not pred():
+                await sleep(clock, 0.01)
+    except TimeoutError:
+        raise AssertionError(f"no {what} within {BOUND_S} virtual s") from None
+
+
+@contextlib.asynccontextmanager
+async def running(*coros: Coroutine[Any, Any, None]) -> AsyncIterator[list[asyncio.Task[None]]]:
+    """The coroutines as tasks of one TaskGroup, cancelled one by one in reverse order when the
+    block ends (a client shuts its device down while the simulator still answers)."""
+    async with asyncio.TaskGroup() as tg:
+        tasks = [tg.create_task(c) for c in coros]
+        try:
+            yield tasks
+        finally:
+            for t in reversed(tasks):
+                t.cancel()
+                await asyncio.wait([t])
+
+
+async def test_pioneer_drives_by_virtual_time_and_its_sip_timeout_fires_in_it() -> None:
+    clock = VirtualClock(1000.0, autojump=True)
+    sim = PioneerSim(FreeBody(), PioneerSimSettings(), clock=clock)
+    host = MemoryHost(sim)
+    host.start()
+    cfg = pioneer_config(host.port_url)
+    client = PioneerClient(cfg, clock=clock)
+    odometry: list[Odometry] = []
+
+    async def record() -> None:
+        async for odo in client.odometry():
+            odometry.append(odo)
+
+    async with running(sim.run(), client.run(), record()) as (sim_task, _, _):
+        await until(clock, lambda: client.connected, "connection")
+        await until(clock, lambda: bool(client.latest and client.latest.motors_enabled), "motors")
+        start_s = clock.now_s()
+        while clock.now_s() < start_s + 10.0:
+            client.set_velocity(0.3, 0.0)
+            await sleep(clock, 0.1)
+        await client.stop()
+        await until(clock, lambda: client.latest is not None and not client.latest.moving, "stop")
+        truth = sim.pose()
+        latest = client.latest
+        assert latest is not None
+        # 10 s at 0.3 m/s; the ramps (2 m/s^2) lose 2.25 cm at the start and win them back
+        # at the end; commands reach the robot within one 100 ms cycle.
+        assert truth.x_m == pytest.approx(3.0, abs=0.05), truth
+        assert latest.x_m == pytest.approx(truth.x_m, abs=0.002)
+        # Every SIP in order, one per 100 ms cycle of virtual time, stamped on arrival.
+        seqs = [o.seq for o in odometry]
+        assert seqs == list(range(seqs[0], seqs[0] + len(seqs)))
+        gaps = {round(b.stamp_s - a.stamp_s, 6) for a, b in itertools.pairwise(odometry)}
+        assert gaps == {0.1}, gaps
+        assert all(o.stamp_s >= 1000.0 for o in odometry)
+
+        sim_task.cancel()  # the robot falls silent
+        silent_s = clock.now_s()
+        await until(clock, lambda: client.counters["sip_timeouts"] == 1, "SIP timeout")
+        waited_s = clock.now_s() - silent_s
+        assert cfg.sip_timeout_s <= waited_s <= cfg.sip_timeout_s + cfg.keepalive_s + 0.11
+        assert not client.connected
+
+
+async def test_lms200_streams_in_virtual_time_and_a_stall_fires_in_it() -> None:
+    clock = VirtualClock(autojump=True)
+    config = shipped_laser_config()
+    sim = SimulatedLms200(FixedRanges(2.0), range_noise_m=0.0, clock=clock)
+    host = MemoryHost(sim)
+    host.start()
+    client = Lms200Client(config, url=host.port_url, clock=clock)
+    scans: list[Scan] = []
+
+    async def record() -> None:
+        async for scan in client.scans():
+            scans.append(scan)
+
+    async with running(sim.run(), client.run(), record()):
+        await until(clock, lambda: client.state == LinkState.STREAMING, "streaming")
+        # The probe found it at 9600 and it now runs at the configured rate.
+        assert sim.baud == config.baud == 500_000
+        await until(clock, lambda: len(scans) >= 2, "two scans")
+        first = len(scans)
+        start_s = clock.now_s()
+        await sleep(clock, 10.0)
+        got = len(scans) - first
+        period_s = sim.variant.scan_period_s
+        # None lost, counted by sequence: one scan per period of virtual time.
+        assert abs(got - 10.0 / period_s) <= 1, (got, 10.0 / period_s)
+        counters = [s.scan_counter for s in scans]
+        assert counters == list(range(1, len(scans) + 1))
+        assert sim.counters.scans_lost_line_busy == 0
+        # Stamps: the telegram's arrival minus its line time, one period apart.
+        gaps = [b.stamp_s - a.stamp_s for a, b in itertools.pairwise(scans[first:])]
+        assert all(abs(g - period_s) < 1e-6 for g in gaps), set(gaps)
+        assert scans[-1].stamp_s <= clock.now_s()
+        assert scans[-1].stamp_s >= start_s + 10.0 - period_s - line_time_s(732, 500_000)
+
+        sim.hang(1.0)  # silent and deaf for a second of virtual time
+        hung_at = clock.now_s()
+        await until(clock, lambda: client.counters["stalls"] == 1, "stall")
+        # Judged from the last scan's arrival (before the hang), within the 10 ms poll above.
+        stall_s = max(config.stall_periods * client.expected_interval_s(), config.stall_min_s)
+        waited_s = clock.now_s() - hung_at
+        assert stall_s - period_s <= waited_s <= stall_s + 0.011, waited_s
+        await until(clock, lambda: client.counters["initialisations"] == 2, "re-initialisation")
+        before = len(scans)
+        await until(clock, lambda: len(scans) > before + 10, "scans after the stall")
+        assert client.counters["stalls"] == 1
+    assert client.state == LinkState.STOPPED
+    assert (sim.baud, sim.mode) == (9600, Mode.ON_REQUEST)  # shut down cleanly, back at 9600
