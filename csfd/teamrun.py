@@ -12,15 +12,53 @@ import asyncio
 import contextlib
 import logging
 import signal
+import socket
 import sys
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from csfd.config import Config, load_config
+from csfd.errors import UsageError
+from csfd.status import socket_path
+
 _LOGGER = logging.getLogger(__name__)
 
 # Each daemon stops within 1 s of SIGTERM; past this bound it is killed.
 TEAM_STOP_TIMEOUT_S = 5.0
+# A running daemon accepts on its status socket at once; a stale socket refuses at once.
+STATUS_PROBE_TIMEOUT_S = 1.0
+
+
+def check_team(config_dir: Path, robots: Sequence[str]) -> dict[str, Config]:
+    """Every robot's configuration, loaded before any robot starts: one broken file stops
+    the whole team with its one error line (ConfigError), instead of a partial team."""
+    return {robot: load_config(config_dir, robot) for robot in robots}
+
+
+def _answers(path: Path) -> bool:
+    """Whether a live daemon accepts on the status socket at `path`."""
+    with socket.socket(socket.AF_UNIX, socket.SOCK_STREAM) as s:
+        s.settimeout(STATUS_PROBE_TIMEOUT_S)
+        try:
+            s.connect(str(path))
+        except OSError:  # absent, stale (refused), or not a socket
+            return False
+    return True
+
+
+def refuse_if_running(configs: dict[str, Config]) -> None:
+    """UsageError naming the robots whose daemon already runs here (a second `make run`)."""
+    running = [
+        robot
+        for robot, config in configs.items()
+        if _answers(socket_path(config.status.socket_dir, robot))
+    ]
+    if running:
+        raise UsageError(
+            f"already running here: {', '.join(running)} (stop that team first; "
+            f"`csfd status --robot {running[0]}` shows it)"
+        )
 
 
 async def run_team(

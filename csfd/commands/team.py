@@ -15,17 +15,22 @@ import asyncio
 import contextlib
 import dataclasses
 import json
-import math
 import sys
 from pathlib import Path
 from typing import Any
 
-from csfd.cli import add_config_dir
+from csfd.cliargs import (
+    add_config_dir,
+    add_plot,
+    non_negative_float,
+    positive_float,
+    positive_int,
+)
 from csfd.clock import MonotonicClock
 from csfd.config import build_section, load_layers
 from csfd.errors import UsageError
 from csfd.model.field import FieldGeometry
-from csfd.teamrun import run_team
+from csfd.teamrun import check_team, refuse_if_running, run_team
 from teamnet.config import TeamnetConfig
 from teamnet.errors import TeamnetError
 from teamnet.node import Teammate, TeamNode
@@ -35,9 +40,8 @@ from teamnet.zconfig import ROUTER_NAME, SecurityConfigError
 WATCH_USER = "watch"
 
 
-def register(sub: argparse._SubParsersAction[Any]) -> None:
-    p = sub.add_parser("team", help="run the whole team, or watch it on the network")
-    team_sub = p.add_subparsers(dest="team_command", required=True, parser_class=type(p))
+def configure(p: argparse.ArgumentParser) -> None:
+    team_sub = p.add_subparsers(dest="team_command", required=True, metavar="SUBCOMMAND")
     w = team_sub.add_parser("watch", help="live table of the teammates")
     add_config_dir(w)
     w.add_argument(
@@ -47,22 +51,23 @@ def register(sub: argparse._SubParsersAction[Any]) -> None:
         help="a robot's or the router's endpoint (client mode); default: peer mode as in etc/",
     )
     w.add_argument("--user", default=WATCH_USER, help="user name in the credentials file")
-    w.add_argument("--interval-s", type=float, default=0.5, help="refresh period")
+    w.add_argument("--interval-s", type=positive_float, default=0.5, help="refresh period")
     w.add_argument(
-        "--seconds", type=float, default=0.0, help="stop after this long (0: until Ctrl-C)"
+        "--seconds",
+        type=non_negative_float,
+        default=0.0,
+        help="stop after this long (0: until Ctrl-C)",
     )
     w.add_argument("--once", action="store_true", help="print one table after --seconds")
     w.add_argument("--no-multicast", action="store_true", help="no multicast scouting")
     w.add_argument("--json", action="store_true", help="print each snapshot as one JSON line")
-    w.add_argument(
-        "--plot", type=Path, metavar="FILE.png", help="draw the last snapshot on the field"
-    )
+    add_plot(w, "draw the last snapshot on the field")
     w.set_defaults(handler=handle)
     r = team_sub.add_parser("run", help="run every robot of the team, one daemon process each")
     add_config_dir(r)
     r.add_argument("--sim", action="store_true", help="simulated devices under every daemon")
     r.add_argument("--robots", nargs="+", metavar="NAME", help="a subset of team.members")
-    r.add_argument("--duration", type=float, metavar="S", help="stop after S seconds")
+    r.add_argument("--duration", type=positive_float, metavar="S", help="stop after S seconds")
     r.add_argument("--log-format", choices=("human", "json"), help="override [log] format")
     r.set_defaults(handler=handle_run)
     c = team_sub.add_parser(
@@ -86,7 +91,7 @@ def register(sub: argparse._SubParsersAction[Any]) -> None:
         metavar="NAME",
         help=f"a read-only certificate besides teamnet.readers and {WATCH_USER!r}",
     )
-    c.add_argument("--days", type=int, default=365, help="validity of each certificate")
+    c.add_argument("--days", type=positive_int, default=365, help="validity of each certificate")
     c.set_defaults(handler=handle_certs)
 
 
@@ -97,8 +102,9 @@ def handle_run(args: argparse.Namespace) -> int:
     unknown = [r for r in robots if r not in members]
     if unknown:
         raise UsageError(f"not in team.members {members}: {', '.join(unknown)}")
-    if args.duration is not None and args.duration <= 0:
-        raise UsageError("--duration must be positive")
+    # The whole team is checked before any robot starts: a broken file or a team already
+    # running is one line and exit 2, not a partial team.
+    refuse_if_running(check_team(args.config_dir, robots))
     daemon_args = [
         *(["--sim"] if args.sim else []),
         *(["--duration", str(args.duration)] if args.duration else []),
@@ -128,8 +134,6 @@ def handle_certs(args: argparse.Namespace) -> int:
     readers = [str(r) for r in merged.get("teamnet", {}).get("readers", [])]
     names = list(dict.fromkeys([*members, ROUTER_NAME, WATCH_USER, *readers, *args.reader]))
     hosts = _hosts(args.host, names)
-    if args.days < 1:
-        raise UsageError("--days must be at least 1")
     out: Path = args.out
     try:
         if (out / CA_CERTIFICATE).exists():
@@ -280,6 +284,8 @@ async def watch(args: argparse.Namespace) -> None:
                         continue
                     snap = snapshot(node)
                     if args.plot is not None:
+                        from csfd.plotting.team import plot_team
+
                         plot_team(snap, _field(args), args.plot)
                     if args.json:
                         print(json.dumps(snap), flush=True)
@@ -300,38 +306,6 @@ def _field(args: argparse.Namespace) -> FieldGeometry:
     file = origin.get("field.length_m", str(args.config_dir / "defaults.toml"))
     geometry: FieldGeometry = build_section(FieldGeometry, merged.get("field", {}), file)
     return geometry
-
-
-def plot_team(snap: dict[str, Any], fg: FieldGeometry, path: Path) -> None:
-    """The team as its messages show it: each robot in its role's colour with its heading,
-    and the ball where each robot believes it is."""
-    # matplotlib only when drawing: every csfd command imports this module.
-    import matplotlib.pyplot as plt
-    from matplotlib.patches import Circle
-
-    from csfd.commands.roles_plot import ROLE_COLOURS, draw_field
-
-    fig, ax = plt.subplots(figsize=(9, 5.6))
-    draw_field(ax, fg)
-    colours = {role.value: colour for role, colour in ROLE_COLOURS.items()}
-    for name, r in snap["robots"].items():
-        if r["pose"] is None:
-            continue
-        x, y, th = r["pose"]
-        colour = colours.get(r["role"] or "", "black")
-        ax.add_patch(Circle((x, y), fg.robot_radius_m, color=colour, alpha=0.8))
-        ax.annotate("", (x + 0.45 * math.cos(th), y + 0.45 * math.sin(th)), (x, y),
-                    arrowprops={"arrowstyle": "->", "color": "k"})  # fmt: skip
-        ax.text(x, y - fg.robot_radius_m - 0.18, f"{name}\n{r['role'] or '-'}", ha="center",
-                va="top", fontsize=8)  # fmt: skip
-        if r["ball"] is not None:
-            bx, by = r["ball"]
-            ax.plot([x, bx], [y, by], color=colour, lw=0.6, ls=":")
-            ax.add_patch(Circle((bx, by), fg.ball_radius_m, color="orange", alpha=0.6))
-    ax.set_title(f"team {snap['team']}: roles and ball sightings from the team's messages")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
 
 
 def handle(args: argparse.Namespace) -> int:

@@ -1,0 +1,55 @@
+"""`csfd team run` checks the whole team before any robot starts: a broken robot file, or a
+team already running here, is one error line and exit 2, with nothing started."""
+
+from __future__ import annotations
+
+import asyncio
+from pathlib import Path
+
+from csfd.errors import CsfdError
+from csfd.status import request_status, socket_path
+from tests.conftest import CLI_STEP_S, copy_etc, csfd_spawned, run_csfd
+
+STATUS_TIMEOUT_S = 5.0
+
+
+def test_one_broken_robot_file_stops_the_whole_team_before_any_robot_starts(
+    tmp_path: Path,
+) -> None:
+    etc = copy_etc(tmp_path)
+    bravo = etc / "robots" / "bravo.toml"
+    bravo.write_text(bravo.read_text() + "\n[loop]\nperiod_s = -1.0\n")
+    done = run_csfd("team", "run", "--sim", "--config-dir", str(etc), "--duration", "30")
+    assert done.returncode == 2
+    lines = done.stderr.strip().splitlines()
+    assert len(lines) == 1, done.stderr
+    assert "bravo.toml" in lines[0]
+    assert "period_s" in lines[0]
+    # Nobody was started: no status socket was ever made.
+    assert not (tmp_path / "run").exists() or not any((tmp_path / "run").iterdir())
+
+
+async def test_a_second_team_on_the_same_configuration_is_one_line_and_exit_2(
+    tmp_path: Path,
+) -> None:
+    etc = copy_etc(tmp_path)
+    first = ("team", "run", "--sim", "--robots", "alpha", "--config-dir", str(etc))
+    async with csfd_spawned(*first, "--duration", "300"):
+        path = socket_path(str(tmp_path / "run"), "alpha")
+        async with asyncio.timeout(CLI_STEP_S):
+            while True:
+                try:
+                    await request_status(path, STATUS_TIMEOUT_S)
+                    break
+                except CsfdError:
+                    await asyncio.sleep(0.2)
+        second = await asyncio.to_thread(
+            run_csfd, "team", "run", "--sim", "--robots", "alpha", "bravo",
+            "--config-dir", str(etc), "--duration", "30",
+        )  # fmt: skip
+        assert second.returncode == 2
+        lines = second.stderr.strip().splitlines()
+        assert len(lines) == 1, second.stderr
+        assert "already running here: alpha" in lines[0]
+        # The first team is untouched by the attempt.
+        assert (await request_status(path, STATUS_TIMEOUT_S))["robot"] == "alpha"
