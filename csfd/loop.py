@@ -154,9 +154,14 @@ class ControlLoop:
                 missed = math.floor((end_s - deadline_s) / self._period_s) + 1
                 self.stats.skipped_ticks += missed
                 deadline_s += missed * self._period_s
+                # Past the deadline by lateness + compute: say both, so that a skip caused
+                # by a late start (a loaded machine) does not read as a negative overrun.
                 _LOGGER.warning(
-                    "cycle %d overran by %.1f ms; skipped %d tick(s)",
+                    "cycle %d ended %.1f ms past the next deadline "
+                    "(started %.1f ms late, computed %.1f ms); skipped %d tick(s)",
                     cycle.index,
-                    (compute_s - self._period_s) * 1e3,
+                    (end_s - (cycle.deadline_s + self._period_s)) * 1e3,
+                    cycle.lateness_s * 1e3,
+                    compute_s * 1e3,
                     missed,
                 )

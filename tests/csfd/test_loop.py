@@ -119,3 +119,34 @@ async def test_virtual_clock_wakes_sleepers_in_deadline_order() -> None:
     assert woke == ["early", "late"]
     with pytest.raises(ValueError, match="cannot go back"):
         clock.advance(-1.0)
+
+
+async def test_a_skip_after_a_late_start_is_reported_as_lateness_not_a_negative_overrun(
+    caplog: pytest.LogCaptureFixture,
+) -> None:
+    clock = VirtualClock(autojump=True)
+
+    async def hog() -> None:  # another task holds the event loop past two deadlines
+        await clock.sleep_until(0.09)
+        clock.advance(0.26)  # the loop's cycle due at 0.1 can only start at 0.35
+
+    async def cycle(c: Cycle) -> None:
+        clock.advance(0.01)  # 10 ms of compute, well within the 100 ms period
+        if c.index == 3:
+            loop.stop()
+
+    loop = ControlLoop(clock, 0.1, cycle)
+    with caplog.at_level("WARNING", logger="csfd.loop"):
+        async with asyncio.TaskGroup() as tg:
+            tg.create_task(hog())
+            await loop.run()
+    warnings = [r.getMessage() for r in caplog.records]
+    assert len(warnings) == 1, warnings
+    # Cycle 1 was due at 0.1, started 250 ms late, ended at 0.36: past the tick due at 0.2 and
+    # the one at 0.3, so two ticks are skipped; it did not compute for longer than its period.
+    assert warnings[0] == (
+        "cycle 1 ended 160.0 ms past the next deadline (started 250.0 ms late, "
+        "computed 10.0 ms); skipped 2 tick(s)"
+    )
+    assert loop.stats.skipped_ticks == 2
+    assert loop.stats.overruns == 0
