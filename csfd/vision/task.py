@@ -35,7 +35,10 @@ _LOGGER = logging.getLogger(__name__)
 
 # After a camera error (unplugged, no frame), wait this long before reading again: a
 # reconnecting IEEE 1394 device needs about a second, and we must not spin on a dead device.
+# While it stays away the wait doubles up to the maximum (an absent camera is tried twice a
+# minute, not every second), and the log says "lost" and "back" once each.
 CAMERA_RETRY_S = 1.0
+CAMERA_RETRY_MAX_S = 30.0
 # Processing-time window for the status' median.
 TIMING_WINDOW = 64
 
@@ -110,6 +113,8 @@ class CameraTask:
         await asyncio.get_running_loop().run_in_executor(None, self.pipeline.table.warm_up)
         self._state = "running"
         next_s = self.clock.now_s()
+        retry_s = CAMERA_RETRY_S
+        lost_since_s: float | None = None
         try:
             while max_frames is None or self.frames < max_frames:
                 stamp = self.clock.now_s()
@@ -122,10 +127,21 @@ class CameraTask:
                 except CameraError as e:
                     self.errors += 1
                     self._state = "error"
-                    _LOGGER.warning("%s: %s; retrying in %.1f s", self.name, e, CAMERA_RETRY_S)
-                    next_s = self.clock.now_s() + CAMERA_RETRY_S
+                    if lost_since_s is None:
+                        lost_since_s = stamp
+                        _LOGGER.warning(
+                            "%s: camera lost: %s; retrying, up to every %.0f s",
+                            self.name, e, CAMERA_RETRY_MAX_S,
+                        )  # fmt: skip
+                    else:
+                        _LOGGER.debug("%s: still no camera: %s", self.name, e)
+                    next_s = self.clock.now_s() + retry_s
+                    retry_s = min(2.0 * retry_s, CAMERA_RETRY_MAX_S)
                     await self.clock.sleep_until(next_s)
                     continue
+                if lost_since_s is not None:
+                    _LOGGER.info("%s: camera back after %.1f s", self.name, stamp - lost_since_s)
+                    lost_since_s, retry_s = None, CAMERA_RETRY_S
                 self._state = "running"
                 self._latest = percepts
                 self.frames += 1

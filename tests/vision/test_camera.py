@@ -259,3 +259,53 @@ async def test_two_cameras_run_side_by_side_in_one_task_group(config: Config) ->
     assert r.goals[0].position is not None
     assert r.goals[0].position.x_m < -3.0
     assert r.ball is None  # the ball is ahead
+
+
+async def test_an_absent_camera_is_retried_less_and_less_often_and_logged_once_each_way(
+    config: Config, rendered_scene: np.ndarray, caplog: pytest.LogCaptureFixture
+) -> None:
+    from csfd.clock import VirtualClock
+    from csfd.vision.task import CAMERA_RETRY_MAX_S, CAMERA_RETRY_S
+
+    clock = VirtualClock(autojump=True)
+
+    class AwayThenBack:
+        """A camera that is unplugged for its first reads, then delivers two frames."""
+
+        name = "away-then-back"
+
+        def __init__(self, failures: int) -> None:
+            self.failures = failures
+            self.read_at_s: list[float] = []
+
+        def read(self) -> Frame:
+            self.read_at_s.append(clock.now_s())
+            n = len(self.read_at_s)
+            if n <= self.failures:
+                raise CameraError("no such device")
+            if n > self.failures + 2:
+                raise EndOfStream("done")
+            return Frame(rendered_scene, n)
+
+        def close(self) -> None:
+            pass
+
+    src = AwayThenBack(failures=7)
+    task = CameraTask(
+        "c", src, _pipeline(config), clock, rate_hz=10.0, frame_timeout_s=1.0,
+        stale_after_s=0.3,
+    )  # fmt: skip
+    with caplog.at_level("DEBUG", logger="csfd.vision.task"):
+        async with asyncio.timeout(TASK_TIMEOUT_S):
+            await task.run()
+    gaps = np.diff(src.read_at_s[:8])
+    expected = [min(CAMERA_RETRY_S * 2**i, CAMERA_RETRY_MAX_S) for i in range(7)]
+    np.testing.assert_allclose(gaps, expected, atol=1e-6)
+    assert task.errors == 7
+    assert task.frames == 2
+    warnings = [r for r in caplog.records if r.levelname == "WARNING"]
+    backs = [r for r in caplog.records if "camera back" in r.getMessage()]
+    assert len(warnings) == 1
+    assert "camera lost" in warnings[0].getMessage()
+    assert len(backs) == 1
+    assert f"after {sum(expected):.1f} s" in backs[0].getMessage()
