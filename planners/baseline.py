@@ -18,7 +18,8 @@ from scipy.sparse.csgraph import dijkstra
 
 from csfd.model.geometry import Point
 from planners.errors import NoPathFound
-from planners.potential_field import GridShape, PotentialFieldPlanner
+from planners.potential_field.grid import GridShape
+from planners.potential_field.planner import PotentialFieldPlanner
 from planners.snapshot import PlanningSnapshot
 
 IntArray = npt.NDArray[np.int64]

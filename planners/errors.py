@@ -42,3 +42,7 @@ class NoPathFound(PlannerError):
 class PlanIterationLimit(PlannerError):
     """The search ran into its iteration cap (a bug guard: a correct search on a finite grid
     stops long before it)."""
+
+
+class UnknownPlanner(PlannerError, ValueError):
+    """A planner name that planners.registry does not know."""

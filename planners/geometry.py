@@ -14,13 +14,22 @@ import numpy.typing as npt
 
 from csfd.model.field import FieldGeometry
 from csfd.model.geometry import Point
-from planners.snapshot import Obstacle
+from planners.snapshot import Obstacle, PlanningSnapshot
 
 FloatArray = npt.NDArray[np.float64]
 
 
 def points_array(points: Sequence[Point]) -> FloatArray:
     return np.array([(p.x_m, p.y_m) for p in points], dtype=np.float64).reshape(-1, 2)
+
+
+def obstacles_to_avoid(snapshot: PlanningSnapshot) -> list[Obstacle]:
+    """The snapshot's players, and the ball when the robot has to go around it."""
+    obstacles = list(snapshot.obstacles)
+    if snapshot.avoid_ball and snapshot.ball is not None:
+        ball = snapshot.ball
+        obstacles.append(Obstacle(ball.x_m, ball.y_m, snapshot.field.ball_radius_m))
+    return obstacles
 
 
 def discs_array(obstacles: Sequence[Obstacle], robot_radius_m: float) -> FloatArray:

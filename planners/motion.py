@@ -1,6 +1,6 @@
 """The motion model of the paper's comparison: a path follower whose speed depends on the
 clearance to the obstacles ahead (paper section 4: "our motion controller allows for higher
-speeds if obstacles are far"; made concrete in shared/reference/planning_team.md 2.9).
+speeds if obstacles are far"; the shapes and values are ours, see docs/planner.md).
 
 Along the path, sampled every `step_m`:
 - speed by clearance: v = v_min + (v_max - v_min) * clamp((s - s_slow) / (s_fast - s_slow)),

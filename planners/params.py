@@ -1,13 +1,15 @@
 """Planner parameters: frozen dataclasses whose fields carry their allowed ranges.
 
 The values live once, in etc/defaults.toml `[planner.*]` (csfd.config reads the bounds from
-the field metadata; this module does not import it). The defaults are the proposals of
-shared/reference/planning_team.md section 2.11: the paper publishes none of them.
+the field metadata; this module does not import it). The paper publishes none of them: the
+defaults are tested proposals, explained in docs/planner.md.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+
+from planners.registry import PLANNER_NAMES
 
 
 @dataclass(frozen=True, slots=True)
@@ -100,8 +102,8 @@ class MotionModelParams:
 class PlannerConfig:
     """The `[planner]` configuration section."""
 
-    # The planner the daemon uses: "potential_field" (CS Freiburg 2001) or "visibility".
-    algorithm: str = field(metadata={"choices": ("potential_field", "visibility")})
+    # The planner the daemon uses: a name of planners.registry.
+    algorithm: str = field(metadata={"choices": PLANNER_NAMES})
     potential: PotentialFieldParams
     visibility: VisibilityGraphParams
     motion: MotionModelParams

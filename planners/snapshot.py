@@ -1,4 +1,4 @@
-"""What a planner gets (a snapshot of the world) and what it gives back (a plan).
+"""What a planner gets: a snapshot of the world (what it gives back is planners.base.Plan).
 
 The snapshot is everything one planning cycle needs and nothing else, so a planner is a pure
 function of it. `snapshot_from_world` builds it from the daemon's fused WorldModel.
@@ -7,7 +7,6 @@ function of it. `snapshot_from_world` builds it from the daemon's fused WorldMod
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable
 from dataclasses import dataclass
 
 from csfd.model.field import FieldGeometry
@@ -58,51 +57,6 @@ class PlanningSnapshot:
             values += [p.x_m, p.y_m]
         if not all(math.isfinite(v) for v in values):
             raise InvalidSnapshot("the snapshot holds a NaN or infinite coordinate")
-
-
-@dataclass(frozen=True, slots=True)
-class Plan:
-    """A collision-free polyline from the robot to the target, and how it was found.
-
-    `waypoints` is what to drive (smoothed). `raw_path` is the search's own trace. When the
-    requested target cannot be reached (enclosed by players) the plan ends at the reachable
-    cell nearest to it and `reached_target` is False; when the target lay inside an obstacle
-    it was moved to the nearest free cell and `target_adjusted` is True.
-    """
-
-    waypoints: tuple[Point, ...]
-    # The search's trace as (x_m, y_m) pairs (cheaper than Points; see `raw_path`).
-    raw_xy: tuple[tuple[float, float], ...]
-    requested_target: Point
-    # Where the search started: the requested target, or the free cell nearest to it when it
-    # lay inside an obstacle or the wall band (`target_adjusted`).
-    free_target: Point
-    # Where the plan ends: `free_target`, or the reachable cell nearest to it.
-    target: Point
-    reached_target: bool
-    target_adjusted: bool
-    start_in_collision: bool
-    length_m: float
-    # Smallest distance between the path and any contact disc or wall (robot centre terms).
-    min_clearance_m: float
-    local_minima: int
-    gradient_steps: int
-    wavefront_expansions: int
-    # Flat cell indices (row * columns + column) in the order the two search modes visited
-    # them: for the figures (light: steepest descent; dark: best-first search).
-    gradient_cells: tuple[int, ...] = ()
-    wavefront_cells: tuple[int, ...] = ()
-    lane_applied: bool = False
-
-    @property
-    def raw_path(self) -> tuple[Point, ...]:
-        """The search's own trace, robot -> target, before smoothing."""
-        return tuple(Point(x, y) for x, y in self.raw_xy)
-
-
-def path_length(points: Iterable[Point]) -> float:
-    pts = list(points)
-    return sum(a.distance_to(b) for a, b in zip(pts, pts[1:], strict=False))
 
 
 def snapshot_from_world(

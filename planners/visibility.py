@@ -9,23 +9,27 @@ segments and arcs along the disc boundaries, so the graph's nodes are tangent po
   field (the free area of the robot centre is a convex rectangle, so the endpoints decide);
 - arcs between angularly neighbouring tangent points of the same disc, kept only if no other
   disc covers them and they stay in the field, with cost radius * angle.
-A* with the straight-line heuristic finds the shortest path (shared/reference/
-planning_team.md section 3.1). A graph path that reverses along an arc is never shorter
-than the direct one, so the shortest path needs no explicit turn-direction states.
+A* with the straight-line heuristic finds the shortest path. A graph path that reverses
+along an arc is never shorter than the direct one, so the shortest path needs no explicit
+turn-direction states.
 
-Pure: snapshot in, path out.
+Pure: snapshot in, `planners.base.Plan` out (`VisibilityGraphPlanner` is the registry's
+planner; `plan_visibility` the same as a function).
 """
 
 from __future__ import annotations
 
 import heapq
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
 
+from csfd.model.field import FieldGeometry
 from csfd.model.geometry import Point
+from planners.base import Plan, require_field
 from planners.errors import (
     NoPathFound,
     StartOccupied,
@@ -33,7 +37,13 @@ from planners.errors import (
     TargetOccupied,
     TargetOutsideField,
 )
-from planners.geometry import segment_disc_clearance
+from planners.geometry import (
+    discs_array,
+    obstacles_to_avoid,
+    points_array,
+    polyline_clearance,
+    segment_disc_clearance,
+)
 from planners.params import VisibilityGraphParams
 from planners.snapshot import PlanningSnapshot
 
@@ -46,13 +56,30 @@ _ARC_TEST_PER_RAD = 24
 
 
 @dataclass(frozen=True, slots=True)
-class VisibilityPath:
-    """The shortest path with the clearance; arcs are drawn as polylines in `waypoints`."""
+class VisibilitySearch:
+    """How the visibility graph found its plan (`Plan.search`): the size of the graph."""
 
-    waypoints: tuple[Point, ...]
-    length_m: float  # exact (arcs as arcs)
     nodes: int
     edges: int
+
+    def counters(self) -> Mapping[str, int | float | bool]:
+        return {"graph_nodes": self.nodes, "graph_edges": self.edges}
+
+
+class VisibilityGraphPlanner:
+    """The extended visibility graph for one field (nothing to precompute)."""
+
+    def __init__(self, field: FieldGeometry, params: VisibilityGraphParams) -> None:
+        self.field = field
+        self.params = params
+
+    def plan(self, snapshot: PlanningSnapshot, target: Point) -> Plan:
+        """The shortest path keeping `params.clearance_m`, or a typed PlannerError."""
+        require_field(snapshot, self.field)
+        return plan_visibility(snapshot, target, self.params)
+
+    def warm_up(self) -> None:
+        """Nothing to do: the graph is built from scratch in every cycle."""
 
 
 @dataclass(slots=True)
@@ -124,8 +151,9 @@ def _tangent_candidates(
 
 def plan_visibility(
     snapshot: PlanningSnapshot, target: Point, params: VisibilityGraphParams
-) -> VisibilityPath:
-    """The shortest path from the robot to `target` keeping `params.clearance_m`."""
+) -> Plan:
+    """The shortest path from the robot to `target` keeping `params.clearance_m`; arcs are
+    drawn as polylines in the waypoints, `length_m` is exact (arcs as arcs)."""
     f = snapshot.field
     r_own = f.robot_radius_m
     hx = f.half_length_m - r_own - params.wall_clearance_m
@@ -136,12 +164,8 @@ def plan_visibility(
         raise StartOutsideField(f"robot at ({start[0]:.3f}, {start[1]:.3f}) m is off the field")
     if abs(goal[0]) > f.half_length_m or abs(goal[1]) > f.half_width_m:
         raise TargetOutsideField(f"target ({goal[0]:.3f}, {goal[1]:.3f}) m is off the field")
-    obstacles = list(snapshot.obstacles)
+    obstacles = obstacles_to_avoid(snapshot)
     grown = [(o.x_m, o.y_m, o.radius_m + r_own + params.clearance_m) for o in obstacles]
-    if snapshot.avoid_ball and snapshot.ball is not None:
-        grown.append(
-            (snapshot.ball.x_m, snapshot.ball.y_m, f.ball_radius_m + r_own + params.clearance_m)
-        )
     discs = np.array(grown, dtype=np.float64).reshape(-1, 3)
     for (x, y), err, what in ((start, StartOccupied, "robot"), (goal, TargetOccupied, "target")):
         if abs(x) > hx or abs(y) > hy:
@@ -267,9 +291,16 @@ def plan_visibility(
                 t = a0 + sweep * s / k
                 pts.append((cx + r * math.cos(t), cy + r * math.sin(t)))
         pts.append(g.xy[v])
-    return VisibilityPath(
-        waypoints=tuple(Point(x, y) for x, y in pts),
+    waypoints = tuple(Point(x, y) for x, y in pts)
+    seg = polyline_clearance(points_array(waypoints), discs_array(obstacles, r_own), f)
+    return Plan(
+        waypoints=waypoints,
+        requested_target=target,
+        target=target,
+        reached_target=True,
+        target_adjusted=False,
+        start_in_collision=False,
         length_m=best[t_node],
-        nodes=len(g.xy),
-        edges=edges,
+        min_clearance_m=float(seg.min()) if seg.size else math.inf,
+        search=VisibilitySearch(nodes=len(g.xy), edges=edges),
     )

@@ -1,5 +1,5 @@
 """A planner scenario: one situation for the path planners, read from its JSON value, planned
-with the potential field and/or the extended visibility graph, and driven with the motion
+with one planner of planners.registry or all of them ("both"), and driven with the motion
 model. Used by `csfd plan`, its figures (csfd.plotting.planner) and `csfd bench planner`.
 
 A scenario is one JSON object (all lengths in metres, angles in radians, field frame with
@@ -13,7 +13,7 @@ the origin at the centre spot):
                     "teammate": "bravo", "theta_rad": 0.0}],   # radius_m..theta_rad optional
      "ball": {"x_m": 1.0, "y_m": 0.0, "owner": "bravo", "avoid": false},  # optional
      "previous_path": [[-3.1, -0.8], [0.0, 1.3], [3.2, -0.8]],            # optional
-     "algorithm": "potential_field" | "visibility" | "both",  # optional, default [planner]
+     "algorithm": "potential_field" | "visibility" | "both",  # a registry name, or "both"
      "planner": {"potential": {"k_rep": 2.0}, "motion": {...}}}           # optional overrides
 
 The ball's owner names a teammate among the obstacles; the virtual lane goes in front of it.
@@ -31,14 +31,15 @@ from csfd.config import build_section
 from csfd.errors import ConfigError, UsageError
 from csfd.model.field import FieldGeometry
 from csfd.model.geometry import Point, Pose2D
+from planners.base import Plan
 from planners.errors import PlannerError
 from planners.motion import DriveProfile, drive_time
 from planners.params import PlannerConfig
-from planners.potential_field import plan as plan_potential
-from planners.snapshot import Obstacle, Plan, PlanningSnapshot
-from planners.visibility import VisibilityPath, plan_visibility
+from planners.registry import PLANNER_NAMES, make_planner
+from planners.snapshot import Obstacle, PlanningSnapshot
 
-ALGORITHMS = ("potential_field", "visibility", "both")
+# "both": every planner of the registry, for the comparison (figure 6b).
+ALGORITHMS = (*PLANNER_NAMES, "both")
 
 
 @dataclasses.dataclass(frozen=True, slots=True)
@@ -57,7 +58,6 @@ class Outcome:
     algorithm: str
     time_ms: float  # of a warm call (tables built, compiled code loaded)
     plan: Plan | None = None
-    visibility: VisibilityPath | None = None
     drive: DriveProfile | None = None
     error: PlannerError | None = None
     cold_time_ms: float | None = None  # the first call in this process
@@ -182,38 +182,29 @@ def parse_scenario(raw: Any, defaults: dict[str, Any], where: str) -> Scenario:
 def run_scenario(sc: Scenario) -> list[Outcome]:
     """Plan with the scenario's planner(s) and drive the path(s) with the motion model."""
     out = []
-    names = ("potential_field", "visibility") if sc.algorithm == "both" else (sc.algorithm,)
+    names = PLANNER_NAMES if sc.algorithm == "both" else (sc.algorithm,)
     snap = sc.snapshot
     for name in names:
-        cold = None
-        if name == "potential_field":
-            # The first plan of a process loads the compiled search and builds the tables;
-            # the figure of interest is the warm time, as in every later 100 ms cycle.
-            t0 = time.perf_counter()
-            try:
-                plan_potential(snap, sc.target, sc.config.potential)
-            except PlannerError:
-                pass
-            cold = (time.perf_counter() - t0) * 1e3
+        planner = make_planner(snap.field, sc.config, name)
+        # The first plan of a process loads compiled code and builds tables; the figure of
+        # interest is the warm time, as in every later 100 ms cycle.
         t0 = time.perf_counter()
         try:
-            if name == "potential_field":
-                p = plan_potential(snap, sc.target, sc.config.potential)
-                ms = (time.perf_counter() - t0) * 1e3
-                waypoints = p.waypoints
-                outcome = Outcome(name, ms, plan=p, cold_time_ms=cold)
-            else:
-                v = plan_visibility(snap, sc.target, sc.config.visibility)
-                ms = (time.perf_counter() - t0) * 1e3
-                waypoints = v.waypoints
-                outcome = Outcome(name, ms, visibility=v)
+            planner.plan(snap, sc.target)
+        except PlannerError:
+            pass
+        cold = (time.perf_counter() - t0) * 1e3
+        t0 = time.perf_counter()
+        try:
+            p = planner.plan(snap, sc.target)
         except PlannerError as e:
-            out.append(Outcome(name, (time.perf_counter() - t0) * 1e3, error=e))
+            out.append(Outcome(name, (time.perf_counter() - t0) * 1e3, error=e, cold_time_ms=cold))
             continue
+        ms = (time.perf_counter() - t0) * 1e3
         drive = drive_time(
-            waypoints, snap.obstacles, snap.field, snap.robot.theta_rad, sc.config.motion
+            p.waypoints, snap.obstacles, snap.field, snap.robot.theta_rad, sc.config.motion
         )
-        out.append(dataclasses.replace(outcome, drive=drive))
+        out.append(Outcome(name, ms, plan=p, drive=drive, cold_time_ms=cold))
     return out
 
 
@@ -239,20 +230,7 @@ def outcome_json(o: Outcome) -> dict[str, Any]:
             waypoints=_xy(p.waypoints),
             length_m=round(p.length_m, 4),
             min_clearance_m=round(p.min_clearance_m, 4),
-            local_minima=p.local_minima,
-            gradient_steps=p.gradient_steps,
-            wavefront_expansions=p.wavefront_expansions,
-            lane_applied=p.lane_applied,
-            raw_path_points=len(p.raw_xy),
-        )
-    if o.visibility is not None:
-        v = o.visibility
-        d.update(
-            reached_target=True,
-            waypoints=_xy(v.waypoints),
-            length_m=round(v.length_m, 4),
-            graph_nodes=v.nodes,
-            graph_edges=v.edges,
+            **p.search.counters(),
         )
     if o.drive is not None:
         d["drive_time_s"] = round(o.drive.time_s, 3)

@@ -7,7 +7,11 @@ from dataclasses import replace
 
 from csfd.config import build_section
 from csfd.model.field import FieldGeometry
-from planners.params import PlannerConfig
+from csfd.model.geometry import Point
+from planners.base import Plan
+from planners.params import PlannerConfig, PotentialFieldParams
+from planners.potential_field.planner import planner_for
+from planners.snapshot import PlanningSnapshot
 from tests.conftest import ETC
 
 
@@ -23,3 +27,8 @@ PLANNER, FIELD_9X5 = _defaults()
 # The paper's benchmark area.
 FIELD = replace(FIELD_9X5, length_m=8.1)
 PF = PLANNER.potential
+
+
+def pf_plan(snapshot: PlanningSnapshot, target: Point, params: PotentialFieldParams = PF) -> Plan:
+    """A potential-field plan with the cached planner of the snapshot's field."""
+    return planner_for(snapshot.field, params).plan(snapshot, target)

@@ -8,7 +8,7 @@ import numpy as np
 
 from csfd.model.geometry import Point, Pose2D, wrap_angle
 from planners.follow import follow_path
-from planners.potential_field import PotentialFieldPlanner
+from planners.potential_field.planner import PotentialFieldPlanner
 from planners.snapshot import Obstacle, PlanningSnapshot
 from tests.planners.helpers import FIELD, PLANNER
 

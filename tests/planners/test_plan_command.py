@@ -5,9 +5,16 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
+from dataclasses import replace
 from pathlib import Path
+from typing import Any
 
+import numpy as np
+import pytest
+
+from planners.geometry import polyline_clearance
 from tests.conftest import ETC
+from tests.planners.helpers import FIELD_9X5
 
 SCENARIOS = ETC / "scenarios" / "planner"
 
@@ -37,8 +44,26 @@ def test_fig6b_wall_path_is_longer_but_faster_than_the_visibility_path(tmp_path:
     # Along the wall vs through the middle.
     assert max(y for _, y in pf["waypoints"]) > 1.2
     assert max(abs(y) for _, y in vg["waypoints"]) < 0.6
-    assert pf["plan_time_ms"] > 0.0
+    # Both paths run from the robot to the target, clear of every player and wall, and the
+    # clearance they report is the one of the waypoints they print.
+    scenario = json.loads((SCENARIOS / "fig6b.json").read_text())
+    for plan in (pf, vg):
+        clearance = _clearance(plan["waypoints"], scenario)
+        assert clearance > 0.0
+        assert plan["min_clearance_m"] == pytest.approx(clearance, abs=2e-4)
+        assert plan["waypoints"][0] == [scenario["robot"]["x_m"], scenario["robot"]["y_m"]]
+        assert plan["waypoints"][-1] == [scenario["target"]["x_m"], scenario["target"]["y_m"]]
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def _clearance(waypoints: list[list[float]], scenario: dict[str, Any]) -> float:
+    """The smallest clearance of a printed path from the scenario's players and walls."""
+    field = replace(FIELD_9X5, **scenario["field"])
+    r = field.robot_radius_m
+    discs = np.array(
+        [(o["x_m"], o["y_m"], o.get("radius_m", r) + r) for o in scenario["obstacles"]]
+    )
+    return float(polyline_clearance(np.array(waypoints), discs, field).min())
 
 
 def test_json_lines_give_one_plan_per_line_and_survive_a_bad_line() -> None:
@@ -88,7 +113,10 @@ def test_bench_planner_reports_both_planners_the_ratio_and_fig6b() -> None:
     assert pf["cases"] == 30
     assert pf["collisions"] == 0
     assert pf["p99_ms"] >= pf["p50_ms"] > 0.0
-    assert doc["baseline_over_potential_field"]["p50"] > 0.0
+    baseline = doc["planners"][1]
+    ratio = doc["baseline_over_potential_field"]
+    assert ratio["p50"] == pytest.approx(baseline["p50_ms"] / pf["p50_ms"])
+    assert ratio["mean"] == pytest.approx(baseline["mean_ms"] / pf["mean_ms"])
     assert doc["solved_share"] == 1.0
     assert doc["hysteresis_flips"]["with shift"] == 0
     fig = doc["fig6b"]["fig6b"]

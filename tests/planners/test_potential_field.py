@@ -1,4 +1,4 @@
-"""The potential-field planner: the reference's test oracles (2.12) and the paper's features."""
+"""The potential-field planner: its test oracles and the paper's features."""
 
 from __future__ import annotations
 
@@ -12,6 +12,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from csfd.model.geometry import Point, Pose2D
+from planners.base import Plan
 from planners.errors import (
     InvalidSnapshot,
     NoPathFound,
@@ -20,9 +21,11 @@ from planners.errors import (
     TargetOutsideField,
 )
 from planners.geometry import discs_array, points_array, polyline_clearance
-from planners.potential_field import PotentialFieldPlanner, plan, potential_grid
-from planners.snapshot import Obstacle, Plan, PlanningSnapshot
+from planners.potential_field.planner import PotentialFieldPlanner, potential_grid, search_of
+from planners.snapshot import Obstacle, PlanningSnapshot
 from tests.planners.helpers import FIELD, PF
+from tests.planners.helpers import pf_plan as plan
+from tests.planners.reference_search import reference_search
 
 R = FIELD.robot_radius_m
 # A second planner with its own tables (building them takes ~0.1 s, so only once).
@@ -52,19 +55,20 @@ def test_free_field_gives_the_straight_line() -> None:
     assert p.reached_target
     assert p.waypoints == (Point(-3.0, -1.0), Point(2.5, 1.5))
     straight = math.hypot(5.5, 2.5)
-    raw = sum(a.distance_to(b) for a, b in zip(p.raw_path, p.raw_path[1:], strict=False))
+    trace = search_of(p).raw_path
+    raw = sum(a.distance_to(b) for a, b in zip(trace, trace[1:], strict=False))
     assert raw == pytest.approx(straight, abs=PF.cell_m)
-    assert p.local_minima == 0
+    assert search_of(p).local_minima == 0
 
 
 def test_search_runs_from_target_to_robot_and_path_runs_robot_to_target() -> None:
     snap = PlanningSnapshot(FIELD, Pose2D(-3.0, 0.0, 0.0), (Obstacle(0.0, 0.05, 0.25),))
     p = plan(snap, Point(3.0, 0.0), PF)
-    assert p.raw_path[0] == Point(-3.0, 0.0)
-    assert p.raw_path[-1] == Point(3.0, 0.0)
+    assert search_of(p).raw_path[0] == Point(-3.0, 0.0)
+    assert search_of(p).raw_path[-1] == Point(3.0, 0.0)
     g = PotentialFieldPlanner(FIELD, PF).grid
     # The first cell the gradient descent left is the target's.
-    assert p.gradient_cells[0] == g.cell_of(3.0, 0.0)
+    assert search_of(p).gradient_cells[0] == g.cell_of(3.0, 0.0)
     assert clearance_of(p.waypoints, snap.obstacles) >= 0.0
     assert len(p.waypoints) >= 3  # it went around, not through
 
@@ -74,7 +78,9 @@ def test_positions_stay_floating_point() -> None:
     p = plan(snap, Point(2.987, -0.0312), PF)
     assert p.waypoints[0] == Point(-3.03, 0.017)
     assert p.waypoints[-1] == Point(2.987, -0.0312)
-    off_centre = [q for q in p.raw_path[1:-1] if abs((q.x_m / PF.cell_m) % 1.0 - 0.5) > 1e-6]
+    off_centre = [
+        q for q in search_of(p).raw_path[1:-1] if abs((q.x_m / PF.cell_m) % 1.0 - 0.5) > 1e-6
+    ]
     assert off_centre, "gradient steps are not snapped to cell centres"
 
 
@@ -103,7 +109,7 @@ def test_property_collision_free_reached_or_best_point_deterministic(seed: int, 
     p = plan(snap, target, PF)
     # No segment of the smoothed path nor of the raw path enters a contact disc or a wall.
     assert clearance_of(p.waypoints, snap.obstacles) >= 0.0
-    assert clearance_of(p.raw_path, snap.obstacles) >= 0.0
+    assert clearance_of(search_of(p).raw_path, snap.obstacles) >= 0.0
     assert p.min_clearance_m >= 0.0
     assert p.waypoints[0] == snap.robot.point
     assert p.waypoints[-1] == p.target
@@ -129,9 +135,9 @@ def test_u_shaped_trap_is_escaped_by_best_first_search() -> None:
     snap = PlanningSnapshot(FIELD, Pose2D(-3.0, 0.0, 0.0), obstacles)
     p = plan(snap, Point(1.8, 0.0), PF)
     assert p.reached_target
-    assert p.local_minima >= 1
-    assert p.wavefront_expansions > 10
-    assert p.wavefront_cells
+    assert search_of(p).local_minima >= 1
+    assert search_of(p).wavefront_expansions > 10
+    assert search_of(p).wavefront_cells
     assert clearance_of(p.waypoints, obstacles) >= 0.0
     # The path leaves the U through its open side (x > 2.0).
     assert max(q.x_m for q in p.waypoints) > 2.0
@@ -178,7 +184,7 @@ def test_start_inside_an_obstacle_escapes_without_going_deeper() -> None:
     p = plan(snap, Point(3.0, 0.0), PF)
     assert p.start_in_collision
     assert p.reached_target
-    dist = [math.hypot(q.x_m - o.x_m, q.y_m - o.y_m) for q in p.raw_path]
+    dist = [math.hypot(q.x_m - o.x_m, q.y_m - o.y_m) for q in search_of(p).raw_path]
     assert min(dist) >= dist[0] - 1e-9
     # Once it is out, it stays out.
     out = [i for i, d in enumerate(dist) if d > 0.5 + 0.1]
@@ -221,20 +227,20 @@ def test_virtual_lane_keeps_the_path_out_of_the_ball_owners_way() -> None:
     planner = PotentialFieldPlanner(FIELD, PF)
 
     def lane_exposure(p: Plan) -> float:
-        return max(planner.lane_value(owner.x_m, owner.y_m, 0.0, q.x_m, q.y_m) for q in p.raw_path)
+        return max(planner.lane_value(owner, q) for q in search_of(p).raw_path)
 
     p0 = planner.plan(base, target)
     p1 = planner.plan(with_lane, target)
-    assert p1.lane_applied
-    assert not p0.lane_applied
+    assert search_of(p1).lane_applied
+    assert not search_of(p0).lane_applied
     assert lane_exposure(p1) < lane_exposure(p0)
     # Without the lane it crosses straight (x = 0.8); with it, farther from the owner.
-    assert all(abs(q.x_m - 0.8) < 0.05 for q in p0.raw_path)
-    crossing = [q.x_m for q in p1.raw_path if abs(q.y_m) < 0.2]
+    assert all(abs(q.x_m - 0.8) < 0.05 for q in search_of(p0).raw_path)
+    crossing = [q.x_m for q in search_of(p1).raw_path if abs(q.y_m) < 0.2]
     assert min(crossing) > 0.8 + 0.4
     # A target inside the lane (a pass receiver) switches the lane off.
     p2 = planner.plan(with_lane, Point(0.0, 0.0))
-    assert not p2.lane_applied
+    assert not search_of(p2).lane_applied
 
 
 def test_ball_is_avoided_only_when_asked() -> None:
@@ -281,9 +287,10 @@ def test_smoothing_shortens_the_raw_path() -> None:
     cup = tuple(Obstacle(1.0, y, 0.25) for y in (-1.0, -0.5, 0.0, 0.5, 1.0))
     snap = PlanningSnapshot(FIELD, Pose2D(-3.0, 0.0, 0.0), cup)
     p = plan(snap, Point(2.5, 0.2), PF)
-    raw = sum(a.distance_to(b) for a, b in zip(p.raw_path, p.raw_path[1:], strict=False))
+    trace = search_of(p).raw_path
+    raw = sum(a.distance_to(b) for a, b in zip(trace, trace[1:], strict=False))
     assert p.length_m < raw
-    assert len(p.waypoints) < len(p.raw_path)
+    assert len(p.waypoints) < len(trace)
 
 
 def test_potential_grid_is_lowest_at_the_robot() -> None:
@@ -296,7 +303,7 @@ def test_potential_grid_is_lowest_at_the_robot() -> None:
 
 def test_compiled_search_equals_the_reference_search() -> None:
     compiled = PotentialFieldPlanner(FIELD, PF)
-    reference = PotentialFieldPlanner(FIELD, PF, compiled=False)
+    reference = PotentialFieldPlanner(FIELD, PF, search=reference_search)
     rnd = random.Random(7)
     cases = [_random_case(rnd, 8) for _ in range(150)]
     cup = tuple(Obstacle(1.0, y, 0.25) for y in (-1.0, -0.5, 0.0, 0.5, 1.0))
@@ -312,10 +319,10 @@ def test_compiled_search_equals_the_reference_search() -> None:
     for snap, target in cases:
         a = compiled.plan(snap, target)
         assert reference.plan(snap, target) == a
-        minima += a.local_minima
+        minima += search_of(a).local_minima
     assert minima > 50  # the cases exercise the best-first search, not only the descent
     eight = replace(PF, wavefront_neighbours=8)
     compiled8 = PotentialFieldPlanner(FIELD, eight)
-    reference8 = PotentialFieldPlanner(FIELD, eight, compiled=False)
+    reference8 = PotentialFieldPlanner(FIELD, eight, search=reference_search)
     for snap, target in cases[:40]:
         assert compiled8.plan(snap, target) == reference8.plan(snap, target)

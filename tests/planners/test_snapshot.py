@@ -7,10 +7,10 @@ import math
 from csfd.config import load_config
 from csfd.model.geometry import Point, Pose2D
 from csfd.model.world import BallEstimate, ObstacleEstimate, PoseEstimate, TeammateState, WorldModel
-from planners.potential_field import plan
+from planners.potential_field.planner import search_of
 from planners.snapshot import Obstacle, snapshot_from_world
 from tests.conftest import ETC
-from tests.planners.helpers import FIELD_9X5, PLANNER
+from tests.planners.helpers import FIELD_9X5, PLANNER, pf_plan
 
 
 def _pose(x: float, y: float, th: float) -> PoseEstimate:
@@ -42,9 +42,9 @@ def test_snapshot_from_world_takes_teammates_opponents_and_the_ball_owner() -> N
     assert snap.ball_owner == Pose2D(1.0, 0.0, 0.3)
     assert snap.avoid_ball
     assert snap.ball == Point(1.2, 0.0)
-    p = plan(snap, Point(3.5, 0.0), PLANNER.potential)
+    p = pf_plan(snap, Point(3.5, 0.0), PLANNER.potential)
     assert p.reached_target
-    assert p.lane_applied
+    assert search_of(p).lane_applied
 
 
 def test_no_ball_means_no_ball_avoidance() -> None:

@@ -1,8 +1,9 @@
 """The potential-field planner's inner loops, compiled with numba.
 
-The same algorithm as `PotentialFieldPlanner._search_reference` (the readable Python version,
-kept as the specification; tests check that both give identical plans), and the pasting of
-the precomputed per-object tables into the grid. Compiled once per machine (cache=True keeps
+The search (the same algorithm as the readable Python version in
+tests/planners/reference_search.py, kept as the specification; tests check that both give
+identical plans), the pasting of the precomputed per-object tables into the grid, and the
+line-of-sight smoothing. Compiled once per machine (cache=True keeps
 the machine code in __pycache__), so the first plan after a fresh install takes a few seconds.
 """
 
