@@ -3,17 +3,14 @@
 from __future__ import annotations
 
 import argparse
-import asyncio
 import json
+import math
 from typing import Any
 
-from csfd.cli import add_config_dir
-from csfd.config import load_config
-from csfd.status import request_status, socket_path
+from csfd.cliargs import add_config_dir
 
 
-def register(sub: argparse._SubParsersAction[Any]) -> None:
-    p = sub.add_parser("status", help="print a running daemon's status")
+def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("--robot", required=True)
     add_config_dir(p)
     p.add_argument("--json", action="store_true", help="print the snapshot as JSON")
@@ -21,33 +18,102 @@ def register(sub: argparse._SubParsersAction[Any]) -> None:
 
 
 def _ms(v: float | None) -> str:
-    return "-" if v is None else f"{v * 1e3:.2f} ms"
+    return "-" if v is None else f"{v * 1e3:.2f}"
+
+
+def _xy(p: dict[str, float] | None) -> str:
+    return "-" if p is None else f"({p['x_m']:+.2f}, {p['y_m']:+.2f})"
+
+
+def _pose(p: dict[str, float] | None) -> str:
+    if p is None:
+        return "unknown"
+    return f"({p['x_m']:+.2f}, {p['y_m']:+.2f}, {math.degrees(p['theta_rad']):+.0f} deg)"
+
+
+def _age(v: float | None) -> str:
+    return "never" if v is None else f"{v:.2f} s ago"
+
+
+def _device_line(name: str, dev: dict[str, Any]) -> str:
+    """One device's health in a few words: its state and what an operator checks first."""
+    state = str(dev.get("state", "connected" if dev.get("connected") else "?"))
+    words = [state]
+    if "last_sip_age_s" in dev:  # the Pioneer
+        words += [f"last SIP {_age(dev['last_sip_age_s'])}",
+                  "motors on" if dev.get("motors_enabled") else "motors off"]  # fmt: skip
+        if dev.get("battery_v") is not None:
+            words.append(f"{dev['battery_v']:.1f} V")
+        if dev.get("stalled"):
+            words.append("STALLED")
+    elif "scan_rate_hz" in dev:  # the laser
+        words += [f"{dev['scan_rate_hz']:.1f} scans/s", f"last scan {_age(dev['last_scan_age_s'])}"]
+    elif "frames" in dev and "rate_hz" in dev:  # a camera
+        words += [f"{dev['frames']} frames at {dev['rate_hz']:.0f} Hz",
+                  "ball seen" if dev.get("ball_seen") else "no ball"]  # fmt: skip
+        if dev.get("errors"):
+            words.append(f"{dev['errors']} errors")
+    elif "teammates" in dev:  # teamnet
+        mates = dev["teammates"]
+        present = [m for m, s in mates.items() if s.get("present")]
+        absent = [m for m in mates if m not in present]
+        words.append(f"teammates present: {', '.join(present) or 'none'}")
+        if absent:
+            words.append(f"absent: {', '.join(absent)}")
+        dropped = sum(dev.get("dropped", {}).values())
+        if dropped:
+            words.append(f"{dropped} messages dropped")
+    return f"  {name:<13} " + ", ".join(words)
 
 
 def format_status(snap: dict[str, Any]) -> str:
+    """The snapshot as a short summary for a person (`--json` gives every figure)."""
     loop = snap["loop"]
     lines = [
-        f"robot {snap['robot']} ({snap['state']}, pid {snap['pid']}), up {snap['uptime_s']:.1f} s",
+        f"{snap['robot']}: {snap['state']}, pid {snap['pid']}, up {snap['uptime_s']:.1f} s",
         f"loop: {loop['cycles']} cycles, {loop['overruns']} overruns, "
-        f"{loop['skipped_ticks']} skipped ticks",
-        f"  lateness p50 {_ms(loop['lateness_p50_s'])}  p99 {_ms(loop['lateness_p99_s'])}  "
-        f"max {_ms(loop['lateness_max_s'])}",
-        f"  compute  p50 {_ms(loop['compute_p50_s'])}  p99 {_ms(loop['compute_p99_s'])}  "
-        f"max {_ms(loop['compute_max_s'])}",
-        "tasks: " + ", ".join(f"{k}={v}" for k, v in snap["tasks"].items()),
+        f"{loop['skipped_ticks']} skipped ticks; lateness p50/p99/max "
+        f"{_ms(loop['lateness_p50_s'])}/{_ms(loop['lateness_p99_s'])}/"
+        f"{_ms(loop['lateness_max_s'])} ms, compute p50/p99 "
+        f"{_ms(loop['compute_p50_s'])}/{_ms(loop['compute_p99_s'])} ms",
     ]
-    if not snap["devices"]:
+    control = snap.get("control")
+    if isinstance(control, dict):
+        role = control.get("role") or "no role"
+        ball = control.get("ball")
+        command = control.get("command") or {}
+        lines.append(
+            f"control: {role}, {control.get('note', '')}; pose {_pose(control.get('pose'))}, "
+            f"target {_xy(control.get('target'))}; ball {_xy(ball) if ball else 'not seen'}; "
+            f"{len(control.get('obstacles', []))} obstacles; command "
+            f"{command.get('v_m_s', 0.0):.2f} m/s, "
+            f"{math.degrees(command.get('omega_rad_s', 0.0)):.0f} deg/s"
+        )
+    if snap["devices"]:
+        lines.append("devices:")
+        lines += [_device_line(name, dev) for name, dev in snap["devices"].items()]
+    else:
         lines.append("devices: none")
-    for name, dev in snap["devices"].items():
-        lines.append(f"device {name}: " + ", ".join(f"{k}={v}" for k, v in dev.items()))
-    for key, value in snap.items():
-        if key not in {"robot", "state", "pid", "uptime_s", "loop", "tasks", "devices", "faults"}:
-            lines.append(f"{key}: {json.dumps(value)}")
+    not_running = {k: v for k, v in snap["tasks"].items() if v != "running"}
+    lines.append(
+        f"tasks: all {len(snap['tasks'])} running"
+        if not not_running
+        else "tasks: " + ", ".join(f"{k} {v}" for k, v in not_running.items())
+    )
+    if snap.get("faults"):
+        lines.append("faults: " + ", ".join(f"{k}={v}" for k, v in snap["faults"].items()))
+    lines.append("(csfd status --json for every figure)")
     return "\n".join(lines)
 
 
 def handle(args: argparse.Namespace) -> int:
+    import asyncio
+
+    from csfd.config import load_config
+
     config = load_config(args.config_dir, args.robot)
+    from csfd.status import request_status, socket_path  # after the config: it is not light
+
     path = socket_path(config.status.socket_dir, args.robot)
     snap = asyncio.run(request_status(path, config.status.request_timeout_s))
     print(json.dumps(snap, indent=2) if args.json else format_status(snap))
