@@ -1,26 +1,26 @@
-"""`csfd run`: the robot daemon."""
+"""`csfd run`: the robot daemon.
+
+SIGINT and SIGTERM stop it cleanly (exit 0): the daemon installs its own handlers. The daemon
+is imported only after the configuration has loaded, so a config error answers at once.
+"""
 
 from __future__ import annotations
 
 import argparse
-import asyncio
 import logging
-from typing import Any
+from typing import TYPE_CHECKING
 
-from csfd.app import run_until_stopped
-from csfd.cli import add_config_dir
-from csfd.clock import Clock, MonotonicClock, VirtualClock
-from csfd.compose import build_daemon
-from csfd.config import load_config, to_dict
-from csfd.errors import UsageError
-from csfd.logs import setup_logging
+from csfd.cliargs import add_config_dir, numbers, positive_float
 from csfd.model.geometry import Point
 
+if TYPE_CHECKING:
+    from csfd.config import Config
+
 _LOGGER = logging.getLogger(__name__)
+_xy = numbers(2, "X,Y")
 
 
-def register(sub: argparse._SubParsersAction[Any]) -> None:
-    p = sub.add_parser("run", help="run one robot's daemon")
+def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("--robot", required=True, help="robot name (etc/robots/<name>.toml)")
     add_config_dir(p)
     p.add_argument("--sim", action="store_true", help="put simulated devices under the daemon")
@@ -30,7 +30,7 @@ def register(sub: argparse._SubParsersAction[Any]) -> None:
         default="real",
         help="virtual: run as fast as the CPU allows (simulation only)",
     )
-    p.add_argument("--duration", type=float, metavar="S", help="stop after S seconds")
+    p.add_argument("--duration", type=positive_float, metavar="S", help="stop after S seconds")
     p.add_argument(
         "--no-devices", action="store_true", help="simulation: run the loop without devices"
     )
@@ -50,21 +50,15 @@ def register(sub: argparse._SubParsersAction[Any]) -> None:
 
 
 def _point(text: str) -> Point:
-    try:
-        x, y = (float(v) for v in text.split(","))
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected X,Y in metres, got {text!r}") from None
-    return Point(x, y)
+    """A field position X,Y in metres (negative values as written: --goto -2,0)."""
+    return Point(*_xy(text))
 
 
 def handle(args: argparse.Namespace) -> int:
+    from csfd.config import load_config
+    from csfd.errors import UsageError
+
     config = load_config(args.config_dir, args.robot)
-    setup_logging(
-        args.log_format or config.log.format,
-        args.log_level or config.log.level,
-        config.log.file if args.log_file is None else args.log_file,
-        robot=config.robot.name,
-    )
     if args.clock == "virtual" and not args.sim:
         raise UsageError("--clock virtual needs --sim (real devices run on real time)")
     if args.no_devices and not args.sim:
@@ -76,10 +70,34 @@ def handle(args: argparse.Namespace) -> int:
         if abs(p.x_m) > field.half_length_m or abs(p.y_m) > field.half_width_m:
             raise UsageError(f"--goto {p.x_m},{p.y_m} is outside the {field.length_m} x "
                              f"{field.width_m} m field")  # fmt: skip
-    if args.duration is not None and args.duration <= 0:
-        raise UsageError("--duration must be positive")
+    return _run(args, config)
+
+
+def _run(args: argparse.Namespace, config: Config) -> int:
+    # The daemon's imports (numba, scipy, zenoh) only once the command line and the
+    # configuration are known to be good.
+    import asyncio
+
+    from csfd.app import run_until_stopped
+    from csfd.clock import Clock, MonotonicClock, VirtualClock
+    from csfd.compose import build_daemon
+    from csfd.config import config_digest, to_dict
+    from csfd.logs import setup_logging
+
+    setup_logging(
+        args.log_format or config.log.format,
+        args.log_level or config.log.level,
+        config.log.file if args.log_file is None else args.log_file,
+        robot=config.robot.name,
+    )
     clock: Clock = VirtualClock(autojump=True) if args.clock == "virtual" else MonotonicClock()
-    _LOGGER.info("configuration", extra={"config": to_dict(config)})
+    # The digest identifies the settings in one word (`csfd config show` prints the tree
+    # and the same digest); the whole tree only at debug, where it does not drown the events.
+    _LOGGER.info(
+        "configuration %s from %s (csfd config show --robot %s)",
+        config_digest(config), args.config_dir, config.robot.name,
+    )  # fmt: skip
+    _LOGGER.debug("configuration tree", extra={"config": to_dict(config)})
     # The device simulators pace themselves on real time (pty I/O), so the virtual clock
     # runs the loop without them.
     devices = not args.no_devices and args.clock == "real"
