@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 
 from csfd.bench import median_us
+from csfd.cliargs import positive_float, positive_int
 from csfd.config import DEFAULT_CONFIG_DIR, build_section
 from drivers.lms200 import codec
 from drivers.lms200.client import Lms200Client
@@ -37,9 +38,14 @@ _START_TIMEOUT_S = 10.0
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--repeat", type=int, default=2000, help="decode repetitions (default 2000)")
     p.add_argument(
-        "--seconds", type=float, default=5.0, help="end-to-end streaming time (default 5 s)"
+        "--repeat", type=positive_int, default=2000, help="decode repetitions (default 2000)"
+    )
+    p.add_argument(
+        "--seconds",
+        type=positive_float,
+        default=5.0,
+        help="end-to-end streaming time (default 5 s)",
     )
 
 

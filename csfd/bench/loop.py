@@ -19,6 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from csfd.cliargs import non_negative_float, positive_float
 from csfd.clock import MonotonicClock
 from csfd.loop import ControlLoop, Cycle, LoopStats
 
@@ -36,9 +37,9 @@ class LoopRun:
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--seconds", type=float, default=10.0, help="run time of each loop")
-    p.add_argument("--period-s", type=float, default=0.1, help="control period")
-    p.add_argument("--load-ms", type=float, default=5.0, help="CPU burnt per cycle")
+    p.add_argument("--seconds", type=positive_float, default=10.0, help="run time of each loop")
+    p.add_argument("--period-s", type=positive_float, default=0.1, help="control period")
+    p.add_argument("--load-ms", type=non_negative_float, default=5.0, help="CPU burnt per cycle")
     p.add_argument("--no-baseline", action="store_true", help="skip the naive baseline loop")
 
 

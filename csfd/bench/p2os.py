@@ -21,6 +21,7 @@ import time
 import tomllib
 
 from csfd.bench import median_us
+from csfd.cliargs import positive_int
 from csfd.config import DEFAULT_CONFIG_DIR, build_section
 from drivers.p2os import codec
 from drivers.p2os.client import PioneerClient, odometry_from_sip
@@ -36,8 +37,10 @@ _CONNECT_TIMEOUT_S = 10.0
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--repeat", type=int, default=5000, help="decode repetitions (default 5000)")
-    p.add_argument("--connects", type=int, default=5, help="connect runs (default 5)")
+    p.add_argument(
+        "--repeat", type=positive_int, default=5000, help="decode repetitions (default 5000)"
+    )
+    p.add_argument("--connects", type=positive_int, default=5, help="connect runs (default 5)")
 
 
 def _sip() -> bytes:

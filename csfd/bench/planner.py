@@ -22,7 +22,8 @@ from typing import Any, TypeVar
 
 import numpy as np
 
-from csfd.config import DEFAULT_CONFIG_DIR, build_section, load_layers
+from csfd.cliargs import add_config_dir, non_negative_int, positive_int
+from csfd.config import build_section, load_layers
 from csfd.model.field import FieldGeometry
 from csfd.model.geometry import Point, Pose2D
 from csfd.scenarios.planner import parse_scenario, run_scenario
@@ -30,9 +31,9 @@ from planners.baseline import grid_dijkstra
 from planners.errors import PlannerError
 from planners.geometry import discs_array, points_array, polyline_clearance
 from planners.params import PlannerConfig
-from planners.potential_field import PotentialFieldPlanner
+from planners.potential_field.planner import PotentialFieldPlanner, search_of
 from planners.snapshot import Obstacle, PlanningSnapshot
-from planners.visibility import plan_visibility
+from planners.visibility import VisibilityGraphPlanner
 
 PAPER_MEAN_MS = 1.5  # "less than 1.5 msec" on a Pentium MMX 233 MHz
 PAPER_OVER_15_MS = 35  # of 5000
@@ -60,15 +61,19 @@ class Figures:
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--cases", type=int, default=5000, help="random cases (the paper: 5000)")
-    p.add_argument("--players", type=int, default=8, help="other players per case")
-    p.add_argument("--seed", type=int, default=1, help="random seed of the cases")
-    p.add_argument("--repeat", type=int, default=3, help="runs per case; the fastest one counts")
-    p.add_argument("--flip-trials", type=int, default=50, help="hysteresis experiment runs")
-    p.add_argument("--no-visibility", action="store_true", help="skip the visibility graph")
     p.add_argument(
-        "--config-dir", type=Path, default=DEFAULT_CONFIG_DIR, help="configuration directory"
+        "--cases", type=positive_int, default=5000, help="random cases (the paper: 5000)"
     )
+    p.add_argument("--players", type=non_negative_int, default=8, help="other players per case")
+    p.add_argument("--seed", type=int, default=1, help="random seed of the cases")
+    p.add_argument(
+        "--repeat", type=positive_int, default=3, help="runs per case; the fastest one counts"
+    )
+    p.add_argument(
+        "--flip-trials", type=non_negative_int, default=50, help="hysteresis experiment runs"
+    )
+    p.add_argument("--no-visibility", action="store_true", help="skip the visibility graph")
+    add_config_dir(p)
 
 
 def _cases(
@@ -129,7 +134,8 @@ def run(args: argparse.Namespace) -> int:
     field = replace(field9, length_m=8.1, width_m=5.0)
     cases = _cases(field, args.cases, args.players, args.seed)
     pf = PotentialFieldPlanner(field, config.potential)
-    pf.prepare(2.0 * field.robot_radius_m)
+    pf.warm_up()
+    vg = VisibilityGraphPlanner(field, config.visibility)
     perf = time.perf_counter
     pf_t: list[float] = []
     dj_t: list[float] = []
@@ -172,7 +178,7 @@ def run(args: argparse.Namespace) -> int:
         else:
             p = res
         # The baseline plans to the same (possibly adjusted) target on the same grid.
-        goal = p.free_target if p is not None else pf.free_target(snap, target)
+        goal = search_of(p).free_target if p is not None else pf.free_target(snap, target)
         gres, dt = timed(lambda: grid_dijkstra(pf, snap, goal))  # noqa: B023
         dj_t.append(dt)
         grid = None if isinstance(gres, PlannerError) else gres
@@ -186,8 +192,9 @@ def run(args: argparse.Namespace) -> int:
             pf_missed += (not p.reached_target) and grid is not None
             seg = polyline_clearance(points_array(p.waypoints), discs, field)
             pf_coll += bool(seg.size and seg.min() < -1e-9 and not p.start_in_collision)
-            pf_esc += p.local_minima > 0
-            pf_min += p.local_minima
+            minima = search_of(p).local_minima
+            pf_esc += minima > 0
+            pf_min += minima
             if (
                 grid is not None
                 and p.reached_target
@@ -196,7 +203,7 @@ def run(args: argparse.Namespace) -> int:
             ):
                 ratios.append(p.length_m / grid.length_m)
         if not args.no_visibility:
-            vres, dt = timed(lambda: plan_visibility(snap, target, config.visibility))  # noqa: B023
+            vres, dt = timed(lambda: vg.plan(snap, target))  # noqa: B023
             vg_t.append(dt)
             if isinstance(vres, PlannerError):
                 vg_fail += 1

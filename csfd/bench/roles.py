@@ -17,24 +17,24 @@ import statistics
 import time
 from typing import Any
 
-from csfd.cli import add_config_dir
-from csfd.commands.roles import (
-    add_sim_arguments,
-    format_stats,
-    sim_params,
-    stats_json,
-    team_coordination,
-)
+from csfd.cliargs import add_config_dir, positive_float
 from csfd.coordination.assignment import CoordinationState, decide
 from csfd.coordination.params import CoordinationConfig
 from csfd.coordination.simulation import SimResult, simulate
 from csfd.coordination.stats import team_stats
 from csfd.model.field import FieldGeometry
 from csfd.model.roles import FIELD_ROLES
+from csfd.scenarios.match import (
+    add_sim_arguments,
+    format_stats,
+    sim_params,
+    stats_json,
+    team_coordination,
+)
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--seconds", type=float, default=600.0, help="simulated match time")
+    p.add_argument("--seconds", type=positive_float, default=600.0, help="simulated match time")
     add_sim_arguments(p)
     add_config_dir(p)
 

@@ -34,7 +34,7 @@ from typing import Any
 
 import zenoh
 
-from csfd.cli import add_config_dir
+from csfd.cliargs import add_config_dir, port_number, positive_float, positive_int
 from csfd.clock import MonotonicClock
 from csfd.config import load_config
 from csfd.model.geometry import Point, Pose2D
@@ -53,11 +53,11 @@ _PORT_BASE = 27400
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     add_config_dir(p)
-    p.add_argument("--pings", type=int, default=500, help="round trips for the latency")
+    p.add_argument("--pings", type=positive_int, default=500, help="round trips for the latency")
     # 10 s: the CPU time from /proc has 10 ms ticks, so 0.1 % of a core resolution per node.
-    p.add_argument("--cpu-seconds", type=float, default=10.0, help="CPU measuring window")
-    p.add_argument("--detections", type=int, default=3, help="repeats of each detection")
-    p.add_argument("--port-base", type=int, default=_PORT_BASE, help="first loopback port")
+    p.add_argument("--cpu-seconds", type=positive_float, default=10.0, help="CPU measuring window")
+    p.add_argument("--detections", type=positive_int, default=3, help="repeats of each detection")
+    p.add_argument("--port-base", type=port_number, default=_PORT_BASE, help="first loopback port")
     p.add_argument(
         "--mtls",
         action="store_true",
@@ -473,4 +473,7 @@ def run(args: argparse.Namespace) -> int:
 
 
 if __name__ == "__main__":
+    # A child lives as long as the parent keeps its stdin open; Ctrl-C in the terminal reaches
+    # the whole process group, and only the parent acts on it (it ends the children).
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     asyncio.run(_child(json.loads(sys.argv[1])))

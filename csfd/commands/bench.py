@@ -1,33 +1,40 @@
-"""`csfd bench NAME`: benchmarks (not tests).
+"""`csfd bench NAME`: benchmarks (not tests); each prints medians and a ratio against a
+baseline measured in the same run.
 
-A benchmark is a module with `add_arguments(parser)` and `run(args) -> int`, listed in BENCHES.
+A benchmark is a module in csfd.bench with `add_arguments(parser)` and `run(args) -> int`,
+listed in BENCHES; it is imported only when chosen.
 """
 
 from __future__ import annotations
 
 import argparse
 import importlib
-from typing import Any
+from functools import partial
 
-# bench name -> module implementing it
-BENCHES: dict[str, str] = {
-    "loop": "csfd.bench.loop",
-    "roles": "csfd.bench.roles",
-    "planner": "csfd.bench.planner",
-    "vision": "csfd.vision.bench",
-    "lms200": "csfd.bench.lms200",
-    "p2os": "csfd.bench.p2os",
-    "teamnet": "csfd.bench.teamnet",
-}
+from csfd.cliargs import Command, add_commands
+
+# name, one-line help, module
+BENCHES: tuple[tuple[str, str, str], ...] = (
+    ("loop", "control loop lateness: the deadline loop against a naive one", "csfd.bench.loop"),
+    ("roles", "role assignment: a simulated match against the paper's table 1", "csfd.bench.roles"),
+    ("planner", "path planning: the paper's 5000 random cases", "csfd.bench.planner"),
+    ("vision", "vision pipeline time per frame against plain OpenCV", "csfd.bench.vision"),
+    ("lms200", "LMS200 scan decoding and end-to-end scan rate", "csfd.bench.lms200"),
+    ("p2os", "P2OS SIP decoding and connecting", "csfd.bench.p2os"),
+    ("teamnet", "team network: latency, CPU and failure detection", "csfd.bench.teamnet"),
+    ("cli", "command line start-up: --help and a config error", "csfd.bench.cli"),
+)
 
 
-def register(sub: argparse._SubParsersAction[Any]) -> None:
-    p = sub.add_parser("bench", help="run a benchmark (medians, ratio against a baseline)")
-    benches = p.add_subparsers(dest="bench", required=True, parser_class=type(p))
-    for name, module_name in BENCHES.items():
-        module = importlib.import_module(module_name)
-        doc = (module.__doc__ or name).strip().splitlines()[0]
-        bp = benches.add_parser(name, help=doc, description=module.__doc__)
-        module.add_arguments(bp)
-        bp.add_argument("--json", action="store_true", help="print the figures as JSON")
-        bp.set_defaults(handler=module.run)
+def configure(parser: argparse.ArgumentParser) -> None:
+    benches = [Command(name, text, partial(_configure, module)) for name, text, module in BENCHES]
+    add_commands(parser, "bench", benches, metavar="NAME")
+
+
+def _configure(module_name: str, parser: argparse.ArgumentParser) -> None:
+    module = importlib.import_module(module_name)
+    parser.description = module.__doc__
+    parser.formatter_class = argparse.RawDescriptionHelpFormatter
+    module.add_arguments(parser)
+    parser.add_argument("--json", action="store_true", help="print the figures as JSON")
+    parser.set_defaults(handler=module.run)

@@ -10,18 +10,17 @@ from typing import Any
 
 import numpy as np
 
-from csfd.cli import add_config_dir
+from csfd.cliargs import add_config_dir, add_plot, positive_int, writable_file
 from csfd.config import load_config
 from csfd.errors import UsageError
 from csfd.vision import tsai
 from csfd.vision.calibration import write_delaunay, write_tsai
-from csfd.vision.delaunay import DelaunayMap, SampleError, read_samples
+from csfd.vision.delaunay import SampleError, read_samples
 from csfd.vision.synthetic import mount_camera
 
 
-def register(sub: argparse._SubParsersAction[Any]) -> None:
-    p = sub.add_parser("calibrate", help="calibrate a camera (Tsai or Delaunay interpolation)")
-    methods = p.add_subparsers(dest="method", required=True, parser_class=type(p))
+def configure(p: argparse.ArgumentParser) -> None:
+    methods = p.add_subparsers(dest="method", required=True, metavar="METHOD")
     t = methods.add_parser("tsai", help="Tsai calibration from world <-> pixel points")
     t.add_argument("--points", type=Path, required=True, help="xw yw zw Xf Yf per line, or CSV")
     t.add_argument("--full", action="store_true", help="full optimization (image centre too)")
@@ -52,7 +51,7 @@ def register(sub: argparse._SubParsersAction[Any]) -> None:
         "the colour; repeat for more examples",
     )
     c.add_argument("--display-rgb", default="255,128,0", help="display colour R,G,B")
-    c.add_argument("--min-area-px", type=int, default=20)
+    c.add_argument("--min-area-px", type=positive_int, default=20)
     c.add_argument("--coverage", type=float, default=0.99, help="share of marked pixels kept")
     c.add_argument("--json", action="store_true")
     c.set_defaults(handler=_colours)
@@ -60,10 +59,12 @@ def register(sub: argparse._SubParsersAction[Any]) -> None:
         add_config_dir(q)
         q.add_argument("--robot", default="alpha", help="robot whose camera this is")
         q.add_argument("--camera", default="front", help="camera name in [vision.cameras]")
-        q.add_argument("--out", type=Path, help="output file (default etc/calibration/R-C.toml)")
+        q.add_argument(
+            "--out", type=writable_file, help="output file (default etc/calibration/R-C.toml)"
+        )
         q.add_argument("--dry-run", action="store_true", help="do not write a file")
         q.add_argument("--json", action="store_true", help="print the result as JSON")
-        q.add_argument("--plot", type=Path, help="draw the calibration (PNG)")
+        add_plot(q, "draw the calibration")
     t.set_defaults(handler=_tsai)
     d.set_defaults(handler=_delaunay)
 
@@ -108,7 +109,9 @@ def _tsai(args: argparse.Namespace) -> int:
     if not args.dry_run:
         write_tsai(out, cam, note=f"{kind}, {data.n} points from {args.points}", errors=errs)
     if args.plot:
-        _plot_tsai(args.plot, cam, data, m.width_px, m.height_px)
+        from csfd.plotting.vision import tsai_fit
+
+        tsai_fit(args.plot, cam, data)
     result = {
         "method": "tsai",
         "kind": kind,
@@ -138,7 +141,9 @@ def _delaunay(args: argparse.Namespace) -> int:
     if not args.dry_run:
         write_delaunay(out, m, note=f"{len(m.image_px)} samples from {args.samples}")
     if args.plot:
-        _plot_delaunay(args.plot, m)
+        from csfd.plotting.vision import delaunay_map
+
+        delaunay_map(args.plot, m)
     _report(
         args,
         {
@@ -158,48 +163,6 @@ def _report(args: argparse.Namespace, result: dict[str, Any]) -> None:
         for k, v in result.items():
             print(f"{k}: {v}")
     sys.stdout.flush()
-
-
-def _plot_tsai(
-    path: Path, cam: tsai.TsaiCamera, data: tsai.CalibrationData, w: int, h: int
-) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    proj = cam.world_to_image(data.world)
-    fig, ax = plt.subplots(figsize=(7, 5.5))
-    ax.plot(data.image[:, 0], data.image[:, 1], "k+", label="measured")
-    ax.plot(proj[:, 0], proj[:, 1], "r.", ms=3, label="model")
-    ax.set(title="Tsai calibration: calibration points", xlabel="u [px]", ylabel="v [px]")
-    ax.invert_yaxis()
-    ax.set_aspect("equal")
-    ax.legend()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
-
-
-def _plot_delaunay(path: Path, m: DelaunayMap) -> None:
-    """The paper's figure 2: the triangles on the camera image (a) and on the field (b)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, (a, b) = plt.subplots(1, 2, figsize=(11, 4.5))
-    a.triplot(m.image_px[:, 0], m.image_px[:, 1], m.triangles, lw=0.7)
-    a.plot(m.image_px[:, 0], m.image_px[:, 1], "k.", ms=3)
-    a.set(title="(a) camera image", xlabel="u [px]", ylabel="v [px]")
-    a.invert_yaxis()
-    # field: robot frame drawn with forward up, left to the left
-    b.triplot(-m.field_m[:, 1], m.field_m[:, 0], m.triangles, lw=0.7)
-    b.plot(-m.field_m[:, 1], m.field_m[:, 0], "k.", ms=3)
-    b.set(title="(b) field (robot frame)", xlabel="-y [m] (right)", ylabel="x [m] (forward)")
-    b.set_aspect("equal")
-    fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
 
 
 def _colours(args: argparse.Namespace) -> int:

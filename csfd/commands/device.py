@@ -1,15 +1,19 @@
-"""`csfd device KIND`: talk to one real or simulated device.
+"""`csfd device KIND` and `csfd sim-device KIND`: one real or simulated device on its own.
 
     csfd device pioneer --port /dev/ttyUSB0                 # identity, then odometry per SIP
-    csfd device pioneer --port /tmp/csfd-pty-x/tty --drive 0.3,0.5 --for 2 --json
-    csfd device pioneer --port socket://127.0.0.1:8101 --kick --count 5
-    csfd device pioneer --port ... --drive 0.4,0.6 --for 5 --plot path.png
+    csfd sim-device pioneer --pty                           # prints the device path to open
+    csfd device lms200 --port /tmp/csfd-pty-x/tty --scans 1 --json
 
-It connects (through the same client the daemon uses), prints the robot's identity, then one
-line of odometry per SIP (JSON with --json). `--drive V,W --for S` drives at V m/s and W rad/s
-for S seconds, then stops; `--kick` pulses the kicker once. On exit (the time is up, --count
-SIPs, Ctrl-C or SIGTERM) the robot is stopped, its motors disabled and the connection CLOSEd.
-A new device kind adds a `_add_<kind>` function to KINDS.
+Each kind is one module (csfd.commands.pioneer, csfd.commands.lms200) with a
+`configure_device(parser)` and a `configure_sim(parser)`; a new kind adds a module and a line
+to KINDS. What the kinds share is here: the session runner for `device` (`talk`), the server
+for `sim-device` (`serve`), and the simulator's common and fault-injection options.
+
+The simulated device stands at its robot's `[robot] sim_start` in a World built from the
+`[field]` config. Fault options wrap the simulator in drivers.simhost.FaultySim (bit flips,
+loss, garbage, byte-at-a-time, delay) or make the device vanish and come back. Ctrl-C or
+SIGTERM stops either side: the device is left safe (stopped, closed) and the exit code is 0
+for SIGTERM, 130 for Ctrl-C.
 """
 
 from __future__ import annotations
@@ -19,110 +23,84 @@ import asyncio
 import contextlib
 import dataclasses
 import json
-import math
 import os
+import signal
 import sys
 from collections.abc import Callable, Coroutine
-from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any, Protocol
 
-from csfd.cli import EXIT_FAILURE, add_config_dir, cancel_on_sigterm
-from csfd.config import load_config
+from csfd.cliargs import (
+    Command,
+    add_commands,
+    add_config_dir,
+    lazy,
+    non_negative_float,
+    numbers,
+    port_number,
+    positive_float,
+    probability,
+)
 from csfd.errors import UsageError
-from drivers.errors import DeviceTimeout, DeviceUnavailable
-from drivers.p2os.client import Odometry, PioneerClient
-from drivers.p2os.models import MODEL_NAMES
-from drivers.transport import PortUrlError, parse_port_url
 
-# Connecting takes well under a second against the simulator (sync + open + enable); a real
-# robot at 9600 baud answers within a few SIP cycles. Ten seconds covers a few reconnect
-# attempts, e.g. while a USB adapter enumerates.
-CONNECT_TIMEOUT_S = 10.0
+if TYPE_CHECKING:
+    from drivers.simhost import Faults, MemoryHost, PtyHost, TcpHost
 
-
-def register(sub: argparse._SubParsersAction[Any]) -> None:
-    p = sub.add_parser("device", help="talk to one real or simulated device")
-    kinds = p.add_subparsers(dest="kind", required=True, metavar="KIND")
-    for add in KINDS:
-        add(kinds)
+KINDS: tuple[tuple[str, str, str], ...] = (
+    # name, help, module with configure_device and configure_sim
+    ("pioneer", "the Pioneer 2 base (P2OS)", "csfd.commands.pioneer"),
+    ("lms200", "the SICK LMS200 laser", "csfd.commands.lms200"),
+)
 
 
-def _add_pioneer(kinds: argparse._SubParsersAction[Any]) -> None:
-    p = kinds.add_parser("pioneer", help="the Pioneer 2 base (P2OS)")
-    p.add_argument("--port", help="device path, serial://PATH?baud=N or socket://HOST:PORT "
-                   "(default: [pioneer] port of --robot)")  # fmt: skip
-    p.add_argument("--robot", default="alpha", help="whose [pioneer] config (default alpha)")
-    add_config_dir(p)
-    p.add_argument("--model", choices=MODEL_NAMES, help="override [pioneer] model")
-    p.add_argument("--drive", type=_pair, metavar="V,W", help="drive at V m/s and W rad/s")
-    p.add_argument("--for", dest="for_s", type=float, metavar="S", help="for S seconds")
-    p.add_argument("--count", type=int, metavar="N", help="stop after N odometry lines")
-    p.add_argument("--kick", action="store_true", help="pulse the kicker once")
-    p.add_argument("--json", action="store_true", help="JSON lines")
-    p.add_argument("--plot", type=Path, metavar="FILE.png", help="draw the odometry path")
-    p.add_argument(
-        "--connect-timeout", type=float, default=CONNECT_TIMEOUT_S, metavar="S", help="give up"
-    )
-    p.set_defaults(handler=_pioneer)
+def configure(parser: argparse.ArgumentParser) -> None:
+    """`csfd device KIND`."""
+    kinds = [
+        Command(name, text, lazy(f"{module}:configure_device")) for name, text, module in KINDS
+    ]
+    add_commands(parser, "kind", kinds, metavar="KIND")
 
 
-def _add_lms200(kinds: argparse._SubParsersAction[Any]) -> None:
-    from csfd.commands.lms200 import add_device  # lazily, as sim_device does
-
-    add_device(kinds)
-
-
-KINDS: tuple[Callable[[argparse._SubParsersAction[Any]], None], ...] = (_add_pioneer, _add_lms200)
+def configure_sim(parser: argparse.ArgumentParser) -> None:
+    """`csfd sim-device KIND`."""
+    kinds = [Command(name, text, lazy(f"{module}:configure_sim")) for name, text, module in KINDS]
+    add_commands(parser, "kind", kinds, metavar="KIND")
 
 
-def _pair(text: str) -> tuple[float, float]:
+def emit(args: argparse.Namespace, record: dict[str, Any], human: str) -> None:
+    """One output line: the record as JSON with --json, else the human text."""
+    print(json.dumps(record) if args.json else human, flush=True)
+
+
+def cancel_on_sigterm() -> None:
+    """From now on SIGTERM cancels the running task (a command's main), as Ctrl-C does, so
+    its cleanup runs."""
+    main = asyncio.current_task()
+    assert main is not None
+    with contextlib.suppress(NotImplementedError):  # no loop signal handlers outside Unix
+        asyncio.get_running_loop().add_signal_handler(signal.SIGTERM, main.cancel)
+
+
+def check_port(url: str) -> None:
+    """A bad --port is one usage line before anything is opened."""
+    from drivers.transport import PortUrlError, parse_port_url
+
     try:
-        a, b = (float(x) for x in text.split(","))
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected V,W (two numbers), got {text!r}") from None
-    if not (math.isfinite(a) and math.isfinite(b)):
-        raise argparse.ArgumentTypeError("V and W must be finite")
-    return a, b
-
-
-def _pioneer(args: argparse.Namespace) -> int:
-    config = load_config(args.config_dir, args.robot)
-    pioneer = dataclasses.replace(
-        config.pioneer,
-        port=args.port if args.port is not None else config.pioneer.port,
-        model=args.model or config.pioneer.model,
-    )
-    try:
-        parse_port_url(pioneer.port)
+        parse_port_url(url)
     except PortUrlError as e:
         raise UsageError(f"--port: {e}") from None
-    if args.drive is not None and args.for_s is None:
-        raise UsageError("--drive needs --for SECONDS (the robot must stop by itself)")
-    for name in ("for_s", "connect_timeout"):
-        v = getattr(args, name)
-        if v is not None and v <= 0:
-            raise UsageError(f"--{name.replace('_s', '').replace('_', '-')} must be positive")
-    if args.count is not None and args.count <= 0:
-        raise UsageError("--count must be positive")
-    client = PioneerClient(pioneer)
-    path: list[Odometry] = []
-    code = asyncio.run(talk(_session(client, args, path)))
-    if args.plot is not None:
-        _plot(path, args.plot, pioneer.port)
-    return code
 
 
-def _human(o: Odometry) -> str:
-    flags = "".join(
-        c
-        for c, on in (("M", o.motors_enabled), ("m", o.moving), ("S", o.stalled))
-        if on  # fmt: skip
-    )
-    return (
-        f"#{o.seq:5d} t={o.stamp_s:.3f} x={o.x_m:+.3f} y={o.y_m:+.3f} th={o.theta_rad:+.3f} "
-        f"v={o.v_m_s:+.3f} w={o.omega_rad_s:+.3f} bat={o.battery_v:.1f}V dout={o.digout:02X} "
-        f"{flags}"
-    )
+# -- csfd device KIND ---------------------------------------------------------------------------
+
+
+def add_device_options(p: argparse.ArgumentParser, section: str) -> None:
+    """The options every `device KIND` has; `section` names its config section."""
+    p.add_argument("--port", help="device path, serial://PATH?baud=N or socket://HOST:PORT "
+                   f"(default: [{section}] port of --robot)")  # fmt: skip
+    p.add_argument("--robot", default="alpha", help=f"whose [{section}] config (default alpha)")
+    add_config_dir(p)
+    p.add_argument("--for", dest="for_s", type=positive_float, metavar="S", help="stop after S s")
+    p.add_argument("--json", action="store_true", help="JSON lines")
 
 
 async def talk(session: Coroutine[Any, Any, int]) -> int:
@@ -141,80 +119,119 @@ async def talk(session: Coroutine[Any, Any, int]) -> int:
     return 0
 
 
-async def _session(client: PioneerClient, args: argparse.Namespace, path: list[Odometry]) -> int:
+# -- csfd sim-device KIND -----------------------------------------------------------------------
+
+_pair = numbers(2, "A,B")
+
+
+def positive_pair(text: str) -> tuple[float, float]:
+    """EVERY,FOR seconds, both positive."""
+    a, b = _pair(text)
+    if a <= 0 or b <= 0:
+        raise argparse.ArgumentTypeError(f"both must be positive, got {text!r}")
+    return a, b
+
+
+def add_sim_options(p: argparse.ArgumentParser) -> None:
+    """The options every `sim-device KIND` has: where to serve, for how long, the faults."""
+    where = p.add_mutually_exclusive_group()
+    where.add_argument("--pty", action="store_true", help="serve on a pseudo-terminal (default)")
+    where.add_argument(
+        "--tcp", type=port_number, metavar="PORT", help="serve on TCP 127.0.0.1:PORT"
+    )
+    p.add_argument("--robot", default="alpha", help="whose config and start pose (default alpha)")
+    add_config_dir(p)
+    p.add_argument("--for", dest="for_s", type=positive_float, metavar="S", help="stop after S s")
+    p.add_argument(
+        "--status-every", type=positive_float, metavar="S", help="print status every S s"
+    )
+    p.add_argument("--json", action="store_true", help="machine-readable output (JSON lines)")
+    f = p.add_argument_group("fault injection")
+    f.add_argument("--bit-flip-prob", type=probability, default=0.0, metavar="P", help="per byte")
+    f.add_argument("--loss-prob", type=probability, default=0.0, metavar="P", help="per byte")
+    f.add_argument("--garbage-prob", type=probability, default=0.0, metavar="P", help="per chunk")
+    f.add_argument("--byte-at-a-time", action="store_true", help="deliver single bytes")
+    f.add_argument(
+        "--delay-s", type=non_negative_float, default=0.0, metavar="S", help="hold every chunk"
+    )
+    f.add_argument("--seed", type=int, default=0)
+    f.add_argument(
+        "--vanish",
+        type=positive_pair,
+        metavar="EVERY,FOR",
+        help="disappear every EVERY s for FOR s",
+    )
+
+
+def faults(args: argparse.Namespace, garbage_prefix: bytes = b"") -> Faults | None:
+    """The fault options as drivers.simhost.Faults; None when no fault is asked for."""
+    from drivers.simhost import Faults
+
+    f = Faults(
+        loss_prob=args.loss_prob,
+        bit_flip_prob=args.bit_flip_prob,
+        garbage_burst_prob=args.garbage_prob,
+        byte_at_a_time=args.byte_at_a_time,
+        delay_s=args.delay_s,
+        seed=args.seed,
+    )
+    if f == Faults(seed=args.seed):
+        return None
+    return dataclasses.replace(f, garbage_prefix=garbage_prefix) if garbage_prefix else f
+
+
+class ServableSim(Protocol):
+    """What `serve` needs of a simulated device (SimulatedPioneerDevice, ...Lms200Device)."""
+
+    @property
+    def host(self) -> PtyHost | TcpHost | MemoryHost: ...
+
+    @property
+    def port_url(self) -> str: ...
+
+    async def start(self) -> None: ...
+
+    async def run(self) -> None: ...
+
+    def status(self) -> dict[str, object]: ...
+
+
+async def serve(
+    dev: ServableSim,
+    args: argparse.Namespace,
+    banner: tuple[dict[str, Any], str],
+    status_line: Callable[[dict[str, object]], str],
+) -> int:
+    """Serve a simulated device until SIGTERM, Ctrl-C or `--for`: print where it is
+    (`banner`: JSON record and human text, the device path added), then a status line every
+    `--status-every` seconds."""
+    cancel_on_sigterm()
     loop = asyncio.get_running_loop()
-    out = sys.stdout
-    async with asyncio.TaskGroup() as tg:
-        run = tg.create_task(client.run(), name="pioneer")
-        try:
-            await client.wait_connected(args.connect_timeout)
-        except DeviceTimeout as e:
-            print(f"csfd: error: {e} ({client.last_error})", file=sys.stderr)
-            run.cancel()
-            return EXIT_FAILURE
-        ident = client.identity
-        assert ident is not None
-        record = {"name": ident.name, "class": ident.robot_class, "subclass": ident.subclass}
-        if args.json:
-            print(json.dumps({"identity": record, "port": client.port}), file=out, flush=True)
-        else:
-            print(
-                f"connected to {ident.name!r} ({ident.robot_class} {ident.subclass}) "
-                f"on {client.port}",
-                file=out,
-                flush=True,
+    try:
+        await dev.start()
+    except OSError as e:
+        raise UsageError(f"cannot serve on {dev.port_url}: {e}") from e
+    try:
+        async with asyncio.TaskGroup() as tg:
+            task = tg.create_task(dev.run(), name="sim-device")
+            slave = getattr(dev.host, "slave_path", None)
+            record, human = banner
+            emit(
+                args,
+                {"port": dev.port_url, "device": slave, **record},
+                f"{human} on {dev.port_url}" + (f" -> {slave}" if slave else ""),
             )
-        if args.kick:
-            client.kick()
-        deadline = None if args.for_s is None else loop.time() + args.for_s
-        try:
-            async with asyncio.timeout_at(deadline):
-                async for odo in client.odometry():
-                    path.append(odo)
-                    print(json.dumps(odo.to_dict()) if args.json else _human(odo), file=out,
-                          flush=True)  # fmt: skip
-                    if args.drive is not None:
-                        try:
-                            client.set_velocity(*args.drive)
-                        except DeviceUnavailable:
-                            pass  # reconnecting: refused, not queued
-                    if args.count is not None and len(path) >= args.count:
-                        break
-        except TimeoutError:
-            pass
-        await client.stop()
-        status = client.status()
-        if args.json:
-            print(json.dumps({"status": status}), file=out, flush=True)
-        else:
-            print(
-                "packets={packets} sips={sips} bad_checksums={bad_checksums} "
-                "resyncs={resyncs} reconnects={reconnects}".format(**status),
-                file=out,
-                flush=True,
-            )
-        run.cancel()
+            deadline = None if args.for_s is None else loop.time() + args.for_s
+            every = args.status_every
+            while deadline is None or loop.time() < deadline:
+                wait = every if every is not None else 3600.0
+                if deadline is not None:
+                    wait = min(wait, max(0.0, deadline - loop.time()))
+                await asyncio.sleep(wait)
+                if every is not None:
+                    st = dev.status()
+                    emit(args, {"status": st}, status_line(st))
+            task.cancel()
+    except asyncio.CancelledError:
+        print("stopped", file=sys.stderr)
     return 0
-
-
-def _plot(path: list[Odometry], file: Path, port: str) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(6, 6))
-    if path:
-        ax.plot([o.x_m for o in path], [o.y_m for o in path], "-", lw=1.5, label="odometry")
-        last = path[-1]
-        ax.arrow(
-            last.x_m, last.y_m, 0.1 * math.cos(last.theta_rad), 0.1 * math.sin(last.theta_rad),
-            head_width=0.03, color="C1",
-        )  # fmt: skip
-    ax.set_aspect("equal", adjustable="datalim")
-    ax.set_xlabel("x (m, odometry frame)")
-    ax.set_ylabel("y (m)")
-    ax.set_title(f"Pioneer odometry, {len(path)} SIPs, {port}")
-    ax.grid(True, alpha=0.3)
-    fig.savefig(file, dpi=100, bbox_inches="tight")
-    plt.close(fig)

@@ -1,4 +1,4 @@
-"""The LMS200 kinds of `csfd device` and `csfd sim-device` (registered by those commands).
+"""`csfd device lms200` and `csfd sim-device lms200`: the SICK LMS200 laser.
 
     csfd sim-device lms200 --pty                        # prints the device path to open
     csfd sim-device lms200 --tcp 8102 --power-cycle-every 5,0.5 --status-every 1 --json
@@ -18,26 +18,30 @@ from __future__ import annotations
 import argparse
 import asyncio
 import dataclasses
-import json
 import math
 import sys
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from csfd.cli import EXIT_FAILURE, add_config_dir
-from csfd.commands.device import talk
+from csfd.cliargs import EXIT_FAILURE, add_plot, non_negative_float, positive_float, positive_int
+from csfd.commands.device import (
+    add_device_options,
+    add_sim_options,
+    check_port,
+    emit,
+    faults,
+    positive_pair,
+    serve,
+    talk,
+)
 from csfd.config import load_config
 from csfd.errors import UsageError
 from csfd.model.geometry import Pose2D
-from csfd.sim.lms200 import SimulatedLms200Device
-from csfd.sim.world import World
 from drivers.lms200.client import Lms200Client
 from drivers.lms200.codec import BAUD_RATES, Variant
 from drivers.lms200.config import LaserConfig
 from drivers.lms200.scan import Scan
-from drivers.transport import PortUrlError, parse_port_url
 
 # Bringing the laser up takes a fraction of a second against the simulator; a real LMS200 may
 # need a probe round at each of four rates (up to 3 s per mode change) and, just powered, up to
@@ -48,20 +52,18 @@ CONNECT_TIMEOUT_S = 30.0
 # -- csfd device lms200 ---------------------------------------------------------------------
 
 
-def add_device(kinds: argparse._SubParsersAction[Any]) -> None:
-    p = kinds.add_parser("lms200", help="the SICK LMS200 laser")
-    p.add_argument("--port", help="device path, serial://PATH or socket://HOST:PORT "
-                   "(default: [laser] port of --robot)")  # fmt: skip
-    p.add_argument("--robot", default="alpha", help="whose [laser] config (default alpha)")
-    add_config_dir(p)
+def configure_device(p: argparse.ArgumentParser) -> None:
+    add_device_options(p, "laser")
     p.add_argument("--baud", type=int, choices=BAUD_RATES, help="override [laser] baud")
     p.add_argument("--variant", type=_variant, metavar="ANGLE/RES", help="e.g. 180/0.5, 100/0.25")
-    p.add_argument("--scans", type=int, metavar="N", help="stop after N scans")
-    p.add_argument("--for", dest="for_s", type=float, metavar="S", help="stop after S seconds")
-    p.add_argument("--json", action="store_true", help="JSON lines")
-    p.add_argument("--plot", type=Path, metavar="FILE.png", help="draw the last scan")
+    p.add_argument("--scans", type=positive_int, metavar="N", help="stop after N scans")
+    add_plot(p, "draw the last scan")
     p.add_argument(
-        "--connect-timeout", type=float, default=CONNECT_TIMEOUT_S, metavar="S", help="give up"
+        "--connect-timeout",
+        type=positive_float,
+        default=CONNECT_TIMEOUT_S,
+        metavar="S",
+        help="give up bringing the laser up after S seconds (default %(default)s)",
     )
     p.set_defaults(handler=_device)
 
@@ -95,21 +97,14 @@ def _device(args: argparse.Namespace) -> int:
     laser = dataclasses.replace(laser, **changes)
     if not laser.port:
         raise UsageError(f"--port: no [laser] port configured for robot {args.robot!r}")
-    try:
-        parse_port_url(laser.port)
-    except PortUrlError as e:
-        raise UsageError(f"--port: {e}") from None
-    for name in ("for_s", "connect_timeout"):
-        v = getattr(args, name)
-        if v is not None and v <= 0:
-            raise UsageError(f"--{name.replace('_s', '').replace('_', '-')} must be positive")
-    if args.scans is not None and args.scans <= 0:
-        raise UsageError("--scans must be positive")
+    check_port(laser.port)
     client = Lms200Client(laser)
     last: list[Scan] = []
     code = asyncio.run(talk(_session(client, args, last)))
     if args.plot is not None and last:
-        _plot(last[-1], args.plot, laser.port)
+        from csfd.plotting.devices import laser_scan
+
+        laser_scan(last[-1], args.plot, laser.port)
     return code
 
 
@@ -144,10 +139,6 @@ def _human(scan: Scan) -> str:
     )
 
 
-def _out(args: argparse.Namespace, record: dict[str, Any], human: str) -> None:
-    print(json.dumps(record) if args.json else human, flush=True)
-
-
 async def _session(client: Lms200Client, args: argparse.Namespace, last: list[Scan]) -> int:
     loop = asyncio.get_running_loop()
     async with asyncio.TaskGroup() as tg:
@@ -166,7 +157,7 @@ async def _session(client: Lms200Client, args: argparse.Namespace, last: list[Sc
         info = client.info
         assert info is not None
         device = info.as_dict()
-        _out(
+        emit(
             args,
             {"device": device, "port": client.url},
             f"{device['type']} ({device['software_version']}) on {client.url}: found at "
@@ -181,13 +172,13 @@ async def _session(client: Lms200Client, args: argparse.Namespace, last: list[Sc
                 async for scan in client.scans():
                     n += 1
                     last[:] = [scan]
-                    _out(args, {"scan": scan_record(scan)}, _human(scan))
+                    emit(args, {"scan": scan_record(scan)}, _human(scan))
                     if args.scans is not None and n >= args.scans:
                         break
         except TimeoutError:
             pass
         status = client.status()
-        _out(
+        emit(
             args,
             {"status": status},
             "scans={scans} rate={scan_rate_hz} Hz crc_errors={crc} dropped_bytes={dropped} "
@@ -202,48 +193,25 @@ async def _session(client: Lms200Client, args: argparse.Namespace, last: list[Sc
     return 0
 
 
-def _plot(scan: Scan, file: Path, port: str) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    ok = ~np.isnan(scan.range_m)
-    x = scan.range_m[ok] * np.cos(scan.angle_rad[ok])
-    y = scan.range_m[ok] * np.sin(scan.angle_rad[ok])
-    fig, ax = plt.subplots(figsize=(7, 5))
-    ax.plot(x, y, ".", ms=2.5, label=f"{int(ok.sum())} returns")
-    ax.plot([0], [0], "^", color="C3", label="laser (x forward)")
-    ax.set_aspect("equal", adjustable="datalim")
-    ax.set_xlabel("x (m, laser frame)")
-    ax.set_ylabel("y (m)")
-    ax.set_title(f"LMS200 scan #{scan.scan_counter}, {port}")
-    ax.grid(True, alpha=0.3)
-    ax.legend(loc="lower right")
-    fig.savefig(file, dpi=100, bbox_inches="tight")
-    plt.close(fig)
-
-
 # -- csfd sim-device lms200 -----------------------------------------------------------------
 
 
-def add_sim_device(kinds: argparse._SubParsersAction[Any]) -> None:
-    from csfd.commands.sim_device import _add_common, _pair
-
-    p = kinds.add_parser("lms200", help="the SICK LMS200 laser")
-    _add_common(p)
+def configure_sim(p: argparse.ArgumentParser) -> None:
+    add_sim_options(p)
     p.add_argument(
-        "--power-cycle-every", type=_pair, metavar="EVERY,OFF",
+        "--power-cycle-every", type=positive_pair, metavar="EVERY,OFF",
         help="switch the laser off every EVERY s for OFF s (it returns at 9600 baud)",
     )  # fmt: skip
     p.add_argument(
-        "--hang-every", type=_pair, metavar="EVERY,FOR",
+        "--hang-every", type=positive_pair, metavar="EVERY,FOR",
         help="go silent and deaf every EVERY s for FOR s (a stall)",
     )  # fmt: skip
     p.add_argument("--units", choices=("mm", "cm"), help="override [laser.sim] units (EEPROM)")
-    p.add_argument("--power-on-delay", type=float, metavar="S", help="silence before 90h")
+    p.add_argument(
+        "--power-on-delay", type=non_negative_float, metavar="S", help="silence before 90h"
+    )
     p.add_argument("--start-baud", type=int, choices=BAUD_RATES, help="as left by a last run")
-    p.set_defaults(handler=_sim_device)
+    p.set_defaults(handler=_sim)
 
 
 def _sim_laser(args: argparse.Namespace, laser: LaserConfig) -> LaserConfig:
@@ -261,15 +229,12 @@ def _sim_laser(args: argparse.Namespace, laser: LaserConfig) -> LaserConfig:
     return dataclasses.replace(laser, sim=sim)
 
 
-def _sim_device(args: argparse.Namespace) -> int:
-    from csfd.commands.sim_device import _faults, serve
+def _sim(args: argparse.Namespace) -> int:
+    from csfd.sim.lms200 import SimulatedLms200Device
+    from csfd.sim.world import World
 
     config = load_config(args.config_dir, args.robot)
     laser = _sim_laser(args, config.laser)
-    if args.for_s is not None and args.for_s <= 0:
-        raise UsageError("--for must be positive")
-    if args.status_every is not None and args.status_every <= 0:
-        raise UsageError("--status-every must be positive")
     world = World(config.field)
     start = config.robot.sim_start
     world.add_robot(config.robot.name, Pose2D(start.x_m, start.y_m, start.theta_rad))
@@ -278,7 +243,7 @@ def _sim_device(args: argparse.Namespace) -> int:
         config.robot.name,
         laser,
         tcp_port=args.tcp,
-        faults=_faults(args),
+        faults=faults(args),
         vanish=args.vanish,
         power_cycle=args.power_cycle_every,
         hang=args.hang_every,

@@ -19,20 +19,19 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from csfd.cli import add_config_dir
+from csfd.cliargs import add_config_dir, add_plot
 from csfd.config import load_layers
 from csfd.errors import UsageError
 from csfd.scenarios.planner import Outcome, outcome_json, parse_scenario, run_scenario
 
 
-def register(sub: argparse._SubParsersAction[Any]) -> None:
-    p = sub.add_parser("plan", help="plan a path on a scenario (JSON, or JSON lines)")
+def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--scenario", required=True, help="scenario file (JSON or JSON lines), - for stdin"
     )
     add_config_dir(p)
     p.add_argument("--json", action="store_true", help="print the plan as JSON")
-    p.add_argument("--plot", type=Path, metavar="FILE.png", help="draw it (like figures 4-6)")
+    add_plot(p, "draw it (like figures 4-6)")
     p.set_defaults(handler=handle)
 
 
@@ -46,17 +45,20 @@ def _human(name: str, outcomes: list[Outcome]) -> str:
         extra = ""
         if o.plan is not None:
             p = o.plan
+            counters = p.search.counters()
             flags = [
                 k
                 for k, v in (
                     ("target not reachable", not p.reached_target),
                     ("target moved out of an obstacle", p.target_adjusted),
                     ("start in collision", p.start_in_collision),
-                    ("lane", p.lane_applied),
+                    ("lane", counters.get("lane_applied", False)),
                 )
                 if v
             ]
-            extra = f", {p.local_minima} local minima" + (f" ({', '.join(flags)})" if flags else "")
+            if "local_minima" in counters:
+                extra = f", {counters['local_minima']} local minima"
+            extra += f" ({', '.join(flags)})" if flags else ""
         lines.append(
             f"  {o.algorithm}: {j['length_m']:.2f} m in {len(j['waypoints'])} waypoints, "
             f"planned in {o.time_ms:.3f} ms, drives in {j['drive_time_s']:.1f} s "

@@ -20,7 +20,7 @@ from typing import Any
 
 import zenoh
 
-from csfd.cli import add_config_dir
+from csfd.cliargs import add_config_dir
 from csfd.config import build_section, load_layers
 from csfd.errors import UsageError
 from teamnet.config import TeamnetConfig
@@ -34,8 +34,7 @@ OPEN_TIMEOUT_S = 10.0
 CLOSE_TIMEOUT_S = 5.0
 
 
-def register(sub: argparse._SubParsersAction[Any]) -> None:
-    p = sub.add_parser("router", help="run a zenoh router for the team")
+def configure(p: argparse.ArgumentParser) -> None:
     add_config_dir(p)
     p.add_argument(
         "--listen",

@@ -6,24 +6,23 @@ speed along each path."""
 
 from __future__ import annotations
 
+import itertools
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-import matplotlib
+import matplotlib.pyplot as plt
+import numpy as np
+from matplotlib.patches import Circle, Rectangle
 
-matplotlib.use("Agg")
-
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-from matplotlib.patches import Circle, Rectangle  # noqa: E402
-
-from planners.potential_field import potential_grid  # noqa: E402
+from planners.potential_field.planner import PotentialFieldSearch, potential_grid
+from planners.registry import PLANNER_NAMES, PLANNERS
 
 if TYPE_CHECKING:
     from csfd.scenarios.planner import Outcome, Scenario
 
-_STYLE = {"potential_field": ("tab:red", "-"), "visibility": ("tab:blue", "--")}
-_LABEL = {"potential_field": "potential field", "visibility": "extended visibility graph"}
+# Colour and line style of each planner, in the registry's order.
+_STYLE = dict(zip(PLANNER_NAMES, itertools.cycle((("tab:red", "-"), ("tab:blue", "--")))))
+_LABEL = {name: entry.label for name, entry in PLANNERS.items()}
 
 
 def draw_scenario(sc: Scenario, outcomes: list[Outcome], path: Path) -> None:
@@ -50,7 +49,14 @@ def draw_scenario(sc: Scenario, outcomes: list[Outcome], path: Path) -> None:
         grid.y0_m + grid.ny * grid.cell_m,
     )
     ax.imshow(np.clip(u, lo, hi), origin="lower", extent=extent, cmap="gray", vmin=lo, vmax=hi)
-    pf = next((o.plan for o in outcomes if o.plan is not None), None)
+    pf = next(
+        (
+            o.plan.search
+            for o in outcomes
+            if o.plan is not None and isinstance(o.plan.search, PotentialFieldSearch)
+        ),
+        None,
+    )
     if pf is not None:
         overlay = np.zeros((grid.ny, grid.nx, 4))
         for cells, rgba in (
@@ -92,31 +98,25 @@ def draw_scenario(sc: Scenario, outcomes: list[Outcome], path: Path) -> None:
                 label=f"{_LABEL[o.algorithm]}: {type(o.error).__name__}",
             )
             continue
-        pts = (
-            o.plan.waypoints
-            if o.plan is not None
-            else o.visibility.waypoints
-            if o.visibility is not None
-            else ()
-        )
+        pts = o.plan.waypoints if o.plan is not None else ()
         xy = np.array([(p.x_m, p.y_m) for p in pts])
         label = f"{_LABEL[o.algorithm]}: planned in {o.time_ms:.2f} ms"
         if o.drive is not None:
             label += f", {o.drive.length_m:.2f} m, drives in {o.drive.time_s:.1f} s"
         ax.plot(xy[:, 0], xy[:, 1], color=colour, ls=ls, lw=2, label=label, zorder=5)
-        if o.plan is not None:
-            raw = np.array(o.plan.raw_xy)
+        if o.plan is not None and isinstance(o.plan.search, PotentialFieldSearch):
+            raw = np.array(o.plan.search.raw_xy)
             ax.plot(raw[:, 0], raw[:, 1], color=colour, lw=0.6, alpha=0.8, zorder=5)
-            if o.plan.target != o.plan.requested_target:
-                ax.plot(
-                    o.plan.target.x_m,
-                    o.plan.target.y_m,
-                    "o",
-                    color=colour,
-                    mfc="none",
-                    ms=9,
-                    zorder=6,
-                )
+        if o.plan is not None and o.plan.target != o.plan.requested_target:
+            ax.plot(
+                o.plan.target.x_m,
+                o.plan.target.y_m,
+                "o",
+                color=colour,
+                mfc="none",
+                ms=9,
+                zorder=6,
+            )
     r = snap.robot
     ax.add_patch(
         Circle((r.x_m, r.y_m), f.robot_radius_m, fill=False, color="tab:green", lw=1.5, zorder=6)

@@ -6,19 +6,15 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import matplotlib
+import matplotlib.pyplot as plt
+import numpy as np
+from matplotlib.axes import Axes
+from matplotlib.patches import Circle, Rectangle
 
-matplotlib.use("Agg")
-
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-from matplotlib.axes import Axes  # noqa: E402
-from matplotlib.patches import Circle, Rectangle  # noqa: E402
-
-from csfd.coordination.scenario import Scenario, ScenarioResult  # noqa: E402
-from csfd.coordination.simulation import SimResult  # noqa: E402
-from csfd.model.field import FieldGeometry  # noqa: E402
-from csfd.model.roles import FIELD_ROLES, Role  # noqa: E402
+from csfd.coordination.scenario import Scenario, ScenarioResult
+from csfd.coordination.simulation import SimResult
+from csfd.model.field import FieldGeometry
+from csfd.model.roles import FIELD_ROLES, Role
 
 ROLE_COLOURS = {
     Role.GOALKEEPER: "tab:gray",

@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
+from csfd.cliargs import add_config_dir, add_plot, positive_int
 from csfd.config import load_config
 from csfd.model.geometry import Point, Pose2D
 from csfd.sim.world import World
@@ -38,13 +39,13 @@ def _emit(line: str) -> None:
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--frames", type=int, default=300, help="timed frames per size")
+    p.add_argument("--frames", type=positive_int, default=300, help="timed frames per size")
     p.add_argument("--accuracy", action="store_true", help="the paper's figure 3 instead")
-    p.add_argument("--plot", type=Path, help="accuracy plot (PNG), with --accuracy")
+    add_plot(p, "accuracy plot (PNG), with --accuracy")
     p.add_argument(
         "--samples-out", type=Path, help="with --accuracy: write the interpolation's samples (CSV)"
     )
-    p.add_argument("--config-dir", type=Path, default=Path(__file__).parents[2] / "etc")
+    add_config_dir(p)
 
 
 def _median_ms(fn: object, frames: list[np.ndarray], n: int) -> float:

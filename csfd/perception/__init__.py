@@ -1,0 +1,1 @@
+"""Pure perception steps: sensor readings and a pose in, model values out."""
