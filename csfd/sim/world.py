@@ -4,10 +4,16 @@ The simulated Pioneer moves its robot in it, the simulated LMS200 ray-casts it a
 synthetic camera renders it. One World per simulated match; everything runs on one event
 loop, so the world is plain mutable state behind a small API, and `snapshot()` hands out
 frozen copies for anyone who must not see it change.
+
+A World built with a PhysicsConfig also has contact dynamics (csfd.sim.physics): robots
+follow velocity commands (`set_command`, `kick`) as `step(dt_s)` advances the world's clock,
+and poses and the ball come from the physics. Placing a body (`set_robot_pose`, assigning
+`ball`) teleports it there at rest, in either kind of world.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import enum
 from dataclasses import dataclass
 
@@ -16,6 +22,8 @@ import numpy.typing as npt
 
 from csfd.model.field import FieldGeometry
 from csfd.model.geometry import Point, Pose2D
+from csfd.sim.match_config import PhysicsConfig
+from csfd.sim.physics import BallTouch, Kick, Physics, PhysicsError
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -44,18 +52,33 @@ class Segment:
 
 @dataclass(frozen=True, slots=True)
 class Body:
-    """A robot as a disc with a pose."""
+    """A robot as a disc with a pose; `team` tags its side ("us", "them"; "" for obstacles)."""
 
     name: str
     pose: Pose2D
     radius_m: float
+    team: str = ""
 
 
 @dataclass(frozen=True, slots=True)
 class WorldSnapshot:
+    """The world at one instant. Without physics the ball is at rest and the clock stands."""
+
     robots: tuple[Body, ...]
     ball: Point
     ball_radius_m: float
+    time_s: float = 0.0
+    ball_velocity: Point = Point(0.0, 0.0)
+    touching_ball: tuple[str, ...] = ()  # robots in contact with the ball (body or flippers)
+
+    def robot(self, name: str) -> Body:
+        for b in self.robots:
+            if b.name == name:
+                return b
+        raise KeyError(name)
+
+    def team(self, team: str) -> tuple[Body, ...]:
+        return tuple(b for b in self.robots if b.team == team)
 
 
 @dataclass(frozen=True, slots=True)
@@ -90,7 +113,7 @@ def field_segments(geometry: FieldGeometry) -> tuple[Segment, ...]:
 class World:
     """The ground truth of one simulated field."""
 
-    def __init__(self, geometry: FieldGeometry) -> None:
+    def __init__(self, geometry: FieldGeometry, physics: PhysicsConfig | None = None) -> None:
         self.geometry = geometry
         self.segments = field_segments(geometry)
         seg = np.array([[s.x0_m, s.y0_m, s.x1_m, s.y1_m] for s in self.segments])
@@ -98,30 +121,111 @@ class World:
         self._seg_dir = seg[:, 2:4] - seg[:, 0:2]
         self._seg_kind = np.array([s.kind for s in self.segments], dtype=np.int8)
         self._robots: dict[str, Body] = {}
-        self.ball = Point(0.0, 0.0)
+        self._ball = Point(0.0, 0.0)
+        self.physics = None if physics is None else Physics(geometry, physics, self.segments)
 
     # -- the scene -----------------------------------------------------------------------------
 
-    def add_robot(self, name: str, pose: Pose2D, radius_m: float | None = None) -> None:
+    def add_robot(
+        self,
+        name: str,
+        pose: Pose2D,
+        radius_m: float | None = None,
+        *,
+        team: str = "",
+        v_max_m_s: float | None = None,
+        omega_max_rad_s: float | None = None,
+    ) -> None:
+        """Put a robot into the world. With physics, its speed limits default to the physics
+        config's; `v_max_m_s` / `omega_max_rad_s` give one robot others (a faster preset)."""
         if name in self._robots:
             raise ValueError(f"robot {name!r} is already in the world")
         r = self.geometry.robot_radius_m if radius_m is None else radius_m
-        self._robots[name] = Body(name, pose, r)
+        self._robots[name] = Body(name, pose, r, team)
+        if self.physics is not None:
+            self.physics.add_robot(name, pose, r, team, v_max_m_s, omega_max_rad_s)
 
     def remove_robot(self, name: str) -> None:
         self._robots.pop(name, None)
+        if self.physics is not None:
+            self.physics.remove_robot(name)
 
     def robot(self, name: str) -> Body:
         return self._robots[name]
 
     def set_robot_pose(self, name: str, pose: Pose2D) -> None:
-        self._robots[name] = Body(name, pose, self._robots[name].radius_m)
+        """Place a robot at `pose` (with physics: at rest there, its setpoint kept)."""
+        self._robots[name] = dataclasses.replace(self._robots[name], pose=pose)
+        if self.physics is not None:
+            self.physics.place_robot(name, pose)
 
     def robots(self) -> tuple[Body, ...]:
         return tuple(self._robots.values())
 
+    @property
+    def ball(self) -> Point:
+        return self._ball
+
+    @ball.setter
+    def ball(self, p: Point) -> None:
+        """Place the ball at `p`, at rest."""
+        self._ball = p
+        if self.physics is not None:
+            self.physics.place_ball(p)
+
     def snapshot(self) -> WorldSnapshot:
-        return WorldSnapshot(self.robots(), self.ball, self.geometry.ball_radius_m)
+        if self.physics is None:
+            return WorldSnapshot(self.robots(), self._ball, self.geometry.ball_radius_m)
+        ph = self.physics
+        return WorldSnapshot(
+            self.robots(),
+            self._ball,
+            self.geometry.ball_radius_m,
+            ph.time_s,
+            ph.ball_velocity(),
+            ph.touching_ball(),
+        )
+
+    # -- dynamics (worlds built with a PhysicsConfig) ------------------------------------------
+
+    def _dynamics(self) -> Physics:
+        if self.physics is None:
+            raise PhysicsError("this world has no physics (build it with a PhysicsConfig)")
+        return self.physics
+
+    @property
+    def time_s(self) -> float:
+        """The world's clock: substeps taken times the substep (0 without physics)."""
+        return 0.0 if self.physics is None else self.physics.time_s
+
+    def set_command(self, name: str, v_m_s: float, omega_rad_s: float) -> None:
+        """Robot `name`'s velocity setpoint (forward m/s, counter-clockwise rad/s), clamped to
+        its limits and held until the next command; reached at its acceleration limits."""
+        self._dynamics().set_command(name, v_m_s, omega_rad_s)
+
+    def halt(self) -> None:
+        """Every robot's setpoint to zero at once."""
+        self._dynamics().halt_all()
+
+    def kick(self, name: str) -> bool:
+        """Pulse robot `name`'s kicker; True when it hit the ball."""
+        return self._dynamics().kick(name)
+
+    def ball_in_kick_zone(self, name: str) -> bool:
+        return self._dynamics().ball_in_kick_zone(name)
+
+    def drain_ball_events(self) -> tuple[BallTouch | Kick, ...]:
+        """The ball touches and kicks since the last call (for match statistics)."""
+        return self._dynamics().drain_events()
+
+    def step(self, dt_s: float) -> None:
+        """Advance the physics by `dt_s` (in whole substeps) and read the poses back."""
+        ph = self._dynamics()
+        if ph.step(dt_s) == 0:
+            return
+        for name, body in self._robots.items():
+            self._robots[name] = dataclasses.replace(body, pose=ph.robot_pose(name))
+        self._ball = ph.ball_position()
 
     # -- queries -------------------------------------------------------------------------------
 
