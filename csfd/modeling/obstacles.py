@@ -2,7 +2,8 @@
 
 The 2001 field was walled, so every return that does not lie on a wall or in a goal is a
 player (or the ball, which the size filter keeps out). Scan points are put into
-the field frame with the robot's pose and the laser's mount, points near the boundary are
+the field frame with the laser's pose (the robot's pose composed with the laser's mount,
+once per cycle, by `step`), points near the boundary are
 dropped, the rest are split into clusters where consecutive points jump apart, and each
 cluster of player size becomes a disc whose centre lies one radius behind the cluster's
 nearest return, as seen from the laser. A cluster too small for a player counts when a
@@ -19,9 +20,14 @@ import numpy.typing as npt
 
 from csfd.model.field import FieldGeometry
 from csfd.model.geometry import Point, Pose2D
-from csfd.model.world import ObstacleEstimate
+from csfd.model.sensing import LaserScan
+from csfd.model.world import ObstacleEstimate, PoseEstimate
 
 FloatArray = npt.NDArray[np.float64]
+
+# A scan comes every 27 ms; one older than this is missing: no obstacles from it (and the
+# motion stage allows no driving on it, see csfd.motion.blind).
+SCAN_MAX_AGE_S = 0.2
 
 
 @dataclass(frozen=True, slots=True)
@@ -41,10 +47,10 @@ class ObstacleDetectionParams:
 
 
 def scan_points_in_field(
-    pose: Pose2D, mount: Pose2D, range_m: FloatArray, angle_rad: FloatArray
+    laser: Pose2D, range_m: FloatArray, angle_rad: FloatArray
 ) -> tuple[Point, FloatArray]:
-    """The laser's position and its valid returns (N x 2, field frame, in scan order)."""
-    laser = pose.compose(mount)
+    """The laser's position and its valid returns (N x 2, field frame, in scan order), given
+    the laser's pose in the field."""
     ok = np.isfinite(range_m)
     r, a = range_m[ok], angle_rad[ok] + laser.theta_rad
     pts = np.stack([laser.x_m + r * np.cos(a), laser.y_m + r * np.sin(a)], axis=1)
@@ -100,15 +106,15 @@ def _occluded(
 
 
 def detect_obstacles(
-    pose: Pose2D,
-    mount: Pose2D,
+    laser_pose: Pose2D,
     range_m: FloatArray,
     angle_rad: FloatArray,
     field: FieldGeometry,
     stamp_s: float,
     params: ObstacleDetectionParams = ObstacleDetectionParams(),  # noqa: B008 (frozen)
 ) -> tuple[ObstacleEstimate, ...]:
-    laser, pts = scan_points_in_field(pose, mount, range_m, angle_rad)
+    """The players in one scan taken from `laser_pose` (field frame), stamped `stamp_s`."""
+    laser, pts = scan_points_in_field(laser_pose, range_m, angle_rad)
     if len(pts) == 0:
         return ()
     keep = _inside_boundary(pts, field, params.wall_margin_m)
@@ -147,29 +153,52 @@ VIEW_EDGE_MARGIN_RAD = math.radians(10.0)
 VIEW_RANGE_M = 6.0
 
 
+@dataclass(frozen=True, slots=True)
 class ObstacleMemory:
     """Short-term memory of obstacles: what the laser saw, kept while it is out of view."""
 
-    def __init__(self) -> None:
-        self._known: tuple[ObstacleEstimate, ...] = ()
+    known: tuple[ObstacleEstimate, ...] = ()
 
-    def update(
-        self, laser: Pose2D, seen: tuple[ObstacleEstimate, ...], now_s: float
-    ) -> tuple[ObstacleEstimate, ...]:
-        """Merge one scan's obstacles (`laser` = the laser's pose); the obstacles to plan with."""
-        kept = list(seen)
-        for old in self._known:
-            if now_s - old.stamp_s > OBSTACLE_MEMORY_S:
-                continue  # too old
-            if any(s.position.distance_to(old.position) < SAME_OBSTACLE_M for s in seen):
-                continue  # seen again: the new sighting replaces it
-            local = laser.to_local(old.position)
-            distance = math.hypot(local.x_m, local.y_m)
-            # The whole disc must be in view (a player half out of the scan is not detected).
-            half_width = math.asin(min(1.0, old.radius_m / max(distance, 1e-6)))
-            bearing = abs(math.atan2(local.y_m, local.x_m)) + half_width
-            if bearing < math.pi / 2 - VIEW_EDGE_MARGIN_RAD and distance < VIEW_RANGE_M:
-                continue  # in plain view and not seen: it has gone
-            kept.append(old)
-        self._known = tuple(kept)
-        return self._known
+
+def remember(
+    memory: ObstacleMemory, laser: Pose2D, seen: tuple[ObstacleEstimate, ...], now_s: float
+) -> ObstacleMemory:
+    """Merge one scan's obstacles (`laser` = the laser's pose); `known` is what to plan with."""
+    kept = list(seen)
+    for old in memory.known:
+        if now_s - old.stamp_s > OBSTACLE_MEMORY_S:
+            continue  # too old
+        if any(s.position.distance_to(old.position) < SAME_OBSTACLE_M for s in seen):
+            continue  # seen again: the new sighting replaces it
+        local = laser.to_local(old.position)
+        distance = math.hypot(local.x_m, local.y_m)
+        # The whole disc must be in view (a player half out of the scan is not detected).
+        half_width = math.asin(min(1.0, old.radius_m / max(distance, 1e-6)))
+        bearing = abs(math.atan2(local.y_m, local.x_m)) + half_width
+        if bearing < math.pi / 2 - VIEW_EDGE_MARGIN_RAD and distance < VIEW_RANGE_M:
+            continue  # in plain view and not seen: it has gone
+        kept.append(old)
+    return ObstacleMemory(tuple(kept))
+
+
+def scan_age_s(scan: LaserScan | None, now_s: float) -> float:
+    """How old the newest scan is (infinite when there is none)."""
+    return math.inf if scan is None else now_s - scan.stamp_s
+
+
+def step(
+    scan: LaserScan | None,
+    pose: PoseEstimate,
+    mount: Pose2D,
+    memory: ObstacleMemory,
+    field: FieldGeometry,
+    now_s: float,
+) -> tuple[tuple[ObstacleEstimate, ...], ObstacleMemory]:
+    """This cycle's obstacles and the new memory. A missing or stale scan (older than
+    SCAN_MAX_AGE_S) gives no obstacles and leaves the memory as it was."""
+    if scan is None or scan_age_s(scan, now_s) > SCAN_MAX_AGE_S:
+        return (), memory
+    laser = pose.pose.compose(mount)
+    seen = detect_obstacles(laser, scan.range_m, scan.angle_rad, field, scan.stamp_s)
+    memory = remember(memory, laser, seen, now_s)
+    return memory.known, memory

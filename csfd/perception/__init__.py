@@ -1,1 +1,0 @@
-"""Pure perception steps: sensor readings and a pose in, model values out."""
