@@ -159,6 +159,39 @@ def acl_rules(
     }
 
 
+def reader_rules(
+    readers: Sequence[str], *, by_certificate: bool, by_user: bool
+) -> dict[str, Any] | None:
+    """zenoh access control without identity binding (no `acl`): everything is allowed but
+    writing by the readers, named by certificate (mtls) and by user name (usrpwd). None: no
+    authentication names anyone, so there is no reader to refuse.
+
+    A user name is known to the listening side of a link only, so with usrpwd alone a reader
+    is refused where it connects to a robot (as `csfd team watch` and the zenoh CLI do), not
+    on a link a robot opened to it; mtls names both ends."""
+    subjects: list[dict[str, Any]] = []
+    if by_certificate:
+        subjects.append({"id": "reader-certificates", "cert_common_names": list(readers)})
+    if by_user:
+        subjects.append({"id": "reader-users", "usernames": list(readers)})
+    if not readers or not subjects:
+        return None
+    deny = {
+        "id": "readers-write-nothing",
+        "messages": _WRITE,
+        "flows": ["ingress"],
+        "permission": "deny",
+        "key_exprs": ["**"],
+    }
+    return {
+        "enabled": True,
+        "default_permission": "allow",  # explicit denies win over it
+        "rules": [deny],
+        "subjects": subjects,
+        "policies": [{"rules": [deny["id"]], "subjects": [s["id"] for s in subjects]}],
+    }
+
+
 def zenoh_config(
     cfg: TeamnetConfig,
     *,
@@ -221,4 +254,8 @@ def zenoh_config(
     if cfg.acl:
         relays = (ROUTER_NAME,) if mode == "client" else ()
         put("access_control", acl_rules(team, roster, cfg.readers, relays))
+    else:
+        rules = reader_rules(cfg.readers, by_certificate=cfg.tls == "mtls", by_user=cfg.usrpwd)
+        if rules is not None:
+            put("access_control", rules)
     return c

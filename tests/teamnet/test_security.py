@@ -28,6 +28,7 @@ from tests.teamnet.helpers import (
     ETC_DIR,
     ROSTER,
     TEAM,
+    WAIT_S,
     free_port,
     loopback,
     net_config,
@@ -274,3 +275,51 @@ def test_every_robot_of_etc_gets_a_zenoh_config() -> None:
         others = {e for n, c in team.items() if n != name for e in c.teamnet.listen}
         assert set(cfg.teamnet.connect) == others
     assert len(listens) == len(ROSTER)
+
+
+@pytest.mark.parametrize("auth", ["usrpwd", "mtls", "mtls+acl"])
+async def test_a_reader_cannot_publish(tmp_path: Path, auth: str) -> None:
+    """The read-only `watch` login (csfd team watch, the zenoh CLI) reads the team but every
+    robot refuses what it writes, in every auth mode (it used to get 320 junk messages
+    accepted)."""
+    port = free_port()
+    if auth == "usrpwd":
+        alpha_cfg = net_config([loopback(port)], readers=("watch",))
+        watch_cfg = net_config([], [loopback(port)], mode="client", readers=("watch",))
+    else:
+        ca = TeamCA.create(tmp_path)
+        acl = auth == "mtls+acl"
+        alpha_cfg = dataclasses.replace(
+            mtls(ca, "alpha", [f"tls/127.0.0.1:{port}"], [], acl=acl), readers=("watch",)
+        )
+        watch_cfg = dataclasses.replace(
+            mtls(ca, "watch", [], [f"tls/localhost:{port}"], acl=False), mode="client"
+        )
+    watch_zc = zenoh_config(watch_cfg, team=TEAM, user="watch", roster=ROSTER, base_dir=ETC_DIR)
+    async with running(node("alpha", alpha_cfg)) as alpha, session(watch_zc) as watch:
+        heard: list[str] = []
+        # The team's key space (with acl, a reader may subscribe inside it only).
+        sub = watch.declare_subscriber(f"csf/{TEAM}/**", lambda s: heard.append(str(s.key_expr)))
+
+        def reads() -> bool:
+            alpha.publish_observation(observation("alpha", T))
+            return "csf/csf/alpha/obs" in heard
+
+        await wait_until(reads)  # the reader reads ...
+        sub.undeclare()  # type: ignore[no-untyped-call]
+        before = alpha.status()
+        for seq in range(1, 321):  # ... and tries to write: a perfect bravo message each time
+            watch.put(keys.topic_key(TEAM, "bravo", "obs"), obs_bytes("bravo", seq, 1.0))
+        # A query after the puts, on the same link: alpha answers it from its event loop
+        # after taking in all data that came before (so the puts would have been counted).
+        status_key = keys.topic_key(TEAM, "alpha", "status")
+        replies = await asyncio.to_thread(
+            lambda: [r.ok for r in watch.get(status_key, timeout=WAIT_S)]
+        )
+        after = alpha.status()
+    assert len(replies) == 1  # the barrier was answered
+    assert replies[0] is not None
+    assert after["queries_served"] == before["queries_served"] + 1
+    assert after["teammates"].get("bravo", {}).get("received", 0) == 0
+    assert after["dropped"] == before["dropped"]  # refused inside zenoh: not even a drop
+
