@@ -92,7 +92,8 @@ class CameraModel:
         finite = np.all(np.isfinite(uv), axis=1)
         u, v = uv[:, 0], uv[:, 1]
         with np.errstate(invalid="ignore"):
-            return finite & (u >= 0) & (u < m.width_px) & (v >= 0) & (v < m.height_px)
+            inside = finite & (u >= 0) & (u < m.width_px) & (v >= 0) & (v < m.height_px)
+        return np.asarray(inside, dtype=np.bool_)
 
     def _hidden(
         self, me: Pose2D, target: Point, target_name: str, others: tuple[Body, ...]
