@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import asyncio
 import collections
+import contextlib
 import enum
 import logging
 import math
@@ -74,6 +75,9 @@ NAK_RETRY_DELAY_S = 0.03
 # adapter may hold bytes up to its 16 ms latency timer. Silence longer than this inside a
 # telegram means it was cut short (a request interrupts a B0, 6.6): give it up and rescan.
 PARTIAL_TELEGRAM_TIMEOUT_S = 0.05
+# Bytes that keep arriving without one decodable scan among them (a line at the wrong rate)
+# count as a stall after this many stall times.
+GARBAGE_STALL_FACTOR = 10
 # Scans kept for a consumer of scans() that falls behind; older ones are dropped (and counted).
 SCAN_QUEUE_SIZE = 8
 # A B0h telegram's bytes besides its data: STX, address, length (2), command, status, CRC (2)
@@ -414,15 +418,21 @@ class Lms200Client:
         stream = self._require_stream()
         last_scan = self._clock.now_s()
         while True:
-            remaining = last_scan + stall_s - self._clock.now_s()
-            # A stall only if nothing has arrived unread: bytes in the buffer mean this task
-            # is late (a loaded machine), not the laser.
-            if remaining <= 0 and not stream.buffered and not self._events:
+            # A stall is a port that fell silent: no scan and no byte for stall_s (stamped on
+            # arrival). Bytes that waited unread while this task was late (a loaded machine),
+            # even bytes garbled by the overrun, are not a stall; only a line that carries no
+            # decodable scan for GARBAGE_STALL_FACTOR times as long is.
+            arrived = stream.last_arrival_s
+            heard = last_scan if arrived is None else max(last_scan, arrived)
+            stall_at = min(heard + stall_s, last_scan + GARBAGE_STALL_FACTOR * stall_s)
+            remaining = stall_at - self._clock.now_s()
+            events = await self._read_events(max(remaining, 0.0))
+            arrival = stream.last_arrival_s
+            if remaining <= 0 and not events and arrival == arrived:
+                # _read_events has looked at the port once more: nothing came.
                 self.counters["stalls"] += 1
                 _LOGGER.warning("lms200: no scan for %.3f s: re-initialising", stall_s)
                 raise _Reinit
-            events = await self._read_events(max(remaining, 0.0))
-            arrival = stream.last_arrival_s
             for ev in events:
                 if not isinstance(ev, Telegram):
                     continue
@@ -491,19 +501,27 @@ class Lms200Client:
                 async with timeout(clock, max(wait, 0.0)):
                     data = await stream.read()
             except TimeoutError:
-                if stream.buffered:
-                    # They arrived while this task was late: not a silence.
-                    data = await stream.read()
-                elif partial:
+                data = await self._look_again(stream)
+            if not data:
+                if partial:
                     self.counters["partials_abandoned"] += 1
                     events = self._framer.abandon_partial()
                     if events or clock.now_s() >= deadline:
                         return events
                     continue
-                else:
-                    return []
+                return []
             self.counters["bytes_in"] += len(data)
             return self._framer.feed(data)
+
+    async def _look_again(self, stream: ByteStream) -> bytes:
+        """After a timeout: what arrived meanwhile, b"" if nothing did. On a loaded machine
+        this task can run late, before the event loop has read the bytes waiting in the OS, so
+        give the loop one more turn at the port before calling it a silence."""
+        if not stream.buffered:
+            with contextlib.suppress(TimeoutError):
+                async with timeout(self._clock, 0.0):
+                    return await stream.read()
+        return await stream.read() if stream.buffered else b""
 
     async def _transact(
         self,

@@ -568,12 +568,17 @@ class PioneerClient:
         c = self.config
         kick_on = (1 << c.kicker_bit << 8) | (1 << c.kicker_bit)
         kick_off = 1 << c.kicker_bit << 8
+        sip_silence_seen = False
         while True:
             now = self._clock.now_s()
-            # Bytes waiting unread mean our own task is late, not the robot.
-            if now - self._last_sip_t > c.sip_timeout_s and not stream.buffered:
+            # Judged on two passes of this task: on a loaded machine it can run late, before
+            # the reader has had its turn at the bytes waiting on the port (stamped when they
+            # arrive), and bytes waiting unread mean our own task is late, not the robot.
+            silent = now - self._last_sip_t > c.sip_timeout_s and not stream.buffered
+            if silent and sip_silence_seen:
                 self.counters["sip_timeouts"] += 1
                 raise DeviceTimeout(f"{self.port}: no SIP for {c.sip_timeout_s} s")
+            sip_silence_seen = silent
             if now - self._last_tx > P2OS_WATCHDOG_S and (self._v_mm_s or self._rv_deg_s):
                 # We fell silent long enough for the robot's watchdog to stop it.
                 _LOGGER.warning(

@@ -96,7 +96,8 @@ async def test_pioneer_drives_by_virtual_time_and_its_sip_timeout_fires_in_it() 
         silent_s = clock.now_s()
         await until(clock, lambda: client.counters["sip_timeouts"] == 1, "SIP timeout")
         waited_s = clock.now_s() - silent_s
-        assert cfg.sip_timeout_s <= waited_s <= cfg.sip_timeout_s + cfg.keepalive_s + 0.11
+        # Judged on two passes of the writer (one keepalive apart), within the 10 ms poll.
+        assert cfg.sip_timeout_s <= waited_s <= cfg.sip_timeout_s + 2 * cfg.keepalive_s + 0.011
         assert not client.connected
 
 

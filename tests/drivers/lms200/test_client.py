@@ -8,6 +8,7 @@ import asyncio
 import contextlib
 import dataclasses
 import math
+import time
 import tomllib
 from collections.abc import AsyncIterator, Callable
 from pathlib import Path
@@ -31,6 +32,7 @@ from drivers.lms200.sim import FixedRanges, SimulatedLms200
 from drivers.simhost import Faults, FaultySim, PtyHost, TcpHost
 from drivers.transport import PortUrlError
 from tests.conftest import ETC
+from tests.drivers.threaded import device_in_another_thread
 
 # Every wait in these tests is bounded by this (a hang fails the test instead of blocking it).
 WAIT_S = 10.0
@@ -106,7 +108,8 @@ async def client_task(config: LaserConfig, url: str) -> AsyncIterator[Lms200Clie
         with contextlib.suppress(asyncio.CancelledError):
             async with asyncio.timeout(WAIT_S):
                 await task
-        assert client.state == LinkState.STOPPED
+    # Not in `finally`: a failure inside the block must not be masked by this one.
+    assert client.state == LinkState.STOPPED
 
 
 @contextlib.asynccontextmanager
@@ -192,20 +195,24 @@ async def test_every_scan_arrives_at_37_5_per_second(config: LaserConfig) -> Non
     assert sim.counters.scans_lost_line_busy == 0
     assert client.counters["decode_errors"] == 0
     assert client.status()["framer"]["crc_errors"] == 0
-    rate = (len(scans) - 1) / (scans[-1].stamp_s - scans[0].stamp_s)
-    assert rate == pytest.approx(37.5, rel=0.15)
+    # Counted by sequence, not by wall-clock stamps (a loaded machine delays the stamps, not
+    # the scans); the rate itself is exact in virtual time (tests/drivers/test_virtual_time.py).
+    stamps = [s.stamp_s for s in scans]
+    assert stamps == sorted(stamps)
 
 
 async def test_a_slow_rate_carries_fewer_scans(config: LaserConfig) -> None:
     slow = dataclasses.replace(config, baud=38400)
     sim = make_sim()
     async with on_pty(sim) as (host, _), client_task(slow, host.port_url) as client:
-        scans = await take(client, 5)
+        await take(client, 5)
         assert sim.baud == 38400
-        assert sim.counters.scans_lost_line_busy > 0
         assert client.expected_interval_s() == pytest.approx(8 / 37.5)
-    rate = (len(scans) - 1) / (scans[-1].stamp_s - scans[0].stamp_s)
-    assert rate == pytest.approx(37.5 / 8, rel=0.2)
+        # A B0 takes 7.1 scan periods at 38400 baud: the simulator, on its own schedule of
+        # scan times (not the event loop's), carries one scan in 8 and loses the other 7.
+        c = sim.counters
+        assert c.scans_sent >= 5
+        assert abs(c.scans_lost_line_busy - 7 * c.scans_sent) <= 7, (c.scans_lost_line_busy, c)
 
 
 async def test_power_cycle_mid_stream_is_detected_and_recovered(config: LaserConfig) -> None:
@@ -399,3 +406,18 @@ async def test_scans_iteration_ends_when_the_client_stops(config: LaserConfig) -
         async with asyncio.timeout(WAIT_S):
             await consumer  # ended by itself
         assert [s async for s in client.scans()] == []
+
+
+async def test_a_late_event_loop_is_not_taken_for_a_stalled_laser(
+    config: LaserConfig, tmp_path: Path
+) -> None:
+    # Issue 17.8: on a loaded machine the daemon's own loop runs late; the scans meanwhile
+    # wait on the port. Five times the loop is held for 0.4 s (stall threshold: 0.1 s).
+    with device_in_another_thread(make_sim, tmp_path / "tty"):
+        async with client_task(config, str(tmp_path / "tty")) as client:
+            await take(client, 3)
+            for _ in range(5):
+                time.sleep(0.4)  # noqa: ASYNC251 - the point: this task holds the event loop
+                await take(client, 3)
+            assert client.counters["stalls"] == 0
+            assert client.counters["initialisations"] == 1

@@ -8,6 +8,7 @@ import math
 import time
 from collections.abc import AsyncIterator, Callable
 from contextlib import asynccontextmanager
+from pathlib import Path
 from typing import Any
 
 import pytest
@@ -19,6 +20,7 @@ from drivers.p2os.config import PioneerConfig, PioneerSimConfig
 from drivers.p2os.sim import FreeBody, PioneerSim, PioneerSimSettings, SimPose, SimState
 from drivers.simhost import DeviceSim, Faults, FaultySim, PtyHost, TcpHost
 from tests.drivers.clocks import OffsetClock
+from tests.drivers.threaded import device_in_another_thread
 
 CONNECT_S = 5.0  # bound on waiting for a connection in these tests
 STEP_S = 5.0  # bound on any other single wait
@@ -365,3 +367,25 @@ async def test_baud_mismatch_is_found_by_probing() -> None:
         assert st["baudrate"] == 9600
         assert st["sync_retries"] == 2  # 38400 twice, then 9600
         assert r.sim.counters.bytes_dropped_wrong_baud > 0
+
+
+async def test_a_late_event_loop_is_not_taken_for_a_silent_robot(tmp_path: Path) -> None:
+    # Issue 17.8 for the base: the daemon's loop held for 1.5 s, longer than the 1 s SIP
+    # timeout, while the robot goes on sending its SIPs (they wait on the port).
+    def make() -> PioneerSim:
+        return PioneerSim(FreeBody(), PioneerSimSettings())
+
+    with device_in_another_thread(make, tmp_path / "tty"):
+        client = PioneerClient(config(str(tmp_path / "tty")))
+        async with asyncio.TaskGroup() as tg:
+            task = tg.create_task(client.run())
+            try:
+                await client.wait_connected(CONNECT_S)
+                for _ in range(3):
+                    time.sleep(1.5)  # noqa: ASYNC251 - the point: this task holds the loop
+                    seq = client.counters["sips"]
+                    await until(lambda s=seq: client.counters["sips"] > s + 2, "more SIPs")  # type: ignore[misc]
+                assert client.counters["sip_timeouts"] == 0
+                assert client.counters["connects"] == 1
+            finally:
+                task.cancel()
