@@ -38,9 +38,7 @@ from planners.errors import (
     TargetOutsideField,
 )
 from planners.geometry import (
-    discs_array,
     obstacles_to_avoid,
-    points_array,
     polyline_clearance,
     segment_disc_clearance,
 )
@@ -291,8 +289,11 @@ def plan_visibility(
                 t = a0 + sweep * s / k
                 pts.append((cx + r * math.cos(t), cy + r * math.sin(t)))
         pts.append(g.xy[v])
+    # The clearance from the contact discs (the grown discs less the clearance kept).
+    contact = discs.copy()
+    contact[:, 2] -= params.clearance_m
+    seg = polyline_clearance(np.array(pts, dtype=np.float64), contact, f)
     waypoints = tuple(Point(x, y) for x, y in pts)
-    seg = polyline_clearance(points_array(waypoints), discs_array(obstacles, r_own), f)
     return Plan(
         waypoints=waypoints,
         requested_target=target,

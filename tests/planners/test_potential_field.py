@@ -321,8 +321,10 @@ def test_compiled_search_equals_the_reference_search() -> None:
         assert reference.plan(snap, target) == a
         minima += search_of(a).local_minima
     assert minima > 50  # the cases exercise the best-first search, not only the descent
-    eight = replace(PF, wavefront_neighbours=8)
-    compiled8 = PotentialFieldPlanner(FIELD, eight)
-    reference8 = PotentialFieldPlanner(FIELD, eight, search=reference_search)
+    # The default expands 8 neighbours; the paper's variant expands 4.
+    assert PF.wavefront_neighbours == 8
+    four = replace(PF, wavefront_neighbours=4)
+    compiled4 = PotentialFieldPlanner(FIELD, four)
+    reference4 = PotentialFieldPlanner(FIELD, four, search=reference_search)
     for snap, target in cases[:40]:
-        assert compiled8.plan(snap, target) == reference8.plan(snap, target)
+        assert compiled4.plan(snap, target) == reference4.plan(snap, target)
