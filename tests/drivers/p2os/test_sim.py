@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import pytest
@@ -327,3 +328,44 @@ def test_any_input_keeps_the_simulator_sane(chunks: list[bytes]) -> None:
     v, w = sim.velocity
     assert abs(v) * 1000.0 <= sim.params.max_vel_mm_s
     assert abs(w) <= math.radians(sim.params.max_rvel_deg_s) + 1e-9
+
+
+def test_thpos_is_signed_as_the_vendors_simulator_sends_it() -> None:
+    # Issue 17.13: -2048..2047 (a -180..180 deg heading), so a client that accumulates THPOS
+    # differences sees a jump only at +-180 deg, never at 0 deg.
+    sim, wire, clock = make(body=FreeBody(SimPose(0.0, 0.0, 0.0)))
+    open_robot(sim, wire, clock)
+    sim.feed(encode_command(Command.ENABLE, 1))
+    sim.feed(encode_command(Command.RVEL, -60))  # clockwise through 0 deg, towards -180 deg
+    wire.take()
+    headings: list[int] = []
+    for _ in range(30):  # 3 s at 60 deg/s (less the ramp): to about -170 deg
+        run_for(sim, clock, 0.1)
+        sim.feed(encode_command(Command.RVEL, -60))  # keep the watchdog fed
+        headings += [s.thpos for s in wire.sips()]
+    assert min(headings) < -1024 and max(headings) <= 0  # well past -90 deg, never 4095-ish
+    steps = [b - a for a, b in itertools.pairwise(headings)]
+    assert all(-120 <= d <= 0 for d in steps), steps  # no jump on the way through -90 deg
+    # At -90 deg exactly the SIP says -1024 (a 0..4095 encoding would say 3072).
+    sim.odo = SimPose(0.0, 0.0, -math.pi / 2)
+    assert sim.sip().thpos == -1024
+    sim.odo = SimPose(0.0, 0.0, math.radians(179.9))
+    assert sim.sip().thpos == 2047
+    sim.odo = SimPose(0.0, 0.0, math.radians(-179.9))
+    assert sim.sip().thpos == -2047
+    sim.odo = SimPose(0.0, 0.0, math.pi)  # the jump lies at +-180 deg
+    assert sim.sip().thpos == -2048
+
+
+@pytest.mark.parametrize("thpos", [-1024, 3072])
+def test_our_driver_reads_either_heading_encoding(thpos: int) -> None:
+    # Signed (the vendor's simulator, ours) or 0..4095 (some firmware): both mean -90 deg.
+    sip = RawSip(
+        status=0x32, xpos=0, ypos=0, thpos=thpos, lvel=0, rvel=0, battery=125, stall_bump=0,
+        control=thpos, flags=1, compass=0, sonars=(), anport=0, grip_state=0, analog=0,
+        digin=0, digout=0,
+    )  # fmt: skip
+    params = PioneerSim(FreeBody()).params
+    assert codec.sip_heading_rad(sip, params) == pytest.approx(-math.pi / 2, abs=1e-3)
+    # And through the wire: the codec carries either value as it came.
+    assert codec.decode_sip(codec.encode_sip(sip)).thpos == thpos
