@@ -343,7 +343,8 @@ def test_thpos_is_signed_as_the_vendors_simulator_sends_it() -> None:
         run_for(sim, clock, 0.1)
         sim.feed(encode_command(Command.RVEL, -60))  # keep the watchdog fed
         headings += [s.thpos for s in wire.sips()]
-    assert min(headings) < -1024 and max(headings) <= 0  # well past -90 deg, never 4095-ish
+    assert min(headings) < -1024  # well past -90 deg ...
+    assert max(headings) <= 0  # ... and never 4095-ish
     steps = [b - a for a, b in itertools.pairwise(headings)]
     assert all(-120 <= d <= 0 for d in steps), steps  # no jump on the way through -90 deg
     # At -90 deg exactly the SIP says -1024 (a 0..4095 encoding would say 3072).
