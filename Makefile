@@ -13,14 +13,23 @@ $(STAMP): pyproject.toml requirements.lock
 	$(BIN)/pip install --quiet --disable-pip-version-check -c requirements.lock -e '.[dev]'
 	touch $@
 
-setup: $(STAMP)
+# The team's test certificates (mutual TLS binds each robot's data to it: docs/security.md),
+# made here, never committed; again when the team changes (only new names are issued).
+PKI := etc/zenoh/pki
+PKI_STAMP := $(PKI)/.issued
+
+$(PKI_STAMP): etc/team.toml etc/defaults.toml | $(STAMP)
+	$(BIN)/csfd team certs --config-dir etc --out $(PKI)
+	touch $@
+
+setup: $(STAMP) $(PKI_STAMP)
 
 # The whole simulated team: four daemons (goalkeeper and three field players) over zenoh.
-run: $(STAMP)
+run: $(STAMP) $(PKI_STAMP)
 	$(BIN)/csfd team run --sim $(RUN_ARGS)
 
 # One robot's daemon on simulated devices.
-run-robot: $(STAMP)
+run-robot: $(STAMP) $(PKI_STAMP)
 	$(BIN)/csfd run --sim --robot $(ROBOT) $(RUN_ARGS)
 
 lint: $(STAMP)
@@ -30,7 +39,7 @@ lint: $(STAMP)
 	$(BIN)/lint-imports
 	$(BIN)/python -m csfd.tools.verify_unit etc/systemd/csfd@.service
 
-test: lint
+test: lint $(PKI_STAMP)
 	$(BIN)/pytest -n 2 --dist loadfile -q
 
 bench: $(STAMP)

@@ -85,9 +85,14 @@ def _cfg(
     """The robot's [teamnet] on the given loopback endpoints; with `pki` (a directory made
     by teamnet.pki): mtls + acl over tls/ endpoints, as a secured team runs."""
     base: TeamnetConfig = load_config(config_dir, robot).teamnet
-    if pki is None:
+    if pki is None:  # plain tcp + usrpwd (the bench's baseline)
         return dataclasses.replace(
-            base, listen=tuple(listen), connect=tuple(connect), multicast_scouting=False
+            base,
+            listen=tuple(listen),
+            connect=tuple(connect),
+            multicast_scouting=False,
+            tls="off",
+            acl=False,
         )
 
     def tls(endpoints: list[str]) -> tuple[str, ...]:
@@ -416,7 +421,7 @@ async def _bench(args: argparse.Namespace) -> dict[str, Any]:
     killed = await detection(args, team, p + 30, signal.SIGKILL)
     frozen = await detection(args, team, p + 31, signal.SIGSTOP)
     return {
-        "links": "mtls + acl" if args.pki else "tcp + usrpwd (etc/ as shipped)",
+        "links": "mtls + acl" if args.pki else "tcp + usrpwd",
         "obs_message_bytes": size,
         "latency_teamnet": ours,
         "latency_bare_zenoh": raw,

@@ -60,16 +60,17 @@ def router_config(args: argparse.Namespace) -> tuple[zenoh.Config, dict[str, Any
     cfg: TeamnetConfig = build_section(TeamnetConfig, merged.get("teamnet", {}), file)
     team = merged.get("team", {})
     name, members = str(team.get("name", "")), [str(m) for m in team.get("members", [])]
-    cfg = dataclasses.replace(
-        cfg,
-        listen=tuple(args.listen or cfg.listen),
-        connect=tuple(args.connect or ()),
-        user=ROUTER_NAME,
-        tls_certificate=args.certificate or cfg.tls_certificate,
-        tls_private_key=args.private_key or cfg.tls_private_key,
-        multicast_scouting=cfg.multicast_scouting and not args.no_multicast,
-    )
     try:
+        # Inside: endpoints from the command line must suit teamnet.tls too.
+        cfg = dataclasses.replace(
+            cfg,
+            listen=tuple(args.listen or cfg.listen),
+            connect=tuple(args.connect or ()),
+            user=ROUTER_NAME,
+            tls_certificate=args.certificate or cfg.tls_certificate,
+            tls_private_key=args.private_key or cfg.tls_private_key,
+            multicast_scouting=cfg.multicast_scouting and not args.no_multicast,
+        )
         zc = zenoh_config(
             cfg,
             team=name,

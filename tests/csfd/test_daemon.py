@@ -304,14 +304,14 @@ def run_cli(*args: str) -> subprocess.CompletedProcess[str]:
 @pytest.mark.parametrize(
     ("args", "message"),
     [
-        (["run", "--robot", "zeta"], "team.members"),
-        (["run", "--robot", "alpha", "--config-dir", "/nonexistent"], "the file to exist"),
+        (["run", "--robot", "zeta"], "there is no robot 'zeta'"),
+        (["run", "--robot", "alpha", "--config-dir", "/nonexistent"], "no such"),
         (["run", "--robot", "alpha", "--log-file", "/proc/none/x.log"], "cannot write the log"),
         (["run", "--robot", "alpha", "--frobnicate"], "unrecognized arguments"),
         (["run", "--robot", "alpha", "--clock", "virtual"], "needs --sim"),
         (["run", "--robot", "alpha", "--sim", "--goto", "9,0"], "outside the 9.0 x 5.0 m field"),
         (["run", "--robot", "alpha", "--sim", "--goto", "north"], "expected X,Y"),
-        (["status", "--robot", "alpha", "--config-dir", "/nonexistent"], "the file to exist"),
+        (["status", "--robot", "alpha", "--config-dir", "/nonexistent"], "no such"),
     ],
 )
 def test_bad_input_is_one_line_and_exit_code_2(args: list[str], message: str) -> None:

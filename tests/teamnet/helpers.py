@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import asyncio
 import dataclasses
+import shutil
 import socket
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -34,8 +35,22 @@ def loopback(port: int) -> str:
 
 
 def base_config() -> TeamnetConfig:
+    """The shipped [teamnet] on plain tcp with user/password (the node's own tests; the
+    shipped mtls + acl is tested in test_security.py)."""
     cfg: TeamnetConfig = load_config(ETC, "alpha").teamnet
-    return cfg
+    return dataclasses.replace(cfg, listen=(), connect=(), tls="off", acl=False)
+
+
+def plain_etc(tmp_path: Path) -> Path:
+    """A copy of etc/ whose team runs plain tcp with user/password (for tools pointed at
+    tcp/ endpoints in these tests)."""
+    etc = tmp_path / "plain-etc"
+    shutil.copytree(ETC, etc)
+    with (etc / "team.toml").open("a") as f:
+        f.write('\n[teamnet]\ntls = "off"\nacl = false\nlisten = ["tcp/0.0.0.0:7447"]\n')
+    for robot_file in (etc / "robots").glob("*.toml"):
+        robot_file.write_text(robot_file.read_text().replace('"tls/', '"tcp/'))
+    return etc
 
 
 def net_config(listen: Sequence[str], connect: Sequence[str] = (), **changes: Any) -> TeamnetConfig:

@@ -29,6 +29,7 @@ from tests.teamnet.helpers import (
     loopback,
     net_config,
     observation,
+    plain_etc,
     wait_until,
 )
 from tests.teamnet.test_security import obs_bytes, running, session
@@ -79,9 +80,9 @@ async def client(robot: str, endpoint: str) -> AsyncIterator[TeamNode]:
                 await task
 
 
-async def test_clients_exchange_through_csfd_router() -> None:
+async def test_clients_exchange_through_csfd_router(tmp_path: Path) -> None:
     ep = loopback(free_port())
-    async with router("--listen", ep) as (proc, info):
+    async with router("--config-dir", str(plain_etc(tmp_path)), "--listen", ep) as (proc, info):
         assert info["team"] == TEAM
         assert info["listen"] == [ep]
         async with client("alpha", ep) as alpha, client("bravo", ep) as bravo:

@@ -8,6 +8,7 @@ from __future__ import annotations
 import asyncio
 import dataclasses
 import json
+import shutil
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
 from pathlib import Path
@@ -16,7 +17,7 @@ import pytest
 import zenoh
 
 from csfd.clock import MonotonicClock
-from csfd.config import load_team
+from csfd.config import Config, load_team
 from teamnet import keys
 from teamnet.config import TeamnetConfig
 from teamnet.errors import TeamnetError
@@ -24,6 +25,7 @@ from teamnet.messages import Header, ObsMessage, encode
 from teamnet.node import TeamNode
 from teamnet.pki import TeamCA
 from teamnet.zconfig import SecurityConfigError, zenoh_config
+from tests.conftest import copy_etc
 from tests.teamnet.helpers import (
     ETC_DIR,
     ROSTER,
@@ -323,3 +325,80 @@ async def test_a_reader_cannot_publish(tmp_path: Path, auth: str) -> None:
     assert after["teammates"].get("bravo", {}).get("received", 0) == 0
     assert after["dropped"] == before["dropped"]  # refused inside zenoh: not even a drop
 
+
+def shipped_team(tmp_path: Path) -> tuple[Path, dict[str, Config]]:
+    """The shipped etc/ on private loopback ports, with a fresh team PKI made the way set-up
+    makes it (one certificate per member and reader, CN = the name)."""
+    etc = copy_etc(tmp_path)
+    pki = etc / "zenoh" / "pki"
+    shutil.rmtree(pki, ignore_errors=True)  # the working tree's own, if any: not used here
+    ca = TeamCA.create(pki)
+    for name in (*ROSTER, "watch"):
+        ca.issue(name)
+    return etc, load_team(etc)
+
+
+@pytest.mark.parametrize("bravo_listens", [False, True], ids=["bravo-connects", "bravo-listens"])
+async def test_the_shipped_configuration_binds_each_robots_data_to_that_robot(
+    tmp_path: Path, bravo_listens: bool
+) -> None:
+    """Issue 17 item 1: a session holding all of bravo's credentials (its certificate, key
+    and password) cannot make teammates accept data on alpha's keys, whichever side opens
+    the link."""
+    etc, team = shipped_team(tmp_path)
+    assert {c.teamnet.tls for c in team.values()} == {"mtls"}
+    assert all(c.teamnet.acl for c in team.values())
+
+    def member(name: str) -> TeamNode:
+        return TeamNode.from_config(
+            team[name].teamnet, team=TEAM, robot=name, roster=ROSTER, base_dir=etc,
+            clock=MonotonicClock(),
+        )  # fmt: skip
+
+    shipped = team["bravo"].teamnet
+    # The attacker runs its own zenoh, without access control of its own.
+    bravo_cfg = dataclasses.replace(
+        shipped,
+        acl=False,
+        listen=shipped.listen if bravo_listens else (),
+        connect=() if bravo_listens else shipped.connect,
+    )
+    bravo_zc = zenoh_config(bravo_cfg, team=TEAM, user="bravo", roster=ROSTER, base_dir=etc)
+    async with (
+        running(member("goalie")) as goalie,
+        running(member("charlie")) as charlie,
+        session(bravo_zc) as bravo,
+    ):
+        seq = 0
+
+        def linked() -> bool:
+            nonlocal seq
+            seq += 1
+            bravo.put(keys.topic_key(TEAM, "bravo", "obs"), obs_bytes("bravo", seq, 0.5))
+            return all("bravo" in n.teammates() for n in (goalie, charlie))
+
+        await wait_until(linked)
+        before = {n.robot: n.status()["dropped"] for n in (goalie, charlie)}
+        # alpha's key, perfect alpha messages: zenoh's access control drops them.
+        for n in range(1, 11):
+            bravo.put(keys.topic_key(TEAM, "alpha", "obs"), obs_bytes("alpha", n, 99.0))
+        # bravo's own key, a message claiming to be alpha's: the node's check drops it.
+        bravo.put(keys.topic_key(TEAM, "bravo", "obs"), obs_bytes("alpha", 11, 98.0))
+        # Then an honest message on the same link and priority, so it arrives last.
+        bravo.put(keys.topic_key(TEAM, "bravo", "obs"), obs_bytes("bravo", seq + 1, 7.0))
+
+        def honest_arrived() -> bool:
+            views = [n.teammates().get("bravo") for n in (goalie, charlie)]
+            return all(
+                v is not None and v.observation is not None and v.observation.pose.pose.x_m == 7.0
+                for v in views
+            )
+
+        await wait_until(honest_arrived)
+        for n in (goalie, charlie):
+            st = n.status()
+            assert st["teammates"]["alpha"]["received"] == 0
+            assert "alpha" not in n.teammates()
+            dropped = st["dropped"]
+            assert dropped.get("forged", 0) == before[n.robot].get("forged", 0) + 1
+            assert sum(dropped.values()) == sum(before[n.robot].values()) + 1

@@ -20,6 +20,7 @@ from tests.teamnet.helpers import (
     loopback,
     net_config,
     observation,
+    plain_etc,
 )
 
 
@@ -56,7 +57,7 @@ async def test_team_watch_shows_pose_role_utilities_and_link(tmp_path: Path) -> 
                 "team",
                 "watch",
                 "--config-dir",
-                str(ETC_DIR),
+                str(plain_etc(tmp_path)),
                 "--connect",
                 loopback(port),
                 "--no-multicast",
