@@ -287,17 +287,23 @@ class PioneerSim:
             _LOGGER.info(
                 "sim pioneer: watchdog: no packet for %.1f s, stopping", self.settings.watchdog_s
             )
-        dt_total = now_s - self._last_tick_s
-        self._last_tick_s = now_s
-        steps = max(1, math.ceil(dt_total / PHYSICS_STEP_S)) if dt_total > 0 else 0
-        for _ in range(steps):
-            self._step(dt_total / steps)
+        self._advance_to(now_s)
         if self.state is SimState.OPEN and now_s >= self._next_sip_s:
             self._next_sip_s = max(self._next_sip_s + self.settings.sip_cycle_s, now_s)
             self._send(codec.encode_sip(self.sip()))
             self.counters.sips_sent += 1
             if self.encoder_stream:
                 self._send_encoders()
+
+    def _advance_to(self, now_s: float) -> None:
+        """Integrate the motion from the last step up to `now_s` under the current setpoints."""
+        dt_total = now_s - self._last_tick_s
+        if dt_total <= 0:
+            return
+        self._last_tick_s = now_s
+        steps = max(1, math.ceil(dt_total / PHYSICS_STEP_S))
+        for _ in range(steps):
+            self._step(dt_total / steps)
 
     # -- packets -----------------------------------------------------------------------------
 
@@ -307,7 +313,12 @@ class PioneerSim:
 
     def _packet(self, body: bytes) -> None:
         self.counters.packets += 1
-        self._last_rx_s = self._clock.now_s()
+        now_s = self._clock.now_s()
+        # The motion so far under the old setpoints first: a command takes effect when it
+        # arrives, not from the last SIP cycle on (that made a leg driven for 0.6 s come out
+        # 0.08 m longer or shorter depending on where the commands fell in the cycle).
+        self._advance_to(now_s)
+        self._last_rx_s = now_s
         if self.watchdog_tripped:
             # Any packet revives the robot, towards its last setpoints (2.3).
             self.watchdog_tripped = False

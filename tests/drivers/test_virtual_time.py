@@ -12,6 +12,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import itertools
+import math
 from collections.abc import AsyncIterator, Callable, Coroutine
 from typing import Any
 
@@ -148,3 +149,40 @@ async def test_lms200_streams_in_virtual_time_and_a_stall_fires_in_it() -> None:
         assert client.counters["stalls"] == 1
     assert client.state == LinkState.STOPPED
     assert (sim.baud, sim.mode) == (9600, Mode.ON_REQUEST)  # shut down cleanly, back at 9600
+
+
+async def test_a_square_in_virtual_time_has_equal_sides() -> None:
+    # The pty version of this drive (tests/drivers/p2os/test_client.py) depends on how long
+    # the loop really drove; here the commands last exactly as long in every run.
+    clock = VirtualClock(autojump=True)
+    body = FreeBody()
+    sim = PioneerSim(body, PioneerSimSettings(), clock=clock)
+    host = MemoryHost(sim)
+    host.start()
+    client = PioneerClient(pioneer_config(host.port_url), clock=clock)
+
+    async def drive(v_m_s: float, omega_rad_s: float, seconds: float) -> None:
+        end_s = clock.now_s() + seconds
+        while clock.now_s() < end_s:
+            client.set_velocity(v_m_s, omega_rad_s)
+            await sleep(clock, 0.05)
+
+    async with running(sim.run(), client.run()):
+        await until(clock, lambda: bool(client.latest and client.latest.motors_enabled), "motors")
+        corners = []
+        for _ in range(4):
+            await drive(0.8, 0.0, 0.6)
+            await drive(0.0, 2.6, 0.6)
+            await drive(0.0, 0.0, 0.3)  # settle: the next SIP shows the corner at rest
+            assert client.latest is not None
+            corners.append((client.latest.x_m, client.latest.y_m))
+        truth = body.pose()
+    # From corner to corner (each reached by the same straight, the same braking arc into the
+    # turn and the same turn), the sides are equal; the first side, from a standing start at
+    # the origin, has no arc before it.
+    sides = [math.dist(a, b) for a, b in itertools.pairwise(corners)]
+    assert max(sides) - min(sides) < 0.002, sides
+    assert min(sides) > 0.3, sides
+    assert (client.latest.x_m, client.latest.y_m) == pytest.approx(  # type: ignore[union-attr]
+        (truth.x_m, truth.y_m), abs=0.002
+    )

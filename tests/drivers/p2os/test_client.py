@@ -4,8 +4,10 @@ from __future__ import annotations
 
 import asyncio
 import dataclasses
+import itertools
 import math
 import time
+import tomllib
 from collections.abc import AsyncIterator, Callable
 from contextlib import asynccontextmanager
 from pathlib import Path
@@ -17,11 +19,13 @@ from drivers.errors import DeviceUnavailable
 from drivers.p2os.client import LinkState, Odometry, PioneerClient
 from drivers.p2os.codec import Identity
 from drivers.p2os.config import PioneerConfig, PioneerSimConfig
+from drivers.p2os.models import params_for
 from drivers.p2os.sim import FreeBody, PioneerSim, PioneerSimSettings, SimPose, SimState
 from drivers.simhost import DeviceSim, Faults, FaultySim, PtyHost, TcpHost
 from tests.drivers.clocks import OffsetClock
 from tests.drivers.threaded import device_in_another_thread
 
+VECTORS = Path(__file__).resolve().parents[2] / "vectors" / "p2os.toml"
 CONNECT_S = 5.0  # bound on waiting for a connection in these tests
 STEP_S = 5.0  # bound on any other single wait
 
@@ -110,12 +114,16 @@ async def test_drive_a_square_odometry_matches_ground_truth() -> None:
     async with rig() as r:
         await r.client.wait_connected(CONNECT_S)
         start = r.sim.pose()
-        corners = []
+        corners, true_corners = [], []
         for _ in range(4):
             await drive(r.client, 0.8, 0.0, 0.6)
             await drive(r.client, 0.0, 2.6, 0.6)  # about a quarter turn with the ramps
-            assert r.client.latest is not None
-            corners.append((r.client.latest.x_m, r.client.latest.y_m))
+            latest = r.client.latest
+            assert latest is not None
+            corners.append((latest.x_m, latest.y_m))
+            # The robot where that SIP was made (the turn on the spot does not move it).
+            here = r.sim.pose()
+            true_corners.append((here.x_m - start.x_m, here.y_m - start.y_m))
         await r.client.stop()
         await until(lambda: r.sim.velocity == (0.0, 0.0), "robot stopped")
         await asyncio.sleep(0.25)  # two more SIPs after the stop
@@ -127,9 +135,15 @@ async def test_drive_a_square_odometry_matches_ground_truth() -> None:
         assert odo.x_m == pytest.approx(truth.x_m - start.x_m, abs=0.005)
         assert odo.y_m == pytest.approx(truth.y_m - start.y_m, abs=0.005)
         assert odo.theta_rad == pytest.approx(truth.theta_rad, abs=0.005)
-        # It drove a (rough) square: legs of about 0.35 m between the corners.
-        legs = [math.dist(a, b) for a, b in zip([(0.0, 0.0), *corners], corners, strict=False)]
-        assert all(0.2 < leg < 0.5 for leg in legs), legs
+
+        # Each leg as odometry saw it is the leg the robot drove. How long a leg is depends on
+        # how long this loop really drove (wall clock, slower on a loaded machine), so it is
+        # not judged here; tests/drivers/test_virtual_time.py drives an exact square.
+        def legs(points: list[tuple[float, float]]) -> list[float]:
+            return [math.dist(a, b) for a, b in itertools.pairwise([(0.0, 0.0), *points])]
+
+        assert legs(corners) == pytest.approx(legs(true_corners), abs=0.01)
+        assert all(leg > 0.05 for leg in legs(corners))
         assert r.sim.odo.x_m == pytest.approx(odo.x_m, abs=0.005)
 
 
@@ -338,12 +352,22 @@ async def test_over_tcp() -> None:
         sim_task.cancel()
 
 
+def pinned_factors() -> dict[str, dict[str, Any]]:
+    """The per-model factors of tests/vectors/p2os.toml (from the reference, not models.py)."""
+    with VECTORS.open("rb") as f:
+        return {m["name"]: m for m in tomllib.load(f)["model"]}
+
+
 @pytest.mark.parametrize("model", ["p2de", "p2at", "pion1m"])
 async def test_conversion_factors_end_to_end(model: str) -> None:
-    """The simulator encodes with a model's factors, the client decodes with them: the
-    odometry must follow the simulator's own odometry to within one counter unit."""
+    """The simulator encodes with a model's factors and the client decodes with them, both
+    from drivers/p2os/models.py; so each side is judged on its own: the client's odometry
+    against the ground truth (metres, no factor involved), the simulator's raw counters
+    against the truth with the factors pinned in tests/vectors/p2os.toml."""
+    pinned = pinned_factors()[model]
     settings = PioneerSimSettings(identity=Identity("m", "Pioneer", model))
-    async with rig(settings, model=model) as r:
+    body = FreeBody(SimPose(0.0, 0.0, 0.0))
+    async with rig(settings, body=body, model=model) as r:
         await r.client.wait_connected(CONNECT_S)
         await drive(r.client, 0.3, 0.5, 0.8)
         await r.client.stop()
@@ -351,12 +375,28 @@ async def test_conversion_factors_end_to_end(model: str) -> None:
         await asyncio.sleep(0.25)
         odo = r.client.latest
         assert odo is not None
-        p = r.client.params
-        assert odo.x_m == pytest.approx(r.sim.odo.x_m, abs=p.dist_conv_mm / 1000.0)
-        assert odo.y_m == pytest.approx(r.sim.odo.y_m, abs=p.dist_conv_mm / 1000.0)
-        assert odo.theta_rad == pytest.approx(r.sim.odo.theta_rad, abs=p.angle_conv_rad)
-        assert odo.x_m > 0.1
+        truth = body.pose()
+        unit_m = pinned["dist_conv_mm"] / 1000.0
+        angle_unit_rad = 2 * math.pi / pinned["angle_units_per_rev"]
+        assert truth.x_m > 0.1
+        # The client: within a counter unit (and its rounding) of where the robot really is.
+        assert odo.x_m == pytest.approx(truth.x_m, abs=1.5 * unit_m)
+        assert odo.y_m == pytest.approx(truth.y_m, abs=1.5 * unit_m)
+        assert odo.theta_rad == pytest.approx(truth.theta_rad, abs=1.5 * angle_unit_rad)
+        # The simulator: its raw counters times the pinned factors give the truth.
+        raw = r.sim.sip()
+        assert raw.xpos * pinned["dist_conv_mm"] / 1000.0 == pytest.approx(truth.x_m, abs=unit_m)
+        assert raw.thpos * angle_unit_rad == pytest.approx(truth.theta_rad, abs=angle_unit_rad)
         assert r.client.identity == Identity("m", "Pioneer", model)
+
+
+def test_model_table_matches_the_pinned_factors() -> None:
+    for name, pinned in pinned_factors().items():
+        p = params_for(name)
+        assert p.dist_conv_mm == pinned["dist_conv_mm"], name
+        assert p.vel_conv_mm_s == pinned["vel_conv_mm_s"], name
+        assert p.angle_units_per_rev == pinned["angle_units_per_rev"], name
+        assert p.angle_conv_rad == pytest.approx(2 * math.pi / pinned["angle_units_per_rev"])
 
 
 async def test_baud_mismatch_is_found_by_probing() -> None:
