@@ -71,15 +71,6 @@ def emit(args: argparse.Namespace, record: dict[str, Any], human: str) -> None:
     print(json.dumps(record) if args.json else human, flush=True)
 
 
-def cancel_on_sigterm() -> None:
-    """From now on SIGTERM cancels the running task (a command's main), as Ctrl-C does, so
-    its cleanup runs."""
-    main = asyncio.current_task()
-    assert main is not None
-    with contextlib.suppress(NotImplementedError):  # no loop signal handlers outside Unix
-        asyncio.get_running_loop().add_signal_handler(signal.SIGTERM, main.cancel)
-
-
 def check_port(url: str) -> None:
     """A bad --port is one usage line before anything is opened."""
     from drivers.transport import PortUrlError, parse_port_url
@@ -104,9 +95,20 @@ def add_device_options(p: argparse.ArgumentParser, section: str) -> None:
 
 
 async def talk(session: Coroutine[Any, Any, int]) -> int:
-    """Run a device session until it ends, SIGTERM or Ctrl-C cancels it, or the reader of
-    stdout goes away (`| head`); the session's own cleanup (stop, close) runs in every case."""
-    cancel_on_sigterm()
+    """Run a device session (or a simulator) until it ends, SIGTERM or Ctrl-C cancels it, or
+    the reader of stdout goes away (`| head`); the session's own cleanup (stop, close) runs in
+    every case. SIGTERM is a clean stop (exit 0); after Ctrl-C the cancellation goes on, and
+    asyncio.run turns it into KeyboardInterrupt (exit 130)."""
+    main = asyncio.current_task()
+    assert main is not None
+    terminated = asyncio.Event()
+
+    def on_sigterm() -> None:
+        terminated.set()
+        main.cancel()
+
+    with contextlib.suppress(NotImplementedError):  # no loop signal handlers outside Unix
+        asyncio.get_running_loop().add_signal_handler(signal.SIGTERM, on_sigterm)
     try:
         try:
             return await session
@@ -115,6 +117,8 @@ async def talk(session: Coroutine[Any, Any, int]) -> int:
             with contextlib.suppress(OSError, ValueError):
                 os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
     except asyncio.CancelledError:
+        if not terminated.is_set():
+            raise
         print("stopped", file=sys.stderr)
     return 0
 
@@ -205,33 +209,38 @@ async def serve(
     """Serve a simulated device until SIGTERM, Ctrl-C or `--for`: print where it is
     (`banner`: JSON record and human text, the device path added), then a status line every
     `--status-every` seconds."""
-    cancel_on_sigterm()
+    return await talk(_serving(dev, args, banner, status_line))
+
+
+async def _serving(
+    dev: ServableSim,
+    args: argparse.Namespace,
+    banner: tuple[dict[str, Any], str],
+    status_line: Callable[[dict[str, object]], str],
+) -> int:
     loop = asyncio.get_running_loop()
     try:
         await dev.start()
     except OSError as e:
         raise UsageError(f"cannot serve on {dev.port_url}: {e}") from e
-    try:
-        async with asyncio.TaskGroup() as tg:
-            task = tg.create_task(dev.run(), name="sim-device")
-            slave = getattr(dev.host, "slave_path", None)
-            record, human = banner
-            emit(
-                args,
-                {"port": dev.port_url, "device": slave, **record},
-                f"{human} on {dev.port_url}" + (f" -> {slave}" if slave else ""),
-            )
-            deadline = None if args.for_s is None else loop.time() + args.for_s
-            every = args.status_every
-            while deadline is None or loop.time() < deadline:
-                wait = every if every is not None else 3600.0
-                if deadline is not None:
-                    wait = min(wait, max(0.0, deadline - loop.time()))
-                await asyncio.sleep(wait)
-                if every is not None:
-                    st = dev.status()
-                    emit(args, {"status": st}, status_line(st))
-            task.cancel()
-    except asyncio.CancelledError:
-        print("stopped", file=sys.stderr)
+    async with asyncio.TaskGroup() as tg:
+        task = tg.create_task(dev.run(), name="sim-device")
+        slave = getattr(dev.host, "slave_path", None)
+        record, human = banner
+        emit(
+            args,
+            {"port": dev.port_url, "device": slave, **record},
+            f"{human} on {dev.port_url}" + (f" -> {slave}" if slave else ""),
+        )
+        deadline = None if args.for_s is None else loop.time() + args.for_s
+        every = args.status_every
+        while deadline is None or loop.time() < deadline:
+            wait = every if every is not None else 3600.0
+            if deadline is not None:
+                wait = min(wait, max(0.0, deadline - loop.time()))
+            await asyncio.sleep(wait)
+            if every is not None:
+                st = dev.status()
+                emit(args, {"status": st}, status_line(st))
+        task.cancel()
     return 0

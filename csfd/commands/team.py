@@ -17,7 +17,7 @@ import dataclasses
 import json
 import sys
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from csfd.cliargs import (
     add_config_dir,
@@ -26,16 +26,14 @@ from csfd.cliargs import (
     positive_float,
     positive_int,
 )
-from csfd.clock import MonotonicClock
-from csfd.config import build_section, load_layers
 from csfd.errors import UsageError
 from csfd.model.field import FieldGeometry
-from csfd.teamrun import check_team, refuse_if_running, run_team
-from teamnet.config import TeamnetConfig
-from teamnet.errors import TeamnetError
-from teamnet.node import Teammate, TeamNode
-from teamnet.pki import CA_CERTIFICATE, CA_KEY, PkiError, TeamCA, files_for
-from teamnet.zconfig import ROUTER_NAME, SecurityConfigError
+
+if TYPE_CHECKING:
+    from teamnet.node import Teammate, TeamNode
+
+# The handlers import what they need (zenoh, the config's sections, cryptography), so that
+# `csfd team --help` and a bad option need none of it.
 
 WATCH_USER = "watch"
 
@@ -96,6 +94,9 @@ def configure(p: argparse.ArgumentParser) -> None:
 
 
 def handle_run(args: argparse.Namespace) -> int:
+    from csfd.config import load_layers
+    from csfd.teamrun import check_team, refuse_if_running, run_team
+
     merged, _ = load_layers(args.config_dir, None)
     members = list(merged.get("team", {}).get("members", []))
     robots = args.robots or members
@@ -129,6 +130,10 @@ def _hosts(specs: list[str], names: list[str]) -> dict[str, list[str]]:
 
 
 def handle_certs(args: argparse.Namespace) -> int:
+    from csfd.config import load_layers
+    from teamnet.pki import CA_CERTIFICATE, CA_KEY, PkiError, TeamCA, files_for
+    from teamnet.zconfig import ROUTER_NAME
+
     merged, _ = load_layers(args.config_dir, None)
     members = [str(m) for m in merged.get("team", {}).get("members", [])]
     readers = [str(r) for r in merged.get("teamnet", {}).get("readers", [])]
@@ -242,6 +247,13 @@ def format_table(snap: dict[str, Any]) -> str:
 
 
 def watcher(args: argparse.Namespace) -> TeamNode:
+    from csfd.clock import MonotonicClock
+    from csfd.config import build_section, load_layers
+    from teamnet.config import TeamnetConfig
+    from teamnet.errors import TeamnetError
+    from teamnet.node import TeamNode
+    from teamnet.zconfig import SecurityConfigError
+
     merged, origin = load_layers(args.config_dir, None)
     file = origin.get("teamnet.mode", str(args.config_dir / "defaults.toml"))
     cfg: TeamnetConfig = build_section(TeamnetConfig, merged.get("teamnet", {}), file)
@@ -269,6 +281,8 @@ def watcher(args: argparse.Namespace) -> TeamNode:
 
 
 async def watch(args: argparse.Namespace) -> None:
+    from teamnet.errors import TeamnetError
+
     node = watcher(args)
     tty = sys.stdout.isatty() and not args.json
     loop = asyncio.get_running_loop()
@@ -302,6 +316,8 @@ async def watch(args: argparse.Namespace) -> None:
 
 
 def _field(args: argparse.Namespace) -> FieldGeometry:
+    from csfd.config import build_section, load_layers
+
     merged, origin = load_layers(args.config_dir, None)
     file = origin.get("field.length_m", str(args.config_dir / "defaults.toml"))
     geometry: FieldGeometry = build_section(FieldGeometry, merged.get("field", {}), file)

@@ -1,0 +1,84 @@
+"""`csfd --help` works as a process, and parsing needs none of the heavy packages."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from csfd.commands import COMMANDS
+from tests.cli.helpers import REPO, STEP_S, csfd
+
+HEAVY = ("numpy", "scipy", "numba", "zenoh", "matplotlib", "cv2")
+
+# Run in a fresh interpreter: which packages `main(argv)` imported, as a JSON list.
+_PROBE = """
+import json, sys
+from csfd.cli import main
+code = main(sys.argv[1:])
+print(json.dumps({"code": code, "heavy": [m for m in %r if m in sys.modules]}))
+"""
+
+
+def _probe(*argv: str) -> dict[str, object]:
+    done = subprocess.run(
+        [sys.executable, "-c", _PROBE % (HEAVY,), *argv],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=STEP_S,
+        check=False,
+    )
+    assert done.returncode == 0, done.stderr
+    result: dict[str, object] = json.loads(done.stdout.splitlines()[-1])
+    return result
+
+
+async def test_help_lists_every_command() -> None:
+    r = await csfd("--help")
+    assert r.code == 0, r.err
+    assert r.err == ""
+    for command in COMMANDS:
+        assert f"    {command.name} " in r.out or f"    {command.name}\n" in r.out, command.name
+
+
+def test_importing_the_cli_imports_no_heavy_package() -> None:
+    done = subprocess.run(
+        [
+            sys.executable,
+            "-c",
+            f"import sys, csfd.cli; print([m for m in {HEAVY!r} if m in sys.modules])",
+        ],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=STEP_S,
+        check=False,
+    )
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.strip() == "[]"
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [("--help",), ("bench", "--help"), ("device", "--help"), ("sim-device", "--help"),
+     ("team", "--help"), ("--version",)],
+)  # fmt: skip
+def test_help_needs_no_heavy_package(argv: tuple[str, ...]) -> None:
+    assert _probe(*argv) == {"code": 0, "heavy": []}
+
+
+def test_a_config_error_comes_before_the_daemon_is_imported() -> None:
+    # The configuration itself needs numpy (its sections' types); the daemon's packages wait.
+    result = _probe("run", "--robot", "nosuch")
+    assert result["code"] == 2
+    assert set(result["heavy"]) <= {"numpy"}  # type: ignore[arg-type]
+
+
+def test_a_bad_option_stops_before_its_benchmark_runs() -> None:
+    # bench loop imports numpy for its figures, but nothing of the daemon or the network.
+    result = _probe("bench", "loop", "--seconds", "-1")
+    assert result["code"] == 2
+    assert set(result["heavy"]) <= {"numpy"}  # type: ignore[arg-type]
