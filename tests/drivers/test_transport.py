@@ -6,8 +6,9 @@ import asyncio
 
 import pytest
 
+from csfd.clock import VirtualClock
 from drivers.errors import DeviceUnavailable
-from drivers.simhost import Faults, FaultySim, PtyHost, SimLink, TcpHost
+from drivers.simhost import Faults, FaultySim, MemoryHost, PtyHost, SimLink, TcpHost
 from drivers.transport import ByteStream, PortUrlError, open_stream, parse_port_url
 
 STEP_S = 2.0  # bound on every single await in these tests
@@ -148,9 +149,35 @@ async def test_faults_byte_at_a_time_and_delay_keep_bytes_in_order() -> None:
             while sum(map(len, chunks)) < len(payload):
                 chunks.append(await stream.read())
         assert b"".join(chunks) == payload
-        # Byte-at-a-time delivery: the client saw many small reads, not one chunk.
-        assert len(chunks) > 10
+        # How many reads the client needed depends on how fast it reads (a loaded machine
+        # coalesces bytes); the single-byte delivery itself is pinned in virtual time below.
         await stream.close()
+
+
+async def test_byte_at_a_time_arrives_one_byte_per_gap_in_virtual_time() -> None:
+    clock = VirtualClock(autojump=True)
+    sim = EchoSim()
+    gap_s, delay_s = 0.0005, 0.01
+    faulty = FaultySim(sim, Faults(byte_at_a_time=True, byte_gap_s=gap_s, delay_s=delay_s), clock)
+    host = MemoryHost(faulty)
+    host.start()
+    stream = await open_stream(host.port_url, clock=clock)
+    payload = bytes(range(40))
+    sent_s = clock.now_s()
+    stream.write(payload)
+    chunks: list[bytes] = []
+    stamps: list[float] = []
+    async with clock.timeout_at(sent_s + 10.0):
+        while sum(map(len, chunks)) < len(payload):
+            chunks.append(await stream.read())
+            assert stream.last_arrival_s is not None
+            stamps.append(stream.last_arrival_s)
+    assert chunks == [bytes([b]) for b in payload]
+    # Held delay_s on the way in and on the way out, then one byte every gap_s.
+    expected = [sent_s + 2 * delay_s + (i + 1) * gap_s for i in range(len(payload))]
+    assert stamps == pytest.approx(expected, abs=1e-9)
+    await stream.close()
+    host.close()
 
 
 async def test_faults_loss_and_flips_are_counted() -> None:
@@ -169,3 +196,37 @@ async def test_faults_loss_and_flips_are_counted() -> None:
         assert faulty.injected["lost"] > 0
         assert sum(1 for b in got if b) == faulty.injected["flipped"] > 0
         await stream.close()
+
+
+async def test_memory_line_carries_bytes_and_baud_and_unplugs_like_a_pty() -> None:
+    sim = EchoSim()
+    host = MemoryHost(sim, name="echo-test")
+    assert host.port_url == "memory://echo-test"
+    assert parse_port_url(host.port_url).kind == "memory"
+    with pytest.raises(DeviceUnavailable):
+        await open_stream(host.port_url)  # not plugged in yet
+    host.start()
+    stream = await open_stream(host.port_url, baudrate=9600)
+    assert stream.is_serial  # a line with a speed: the simulator hears the rate
+    stream.write(b"ping")
+    assert await read_exactly(stream, 4) == b"ping"
+    stream.set_baudrate(500_000)
+    assert sim.bauds == [9600, 500_000]
+    assert host.line_baud() == 500_000
+    second = await open_stream(host.port_url)
+    with pytest.raises(DeviceUnavailable):
+        await read_exactly(second, 1)  # one client at a time
+    assert host.clients_refused == 1
+    await second.close()
+    host.unplug()
+    with pytest.raises(DeviceUnavailable):
+        await read_exactly(stream, 1)
+    with pytest.raises(DeviceUnavailable):
+        await open_stream(host.port_url)
+    await stream.close()
+    host.replug()
+    again = await open_stream(host.port_url)
+    again.write(b"b")
+    assert await read_exactly(again, 1) == b"b"
+    await again.close()
+    host.close()
