@@ -13,7 +13,3 @@ shapes or gains (docs/planner.md says how and why):
 - `kernels`: the search, the pasting and the smoothing compiled with numba.
 - `planner`: `PotentialFieldPlanner`, one cycle from the snapshot to a `planners.base.Plan`.
 """
-
-from planners.potential_field.planner import PotentialFieldPlanner, planner_for
-
-__all__ = ["PotentialFieldPlanner", "planner_for"]
