@@ -15,11 +15,11 @@ from typing import Any
 
 from csfd.clock import Clock
 from csfd.config import Config
-from csfd.coordination.assignment import Decision, UtilityReport
+from csfd.coordination.assignment import Decision
 from csfd.errors import ConfigError
+from csfd.model.reports import UtilityReport
 from csfd.model.world import BallEstimate, Observation, TeammateState
 from teamnet.errors import TeamnetError
-from teamnet.messages import Utilities
 from teamnet.node import Teammate, TeamNode
 
 _LOGGER = logging.getLogger(__name__)
@@ -89,7 +89,7 @@ class TeamComponent:
             obs = mate.observation
             if obs is None:
                 continue
-            role = mate.util.held if mate.util is not None else None
+            role = mate.util.role_held if mate.util is not None else None
             ball = obs.ball
             has_ball = ball is not None and obs.pose.pose.point.distance_to(ball.position) < reach
             out.append((TeammateState(mate.name, obs.pose, role, has_ball, obs.stamp_s), ball))
@@ -98,15 +98,8 @@ class TeamComponent:
     def utility_reports(self, now_s: float) -> Mapping[str, UtilityReport]:
         if not self._open:
             return {}
-        reports = {}
-        for mate in self._mates(now_s).values():
-            if mate.util is None or mate.util_age_s is None:
-                continue
-            u = mate.util
-            reports[mate.name] = UtilityReport(
-                mate.name, u.utilities, u.held, u.wanted, now_s - mate.util_age_s
-            )
-        return reports
+        # A received report is stamped on our clock at its arrival.
+        return {m.name: m.util for m in self._mates(now_s).values() if m.util is not None}
 
     def publish(self, observation: Observation, decision: Decision | None) -> None:
         if not self._open:
@@ -114,5 +107,4 @@ class TeamComponent:
             return
         self.node.publish_observation(observation)
         if decision is not None:
-            r = decision.report
-            self.node.publish_utilities(Utilities(dict(r.utilities), r.role_held, r.role_wanted))
+            self.node.publish_utilities(decision.report)

@@ -38,9 +38,10 @@ from csfd.cliargs import add_config_dir, port_number, positive_float, positive_i
 from csfd.clock import MonotonicClock
 from csfd.config import load_config
 from csfd.model.geometry import Point, Pose2D
+from csfd.model.reports import UtilityReport
 from csfd.model.world import BallEstimate, Observation, ObstacleEstimate, PoseEstimate
 from teamnet.config import TeamnetConfig
-from teamnet.messages import Header, Message, ObsMessage, Utilities, UtilMessage, encode
+from teamnet.messages import Header, Message, ObsMessage, UtilMessage, encode
 from teamnet.node import PresenceEvent, TeamNode
 from teamnet.pki import CA_CERTIFICATE, TeamCA
 
@@ -171,12 +172,13 @@ async def _child(spec: dict[str, Any]) -> None:
     node = TeamNode.from_config(
         cfg, team=spec["team"], robot=robot, roster=ROBOTS, base_dir=config_dir, clock=clock
     )
-    util = Utilities({"active": 0.0, "strategic": -2.0, "support": -3.0}, "support", None)
+    scores = {"active": 0.0, "strategic": -2.0, "support": -3.0}
+    util = UtilityReport(robot, scores, "support", None, 0.0)
 
     def echo(sender: str, msg: Message) -> None:
         if isinstance(msg, ObsMessage):
             u = {**util.utilities, "active": float(msg.header.seq)}
-            node.publish_utilities(Utilities(u, util.held, util.wanted))
+            node.publish_utilities(dataclasses.replace(util, utilities=u))
 
     async def publish() -> None:  # what the daemon's control cycle does with the node
         while True:
@@ -256,7 +258,7 @@ async def latency_teamnet(args: argparse.Namespace, team: str, port: int) -> dic
 
     def on_util(sender: str, msg: Message) -> None:
         if isinstance(msg, UtilMessage) and sender == "bravo":
-            fut = waiting.pop(int(msg.util.utilities.get("active", -1)), None)
+            fut = waiting.pop(int(msg.report.utilities.get("active", -1)), None)
             if fut is not None and not fut.done():
                 fut.set_result(time.perf_counter())
 

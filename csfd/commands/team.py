@@ -199,8 +199,8 @@ def snapshot(node: TeamNode) -> dict[str, Any]:
             row["ball"] = None if b is None else [_r(b.position.x_m), _r(b.position.y_m)]
             row["obs_age_s"] = _r(m.obs_age_s, 3)
         if m is not None and m.util is not None:
-            row["role"] = m.util.held
-            row["wants"] = m.util.wanted
+            row["role"] = m.util.role_held
+            row["wants"] = m.util.role_wanted
             row["utilities"] = {k: _r(v) for k, v in m.util.utilities.items()}
             row["util_age_s"] = _r(m.util_age_s, 3)
         out[name] = row

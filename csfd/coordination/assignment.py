@@ -40,29 +40,15 @@ from csfd.coordination.positions import (
 from csfd.coordination.utility import criteria, utility, with_hysteresis
 from csfd.model.field import FieldGeometry
 from csfd.model.geometry import Point, Pose2D, wrap_angle
+
+# One value for what a field player publishes (teamnet's `util` topic carries it as is);
+# re-exported here for coordination's callers.
+from csfd.model.reports import UtilityReport as UtilityReport
 from csfd.model.roles import FIELD_ROLES, Role, parse_role
 from csfd.model.world import WorldModel
 
 # Where the ball is assumed to be before anyone has seen it: the kick-off spot.
 _KICKOFF_SPOT = Point(0.0, 0.0)
-
-
-@dataclass(frozen=True, slots=True)
-class UtilityReport:
-    """What a field player publishes every cycle (teamnet's `util` topic).
-
-    `utilities` maps each field role name to its utility (negated seconds, raw: without
-    hysteresis); `role_held` is the role the robot pursues, `role_wanted` the role the
-    optimal assignment gives it (equal to role_held unless it wants to change; None is read
-    as "keep role_held", teamnet's nil); `stamp_s` is when it was computed. The goalkeeper
-    publishes empty utilities and role "goalkeeper".
-    """
-
-    robot: str
-    utilities: Mapping[str, float]
-    role_held: str | None
-    role_wanted: str | None
-    stamp_s: float
 
 
 @dataclass(frozen=True, slots=True)
@@ -113,7 +99,7 @@ class Decision:
     positions: Mapping[Role, Point]  # this robot's view of all three role targets
     utilities: Mapping[Role, float]  # this robot's raw utilities
     assignment: Mapping[str, Role]  # the optimal assignment this robot computed
-    report: UtilityReport  # to publish
+    report: UtilityReport  # to publish (teamnet sends it as it is)
 
 
 def report_is_valid(report: UtilityReport) -> bool:

@@ -17,7 +17,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 
 from csfd.clock import MonotonicClock  # noqa: E402
-from teamnet.messages import Utilities  # noqa: E402
+from csfd.model.reports import UtilityReport  # noqa: E402
 from teamnet.node import TeamNode  # noqa: E402
 from tests.teamnet.helpers import ETC_DIR, ROSTER, TEAM, base_config, observation  # noqa: E402
 
@@ -50,12 +50,12 @@ async def main(spec: dict[str, object]) -> None:
             emit({"joined" if ev.joined else "left": ev.robot})
 
     async def publish() -> None:
-        util = Utilities({"active": -1.0, "strategic": -2.0, "support": -3.0}, "support", None)
+        scores = {"active": -1.0, "strategic": -2.0, "support": -3.0}
         n = 0
         while True:
             t = clock.now_s()
             node.publish_observation(observation(robot, t, x_m=n % 40 * 0.1))
-            node.publish_utilities(util)
+            node.publish_utilities(UtilityReport(robot, scores, "support", None, t))
             if n % 2 == 0:
                 emit({"see": {k: v.obs_age_s for k, v in node.teammates().items()}})
             n += 1

@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 
 from csfd.clock import MonotonicClock
-from teamnet.messages import Utilities
+from csfd.model.reports import UtilityReport
 from teamnet.node import TeamNode
 from teamnet.zcli import decode_csf, decode_msgpack, encode_msgpack
 from tests.teamnet.helpers import (
@@ -74,7 +74,8 @@ async def test_zenoh_subscribe_prints_live_team_messages_as_json() -> None:
         )
 
         async def publish() -> None:
-            util = Utilities({"active": -1.0, "strategic": -2.0, "support": -3.0}, "active", None)
+            scores = {"active": -1.0, "strategic": -2.0, "support": -3.0}
+            util = UtilityReport("alpha", scores, "active", None, 0.0)
             while True:
                 node.publish_observation(observation("alpha", clock.now_s(), x_m=-0.5))
                 node.publish_utilities(util)
@@ -105,10 +106,10 @@ async def test_zenoh_subscribe_prints_live_team_messages_as_json() -> None:
 
 
 def test_decoders_on_bad_payloads_print_why() -> None:
-    assert json.loads(decode_csf("k", b"\x81\xa1v\x02")) == {
+    assert json.loads(decode_csf("k", b"\x81\xa1v\x09")) == {
         "dropped": "version",
-        "detail": "schema version 2 != 1",
-        "raw": {"v": 2},
+        "detail": "schema version 9 != 2",
+        "raw": {"v": 9},
     }
     assert json.loads(decode_csf("k", b"\xc1"))["raw"] == {"hex": "c1"}
     assert json.loads(decode_msgpack("k", b"\xc1"))["hex"] == "c1"

@@ -11,6 +11,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from csfd.model.geometry import Point, Pose2D
+from csfd.model.reports import UtilityReport
 from csfd.model.world import BallEstimate, Observation, ObstacleEstimate, PoseEstimate
 from teamnet import keys
 from teamnet.errors import DropReason, InvalidName, MessageError
@@ -19,7 +20,6 @@ from teamnet.messages import (
     Header,
     ObsMessage,
     StatusMessage,
-    Utilities,
     UtilMessage,
     decode,
     encode,
@@ -27,6 +27,8 @@ from teamnet.messages import (
 )
 
 # Our own format, so the vectors pin it: a change here is a wire-format change (bump `v`).
+# Version 2's vectors are version 1's (88 a1 76 01 ...) with the map one entry longer
+# (89), v = 2, and `ep` = 5 (a2 65 70 05) after `src`, edited by hand.
 # All values are exact in float32, so the decoded message equals the original.
 T = 100.0
 OBS = Observation(
@@ -37,27 +39,29 @@ OBS = Observation(
     T,
 )
 OBS_HEX = (
-    "88a17601a16ba36f6273a3737263a5616c706861a373657107a4745f6d73ce000186a0a4706f736586a378"
-    "5f6dcabfc00000a3795f6dca3e800000a674685f726164ca3f000000a57378795f6dca3d800000a7737468"
-    "5f726164ca3d000000a66167655f6d730aa462616c6c86a3785f6dca3f800000a3795f6dcabf000000a676"
-    "785f6d5f73ca3f000000a676795f6d5f73cabe800000a3735f6dca3e000000a66167655f6d731ea46f6273"
-    "7486a3785f6d91ca40000000a3795f6d91ca3f800000a3725f6d91ca3e800000a3735f6d91ca3e000000a6"
-    "6167655f6d739114a46d61746591a5627261766f"
+    "89a17602a16ba36f6273a3737263a5616c706861a2657005a373657107a4745f6d73ce000186a0a4706f7365"
+    "86a3785f6dcabfc00000a3795f6dca3e800000a674685f726164ca3f000000a57378795f6dca3d800000a773"
+    "74685f726164ca3d000000a66167655f6d730aa462616c6c86a3785f6dca3f800000a3795f6dcabf000000a6"
+    "76785f6d5f73ca3f000000a676795f6d5f73cabe800000a3735f6dca3e000000a66167655f6d731ea46f6273"
+    "7486a3785f6d91ca40000000a3795f6d91ca3f800000a3725f6d91ca3e800000a3735f6d91ca3e000000a661"
+    "67655f6d739114a46d61746591a5627261766f"
 )
-UTIL = Utilities({"active": -2.5, "strategic": -4.0, "support": -3.0}, "support", "active")
+UTIL = UtilityReport(
+    "alpha", {"active": -2.5, "strategic": -4.0, "support": -3.0}, "support", "active", T
+)
 UTIL_HEX = (
-    "88a17601a16ba47574696ca3737263a5616c706861a373657108a4745f6d73ce000186a0a17583a6616374"
-    "697665cac0200000a9737472617465676963cac0800000a7737570706f7274cac0400000a468656c64a773"
-    "7570706f7274a477616e74a6616374697665"
+    "89a17602a16ba47574696ca3737263a5616c706861a2657005a373657108a4745f6d73ce000186a0a17583a6"
+    "616374697665cac0200000a9737472617465676963cac0800000a7737570706f7274cac0400000a468656c64"
+    "a7737570706f7274a477616e74a6616374697665"
 )
 
 
 def test_golden_obs_vector() -> None:
-    data = encode(ObsMessage(Header("alpha", 7, T), OBS))
+    data = encode(ObsMessage(Header("alpha", 7, T, 5), OBS))
     assert data.hex() == OBS_HEX
     msg = decode(bytes.fromhex(OBS_HEX))
     assert isinstance(msg, ObsMessage)
-    assert msg.header == Header("alpha", 7, T)
+    assert msg.header == Header("alpha", 7, T, 5)
     assert msg.observation.pose.pose == OBS.pose.pose
     assert msg.observation.ball is not None
     assert OBS.ball is not None
@@ -69,11 +73,11 @@ def test_golden_obs_vector() -> None:
 
 
 def test_golden_util_vector() -> None:
-    data = encode(UtilMessage(Header("alpha", 8, T), UTIL))
+    data = encode(UtilMessage(Header("alpha", 8, T, 5), UTIL))
     assert data.hex() == UTIL_HEX
     msg = decode(data)
     assert isinstance(msg, UtilMessage)
-    assert msg.util == UTIL
+    assert msg.report == UTIL
 
 
 def test_typical_observation_fits_the_300_byte_budget() -> None:
@@ -122,7 +126,8 @@ _DELETE = object()
         (bytes.fromhex(UTIL_HEX)[:-3], DropReason.NOT_MSGPACK),  # truncated
         (bytes.fromhex(UTIL_HEX) + b"\x00garbage", DropReason.NOT_MSGPACK),  # trailing bytes
         (msgpack.packb([1, 2, 3]), DropReason.NOT_A_MAP),
-        (_raw(v=2), DropReason.VERSION),
+        (_raw(v=1), DropReason.VERSION),  # version 1 had no epoch
+        (_raw(v=3), DropReason.VERSION),
         (_raw(v=True), DropReason.VERSION),
         (_raw(v=_DELETE), DropReason.MISSING),
         (_raw(k="cmd"), DropReason.UNKNOWN_KIND),
@@ -130,6 +135,10 @@ _DELETE = object()
         (_raw(src=7), DropReason.BAD_TYPE),
         (_raw(src="al/pha"), DropReason.BAD_VALUE),
         (_raw(src="**"), DropReason.BAD_VALUE),
+        (_raw(ep=_DELETE), DropReason.MISSING),
+        (_raw(ep=-1), DropReason.BAD_VALUE),
+        (_raw(ep=2**32), DropReason.BAD_VALUE),
+        (_raw(ep=True), DropReason.BAD_TYPE),
         (_raw(seq=-1), DropReason.BAD_VALUE),
         (_raw(seq=2**32), DropReason.BAD_VALUE),
         (_raw(seq=1.0), DropReason.BAD_TYPE),
@@ -213,7 +222,11 @@ def test_values_that_cannot_go_on_the_wire() -> None:
     with pytest.raises(MessageError):  # an observation of another robot under our name
         encode(ObsMessage(Header("bravo", 0, T), OBS))
     with pytest.raises(MessageError):
-        encode(UtilMessage(Header("alpha", 0, T), Utilities({"striker": 1.0}, None, None)))
+        encode(
+            UtilMessage(
+                Header("alpha", 0, T), UtilityReport("alpha", {"striker": 1.0}, None, None, T)
+            )
+        )
     with pytest.raises(MessageError):
         encode(StatusMessage(Header("alpha", 0, T), {"x": object()}))
     with pytest.raises(InvalidName):
@@ -345,8 +358,8 @@ _SCALARS = st.one_of(
 _BOUND_VALUES = [-100.5, -7.0, -1, 0, 0.5, 6.5, 7.0, 21.0, 99.0, 101.0, 60000, 60001]
 _VALUES = st.one_of(st.sampled_from(_BOUND_VALUES), _SCALARS)
 _TEMPLATES = [
-    msgpack.unpackb(encode(ObsMessage(Header("alpha", 7, T), OBS))),
-    msgpack.unpackb(encode(UtilMessage(Header("alpha", 7, T), UTIL))),
+    msgpack.unpackb(encode(ObsMessage(Header("alpha", 7, T, 5), OBS))),
+    msgpack.unpackb(encode(UtilMessage(Header("alpha", 7, T, 5), UTIL))),
 ]
 
 
@@ -384,7 +397,9 @@ def test_the_fast_path_decides_like_the_validators(data: st.DataObject) -> None:
     except MessageError:
         assert fast is None
         return
-    assert fast == checked if mutations == 0 else fast is None or fast == checked
+    # Whatever the validators accept, the fast path decodes too (and alike): it exists for
+    # every obs and util message, not only for the unmutated templates.
+    assert fast == checked
 
 
 def test_the_fast_path_decides_like_the_validators_on_every_single_change() -> None:
@@ -410,4 +425,4 @@ def test_the_fast_path_decides_like_the_validators_on_every_single_change() -> N
                 except MessageError:
                     assert fast is None, (path, value)
                     continue
-                assert fast is None or fast == checked, (path, value)
+                assert fast == checked, (path, value)

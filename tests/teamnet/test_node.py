@@ -3,8 +3,9 @@
 from __future__ import annotations
 
 import asyncio
+import dataclasses
 import threading
-from collections.abc import AsyncIterator
+from collections.abc import AsyncIterator, Callable
 from contextlib import asynccontextmanager
 from typing import Any
 
@@ -13,18 +14,20 @@ import pytest
 import zenoh
 
 from csfd.clock import MonotonicClock, VirtualClock
+from csfd.model.reports import UtilityReport
 from teamnet import keys
 from teamnet.config import TeamnetConfig
 from teamnet.messages import (
+    SCHEMA_VERSION,
     Header,
     ObsMessage,
     StatusMessage,
-    Utilities,
     UtilMessage,
     decode,
     encode,
 )
-from teamnet.node import Clock, TeamNode, _Inbox
+from teamnet.node import Clock, TeamNode
+from teamnet.zbus import _Inbox
 from teamnet.zconfig import zenoh_config
 from tests.teamnet.helpers import (
     ETC_DIR,
@@ -74,7 +77,25 @@ async def raw_session(user: str, connect: str) -> AsyncIterator[zenoh.Session]:
         await asyncio.to_thread(session.close)
 
 
-UTIL = Utilities({"active": -1.5, "strategic": -3.0, "support": -2.0}, "support", "active")
+UTIL = UtilityReport(
+    "alpha", {"active": -1.5, "strategic": -3.0, "support": -2.0}, "support", "active", 0.0
+)
+
+
+def _util(active: float, robot: str = "alpha") -> UtilityReport:
+    return dataclasses.replace(UTIL, robot=robot, utilities={**UTIL.utilities, "active": active})
+
+
+def _active(node: TeamNode, robot: str = "alpha") -> float | None:
+    mate = node.teammates().get(robot)
+    return None if mate is None or mate.util is None else mate.util.utilities["active"]
+
+
+async def _settle(a: TeamNode, b: TeamNode) -> None:
+    """Wait until everything `a` sent `b` so far has landed: one marker after the rest (a
+    zenoh link keeps the order), waited for."""
+    a.publish_utilities(_util(-99.0))
+    await wait_until(lambda: _active(b) == -99.0)
 
 
 async def test_two_nodes_exchange_observations_utilities_and_presence() -> None:
@@ -101,7 +122,8 @@ async def test_two_nodes_exchange_observations_utilities_and_presence() -> None:
             assert mate.observation is not None
             assert mate.observation.robot == "alpha"
             assert mate.observation.pose.pose.x_m == -1.25
-            assert mate.util == UTIL
+            assert mate.util is not None
+            assert dataclasses.replace(mate.util, stamp_s=0.0) == UTIL  # stamped on arrival
             assert mate.obs_age_s is not None
             assert 0.0 <= mate.obs_age_s <= b_cfg.stale_after_s
             assert mate.link.present
@@ -131,7 +153,7 @@ async def test_stale_data_is_absent_and_ages_follow_the_clock() -> None:
             return "alpha" in b.teammates()
 
         await wait_until(received)
-        await asyncio.sleep(0.05)  # let in-flight duplicates land before the clock moves
+        await _settle(a, b)  # no duplicate of the first still in flight when the clock moves
         clock.advance(0.3)
         mate = b.teammates()["alpha"]
         assert mate.util_age_s == pytest.approx(0.3, abs=0.06)
@@ -139,10 +161,6 @@ async def test_stale_data_is_absent_and_ages_follow_the_clock() -> None:
         clock.advance(0.25)
         assert b.teammates() == {}  # 0.55 s > stale_after_s: absent, not "current"
         assert b.status()["teammates"]["alpha"]["received"] >= 1
-
-
-def _util(active: float) -> Utilities:
-    return Utilities({**UTIL.utilities, "active": active}, UTIL.held, UTIL.wanted)
 
 
 async def test_data_are_stamped_with_the_drain_before_so_ages_are_never_too_young() -> None:
@@ -157,12 +175,13 @@ async def test_data_are_stamped_with_the_drain_before_so_ages_are_never_too_youn
             a.publish_utilities(_util(0.0))
             return "alpha" in b.teammates()
 
-        await wait_until(received)  # bravo last drained at 1000.0
-        await asyncio.sleep(0.05)  # in-flight duplicates land...
-        b.teammates()  # ...and go
+        await wait_until(received)
+        await _settle(a, b)  # bravo last drained at 1000.0, nothing more on the way
         clock.advance(0.3)
         a.publish_utilities(_util(7.0))
-        await asyncio.sleep(0.2)  # it lands in the ring (virtual time stands still)
+        # Not a synchronisation (both outcomes are checked below): time for it to land in
+        # the ring before the first read makes the first outcome the usual one.
+        await asyncio.sleep(0.2)
         reads = 0
 
         def arrived() -> bool:
@@ -173,6 +192,7 @@ async def test_data_are_stamped_with_the_drain_before_so_ages_are_never_too_youn
 
         await wait_until(arrived)
         age = b.teammates()["alpha"].util_age_s
+        assert age is not None
         # Taken out by the first read at 1000.3: it came after the drain at 1000.0, which
         # is its stamp (age 0.3 where its true age is at most 0.3). By a later read: it
         # came after the first read's drain at 1000.3.
@@ -192,15 +212,16 @@ async def test_unread_data_are_bounded_by_the_ring_and_the_newest_wins() -> None
             return "alpha" in b.teammates()
 
         await wait_until(received)
-        await asyncio.sleep(0.05)
-        b.teammates()
+        await _settle(a, b)
         before = b.status()["teammates"]["alpha"]
         for i in range(1, 21):
             a.publish_utilities(_util(float(i)))
-        await asyncio.sleep(0.3)  # nobody reads: the ring keeps the 4 newest
+        # Not a synchronisation (the bound below holds whenever the read comes): time for
+        # the 20 to land makes the ring overflow before the first read, the usual case.
+        await asyncio.sleep(0.3)
         b.teammates()
         first = b.status()["teammates"]["alpha"]
-        assert first["received"] - before["received"] <= 4
+        assert first["received_by_kind"]["util"] - before["received_by_kind"]["util"] <= 4
 
         def newest() -> bool:
             mate = b.teammates()["alpha"]
@@ -209,9 +230,9 @@ async def test_unread_data_are_bounded_by_the_ring_and_the_newest_wins() -> None
         await wait_until(newest)
         after = b.status()["teammates"]["alpha"]
     # Every one of the 20 is either received or counted lost (a gap in the sequence).
-    got = after["received"] - before["received"]
-    assert got + after["lost"] - before["lost"] == 20
-    assert got < 20
+    got = after["received_by_kind"]["util"] - before["received_by_kind"]["util"]
+    lost = after["lost_by_kind"].get("util", 0) - before["lost_by_kind"].get("util", 0)
+    assert got + lost == 20
 
 
 async def test_status_queryable_answers_with_the_provider_snapshot() -> None:
@@ -248,20 +269,31 @@ async def test_bad_traffic_is_dropped_and_counted_while_good_traffic_goes_on() -
         def charlie_seq() -> int:
             return int(b.status()["teammates"]["charlie"]["received"])
 
+        def charlie_x() -> float | None:
+            mate = b.teammates().get("charlie")
+            obs = None if mate is None else mate.observation
+            return None if obs is None else obs.pose.pose.x_m
+
         def probe() -> bool:
             s.put(keys.topic_key(TEAM, "charlie", "obs"), good(seq))
             return charlie_seq() > 0
 
         await wait_until(probe)
-        await asyncio.sleep(0.05)  # let the probe's repeats land (dropped: repeats of seq 0)
+        # The probe's repeats (dropped: repeats of seq 0) have landed once a later message
+        # from the same session has (one link keeps the order).
+        s.put(keys.topic_key(TEAM, "charlie", "obs"), good(1))
+        await wait_until(lambda: charlie_x() == 1.0)
         before = charlie_seq()
         repeats = b.status()["dropped"].get("out_of_order", 0)
         obs_key = keys.topic_key(TEAM, "charlie", "obs")
-        util = encode(UtilMessage(Header("charlie", 0, t), UTIL))
+        util = encode(UtilMessage(Header("charlie", 0, t), _util(-1.5, "charlie")))
         bad: list[tuple[str, bytes]] = [
             (obs_key, b"\x00\x01garbage"),  # not msgpack
             (obs_key, msgpack.packb({"v": 9, "k": "obs"})),  # unknown version
-            (obs_key, msgpack.packb({"v": 1, "k": "obs", "src": "charlie"})),  # fields missing
+            (
+                obs_key,
+                msgpack.packb({"v": SCHEMA_VERSION, "k": "obs", "src": "charlie"}),
+            ),  # fields missing
             (obs_key, b"\x90" * 2000),  # oversized (1024 allowed)
             (obs_key, util),  # a util message on the obs key
             (obs_key, encode(ObsMessage(Header("alpha", 1, t), observation("alpha", t)))),  # forged
@@ -293,7 +325,7 @@ async def test_bad_traffic_is_dropped_and_counted_while_good_traffic_goes_on() -
         mate = b.teammates()["charlie"]
         assert mate.observation is not None
         assert mate.observation.pose.pose.x_m == 11.0
-        assert mate.link.lost == 9  # seq 0 -> 10: nine missing (loss is seen in the sequence)
+        assert mate.link.lost == 8  # seq 1 -> 10: eight missing (loss is seen in the sequence)
 
 
 def test_inbox_is_bounded_keeps_the_newest_and_never_blocks_the_producer() -> None:
@@ -351,7 +383,7 @@ async def test_an_unsendable_value_is_counted_and_the_loop_goes_on() -> None:
     ):
         bad = observation("alpha", 1.0, x_m=float("nan"))
         a.publish_observation(bad)
-        a.publish_utilities(Utilities({"striker": 1.0}, None, None))
+        a.publish_utilities(UtilityReport("alpha", {"striker": 1.0}, None, None, 1.0))
         assert a.status()["unsendable"] == {"obs": 1, "util": 1}
 
         def good_arrives() -> bool:
@@ -361,3 +393,137 @@ async def test_an_unsendable_value_is_counted_and_the_loop_goes_on() -> None:
 
         await wait_until(good_arrives)
         assert b.status()["dropped"] == {}
+
+
+def _obs_x(node: TeamNode, robot: str) -> float | None:
+    mate = node.teammates().get(robot)
+    obs = None if mate is None else mate.observation
+    return None if obs is None else obs.pose.pose.x_m
+
+
+def _out_of_order(node: TeamNode) -> int:
+    return int(node.status()["dropped"].get("out_of_order", 0))
+
+
+async def test_a_forged_jump_ahead_silences_a_teammate_for_one_message_at_most() -> None:
+    """Issue 17.2: one packet on alpha's key with seq = last + 999 (and alpha's epoch,
+    copied from alpha's traffic) made every teammate drop alpha's genuine messages as
+    out_of_order for ~100 s. Now alpha's second genuine message after it is taken."""
+    port = free_port()
+    a_cfg = net_config([loopback(port)])
+    b_cfg = net_config([loopback(free_port())], [loopback(port)])
+    obs_key = keys.topic_key(TEAM, "alpha", "obs")
+    async with (
+        running(make_node("alpha", a_cfg)) as a,
+        running(make_node("bravo", b_cfg)) as b,
+        raw_session("charlie", loopback(port)) as s,
+    ):
+        sniff = s.declare_subscriber(obs_key, zenoh.handlers.RingChannel(64))
+        t = MonotonicClock().now_s()
+
+        def heard() -> bool:
+            a.publish_observation(observation("alpha", t, x_m=0.5))
+            return _obs_x(b, "alpha") == 0.5
+
+        await wait_until(heard)
+        captured: list[bytes] = []
+
+        def sniffed() -> bool:
+            a.publish_observation(observation("alpha", t, x_m=0.5))
+            while (sample := sniff.try_recv()) is not None:
+                captured.append(sample.payload.to_bytes())
+            return bool(captured)
+
+        await wait_until(sniffed)
+        forged = msgpack.unpackb(captured[-1])
+        forged["seq"] += 999
+        forged["pose"]["x_m"] = 9.5
+        s.put(obs_key, msgpack.packb(forged, use_single_float=True))
+        await wait_until(lambda: _obs_x(b, "alpha") == 9.5)  # taken: it is news
+
+        # alpha goes on with its real sequence, one message at a time, each waited for.
+        def handled(x_m: float, dropped_before: int) -> Callable[[], bool]:
+            return lambda: _obs_x(b, "alpha") == x_m or _out_of_order(b) > dropped_before
+
+        sent = 0
+        for i in range(1, 4):
+            dropped = _out_of_order(b)
+            a.publish_observation(observation("alpha", t, x_m=float(i)))
+            sent = i
+            await wait_until(handled(float(i), dropped))
+            if _obs_x(b, "alpha") == i:
+                break
+        assert sent <= 2  # the first one dropped at most, the second taken
+        assert b.status()["teammates"]["alpha"]["resyncs"] == (sent == 2)
+
+
+# 100 k junk messages in 10 s on one key lost 55-75 % of the genuine teammates' messages
+# (issue 17.4); here as fast as one thread sends them, for FLOOD_CYCLES control cycles, at
+# most FLOOD_MESSAGES.
+FLOOD_MESSAGES = 300_000
+FLOOD_CYCLES = 20
+FLOOD_CYCLE_S = 0.1
+
+
+@pytest.mark.parametrize("flooded", ["zulu/obs", "alpha/util"])
+async def test_a_flood_on_one_key_does_not_push_the_teammates_data_out(flooded: str) -> None:
+    """Issue 17.4: junk on one key (an intruder's, or one of a teammate's topics) must not
+    starve the other keys: each teammate's topic has its own queue."""
+    port = free_port()
+    cfgs = {
+        "bravo": net_config([loopback(port)]),
+        "alpha": net_config([loopback(free_port())], [loopback(port)]),
+        "charlie": net_config([loopback(free_port())], [loopback(port)]),
+    }
+    flood_key = f"csf/{TEAM}/{flooded}"
+    async with (
+        running(make_node("bravo", cfgs["bravo"])) as b,
+        running(make_node("alpha", cfgs["alpha"])) as a,
+        running(make_node("charlie", cfgs["charlie"])) as c,
+        raw_session("goalie", loopback(port)) as s,
+    ):
+        t = MonotonicClock().now_s()
+
+        def publish(x_m: float) -> None:
+            for node in (a, c):
+                node.publish_observation(observation(node.robot, t, x_m=x_m))
+
+        def both_heard() -> bool:
+            publish(0.25)
+            return _obs_x(b, "alpha") == 0.25 and _obs_x(b, "charlie") == 0.25
+
+        await wait_until(both_heard)
+        publish(0.5)  # a marker after the rest: once it is in, nothing older is on the way
+        await wait_until(lambda: _obs_x(b, "alpha") == 0.5 and _obs_x(b, "charlie") == 0.5)
+        before = b.status()["teammates"]
+
+        stop = threading.Event()
+        flooded_n = 0
+
+        def flood() -> None:
+            nonlocal flooded_n
+            junk = b"\x93junk"
+            while flooded_n < FLOOD_MESSAGES and not stop.is_set():
+                s.put(flood_key, junk)
+                flooded_n += 1
+
+        flooding = asyncio.create_task(asyncio.to_thread(flood))
+        absent = 0
+        try:
+            for cycle in range(FLOOD_CYCLES):  # the control loop: publish, read the team
+                publish(1.0 + cycle)
+                mates = b.teammates()
+                absent += not ({"alpha", "charlie"} <= set(mates))
+                await asyncio.sleep(FLOOD_CYCLE_S)  # the cycle's period (not a synchronisation)
+        finally:
+            stop.set()
+            await flooding
+        publish(0.75)  # the marker again: every genuine message sent has landed
+        await wait_until(lambda: _obs_x(b, "alpha") == 0.75 and _obs_x(b, "charlie") == 0.75)
+        after = b.status()["teammates"]
+    sent = FLOOD_CYCLES + 1  # the cycles' messages and the last marker
+    assert flooded_n > 10 * sent  # a flood: far more junk than data
+    for robot in ("alpha", "charlie"):
+        got = after[robot]["received_by_kind"]["obs"] - before[robot]["received_by_kind"]["obs"]
+        assert got == sent, (robot, got, sent, flooded_n)  # none lost: each key has its queue
+    assert absent == 0

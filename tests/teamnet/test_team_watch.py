@@ -9,7 +9,7 @@ import sys
 from pathlib import Path
 
 from csfd.clock import MonotonicClock
-from teamnet.messages import Utilities
+from csfd.model.reports import UtilityReport
 from teamnet.node import TeamNode
 from tests.teamnet.helpers import (
     ETC_DIR,
@@ -36,7 +36,8 @@ async def test_team_watch_shows_pose_role_utilities_and_link(tmp_path: Path) -> 
         base_dir=ETC_DIR,
         clock=clock,
     )
-    util = Utilities({"active": -1.25, "strategic": -2.5, "support": -0.75}, "support", "active")
+    scores = {"active": -1.25, "strategic": -2.5, "support": -0.75}
+    util = UtilityReport("bravo", scores, "support", "active", 0.0)
 
     async def publish() -> None:
         while True:
