@@ -4,10 +4,19 @@ the control cycle reads teammates from and publishes to.
 The node opens its zenoh session inside its own task (so the daemon is READY without
 waiting for the WLAN), and until it is open every publish is skipped and counted. A
 teammate's data older than `[teamnet] stale_after_s` is absent, never current.
+
+A newcomer (a robot starting, or rejoining after a restart) claims no role before it has
+heard the team for one report period (a control cycle: every teammate reports each cycle)
+after the first teammate message, or for `report_timeout_s` with nobody heard (it is then
+alone): until then its utility reports go out with no role held or wanted. Alone, its
+coordination would make it the active player at once, and while the link comes up its
+teammates would see two active players and flap (~0.8 s after a restart, issue 17.5); by
+the end of the listening period its coordination has heard the team and holds a free role.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
@@ -40,11 +49,14 @@ class TeamComponent:
         clock: Clock,
         config_dir: Path,
         status: Callable[[], Mapping[str, Any]],
+        node: TeamNode | None = None,
     ) -> None:
+        """`node`: the team node to use (one on a MemoryBus in a fast match); by default
+        the zenoh node of `[teamnet]`."""
         self._config = config
         self._clock = clock
         try:
-            self.node = TeamNode.from_config(
+            self.node = node or TeamNode.from_config(
                 config.teamnet, team=config.team.name, robot=config.robot.name,
                 roster=config.team.members, base_dir=config_dir, clock=clock,
             )  # fmt: skip
@@ -53,6 +65,7 @@ class TeamComponent:
         self.node.set_status_provider(status)
         self._open = False
         self.skipped_publishes = 0
+        self.withheld_claims = 0  # utility reports sent without a role while listening
         # The control cycle reads teammates and utilities in the same cycle: one snapshot.
         self._cycle_view: tuple[float, Mapping[str, Teammate]] = (-1.0, {})
 
@@ -65,10 +78,22 @@ class TeamComponent:
                 self._open = False
 
     def status(self) -> dict[str, Any]:
+        counters = {"skipped_publishes": self.skipped_publishes,
+                    "withheld_claims": self.withheld_claims}  # fmt: skip
         if not self._open:
-            return {"state": "opening", "skipped_publishes": self.skipped_publishes}
-        return {"state": "open", "skipped_publishes": self.skipped_publishes,
-                **self.node.status()}  # fmt: skip
+            return {"state": "opening", **counters}
+        return {"state": "open", **counters, **self.node.status()}
+
+    def may_claim(self, now_s: float) -> bool:
+        """Whether this robot has heard its team long enough to claim a role (see the
+        module's docstring)."""
+        opened = self.node.opened_s
+        if not self._open or opened is None:
+            return False
+        heard = self.node.heard_team_since_s()
+        if heard is None:
+            return now_s - opened >= self._config.coordination.report_timeout_s
+        return now_s - heard >= self._config.loop.period_s
 
     # -- TeamLink ----------------------------------------------------------------------------
 
@@ -107,4 +132,8 @@ class TeamComponent:
             return
         self.node.publish_observation(observation)
         if decision is not None:
-            self.node.publish_utilities(decision.report)
+            report = decision.report
+            if not self.may_claim(observation.stamp_s):
+                self.withheld_claims += 1
+                report = dataclasses.replace(report, role_held=None, role_wanted=None)
+            self.node.publish_utilities(report)
