@@ -3,7 +3,8 @@
 Prints the Python files over `--max-file-lines` lines, the functions over `--max-function-lines`
 lines (from the AST: a function's own span, decorators included), and the import cycles
 between modules of our packages (strongly connected groups of grimp's import graph, lazy and
-TYPE_CHECKING imports counted: each is an edge a reader has to follow).
+TYPE_CHECKING imports counted: each is an edge a reader has to follow; `--runtime-only`
+leaves the TYPE_CHECKING ones out).
 
     python -m csfd.tools.tree_stats [--root DIR] [--json]
 
@@ -119,15 +120,20 @@ _EDGES_SCRIPT = """
 import json, sys
 sys.path.insert(0, sys.argv[1])
 import grimp
-graph = grimp.build_graph(*sys.argv[2:], cache_dir=None)
+runtime_only = sys.argv[2] == "runtime"
+graph = grimp.build_graph(
+    *sys.argv[3:], cache_dir=None, exclude_type_checking_imports=runtime_only
+)
 print(json.dumps({m: sorted(graph.find_modules_directly_imported_by(m)) for m in graph.modules}))
 """
 
 
-def import_edges(root: Path) -> dict[str, set[str]]:
-    """module -> the modules of our packages it imports (grimp's graph of `root`)."""
+def import_edges(root: Path, runtime_only: bool = False) -> dict[str, set[str]]:
+    """module -> the modules of our packages it imports (grimp's graph of `root`);
+    `runtime_only` leaves out the imports under `if TYPE_CHECKING:`."""
+    kind = "runtime" if runtime_only else "all"
     done = subprocess.run(
-        [sys.executable, "-c", _EDGES_SCRIPT, str(root), *PACKAGES],
+        [sys.executable, "-c", _EDGES_SCRIPT, str(root), kind, *PACKAGES],
         cwd=root,
         capture_output=True,
         text=True,
@@ -139,8 +145,8 @@ def import_edges(root: Path) -> dict[str, set[str]]:
     return {m: set(targets) for m, targets in json.loads(done.stdout).items()}
 
 
-def import_cycles(root: Path) -> list[tuple[str, ...]]:
-    edges = import_edges(root)
+def import_cycles(root: Path, runtime_only: bool = False) -> list[tuple[str, ...]]:
+    edges = import_edges(root, runtime_only)
     # A package's __init__ importing its own submodule is how packages work, not a cycle.
     for m, targets in edges.items():
         edges[m] = {t for t in targets if not t.startswith(f"{m}.")}
@@ -148,7 +154,10 @@ def import_cycles(root: Path) -> list[tuple[str, ...]]:
 
 
 def measure(
-    root: Path, max_file_lines: int = MAX_FILE_LINES, max_function_lines: int = MAX_FUNCTION_LINES
+    root: Path,
+    max_file_lines: int = MAX_FILE_LINES,
+    max_function_lines: int = MAX_FUNCTION_LINES,
+    runtime_only: bool = False,
 ) -> TreeStats:
     files = []
     functions = []
@@ -167,7 +176,7 @@ def measure(
     return TreeStats(
         files_over=tuple(sorted(files, key=lambda f: (-f[1], f[0]))),
         functions_over=tuple(sorted(functions, key=lambda f: (-f.lines, f.file, f.name))),
-        cycles=tuple(import_cycles(root)),
+        cycles=tuple(import_cycles(root, runtime_only)),
         python_files=len(sources),
         python_lines=total,
     )
@@ -189,12 +198,17 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--root", type=Path, default=Path(__file__).resolve().parents[2])
     p.add_argument("--max-file-lines", type=int, default=MAX_FILE_LINES)
     p.add_argument("--max-function-lines", type=int, default=MAX_FUNCTION_LINES)
+    p.add_argument(
+        "--runtime-only",
+        action="store_true",
+        help="cycles without the imports under `if TYPE_CHECKING:` (default: every import)",
+    )
     p.add_argument("--json", action="store_true", help="the figures as one JSON object")
     args = p.parse_args(argv)
     root: Path = args.root.resolve()
     if not all((root / pkg).is_dir() for pkg in PACKAGES):
         p.error(f"{root} is not a csfd checkout (needs {', '.join(PACKAGES)})")
-    stats = measure(root, args.max_file_lines, args.max_function_lines)
+    stats = measure(root, args.max_file_lines, args.max_function_lines, args.runtime_only)
     if args.json:
         print(json.dumps(dataclasses.asdict(stats)))
     else:
