@@ -26,10 +26,11 @@ from typing import Any, Protocol
 
 from csfd.behaviour import coordination, positioning
 from csfd.config import Config
-from csfd.coordination.assignment import CoordinationState, Decision, UtilityReport
+from csfd.coordination.assignment import CoordinationState, Decision
 from csfd.loop import Cycle
 from csfd.model.control import Goal, MotionCommand
 from csfd.model.geometry import Point, Pose2D
+from csfd.model.reports import UtilityReport
 from csfd.model.roles import Role
 from csfd.model.sensing import BallSighting, LaserScan, OdometryReading
 from csfd.model.world import BallEstimate, Observation, TeammateState, WorldModel

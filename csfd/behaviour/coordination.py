@@ -4,11 +4,12 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 
-from csfd.coordination.assignment import CoordinationState, Decision, UtilityReport, decide
+from csfd.coordination.assignment import CoordinationState, Decision, decide
 from csfd.coordination.params import CoordinationConfig
 from csfd.model.control import Goal
 from csfd.model.field import FieldGeometry
 from csfd.model.geometry import Point, Pose2D
+from csfd.model.reports import UtilityReport
 from csfd.model.world import WorldModel
 
 # `--goto`: arrived when this close to the commanded position.
