@@ -165,6 +165,7 @@ class Daemon:
             try:
                 async with asyncio.timeout(STOP_MOTION_TIMEOUT_S):
                     await self.motion.stop()
+                _LOGGER.info("motion stopped")  # the shutdown order's first step, for its test
             except TimeoutError:
                 _LOGGER.warning(
                     "the base did not confirm the stop within %.1f s", STOP_MOTION_TIMEOUT_S

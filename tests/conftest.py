@@ -1,22 +1,39 @@
-"""Suite-wide hygiene: no test may leave asyncio tasks behind."""
+"""Suite-wide hygiene: no test may leave asyncio tasks or processes behind; the hypothesis
+profile for a busy machine; helpers shared by the tests that run `csfd` as a process."""
 
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import json
+import os
 import shutil
+import signal
 import socket
+import subprocess
 import sys
-from collections.abc import AsyncIterator
+from collections.abc import AsyncIterator, Iterator
 from pathlib import Path
 from typing import Any
 
 import pytest
+from hypothesis import HealthCheck, settings
+
+from tests import processes
 
 REPO = Path(__file__).resolve().parent.parent
 ETC = REPO / "etc"
 # The loopback mesh of the shipped simulated team (etc/robots/*.toml [teamnet]).
 SHIPPED_TEAM_PORTS = (7451, 7452, 7453, 7454)
+
+# Hypothesis on a machine that other jobs load: no per-example deadline (a wall-clock limit)
+# and no complaint that generating data is slow. "dev" keeps hypothesis' defaults, for a
+# developer who wants to hear about slow examples: HYPOTHESIS_PROFILE=dev.
+settings.register_profile(
+    "ci", deadline=None, suppress_health_check=[HealthCheck.too_slow], print_blob=True
+)
+settings.register_profile("dev")
+settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
 
 
 @pytest.fixture(autouse=True)
@@ -31,6 +48,33 @@ async def no_lingering_tasks() -> AsyncIterator[None]:
     for t in left:
         t.cancel()
     assert not left, f"test left tasks behind: {[t.get_name() for t in left]}"
+
+
+@pytest.fixture(autouse=True)
+def no_lingering_processes() -> Iterator[None]:
+    """Fail any test that leaves a process it started alive (and kill its group)."""
+    first = len(processes.STARTED)
+    yield
+    leaked = processes.reap(processes.STARTED[first:])
+    assert not leaked, "test left processes behind (now killed): " + "; ".join(leaked)
+
+
+@pytest.fixture(autouse=True, scope="session")
+def nothing_alive_at_the_end() -> Iterator[None]:
+    """At the end of the session (of each xdist worker), nothing the suite started lives on:
+    neither a group started through tests.processes nor any direct child of this process
+    (a test that started one some other way)."""
+    yield
+    leaked = processes.reap(processes.STARTED)
+    for pid in processes.live_children(os.getpid()):
+        group = processes.Started(os.getpgid(pid), (f"pid {pid}, a child of pytest",))
+        if group.pgid == os.getpgrp():  # in pytest's own group: kill the child only
+            with contextlib.suppress(ProcessLookupError):
+                os.kill(pid, signal.SIGKILL)
+            leaked.append(group.describe())
+        else:
+            leaked += processes.reap([group])
+    assert not leaked, "the suite left processes behind (now killed): " + "; ".join(leaked)
 
 
 def free_tcp_ports(n: int) -> list[int]:
@@ -70,16 +114,35 @@ def etc_copy(tmp_path: Path) -> Path:
     return copy_etc(tmp_path)
 
 
-# Bound on each step of a `csfd` process in a test (start-up imports numpy and friends).
-CLI_STEP_S = 20.0
+# Bound on each step of a `csfd` process in a test (start-up imports numpy and friends;
+# a loaded machine has taken over 20 s for it). A bound against hangs, not a time limit.
+CLI_STEP_S = 60.0
 
 
-async def csfd_process(*args: str) -> asyncio.subprocess.Process:
-    """`python -m csfd ARGS` with piped stdout and stderr, from the repository root."""
-    return await asyncio.create_subprocess_exec(
-        sys.executable, "-m", "csfd", *args,
-        stdout=asyncio.subprocess.PIPE, stderr=asyncio.subprocess.PIPE, cwd=REPO,
-    )  # fmt: skip
+def _csfd_options(kwargs: dict[str, Any]) -> dict[str, Any]:
+    pipes = {"stdout": asyncio.subprocess.PIPE, "stderr": asyncio.subprocess.PIPE, "cwd": REPO}
+    return pipes | kwargs
+
+
+async def csfd_process(*args: str, **kwargs: Any) -> asyncio.subprocess.Process:
+    """`python -m csfd ARGS` with piped stdout and stderr, from the repository root, in its
+    own process group (see tests.processes; the conftest reaps it if the test does not)."""
+    return await processes.start(sys.executable, "-m", "csfd", *args, **_csfd_options(kwargs))
+
+
+def csfd_spawned(
+    *args: str, **kwargs: Any
+) -> contextlib.AbstractAsyncContextManager[asyncio.subprocess.Process]:
+    """`csfd_process(*args)` for the body of an `async with`, then stopped (SIGTERM to its
+    group, SIGKILL after tests.processes.STOP_GRACE_S) however the body ended."""
+    return processes.spawned(sys.executable, "-m", "csfd", *args, **_csfd_options(kwargs))
+
+
+def run_csfd(*args: str, **kwargs: Any) -> subprocess.CompletedProcess[str]:
+    """`python -m csfd ARGS` to its end (bounded by CLI_STEP_S), output captured as text."""
+    return processes.run(
+        [sys.executable, "-m", "csfd", *args], timeout_s=CLI_STEP_S, cwd=REPO, **kwargs
+    )
 
 
 async def json_line(proc: asyncio.subprocess.Process) -> dict[str, Any]:

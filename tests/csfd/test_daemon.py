@@ -6,21 +6,28 @@ import asyncio
 import json
 import math
 import os
+import re
 import signal
 import socket
-import subprocess
 import sys
 from collections.abc import AsyncIterator
+from contextlib import asynccontextmanager
 from pathlib import Path
+from typing import Any
 
 import pytest
 
+from csfd.config import load_config
 from csfd.status import request_status, socket_path
-from tests.conftest import copy_etc
+from tests import processes
+from tests.conftest import REPO, copy_etc, csfd_process, run_csfd
 
 # Generous bounds against hangs on a loaded machine; they are not performance limits.
-START_TIMEOUT_S = 20.0
-EVENT_TIMEOUT_S = 10.0
+START_TIMEOUT_S = 60.0  # from the start of the process to READY=1 (imports, first cycle)
+EVENT_TIMEOUT_S = 30.0  # for one awaited event of a running daemon (a ping, a status, a stop)
+DRIVE_TIMEOUT_S = 120.0  # for a simulated drive across the field
+# What the test's fake systemd tells the daemon: WatchdogSec=2.
+WATCHDOG_USEC = 2_000_000
 
 
 class NotifyListener:
@@ -40,8 +47,8 @@ class NotifyListener:
         self.messages.append(msg)
         return msg
 
-    async def wait_for(self, wanted: str) -> None:
-        async with asyncio.timeout(EVENT_TIMEOUT_S):
+    async def wait_for(self, wanted: str, timeout_s: float = EVENT_TIMEOUT_S) -> None:
+        async with asyncio.timeout(timeout_s):
             while wanted not in (await self.next()).splitlines():
                 pass
 
@@ -63,7 +70,7 @@ class DaemonProcess:
         self.etc = etc
         self.robot = robot
 
-    async def status(self) -> dict[str, object]:
+    async def status(self) -> dict[str, Any]:
         run_dir = self.etc.parent / "run"
         return await request_status(socket_path(str(run_dir), self.robot), EVENT_TIMEOUT_S)
 
@@ -73,6 +80,13 @@ class DaemonProcess:
         async with asyncio.timeout(EVENT_TIMEOUT_S):
             return await self.proc.wait()
 
+    async def log(self) -> list[dict[str, Any]]:
+        """Every JSON event the daemon logged (read to the end: once it has stopped)."""
+        assert self.proc.stderr is not None
+        async with asyncio.timeout(EVENT_TIMEOUT_S):
+            raw = await self.proc.stderr.read()
+        return [json.loads(line) for line in raw.decode().splitlines()]
+
 
 @pytest.fixture
 async def notify(tmp_path: Path) -> AsyncIterator[NotifyListener]:
@@ -81,28 +95,32 @@ async def notify(tmp_path: Path) -> AsyncIterator[NotifyListener]:
     listener.close()
 
 
-async def start_daemon(
-    tmp_path: Path, notify: NotifyListener, *extra: str, robot: str = "alpha", sim: bool = True
-) -> DaemonProcess:
-    etc = copy_etc(tmp_path)
-    env = dict(os.environ, NOTIFY_SOCKET=str(notify.path), WATCHDOG_USEC="2000000")
-    proc = await asyncio.create_subprocess_exec(
-        sys.executable, "-m", "csfd", "run", *(["--sim"] if sim else []), "--robot", robot,
-        "--config-dir", str(etc), "--log-format", "json", *extra,
-        env=env, stdout=asyncio.subprocess.DEVNULL, stderr=asyncio.subprocess.PIPE,
-    )  # fmt: skip
-    return DaemonProcess(proc, etc, robot)
+@asynccontextmanager
+async def running_daemon(
+    etc: Path, notify: NotifyListener, *args: str, robot: str = "alpha", ready: bool = True
+) -> AsyncIterator[DaemonProcess]:
+    """A daemon process (`args` after `python`, e.g. "-m", "csfd", "run", "--sim") under the
+    test's fake systemd; READY=1 awaited if `ready`. Stopped and reaped however the body
+    (or the readiness wait) ends."""
+    env = dict(os.environ, NOTIFY_SOCKET=str(notify.path), WATCHDOG_USEC=str(WATCHDOG_USEC))
+    async with processes.spawned(
+        sys.executable, *args, "--robot", robot, "--config-dir", str(etc),
+        env=env, cwd=REPO, stdout=asyncio.subprocess.DEVNULL, stderr=asyncio.subprocess.PIPE,
+    ) as proc:  # fmt: skip
+        if ready:
+            await notify.wait_for("READY=1", START_TIMEOUT_S)
+        yield DaemonProcess(proc, etc, robot)
+
+
+def csfd_run(*extra: str, sim: bool = True) -> tuple[str, ...]:
+    """The arguments of `python -m csfd run` with JSON logs."""
+    return ("-m", "csfd", "run", *(["--sim"] if sim else []), "--log-format", "json", *extra)
 
 
 @pytest.fixture
 async def daemon(tmp_path: Path, notify: NotifyListener) -> AsyncIterator[DaemonProcess]:
-    d = await start_daemon(tmp_path, notify)
-    async with asyncio.timeout(START_TIMEOUT_S):
-        await notify.wait_for("READY=1")
-    yield d
-    if d.proc.returncode is None:
-        d.proc.kill()
-        await d.proc.wait()
+    async with running_daemon(copy_etc(tmp_path), notify, *csfd_run()) as d:
+        yield d
 
 
 async def test_ready_then_regular_watchdog_pings_then_clean_stop(
@@ -131,24 +149,51 @@ async def test_a_stalled_loop_stops_the_watchdog_pings(
     async with asyncio.timeout(EVENT_TIMEOUT_S):
         while not (await daemon.status())["faults"].get("stalling"):  # noqa: ASYNC110
             await asyncio.sleep(0.05)
-    # The event loop still serves status, but the control loop completes no cycle...
-    before = await daemon.status()
-    notify.drain()
-    await asyncio.sleep(1.0)
-    during = await daemon.status()
-    assert during["faults"]["stalling"] is True
-    assert during["loop"]["cycles"] == before["loop"]["cycles"]  # type: ignore[index]
-    # ...so no watchdog ping went out meanwhile.
-    assert not any("WATCHDOG=1" in m.splitlines() for m in notify.drain())
+    # The event loop still serves status, but the control loop completes no cycle, so no
+    # watchdog ping goes out, for as long as the stall lasts.
+    stalled_at = (await daemon.status())["loop"]["cycles"]
+    pings_while_stalled, looks = await pings_while(daemon, notify, stalled)
+    assert pings_while_stalled == 0
+    assert looks >= 2  # the stall was seen more than once
     # After the stall the loop resumes and pings again.
     await notify.wait_for("WATCHDOG=1")
-    assert (await daemon.status())["faults"]["stalling"] is False
+    status = await daemon.status()
+    assert status["faults"]["stalling"] is False
+    assert status["loop"]["cycles"] > stalled_at
     assert await daemon.stop() == 0
+
+
+def stalled(status: dict[str, Any]) -> bool:
+    return bool(status["faults"]["stalling"])
+
+
+def watchdog_pings(messages: list[str]) -> int:
+    return sum("WATCHDOG=1" in m.splitlines() for m in messages)
+
+
+async def pings_while(
+    daemon: DaemonProcess, notify: NotifyListener, condition: Any
+) -> tuple[int, int]:
+    """Watchdog pings received while `condition(status)` held, and how many statuses showed
+    it. Pings are drained before each status is asked for, so every
+    ping counted was sent before a status that still showed the condition: none is from
+    after it ended. The pings queued before the first look are discarded."""
+    notify.drain()
+    pings = looks = 0
+    async with asyncio.timeout(EVENT_TIMEOUT_S):
+        while True:
+            sent_before = watchdog_pings(notify.drain())
+            if not condition(await daemon.status()):
+                break
+            pings += sent_before if looks else 0
+            looks += 1
+            await asyncio.sleep(0.05)
+    return pings, looks
 
 
 async def test_status_reports_loop_figures_and_tasks(daemon: DaemonProcess) -> None:
     async with asyncio.timeout(EVENT_TIMEOUT_S):
-        while (status := await daemon.status())["loop"]["cycles"] < 5:  # type: ignore[index]  # noqa: ASYNC110
+        while (status := await daemon.status())["loop"]["cycles"] < 5:  # noqa: ASYNC110
             await asyncio.sleep(0.1)
     loop = status["loop"]
     assert isinstance(loop, dict)
@@ -159,13 +204,11 @@ async def test_status_reports_loop_figures_and_tasks(daemon: DaemonProcess) -> N
              "camera-front", "teamnet")  # fmt: skip
     assert status["tasks"] == dict.fromkeys(tasks, "running")
     # The CLI prints the same snapshot.
-    cli = await asyncio.create_subprocess_exec(
-        sys.executable, "-m", "csfd", "status", "--robot", "alpha",
-        "--config-dir", str(daemon.etc), "--json", stdout=asyncio.subprocess.PIPE,
-    )  # fmt: skip
-    async with asyncio.timeout(EVENT_TIMEOUT_S):
-        out, _ = await cli.communicate()
-    assert cli.returncode == 0
+    cli = await csfd_process("status", "--robot", "alpha", "--config-dir", str(daemon.etc),
+                             "--json")  # fmt: skip
+    async with asyncio.timeout(START_TIMEOUT_S):
+        out, err = await cli.communicate()
+    assert cli.returncode == 0, err.decode()
     assert json.loads(out)["robot"] == "alpha"
     assert await daemon.stop() == 0
 
@@ -174,7 +217,7 @@ async def test_the_simulated_robot_drives_to_its_role_position(daemon: DaemonPro
     # The whole chain: sim devices on ptys -> drivers -> pose, obstacles -> coordination ->
     # planner -> follower -> P2OS commands -> the simulated base moves in the world.
     previous_pose = None
-    async with asyncio.timeout(START_TIMEOUT_S):
+    async with asyncio.timeout(DRIVE_TIMEOUT_S):
         while True:  # until it rests at its target (the same pose twice in a row)
             status = await daemon.status()
             devices = status["devices"]
@@ -196,12 +239,43 @@ async def test_the_simulated_robot_drives_to_its_role_position(daemon: DaemonPro
     assert robot["pose"]["x_m"] == pytest.approx(truth["x_m"], abs=0.05)
     assert robot["pose"]["y_m"] == pytest.approx(truth["y_m"], abs=0.05)
     assert await daemon.stop() == 0
-    assert daemon.proc.stderr is not None
-    log = [json.loads(line) for line in (await daemon.proc.stderr.read()).decode().splitlines()]
-    goodbyes = [e["msg"] for e in log if e["logger"].startswith("drivers.")]
-    # Shutdown order: the drivers leave their devices clean before the simulators go away.
-    assert any("back at 9600 baud" in m for m in goodbyes)
-    assert any("stopped, motors off, closed" in m for m in goodbyes)
+    log = await daemon.log()
+    # The shutdown order, as the log shows it: motion stopped first, then the components in
+    # the reverse order of their start (teamnet, camera, laser, base, simulators), so the
+    # drivers leave their devices clean (laser back at 9600 baud, base CLOSEd) before the
+    # simulators that serve those devices go away.
+    base_pty = next(
+        e["msg"].split()[1].rstrip(":") for e in log if "stopped, motors off, closed" in e["msg"]
+    )
+    (laser_pty,) = {e["msg"].split()[3] for e in log if e["msg"].startswith("pty device at ")} - {
+        base_pty
+    }
+    chain = [
+        ("csfd.app", "stopping"),
+        ("csfd.app", "motion stopped"),
+        ("teamnet.", " closed"),
+        ("drivers.lms200.", "back at 9600 baud"),
+        ("drivers.p2os.client", "stopped, motors off, closed"),
+        ("drivers.simhost", f"{laser_pty} unplugged"),
+        ("drivers.simhost", f"{base_pty} unplugged"),
+    ]
+    assert shutdown_order(log, chain) == sorted(shutdown_order(log, chain))
+    # The simulated base got the CLOSE before its pty went away.
+    close_seen = [("drivers.p2os.sim", "closed"), ("drivers.simhost", f"{base_pty} unplugged")]
+    assert shutdown_order(log, close_seen) == sorted(shutdown_order(log, close_seen))
+
+
+def shutdown_order(log: list[dict[str, Any]], steps: list[tuple[str, str]]) -> list[int]:
+    """For each (logger prefix, message part), the index of its first event after "stopping"
+    in `log`; a step missing from the log fails the test."""
+    start = next(i for i, e in enumerate(log) if e["msg"] == "stopping")
+    found = []
+    for logger, part in steps:
+        at = [i for i, e in enumerate(log[start:], start)
+              if e["logger"].startswith(logger) and part in e["msg"]]  # fmt: skip
+        assert at, f"no {logger}* event with {part!r} after 'stopping'"
+        found.append(at[0])
+    return found
 
 
 async def test_goto_drives_around_simulated_obstacles(
@@ -209,12 +283,10 @@ async def test_goto_drives_around_simulated_obstacles(
 ) -> None:
     obstacles = [(0.6, 0.0), (1.4, 0.5)]
     args = [arg for x, y in obstacles for arg in ("--sim-obstacle", f"{x},{y}")]
-    d = await start_daemon(tmp_path, notify, "--goto", "2.5,0.0", *args)
-    try:
-        async with asyncio.timeout(START_TIMEOUT_S):
-            await notify.wait_for("READY=1")
+    etc = copy_etc(tmp_path)
+    async with running_daemon(etc, notify, *csfd_run("--goto", "2.5,0.0", *args)) as d:
         closest_m = math.inf
-        async with asyncio.timeout(START_TIMEOUT_S * 2):
+        async with asyncio.timeout(DRIVE_TIMEOUT_S):
             while True:
                 status = await d.status()
                 devices, control = status["devices"], status["control"]
@@ -232,10 +304,6 @@ async def test_goto_drives_around_simulated_obstacles(
         assert devices["sim-pioneer"]["stalls"] == 0
         assert closest_m > 0.5
         assert await d.stop() == 0
-    finally:
-        if d.proc.returncode is None:
-            d.proc.kill()
-            await d.proc.wait()
 
 
 async def test_without_its_devices_the_daemon_runs_on_and_says_so(
@@ -243,10 +311,7 @@ async def test_without_its_devices_the_daemon_runs_on_and_says_so(
 ) -> None:
     # Hardware mode on a machine with no robot: /dev/csf-pioneer, /dev/csf-lms200 and
     # /dev/video0 are absent. The daemon keeps its loop, pings systemd and reports.
-    d = await start_daemon(tmp_path, notify, sim=False)
-    try:
-        async with asyncio.timeout(START_TIMEOUT_S):
-            await notify.wait_for("READY=1")
+    async with running_daemon(copy_etc(tmp_path), notify, *csfd_run(sim=False)) as d:
         for _ in range(3):
             await notify.wait_for("WATCHDOG=1")
         async with asyncio.timeout(START_TIMEOUT_S):
@@ -265,10 +330,6 @@ async def test_without_its_devices_the_daemon_runs_on_and_says_so(
         assert control["note"] == "waiting for odometry"
         assert status["state"] == "running"
         assert await d.stop() == 0
-    finally:
-        if d.proc.returncode is None:
-            d.proc.kill()
-            await d.proc.wait()
 
 
 async def test_second_daemon_for_the_same_robot_refuses(
@@ -276,10 +337,9 @@ async def test_second_daemon_for_the_same_robot_refuses(
 ) -> None:
     env = dict(os.environ)
     env.pop("NOTIFY_SOCKET", None)
-    second = await asyncio.create_subprocess_exec(
-        sys.executable, "-m", "csfd", "run", "--sim", "--robot", "alpha",
-        "--config-dir", str(daemon.etc), env=env, stderr=asyncio.subprocess.PIPE,
-    )  # fmt: skip
+    second = await csfd_process(
+        "run", "--sim", "--robot", "alpha", "--config-dir", str(daemon.etc), env=env
+    )
     async with asyncio.timeout(START_TIMEOUT_S):
         _, err = await second.communicate()
     assert second.returncode == 1
@@ -294,28 +354,27 @@ async def test_sigint_also_stops_cleanly(daemon: DaemonProcess) -> None:
         assert await daemon.proc.wait() == 0
 
 
-def run_cli(*args: str) -> subprocess.CompletedProcess[str]:
-    return subprocess.run(
-        [sys.executable, "-m", "csfd", *args],
-        capture_output=True, text=True, timeout=START_TIMEOUT_S, check=False,
-    )  # fmt: skip
-
-
 @pytest.mark.parametrize(
     ("args", "message"),
     [
         (["run", "--robot", "zeta"], "there is no robot 'zeta'"),
-        (["run", "--robot", "alpha", "--config-dir", "/nonexistent"], "no such"),
+        (
+            ["run", "--robot", "alpha", "--config-dir", "/nonexistent"],
+            "no such",
+        ),
         (["run", "--robot", "alpha", "--log-file", "/proc/none/x.log"], "cannot write the log"),
         (["run", "--robot", "alpha", "--frobnicate"], "unrecognized arguments"),
         (["run", "--robot", "alpha", "--clock", "virtual"], "needs --sim"),
         (["run", "--robot", "alpha", "--sim", "--goto", "9,0"], "outside the 9.0 x 5.0 m field"),
         (["run", "--robot", "alpha", "--sim", "--goto", "north"], "expected X,Y"),
-        (["status", "--robot", "alpha", "--config-dir", "/nonexistent"], "no such"),
+        (
+            ["status", "--robot", "alpha", "--config-dir", "/nonexistent"],
+            "no such",
+        ),
     ],
 )
 def test_bad_input_is_one_line_and_exit_code_2(args: list[str], message: str) -> None:
-    result = run_cli(*args)
+    result = run_csfd(*args)
     assert result.returncode == 2
     lines = result.stderr.strip().splitlines()
     assert len(lines) == 1, result.stderr
@@ -326,22 +385,76 @@ def test_bad_input_is_one_line_and_exit_code_2(args: list[str], message: str) ->
 def test_broken_config_file_is_named(tmp_path: Path) -> None:
     etc = copy_etc(tmp_path)
     (etc / "robots" / "alpha.toml").write_text("[robot]\nname = 'alpha'\nnumber = 'two'\n")
-    result = run_cli("run", "--robot", "alpha", "--config-dir", str(etc), "--sim")
+    result = run_csfd("run", "--robot", "alpha", "--config-dir", str(etc), "--sim")
     assert result.returncode == 2
     assert f"{etc}/robots/alpha.toml: robot.number: an integer" in result.stderr
 
 
 def test_status_without_a_daemon_says_so(etc_copy: Path) -> None:
-    result = run_cli("status", "--robot", "alpha", "--config-dir", str(etc_copy))
+    result = run_csfd("status", "--robot", "alpha", "--config-dir", str(etc_copy))
     assert result.returncode == 2
     assert "no daemon is listening" in result.stderr
 
 
 def test_virtual_clock_runs_simulated_time_fast(etc_copy: Path) -> None:
     # 30 simulated seconds = 300 cycles; exits by itself with status 0.
-    result = run_cli(
+    result = run_csfd(
         "run", "--sim", "--robot", "alpha", "--config-dir", str(etc_copy),
         "--clock", "virtual", "--duration", "30", "--log-format", "json",
     )  # fmt: skip
     assert result.returncode == 0, result.stderr
     assert '"msg":"stopping"' in result.stderr
+
+
+async def test_a_failing_task_takes_the_daemon_down_with_exit_1(
+    tmp_path: Path, notify: NotifyListener
+) -> None:
+    # A fault no configuration check can see: the port that teamnet must listen on is taken
+    # by another program. zenoh refuses to open in the teamnet task, after start-up; the
+    # TaskGroup then cancels every other task and the process ends by itself with exit 1.
+    etc = copy_etc(tmp_path)
+    robot_file = etc / "robots" / "alpha.toml"
+    listen = re.search(r'^listen = \["tcp/127.0.0.1:(\d+)"\]', robot_file.read_text(), re.M)
+    assert listen is not None
+    with socket.socket() as squatter:
+        squatter.bind(("127.0.0.1", int(listen.group(1))))
+        squatter.listen()
+        async with running_daemon(etc, notify, *csfd_run(), ready=False) as d:
+            async with asyncio.timeout(START_TIMEOUT_S):
+                code = await d.proc.wait()
+            log = await d.log()
+    assert code == 1
+    failed = [e for e in log if e["msg"] == "task teamnet failed"]
+    assert len(failed) == 1
+    assert "Address already in use" in failed[0]["exc"]
+    last = log[-1]
+    assert last["level"] == "error"
+    assert last["msg"].startswith("daemon failed: TeamnetError: cannot open the zenoh session")
+
+
+async def test_a_dead_critical_driver_stops_the_watchdog_pings(
+    tmp_path: Path, notify: NotifyListener
+) -> None:
+    # The real daemon through tests/csfd/fault_daemon.py, which ends the pioneer driver's
+    # task on SIGUSR1 while everything else runs on.
+    etc = copy_etc(tmp_path)
+    every = load_config(etc, "alpha").loop.watchdog_every_cycles
+    script = ("-m", "tests.csfd.fault_daemon", "--end-on-sigusr1", "pioneer")
+    async with running_daemon(etc, notify, *script) as d:
+        for _ in range(2):
+            await notify.wait_for("WATCHDOG=1")
+        d.proc.send_signal(signal.SIGUSR1)
+        async with asyncio.timeout(EVENT_TIMEOUT_S):
+            while (status := await d.status())["tasks"]["pioneer"] != "stopped":  # noqa: ASYNC110
+                await asyncio.sleep(0.05)
+        # The loop cycles on (a watchdog ping would be due every few cycles), but no ping
+        # goes out while the base's driver is gone.
+        until = status["loop"]["cycles"] + 4 * every
+        pings, looks = await pings_while(d, notify, lambda st: st["loop"]["cycles"] < until)
+        assert looks >= 2
+        assert pings == 0
+        final = await d.status()
+        assert final["loop"]["cycles"] >= until
+        assert final["state"] == "running"
+        assert final["tasks"]["lms200"] == "running"
+        assert await d.stop() == 0
