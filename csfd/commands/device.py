@@ -43,6 +43,8 @@ from csfd.cliargs import (
 from csfd.errors import UsageError
 
 if TYPE_CHECKING:
+    from csfd.config import Config
+    from csfd.sim.world import World
     from drivers.simhost import Faults, MemoryHost, PtyHost, TcpHost
 
 KINDS: tuple[tuple[str, str, str], ...] = (
@@ -165,6 +167,18 @@ def add_sim_options(p: argparse.ArgumentParser) -> None:
         metavar="EVERY,FOR",
         help="disappear every EVERY s for FOR s",
     )
+
+
+def sim_world(config: Config) -> World:
+    """The world a simulated device lives in: the `[field]`, with the robot standing at its
+    `[robot] sim_start`."""
+    from csfd.model.geometry import Pose2D
+    from csfd.sim.world import World
+
+    world = World(config.field)
+    start = config.robot.sim_start
+    world.add_robot(config.robot.name, Pose2D(start.x_m, start.y_m, start.theta_rad))
+    return world
 
 
 def faults(args: argparse.Namespace, garbage_prefix: bytes = b"") -> Faults | None:

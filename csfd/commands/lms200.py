@@ -33,11 +33,11 @@ from csfd.commands.device import (
     faults,
     positive_pair,
     serve,
+    sim_world,
     talk,
 )
 from csfd.config import load_config
 from csfd.errors import UsageError
-from csfd.model.geometry import Pose2D
 from drivers.lms200.client import Lms200Client
 from drivers.lms200.codec import BAUD_RATES, Variant
 from drivers.lms200.config import LaserConfig
@@ -231,13 +231,10 @@ def _sim_laser(args: argparse.Namespace, laser: LaserConfig) -> LaserConfig:
 
 def _sim(args: argparse.Namespace) -> int:
     from csfd.sim.lms200 import SimulatedLms200Device
-    from csfd.sim.world import World
 
     config = load_config(args.config_dir, args.robot)
     laser = _sim_laser(args, config.laser)
-    world = World(config.field)
-    start = config.robot.sim_start
-    world.add_robot(config.robot.name, Pose2D(start.x_m, start.y_m, start.theta_rad))
+    world = sim_world(config)
     dev = SimulatedLms200Device(
         world,
         config.robot.name,

@@ -30,11 +30,11 @@ from csfd.commands.device import (
     emit,
     faults,
     serve,
+    sim_world,
     talk,
 )
 from csfd.config import load_config
 from csfd.errors import UsageError
-from csfd.model.geometry import Pose2D
 from drivers.errors import DeviceTimeout, DeviceUnavailable
 from drivers.p2os.client import Odometry, PioneerClient
 from drivers.p2os.config import PioneerConfig, PioneerSimConfig
@@ -186,13 +186,10 @@ def _sim_config(args: argparse.Namespace, base: PioneerConfig) -> PioneerConfig:
 
 def _sim(args: argparse.Namespace) -> int:
     from csfd.sim.pioneer import SimulatedPioneerDevice
-    from csfd.sim.world import World
 
     config = load_config(args.config_dir, args.robot)
     pioneer = _sim_config(args, config.pioneer)
-    world = World(config.field)
-    start = config.robot.sim_start
-    world.add_robot(config.robot.name, Pose2D(start.x_m, start.y_m, start.theta_rad))
+    world = sim_world(config)
     dev = SimulatedPioneerDevice(
         world,
         config.robot.name,

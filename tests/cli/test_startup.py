@@ -22,9 +22,10 @@ print(json.dumps({"code": code, "heavy": [m for m in %r if m in sys.modules]}))
 """
 
 
-def _probe(*argv: str) -> dict[str, object]:
+def _python(code: str, *argv: str) -> str:
+    """What `python -c CODE ARGV` prints, from the repository root."""
     done = subprocess.run(
-        [sys.executable, "-c", _PROBE % (HEAVY,), *argv],
+        [sys.executable, "-c", code, *argv],
         cwd=REPO,
         capture_output=True,
         text=True,
@@ -32,7 +33,11 @@ def _probe(*argv: str) -> dict[str, object]:
         check=False,
     )
     assert done.returncode == 0, done.stderr
-    result: dict[str, object] = json.loads(done.stdout.splitlines()[-1])
+    return done.stdout
+
+
+def _probe(*argv: str) -> dict[str, object]:
+    result: dict[str, object] = json.loads(_python(_PROBE % (HEAVY,), *argv).splitlines()[-1])
     return result
 
 
@@ -45,20 +50,8 @@ async def test_help_lists_every_command() -> None:
 
 
 def test_importing_the_cli_imports_no_heavy_package() -> None:
-    done = subprocess.run(
-        [
-            sys.executable,
-            "-c",
-            f"import sys, csfd.cli; print([m for m in {HEAVY!r} if m in sys.modules])",
-        ],
-        cwd=REPO,
-        capture_output=True,
-        text=True,
-        timeout=STEP_S,
-        check=False,
-    )
-    assert done.returncode == 0, done.stderr
-    assert done.stdout.strip() == "[]"
+    code = f"import sys, csfd.cli; print([m for m in {HEAVY!r} if m in sys.modules])"
+    assert _python(code).strip() == "[]"
 
 
 @pytest.mark.parametrize(
