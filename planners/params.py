@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from planners.registry import PLANNER_NAMES
+from planners.names import PLANNER_NAMES
 
 
 @dataclass(frozen=True, slots=True)
@@ -102,7 +102,7 @@ class MotionModelParams:
 class PlannerConfig:
     """The `[planner]` configuration section."""
 
-    # The planner the daemon uses: a name of planners.registry.
+    # The planner the daemon uses: a name of planners.registry (planners.names).
     algorithm: str = field(metadata={"choices": PLANNER_NAMES})
     potential: PotentialFieldParams
     visibility: VisibilityGraphParams

@@ -1,10 +1,9 @@
 """The planners by name: the one place that maps `[planner] algorithm` to a planner.
 
-`PLANNER_NAMES` is what the configuration accepts (planners.params declares it as the
-choices of `algorithm`, so an unknown name is refused when the config loads);
-`make_planner(field, config)` builds the configured planner. The planner modules are imported
-when a planner is made, not when the names are read: loading the configuration does not load
-numba or scipy.
+The names are those of planners.names, which planners.params declares as the choices of
+`algorithm`, so an unknown name is refused when the config loads; `make_planner(field,
+config)` builds the configured planner. The planner modules are imported when a planner is
+made, not when the names are read: loading the configuration does not load numba or scipy.
 """
 
 from __future__ import annotations
@@ -14,6 +13,9 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 from planners.errors import UnknownPlanner
+from planners.names import PLANNER_NAMES, POTENTIAL_FIELD, VISIBILITY
+
+__all__ = ["PLANNERS", "PLANNER_NAMES", "PlannerEntry", "entry", "make_planner"]
 
 if TYPE_CHECKING:
     from csfd.model.field import FieldGeometry
@@ -42,11 +44,12 @@ class PlannerEntry:
 
 
 _ENTRIES = (
-    PlannerEntry("potential_field", "potential field (CS Freiburg 2001)", _potential_field),
-    PlannerEntry("visibility", "extended visibility graph (CS Freiburg 1998)", _visibility),
+    PlannerEntry(POTENTIAL_FIELD, "potential field (CS Freiburg 2001)", _potential_field),
+    PlannerEntry(VISIBILITY, "extended visibility graph (CS Freiburg 1998)", _visibility),
 )
 PLANNERS = {e.name: e for e in _ENTRIES}
-PLANNER_NAMES = tuple(PLANNERS)
+if tuple(PLANNERS) != PLANNER_NAMES:  # pragma: no cover - one side edited without the other
+    raise ImportError(f"planners.registry has {tuple(PLANNERS)}, planners.names {PLANNER_NAMES}")
 
 
 def entry(name: str) -> PlannerEntry:
