@@ -86,7 +86,12 @@ class MatchResult:
             "opponents": self.opponents,
             "score": {"us": self.referee.score.us, "them": self.referee.score.them},
             "goals": [
-                {"t_s": round(g.played_s, 2), "team": g.team.value, "scorer": g.scorer}
+                {
+                    "t_s": round(g.played_s, 2),
+                    "team": g.team.value,
+                    "scorer": g.scorer,
+                    "own_goal": g.own_goal,
+                }
                 for g in s.goals
             ],
             "possession_share": round(s.possession_share(Team.US), 4),
@@ -105,6 +110,8 @@ def placeholder_policy(
         config.physics.kicker,
         config.physics.robot.v_max_m_s,
         config.physics.robot.omega_max_rad_s,
+        config.physics.robot.decel_m_s2,
+        config.control_period_s,
     )
 
     def play(snap: WorldSnapshot, referee: RefereeState) -> Mapping[str, Command]:
@@ -175,7 +182,12 @@ def run_match(
     preset = config.preset(opponents)
     world = build_world(config, geometry, opponents, our_size=our_size)
     them = OpponentTeam(
-        preset, Team.THEM, geometry, config.physics.kicker, int(rng.integers(2**31))
+        preset,
+        Team.THEM,
+        geometry,
+        config.physics.kicker,
+        config.physics.robot.decel_m_s2,
+        int(rng.integers(2**31)),
     )
     period = config.control_period_s
     pauses = (
@@ -259,7 +271,10 @@ def bench_world_step(
     busy = build_world(config, geometry, "swarm")
     busy.ball = Point(0.3, 0.2)
     swarm = dataclasses.replace(config.preset("swarm"), reaction_delay_max_s=0.0)
-    sides = [OpponentTeam(swarm, team, geometry, config.physics.kicker, seed) for team in Team]
+    decel = config.physics.robot.decel_m_s2
+    sides = [
+        OpponentTeam(swarm, team, geometry, config.physics.kicker, decel, seed) for team in Team
+    ]
     empty = World(geometry, config.physics)
 
     def timed(world: World, drive: bool) -> list[float]:

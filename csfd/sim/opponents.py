@@ -35,6 +35,7 @@ from csfd.sim.world import Body, WorldSnapshot
 # down to its target.
 _TURN_GAIN_PER_S = 3.0
 _ARRIVE_M = 0.4
+_TURN_IN_PLACE_RAD = math.radians(60.0)
 # An attacker this close behind the ball and within this angle of the ball-goal line pushes.
 _ALIGNED_DISTANCE_M = 0.25
 _ALIGNED_ANGLE_RAD = math.radians(25.0)
@@ -69,19 +70,23 @@ class PolicyLimits:
     kicker: KickerConfig
     v_max_m_s: float
     omega_max_rad_s: float
+    decel_m_s2: float  # the robots' braking
+    lookahead_s: float  # longest time from a world state to the end of the command based on it
 
 
 def drive_to(
     pose: Pose2D, target: Point, v_max: float, omega_max: float, aim_noise_rad: float = 0.0
 ) -> Command:
     """Turn toward `target` and drive there, slowing down over the last `_ARRIVE_M`; turn on
-    the spot while it is more than 90 degrees off the heading."""
+    the spot while it is more than `_TURN_IN_PLACE_RAD` off the heading."""
     distance = pose.point.distance_to(target)
     if distance < 1e-3:
         return STOP
     error = wrap_angle(pose.point.bearing_to(target) + aim_noise_rad - pose.theta_rad)
     omega = max(-omega_max, min(omega_max, _TURN_GAIN_PER_S * error))
-    v = v_max * max(math.cos(error), 0.0) ** 2 * min(1.0, distance / _ARRIVE_M)
+    if abs(error) > _TURN_IN_PLACE_RAD:
+        return Command(0.0, omega)  # turn first: pushing on while turning jams at walls
+    v = v_max * math.cos(error) ** 2 * min(1.0, distance / _ARRIVE_M)
     return Command(v, omega)
 
 
@@ -111,8 +116,11 @@ def attack(body: Body, team: Team, snap: WorldSnapshot, lim: PolicyLimits, noise
     the ball is in the kicker's zone and the heading points into the goal mouth."""
     g, pose, ball = lim.geometry, body.pose, snap.ball
     goal_x = team.attack_sign * g.half_length_m
-    dx, dy = _unit(goal_x - ball.x_m, -ball.y_m)  # ball to goal
     reach = body.radius_m + snap.ball_radius_m
+    if abs(ball.y_m) > g.half_width_m - reach - _BEHIND_M:
+        dx, dy = team.attack_sign, 0.0  # at a side wall nobody gets behind it: push along it
+    else:
+        dx, dy = _unit(goal_x - ball.x_m, -ball.y_m)  # ball to goal
     behind = Point(ball.x_m - dx * (reach + _BEHIND_M), ball.y_m - dy * (reach + _BEHIND_M))
     rx, ry = ball.x_m - pose.x_m, ball.y_m - pose.y_m  # robot to ball
     along = rx * dx + ry * dy  # > 0: the robot is behind the ball
@@ -134,16 +142,14 @@ def attack(body: Body, team: Team, snap: WorldSnapshot, lim: PolicyLimits, noise
             and _aims_into_goal(pose, goal_x, g.goal_width_m / 2.0 - snap.ball_radius_m)
         )
         return Command(cmd.v_m_s, cmd.omega_rad_s, kick)
+    target = behind
     if along < reach:  # beside or in front of the ball: go round it on the robot's side
-        side = 1.0 if lateral < 0.0 else -1.0
+        left = dx * (pose.y_m - ball.y_m) - dy * (pose.x_m - ball.x_m) > 0.0
+        side = 1.0 if left else -1.0
         target = Point(
             ball.x_m - dx * _AROUND_M - side * dy * _AROUND_M,
             ball.y_m - dy * _AROUND_M + side * dx * _AROUND_M,
         )
-        if pose.point.distance_to(target) > pose.point.distance_to(behind):
-            target = behind
-    else:
-        target = behind
     return drive_to(
         pose, _inside(target, g, body.radius_m), lim.v_max_m_s, lim.omega_max_rad_s, noise
     )
@@ -248,7 +254,7 @@ def decide(
 
 def _keep_out(body: Body, cmd: Command, lim: PolicyLimits) -> Command:
     """At the other team's kick-off: a robot at or inside the centre circle backs out of it,
-    and one outside does not enter it."""
+    and one outside brakes before it could roll in (reaction time and braking distance)."""
     radius = lim.geometry.centre_circle_radius_m + body.radius_m + _CIRCLE_MARGIN_M
     pose = body.pose
     d = math.hypot(pose.x_m, pose.y_m)
@@ -256,14 +262,22 @@ def _keep_out(body: Body, cmd: Command, lim: PolicyLimits) -> Command:
         return drive_to(
             pose, _outside_circle(pose.point, radius + 0.1), lim.v_max_m_s, lim.omega_max_rad_s
         )
-    step = 0.1  # where this command takes the robot within 0.1 s
+    v = max(body.v_m_s, cmd.v_m_s, 0.0)
+    reach = v * lim.lookahead_s + v * v / (2.0 * lim.decel_m_s2) + _CIRCLE_MARGIN_M
     ahead = Point(
-        pose.x_m + math.cos(pose.theta_rad) * cmd.v_m_s * step * 3.0,
-        pose.y_m + math.sin(pose.theta_rad) * cmd.v_m_s * step * 3.0,
+        pose.x_m + math.cos(pose.theta_rad) * reach, pose.y_m + math.sin(pose.theta_rad) * reach
     )
-    if math.hypot(ahead.x_m, ahead.y_m) < radius:
+    if _segment_enters_circle(pose.point, ahead, radius):
         return Command(0.0, cmd.omega_rad_s, False)
     return Command(cmd.v_m_s, cmd.omega_rad_s, False)
+
+
+def _segment_enters_circle(a: Point, b: Point, radius_m: float) -> bool:
+    """Whether the segment from `a` to `b` comes within `radius_m` of the centre spot."""
+    dx, dy = b.x_m - a.x_m, b.y_m - a.y_m
+    n2 = dx * dx + dy * dy
+    t = 0.0 if n2 < 1e-12 else max(0.0, min(1.0, -(a.x_m * dx + a.y_m * dy) / n2))
+    return math.hypot(a.x_m + t * dx, a.y_m + t * dy) < radius_m
 
 
 class OpponentTeam:
@@ -275,11 +289,19 @@ class OpponentTeam:
         team: Team,
         geometry: FieldGeometry,
         kicker: KickerConfig,
+        decel_m_s2: float,
         seed: int,
     ) -> None:
         self.preset = preset
         self.team = team
-        self.limits = PolicyLimits(geometry, kicker, preset.v_max_m_s, preset.omega_max_rad_s)
+        self.limits = PolicyLimits(
+            geometry,
+            kicker,
+            preset.v_max_m_s,
+            preset.omega_max_rad_s,
+            decel_m_s2,
+            preset.reaction_delay_max_s + preset.decision_period_s,
+        )
         self._rng = np.random.default_rng(seed)
         depth = int(math.ceil(preset.reaction_delay_max_s / preset.decision_period_s)) + 20
         self._history: collections.deque[WorldSnapshot] = collections.deque(maxlen=depth)

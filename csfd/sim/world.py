@@ -52,12 +52,14 @@ class Segment:
 
 @dataclass(frozen=True, slots=True)
 class Body:
-    """A robot as a disc with a pose; `team` tags its side ("us", "them"; "" for obstacles)."""
+    """A robot as a disc with a pose; `team` tags its side ("us", "them"; "" for obstacles),
+    `v_m_s` is its forward speed (with physics; 0 otherwise)."""
 
     name: str
     pose: Pose2D
     radius_m: float
     team: str = ""
+    v_m_s: float = 0.0
 
 
 @dataclass(frozen=True, slots=True)
@@ -155,7 +157,7 @@ class World:
 
     def set_robot_pose(self, name: str, pose: Pose2D) -> None:
         """Place a robot at `pose` (with physics: at rest there, its setpoint kept)."""
-        self._robots[name] = dataclasses.replace(self._robots[name], pose=pose)
+        self._robots[name] = dataclasses.replace(self._robots[name], pose=pose, v_m_s=0.0)
         if self.physics is not None:
             self.physics.place_robot(name, pose)
 
@@ -224,7 +226,8 @@ class World:
         if ph.step(dt_s) == 0:
             return
         for name, body in self._robots.items():
-            self._robots[name] = dataclasses.replace(body, pose=ph.robot_pose(name))
+            v_m_s = ph.robot_velocity(name)[0]
+            self._robots[name] = dataclasses.replace(body, pose=ph.robot_pose(name), v_m_s=v_m_s)
         self._ball = ph.ball_position()
 
     # -- queries -------------------------------------------------------------------------------
