@@ -33,12 +33,13 @@ _LOGGER = logging.getLogger(__name__)
 def build_daemon(
     config: Config, clock: Clock, *, sim: bool, config_dir: Path, devices: bool = True,
     duration_s: float | None = None, goto: Point | None = None,
-    sim_obstacles: Sequence[Point] = (),
+    sim_obstacles: Sequence[Point] = (), memory_links: bool = False,
 ) -> Daemon:  # fmt: skip
     """The daemon of one robot. `devices=False` runs the loop alone (no drivers, no cameras).
     `config_dir` is where camera calibrations are found (etc/calibration/). `goto` drives to
     a field position instead of the role's; `sim_obstacles` puts robot-sized discs (players
-    of no team of ours) into the simulated world."""
+    of no team of ours) into the simulated world. `memory_links` serves the simulated devices
+    on in-process lines instead of ptys, so that a VirtualClock runs them too (tests)."""
     daemon = Daemon(config, clock, sim=sim, duration_s=duration_s)
     pioneer_port, laser_port = config.pioneer.port, config.laser.port
     if sim:
@@ -51,8 +52,12 @@ def build_daemon(
         if sim:
             assert daemon.world is not None
             name = config.robot.name
-            sim_pioneer = SimulatedPioneerDevice(daemon.world, name, config.pioneer, clock=clock)
-            sim_laser = SimulatedLms200Device(daemon.world, name, config.laser, clock=clock)
+            sim_pioneer = SimulatedPioneerDevice(
+                daemon.world, name, config.pioneer, clock=clock, memory=memory_links
+            )
+            sim_laser = SimulatedLms200Device(
+                daemon.world, name, config.laser, clock=clock, memory=memory_links
+            )
             daemon.add_component(sim_pioneer)
             daemon.add_component(sim_laser)
             pioneer_port, laser_port = sim_pioneer.port_url, sim_laser.port_url
