@@ -1,6 +1,6 @@
 """What a robot believes about the field: its own pose, the ball, the other players.
 
-These are the values that cross module boundaries inside a robot (perception -> world model
+These are the values that cross module boundaries inside a robot (modeling -> world model
 -> coordination -> planner) and, as observations, between teammates (teamnet's `obs`).
 """
 
