@@ -79,6 +79,10 @@ _LOGGER = logging.getLogger(__name__)
 # Bytes the simulator writes while the pty's buffer is full (no client reading) are dropped,
 # as a real UART drops them with nobody listening. os.read chunk size on the master side:
 READ_CHUNK = 4096
+# Byte-at-a-time delivery paces bytes at the line rate: 8N1 is 10 bits per byte, and a line
+# without a rate (TCP) counts as 9600 baud.
+BITS_PER_BYTE = 10
+DEFAULT_LINE_BAUD = 9600
 
 
 class SimLink(Protocol):
@@ -503,11 +507,13 @@ class Faults:
     garbage_burst_len: int = 8
     # Garbage bursts start with these bytes (b"\xfa\xfb" makes them look like P2OS headers).
     garbage_prefix: bytes = b""
-    # Deliver to the client one byte at a time, `byte_gap_s` apart (each its own os.write, so
-    # the client's reads see single bytes; 1.04 ms is one byte at 9600 baud 8N1); and feed
-    # the simulator one byte per call.
+    # Deliver to the client one byte at a time, `byte_gap_s` apart (each its own write, so the
+    # client's reads see single bytes), and feed the simulator one byte per call. None: one
+    # byte time at the line's current rate (10 bits per byte, 8N1; 9600 baud on a line that
+    # has no rate), as a UART that hands over each byte as it lands: a fixed gap longer than
+    # that would fall ever further behind a device that fills its line (a laser at 500 kbaud).
     byte_at_a_time: bool = False
-    byte_gap_s: float = 0.00104
+    byte_gap_s: float | None = None
     # Hold every chunk this long before delivering it (both directions).
     delay_s: float = 0.0
     to_device: bool = True
@@ -559,9 +565,12 @@ class FaultySim:
         assert self._link is not None
         link = self._link
         if self.faults.byte_at_a_time:
+            gap_s = self.faults.byte_gap_s
+            if gap_s is None:
+                gap_s = BITS_PER_BYTE / (link.line_baud() or DEFAULT_LINE_BAUD)
             t = max(self._clock.now_s(), self._out_next_t)
             for i in range(len(data)):
-                t += self.faults.byte_gap_s
+                t += gap_s
                 self._at(t, link.write, data[i : i + 1])
             self._out_next_t = t
         elif data:
@@ -596,11 +605,13 @@ class FaultySim:
                 _, _, deliver, data = heapq.heappop(timed)
                 deliver(data)
 
-    def close(self) -> None:
+    async def close(self) -> None:
         """Forget what is still in flight (the device is going away)."""
-        if self._pump is not None:
-            self._pump.cancel()
         self._timed.clear()
+        pump, self._pump = self._pump, None
+        if pump is not None and not pump.done():
+            pump.cancel()
+            await asyncio.wait([pump])
 
     def _mangle(self, data: bytes) -> bytes:
         f, rng = self.faults, self._rng
@@ -689,7 +700,7 @@ class ServedDevice:
 
     async def close(self) -> None:
         if self.faulty is not None:
-            self.faulty.close()
+            await self.faulty.close()
         if isinstance(self.host, TcpHost):
             await self.host.close()
         else:

@@ -177,6 +177,7 @@ async def test_byte_at_a_time_arrives_one_byte_per_gap_in_virtual_time() -> None
     expected = [sent_s + 2 * delay_s + (i + 1) * gap_s for i in range(len(payload))]
     assert stamps == pytest.approx(expected, abs=1e-9)
     await stream.close()
+    await faulty.close()
     host.close()
 
 

@@ -26,7 +26,7 @@ from drivers.lms200.scan import Scan
 from drivers.lms200.sim import FixedRanges, SimulatedLms200
 from drivers.p2os.client import Odometry, PioneerClient
 from drivers.p2os.sim import FreeBody, PioneerSim, PioneerSimSettings
-from drivers.simhost import MemoryHost
+from drivers.simhost import Faults, FaultySim, MemoryHost
 from tests.drivers.lms200.test_client import shipped_laser_config
 from tests.drivers.p2os.test_client import config as pioneer_config
 
@@ -186,3 +186,35 @@ async def test_a_square_in_virtual_time_has_equal_sides() -> None:
     assert (client.latest.x_m, client.latest.y_m) == pytest.approx(  # type: ignore[union-attr]
         (truth.x_m, truth.y_m), abs=0.002
     )
+
+
+async def test_lms200_copes_with_the_readme_faults_byte_at_a_time() -> None:
+    # Issue 18.8: `csfd sim-device lms200 --bit-flip-prob 1e-4 --garbage-prob 0.2
+    # --byte-at-a-time` never gave a scan: bytes came 1.04 ms apart whatever the line's
+    # rate, so at 500 kbaud the laser's output queued up without end behind the answers.
+    clock = VirtualClock(autojump=True)
+    config = shipped_laser_config()
+    sim = SimulatedLms200(FixedRanges(2.0), clock=clock)
+    faults = Faults(bit_flip_prob=1e-4, garbage_burst_prob=0.2, byte_at_a_time=True, seed=7)
+    faulty = FaultySim(sim, faults, clock)
+    host = MemoryHost(faulty)
+    host.start()
+    client = Lms200Client(config, url=host.port_url, clock=clock)
+    scans: list[Scan] = []
+
+    async def record() -> None:
+        async for scan in client.scans():
+            scans.append(scan)
+
+    async with running(sim.run(), client.run(), record()):
+        await until(clock, lambda: client.state == LinkState.STREAMING, "streaming")
+        before = len(scans)
+        await sleep(clock, 2.0)
+        got = len(scans) - before
+        # Every B0 that the flips and the garbage spared: most of the 75 scans.
+        assert got > 0.8 * 2.0 / sim.variant.scan_period_s, got
+        assert faulty.injected["garbage"] > 0
+        assert client.status()["framer"]["dropped_bytes"] > 0
+    await faulty.close()
+    assert client.counters["init_failures"] == 0
+    assert (sim.baud, sim.mode) == (9600, Mode.ON_REQUEST)  # the stop got through too

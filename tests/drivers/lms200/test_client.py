@@ -117,8 +117,12 @@ async def on_pty(
     sim: SimulatedLms200, faults: Faults | None = None
 ) -> AsyncIterator[tuple[PtyHost, FaultySim | None]]:
     faulty = FaultySim(sim, faults) if faults is not None else None
-    async with PtyHost(faulty or sim) as host, sim_task(sim):
-        yield host, faulty
+    try:
+        async with PtyHost(faulty or sim) as host, sim_task(sim):
+            yield host, faulty
+    finally:
+        if faulty is not None:
+            await faulty.close()
 
 
 def assert_good_scan(scan: Scan) -> None:
@@ -279,12 +283,15 @@ async def test_corrupted_requests_are_nakked_and_resent(config: LaserConfig) -> 
 
 
 async def test_scans_delivered_one_byte_at_a_time(config: LaserConfig) -> None:
-    # One byte per os.write at about the 500 kbaud byte time: every read sees a single byte.
-    faults = Faults(byte_at_a_time=True, byte_gap_s=2e-5, to_device=False)
+    # The README's example (issue 18.8): one byte per os.write, each one byte time of the
+    # line's current rate after the last (1.04 ms at 9600 baud, 20 us at 500 kbaud), with
+    # flipped bits and garbage bursts; it used to pace every rate at 9600 and fall behind.
+    faults = Faults(bit_flip_prob=1e-4, garbage_burst_prob=0.2, byte_at_a_time=True, seed=2)
     sim = make_sim()
     async with on_pty(sim, faults) as (host, _), client_task(config, host.port_url) as client:
         for s in await take(client, 3):
             assert_good_scan(s)
+        assert client.counters["init_failures"] == 0
 
 
 async def test_unplugged_device_is_reconnected(config: LaserConfig) -> None:
