@@ -334,15 +334,13 @@ def load_layers(config_dir: Path, robot: str | None) -> tuple[dict[str, Any], di
     return merged, origin
 
 
-def _check_socket_dir(config: Config, origin: Mapping[str, str], fallback: str) -> None:
+def _check_socket_dir(config: Config, blame: _Builder) -> None:
     """The status socket must fit a Unix socket address, and its directory be there (made
     if missing, as the daemon would) and writable."""
-    file = origin.get("status.socket_dir", fallback)
     directory = Path(config.status.socket_dir)
     sock = directory / f"{config.robot.name}.sock"
     if len(os.fsencode(sock)) > UNIX_SOCKET_PATH_MAX_BYTES:
-        raise ConfigError(
-            file,
+        blame.fail(
             "status.socket_dir",
             f"a shorter directory: {str(sock)!r} is {len(os.fsencode(sock))} bytes, "
             f"a Unix socket path holds at most {UNIX_SOCKET_PATH_MAX_BYTES}",
@@ -354,11 +352,9 @@ def _check_socket_dir(config: Config, origin: Mapping[str, str], fallback: str) 
         with tempfile.TemporaryFile(dir=directory):
             pass
     except OSError as e:
-        raise ConfigError(
-            file,
-            "status.socket_dir",
-            f"a directory the daemon can write in: {directory} ({e.strerror})",
-        ) from None
+        blame.fail(
+            "status.socket_dir", f"a directory the daemon can write in: {directory} ({e.strerror})"
+        )
 
 
 def _robot_numbers(config_dir: Path, members: list[str], robot: str) -> dict[int, str]:
@@ -379,26 +375,51 @@ def _robot_numbers(config_dir: Path, members: list[str], robot: str) -> dict[int
     return numbers
 
 
-def load_config(config_dir: Path, robot: str) -> Config:
-    """The validated configuration of `robot`."""
+def _check_teamnet_files(config: Config, config_dir: Path, blame: _Builder) -> None:
+    """The files the team link opens exist (else the daemon would fail after its devices
+    started): the credentials with usrpwd, the CA, certificate and key with tls."""
+    tn = config.teamnet
+    me = tn.user or config.robot.name
+    needed = [("teamnet.credentials_file", tn.credentials_file)] if tn.usrpwd else []
+    if tn.tls != "off":
+        needed.append(("teamnet.tls_root_ca", tn.tls_root_ca))
+        if tn.tls_certificate:
+            needed += [("teamnet.tls_certificate", tn.tls_certificate)]
+            needed += [("teamnet.tls_private_key", tn.tls_private_key)]
+    for key, name in needed:
+        path = config_dir / name.replace("{name}", me)  # an absolute name stays as it is
+        if path.is_file():
+            continue
+        if key == "teamnet.credentials_file":
+            how = "one `user:password` line per node: see zenoh/README.md"
+        else:
+            how = (
+                "make the team's certificates with `make setup` or "
+                f"`csfd team certs --config-dir {config_dir} --out {path.parent}`"
+            )
+        raise ConfigError(blame.file_of(key), key, f"no such file: {path} ({how})")
+
+
+def load_config(config_dir: Path, robot: str, *, check_files: bool = False) -> Config:
+    """The validated configuration of `robot`. `check_files`: also that the files the
+    daemon opens exist (the team link's certificates or credentials), for commands that
+    run it."""
     merged, origin = load_layers(config_dir, robot)
     own_file = str(robot_file(config_dir, robot))
     config: Config = build(Config, merged, origin, own_file)
+    blame = _Builder(origin, own_file)
     if config.robot.name != robot:
-        raise ConfigError(
-            origin.get("robot.name", own_file),
-            "robot.name",
-            f"{robot!r}, the name of the file",
-        )
+        blame.fail("robot.name", f"{robot!r}, the name of the file")
     taken = _robot_numbers(config_dir, list(config.team.members), robot)
     if config.robot.number in taken:
-        raise ConfigError(
-            origin.get("robot.number", own_file),
+        blame.fail(
             "robot.number",
             f"a number no teammate has: {taken[config.robot.number]!r} "
             f"is number {config.robot.number} too",
         )
-    _check_socket_dir(config, origin, own_file)
+    _check_socket_dir(config, blame)
+    if check_files:
+        _check_teamnet_files(config, config_dir, blame)
     return config
 
 

@@ -33,7 +33,7 @@ STATUS_PROBE_TIMEOUT_S = 1.0
 def check_team(config_dir: Path, robots: Sequence[str]) -> dict[str, Config]:
     """Every robot's configuration, loaded before any robot starts: one broken file stops
     the whole team with its one error line (ConfigError), instead of a partial team."""
-    return {robot: load_config(config_dir, robot) for robot in robots}
+    return {robot: load_config(config_dir, robot, check_files=True) for robot in robots}
 
 
 def _answers(path: Path) -> bool:

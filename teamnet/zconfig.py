@@ -1,6 +1,8 @@
 """From a `[teamnet]` section to a zenoh session configuration (peer, client or router).
 
-Security, as configured in etc/:
+Security (docs/security.md). The shipped default is `tls = "mtls"` + `acl = true` (the
+sender bound to its identity, below), with usrpwd on top; `readers` may write nothing in
+every mode (`acl_rules`, or `reader_rules` without acl). The settings:
 
 * `usrpwd`: zenoh's user/password authentication. Only a holder of a line of the team's
   credentials file can open a link, so outsiders can neither publish nor read. It proves the

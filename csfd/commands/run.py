@@ -58,7 +58,7 @@ def handle(args: argparse.Namespace) -> int:
     from csfd.config import load_config
     from csfd.errors import UsageError
 
-    config = load_config(args.config_dir, args.robot)
+    config = load_config(args.config_dir, args.robot, check_files=True)
     if args.clock == "virtual" and not args.sim:
         raise UsageError("--clock virtual needs --sim (real devices run on real time)")
     if args.no_devices and not args.sim:

@@ -158,11 +158,10 @@ def handle_certs(args: argparse.Namespace) -> int:
         raise UsageError(str(e)) from None
     where = out.resolve()  # config paths are relative to etc/, not to where this ran
     print(
-        'To use them, set in etc/team.toml [teamnet]: tls = "mtls", acl = true, '
-        f'readers = ["{WATCH_USER}"]; with tls_root_ca = "{where / CA_CERTIFICATE}", '
-        f'tls_certificate = "{where}/{{name}}.crt", tls_private_key = "{where}/{{name}}.key" '
-        "unless the files are in etc/zenoh/pki/ (the defaults); and tls/ endpoints in "
-        "etc/robots/*.toml."
+        "The shipped [teamnet] (tls = mtls, acl = true) reads them from zenoh/pki/ in the "
+        "configuration directory; elsewhere set in team.toml [teamnet]: "
+        f'tls_root_ca = "{where / CA_CERTIFICATE}", '
+        f'tls_certificate = "{where}/{{name}}.crt", tls_private_key = "{where}/{{name}}.key".'
     )
     return 0
 

@@ -7,6 +7,7 @@ import copy
 import math
 import os
 import re
+import shutil
 import signal
 import sys
 from pathlib import Path
@@ -16,6 +17,7 @@ import pytest
 
 from csfd.config import Config, build, load_config, load_layers, load_team
 from csfd.errors import ConfigError
+from teamnet.pki import TeamCA
 from tests.conftest import CLI_STEP_S, ETC, REPO, copy_etc
 
 
@@ -299,3 +301,75 @@ async def test_a_bad_value_stops_csfd_run_at_once_with_one_line(tmp_path: Path) 
         f"csfd: error: {path}: loop.period_s: a finite number, got nan"
     ]
     assert out == b""
+
+
+def test_the_daemons_certificates_must_exist(tmp_path: Path) -> None:
+    """Checked at load for the commands that run a daemon (it used to fail with exit 1
+    after its devices had started)."""
+    etc = copy_etc(tmp_path)
+    pki = etc / "zenoh" / "pki"
+    shutil.rmtree(pki, ignore_errors=True)
+    load_config(etc, "alpha")  # tools that never open the team link do not need them
+    with pytest.raises(ConfigError) as info:
+        load_config(etc, "alpha", check_files=True)
+    assert (info.value.file, info.value.key) == (str(etc / "defaults.toml"), "teamnet.tls_root_ca")
+    assert info.value.expected.startswith(f"no such file: {pki / 'ca.pem'} (make the team's")
+    assert f"csfd team certs --config-dir {etc} --out {pki}" in info.value.expected
+    ca = TeamCA.create(pki)
+    ca.issue("bravo")
+    with pytest.raises(ConfigError) as info:
+        load_config(etc, "alpha", check_files=True)
+    assert info.value.key == "teamnet.tls_certificate"
+    assert f"no such file: {pki / 'alpha.crt'}" in info.value.expected
+    assert load_config(etc, "bravo", check_files=True).teamnet.tls == "mtls"
+
+
+def test_the_credentials_file_must_exist_with_usrpwd(tmp_path: Path) -> None:
+    etc = copy_etc(tmp_path)
+    path = _set_in_robot_file(etc, "alpha", "teamnet", 'credentials_file = "zenoh/nothing.txt"')
+    with pytest.raises(ConfigError) as info:
+        load_config(etc, "alpha", check_files=True)
+    assert (info.value.file, info.value.key) == (str(path), "teamnet.credentials_file")
+    assert f"no such file: {etc / 'zenoh' / 'nothing.txt'}" in info.value.expected
+
+
+def test_a_table_wide_error_names_the_file_that_set_the_key(tmp_path: Path) -> None:
+    etc = copy_etc(tmp_path)
+    defaults = etc / "defaults.toml"
+    text = re.sub(
+        r"^socket_dir = .*$", 'socket_dir = "/proc/csfd"', defaults.read_text(), flags=re.M
+    )
+    defaults.write_text(text)
+    (etc / "team.toml").write_text(
+        "\n".join(
+            line
+            for line in (etc / "team.toml").read_text().splitlines()
+            if not line.startswith(("[status]", "socket_dir"))
+        )  # fmt: skip
+        + "\n"
+    )
+    with pytest.raises(ConfigError) as info:
+        load_config(etc, "alpha")
+    assert (info.value.file, info.value.key) == (str(defaults), "status.socket_dir")
+
+
+async def test_csfd_run_without_certificates_says_how_to_make_them(tmp_path: Path) -> None:
+    etc = copy_etc(tmp_path)
+    shutil.rmtree(etc / "zenoh" / "pki", ignore_errors=True)
+    proc = await asyncio.create_subprocess_exec(
+        sys.executable, "-m", "csfd", "run", "--sim", "--robot", "alpha",
+        "--config-dir", str(etc), "--duration", "5",
+        stdout=asyncio.subprocess.PIPE, stderr=asyncio.subprocess.PIPE, cwd=REPO,
+        start_new_session=True,
+    )  # fmt: skip
+    try:
+        async with asyncio.timeout(CLI_STEP_S):
+            _out, err = await proc.communicate()
+    finally:
+        if proc.returncode is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            await proc.wait()
+    assert proc.returncode == 2
+    (line,) = err.decode().splitlines()
+    assert line.startswith(f"csfd: error: {etc / 'defaults.toml'}: teamnet.tls_root_ca: no such")
+    assert "csfd team certs" in line

@@ -136,6 +136,9 @@ async def test_the_daemon_and_status_run_from_the_wheel_on_a_laid_out_directory(
 ) -> None:
     target = tmp_path / "etc-csfd"
     assert _run(installed, "config", "init", str(target), cwd=tmp_path).returncode == 0
+    # The team's certificates (mutual TLS is the shipped default; keys are never bundled).
+    certs = ("team", "certs", "--config-dir", str(target), "--out", str(target / "zenoh" / "pki"))
+    assert _run(installed, *certs, cwd=tmp_path).returncode == 0
     # As the deployment page says: the status socket where the service can write it, and
     # (only because tests run side by side) a team mesh on ports of its own.
     with (target / "team.toml").open("a") as f:
