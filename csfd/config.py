@@ -124,8 +124,10 @@ class _Layer:
     data: dict[str, Any]
 
 
-def _read_toml(path: Path, missing: str = "") -> dict[str, Any]:
-    """A TOML file's tables; `missing` says what its absence means to the user."""
+def read_toml(path: Path, missing: str = "") -> dict[str, Any]:
+    """A TOML file's tables; ConfigError (naming the file, in the user's words) if it is
+    missing, unreadable or not TOML. `missing` says what the file is for, after "no such
+    file"."""
     try:
         with path.open("rb") as f:
             return tomllib.load(f)
@@ -284,7 +286,7 @@ class _Builder:
         try:
             return cls(**values)
         except (ValueError, TypeError) as e:
-            self.fail(prefix or "-", str(e))
+            self.fail(prefix, str(e))
 
 
 def build(cls: type[Any], data: Mapping[str, Any], origin: Mapping[str, str], file: str) -> Any:
@@ -312,9 +314,9 @@ def _members(team_file: Path, team_layer: Mapping[str, Any]) -> list[str]:
 def load_layers(config_dir: Path, robot: str | None) -> tuple[dict[str, Any], dict[str, str]]:
     """Read and merge the layers; the robot layer is skipped when `robot` is None."""
     defaults = config_dir / "defaults.toml"
-    layers = [_Layer(defaults, _read_toml(defaults, " (every configuration directory has one)"))]
+    layers = [_Layer(defaults, read_toml(defaults, " (every configuration directory has one)"))]
     team_file = config_dir / "team.toml"
-    layers.append(_Layer(team_file, _read_toml(team_file, " (it lists the team's members)")))
+    layers.append(_Layer(team_file, read_toml(team_file, " (it lists the team's members)")))
     if robot is not None:
         members = _members(team_file, layers[1].data)
         if robot not in members:
@@ -326,7 +328,7 @@ def load_layers(config_dir: Path, robot: str | None) -> tuple[dict[str, Any], di
             )
         path = robot_file(config_dir, robot)
         missing = f" (robot {robot!r} is in team.members, so it needs this file)"
-        layers.append(_Layer(path, _read_toml(path, missing)))
+        layers.append(_Layer(path, read_toml(path, missing)))
     merged: dict[str, Any] = {}
     origin: dict[str, str] = {}
     for layer in layers:
@@ -365,7 +367,7 @@ def _robot_numbers(config_dir: Path, members: list[str], robot: str) -> dict[int
         if name == robot:
             continue
         try:
-            data = _read_toml(robot_file(config_dir, name))
+            data = read_toml(robot_file(config_dir, name))
         except ConfigError:
             continue
         table = data.get("robot", {})

@@ -8,12 +8,11 @@ value becomes one ConfigError naming the file, the key and what was expected.
 from __future__ import annotations
 
 import enum
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Literal
 
-from csfd.config import DEFAULT_CONFIG_DIR, StartPose, build_section
+from csfd.config import DEFAULT_CONFIG_DIR, StartPose, build_section, read_toml
 from csfd.errors import ConfigError
 
 MATCH_FILE = "match.toml"
@@ -171,12 +170,6 @@ class MatchConfig:
 def load_match_config(config_dir: Path = DEFAULT_CONFIG_DIR) -> MatchConfig:
     """The validated etc/match.toml of `config_dir`."""
     path = config_dir / MATCH_FILE
-    try:
-        with path.open("rb") as f:
-            data = tomllib.load(f)
-    except FileNotFoundError:
-        raise ConfigError(str(path), "-", "the file to exist") from None
-    except tomllib.TOMLDecodeError as e:
-        raise ConfigError(str(path), "-", f"valid TOML ({e})") from None
+    data = read_toml(path, " (the simulated match's settings: `csfd config init` lays it out)")
     config: MatchConfig = build_section(MatchConfig, data, str(path))
     return config

@@ -181,9 +181,11 @@ def load_mapper(path: Path) -> TsaiMapper | DelaunayMapper:
         with path.open("rb") as f:
             data = tomllib.load(f)
     except FileNotFoundError:
-        raise ConfigError(str(path), "-", "a camera calibration file to exist") from None
+        raise ConfigError(
+            str(path), "", "no such file (a camera calibration: `csfd calibrate`)"
+        ) from None
     except tomllib.TOMLDecodeError as e:
-        raise ConfigError(str(path), "-", f"valid TOML ({e})") from None
+        raise ConfigError(str(path), "", f"not valid TOML ({e})") from None
     method = data.get("method")
     if method == "tsai":
         return TsaiMapper(load_tsai_table(path, data))

@@ -158,7 +158,7 @@ def test_the_match_config_names_the_file_and_key_of_a_bad_value(tmp_path: Path) 
         load_match_config(tmp_path)
     assert e.value.key == "physics.ball.rolling_decel_m_s2"
     assert e.value.file.endswith("match.toml")
-    with pytest.raises(ConfigError, match="the file to exist"):
+    with pytest.raises(ConfigError, match="match.toml: no such file"):
         load_match_config(tmp_path / "nowhere")
     with pytest.raises(ConfigError, match="opponents.nobody"):
         MATCH.preset("nobody")
