@@ -227,6 +227,13 @@ _BUILD: Final[Mapping[str, _Build]] = {
 # ---------------------------------------------------------------------------------------------
 # Encoding
 
+# Generated from the tables, as the decoder's fast path (obs and util; status has none).
+_FAST_ENCODE: Final = {
+    kind: enc
+    for kind, table in SCHEMAS.items()
+    if (enc := schema.compile_encoder((*HEADER, *table.parts), _ROLE_SET)) is not None
+}
+
 
 def encode(msg: Message) -> bytes:
     """The wire bytes of a message; raises MessageError if a value cannot go on the wire."""
@@ -246,11 +253,13 @@ def encode(msg: Message) -> bytes:
     else:
         body = (msg.status,)
     table = SCHEMAS[msg.kind]
-    m: dict[str, Any] = {"v": SCHEMA_VERSION, "k": msg.kind}
-    m.update(schema.encode_body(HEADER, (h.sender, h.epoch, h.seq, schema.ms(h.stamp_s)),
-                                _ROLE_SET))  # fmt: skip
-    m.update(schema.encode_body(table.parts, body, _ROLE_SET))
-    data: bytes = msgpack.packb(m, use_single_float=table.single_float)
+    values = (h.sender, h.epoch, h.seq, schema.ms(h.stamp_s), *body)
+    fast = _FAST_ENCODE.get(msg.kind)
+    fields = None if fast is None else fast(values)
+    if fields is None:  # the table's walk: slower, and names what cannot go on the wire
+        fields = schema.encode_body((*HEADER, *table.parts), values, _ROLE_SET)
+    data: bytes = msgpack.packb({"v": SCHEMA_VERSION, "k": msg.kind, **fields},
+                                use_single_float=table.single_float)  # fmt: skip
     return data
 
 

@@ -92,9 +92,7 @@ class _Peer:
         default_factory=collections.Counter
     )
     lost: int = 0
-    lost_by_kind: collections.Counter[str] = dataclasses.field(
-        default_factory=collections.Counter
-    )
+    lost_by_kind: collections.Counter[str] = dataclasses.field(default_factory=collections.Counter)
     restarts: int = 0  # new epochs seen
     resyncs: int = 0  # streams followed below a jump ahead
     last_rx_s: float | None = None

@@ -435,30 +435,115 @@ def compile_fast(parts: Sequence[Part], roles: frozenset[str]) -> FastDecoder | 
     """One function that returns the values of `parts` in a map exactly when
     `decode_checked` would (and the same values), else None; None if a part (JsonMap)
     has no fast path."""
-    src = _Source()
-    src.add(0, "def fast(m):")
-    src.add(1, "try:")
     body = _Source()
-    body.names = src.names
     outs = []
     for part in parts:
         out = _emit_part(body, part, "m")
         if out is None:
             return None
         outs.append(out)
-    src.lines += ["    " + line for line in body.lines]
-    src.add(2, f"return ({', '.join(outs)},)")
-    # A missing key, or an unhashable value looked up in a set: not valid, and the checked
-    # walk names it.
-    src.add(1, "except (KeyError, TypeError):")
+    body.add(1, f"return ({', '.join(outs)},)")
+    fast: FastDecoder = _define("m", body, roles, "decoder")
+    return fast
+
+
+def _define(arg: str, body: _Source, roles: frozenset[str], what: str) -> Any:
+    """The generated function `fast(arg)` around `body`: a missing key, a wrong arity, or
+    an unhashable value looked up in a set give None (the checked walk then names it)."""
+    # The helpers are default arguments: locals, faster than globals in the hot path.
+    lines = [f"def fast({arg}, NUM=NUM, ROLES=ROLES, NAME_OK=NAME_OK):", "    try:"]
+    lines += ["    " + line for line in body.lines]
+    lines += ["    except (KeyError, TypeError, ValueError):", "        return None"]
+    scope: dict[str, Any] = {"NUM": (float, int), "ROLES": roles,
+                             "NAME_OK": NAME_PATTERN.fullmatch}  # fmt: skip
+    code = compile("\n".join(lines), f"<teamnet fast {what}>", "exec")
+    exec(code, scope)  # noqa: S102 - our own source, generated from the declared tables
+    return scope["fast"]
+
+
+def _encode_test(f: Scalar, x: str) -> tuple[str, str]:
+    """(the condition that the value `x` can go on the wire, the wire value)."""
+    if isinstance(f, AgeMs):
+        # As encode_body: an age below 0 (stamped a little after t) counts as 0.
+        clamped = f"({x} if {x} > 0.0 else 0.0)"
+        return (f"type({x}) in NUM and {clamped} <= {MAX_AGE_S!r}",
+                f"int(round({clamped} * 1000.0))")  # fmt: skip
+    test, _ = _scalar_test(f, x)
+    return test, (f"float({x})" if isinstance(f, Num) else x)
+
+
+def _emit_encode_part(src: _Source, part: Part, value: str) -> str | None:
+    """Code that checks one part's value and builds its wire form; the name holding it."""
+    out = src.name()
+    if isinstance(part, Group | Columns):
+        names = [src.name() for _ in part.fields]
+        tests, wire = zip(
+            *(_encode_test(f, n) for f, n in zip(part.fields, names, strict=True)), strict=True
+        )
+        keys = [f.key for f in part.fields]
+        if isinstance(part, Group):
+            indent = 1
+            if part.nullable:
+                src.add(1, f"if {value} is None:")
+                src.add(2, f"{out} = None")
+                src.add(1, "else:")
+                indent = 2
+            src.add(indent, f"{', '.join(names)}, = {value}")
+            src.add(indent, f"if not ({' and '.join(tests)}):")
+            src.add(indent + 1, "return None")
+            pairs = ", ".join(f"{k!r}: {w}" for k, w in zip(keys, wire, strict=True))
+            src.add(indent, f"{out} = {{{pairs}}}")
+            return out
+        cols = [src.name() for _ in part.fields]
+        src.add(1, f"if len({value}) > {part.max_rows}:")
+        src.add(2, "return None")
+        for c in cols:
+            src.add(1, f"{c} = []")
+        src.add(1, f"for {', '.join(names)}, in {value}:")
+        src.add(2, f"if not ({' and '.join(tests)}):")
+        src.add(3, "return None")
+        for c, w in zip(cols, wire, strict=True):
+            src.add(2, f"{c}.append({w})")
+        pairs = ", ".join(f"{k!r}: {c}" for k, c in zip(keys, cols, strict=True))
+        src.add(1, f"{out} = {{{pairs}}}")
+        return out
+    if isinstance(part, RoleScores):
+        r, x = src.name(), src.name()
+        src.add(1, f"{out} = {{}}")
+        src.add(1, f"for {r}, {x} in {value}.items():")
+        cond = f"{r} in ROLES and type({x}) in NUM and {part.lo!r} <= {x} <= {part.hi!r}"
+        src.add(2, f"if not ({cond}):")
+        src.add(3, "return None")
+        src.add(2, f"{out}[{r}] = float({x})")
+        return out
+    if isinstance(part, JsonMap):
+        return None
+    test, wire_value = _encode_test(part, value)
+    src.add(1, f"if not ({test}):")
     src.add(2, "return None")
-    scope: dict[str, Any] = {
-        "NUM": (float, int),
-        "ROLES": roles,
-        "NAME_OK": NAME_PATTERN.fullmatch,
-    }
-    exec(compile("\n".join(src.lines), f"<teamnet fast decoder {id(parts):x}>", "exec"), scope)  # noqa: S102 - our own generated source, from the declared tables
-    fast: FastDecoder = scope["fast"]
+    src.add(1, f"{out} = {wire_value}")
+    return out
+
+
+FastEncoder = Callable[[Sequence[Any]], dict[str, Any] | None]
+
+
+def compile_encoder(parts: Sequence[Part], roles: frozenset[str]) -> FastEncoder | None:
+    """One function that builds the map `encode_body` would from values that can go on the
+    wire, and None for anything else (`encode_body` then names what is wrong); None if a
+    part (JsonMap) has no fast path."""
+    body = _Source()
+    values = [body.name() for _ in parts]
+    body.add(1, f"{', '.join(values)}, = v")
+    outs = []
+    for part, value in zip(parts, values, strict=True):
+        out = _emit_encode_part(body, part, value)
+        if out is None:
+            return None
+        outs.append(out)
+    pairs = ", ".join(f"{p.key!r}: {o}" for p, o in zip(parts, outs, strict=True))
+    body.add(1, f"return {{{pairs}}}")
+    fast: FastEncoder = _define("v", body, roles, "encoder")
     return fast
 
 

@@ -256,11 +256,13 @@ class ZenohBus:
         wake = self._wake
         if wake is None:
             raise TeamnetError("the zenoh bus is not open")
-        try:
-            async with asyncio.timeout(timeout_s):
+        if not wake.is_set():
+            # A plain timer that sets the event: cheaper per wake-up than asyncio.timeout.
+            timer = asyncio.get_running_loop().call_later(timeout_s, wake.set)
+            try:
                 await wake.wait()
-        except TimeoutError:
-            return
+            finally:
+                timer.cancel()
         wake.clear()
 
     @property

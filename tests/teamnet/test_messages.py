@@ -17,6 +17,7 @@ from teamnet import keys
 from teamnet.errors import DropReason, InvalidName, MessageError
 from teamnet.messages import (
     MAX_OBSTACLES,
+    ROLES,
     Header,
     ObsMessage,
     StatusMessage,
@@ -426,3 +427,25 @@ def test_the_fast_path_decides_like_the_validators_on_every_single_change() -> N
                     assert fast is None, (path, value)
                     continue
                 assert fast == checked, (path, value)
+
+
+@settings(max_examples=200, deadline=None)
+@given(_observations(), st.integers(0, 2**32 - 1), st.integers(0, 2**32 - 1))
+def test_the_generated_encoder_builds_what_the_table_walk_builds(
+    obs: Observation, seq: int, epoch: int
+) -> None:
+    from teamnet import schema
+    from teamnet.messages import _FAST_ENCODE, HEADER, OBS_SCHEMA, _obs_values
+
+    values = ("charlie", epoch, seq, schema.ms(obs.stamp_s), *_obs_values(obs.stamp_s, obs))
+    walked = schema.encode_body((*HEADER, *OBS_SCHEMA.parts), values, frozenset(ROLES))
+    assert _FAST_ENCODE["obs"](values) == walked
+
+
+def test_the_generated_encoder_refuses_what_the_table_walk_refuses() -> None:
+    # Every value that cannot go on the wire makes the fast encoder give up, and the walk
+    # then names it (encode raises MessageError either way).
+    for bad in (math.nan, math.inf, -math.inf, 1e9, -1e9):
+        pose = PoseEstimate(Pose2D(bad, 0.0, 0.0), 0.1, 0.1, T)
+        with pytest.raises(MessageError):
+            encode(ObsMessage(Header("alpha", 0, T), Observation("alpha", pose, None, (), T)))
