@@ -398,6 +398,21 @@ class Variant:
 
 VARIANT_180_HALF = Variant(180, 50)  # the LMS200's default and what the robots use (6.1)
 
+# A B0h telegram besides its values: the frame, the command and status bytes, the count word.
+_B0_FIXED_BYTES = FRAME_OVERHEAD_BYTES + 2 + 2
+REALTIME_INDEX_BYTES = 2  # scan index and telegram index, with availability bit 1 (6.3)
+
+
+def values_telegram_bytes(value_count: int, realtime_indices: bool = False) -> int:
+    """The length on the line of a B0h with `value_count` values: 732 for 361 (6.4)."""
+    return _B0_FIXED_BYTES + 2 * value_count + (REALTIME_INDEX_BYTES if realtime_indices else 0)
+
+
+def fits_one_telegram(variant: Variant, realtime_indices: bool) -> bool:
+    """Whether a whole scan of `variant` fits the LMS's 812-byte limit (5.1). 401 values with
+    real-time indices would need 814: the LMS has no such telegram."""
+    return values_telegram_bytes(variant.value_count, realtime_indices) <= MAX_TELEGRAM_BYTES
+
 
 def set_variant(variant: Variant, address: int = 0) -> Telegram:
     return request(

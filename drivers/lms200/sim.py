@@ -63,6 +63,7 @@ from drivers.lms200.codec import (
     Units,
     Variant,
     encode_ranges,
+    fits_one_telegram,
     line_time_s,
     reply,
 )
@@ -129,6 +130,7 @@ class SimCounters:
     scans_sent: int = 0
     scans_lost_line_busy: int = 0
     scans_truncated: int = 0  # cut short by a host request
+    indices_dropped: int = 0  # real-time indices left out: they would not fit (812 bytes)
     eeprom_writes: int = 0
     power_cycles: int = 0
     resets: int = 0
@@ -348,7 +350,8 @@ class SimulatedLms200:
             self._write_config(t.data, now_s)
         elif cmd == Command.VARIANT and len(t.data) == 4:
             requested = Variant(t.data[0] | t.data[1] << 8, t.data[2] | t.data[3] << 8)
-            ok = requested.valid
+            # 100/0.25 with real-time indices would need an 814-byte B0: refused (BB 00).
+            ok = requested.valid and fits_one_telegram(requested, self.config.realtime_indices)
             if ok:
                 self.variant = requested
                 if self._next_scan_at_s is not None:
@@ -408,7 +411,9 @@ class SimulatedLms200:
                 candidate.measuring_mode  # noqa: B018
             except ValueError:
                 ok = False
-            else:
+            if ok and not fits_one_telegram(self.variant, candidate.realtime_indices):
+                ok = False  # indices on a 401-value scan: no telegram could carry it
+            if ok:
                 self.config = candidate
                 self.counters.eeprom_writes += 1
         self._answer(now_s, Response.WRITE_CONFIG, bytes((int(ok),)) + self.config.raw)
@@ -508,6 +513,13 @@ class SimulatedLms200:
         words = encode_ranges(noisy, units, self.config.measuring_mode)
         self._scan_index = (self._scan_index + 1) & 0xFF
         realtime = self.config.realtime_indices
+        if realtime and not fits_one_telegram(self.variant, realtime):
+            # Set behind the protocol's back (the refusals above keep the LMS's own paths out
+            # of this state): send the scan without its indices rather than die.
+            if not self.counters.indices_dropped:
+                _LOGGER.warning("sim lms200: 401 values leave no room for real-time indices")
+            self.counters.indices_dropped += 1
+            realtime = False
         return MeasuredValues(
             values=tuple(words.tolist()),
             units=units,

@@ -3,6 +3,7 @@ every answer, NAK, mode change, baud emulation, scan pacing and power cycle of p
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -467,3 +468,62 @@ def test_any_sequence_of_requests_garbage_and_time(steps: list[tuple[str, object
     acks += sum(1 for e in events if e is Signal.ACK)
     assert acks == requests == sim.counters.acks
     assert host.counters.crc_errors == 0 or sim.counters.scans_truncated > 0
+
+
+def with_indices(block: codec.ConfigBlock) -> bytes:
+    raw = bytearray(block.raw)
+    raw[4] |= codec.AVAILABILITY_REALTIME_INDICES
+    return bytes(raw)
+
+
+def test_no_telegram_over_812_bytes_401_values_with_indices_are_refused(rig: Rig) -> None:
+    # Issue 17.10: 401 values and the two real-time index bytes would make an 814-byte B0
+    # (the LMS's limit is 812, protocols.md 5.1). The LMS refuses the combination either way.
+    assert codec.values_telegram_bytes(361) == 732
+    assert codec.values_telegram_bytes(401) == 812
+    assert codec.values_telegram_bytes(401, realtime_indices=True) == 814
+    rig.ask(codec.select_mode(Mode.INSTALLATION, b"SICK_LMS"))
+    block = codec.parse_config_reply(rig.ask(codec.read_config()))
+    ok, block = codec.parse_write_config_reply(
+        rig.ask(codec.request(Command.WRITE_CONFIG, with_indices(block)))
+    )
+    assert ok
+    assert block.realtime_indices
+    # Indices on: 100/0.25 is refused, the old variant kept (BB 00).
+    v = codec.parse_variant_reply(rig.ask(codec.set_variant(Variant(100, 25))))
+    assert not v.accepted
+    assert rig.sim.variant == codec.VARIANT_180_HALF
+    # At 100/0.25 without indices, switching them on is refused (F7 00).
+    off = bytearray(block.raw)
+    off[4] &= ~codec.AVAILABILITY_REALTIME_INDICES
+    ok, block = codec.parse_write_config_reply(rig.ask(codec.request(Command.WRITE_CONFIG, off)))
+    assert ok
+    assert codec.parse_variant_reply(rig.ask(codec.set_variant(Variant(100, 25)))).accepted
+    ok, kept = codec.parse_write_config_reply(
+        rig.ask(codec.request(Command.WRITE_CONFIG, with_indices(block)))
+    )
+    assert not ok
+    assert not kept.realtime_indices
+    values = codec.parse_values_reply(rig.ask(codec.request_values()))
+    assert len(values.values) == 401
+
+
+def test_401_values_with_indices_set_behind_the_protocol_stream_without_indices() -> None:
+    # The state set directly (a test, a saved EEPROM image): it must stream, never die.
+    r = Rig(power_on_variant=Variant(100, 25))
+    r.sim.config = dataclasses.replace(r.sim.config, raw=with_indices(r.sim.config))
+    r.advance(0.0)
+    r.events()
+    r.ask(codec.select_mode(Mode.CONTINUOUS_ALL))
+    r.sim.line_settings_changed(None)
+    for _ in range(2000):
+        r.advance(0.001)
+    scans = [e for e in r.events() if getattr(e, "command", None) == Response.VALUES]
+    assert scans
+    for t in scans:
+        assert isinstance(t, Telegram)
+        assert len(t.to_bytes()) == 812
+        values = codec.parse_values_reply(t)
+        assert len(values.values) == 401
+        assert values.scan_index is None
+    assert r.sim.counters.indices_dropped == r.sim.counters.scans_sent
