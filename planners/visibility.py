@@ -147,24 +147,26 @@ def _tangent_candidates(
     return out
 
 
-def plan_visibility(
-    snapshot: PlanningSnapshot, target: Point, params: VisibilityGraphParams
-) -> Plan:
-    """The shortest path from the robot to `target` keeping `params.clearance_m`; arcs are
-    drawn as polylines in the waypoints, `length_m` is exact (arcs as arcs)."""
-    f = snapshot.field
-    r_own = f.robot_radius_m
-    hx = f.half_length_m - r_own - params.wall_clearance_m
-    hy = f.half_width_m - r_own - params.wall_clearance_m
-    start = (snapshot.robot.x_m, snapshot.robot.y_m)
-    goal = (target.x_m, target.y_m)
-    if abs(start[0]) > f.half_length_m or abs(start[1]) > f.half_width_m:
+def _in_field(x: FloatArray, y: FloatArray, hx: float, hy: float) -> npt.NDArray[np.bool_]:
+    """Which points lie in the rectangle the robot's centre may use."""
+    tol = _TOUCH_TOLERANCE_M
+    result: npt.NDArray[np.bool_] = (np.abs(x) <= hx + tol) & (np.abs(y) <= hy + tol)
+    return result
+
+
+def _check_ends(
+    start: tuple[float, float],
+    goal: tuple[float, float],
+    field: FieldGeometry,
+    discs: FloatArray,
+    hx: float,
+    hy: float,
+) -> None:
+    """Typed errors for a start or target off the field, too near a wall or in a disc."""
+    if abs(start[0]) > field.half_length_m or abs(start[1]) > field.half_width_m:
         raise StartOutsideField(f"robot at ({start[0]:.3f}, {start[1]:.3f}) m is off the field")
-    if abs(goal[0]) > f.half_length_m or abs(goal[1]) > f.half_width_m:
+    if abs(goal[0]) > field.half_length_m or abs(goal[1]) > field.half_width_m:
         raise TargetOutsideField(f"target ({goal[0]:.3f}, {goal[1]:.3f}) m is off the field")
-    obstacles = obstacles_to_avoid(snapshot)
-    grown = [(o.x_m, o.y_m, o.radius_m + r_own + params.clearance_m) for o in obstacles]
-    discs = np.array(grown, dtype=np.float64).reshape(-1, 3)
     for (x, y), err, what in ((start, StartOccupied, "robot"), (goal, TargetOccupied, "target")):
         if abs(x) > hx or abs(y) > hy:
             raise err(f"the {what} at ({x:.3f}, {y:.3f}) m is closer to a wall than allowed")
@@ -177,29 +179,31 @@ def plan_visibility(
                     f"obstacle at ({discs[k, 0]:.3f}, {discs[k, 1]:.3f}) m"
                 )
 
-    def in_field(x: FloatArray, y: FloatArray) -> npt.NDArray[np.bool_]:
-        tol = _TOUCH_TOLERANCE_M
-        result: npt.NDArray[np.bool_] = (np.abs(x) <= hx + tol) & (np.abs(y) <= hy + tol)
-        return result
 
-    g = _Graph([], [], [], [])
-    s_node = g.add_node(start[0], start[1], -1, 0.0)
-    t_node = g.add_node(goal[0], goal[1], -1, 0.0)
+def _add_segments(
+    g: _Graph,
+    start: tuple[float, float],
+    goal: tuple[float, float],
+    discs: FloatArray,
+    hx: float,
+    hy: float,
+) -> tuple[dict[int, list[int]], int]:
+    """The straight edges (node 0 is the start, node 1 the target): the tangent and bitangent
+    segments and the direct one that cut no disc and stay in the field. Returns the tangent
+    nodes of each disc and the number of edges."""
     cands = _tangent_candidates([start, goal], discs)
     cands.append((start[0], start[1], -1, 0.0, goal[0], goal[1], -2, 0.0))
     arr = np.array([(c[0], c[1], c[4], c[5]) for c in cands], dtype=np.float64)
     a, b = arr[:, :2], arr[:, 2:]
-    ok = in_field(a[:, 0], a[:, 1]) & in_field(b[:, 0], b[:, 1])
+    ok = _in_field(a[:, 0], a[:, 1], hx, hy) & _in_field(b[:, 0], b[:, 1], hx, hy)
     if discs.shape[0]:
         ok &= segment_disc_clearance(a, b, discs).min(axis=1) >= -_TOUCH_TOLERANCE_M
     on_disc: dict[int, list[int]] = {}
     edges = 0
 
     def endpoint(x: float, y: float, disc: int, angle: float) -> int:
-        if disc == -1:
-            return s_node
-        if disc == -2:
-            return t_node
+        if disc < 0:
+            return -1 - disc  # -1: the start (node 0), -2: the target (node 1)
         n = g.add_node(x, y, disc, angle)
         on_disc.setdefault(disc, []).append(n)
         return n
@@ -213,25 +217,31 @@ def plan_visibility(
         g.adj[u].append((v, cost, -1))
         g.adj[v].append((u, cost, -1))
         edges += 1
-    # Arcs between angular neighbours on each disc, unless covered or leaving the field.
+    return on_disc, edges
+
+
+def _add_arcs(
+    g: _Graph, on_disc: dict[int, list[int]], discs: FloatArray, hx: float, hy: float
+) -> int:
+    """Arcs between angular neighbours on each disc, unless another disc covers them or they
+    leave the field. Returns the number of arcs."""
+    edges = 0
     for k, nodes in on_disc.items():
+        if len(nodes) < 2:
+            continue
         cx, cy, r = discs[k]
         nodes.sort(key=lambda n: g.angle[n] % (2.0 * math.pi))
         angles = [g.angle[n] % (2.0 * math.pi) for n in nodes]
         others = np.delete(discs, k, axis=0)
         for idx in range(len(nodes)):
             n0, n1 = nodes[idx], nodes[(idx + 1) % len(nodes)]
-            if n0 == n1:
-                continue
             a0 = angles[idx]
             span = (angles[(idx + 1) % len(nodes)] - a0) % (2.0 * math.pi)
-            if len(nodes) == 1:
-                continue
             samples = max(2, math.ceil(span * _ARC_TEST_PER_RAD) + 1)
             th = a0 + np.linspace(0.0, span, samples)
             xs = cx + r * np.cos(th)
             ys = cy + r * np.sin(th)
-            good_arc = bool(in_field(xs, ys).all())
+            good_arc = bool(_in_field(xs, ys, hx, hy).all())
             if good_arc and others.shape[0]:
                 d = np.hypot(xs[:, None] - others[None, :, 0], ys[:, None] - others[None, :, 1])
                 good_arc = bool((d >= others[None, :, 2] - _TOUCH_TOLERANCE_M).all())
@@ -241,10 +251,18 @@ def plan_visibility(
             g.adj[n0].append((n1, cost, k))
             g.adj[n1].append((n0, cost, k))
             edges += 1
-    # A* with the straight-line distance to the target.
+    return edges
+
+
+def _a_star(
+    g: _Graph, s_node: int, t_node: int
+) -> tuple[dict[int, float], dict[int, tuple[int, int]]] | None:
+    """A* with the straight-line distance to the target: the cost of each settled node and
+    its (predecessor, arc disc or -1); None when the target cannot be reached."""
+    goal = g.xy[t_node]
     best = {s_node: 0.0}
     prev: dict[int, tuple[int, int]] = {}
-    heap = [(math.dist(start, goal), 0.0, s_node)]
+    heap = [(math.dist(g.xy[s_node], goal), 0.0, s_node)]
     done: set[int] = set()
     while heap:
         _, cost, u = heapq.heappop(heap)
@@ -252,18 +270,26 @@ def plan_visibility(
             continue
         done.add(u)
         if u == t_node:
-            break
+            return best, prev
         for v, w, arc in g.adj[u]:
             nc = cost + w
             if nc < best.get(v, math.inf) - 1e-12:
                 best[v] = nc
                 prev[v] = (u, arc)
                 heapq.heappush(heap, (nc + math.dist(g.xy[v], goal), nc, v))
-    if t_node not in done:
-        raise NoPathFound(
-            f"no path keeps {params.clearance_m} m from every obstacle (the visibility graph's "
-            "minimum clearance closes every gap)"
-        )
+    return None
+
+
+def _draw(
+    g: _Graph,
+    s_node: int,
+    t_node: int,
+    best: dict[int, float],
+    prev: dict[int, tuple[int, int]],
+    discs: FloatArray,
+    points_per_rad: float,
+) -> list[tuple[float, float]]:
+    """The shortest path as a polyline, start -> target, arcs drawn as chords."""
     chain = [t_node]
     arcs = []
     while chain[-1] != s_node:
@@ -284,18 +310,48 @@ def plan_visibility(
             cw = (a0 - a1) % (2.0 * math.pi)
             w = best[v] - best[u]
             sweep = ccw if abs(r * ccw - w) <= abs(r * cw - w) else -cw
-            k = max(1, math.ceil(abs(sweep) * params.arc_points_per_rad))
+            k = max(1, math.ceil(abs(sweep) * points_per_rad))
             for s in range(1, k):
                 t = a0 + sweep * s / k
                 pts.append((cx + r * math.cos(t), cy + r * math.sin(t)))
         pts.append(g.xy[v])
+    return pts
+
+
+def plan_visibility(
+    snapshot: PlanningSnapshot, target: Point, params: VisibilityGraphParams
+) -> Plan:
+    """The shortest path from the robot to `target` keeping `params.clearance_m`; arcs are
+    drawn as polylines in the waypoints, `length_m` is exact (arcs as arcs)."""
+    f = snapshot.field
+    r_own = f.robot_radius_m
+    hx = f.half_length_m - r_own - params.wall_clearance_m
+    hy = f.half_width_m - r_own - params.wall_clearance_m
+    start = (snapshot.robot.x_m, snapshot.robot.y_m)
+    goal = (target.x_m, target.y_m)
+    obstacles = obstacles_to_avoid(snapshot)
+    grown = [(o.x_m, o.y_m, o.radius_m + r_own + params.clearance_m) for o in obstacles]
+    discs = np.array(grown, dtype=np.float64).reshape(-1, 3)
+    _check_ends(start, goal, f, discs, hx, hy)
+    g = _Graph([], [], [], [])
+    s_node = g.add_node(start[0], start[1], -1, 0.0)
+    t_node = g.add_node(goal[0], goal[1], -1, 0.0)
+    on_disc, segments = _add_segments(g, start, goal, discs, hx, hy)
+    arcs = _add_arcs(g, on_disc, discs, hx, hy)
+    found = _a_star(g, s_node, t_node)
+    if found is None:
+        raise NoPathFound(
+            f"no path keeps {params.clearance_m} m from every obstacle (the visibility graph's "
+            "minimum clearance closes every gap)"
+        )
+    best, prev = found
+    pts = _draw(g, s_node, t_node, best, prev, discs, params.arc_points_per_rad)
     # The clearance from the contact discs (the grown discs less the clearance kept).
     contact = discs.copy()
     contact[:, 2] -= params.clearance_m
     seg = polyline_clearance(np.array(pts, dtype=np.float64), contact, f)
-    waypoints = tuple(Point(x, y) for x, y in pts)
     return Plan(
-        waypoints=waypoints,
+        waypoints=tuple(Point(x, y) for x, y in pts),
         requested_target=target,
         target=target,
         reached_target=True,
@@ -303,5 +359,5 @@ def plan_visibility(
         start_in_collision=False,
         length_m=best[t_node],
         min_clearance_m=float(seg.min()) if seg.size else math.inf,
-        search=VisibilitySearch(nodes=len(g.xy), edges=edges),
+        search=VisibilitySearch(nodes=len(g.xy), edges=segments + arcs),
     )

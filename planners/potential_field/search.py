@@ -116,7 +116,29 @@ def compiled_search(
         raise PlanIterationLimit(f"the search exceeded {p.max_iterations} iterations")
     if status == kernels.EXHAUSTED:
         return None
-    # Parent pointers run from the robot's cell back to the target: robot -> target order.
+    visited = order[:count]
+    kinds = mode[:count]
+    return SearchTrace(
+        _trace(parent, posx, posy, robot, target, target_cell, goal_cell),
+        minima,
+        steps,
+        expansions,
+        tuple(visited[kinds == 0].tolist()),
+        tuple(visited[kinds == 1].tolist()),
+    )
+
+
+def _trace(
+    parent: npt.NDArray[np.int64],
+    posx: FloatArray,
+    posy: FloatArray,
+    robot: Pose2D,
+    target: Point,
+    target_cell: int,
+    goal_cell: int,
+) -> tuple[tuple[float, float], ...]:
+    """The search's positions robot -> target: parent pointers run from the robot's cell
+    back to the target."""
     out = [(robot.x_m, robot.y_m)]
     k = int(parent[goal_cell]) if goal_cell != target_cell else -1
     while k >= 0:
@@ -124,16 +146,7 @@ def compiled_search(
         k = int(parent[k])
     if goal_cell == target_cell or out[-1] != (target.x_m, target.y_m):
         out.append((target.x_m, target.y_m))
-    visited = order[:count]
-    kinds = mode[:count]
-    return SearchTrace(
-        tuple(out),
-        minima,
-        steps,
-        expansions,
-        tuple(visited[kinds == 0].tolist()),
-        tuple(visited[kinds == 1].tolist()),
-    )
+    return tuple(out)
 
 
 def open_escape(fields: Fields, robot: Point, escape_radius_m: float) -> None:

@@ -2,13 +2,15 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 import random
+from collections import deque
 from dataclasses import replace
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from csfd.model.geometry import Point, Pose2D
@@ -21,7 +23,12 @@ from planners.errors import (
     TargetOutsideField,
 )
 from planners.geometry import discs_array, points_array, polyline_clearance
-from planners.potential_field.planner import PotentialFieldPlanner, potential_grid, search_of
+from planners.potential_field.planner import (
+    PotentialFieldPlanner,
+    planner_for,
+    potential_grid,
+    search_of,
+)
 from planners.snapshot import Obstacle, PlanningSnapshot
 from tests.planners.helpers import FIELD, PF
 from tests.planners.helpers import pf_plan as plan
@@ -102,11 +109,42 @@ def _random_case(rnd: random.Random, n: int) -> tuple[PlanningSnapshot, Point]:
     return snap, Point(tx, ty)
 
 
+def reachable_cells(snap: PlanningSnapshot, target: Point) -> list[int]:
+    """The free cells other than its own that an 8-connected walk from the robot's cell
+    reaches (breadth first, on the planner's collision grid): an oracle apart from the
+    planner's own search."""
+    planner = planner_for(FIELD, PF)
+    free = planner.fields(snap, target).lethal == 0
+    g = planner.grid
+    start = divmod(g.cell_of(snap.robot.x_m, snap.robot.y_m), g.nx)
+    seen = {start}
+    queue = deque([start])
+    while queue:
+        i, j = queue.popleft()
+        for di, dj in itertools.product((-1, 0, 1), repeat=2):
+            n = (i + di, j + dj)
+            if 0 <= n[0] < g.ny and 0 <= n[1] < g.nx and n not in seen and free[n]:
+                seen.add(n)
+                queue.append(n)
+    return [i * g.nx + j for i, j in seen - {start}]
+
+
 @settings(max_examples=150, deadline=None)
 @given(seed=st.integers(0, 2**32 - 1), n=st.integers(0, 10))
+# A robot boxed in by three players and the wall (hypothesis found it).
+@example(seed=12522, n=8)
 def test_property_collision_free_reached_or_best_point_deterministic(seed: int, n: int) -> None:
     snap, target = _random_case(random.Random(seed), n)
-    p = plan(snap, target, PF)
+    try:
+        p = plan(snap, target, PF)
+    except NoPathFound:
+        # Only right when no cell the robot can reach is nearer to the target than it is.
+        own = snap.robot.point.distance_to(target)
+        grid = planner_for(FIELD, PF).grid
+        cells = reachable_cells(snap, target)
+        nearest = min((grid.centre(k).distance_to(target) for k in cells), default=math.inf)
+        assert nearest >= own - 1e-9
+        return
     # No segment of the smoothed path nor of the raw path enters a contact disc or a wall.
     assert clearance_of(p.waypoints, snap.obstacles) >= 0.0
     assert clearance_of(search_of(p).raw_path, snap.obstacles) >= 0.0
