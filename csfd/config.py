@@ -34,7 +34,7 @@ from csfd.vision.config import VisionConfig
 from drivers.lms200.config import LaserConfig
 from drivers.p2os.config import PioneerConfig
 from planners.params import PlannerConfig
-from teamnet.config import TeamnetConfig
+from teamnet.config import TeamnetConfig, name_problem
 
 DEFAULT_CONFIG_DIR = default_config_dir()  # the checkout, /etc/csfd or the wheel (csfd.paths)
 # sun_path of a Unix socket address holds 108 bytes on Linux, the terminating NUL included.
@@ -73,8 +73,14 @@ class StatusConfig:
 
 @dataclass(frozen=True, slots=True)
 class TeamConfig:
-    name: str
-    members: tuple[str, ...]
+    # Names become zenoh key chunks and certificate names (teamnet.config.name_problem).
+    name: str = field(metadata={"check": name_problem})
+    members: tuple[str, ...] = field(metadata={"check": name_problem})
+
+    def __post_init__(self) -> None:
+        twice = sorted({m for m in self.members if self.members.count(m) > 1})
+        if twice:
+            raise ValueError(f"team.members names {', '.join(map(repr, twice))} more than once")
 
 
 @dataclass(frozen=True, slots=True)
@@ -90,7 +96,7 @@ class StartPose:
 class RobotConfig:
     """Who this robot is. `name` must match the file name etc/robots/<name>.toml."""
 
-    name: str
+    name: str = field(metadata={"check": name_problem})
     number: int = field(metadata={"min": 1, "max": 99})
     roles: tuple[Role, ...]
     sim_start: StartPose

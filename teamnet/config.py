@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 from typing import Final, Literal
 
 from teamnet.errors import TeamnetError
+from teamnet.keys import NAME_PATTERN
 
 Mode = Literal["peer", "client"]
 Tls = Literal["off", "tls", "mtls"]
@@ -60,6 +61,18 @@ def endpoint_problem(endpoint: str) -> str | None:
     return None
 
 
+def name_problem(name: str) -> str | None:
+    """What is wrong with a team, robot or reader name (None: ok): each becomes a chunk of
+    the zenoh key space and a certificate's common name."""
+    if NAME_PATTERN.fullmatch(name):
+        return None
+    return f"{name!r} is not a name: 1-32 of a-z, 0-9, '_', '-', starting with a letter or digit"
+
+
+def _user_problem(name: str) -> str | None:
+    return None if name == "" else name_problem(name)
+
+
 def security_problem(tls: str, acl: bool, endpoints: tuple[str, ...] | list[str]) -> str | None:
     """Why these security settings cannot work together (None: they can)."""
     if tls != "off":
@@ -105,7 +118,7 @@ class TeamnetConfig:
     # zenoh user/password authentication: only holders of the team's credentials can link.
     usrpwd: bool
     # This node's user name; empty: the robot's name.
-    user: str
+    user: str = field(metadata={"check": _user_problem})
     # "user:password" lines: this node's own password and the accepted users (a secret).
     credentials_file: str
     # "tls": encrypted links, the other side's certificate checked against `tls_root_ca`;
@@ -122,7 +135,7 @@ class TeamnetConfig:
     # Node names allowed to read the team's key space but write nothing (inspection tools
     # such as the zenoh CLI or `csfd team watch`): certificate names with mtls, user names
     # with usrpwd; every receiving node refuses their writes in both modes.
-    readers: tuple[str, ...]
+    readers: tuple[str, ...] = field(metadata={"check": name_problem})
 
     def __post_init__(self) -> None:
         problem = security_problem(self.tls, self.acl, (*self.listen, *self.connect))

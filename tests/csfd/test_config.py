@@ -373,3 +373,44 @@ async def test_csfd_run_without_certificates_says_how_to_make_them(tmp_path: Pat
     (line,) = err.decode().splitlines()
     assert line.startswith(f"csfd: error: {etc / 'defaults.toml'}: teamnet.tls_root_ca: no such")
     assert "csfd team certs" in line
+
+
+@pytest.mark.parametrize(
+    ("table", "line", "key", "expected"),
+    [
+        (
+            "teamnet",
+            'readers = ["watch", "Watch!"]',
+            "teamnet.readers[1]",
+            "'Watch!' is not a name",
+        ),
+        ("teamnet", 'user = "a/b"', "teamnet.user", "'a/b' is not a name"),
+        ("robot", 'name = "alpha/**"', "robot.name", "'alpha/**' is not a name"),
+    ],
+)
+def test_names_that_cannot_be_keys_or_certificates_are_refused(
+    tmp_path: Path, table: str, line: str, key: str, expected: str
+) -> None:
+    """They used to fail at run time, when the team link opened (InvalidName)."""
+    etc = copy_etc(tmp_path)
+    path = _set_in_robot_file(etc, "alpha", table, line)
+    with pytest.raises(ConfigError) as info:
+        load_config(etc, "alpha")
+    assert (info.value.file, info.value.key) == (str(path), key)
+    assert expected in info.value.expected
+
+
+def test_team_names_and_members_are_checked(tmp_path: Path) -> None:
+    etc = copy_etc(tmp_path)
+    team = etc / "team.toml"
+    original = team.read_text()
+    team.write_text(original.replace('name = "csf"', 'name = "CS Freiburg"'))
+    with pytest.raises(ConfigError) as info:
+        load_config(etc, "alpha")
+    assert (info.value.file, info.value.key) == (str(team), "team.name")
+    assert "'CS Freiburg' is not a name" in info.value.expected
+    team.write_text(original.replace('"charlie"]', '"charlie", "alpha"]'))
+    with pytest.raises(ConfigError) as info:
+        load_config(etc, "alpha")
+    assert (info.value.file, info.value.key) == (str(team), "team")
+    assert info.value.expected == "team.members names 'alpha' more than once"
