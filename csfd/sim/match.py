@@ -262,6 +262,16 @@ class StepBench:
     def ratio(self) -> float:
         return self.median_us / self.baseline_median_us
 
+    def summary(self) -> dict[str, float | int]:
+        """The figures as `csfd bench`-style JSON."""
+        return {
+            "robots": self.robots,
+            "substeps_per_step": self.substeps_per_step,
+            "step_median_us": round(self.median_us, 1),
+            "empty_world_median_us": round(self.baseline_median_us, 1),
+            "ratio": round(self.ratio, 2),
+        }
+
 
 def bench_world_step(
     config: MatchConfig, geometry: FieldGeometry, *, steps: int = 300, seed: int = 1

@@ -46,6 +46,7 @@ _KICK_RANGE_M = 4.0  # kick at the goal only from this close
 _KEEPER_LINE_M = 0.35  # the goalkeeper's line in front of its goal line ...
 _KEEPER_POST_MARGIN_M = 0.25  # ... and its lateral target inside the posts
 _KEEPER_OFF_LINE_M = 0.2  # farther from the line: drive back to it first
+_KEEPER_CLEAR_COS = 0.5  # the keeper kicks only facing within 60 degrees of the field
 _DEFENCE_DISTANCE_M = 1.5  # the defender at most this far out from its goal
 _ZONE_X_M = 1.0  # the midfielder's zone centre, in its own half
 _ZONE_SHIFT = 0.5  # ... shifted by this share of the ball's offset from it
@@ -183,7 +184,7 @@ def keep_goal(body: Body, team: Team, snap: WorldSnapshot, lim: PolicyLimits) ->
             lim.kicker.zone_gap_m,
             lim.kicker.zone_half_angle_rad,
         )
-        and math.cos(pose.theta_rad) * team.attack_sign >= 0.0
+        and math.cos(pose.theta_rad) * team.attack_sign >= _KEEPER_CLEAR_COS
     )
     return Command(v, omega, kick)
 

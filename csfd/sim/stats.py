@@ -10,8 +10,10 @@ is the statistics' clock) give the statistics after it.
   `shot_speed_m_s` toward the opponent's goal line on a straight line crossing it within
   `shot_mouth_margin_m` of the posts; on target when that crossing is between the posts.
   Each touch is judged once, when the ball leaves the robot.
-- Goal: the referee's goal events; the scorer is the robot that touched the ball last (an own
-  goal when it belongs to the team that conceded).
+- Goal: the referee's goal events; the scorer is the robot of the credited team that touched
+  the ball last since the last restart (kick-off or dropped ball), so a shot the goalkeeper
+  parries in is the shooter's; when no robot of that team touched it, it is an own goal of
+  the last robot of the other team.
 """
 
 from __future__ import annotations
@@ -66,6 +68,8 @@ class MatchStats:
     possession_s: PerTeam = PerTeam()
     last_touch: str | None = None
     last_touch_team: Team | None = None
+    since_restart_us: str | None = None  # each team's last toucher since the last restart
+    since_restart_them: str | None = None
     pending: str | None = None  # a touch not yet judged as shot or not
     pending_team: Team | None = None
     shots: tuple[Shot, ...] = ()
@@ -114,6 +118,10 @@ def stats_step(
         s = dataclasses.replace(
             s, last_touch=touch.robot, last_touch_team=team, pending=touch.robot, pending_team=team
         )
+        if team is Team.US:
+            s = dataclasses.replace(s, since_restart_us=touch.robot)
+        else:
+            s = dataclasses.replace(s, since_restart_them=touch.robot)
     played = referee.played_s - s.playing_s  # the referee's clock runs only in play
     if played > 0.0:
         s = dataclasses.replace(s, playing_s=referee.played_s)
@@ -123,9 +131,16 @@ def stats_step(
         s = _judge(s, snap, geometry, config)
     for e in referee.new_events:
         if e.kind is EventKind.GOAL and e.team is not None:
-            own = s.last_touch_team is not None and s.last_touch_team is not e.team
-            goal = Goal(e.t_s, referee.played_s, e.team, s.last_touch, own)
+            ours, theirs = s.since_restart_us, s.since_restart_them
+            if e.team is Team.THEM:
+                ours, theirs = theirs, ours
+            scorer = ours if ours is not None else theirs
+            goal = Goal(
+                e.t_s, referee.played_s, e.team, scorer, ours is None and theirs is not None
+            )
             s = dataclasses.replace(s, goals=(*s.goals, goal))
         if e.kind in (EventKind.KICKOFF_POSITIONS, EventKind.DROPPED_BALL):
-            s = dataclasses.replace(s, pending=None, pending_team=None)  # the ball is placed
+            s = dataclasses.replace(  # the ball is placed: a fresh start
+                s, pending=None, pending_team=None, since_restart_us=None, since_restart_them=None
+            )
     return s

@@ -133,17 +133,32 @@ def test_goals_name_the_last_toucher_and_own_goals() -> None:
     goal = pushing.stats.goals[0]
     assert (goal.team, goal.scorer, goal.own_goal) == (Team.US, "us-2", False)
     assert pushing.stats.shot_count(Team.US) == 0  # pushed in at 0.8 m/s: a goal, but no shot
+
+
+def referee_says(t: float, kind: EventKind, team: Team | None = None) -> RefereeState:
+    event = RefereeEvent(t, kind, team, Point(0.0, 0.0))
+    return dataclasses.replace(playing(t), phase=Phase.GOAL, new_events=(event,))
+
+
+def goal_after(*touches: BallTouch | EventKind) -> tuple[str | None, bool]:
+    """Scorer and own-goal flag of a goal for us after these touches (and restarts)."""
     st = MatchStats()
-    touch = [BallTouch(1.0, "them-2", "them")]
-    st = stats_step(
-        st, snapshot(1.0, Point(4.0, 0.0), Point(0.5, 0.0)), touch, playing(1.0), FIELD, MATCH.stats
-    )
-    goal_event = RefereeEvent(1.1, EventKind.GOAL, Team.US)
-    scored = dataclasses.replace(playing(1.1), phase=Phase.GOAL, new_events=(goal_event,))
-    st = stats_step(
-        st, snapshot(1.1, Point(4.7, 0.0), Point(0.5, 0.0)), [], scored, FIELD, MATCH.stats
-    )
-    assert [(g.team, g.scorer, g.own_goal) for g in st.goals] == [(Team.US, "them-2", True)]
+    for i, touch in enumerate(touches):
+        if isinstance(touch, EventKind):
+            referee = referee_says(float(i), touch, Team.US)
+            st = stats_step(st, snapshot(i, CENTRE, CENTRE), [], referee, FIELD, MATCH.stats)
+        else:
+            st = step(st, float(i), Point(2.0, 0.0), touch)
+    scored = referee_says(len(touches), EventKind.GOAL, Team.US)
+    st = stats_step(st, snapshot(9, Point(4.7, 0), CENTRE), [], scored, FIELD, MATCH.stats)
+    return st.goals[0].scorer, st.goals[0].own_goal
+
+
+def test_a_parried_shot_is_the_shooters_goal_and_a_defenders_touch_alone_an_own_goal() -> None:
+    us3, them1, them2 = (BallTouch(0, n, n.split("-")[0]) for n in ("us-3", "them-1", "them-2"))
+    assert goal_after(us3, them1) == ("us-3", False)  # the keeper parried it in
+    assert goal_after(them2) == ("them-2", True)
+    assert goal_after(us3, EventKind.DROPPED_BALL, them2) == ("them-2", True)  # a fresh start
 
 
 # -- config ------------------------------------------------------------------------------------
