@@ -211,6 +211,11 @@ def configure_sim(p: argparse.ArgumentParser) -> None:
         "--power-on-delay", type=non_negative_float, metavar="S", help="silence before 90h"
     )
     p.add_argument("--start-baud", type=int, choices=BAUD_RATES, help="as left by a last run")
+    p.add_argument(
+        "--finish-telegrams", action="store_true",
+        help="finish the scan on the line before answering a request (default: cut it short, "
+        "as the manual says)",
+    )  # fmt: skip
     p.set_defaults(handler=_sim)
 
 
@@ -247,6 +252,7 @@ def _sim(args: argparse.Namespace) -> int:
     )
     if args.start_baud is not None:
         dev.sim.baud = args.start_baud
+    dev.sim.interrupt_on_request = not args.finish_telegrams
     banner = ({"type": dev.sim.type_string.strip()}, "simulated LMS200")
     return asyncio.run(serve(dev, args, banner, _sim_line))
 

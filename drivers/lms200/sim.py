@@ -16,6 +16,8 @@ It implements the simhost `DeviceSim` protocol (attach/feed/line_settings_change
 * baud emulation: it knows the rate the client set on the line (`line_settings_changed`) and
   drops every byte sent at another rate; its own output while the rates disagree reaches the
   client as garbage, as on a real line;
+* a request cuts short the B0 on the line (6.6); `interrupt_on_request=False` finishes it
+  first and answers right behind it (what some host libraries expect);
 * 20 24h: a B0 telegram per scan period of the variant (26.7 ms at 0.5 degree: 37.5 scans/s),
   each leaving when its last byte would have left the UART; a scan that completes while the
   previous telegram still occupies the line is lost, so slow rates carry fewer scans (6.6);
@@ -160,6 +162,7 @@ class SimulatedLms200:
         measuring_mode: MeasuringMode = MeasuringMode.MM8_FIELDS_DAZZLE,
         power_on_delay_s: float = 0.0,
         reset_delay_s: float = 0.05,
+        interrupt_on_request: bool = True,
         range_noise_m: float = 0.005,
         dropout_prob: float = 0.0,
         seed: int = 0,
@@ -171,6 +174,9 @@ class SimulatedLms200:
         self.power_on_variant = power_on_variant
         self.power_on_delay_s = power_on_delay_s
         self.reset_delay_s = reset_delay_s
+        # True (the manual, 6.6): a host request cuts short the B0 on the line. False: the B0
+        # is finished and ACK and answer follow it, as some host libraries expect.
+        self.interrupt_on_request = interrupt_on_request
         self.range_noise_m = range_noise_m
         self.dropout_prob = dropout_prob
         self.password = DEFAULT_PASSWORD
@@ -220,6 +226,11 @@ class SimulatedLms200:
     def ready(self) -> bool:
         """Booted: it has sent (or queued) its 90h telegram and listens."""
         return self._booted
+
+    @property
+    def next_scan_at_s(self) -> float | None:
+        """When the scan being measured completes (and its B0 starts), None when not streaming."""
+        return self._next_scan_at_s
 
     @property
     def line_free_at_s(self) -> float:
@@ -321,7 +332,8 @@ class SimulatedLms200:
                 if event.address not in (self.address, 0):
                     self.counters.foreign_address += 1
                     continue
-                self._interrupt_scan(now_s)
+                if self.interrupt_on_request:
+                    self._interrupt_scan(now_s)
                 self.counters.telegrams += 1
                 self.counters.acks += 1
                 # The raw ACK, then the answer right behind it, in one piece.

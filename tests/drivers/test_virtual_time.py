@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import dataclasses
 import itertools
 import math
 from collections.abc import AsyncIterator, Callable, Coroutine
@@ -21,7 +22,13 @@ import pytest
 from csfd.clock import VirtualClock
 from drivers.clock import sleep
 from drivers.lms200.client import LinkState, Lms200Client
-from drivers.lms200.codec import Mode, line_time_s
+from drivers.lms200.codec import (
+    AVAILABILITY_REALTIME_INDICES,
+    Command,
+    Mode,
+    line_time_s,
+    request,
+)
 from drivers.lms200.scan import Scan
 from drivers.lms200.sim import FixedRanges, SimulatedLms200
 from drivers.p2os.client import Odometry, PioneerClient
@@ -218,3 +225,60 @@ async def test_lms200_copes_with_the_readme_faults_byte_at_a_time() -> None:
     await faulty.close()
     assert client.counters["init_failures"] == 0
     assert (sim.baud, sim.mode) == (9600, Mode.ON_REQUEST)  # the stop got through too
+
+
+def streaming_rig(clock: VirtualClock, **sim_options: Any) -> tuple[SimulatedLms200, Lms200Client]:
+    sim = SimulatedLms200(FixedRanges(2.0), range_noise_m=0.0, clock=clock, **sim_options)
+    raw = bytearray(sim.config.raw)
+    raw[4] |= AVAILABILITY_REALTIME_INDICES  # the LMS numbers its scans: losses show
+    sim.config = dataclasses.replace(sim.config, raw=bytes(raw))
+    host = MemoryHost(sim)
+    host.start()
+    return sim, Lms200Client(shipped_laser_config(), url=host.port_url, clock=clock)
+
+
+async def test_a_b0_cut_by_a_request_costs_the_driver_at_most_the_next_scan() -> None:
+    # Issue 17.11: a request mid-stream cuts the B0 on the line (the manual's behaviour, the
+    # simulator's default). Here another host's 31h lands in the middle of a scan: the cut
+    # telegram's false length swallows ACK, B1 and the start of the next B0, and the CRC
+    # check then finds the telegrams inside it: the driver is back within one telegram.
+    clock = VirtualClock(autojump=True)
+    sim, client = streaming_rig(clock)
+    scans: list[Scan] = []
+
+    async def record() -> None:
+        async for scan in client.scans():
+            scans.append(scan)
+
+    async with running(sim.run(), client.run(), record()):
+        await until(clock, lambda: len(scans) >= 5, "five scans")
+        for _ in range(5):
+            # Half way through the next B0 (14.6 ms on the line at 500 kbaud).
+            assert sim.next_scan_at_s is not None
+            await clock.sleep_until(sim.next_scan_at_s + 0.007)
+            sim.feed(request(Command.STATUS).to_bytes())
+            await sleep(clock, 0.2)
+        assert sim.counters.scans_truncated == 5
+        indices = [s.device_scan_index for s in scans]
+        gaps = [(b - a) % 256 for a, b in itertools.pairwise(indices)]  # type: ignore[operator]
+        # Each cut loses the cut scan, and only it: the next B0 is decoded.
+        assert sorted(gaps) == [1] * (len(gaps) - 5) + [2] * 5, gaps
+        assert client.counters["stalls"] == 0
+        assert client.counters["initialisations"] == 1
+
+
+@pytest.mark.parametrize("interrupt", [True, False])
+async def test_stopping_mid_scan_gets_its_answer_either_way(interrupt: bool) -> None:
+    # The driver's own 20 25h on shutdown lands mid-B0: cut (the manual) or finished first
+    # (the option); either way the answer is found without a retry.
+    clock = VirtualClock(autojump=True)
+    sim, client = streaming_rig(clock, interrupt_on_request=interrupt)
+    async with running(sim.run(), client.run()) as (_, client_task):
+        await until(clock, lambda: client.counters["scans"] >= 3, "three scans")
+        assert sim.next_scan_at_s is not None
+        await clock.sleep_until(sim.next_scan_at_s + 0.007)  # half way through its B0
+        client_task.cancel()
+        await asyncio.wait([client_task])
+    assert (sim.baud, sim.mode) == (9600, Mode.ON_REQUEST)
+    assert client.counters["retries"] == client.counters["timeouts"] == 0
+    assert sim.counters.scans_truncated == (1 if interrupt else 0)

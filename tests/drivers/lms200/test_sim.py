@@ -527,3 +527,24 @@ def test_401_values_with_indices_set_behind_the_protocol_stream_without_indices(
         assert len(values.values) == 401
         assert values.scan_index is None
     assert r.sim.counters.indices_dropped == r.sim.counters.scans_sent
+
+
+def test_the_other_behaviour_finishes_the_scan_then_answers() -> None:
+    # Issue 17.11: a host library that reads a cut B0 as the start of a scan swallows the
+    # answer. `interrupt_on_request=False` lets such hosts be tested: the B0 completes first.
+    r = Rig(interrupt_on_request=False)
+    r.advance(0.0)
+    r.events()
+    r.ask(codec.select_mode(Mode.CONTINUOUS_ALL))  # at 9600 a B0 takes 763 ms
+    r.advance(codec.VARIANT_180_HALF.scan_period_s + 0.3)
+    assert r.events() == []
+    r.sim.feed(codec.select_mode(Mode.ON_REQUEST).to_bytes())
+    assert r.link.take() == b""  # nothing yet: the B0 is still on the line
+    r.advance(0.5)
+    events = r.events()
+    assert [getattr(e, "command", e) for e in events] == [
+        Response.VALUES, Signal.ACK, Response.MODE,
+    ]  # fmt: skip
+    assert r.sim.counters.scans_truncated == 0
+    assert r.sim.counters.scans_sent == 1
+    assert r.sim.mode == Mode.ON_REQUEST
