@@ -9,13 +9,14 @@ that planner's own type, whose `counters()` name the figures a report prints.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Protocol
 
 from csfd.model.field import FieldGeometry
 from csfd.model.geometry import Point
-from planners.errors import InvalidSnapshot
+from planners.errors import InvalidSnapshot, TargetOutsideField
 from planners.snapshot import PlanningSnapshot
 
 
@@ -71,3 +72,9 @@ def require_field(snapshot: PlanningSnapshot, field: FieldGeometry) -> None:
             f"the snapshot's field ({snapshot.field.length_m} x {snapshot.field.width_m} m) "
             f"is not the planner's ({field.length_m} x {field.width_m} m)"
         )
+
+
+def require_finite_target(target: Point) -> None:
+    """A target that is not a number lies on no field."""
+    if not (math.isfinite(target.x_m) and math.isfinite(target.y_m)):
+        raise TargetOutsideField(f"target ({target.x_m}, {target.y_m}) is not a number")

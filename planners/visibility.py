@@ -29,7 +29,7 @@ import numpy.typing as npt
 
 from csfd.model.field import FieldGeometry
 from csfd.model.geometry import Point
-from planners.base import Plan, require_field
+from planners.base import Plan, require_field, require_finite_target
 from planners.errors import (
     NoPathFound,
     StartOccupied,
@@ -323,6 +323,7 @@ def plan_visibility(
 ) -> Plan:
     """The shortest path from the robot to `target` keeping `params.clearance_m`; arcs are
     drawn as polylines in the waypoints, `length_m` is exact (arcs as arcs)."""
+    require_finite_target(target)
     f = snapshot.field
     r_own = f.robot_radius_m
     hx = f.half_length_m - r_own - params.wall_clearance_m

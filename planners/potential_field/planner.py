@@ -21,7 +21,7 @@ import numpy.typing as npt
 
 from csfd.model.field import FieldGeometry
 from csfd.model.geometry import Point, Pose2D
-from planners.base import Plan, require_field
+from planners.base import Plan, require_field, require_finite_target
 from planners.errors import NoPathFound, StartOutsideField, TargetOutsideField
 from planners.geometry import discs_array, obstacles_to_avoid, polyline_clearance
 from planners.params import PotentialFieldParams
@@ -119,8 +119,7 @@ class PotentialFieldPlanner:
         f = self.field
         robot = snapshot.robot
         require_field(snapshot, f)
-        if not (math.isfinite(target.x_m) and math.isfinite(target.y_m)):
-            raise TargetOutsideField(f"target ({target.x_m}, {target.y_m}) is not a number")
+        require_finite_target(target)
         if abs(robot.x_m) > f.half_length_m or abs(robot.y_m) > f.half_width_m:
             raise StartOutsideField(
                 f"robot at ({robot.x_m:.3f}, {robot.y_m:.3f}) m is outside the "

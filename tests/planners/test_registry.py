@@ -15,7 +15,7 @@ from csfd.config import build_section
 from csfd.errors import ConfigError
 from csfd.model.geometry import Point, Pose2D
 from planners.base import Plan, Planner
-from planners.errors import InvalidSnapshot, UnknownPlanner
+from planners.errors import InvalidSnapshot, TargetOutsideField, UnknownPlanner
 from planners.geometry import discs_array, points_array, polyline_clearance
 from planners.params import PlannerConfig
 from planners.potential_field.planner import PotentialFieldPlanner, PotentialFieldSearch
@@ -122,3 +122,13 @@ def test_a_planner_refuses_a_snapshot_of_another_field(name: str) -> None:
     other = replace(FIELD, length_m=FIELD.length_m + 1.0)
     with pytest.raises(InvalidSnapshot, match="field"):
         planner.plan(PlanningSnapshot(other, ROBOT, ()), TARGET)
+
+
+@pytest.mark.parametrize("name", PLANNER_NAMES)
+@pytest.mark.parametrize("bad", [math.nan, math.inf])
+def test_a_target_that_is_not_a_number_is_refused_alike(name: str, bad: float) -> None:
+    planner = make_planner(FIELD, PLANNER, name)
+    snap = PlanningSnapshot(FIELD, ROBOT, PLAYERS)
+    for target in (Point(bad, 0.0), Point(0.0, bad)):
+        with pytest.raises(TargetOutsideField):
+            planner.plan(snap, target)
