@@ -144,7 +144,8 @@ def test_robots_driving_into_each_other_at_full_speed_never_overlap() -> None:
 
 # Contacts are found once bodies overlap, so at impact a body may sink into a wall by up to
 # the distance it covers in one substep; the 0.1 m thick walls and the discs' radii make that
-# far from passing through (the ball would need 21 m/s at 10 ms substeps).
+# far from passing through (the ball's centre would have to pass the wall's middle within one
+# substep: above 16 m/s at 10 ms substeps).
 
 
 @pytest.mark.parametrize("v_m_s", [PHYSICS.robot.v_max_m_s, 2.2])  # ours, the p2dx hard cap
