@@ -14,7 +14,6 @@ the walls, a robot's body, and its front between the flippers (low, so it can dr
 
 from __future__ import annotations
 
-import logging
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -22,11 +21,10 @@ from typing import Protocol
 
 import pymunk
 
+from csfd.errors import CsfdError
 from csfd.model.field import FieldGeometry
 from csfd.model.geometry import Point, Pose2D, wrap_angle
 from csfd.sim.match_config import PhysicsConfig
-
-log = logging.getLogger(__name__)
 
 # Collision types.
 _WALL, _ROBOT, _FLIPPER, _BALL = 1, 2, 3, 4
@@ -52,7 +50,7 @@ class WallPiece(Protocol):
     def y1_m(self) -> float: ...
 
 
-class PhysicsError(ValueError):
+class PhysicsError(CsfdError, ValueError):
     """A request the physics cannot carry out (an unknown robot, a bad step)."""
 
 

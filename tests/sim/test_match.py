@@ -5,6 +5,8 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+import os
+import sys
 from pathlib import Path
 
 import pytest
@@ -18,7 +20,8 @@ from csfd.sim.physics import BallTouch, Kick
 from csfd.sim.referee import EventKind, Phase, RefereeEvent, RefereeState, start_match
 from csfd.sim.stats import MatchStats, stats_step
 from csfd.sim.world import Body, WorldSnapshot
-from tests.conftest import ETC
+from tests import processes
+from tests.conftest import ETC, REPO
 from tests.sim.common import BR, FIELD, MATCH, R
 
 ZONAL = placeholder_policy(MATCH, FIELD, "zonal")
@@ -189,3 +192,34 @@ def test_the_world_step_bench_measures_eight_robots_against_an_empty_world() -> 
     assert bench.median_us > 0.0
     assert bench.baseline_median_us > 0.0
     assert math.isfinite(bench.ratio)
+
+
+# -- determinism across processes ----------------------------------------------------------------
+
+# A bound against a hung child (the match itself takes a few seconds).
+MATCH_PROCESS_BOUND_S = 300.0
+_PLAY_ONE = """
+import hashlib, json
+from tests.sim.common import FIELD, MATCH
+from csfd.sim.match import placeholder_policy, run_match
+r = run_match(MATCH, FIELD, placeholder_policy(MATCH, FIELD, "zonal"), 30.0, seed=5,
+              opponents="reactive", trace_every=1)
+s = r.summary()
+del s["wall_s"], s["speedup"]
+s["trace"] = hashlib.sha256(repr(r.trace).encode()).hexdigest()
+s["events"] = hashlib.sha256(repr(r.referee.events).encode()).hexdigest()
+print(json.dumps(s, sort_keys=True))
+"""
+
+
+def test_two_processes_play_the_same_match_for_one_seed() -> None:
+    outs = []
+    for hash_seed in ("1", "2"):  # Python's own hashing differs between the two
+        env = {**os.environ, "PYTHONHASHSEED": hash_seed}
+        done = processes.run(
+            [sys.executable, "-c", _PLAY_ONE], timeout_s=MATCH_PROCESS_BOUND_S, cwd=REPO, env=env
+        )
+        assert done.returncode == 0, done.stderr
+        outs.append(json.loads(done.stdout.strip().splitlines()[-1]))
+    assert outs[0] == outs[1]
+    assert outs[0]["duration_s"] == pytest.approx(30.0, abs=0.11)
