@@ -103,3 +103,34 @@ async def test_a_rejoining_robot_does_not_make_two_active_players() -> None:
     assert charlie.link.withheld_claims >= 1  # it did claim nothing at first
     assert charlie.state.role is not None
     assert charlie.state.role.value != "active"
+
+
+async def test_the_roles_stay_a_permutation_while_a_teammates_key_is_flooded() -> None:
+    """Issue 17.4: a flood on one key pushed genuine data out at every robot, and the roles
+    were not a permutation in half the samples. Now only the flooded key's data are lost
+    (that teammate counts as absent where its reports do not arrive)."""
+    clock = VirtualClock(0.0, autojump=True)
+    net = MemoryNetwork(clock, seed=9, link=LinkModel(latency_s=0.004, jitter_s=0.002))
+    period = 0.1
+    players = [Player(n, net, clock) for n in PLAYERS]
+    attacker = net.bus(4096)
+    await attacker.open()
+    flooded = "csf/csf/alpha/util"
+    samples: list[list[str]] = []
+    async with playing(players[0]), playing(players[1]), playing(players[2]):
+        for k in range(80):
+            if k >= 20:  # two seconds of play, then 5 k junk messages a second for six
+                for i in range(500):
+                    attacker.publish(flooded, b"\x93junk" + i.to_bytes(4, "big"))
+            await clock.sleep_until(clock.now_s() + period)
+            for p in players:
+                p.cycle(clock.now_s())
+            if k >= 30:  # one second after the flood began
+                samples.append(sorted(p.state.role.value for p in players if p.state.role))
+        seen = players[1].link.node.status()
+    await attacker.close()
+    assert samples == [["active", "strategic", "support"]] * 50
+    assert seen["dropped"]["not_msgpack"] > 0  # the junk reached bravo, and was counted
+    alpha = seen["teammates"]["alpha"]["received_by_kind"]
+    assert alpha["util"] <= 21  # none of alpha's reports got through the flood...
+    assert alpha["obs"] >= 79  # ...but its observations did: another key, another queue
