@@ -34,7 +34,7 @@ from csfd.vision.config import VisionConfig
 from drivers.lms200.config import LaserConfig
 from drivers.p2os.config import PioneerConfig
 from planners.params import PlannerConfig
-from teamnet.config import TeamnetConfig, name_problem
+from teamnet.config import TeamnetConfig, missing_file, name_problem
 
 DEFAULT_CONFIG_DIR = default_config_dir()  # the checkout, /etc/csfd or the wheel (csfd.paths)
 # sun_path of a Unix socket address holds 108 bytes on Linux, the terminating NUL included.
@@ -385,27 +385,11 @@ def _robot_numbers(config_dir: Path, members: list[str], robot: str) -> dict[int
 
 def _check_teamnet_files(config: Config, config_dir: Path, blame: _Builder) -> None:
     """The files the team link opens exist (else the daemon would fail after its devices
-    started): the credentials with usrpwd, the CA, certificate and key with tls."""
-    tn = config.teamnet
-    me = tn.user or config.robot.name
-    needed = [("teamnet.credentials_file", tn.credentials_file)] if tn.usrpwd else []
-    if tn.tls != "off":
-        needed.append(("teamnet.tls_root_ca", tn.tls_root_ca))
-        if tn.tls_certificate:
-            needed += [("teamnet.tls_certificate", tn.tls_certificate)]
-            needed += [("teamnet.tls_private_key", tn.tls_private_key)]
-    for key, name in needed:
-        path = config_dir / name.replace("{name}", me)  # an absolute name stays as it is
-        if path.is_file():
-            continue
-        if key == "teamnet.credentials_file":
-            how = "one `user:password` line per node: see zenoh/README.md"
-        else:
-            how = (
-                "make the team's certificates with `make setup` or "
-                f"`csfd team certs --config-dir {config_dir} --out {path.parent}`"
-            )
-        raise ConfigError(blame.file_of(key), key, f"no such file: {path} ({how})")
+    started)."""
+    missing = missing_file(config.teamnet, config.robot.name, config_dir)
+    if missing is not None:
+        key, problem = missing
+        blame.fail(key, problem)
 
 
 def load_config(config_dir: Path, robot: str, *, check_files: bool = False) -> Config:

@@ -9,6 +9,7 @@ from __future__ import annotations
 import ipaddress
 import re
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Final, Literal
 
 from teamnet.errors import TeamnetError
@@ -141,3 +142,33 @@ class TeamnetConfig:
         problem = security_problem(self.tls, self.acl, (*self.listen, *self.connect))
         if problem is not None:
             raise SecurityConfigError(problem)
+
+
+def node_files(cfg: TeamnetConfig, node: str, base_dir: Path) -> list[tuple[str, Path]]:
+    """The files node `node` opens with these settings, as (the key naming it, its path):
+    the credentials with usrpwd; the CA, certificate and key with tls."""
+    me = cfg.user or node
+    names = [("teamnet.credentials_file", cfg.credentials_file)] if cfg.usrpwd else []
+    if cfg.tls != "off":
+        names.append(("teamnet.tls_root_ca", cfg.tls_root_ca))
+        if cfg.tls_certificate:
+            names.append(("teamnet.tls_certificate", cfg.tls_certificate))
+            names.append(("teamnet.tls_private_key", cfg.tls_private_key))
+    # An absolute name stays as it is under `/`.
+    return [(key, base_dir / name.replace("{name}", me)) for key, name in names]
+
+
+def missing_file(cfg: TeamnetConfig, node: str, base_dir: Path) -> tuple[str, str] | None:
+    """The first file of `node_files` that does not exist, as (key, what to say), else None."""
+    for key, path in node_files(cfg, node, base_dir):
+        if path.is_file():
+            continue
+        if key == "teamnet.credentials_file":
+            how = "one `user:password` line per node: see zenoh/README.md"
+        else:
+            how = (
+                "make the team's certificates with `make setup` or "
+                f"`csfd team certs --config-dir {base_dir} --out {path.parent}`"
+            )
+        return key, f"no such file: {path} ({how})"
+    return None

@@ -38,7 +38,7 @@ import zenoh
 
 # SecurityConfigError is re-exported: callers of zenoh_config catch it from here.
 from teamnet.config import SecurityConfigError as SecurityConfigError
-from teamnet.config import TeamnetConfig
+from teamnet.config import TeamnetConfig, missing_file
 from teamnet.keys import ROOT, check_name, robot_prefix
 
 ZenohMode = Literal["peer", "client", "router"]
@@ -211,6 +211,9 @@ def zenoh_config(
     mode = mode or cfg.mode
     # TeamnetConfig refuses inconsistent security settings when it is made (tls endpoints,
     # acl only with mtls): see teamnet.config.security_problem.
+    missing = missing_file(cfg, user, base_dir)
+    if missing is not None:  # zenoh would fail later, or (connecting only) link to no one
+        raise SecurityConfigError(f"{missing[0]}: {missing[1]}")
     c = zenoh.Config()
 
     def put(key: str, value: Any) -> None:

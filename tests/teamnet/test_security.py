@@ -402,3 +402,21 @@ async def test_the_shipped_configuration_binds_each_robots_data_to_that_robot(
             dropped = st["dropped"]
             assert dropped.get("forged", 0) == before[n.robot].get("forged", 0) + 1
             assert sum(dropped.values()) == sum(before[n.robot].values()) + 1
+
+
+def test_a_node_without_its_certificate_is_refused_before_zenoh_starts(tmp_path: Path) -> None:
+    """A connecting-only node (csfd team watch) without its files used to link to no one,
+    silently; a listening one failed inside zenoh."""
+    ca = TeamCA.create(tmp_path)
+    cfg = mtls(ca, "alpha", [], ["tls/localhost:7447"], acl=True)
+    cfg = dataclasses.replace(
+        cfg,
+        tls_certificate=str(tmp_path / "{name}.crt"),
+        tls_private_key=str(tmp_path / "{name}.key"),
+    )
+    zenoh_config(cfg, team=TEAM, user="alpha", roster=ROSTER, base_dir=ETC_DIR)  # its own: fine
+    with pytest.raises(SecurityConfigError) as info:
+        zenoh_config(cfg, team=TEAM, user="watch", roster=ROSTER, base_dir=ETC_DIR)
+    assert str(info.value).startswith(
+        f"teamnet.tls_certificate: no such file: {tmp_path / 'watch.crt'} (make the team's"
+    )
