@@ -268,3 +268,20 @@ def test_the_same_inputs_give_the_same_trajectory_bit_for_bit() -> None:
         return w
 
     assert run_script(fresh()) == run_script(fresh())
+
+
+def test_bad_commands_and_steps_are_refused_with_one_clear_error() -> None:
+    w = physics_world()
+    w.add_robot("a", Pose2D(0.0, 0.0, 0.0))
+    with pytest.raises(PhysicsError, match="finite"):
+        w.set_command("a", math.nan, 0.0)
+    with pytest.raises(PhysicsError, match="dt_s"):
+        w.step(-0.1)
+    with pytest.raises(PhysicsError, match="no robot 'b'"):
+        w.kick("b")
+    w.step(0.1)  # the world is unharmed
+    assert w.time_s == pytest.approx(0.1)
+    w.step(0.004)  # less than a substep: carried over, not lost
+    assert w.time_s == pytest.approx(0.1)
+    w.step(0.006)
+    assert w.time_s == pytest.approx(0.11)
