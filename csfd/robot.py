@@ -44,6 +44,10 @@ from planners.registry import make_planner
 
 _LOGGER = logging.getLogger(__name__)
 
+STARTING, WAITING_FOR_ODOMETRY = "starting", "waiting for odometry"
+# Notes of the motion stage that an operator follows as states (csfd.motion.drive).
+_AT_TARGET, _BLIND, _NO_PLAN = "at target", "laser blind", "no plan"
+
 
 class BallSource(Protocol):
     """Our own cameras' current ball sightings (robot frame)."""
@@ -140,7 +144,7 @@ class Robot:
         # loop runs, so that no early cycle overruns.
         self.planner = make_planner(config.field, config.planner)
         self.planner.warm_up()
-        self.last = CycleOutcome(None, None, None, 0, (), None, 0.0, 0.0, "starting")
+        self.last = CycleOutcome(None, None, None, 0, (), None, 0.0, 0.0, STARTING)
         self.counters = {"cycles": 0, "planner_failures": 0, "refused_commands": 0,
                          "stale_odometry": 0, "odometry_resets": 0}  # fmt: skip
 
@@ -157,9 +161,11 @@ class Robot:
         pose, dead_reckoning = odometry.step(odo, mem.odometry, now)
         if pose is None:
             self.counters["stale_odometry"] += odo is not None
-            self._command(MotionCommand(0.0, 0.0, 0, "waiting for odometry"))
-            self.last = CycleOutcome(None, None, None, 0, (), None, 0.0, 0.0,
-                                     "waiting for odometry")  # fmt: skip
+            self._command(MotionCommand(0.0, 0.0, 0, WAITING_FOR_ODOMETRY))
+            outcome = CycleOutcome(None, None, None, 0, (), None, 0.0, 0.0, WAITING_FOR_ODOMETRY)
+            for level, message in operator_events(self.last, outcome):
+                _LOGGER.log(level, message)
+            self.last = outcome
             return
         seen, obstacle_memory = obstacles.step(
             scan, pose, self._mount, mem.obstacles, cfg.field, now
@@ -189,7 +195,10 @@ class Robot:
             observation = Observation(model.me, pose, model.ball, model.opponents, now)
             self.team.publish(observation, decision)
         self.counters["planner_failures"] += command.plan_failed
-        self.last = _outcome(model, goal, command)
+        outcome = _outcome(model, goal, command)
+        for level, message in operator_events(self.last, outcome):
+            _LOGGER.log(level, message)
+        self.last = outcome
 
     def _odometry(self) -> OdometryReading | None:
         sip = self.pioneer.latest
@@ -222,6 +231,37 @@ class Robot:
             **self.counters,
             "odometry_resets": self.memory.odometry.resets,
         }
+
+
+def operator_events(before: CycleOutcome, after: CycleOutcome) -> list[tuple[int, str]]:
+    """The changes between two cycles that an operator follows, as (log level, message):
+    a new role, arriving at the target, losing and regaining odometry, the laser or a plan.
+    Steady states give nothing, so each change is one line."""
+    events: list[tuple[int, str]] = []
+    if after.role != before.role and after.role is not None:
+        events.append((logging.INFO, f"role {before.role or 'none'} -> {after.role}"))
+
+    def began(prefix: str) -> bool:
+        return after.note.startswith(prefix) and not before.note.startswith(prefix)
+
+    def ended(prefix: str) -> bool:
+        return before.note.startswith(prefix) and not after.note.startswith(prefix)
+
+    if began(_AT_TARGET) and after.target is not None:
+        t = after.target
+        events.append((logging.INFO, f"arrived at target ({t.x_m:+.2f}, {t.y_m:+.2f})"))
+    for prefix, lost, back in (
+        (WAITING_FOR_ODOMETRY, "no odometry: holding still", "odometry back"),
+        (_BLIND, "laser blind: forward speed limited", "laser back: full speed allowed"),
+        (_NO_PLAN, f"no path: {after.note}", "planning again"),
+    ):
+        if began(prefix) and before.note == STARTING:
+            events.append((logging.INFO, f"{lost} (starting)"))
+        elif began(prefix):
+            events.append((logging.WARNING, lost))
+        elif ended(prefix):
+            events.append((logging.INFO, back))
+    return events
 
 
 def _outcome(model: WorldModel, goal: Goal, command: MotionCommand) -> CycleOutcome:
