@@ -127,6 +127,9 @@ def build_world(
     world = World(geometry, config.physics)
     preset = config.preset(opponents)
     sizes = {Team.US: config.team_size if our_size is None else our_size, Team.THEM: 0}
+    places = min(len(config.kickoff.kicking), len(config.kickoff.defending))
+    if not 0 <= sizes[Team.US] <= places:
+        raise ValueError(f"our_size must be in [0, {places}] (kick-off poses), got {our_size}")
     if preset.policy != "none":
         sizes[Team.THEM] = config.team_size
     for team in Team:

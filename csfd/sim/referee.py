@@ -95,6 +95,31 @@ class RefereeState:
     def playing(self) -> bool:
         return self.phase is Phase.PLAYING
 
+    def message(self) -> dict[str, object]:
+        """The decision as plain data (str, int, float, None, lists, maps), ready for a
+        msgpack map on a referee key: what robots act on, and this step's events."""
+        return {
+            "phase": self.phase.value,
+            "half": self.half,
+            "half_clock_s": round(self.half_clock_s, 3),
+            "played_s": round(self.played_s, 3),
+            "score": {"us": self.score.us, "them": self.score.them},
+            "kickoff_team": self.kickoff_team.value,
+            "circle_closed_to": None
+            if self.circle_closed_to is None
+            else self.circle_closed_to.value,
+            "events": [
+                {
+                    "t_s": round(e.t_s, 3),
+                    "kind": e.kind.value,
+                    "team": None if e.team is None else e.team.value,
+                    "spot": None if e.spot is None else [e.spot.x_m, e.spot.y_m],
+                    "detail": e.detail,
+                }
+                for e in self.new_events
+            ],
+        }
+
 
 def kickoff_poses(kickoff: KickoffConfig, team: Team, kicking: bool) -> tuple[Pose2D, ...]:
     """The kick-off poses of `team` (goalkeeper first); THEM's mirror US's through the spot."""

@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 import math
 
+import msgpack
 import pytest
 
 from csfd.model.geometry import Point, Pose2D
@@ -296,3 +297,22 @@ def test_stop_halts_every_robot_at_once_in_the_world() -> None:
     assert EventKind.STOP in kinds
     assert EventKind.START in kinds
     assert result.finished
+
+
+def test_the_decision_is_plain_data_for_a_msgpack_map() -> None:
+    m = Match(Team.THEM)
+    m.play()
+    message = m.state.message()
+    assert msgpack.unpackb(msgpack.packb(message)) == message
+    assert message["phase"] == "playing"
+    assert message["circle_closed_to"] is None  # the kick-off was taken in play()
+    assert message["kickoff_team"] == "them"
+    assert message["events"] == [
+        {
+            "t_s": pytest.approx(m.t),
+            "kind": "kickoff_taken",
+            "team": "them",
+            "spot": None,
+            "detail": "",
+        }
+    ]
