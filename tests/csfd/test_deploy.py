@@ -162,7 +162,7 @@ async def test_the_daemon_and_status_run_from_the_wheel_on_a_laid_out_directory(
                     "--json", cwd=tmp_path,
                 )  # fmt: skip
                 if done.returncode == 0:
-                    status = json.loads(done.stdout.strip().splitlines()[-1])
+                    status = json.loads(done.stdout)
                 else:
                     await asyncio.sleep(0.5)
         assert status["state"] in ("starting", "running")
