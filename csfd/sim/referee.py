@@ -202,12 +202,13 @@ def goal_scored(snap: WorldSnapshot, geometry: FieldGeometry) -> Team | None:
 
 
 def pinned(snap: WorldSnapshot, gap_m: float) -> bool:
-    """Whether the ball touches two or more robots."""
-    touching = 0
+    """Whether the ball touches two or more robots: in contact with their bodies or flippers
+    (the physics' contacts), or with its surface within `gap_m` of their bodies."""
+    touching = set(snap.touching_ball)
     for body in snap.robots:
         if body.pose.point.distance_to(snap.ball) <= body.radius_m + snap.ball_radius_m + gap_m:
-            touching += 1
-    return touching >= 2
+            touching.add(body.name)
+    return len(touching) >= 2
 
 
 def drop_spot(snap: WorldSnapshot, geometry: FieldGeometry, clearance_m: float) -> Point:

@@ -316,3 +316,25 @@ def test_the_decision_is_plain_data_for_a_msgpack_map() -> None:
             "detail": "",
         }
     ]
+
+
+def test_a_ball_squeezed_between_two_pushing_robots_in_the_world_is_dropped() -> None:
+    w = World(FIELD, MATCH.physics)
+    w.add_robot("us-2", Pose2D(-1.0, 0.5, 0.0), team="us")  # drives the ball into ...
+    w.add_robot("them-2", Pose2D(1.0, 0.5, 0.0), team="them")  # ... one backing into it
+    w.ball = Point(0.0, 0.5)
+    w.set_command("us-2", 0.5, 0.0)
+    w.set_command("them-2", -0.5, 0.0)
+    referee = dataclasses.replace(start_match(Team.US), phase=Phase.PLAYING, new_events=())
+    squeezed_from = math.inf
+    while w.time_s < 10.0 and referee.phase is Phase.PLAYING:
+        w.step(DT)
+        if len(w.snapshot().touching_ball) == 2:
+            squeezed_from = min(squeezed_from, w.time_s)
+        referee = referee_step(referee, w.snapshot(), CFG, FIELD)
+    drop = referee.events[-1]
+    assert drop.kind is EventKind.DROPPED_BALL
+    assert "pinned" in drop.detail
+    assert squeezed_from < 2.0  # 0.64 m to go at up to 0.5 m/s each
+    assert drop.t_s == pytest.approx(squeezed_from + CFG.pinned_s, abs=2 * DT)
+    assert w.ball.distance_to(Point(0.0, 0.5)) < 0.1  # it stayed put between them
