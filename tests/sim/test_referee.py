@@ -258,6 +258,10 @@ def test_a_scripted_goal_in_the_world_and_the_restart() -> None:
     # The ball was put back on the centre spot for it.
     restart = next(s for s in result.trace if s.t_s > after[0].t_s)
     assert restart.ball.distance_to(Point(0.0, 0.0)) < 1e-9
+    # ... and our robots at the defending kick-off positions (there are no opponents).
+    ours = kickoff_poses(MATCH.kickoff, Team.US, kicking=False)[: MATCH.team_size]
+    placed = [v for p in restart.poses for v in (p.x_m, p.y_m)]
+    assert placed == pytest.approx([v for p in ours for v in (p.x_m, p.y_m)], abs=1e-6)
     assert result.referee.score.us >= 1
 
 
