@@ -34,7 +34,7 @@ from csfd.vision.config import VisionConfig
 from drivers.lms200.config import LaserConfig
 from drivers.p2os.config import PioneerConfig
 from planners.params import PlannerConfig
-from teamnet.config import TeamnetConfig, missing_file, name_problem
+from teamnet.config import TeamnetConfig, files_problem, name_problem
 
 DEFAULT_CONFIG_DIR = default_config_dir()  # the checkout, /etc/csfd or the wheel (csfd.paths)
 # sun_path of a Unix socket address holds 108 bytes on Linux, the terminating NUL included.
@@ -386,10 +386,9 @@ def _robot_numbers(config_dir: Path, members: list[str], robot: str) -> dict[int
 def _check_teamnet_files(config: Config, config_dir: Path, blame: _Builder) -> None:
     """The files the team link opens exist (else the daemon would fail after its devices
     started)."""
-    missing = missing_file(config.teamnet, config.robot.name, config_dir)
-    if missing is not None:
-        key, problem = missing
-        blame.fail(key, problem)
+    problem = files_problem(config.teamnet, config.robot.name, config_dir)
+    if problem is not None:
+        blame.fail(*problem)
 
 
 def load_config(config_dir: Path, robot: str, *, check_files: bool = False) -> Config:

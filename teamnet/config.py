@@ -158,17 +158,43 @@ def node_files(cfg: TeamnetConfig, node: str, base_dir: Path) -> list[tuple[str,
     return [(key, base_dir / name.replace("{name}", me)) for key, name in names]
 
 
-def missing_file(cfg: TeamnetConfig, node: str, base_dir: Path) -> tuple[str, str] | None:
-    """The first file of `node_files` that does not exist, as (key, what to say), else None."""
-    for key, path in node_files(cfg, node, base_dir):
-        if path.is_file():
+def read_credentials(path: Path) -> dict[str, str]:
+    """The `user:password` lines of a credentials file."""
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as e:
+        raise SecurityConfigError(f"{path}: cannot read the credentials file ({e})") from None
+    users: dict[str, str] = {}
+    for n, line in enumerate(text.splitlines(), 1):
+        line = line.strip()
+        if not line or line.startswith("#"):
             continue
+        user, sep, password = line.partition(":")
+        if not sep or not user or not password:
+            raise SecurityConfigError(f"{path}:{n}: expected `user:password`")
+        users[user] = password
+    return users
+
+
+def files_problem(cfg: TeamnetConfig, node: str, base_dir: Path) -> tuple[str, str] | None:
+    """What is wrong with the files of `node_files` (a file missing, or the credentials
+    without the node's line), as (the key naming the file, what to say); None: nothing."""
+    for key, path in node_files(cfg, node, base_dir):
+        if not path.is_file():
+            if key == "teamnet.credentials_file":
+                how = "one `user:password` line per node: see zenoh/README.md"
+            else:
+                how = (
+                    "make the team's certificates with `make setup` or "
+                    f"`csfd team certs --config-dir {base_dir} --out {path.parent}`"
+                )
+            return key, f"no such file: {path} ({how})"
         if key == "teamnet.credentials_file":
-            how = "one `user:password` line per node: see zenoh/README.md"
-        else:
-            how = (
-                "make the team's certificates with `make setup` or "
-                f"`csfd team certs --config-dir {base_dir} --out {path.parent}`"
-            )
-        return key, f"no such file: {path} ({how})"
+            me = cfg.user or node
+            try:
+                users = read_credentials(path)
+            except SecurityConfigError as e:
+                return key, str(e)
+            if me not in users:
+                return key, f"{path} has no line for user {me!r}"
     return None

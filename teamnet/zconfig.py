@@ -38,7 +38,7 @@ import zenoh
 
 # SecurityConfigError is re-exported: callers of zenoh_config catch it from here.
 from teamnet.config import SecurityConfigError as SecurityConfigError
-from teamnet.config import TeamnetConfig, missing_file
+from teamnet.config import TeamnetConfig, files_problem, read_credentials
 from teamnet.keys import ROOT, check_name, robot_prefix
 
 ZenohMode = Literal["peer", "client", "router"]
@@ -73,24 +73,6 @@ def use_runtime_threads(threads: int) -> str | None:
         current = os.environ[RUNTIME_ENV] = runtime_spec(threads)
         _LOGGER.debug("teamnet: %s=%s", RUNTIME_ENV, current)
     return current
-
-
-def read_credentials(path: Path) -> dict[str, str]:
-    """The `user:password` lines of a credentials file."""
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as e:
-        raise SecurityConfigError(f"{path}: cannot read the credentials file ({e})") from None
-    users: dict[str, str] = {}
-    for n, line in enumerate(text.splitlines(), 1):
-        line = line.strip()
-        if not line or line.startswith("#"):
-            continue
-        user, sep, password = line.partition(":")
-        if not sep or not user or not password:
-            raise SecurityConfigError(f"{path}:{n}: expected `user:password`")
-        users[user] = password
-    return users
 
 
 def _resolve(base_dir: Path, name: str) -> str:
@@ -211,9 +193,9 @@ def zenoh_config(
     mode = mode or cfg.mode
     # TeamnetConfig refuses inconsistent security settings when it is made (tls endpoints,
     # acl only with mtls): see teamnet.config.security_problem.
-    missing = missing_file(cfg, user, base_dir)
-    if missing is not None:  # zenoh would fail later, or (connecting only) link to no one
-        raise SecurityConfigError(f"{missing[0]}: {missing[1]}")
+    problem = files_problem(cfg, user, base_dir)
+    if problem is not None:  # zenoh would fail later, or (connecting only) link to no one
+        raise SecurityConfigError(f"{problem[0]}: {problem[1]}")
     c = zenoh.Config()
 
     def put(key: str, value: Any) -> None:
@@ -232,9 +214,7 @@ def zenoh_config(
     if cfg.usrpwd:
         cred_path = Path(_resolve(base_dir, cfg.credentials_file))
         users = read_credentials(cred_path)
-        me = cfg.user or user
-        if me not in users:
-            raise SecurityConfigError(f"{cred_path}: no line for user {me!r}")
+        me = cfg.user or user  # files_problem made sure it has a line
         put(
             "transport/auth/usrpwd",
             {"user": me, "password": users[me], "dictionary_file": str(cred_path)},

@@ -331,6 +331,19 @@ def test_the_credentials_file_must_exist_with_usrpwd(tmp_path: Path) -> None:
         load_config(etc, "alpha", check_files=True)
     assert (info.value.file, info.value.key) == (str(path), "teamnet.credentials_file")
     assert f"no such file: {etc / 'zenoh' / 'nothing.txt'}" in info.value.expected
+    creds = etc / "zenoh" / "test-credentials.txt"
+    creds.write_text("".join(f"{u}:pw\n" for u in ("goalie", "bravo", "charlie", "watch")))
+    path = _set_in_robot_file(
+        etc, "alpha", "teamnet", 'credentials_file = "zenoh/test-credentials.txt"'
+    )
+    with pytest.raises(ConfigError) as info:
+        load_config(etc, "alpha", check_files=True)
+    assert (info.value.file, info.value.key) == (str(path), "teamnet.credentials_file")
+    assert info.value.expected == f"{creds} has no line for user 'alpha'"
+    creds.write_text("alpha-without-a-password\n")
+    with pytest.raises(ConfigError) as info:
+        load_config(etc, "alpha", check_files=True)
+    assert info.value.expected == f"{creds}:1: expected `user:password`"
 
 
 def test_a_table_wide_error_names_the_file_that_set_the_key(tmp_path: Path) -> None:
