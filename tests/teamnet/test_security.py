@@ -262,7 +262,8 @@ def test_inconsistent_security_settings_are_refused() -> None:
 
 
 def test_every_robot_of_etc_gets_a_zenoh_config() -> None:
-    """The committed etc/ builds: credentials for each member, explicit loopback mesh."""
+    """The committed etc/ builds: credentials and mutual TLS with access control for each
+    member, explicit loopback mesh."""
     team = load_team(ETC_DIR)
     assert sorted(team) == sorted(ROSTER)
     listens: set[str] = set()
@@ -272,6 +273,15 @@ def test_every_robot_of_etc_gets_a_zenoh_config() -> None:
         )
         assert json.loads(zc.get_json("transport/auth/usrpwd/user")) == name
         assert json.loads(zc.get_json("transport/link/tx/lease")) == 1200
+        # Identity binding is on as shipped: mutual TLS and access control.
+        assert json.loads(zc.get_json("transport/link/tls/enable_mtls")) is True
+        acl = json.loads(zc.get_json("access_control"))
+        assert acl["enabled"] is True
+        assert acl["default_permission"] == "deny"
+        subjects = {s["id"]: s["cert_common_names"] for s in acl["subjects"]}
+        assert subjects["readers"] == ["watch"]
+        assert subjects[f"robot-{name}"] == [name]
+        assert all(e.startswith("tls/") for e in (*cfg.teamnet.listen, *cfg.teamnet.connect))
         listens.update(cfg.teamnet.listen)
         # Each robot connects to every other robot's listener (a full mesh).
         others = {e for n, c in team.items() if n != name for e in c.teamnet.listen}
