@@ -13,6 +13,7 @@ Every value has exactly one source of defaults: etc/defaults.toml (the dataclass
 from __future__ import annotations
 
 import dataclasses
+import difflib
 import enum
 import math
 import os
@@ -281,8 +282,10 @@ class _Builder:
         dot = f"{prefix}." if prefix else ""
         for k in raw:
             if k not in fields:
+                close = difflib.get_close_matches(k, fields, n=1)
+                hint = f"did you mean {close[0]!r}? " if close else ""
                 known = ", ".join(sorted(fields))
-                self.fail(f"{dot}{k}", f"no such key (known keys: {known})")
+                self.fail(f"{dot}{k}", f"no such key ({hint}known keys: {known})")
         values: dict[str, Any] = {}
         for name, f in fields.items():
             key = f"{dot}{name}"

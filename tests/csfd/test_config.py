@@ -46,7 +46,7 @@ def test_layers_override_in_order(tmp_path: Path) -> None:
 @pytest.mark.parametrize(
     ("text", "key", "expected"),
     [
-        ("[loop]\nperiod_z = 0.1\n", "loop.period_z", "no such key"),
+        ("[loop]\nperiod_z = 0.1\n", "loop.period_z", "no such key (did you mean 'period_s'?"),
         ('[loop]\nperiod_s = "fast"\n', "loop.period_s", "a number"),
         ("[loop]\nperiod_s = 7.0\n", "loop.period_s", "a value in [0.005, 1.0]"),
         ('[log]\nformat = "xml"\n', "log.format", "one of 'human', 'json'"),
