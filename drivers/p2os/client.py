@@ -76,6 +76,13 @@ FIRST_SIP_TIMEOUT_S = 1.0
 # motor switch), we carry on connected and report it.
 ENABLE_TIMEOUT_S = 1.0
 ENABLE_RETRY_S = 0.3
+# A robot sends a packet's bytes back to back (a 200-byte packet takes 0.21 s at 9600 baud,
+# byte after byte); a USB adapter may hold them up to its 16 ms latency timer. Silence longer
+# than this with a packet incomplete means its header was garbage.
+PARTIAL_PACKET_TIMEOUT_S = 0.05
+# Motors still off this long after ENABLE, SIP after SIP: they really stay off (the motor
+# switch); warn once. Lost SIPs on a noisy line must not raise a false alarm.
+MOTORS_OFF_WARN_S = 3.0
 # At most one command every 3-5 ms, "or be prepared to recover from lost commands" (2.8).
 COMMAND_SPACING_S = 0.005
 # The robot's watchdog default (2.3): a gap in our transmissions longer than this may have
@@ -194,6 +201,9 @@ class PioneerClient:
         self._last_sip_t = 0.0
         self._stopped_since: float | None = None
         self._connected_at: float | None = None
+        self._enable_sent_at: float | None = None
+        self._last_enable_s = 0.0
+        self._motors_warned = False
         self.last_error: str | None = None
         self.counters = {
             "connects": 0,
@@ -210,6 +220,7 @@ class PioneerClient:
             "expired_setpoints": 0,
             "kicks": 0,
             "sip_timeouts": 0,
+            "motors_off_warnings": 0,
         }
 
     # -- the API for the daemon -----------------------------------------------------------------
@@ -346,6 +357,7 @@ class PioneerClient:
         self._v_mm_s = self._rv_deg_s = 0
         self._kick_requested = False
         self._kick_off_at = None
+        self._enable_sent_at = None
         self._stream = None
 
     async def _session(self) -> None:
@@ -373,11 +385,25 @@ class PioneerClient:
     # -- packets in ---------------------------------------------------------------------------
 
     async def _next_packet(self, stream: ByteStream, timeout_s: float) -> bytes:
-        """The next packet body during the handshake (DeviceTimeout after `timeout_s`)."""
+        """The next packet body during the handshake (DeviceTimeout after `timeout_s`).
+
+        In the handshake one packet answers each request, and nothing follows it: a false
+        header in garbage ahead of it would hold it until the next sync attempt. So a
+        silence of PARTIAL_PACKET_TIMEOUT_S with a candidate pending abandons the candidate
+        and rescans the bytes it had swallowed."""
         try:
             async with timeout(self._clock, timeout_s):
                 while not self._pending:
-                    self._pending.extend(self._framer.feed(await stream.read()))
+                    if not self._framer.pending:
+                        self._pending.extend(self._framer.feed(await stream.read()))
+                        continue
+                    try:
+                        async with timeout(self._clock, PARTIAL_PACKET_TIMEOUT_S):
+                            data = await stream.read()
+                    except TimeoutError:
+                        self._pending.extend(self._framer.abandon_partial())
+                        continue
+                    self._pending.extend(self._framer.feed(data))
         except TimeoutError:
             raise DeviceTimeout(f"{self.port}: no packet within {timeout_s} s") from None
         return self._pending.popleft()
@@ -501,6 +527,11 @@ class PioneerClient:
         await self._enable(stream)
 
     async def _enable(self, stream: ByteStream) -> None:
+        """ENABLE 1, resent every ENABLE_RETRY_S until a SIP shows the motors on, for at most
+        ENABLE_TIMEOUT_S; after that the writer goes on resending it (a noisy line loses
+        commands and SIPs) and warns only if the motors stay off (MOTORS_OFF_WARN_S)."""
+        self._enable_sent_at = self._clock.now_s()
+        self._motors_warned = False
         deadline = self._clock.now_s() + ENABLE_TIMEOUT_S
         while self._clock.now_s() < deadline:
             await self._send(stream, Command.ENABLE, 1)
@@ -511,9 +542,32 @@ class PioneerClient:
                 except DeviceTimeout:
                     break
                 self._on_packet(body)
-                if self.latest is not None and self.latest.motors_enabled:
+                if self.motors_on:
                     return
-        _LOGGER.warning("pioneer %s: motors did not enable (motor switch off?)", self.port)
+
+    @property
+    def motors_on(self) -> bool:
+        return self.latest is not None and self.latest.motors_enabled
+
+    async def _keep_enabling(self, stream: ByteStream, now: float) -> None:
+        """Motors still off after the handshake: resend ENABLE; warn once if they stay off."""
+        if self.motors_on or self._enable_sent_at is None:
+            if self._motors_warned and self.motors_on:
+                _LOGGER.info("pioneer %s: motors on", self.port)
+                self._motors_warned = False
+            return
+        if now - self._last_enable_s >= ENABLE_RETRY_S:
+            await self._send(stream, Command.ENABLE, 1)
+            self._last_enable_s = now
+        off_s = now - self._enable_sent_at
+        if not self._motors_warned and off_s > MOTORS_OFF_WARN_S:
+            self._motors_warned = True
+            self.counters["motors_off_warnings"] += 1
+            _LOGGER.warning(
+                "pioneer %s: motors still off %.1f s after ENABLE (motor switch off?)",
+                self.port,
+                off_s,
+            )
 
     def _sync_rates(self, stream: ByteStream) -> list[int]:
         """Line speeds to try, in order: the configured one (or the last that worked) twice,
@@ -588,6 +642,7 @@ class PioneerClient:
             if (self._v_mm_s or self._rv_deg_s) and now - self._set_at > c.command_timeout_s:
                 self.counters["expired_setpoints"] += 1
                 self._v_mm_s = self._rv_deg_s = 0
+            await self._keep_enabling(stream, now)
             if self._v_mm_s or self._rv_deg_s:
                 await self._send(stream, Command.VEL, self._v_mm_s)
                 await self._send(stream, Command.RVEL, self._rv_deg_s)

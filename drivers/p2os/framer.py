@@ -5,7 +5,8 @@ for the whole packet, and verifies the checksum. A packet that fails resumes the
 byte after its FA rather than skipping the whole span (protocols.md 7.1): FA FB can occur
 inside data (XPOS = 0xFBFA), and a truncated packet must not swallow the next good one.
 Counts: `packets` good, `bad_checksums`, `bad_counts` (an FA FB followed by an impossible
-count), and `dropped_bytes` (bytes that were not part of any good packet).
+count), `dropped_bytes` (bytes that were not part of any good packet), and `abandoned`
+(candidates given up by `abandon_partial()` after a silence).
 """
 
 from __future__ import annotations
@@ -20,6 +21,7 @@ class Framer:
         self.bad_checksums = 0
         self.bad_counts = 0
         self.dropped_bytes = 0
+        self.abandoned = 0
 
     @property
     def pending(self) -> int:
@@ -37,7 +39,21 @@ class Framer:
             "bad_checksums": self.bad_checksums,
             "bad_counts": self.bad_counts,
             "dropped_bytes": self.dropped_bytes,
+            "abandoned": self.abandoned,
         }
+
+    def abandon_partial(self) -> list[bytes]:
+        """The line has been silent for longer than a robot pauses inside a packet: the
+        incomplete candidate at the head is dead (garbage that looked like a header, with a
+        count that swallowed the real packet behind it). Drop its FA and rescan what followed,
+        which may hold that packet; repeat until nothing is pending."""
+        out: list[bytes] = []
+        while self._buf:
+            del self._buf[0]
+            self.dropped_bytes += 1
+            self.abandoned += 1
+            out += self.feed(b"")
+        return out
 
     def feed(self, data: bytes) -> list[bytes]:
         """Add bytes; return the bodies of every packet completed by them."""

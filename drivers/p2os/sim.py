@@ -54,6 +54,9 @@ _LOGGER = logging.getLogger(__name__)
 # Physics sub-step: the SIP cycle is 100 ms; integrating in 10 ms steps keeps the unicycle
 # arcs and the collision checks fine enough for a 0.25 m robot at 2 m/s (2 cm per step).
 PHYSICS_STEP_S = 0.01
+# The robot's receiver gives up a packet whose bytes stop coming for this long (checked every
+# tick), so that a false header in line noise cannot hold the real packet behind it.
+RX_SILENCE_S = 0.05
 # Sonar readings per SIP (P2OS reports only the new ones; 16 sonars at ~25 Hz = 4 per SIP).
 SONARS_PER_SIP = 4
 # Heading mode reaches its target within this much (rad); then it holds it.
@@ -131,6 +134,8 @@ class PioneerSimSettings:
     rot_decel_deg_s2: int = 100
     # Sonar range when no sonar model is given (nothing within reach).
     sonar_free_range_m: float = 5.0
+    # The robot's motor switch: off, ENABLE 1 has no effect (the motors stay disabled).
+    motor_switch_on: bool = True
 
 
 def settings_from_config(
@@ -216,6 +221,7 @@ class PioneerSim:
         self.rot_accel_deg_s2 = float(s.rot_accel_deg_s2)
         self.rot_decel_deg_s2 = float(s.rot_decel_deg_s2)
         t = clock.now_s()
+        self._last_byte_s = t
         self._last_rx_s = t
         self._last_tick_s = t
         self._next_sip_s = t
@@ -242,6 +248,7 @@ class PioneerSim:
         if not self._line_ok():
             self.counters.bytes_dropped_wrong_baud += len(data)
             return
+        self._last_byte_s = self._clock.now_s()
         for body in self._framer.feed(data):
             self._packet(body)
 
@@ -277,6 +284,10 @@ class PioneerSim:
 
     def tick(self, now_s: float) -> None:
         """Integrate the motion up to `now_s`; send the SIP (and ENCODERpac) when due."""
+        if self._framer.pending and now_s - self._last_byte_s > RX_SILENCE_S:
+            # A false header (line noise) held the bytes behind it: give it up, rescan.
+            for body in self._framer.abandon_partial():
+                self._packet(body)
         if (
             self.state is SimState.OPEN
             and not self.watchdog_tripped
@@ -374,7 +385,7 @@ class PioneerSim:
             self._close()
         elif n == Command.ENABLE:
             if v is not None:
-                self.motors_enabled = v != 0
+                self.motors_enabled = v != 0 and self.settings.motor_switch_on
         elif n == Command.SETO:
             self.odo = SimPose(0.0, 0.0, 0.0)
             m.heading_target_rad = 0.0

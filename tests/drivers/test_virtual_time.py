@@ -31,7 +31,12 @@ from drivers.lms200.codec import (
 )
 from drivers.lms200.scan import Scan
 from drivers.lms200.sim import FixedRanges, SimulatedLms200
-from drivers.p2os.client import Odometry, PioneerClient
+from drivers.p2os.client import (
+    ENABLE_TIMEOUT_S,
+    MOTORS_OFF_WARN_S,
+    Odometry,
+    PioneerClient,
+)
 from drivers.p2os.sim import FreeBody, PioneerSim, PioneerSimSettings
 from drivers.simhost import Faults, FaultySim, MemoryHost
 from tests.drivers.lms200.test_client import shipped_laser_config
@@ -282,3 +287,46 @@ async def test_stopping_mid_scan_gets_its_answer_either_way(interrupt: bool) -> 
     assert (sim.baud, sim.mode) == (9600, Mode.ON_REQUEST)
     assert client.counters["retries"] == client.counters["timeouts"] == 0
     assert sim.counters.scans_truncated == (1 if interrupt else 0)
+
+
+@pytest.mark.parametrize("seed", range(6))
+async def test_p2os_syncs_at_once_through_garbage_bursts(seed: int) -> None:
+    # Issue 17.14: with `--garbage-prob 0.3` (bursts that start with FA FB, both ways) the
+    # link did not sync in 40 s for some seeds: a false header held the one packet a sync
+    # step waits for, on either side, until the next attempt sent more bytes.
+    clock = VirtualClock(autojump=True)
+    sim = PioneerSim(FreeBody(), PioneerSimSettings(), clock=clock)
+    faults = Faults(garbage_burst_prob=0.3, garbage_prefix=b"\xfa\xfb", seed=seed)
+    faulty = FaultySim(sim, faults, clock)
+    host = MemoryHost(faulty)
+    host.start()
+    client = PioneerClient(pioneer_config(host.port_url), clock=clock)
+    async with running(sim.run(), client.run()):
+        await until(clock, lambda: client.connected, "connection")
+        connected_s = clock.now_s()
+        await sleep(clock, 5.0)
+        assert client.motors_on
+        assert client.counters["motors_off_warnings"] == 0  # they came on: no false alarm
+    await faulty.close()
+    assert connected_s < 2.0, connected_s
+    assert faulty.injected["garbage"] > 0
+    assert client.counters["connects"] == 1
+
+
+async def test_motors_that_stay_off_are_reported_once(caplog: pytest.LogCaptureFixture) -> None:
+    clock = VirtualClock(autojump=True)
+    sim = PioneerSim(FreeBody(), PioneerSimSettings(motor_switch_on=False), clock=clock)
+    host = MemoryHost(sim)
+    host.start()
+    client = PioneerClient(pioneer_config(host.port_url), clock=clock)
+    async with running(sim.run(), client.run()):
+        await until(clock, lambda: client.connected, "connection")
+        # Connected once the handshake has tried ENABLE for ENABLE_TIMEOUT_S.
+        enabled_s = clock.now_s() - ENABLE_TIMEOUT_S
+        await clock.sleep_until(enabled_s + MOTORS_OFF_WARN_S - 0.2)
+        assert client.counters["motors_off_warnings"] == 0  # not yet: SIPs may be lost
+        await clock.sleep_until(enabled_s + MOTORS_OFF_WARN_S + 5.0)
+        assert client.counters["motors_off_warnings"] == 1  # once, not every cycle
+        assert not client.motors_on
+    warnings = [r.getMessage() for r in caplog.records if r.levelname == "WARNING"]
+    assert len([w for w in warnings if "motors still off" in w]) == 1, warnings

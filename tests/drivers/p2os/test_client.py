@@ -248,8 +248,10 @@ async def test_velocity_is_clamped_to_the_configured_limits() -> None:
     async with rig(max_v_m_s=0.5, max_omega_rad_s=1.0) as r:
         await r.client.wait_connected(CONNECT_S)
         r.client.set_velocity(3.0, -9.0)
-        await until(lambda: r.sim.setpoints[0] != 0.0, "commanded")
-        assert r.sim.setpoints == (500.0, -float(round(math.degrees(1.0))))
+        # VEL and RVEL go out 5 ms apart: wait for both, not for the first.
+        clamped = (500.0, -float(round(math.degrees(1.0))))
+        await until(lambda: r.sim.setpoints == clamped, "both setpoints, clamped")
+        assert r.client.status()["setpoint"] == {"v_mm_s": 500, "rv_deg_s": -57}
         with pytest.raises(ValueError, match="finite"):
             r.client.set_velocity(math.nan, 0.0)
 

@@ -16,7 +16,13 @@ STREAM = b"".join(encode_packet(b) for b in BODIES)
 def test_whole_stream() -> None:
     f = Framer()
     assert f.feed(STREAM) == BODIES
-    assert f.counters() == {"packets": 6, "bad_checksums": 0, "bad_counts": 0, "dropped_bytes": 0}
+    assert f.counters() == {
+        "packets": 6,
+        "bad_checksums": 0,
+        "bad_counts": 0,
+        "dropped_bytes": 0,
+        "abandoned": 0,
+    }
     assert f.pending == 0
 
 
@@ -94,3 +100,16 @@ def test_packets_survive_any_garbage_between_them(
     for i in range(0, len(stream), chunk):
         out += f.feed(stream[i : i + chunk])
     assert out == bodies
+
+
+def test_a_false_header_is_abandoned_and_the_packet_behind_it_found() -> None:
+    # Garbage "FA FB 40 ..." claims 64 more bytes and swallows the SYNC0 echo behind it; in a
+    # handshake nothing follows, so only abandoning the candidate finds the echo.
+    f = Framer()
+    echo = encode_packet(b"\x00")
+    assert f.feed(b"\xfa\xfb\x40\x11\x22" + echo) == []
+    assert f.pending > 0
+    assert f.abandon_partial() == [b"\x00"]
+    assert f.pending == 0
+    assert f.counters()["abandoned"] >= 1
+    assert f.abandon_partial() == []  # nothing pending: nothing to do
