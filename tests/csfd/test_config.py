@@ -2,14 +2,10 @@
 
 from __future__ import annotations
 
-import asyncio
 import copy
 import math
-import os
 import re
 import shutil
-import signal
-import sys
 from pathlib import Path
 from typing import Any
 
@@ -18,7 +14,7 @@ import pytest
 from csfd.config import Config, build, load_config, load_layers, load_team
 from csfd.errors import ConfigError
 from teamnet.pki import TeamCA
-from tests.conftest import CLI_STEP_S, ETC, REPO, copy_etc
+from tests.conftest import ETC, copy_etc, run_csfd
 
 
 def test_shipped_team_has_goalkeeper_and_three_field_players() -> None:
@@ -279,28 +275,16 @@ def test_messages_say_what_is_wrong_in_the_users_words(tmp_path: Path) -> None:
     assert ": -:" not in str(info.value)
 
 
-async def test_a_bad_value_stops_csfd_run_at_once_with_one_line(tmp_path: Path) -> None:
+def test_a_bad_value_stops_csfd_run_at_once_with_one_line(tmp_path: Path) -> None:
     """`loop.period_s = nan` used to spin the daemon at 100 % CPU, deaf to signals."""
     etc = copy_etc(tmp_path)
     path = _set_in_robot_file(etc, "alpha", "loop", "period_s = nan")
-    proc = await asyncio.create_subprocess_exec(
-        sys.executable, "-m", "csfd", "run", "--sim", "--robot", "alpha",
-        "--config-dir", str(etc), "--duration", "5",
-        stdout=asyncio.subprocess.PIPE, stderr=asyncio.subprocess.PIPE, cwd=REPO,
-        start_new_session=True,
-    )  # fmt: skip
-    try:
-        async with asyncio.timeout(CLI_STEP_S):
-            out, err = await proc.communicate()
-    finally:
-        if proc.returncode is None:
-            os.killpg(proc.pid, signal.SIGKILL)
-            await proc.wait()
-    assert proc.returncode == 2
-    assert err.decode().splitlines() == [
+    result = run_csfd("run", "--sim", "--robot", "alpha", "--config-dir", str(etc))
+    assert result.returncode == 2
+    assert result.stderr.splitlines() == [
         f"csfd: error: {path}: loop.period_s: a finite number, got nan"
     ]
-    assert out == b""
+    assert result.stdout == ""
 
 
 def test_the_daemons_certificates_must_exist(tmp_path: Path) -> None:
@@ -366,24 +350,12 @@ def test_a_table_wide_error_names_the_file_that_set_the_key(tmp_path: Path) -> N
     assert (info.value.file, info.value.key) == (str(defaults), "status.socket_dir")
 
 
-async def test_csfd_run_without_certificates_says_how_to_make_them(tmp_path: Path) -> None:
+def test_csfd_run_without_certificates_says_how_to_make_them(tmp_path: Path) -> None:
     etc = copy_etc(tmp_path)
     shutil.rmtree(etc / "zenoh" / "pki", ignore_errors=True)
-    proc = await asyncio.create_subprocess_exec(
-        sys.executable, "-m", "csfd", "run", "--sim", "--robot", "alpha",
-        "--config-dir", str(etc), "--duration", "5",
-        stdout=asyncio.subprocess.PIPE, stderr=asyncio.subprocess.PIPE, cwd=REPO,
-        start_new_session=True,
-    )  # fmt: skip
-    try:
-        async with asyncio.timeout(CLI_STEP_S):
-            _out, err = await proc.communicate()
-    finally:
-        if proc.returncode is None:
-            os.killpg(proc.pid, signal.SIGKILL)
-            await proc.wait()
-    assert proc.returncode == 2
-    (line,) = err.decode().splitlines()
+    result = run_csfd("run", "--sim", "--robot", "alpha", "--config-dir", str(etc))
+    assert result.returncode == 2
+    (line,) = result.stderr.splitlines()
     assert line.startswith(f"csfd: error: {etc / 'defaults.toml'}: teamnet.tls_root_ca: no such")
     assert "csfd team certs" in line
 
