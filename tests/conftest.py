@@ -4,7 +4,9 @@ profile for a busy machine; helpers shared by the tests that run `csfd` as a pro
 from __future__ import annotations
 
 import asyncio
+import atexit
 import contextlib
+import functools
 import json
 import os
 import shutil
@@ -12,6 +14,7 @@ import signal
 import socket
 import subprocess
 import sys
+import tempfile
 from collections.abc import AsyncIterator, Iterator
 from pathlib import Path
 from typing import Any
@@ -89,14 +92,35 @@ def free_tcp_ports(n: int) -> list[int]:
             s.close()
 
 
+@functools.cache
+def _team_pki() -> Path:
+    """The team certificates the shipped configuration needs (mutual TLS), made once per
+    test process as `csfd team certs` makes them: a team CA, one certificate per member,
+    the router and every reader. Removed when the process ends."""
+    from csfd.config import load_layers
+    from teamnet.pki import TeamCA
+    from teamnet.zconfig import ROUTER_NAME
+
+    merged, _ = load_layers(ETC, None)
+    names = [*merged["team"]["members"], ROUTER_NAME, *merged["teamnet"]["readers"]]
+    pki = Path(tempfile.mkdtemp(prefix="csfd-test-pki-"))
+    atexit.register(shutil.rmtree, pki, ignore_errors=True)
+    ca = TeamCA.create(pki, "csf-test-team-ca")
+    for name in dict.fromkeys(names):
+        ca.issue(name)
+    return pki
+
+
 def copy_etc(target_dir: Path, team_overrides: str = "") -> Path:
-    """A private copy of etc/ whose status sockets live under `target_dir` and whose team
-    mesh uses its own loopback ports (tests in parallel must not join each other's team).
+    """A private copy of etc/ whose status sockets live under `target_dir`, whose team
+    mesh uses its own loopback ports (tests in parallel must not join each other's team),
+    and whose zenoh/pki/ holds the test process's team certificates (never a developer's).
 
     `team_overrides` is TOML appended to the copy's team.toml (the team layer).
     """
     etc = target_dir / "etc"
-    shutil.copytree(ETC, etc)
+    shutil.copytree(ETC, etc, ignore=shutil.ignore_patterns("pki"))
+    shutil.copytree(_team_pki(), etc / "zenoh" / "pki")
     shipped = [f"127.0.0.1:{p}" for p in SHIPPED_TEAM_PORTS]
     ports = [f"127.0.0.1:{p}" for p in free_tcp_ports(len(shipped))]
     for robot_file in (etc / "robots").glob("*.toml"):

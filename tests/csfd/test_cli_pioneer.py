@@ -4,25 +4,24 @@ from __future__ import annotations
 
 import asyncio
 import json
-import signal
 from pathlib import Path
 
 import pytest
 
-from tests.conftest import CLI_STEP_S, csfd_process, json_line
+from tests.conftest import CLI_STEP_S, csfd_process, csfd_spawned, json_line
 
 
 async def test_device_drives_the_simulator_and_leaves_it_closed(tmp_path: Path) -> None:
-    sim = await csfd_process("sim-device", "pioneer", "--pty", "--json", "--status-every", "0.2")
-    try:
+    sim_args = ("sim-device", "pioneer", "--pty", "--json", "--status-every", "0.2")
+    async with csfd_spawned(*sim_args) as sim:
         port = (await json_line(sim))["port"]
         plot = tmp_path / "path.png"
-        dev = await csfd_process(
+        async with csfd_spawned(
             "device", "pioneer", "--port", port, "--drive", "0.4,0.0", "--for", "1.5", "--json",
             "--plot", str(plot),
-        )  # fmt: skip
-        async with asyncio.timeout(CLI_STEP_S):
-            out, err = await dev.communicate()
+        ) as dev:  # fmt: skip
+            async with asyncio.timeout(CLI_STEP_S):
+                out, err = await dev.communicate()
         assert dev.returncode == 0, err.decode()
         records = [json.loads(x) for x in out.decode().splitlines()]
         assert records[0]["identity"] == {"name": "alpha", "class": "Pioneer", "subclass": "p2dx"}
@@ -41,10 +40,7 @@ async def test_device_drives_the_simulator_and_leaves_it_closed(tmp_path: Path) 
                     break
         assert not st["motors_enabled"]
         assert st["pose"]["x_m"] - (-0.8) == pytest.approx(odos[-1]["x_m"], abs=0.1)
-    finally:
-        sim.send_signal(signal.SIGTERM)
-        async with asyncio.timeout(CLI_STEP_S):
-            await sim.communicate()
+    # A clean stop on SIGTERM (sent by csfd_spawned), not the SIGKILL after the grace time.
     assert sim.returncode == 0
 
 

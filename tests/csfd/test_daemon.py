@@ -373,8 +373,12 @@ async def test_sigint_also_stops_cleanly(daemon: DaemonProcess) -> None:
         ),
     ],
 )
-def test_bad_input_is_one_line_and_exit_code_2(args: list[str], message: str) -> None:
-    result = run_csfd(*args)
+def test_bad_input_is_one_line_and_exit_code_2(
+    args: list[str], message: str, etc_copy: Path
+) -> None:
+    # On a copy of etc/ (with the team certificates), unless the case names its own.
+    config = [] if "--config-dir" in args or args[0] != "run" else ["--config-dir", str(etc_copy)]
+    result = run_csfd(*args, *config)
     assert result.returncode == 2
     lines = result.stderr.strip().splitlines()
     assert len(lines) == 1, result.stderr
@@ -414,7 +418,7 @@ async def test_a_failing_task_takes_the_daemon_down_with_exit_1(
     # TaskGroup then cancels every other task and the process ends by itself with exit 1.
     etc = copy_etc(tmp_path)
     robot_file = etc / "robots" / "alpha.toml"
-    listen = re.search(r'^listen = \["tcp/127.0.0.1:(\d+)"\]', robot_file.read_text(), re.M)
+    listen = re.search(r'^listen = \["t[cl][ps]/127.0.0.1:(\d+)"\]', robot_file.read_text(), re.M)
     assert listen is not None
     with socket.socket() as squatter:
         squatter.bind(("127.0.0.1", int(listen.group(1))))

@@ -14,11 +14,12 @@ from csfd.clock import MonotonicClock
 from csfd.model.reports import UtilityReport
 from teamnet.node import TeamNode
 from teamnet.zcli import decode_csf, decode_msgpack, encode_msgpack
+from tests import processes
+from tests.conftest import CLI_STEP_S
 from tests.teamnet.helpers import (
     ETC_DIR,
     ROSTER,
     TEAM,
-    WAIT_S,
     free_port,
     loopback,
     net_config,
@@ -52,7 +53,8 @@ async def test_zenoh_subscribe_prints_live_team_messages_as_json() -> None:
     )
     async with node:
         run = asyncio.create_task(node.run(), name="teamnet-alpha")
-        cli = await asyncio.create_subprocess_exec(
+
+        async with processes.spawned(
             str(ZENOH),
             "--mode",
             "client",
@@ -71,30 +73,27 @@ async def test_zenoh_subscribe_prints_live_team_messages_as_json() -> None:
             "{key} {value}",
             stdout=asyncio.subprocess.PIPE,
             stderr=asyncio.subprocess.DEVNULL,
-        )
+        ) as cli:
 
-        async def publish() -> None:
-            scores = {"active": -1.0, "strategic": -2.0, "support": -3.0}
-            util = UtilityReport("alpha", scores, "active", None, 0.0)
-            while True:
-                node.publish_observation(observation("alpha", clock.now_s(), x_m=-0.5))
-                node.publish_utilities(util)
-                await asyncio.sleep(0.05)
+            async def publish() -> None:
+                scores = {"active": -1.0, "strategic": -2.0, "support": -3.0}
+                util = UtilityReport("alpha", scores, "active", None, 0.0)
+                while True:
+                    node.publish_observation(observation("alpha", clock.now_s(), x_m=-0.5))
+                    node.publish_utilities(util)
+                    await asyncio.sleep(0.05)
 
-        pub = asyncio.create_task(publish(), name="publish")
-        try:
-            async with asyncio.timeout(WAIT_S * 2):  # the CLI starts a Python interpreter
-                obs_line = await _first_line_with(cli, "csf/csf/alpha/obs ")
-                util_line = await _first_line_with(cli, "csf/csf/alpha/util ")
-        finally:
-            pub.cancel()
-            run.cancel()
-            for t in (pub, run):
-                with contextlib.suppress(asyncio.CancelledError):
-                    await t
-            cli.terminate()
-            async with asyncio.timeout(WAIT_S):
-                await cli.wait()
+            pub = asyncio.create_task(publish(), name="publish")
+            try:
+                async with asyncio.timeout(CLI_STEP_S):  # the CLI starts a Python interpreter
+                    obs_line = await _first_line_with(cli, "csf/csf/alpha/obs ")
+                    util_line = await _first_line_with(cli, "csf/csf/alpha/util ")
+            finally:
+                pub.cancel()
+                run.cancel()
+                for t in (pub, run):
+                    with contextlib.suppress(asyncio.CancelledError):
+                        await t
     obs = json.loads(obs_line.split(" ", 1)[1])
     assert obs["k"] == "obs"
     assert obs["src"] == "alpha"

@@ -5,17 +5,16 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import json
-import sys
 from pathlib import Path
 
 from csfd.clock import MonotonicClock
 from csfd.model.reports import UtilityReport
 from teamnet.node import TeamNode
+from tests.conftest import CLI_STEP_S, csfd_spawned
 from tests.teamnet.helpers import (
     ETC_DIR,
     ROSTER,
     TEAM,
-    WAIT_S,
     free_port,
     loopback,
     net_config,
@@ -51,33 +50,19 @@ async def test_team_watch_shows_pose_role_utilities_and_link(tmp_path: Path) -> 
             asyncio.create_task(publish(), name="publish"),
         ]
         try:
-            proc = await asyncio.create_subprocess_exec(
-                sys.executable,
-                "-m",
-                "csfd",
-                "team",
-                "watch",
-                "--config-dir",
-                str(plain_etc(tmp_path)),
-                "--connect",
-                loopback(port),
-                "--no-multicast",
-                "--once",
-                "--seconds",
-                "1.0",
-                "--json",
-                "--plot",
-                str(picture),
-                stdout=asyncio.subprocess.PIPE,
-            )
-            async with asyncio.timeout(WAIT_S * 2):
-                out, _ = await proc.communicate()
+            async with csfd_spawned(
+                "team", "watch", "--config-dir", str(plain_etc(tmp_path)),
+                "--connect", loopback(port), "--no-multicast", "--once", "--seconds", "1.0",
+                "--json", "--plot", str(picture),
+            ) as proc:  # fmt: skip
+                async with asyncio.timeout(CLI_STEP_S):
+                    out, err = await proc.communicate()
         finally:
             for t in tasks:
                 t.cancel()
                 with contextlib.suppress(asyncio.CancelledError):
                     await t
-    assert proc.returncode == 0
+    assert proc.returncode == 0, err.decode()
     snap = json.loads(out)
     bravo = snap["robots"]["bravo"]
     assert bravo["present"] is True
