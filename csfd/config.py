@@ -411,6 +411,12 @@ def load_config(config_dir: Path, robot: str, *, check_files: bool = False) -> C
             f"a number no teammate has: {taken[config.robot.number]!r} "
             f"is number {config.robot.number} too",
         )
+    both = [r for r in config.teamnet.readers if r in config.team.members]
+    if both:
+        blame.fail(
+            "teamnet.readers",
+            f"names that are not team members: {', '.join(map(repr, both))} would write nothing",
+        )
     _check_socket_dir(config, blame)
     if check_files:
         _check_teamnet_files(config, config_dir, blame)

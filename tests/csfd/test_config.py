@@ -399,3 +399,13 @@ def test_team_names_and_members_are_checked(tmp_path: Path) -> None:
         load_config(etc, "alpha")
     assert (info.value.file, info.value.key) == (str(team), "team")
     assert info.value.expected == "team.members names 'alpha' more than once"
+
+
+def test_a_reader_cannot_also_be_a_member(tmp_path: Path) -> None:
+    """Readers write nothing: a member among them would be silenced."""
+    etc = copy_etc(tmp_path)
+    path = _set_in_robot_file(etc, "alpha", "teamnet", 'readers = ["watch", "bravo"]')
+    with pytest.raises(ConfigError) as info:
+        load_config(etc, "alpha")
+    assert (info.value.file, info.value.key) == (str(path), "teamnet.readers")
+    assert info.value.expected == "names that are not team members: 'bravo' would write nothing"
