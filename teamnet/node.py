@@ -102,7 +102,6 @@ class TeamNode:
         self._inbox_size = inbox_size
         self._last_publish_s = -math.inf  # the last obs/util put (our clock)
         self._status_due_s = -math.inf  # when the cycle's publishing should add the status
-        self._last_drain_s = -math.inf
         self._open = False
         self._seq: Sequencer | None = None
         self._keys: dict[str, str] = {
@@ -233,17 +232,17 @@ class TeamNode:
             self._publish_status()
             self._status_due_s = now + period
 
-    def _drain(self) -> None:
+    def _drain(self, foreign: bool = True) -> None:
         """Take what arrived (data first: what a teammate sent before it left is older
-        than its leave)."""
-        self._last_drain_s = self._clock.now_s()
+        than its leave). `foreign=False` leaves the catch-all queue (only counted, never
+        read by the control loop) for run()'s next round or the next status()."""
         table, listeners = self.table, self._listeners
         for sub in self._subs:
             for key, payload, rx_s in sub.take():
                 got = table.receive(key, payload, rx_s)
                 if got is not None and listeners:
                     self._tell(*got)
-        if self._catch_all is not None:
+        if foreign and self._catch_all is not None:
             for key, payload, rx_s in self._catch_all.take():
                 table.foreign(key, payload, rx_s)
 
@@ -353,7 +352,7 @@ class TeamNode:
     def teammates(self) -> dict[str, Teammate]:
         """Teammates with fresh data (an observation or utilities younger than the stale
         limit), by name. A teammate whose data are all stale is absent."""
-        self._drain()
+        self._drain(foreign=False)
         return self.table.teammates(self._clock.now_s())
 
     def present(self) -> frozenset[str]:
@@ -371,7 +370,7 @@ class TeamNode:
 
     def teammate_status(self, robot: str) -> Mapping[str, Any] | None:
         """The last periodic status a teammate published (None if none yet)."""
-        self._drain()
+        self._drain(foreign=False)
         p = self.table.peers.get(robot)
         return None if p is None else p.status
 
