@@ -1,0 +1,499 @@
+"""The pose filter: an EKF on (x, y, theta) predicted with P2OS odometry increments and
+corrected with the scan's line matches at the scan's capture time, with coasting, loss
+detection, global re-localization and the field's mirror symmetry.
+
+A scan arrives after the odometry of later instants (the LMS200 needs 27 ms per telegram
+at 500 kbaud, and the cycle picks it up later still). The filter keeps the posterior after
+every odometry reading for `history_s`; a scan is applied at its stamp (odometry
+interpolated to it) and the later odometry is replayed on top, so a late scan corrects the
+past and the present exactly as an in-time one would have.
+
+Status: TRACKING while lines match; COASTING on odometry while the scans show too few walls
+(blocked view, facing one wall); LOST when, for `lost_after_scans` scans in a row, the walls
+in view fit nowhere near the estimate (kidnapped, or a wrong jump). While lost, every scan
+runs the global pairing search; a candidate confirmed by `confirm_scans` consecutive scans
+(moved by the odometry in between) becomes the new estimate. Of a pose and its mirror (the
+laser cannot tell the halves apart) the one nearer the last tracked pose is taken and the
+half is marked uncertain until `apply_goal_cue` (the camera's goal colours) settles it.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+
+import numpy as np
+import numpy.typing as npt
+
+from csfd.model.field import FieldGeometry
+from csfd.model.geometry import Pose2D, wrap_angle
+from csfd.model.localization import GoalCue, LocalizationEstimate, LocalizationStatus
+from csfd.model.sensing import LaserScan, OdometryReading
+from csfd.modeling.localization.field_model import FieldModel, field_model
+from csfd.modeling.localization.lines import (
+    LineExtractionParams,
+    LineSegment,
+    extract_lines,
+    scan_points_in_robot_frame,
+)
+from csfd.modeling.localization.matching import (
+    LineMatch,
+    MatchParams,
+    PoseCandidate,
+    associate,
+    global_candidates,
+    mirror,
+)
+
+FloatArray = npt.NDArray[np.float64]
+
+
+@dataclass(frozen=True, slots=True)
+class FilterParams:
+    """Odometry noise from shared soccer.md 1.2 step 7; the rest ours unless marked."""
+
+    # sigma_d = share * |d| + floor per step; sigma_theta = share * |dtheta| + per_m * |d|
+    # + floor per step. The floors are given per 100 ms (one SIP) and scaled with time so
+    # that the noise does not depend on the odometry rate.
+    distance_share: float = 0.02
+    distance_floor_m: float = 0.002
+    turn_share: float = 0.02
+    turn_per_m_rad: float = 0.005
+    turn_floor_rad: float = math.radians(0.2)
+    floor_period_s: float = 0.1
+    # The posterior after each odometry reading is kept this long: a scan older than that
+    # is dropped (soccer.md 1.2 step 7: 0.5 s).
+    history_s: float = 0.5
+    # Scans in a row with walls in view and none fitting the estimate before it counts as
+    # lost (soccer.md 1.2 step 5 says 10 at 10 Hz; ours: 4, for the 2 s kidnap target).
+    lost_after_scans: int = 4
+    # Segments in a scan that fit no model line near the estimate before the scan counts
+    # against the estimate (robots make no segments, so an unmatched segment is a wall seen
+    # from elsewhere).
+    unexplained_segments: int = 2
+    # Consecutive scans that must agree on a relocalization candidate (soccer.md 1.3/1.5: 3).
+    confirm_scans: int = 3
+    confirm_xy_m: float = 0.15
+    confirm_theta_rad: float = math.radians(5.0)
+    # The covariance a confirmed relocalization starts from.
+    relocalized_sigma_xy_m: float = 0.05
+    relocalized_sigma_theta_rad: float = math.radians(2.0)
+    # Goal cues: a cue votes for the mirror when its bearing fits the mirror pose better by
+    # this margin; `cue_votes_needed` of the last `cue_window` votes flip (soccer.md 1.3: 3 of 5).
+    cue_margin_rad: float = math.radians(20.0)
+    cue_window: int = 5
+    cue_votes_needed: int = 3
+    # A relocalization prefers candidates that fit a goal cue at most this old, to within
+    # `cue_fit_rad` (ours).
+    cue_memory_s: float = 2.0
+    cue_fit_rad: float = math.radians(30.0)
+
+
+@dataclass(frozen=True, slots=True)
+class _Entry:
+    """The posterior right after one odometry reading (or scan)."""
+
+    stamp_s: float
+    odo: Pose2D
+    mean: tuple[float, float, float]
+    cov: tuple[float, ...]
+
+
+@dataclass(frozen=True, slots=True)
+class _Pending:
+    """A relocalization candidate waiting for confirmation, with the odometry pose of the
+    scan that proposed it (to move it along until the next scan)."""
+
+    pose: Pose2D
+    odo: Pose2D
+    count: int
+
+
+@dataclass(frozen=True, slots=True)
+class Localizer:
+    """What the filter carries from one cycle to the next."""
+
+    history: tuple[_Entry, ...]
+    status: LocalizationStatus
+    half_certain: bool
+    matched_lines: int = 0
+    misses: int = 0
+    last_tracked: Pose2D | None = None
+    pending: _Pending | None = None
+    cue_votes: tuple[bool, ...] = ()
+    # The newest goal cue with the odometry pose of its instant (for relocalization).
+    last_cue: tuple[GoalCue, Pose2D] | None = None
+    last_scan_s: float = -math.inf
+    dropped_scans: int = 0
+
+    @staticmethod
+    def starting_at(
+        pose: Pose2D, sigma_xy_m: float, sigma_theta_rad: float, stamp_s: float, odo: Pose2D
+    ) -> Localizer:
+        """A filter at a known pose (the kick-off position: the half is known)."""
+        cov = np.diag([sigma_xy_m**2, sigma_xy_m**2, sigma_theta_rad**2])
+        entry = _Entry(stamp_s, odo, (pose.x_m, pose.y_m, pose.theta_rad), _flat(cov))
+        return Localizer((entry,), LocalizationStatus.TRACKING, True, last_tracked=pose)
+
+    @property
+    def latest(self) -> _Entry:
+        return self.history[-1]
+
+    def estimate(self) -> LocalizationEstimate:
+        e = self.latest
+        return LocalizationEstimate(
+            Pose2D(*e.mean), e.cov, self.status, self.half_certain, self.matched_lines, e.stamp_s
+        )
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class LocalizationSetup:
+    """Everything fixed for a match: the field model and the parameters."""
+
+    geometry: FieldGeometry
+    model: FieldModel
+    mount: Pose2D
+    lines: LineExtractionParams
+    matching: MatchParams
+    filter: FilterParams
+
+    @staticmethod
+    def for_field(
+        geometry: FieldGeometry,
+        mount: Pose2D,
+        lines: LineExtractionParams | None = None,
+        matching: MatchParams | None = None,
+        filter_params: FilterParams | None = None,
+    ) -> LocalizationSetup:
+        return LocalizationSetup(
+            geometry,
+            field_model(geometry),
+            mount,
+            lines or LineExtractionParams(),
+            matching or MatchParams(),
+            filter_params or FilterParams(),
+        )
+
+
+def _flat(m: FloatArray) -> tuple[float, ...]:
+    return tuple(float(v) for v in m.ravel())
+
+
+def _mat(c: tuple[float, ...]) -> FloatArray:
+    return np.array(c, dtype=np.float64).reshape(3, 3)
+
+
+def relative(a: Pose2D, b: Pose2D) -> Pose2D:
+    """Pose `b` in the frame of pose `a` (the odometry increment from a to b)."""
+    local = a.to_local(b.point)
+    return Pose2D(local.x_m, local.y_m, wrap_angle(b.theta_rad - a.theta_rad))
+
+
+def _interpolate(a: Pose2D, b: Pose2D, share: float) -> Pose2D:
+    return Pose2D(
+        a.x_m + share * (b.x_m - a.x_m),
+        a.y_m + share * (b.y_m - a.y_m),
+        wrap_angle(a.theta_rad + share * wrap_angle(b.theta_rad - a.theta_rad)),
+    )
+
+
+def predict(
+    mean: tuple[float, float, float],
+    cov: tuple[float, ...],
+    delta: Pose2D,
+    dt_s: float,
+    p: FilterParams,
+) -> tuple[tuple[float, float, float], tuple[float, ...]]:
+    """The EKF prediction by one odometry increment `delta` (robot frame) taken over `dt_s`."""
+    x, y, th = mean
+    c, s = math.cos(th), math.sin(th)
+    dx, dy = delta.x_m, delta.y_m
+    new = (x + c * dx - s * dy, y + s * dx + c * dy, wrap_angle(th + delta.theta_rad))
+    f = np.array([[1.0, 0.0, -s * dx - c * dy], [0.0, 1.0, c * dx - s * dy], [0.0, 0.0, 1.0]])
+    g = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    dist = math.hypot(dx, dy)
+    time_share = math.sqrt(max(dt_s, 0.0) / p.floor_period_s)
+    sd = p.distance_share * dist + p.distance_floor_m * time_share
+    st = (
+        p.turn_share * abs(delta.theta_rad)
+        + p.turn_per_m_rad * dist
+        + p.turn_floor_rad * time_share
+    )
+    q = np.diag([sd * sd, sd * sd, st * st])
+    pm = f @ _mat(cov) @ f.T + g @ q @ g.T
+    return new, _flat(pm)
+
+
+def predict_odometry(
+    reading: OdometryReading, state: Localizer, setup: LocalizationSetup
+) -> Localizer:
+    """Move the estimate by the odometry since the last reading. A reading not newer than
+    the last one is ignored."""
+    last = state.latest
+    if reading.stamp_s <= last.stamp_s:
+        return state
+    mean, cov = predict(
+        last.mean, last.cov, relative(last.odo, reading.pose), reading.stamp_s - last.stamp_s,
+        setup.filter,
+    )  # fmt: skip
+    entry = _Entry(reading.stamp_s, reading.pose, mean, cov)
+    horizon = reading.stamp_s - setup.filter.history_s
+    kept = tuple(e for e in state.history if e.stamp_s >= horizon)
+    return replace(state, history=(*kept, entry))
+
+
+def _update(
+    mean: tuple[float, float, float], cov: tuple[float, ...], matches: tuple[LineMatch, ...]
+) -> tuple[tuple[float, float, float], tuple[float, ...]]:
+    """The EKF update with the stacked line measurements."""
+    ms = matches
+    k = len(ms)
+    h = np.zeros((2 * k, 3))
+    nu = np.zeros(2 * k)
+    r = np.zeros((2 * k, 2 * k))
+    for n, m in enumerate(ms):
+        h[2 * n : 2 * n + 2] = m.jacobian
+        nu[2 * n : 2 * n + 2] = m.innovation
+        va, car, vr = m.noise
+        r[2 * n : 2 * n + 2, 2 * n : 2 * n + 2] = [[va, car], [car, vr]]
+    pm = _mat(cov)
+    s = h @ pm @ h.T + r
+    gain = np.linalg.solve(s, h @ pm).T
+    x = np.array(mean) + gain @ nu
+    ikh = np.eye(3) - gain @ h
+    # Joseph form: stays symmetric and positive under rounding.
+    pn = ikh @ pm @ ikh.T + gain @ r @ gain.T
+    return (float(x[0]), float(x[1]), wrap_angle(float(x[2]))), _flat(0.5 * (pn + pn.T))
+
+
+@dataclass(frozen=True, slots=True)
+class _ScanOutcome:
+    mean: tuple[float, float, float]
+    cov: tuple[float, ...]
+    state: Localizer
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class _AtScan:
+    """The prediction at a scan's capture time and what the scan shows."""
+
+    mean: tuple[float, float, float]
+    cov: tuple[float, ...]
+    odo: Pose2D
+    segments: tuple[LineSegment, ...]
+    points: FloatArray  # valid returns, robot frame
+
+
+def _correct_at(scan: _AtScan, state: Localizer, setup: LocalizationSetup) -> _ScanOutcome:
+    """One scan's correction at its capture time: tracking, coasting, loss and relocalization."""
+    p = setup.filter
+    if state.status is LocalizationStatus.LOST:
+        return _relocalize(scan, state, setup)
+    mean, cov, segments = scan.mean, scan.cov, scan.segments
+    matches = associate(segments, Pose2D(*mean), _mat(cov), setup.model, setup.matching)
+    unexplained = len(segments) - len(matches)
+    if matches:
+        mean, cov = _update(mean, cov, matches)
+        status = LocalizationStatus.TRACKING
+    else:
+        status = LocalizationStatus.COASTING
+    contradicts = unexplained >= p.unexplained_segments and unexplained > len(matches)
+    misses = state.misses + 1 if contradicts else 0
+    if misses >= p.lost_after_scans:
+        status = LocalizationStatus.LOST
+    tracked = (
+        Pose2D(*mean)
+        if status is LocalizationStatus.TRACKING and not contradicts
+        else state.last_tracked
+    )
+    new = replace(
+        state, status=status, matched_lines=len(matches), misses=misses, last_tracked=tracked,
+        pending=None,
+    )  # fmt: skip
+    return _ScanOutcome(mean, cov, new)
+
+
+def _relocalize(scan: _AtScan, state: Localizer, setup: LocalizationSetup) -> _ScanOutcome:
+    p, g = setup.filter, setup.geometry
+    mean, cov, odo, segments, points = scan.mean, scan.cov, scan.odo, scan.segments, scan.points
+    cands = global_candidates(
+        segments, points, setup.model, g.half_length_m, g.half_width_m, setup.matching
+    )
+    lost = replace(state, matched_lines=0)
+    if not cands:
+        return _ScanOutcome(mean, cov, replace(lost, pending=None))
+    pending = state.pending
+    chosen: PoseCandidate | None = None
+    count = 1
+    if pending is not None:
+        moved = pending.pose.compose(relative(pending.odo, odo))
+        near = [c for c in cands if _close(c.pose, moved, p)]
+        if near:
+            chosen, count = max(near, key=lambda c: c.score), pending.count + 1
+    if chosen is None:
+        chosen = _choose_candidate(cands, Pose2D(*mean), odo, state, setup)
+    if count < p.confirm_scans:
+        return _ScanOutcome(mean, cov, replace(lost, pending=_Pending(chosen.pose, odo, count)))
+    # Confirmed: restart the filter there and refine with this scan's lines.
+    pose = chosen.pose
+    fresh = _flat(np.diag([p.relocalized_sigma_xy_m**2] * 2 + [p.relocalized_sigma_theta_rad**2]))
+    start = (pose.x_m, pose.y_m, pose.theta_rad)
+    matches = associate(segments, pose, _mat(fresh), setup.model, setup.matching)
+    new_mean, new_cov = _update(start, fresh, matches) if matches else (start, fresh)
+    half_certain = _fits_cue(pose, odo, state, setup) is True
+    new = replace(
+        state, status=LocalizationStatus.TRACKING, half_certain=half_certain,
+        matched_lines=len(matches), misses=0, pending=None, last_tracked=Pose2D(*new_mean),
+        cue_votes=(),
+    )  # fmt: skip
+    return _ScanOutcome(new_mean, new_cov, new)
+
+
+def _fits_cue(pose: Pose2D, odo: Pose2D, state: Localizer, setup: LocalizationSetup) -> bool | None:
+    """Whether the robot at `pose` (odometry pose `odo`) would have seen the newest goal cue
+    where it did; None without a recent cue."""
+    if state.last_cue is None:
+        return None
+    cue, cue_odo = state.last_cue
+    if state.latest.stamp_s - cue.stamp_s > setup.filter.cue_memory_s:
+        return None
+    then = pose.compose(relative(odo, cue_odo))
+    expected = expected_goal_bearing(then, cue.opponent_goal, setup.geometry)
+    return abs(wrap_angle(cue.bearing_rad - expected)) <= setup.filter.cue_fit_rad
+
+
+def _choose_candidate(
+    cands: tuple[PoseCandidate, ...],
+    mean: Pose2D,
+    odo: Pose2D,
+    state: Localizer,
+    setup: LocalizationSetup,
+) -> PoseCandidate:
+    """Of the candidates (a pose and its mirror among them), those that fit a recent goal
+    cue, and of those the one nearest the last tracked pose (continuity)."""
+    fitting = [c for c in cands if _fits_cue(c.pose, odo, state, setup) is not False]
+    anchor = state.last_tracked or mean
+    return min(fitting or cands, key=lambda c: _pose_distance(c.pose, anchor))
+
+
+def _pose_distance(a: Pose2D, b: Pose2D) -> float:
+    """Metres plus heading weighted at 1 m per radian: for picking the nearest candidate."""
+    return a.point.distance_to(b.point) + abs(wrap_angle(a.theta_rad - b.theta_rad))
+
+
+def _close(a: Pose2D, b: Pose2D, p: FilterParams) -> bool:
+    return (
+        a.point.distance_to(b.point) <= p.confirm_xy_m
+        and abs(wrap_angle(a.theta_rad - b.theta_rad)) <= p.confirm_theta_rad
+    )
+
+
+def correct_scan(scan: LaserScan, state: Localizer, setup: LocalizationSetup) -> Localizer:
+    """Apply one scan at its capture time and replay the later odometry. A scan older than
+    the kept history, or not newer than the last applied scan, is dropped (counted)."""
+    history = state.history
+    ts = scan.stamp_s
+    if ts <= state.last_scan_s or ts < history[0].stamp_s:
+        return replace(state, dropped_scans=state.dropped_scans + 1)
+    # The last entry at or before the scan, and the odometry at the scan's instant.
+    k = max(i for i, e in enumerate(history) if e.stamp_s <= ts)
+    base = history[k]
+    if k + 1 < len(history):
+        nxt = history[k + 1]
+        share = (ts - base.stamp_s) / (nxt.stamp_s - base.stamp_s)
+        odo_ts = _interpolate(base.odo, nxt.odo, share)
+    else:
+        odo_ts = base.odo
+    mean, cov = predict(
+        base.mean, base.cov, relative(base.odo, odo_ts), ts - base.stamp_s, setup.filter
+    )
+    segments = extract_lines(scan.range_m, scan.angle_rad, setup.mount, setup.lines)
+    points, _, _ = scan_points_in_robot_frame(
+        scan.range_m, scan.angle_rad, setup.mount, setup.lines
+    )
+    outcome = _correct_at(_AtScan(mean, cov, odo_ts, segments, points), state, setup)
+    mean, cov = outcome.mean, outcome.cov
+    replayed = [_Entry(ts, odo_ts, mean, cov)]
+    prev_odo, prev_s = odo_ts, ts
+    for e in history[k + 1 :]:
+        mean, cov = predict(mean, cov, relative(prev_odo, e.odo), e.stamp_s - prev_s, setup.filter)
+        replayed.append(_Entry(e.stamp_s, e.odo, mean, cov))
+        prev_odo, prev_s = e.odo, e.stamp_s
+    return replace(outcome.state, history=(*history[: k + 1], *replayed), last_scan_s=ts)
+
+
+def step(
+    odometry: OdometryReading | None,
+    scan: LaserScan | None,
+    state: Localizer,
+    setup: LocalizationSetup,
+) -> tuple[LocalizationEstimate, Localizer]:
+    """One cycle: the newest odometry (if newer), then the newest scan (if newer) at its
+    capture time. The estimate is for the newest odometry instant."""
+    if odometry is not None:
+        state = predict_odometry(odometry, state, setup)
+    if scan is not None and scan.stamp_s > state.last_scan_s:
+        state = correct_scan(scan, state, setup)
+    return state.estimate(), state
+
+
+def _mirrored(e: _Entry) -> _Entry:
+    x, y, th = e.mean
+    j = np.diag([-1.0, -1.0, 1.0])
+    return _Entry(e.stamp_s, e.odo, (-x, -y, wrap_angle(th + math.pi)), _flat(j @ _mat(e.cov) @ j))
+
+
+def expected_goal_bearing(pose: Pose2D, opponent_goal: bool, geometry: FieldGeometry) -> float:
+    """Where the centre of a goal's mouth lies, seen from `pose` (robot frame)."""
+    x = geometry.half_length_m if opponent_goal else -geometry.half_length_m
+    return wrap_angle(math.atan2(-pose.y_m, x - pose.x_m) - pose.theta_rad)
+
+
+def pose_at(state: Localizer, stamp_s: float) -> tuple[Pose2D, Pose2D]:
+    """The estimate and the odometry pose at `stamp_s` (within the history; clamped to it),
+    the odometry interpolated between the readings around it."""
+    history = state.history
+    before = [i for i, e in enumerate(history) if e.stamp_s <= stamp_s]
+    k = before[-1] if before else 0
+    base = history[k]
+    odo = base.odo
+    if before and k + 1 < len(history):
+        nxt = history[k + 1]
+        odo = _interpolate(
+            base.odo, nxt.odo, (stamp_s - base.stamp_s) / (nxt.stamp_s - base.stamp_s)
+        )
+    return Pose2D(*base.mean).compose(relative(base.odo, odo)), odo
+
+
+def apply_goal_cue(cue: GoalCue, state: Localizer, setup: LocalizationSetup) -> Localizer:
+    """Settle the field's half with the camera: a goal of known colour at a known bearing.
+
+    Each cue votes for the current half or for its mirror (when its bearing fits one better
+    by `cue_margin_rad`); `cue_votes_needed` of the last `cue_window` votes for the mirror
+    flip the estimate (and its history), as many for the current half make it certain.
+    """
+    p = setup.filter
+    pose, odo = pose_at(state, cue.stamp_s)
+    state = replace(state, last_cue=(cue, odo))
+    if state.status is LocalizationStatus.LOST:
+        return state  # kept for the relocalization; no vote on a pose known to be wrong
+    here = abs(
+        wrap_angle(cue.bearing_rad - expected_goal_bearing(pose, cue.opponent_goal, setup.geometry))
+    )
+    there = abs(
+        wrap_angle(
+            cue.bearing_rad - expected_goal_bearing(mirror(pose), cue.opponent_goal, setup.geometry)
+        )
+    )
+    if abs(here - there) < p.cue_margin_rad:
+        return state  # this cue cannot tell the halves apart
+    votes = (*state.cue_votes, there < here)[-p.cue_window :]
+    if sum(votes) >= p.cue_votes_needed:
+        flipped = tuple(_mirrored(e) for e in state.history)
+        tracked = None if state.last_tracked is None else mirror(state.last_tracked)
+        return replace(
+            state, history=flipped, half_certain=True, cue_votes=(), last_tracked=tracked
+        )
+    if len(votes) - sum(votes) >= p.cue_votes_needed:
+        return replace(state, half_certain=True, cue_votes=votes)
+    return replace(state, cue_votes=votes)
