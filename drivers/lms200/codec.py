@@ -126,6 +126,8 @@ class Response(enum.IntEnum):
     VALUES = 0xB0
     STATUS = 0xB1
     ERRORS = 0xB2
+    MEAN_VALUES = 0xB6  # mode 26h: means of n scans (STB _parseSickScanProfileB6)
+    SUBRANGE_VALUES = 0xB7  # mode 27h: the values of a subrange (STB _parseSickScanProfileB7)
     TYPE = 0xBA
     VARIANT = 0xBB
     PERMANENT_BAUD = 0xE6
@@ -669,6 +671,84 @@ class MeasuredValues:
 def request_values(address: int = 0) -> Telegram:
     """30h 01h: all values, once (mode 25h)."""
     return request(Command.REQUEST_VALUES, b"\x01", address)
+
+
+# ---------------------------------------------------------------------------------------------
+# Modes 26h (mean values, B6h), 27h (a subrange, B7h) and 2Ah (partial scans, B0h). protocols.md
+# lists the modes (6.1) but not these layouts; they are those a public LMS2xx host library
+# parses (STB SickLMS2xx.cc: _switchSickOperatingMode, _parseSickScanProfileB6/B7/B0).
+# The number of scans a mean may span: SICK-TL's own limits are not in our reference; these
+# are the simulator's (one byte on the wire; 1 would be no mean at all).
+MEAN_SCANS_MIN = 2
+MEAN_SCANS_MAX = 250
+
+
+def select_mean_mode(scans: int, address: int = 0) -> Telegram:
+    """20h 26h n: continuous B6h, each the mean of `scans` scans."""
+    if not MEAN_SCANS_MIN <= scans <= MEAN_SCANS_MAX:
+        raise ValueError(f"a mean spans {MEAN_SCANS_MIN}..{MEAN_SCANS_MAX} scans, not {scans}")
+    return request(Command.SELECT_MODE, bytes((Mode.MEAN_CONTINUOUS, scans)), address)
+
+
+def select_subrange_mode(first: int, last: int, address: int = 0) -> Telegram:
+    """20h 27h first last (LE16, 1-based value indices, 1..401): continuous B7h."""
+    if not 1 <= first <= last <= MAX_VALUES:
+        raise ValueError(f"a subrange is 1 <= first <= last <= {MAX_VALUES}, not {first}..{last}")
+    data = bytes((Mode.SUBRANGE_CONTINUOUS,)) + struct.pack("<HH", first, last)
+    return request(Command.SELECT_MODE, data, address)
+
+
+MAX_VALUES = 401  # the most values a scan has (100 deg at 0.25 deg)
+
+
+@dataclass(frozen=True, slots=True)
+class MeanValues:
+    """A B6h telegram: the mean of `scans` scans, then the values as in B0h."""
+
+    scans: int
+    values: MeasuredValues
+
+    def to_data(self) -> bytes:
+        return bytes((self.scans,)) + self.values.to_data()
+
+    @classmethod
+    def from_data(cls, data: bytes) -> MeanValues:
+        if len(data) < 3:
+            raise FrameError("B6h without its scan count and count word")
+        return cls(scans=data[0], values=MeasuredValues.from_data(data[1:]))
+
+
+@dataclass(frozen=True, slots=True)
+class SubrangeValues:
+    """A B7h telegram: the subrange's first and last value indices (1-based), then the
+    values as in B0h."""
+
+    first: int
+    last: int
+    values: MeasuredValues
+
+    def to_data(self) -> bytes:
+        return struct.pack("<HH", self.first, self.last) + self.values.to_data()
+
+    @classmethod
+    def from_data(cls, data: bytes) -> SubrangeValues:
+        if len(data) < 6:
+            raise FrameError("B7h without its indices and count word")
+        first, last = struct.unpack_from("<HH", data, 0)
+        values = MeasuredValues.from_data(data[4:])
+        if len(values.values) != last - first + 1:
+            raise FrameError(f"B7h {first}..{last} carries {len(values.values)} values")
+        return cls(first=first, last=last, values=values)
+
+
+def parse_mean_reply(t: Telegram) -> MeanValues:
+    _expect(t, Response.MEAN_VALUES, 3)
+    return MeanValues.from_data(t.data)
+
+
+def parse_subrange_reply(t: Telegram) -> SubrangeValues:
+    _expect(t, Response.SUBRANGE_VALUES, 6)
+    return SubrangeValues.from_data(t.data)
 
 
 def parse_values_reply(t: Telegram) -> MeasuredValues:

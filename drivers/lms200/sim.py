@@ -50,17 +50,22 @@ from drivers.lms200.codec import (
     BAUD_MODES,
     DEFAULT_PASSWORD,
     HEALTHY_STATUS,
+    MEAN_SCANS_MAX,
+    MEAN_SCANS_MIN,
+    MIRROR_PERIOD_S,
     NAK,
     POWER_ON_BAUD,
     VARIANT_180_HALF,
     Command,
     ConfigBlock,
     LaserStatus,
+    MeanValues,
     MeasuredValues,
     MeasuringMode,
     Mode,
     ModeStatus,
     Response,
+    SubrangeValues,
     Telegram,
     Units,
     Variant,
@@ -82,7 +87,15 @@ BOOT_PROM_VERSION = "V01.00 "
 # line time of the answer is still accounted for.
 _BAUD_BY_MODE = {mode: baud for baud, mode in BAUD_MODES.items()}
 # Modes the simulator streams or holds; any other monitoring mode is refused with 92h.
-_SUPPORTED_MODES = {Mode.CONTINUOUS_ALL, Mode.ON_REQUEST, Mode.DIAGNOSTIC}
+_SUPPORTED_MODES = {Mode.CONTINUOUS_ALL, Mode.ON_REQUEST, Mode.DIAGNOSTIC, Mode.PARTIAL_SCANS}
+# Modes that send measured values by themselves, and the telegrams they send them in.
+_STREAMING_MODES = {
+    Mode.CONTINUOUS_ALL,
+    Mode.MEAN_CONTINUOUS,
+    Mode.SUBRANGE_CONTINUOUS,
+    Mode.PARTIAL_SCANS,
+}
+_SCAN_RESPONSES = {Response.VALUES, Response.MEAN_VALUES, Response.SUBRANGE_VALUES}
 # Sleep at most this long in run() so that a clock jump or a new deadline is noticed.
 _RUN_MAX_SLEEP_S = 0.05
 
@@ -204,6 +217,11 @@ class SimulatedLms200:
         self._line_free_at_s = 0.0
         self._next_scan_at_s: float | None = None
         self._scan_index = 0
+        self._revolution = 0  # mirror turns since partial scans began (mode 2Ah)
+        self._mean_scans = MEAN_SCANS_MIN  # mode 26h
+        self._mean_sum: FloatArray | None = None
+        self._mean_count = 0
+        self._subrange = (1, 1)  # mode 27h: first and last value, 1-based
         self._booted = False
         self._hung_until_s = -math.inf
 
@@ -272,7 +290,7 @@ class SimulatedLms200:
             self._queue(self._ready_at_s, power_on)
         while self._next_scan_at_s is not None and self._next_scan_at_s <= now_s:
             self._complete_scan(self._next_scan_at_s)
-            self._next_scan_at_s += self.variant.scan_period_s
+            self._next_scan_at_s += self._output_period_s()
         due = [p for p in self._pending if p.at_s <= now_s]
         if due:
             self._pending = [p for p in self._pending if p.at_s > now_s]
@@ -367,7 +385,7 @@ class SimulatedLms200:
             if ok:
                 self.variant = requested
                 if self._next_scan_at_s is not None:
-                    self._next_scan_at_s = now_s + self.variant.scan_period_s
+                    self._next_scan_at_s = now_s + self._output_period_s()
             self._answer(now_s, Response.VARIANT, bytes((int(ok),)) + t.data)
         elif cmd == Command.REQUEST_VALUES and t.data == b"\x01":
             self._answer(now_s, Response.VALUES, self._measure().to_data())
@@ -402,17 +420,44 @@ class SimulatedLms200:
             assert mode is not None
             self._set_mode(mode, now_s)
             self._answer(now_s, Response.MODE, bytes((ModeStatus.OK,)))
+        elif (
+            mode == Mode.MEAN_CONTINUOUS
+            and len(data) == 2
+            and MEAN_SCANS_MIN <= data[1] <= MEAN_SCANS_MAX
+        ):
+            self._mean_scans = data[1]
+            self._set_mode(Mode.MEAN_CONTINUOUS, now_s)
+            self._answer(now_s, Response.MODE, bytes((ModeStatus.OK,)))
+        elif mode == Mode.SUBRANGE_CONTINUOUS and len(data) == 5 and self._subrange_ok(data):
+            self._subrange = (data[1] | data[2] << 8, data[3] | data[4] << 8)
+            self._set_mode(Mode.SUBRANGE_CONTINUOUS, now_s)
+            self._answer(now_s, Response.MODE, bytes((ModeStatus.OK,)))
         else:
             self.counters.not_acknowledged += 1
             self._answer(now_s, Response.NOT_ACKNOWLEDGED, b"")
 
+    def _subrange_ok(self, data: bytes) -> bool:
+        first, last = data[1] | data[2] << 8, data[3] | data[4] << 8
+        return 1 <= first <= last <= self.variant.value_count
+
     def _set_mode(self, mode: Mode, now_s: float) -> None:
+        streaming_before = self.mode in _STREAMING_MODES and self._next_scan_at_s is not None
         self.mode = mode
-        if mode == Mode.CONTINUOUS_ALL:
-            if self._next_scan_at_s is None:
-                self._next_scan_at_s = now_s + self.variant.scan_period_s
+        self._mean_sum = None
+        self._mean_count = 0
+        if mode in _STREAMING_MODES:
+            if not streaming_before:
+                self._next_scan_at_s = now_s + self._output_period_s()
+                self._revolution = 0
         else:
             self._next_scan_at_s = None
+
+    def _output_period_s(self) -> float:
+        """A partial scan leaves after every mirror revolution (6.6); anything else once per
+        whole scan of the variant."""
+        if self.mode == Mode.PARTIAL_SCANS:
+            return MIRROR_PERIOD_S
+        return self.variant.scan_period_s
 
     def _write_config(self, data: bytes, now_s: float) -> None:
         ok = self.mode == Mode.INSTALLATION and 7 <= len(data) <= len(self.config.raw)
@@ -488,7 +533,7 @@ class SimulatedLms200:
         arrive, the rest never does, and the line is free for the answer."""
         keep: list[_Pending] = []
         for p in self._pending:
-            is_scan = p.data[4:5] == bytes((Response.VALUES,))
+            is_scan = len(p.data) > 4 and p.data[4] in _SCAN_RESPONSES
             start_s = p.at_s - line_time_s(len(p.data), p.baud)
             if is_scan and p.at_s > now_s:
                 sent = int((now_s - start_s) / line_time_s(1, p.baud)) if now_s > start_s else 0
@@ -509,18 +554,61 @@ class SimulatedLms200:
         if self._line_free_at_s > at_s + 1e-9:
             self.counters.scans_lost_line_busy += 1
             return
-        raw = reply(Response.VALUES, self._measure().to_data(), self.address).to_bytes()
+        out = self._scan_output()
+        if out is None:
+            return  # a mean still collecting its scans
+        raw = reply(out[0], out[1], self.address).to_bytes()
         self._line_free_at_s = at_s + line_time_s(len(raw), self.baud)
         self._queue_bytes(self._line_free_at_s, raw)
         self.counters.scans_sent += 1
 
-    def _measure(self) -> MeasuredValues:
+    def _scan_output(self) -> tuple[int, bytes] | None:
+        """The telegram (response code, data) the current mode sends for the scan just
+        measured; None while a mean still collects scans."""
+        if self.mode == Mode.MEAN_CONTINUOUS:
+            return self._mean_output()
+        values = self._measure()
+        if self.mode == Mode.SUBRANGE_CONTINUOUS:
+            first, last = self._subrange
+            sub = dataclasses.replace(values, values=values.values[first - 1 : last])
+            return Response.SUBRANGE_VALUES, SubrangeValues(first, last, sub).to_data()
+        if self.mode == Mode.PARTIAL_SCANS:
+            # Revolution k of a scan measures every revolutions-th value from the k-th: the
+            # partial index counts quarter degrees (00 = x.00, 01 = x.25, 10 = x.50, 6.4).
+            revolutions = self.variant.revolutions
+            k = self._revolution % revolutions
+            self._revolution += 1
+            quarter = k * self.variant.resolution_cdeg // 25
+            part = dataclasses.replace(
+                values, values=values.values[k::revolutions], partial=True, partial_index=quarter
+            )
+            return Response.VALUES, part.to_data()
+        return Response.VALUES, values.to_data()
+
+    def _mean_output(self) -> tuple[int, bytes] | None:
+        ranges = self._true_noisy_ranges()
+        self._mean_sum = ranges if self._mean_sum is None else self._mean_sum + ranges
+        self._mean_count += 1
+        if self._mean_count < self._mean_scans:
+            return None
+        mean = self._mean_sum / self._mean_count
+        self._mean_sum, self._mean_count = None, 0
+        values = self._encode(mean)
+        return Response.MEAN_VALUES, MeanValues(self._mean_scans, values).to_data()
+
+    def _true_noisy_ranges(self) -> FloatArray:
         angles = self.variant.angles_rad()
         truth = np.asarray(self.source.ranges_m(angles), dtype=np.float64)
         noisy = truth + self._rng.normal(0.0, self.range_noise_m, truth.shape)
         if self.dropout_prob > 0:
             noisy[self._rng.random(truth.shape) < self.dropout_prob] = math.inf
         noisy[~np.isfinite(truth)] = math.inf
+        return noisy
+
+    def _measure(self) -> MeasuredValues:
+        return self._encode(self._true_noisy_ranges())
+
+    def _encode(self, noisy: FloatArray) -> MeasuredValues:
         units = self.config.units
         words = encode_ranges(noisy, units, self.config.measuring_mode)
         self._scan_index = (self._scan_index + 1) & 0xFF

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import struct
 
 import numpy as np
 import pytest
@@ -22,6 +23,7 @@ from drivers.lms200.codec import (
     Units,
     Variant,
 )
+from drivers.errors import FrameError
 from drivers.lms200.framer import Framer, Signal
 from drivers.lms200.sim import FixedRanges, SimulatedLms200
 from tests.drivers.clocks import ManualClock
@@ -548,3 +550,111 @@ def test_the_other_behaviour_finishes_the_scan_then_answers() -> None:
     assert r.sim.counters.scans_truncated == 0
     assert r.sim.counters.scans_sent == 1
     assert r.sim.mode == Mode.ON_REQUEST
+
+
+# Modes 26h, 27h and 2Ah (issue 17.12). protocols.md lists the modes but not their telegrams;
+# the layouts below are written out by hand from a public host library's parser (STB
+# SickLMS2xx.cc _parseSickScanProfileB6/B7/B0, _switchSickOperatingMode), so the codec is
+# checked against bytes it did not make. Only the CRC comes from our crc16, which is pinned by
+# the manual's vectors in tests/vectors/lms200.toml.
+
+
+def framed(body: bytes, address: int = 0x80) -> bytes:
+    head = bytes((0x02, address)) + struct.pack("<H", len(body)) + body
+    return head + struct.pack("<H", codec.crc16(head))
+
+
+def test_mode_requests_byte_for_byte() -> None:
+    assert codec.select_mean_mode(4).to_bytes() == framed(bytes.fromhex("20 26 04"), 0x00)
+    # 180/0.5: the values over 0..10.5 deg are 1..22 (STB's own example).
+    assert codec.select_subrange_mode(1, 22).to_bytes() == framed(
+        bytes.fromhex("20 27 01 00 16 00"), 0x00
+    )
+    with pytest.raises(ValueError, match="scans"):
+        codec.select_mean_mode(1)
+    with pytest.raises(ValueError, match="subrange"):
+        codec.select_subrange_mode(5, 4)
+
+
+def test_b6_and_b7_decode_from_hand_written_bytes() -> None:
+    # B6: scans averaged (1 byte), the count word (3 values, mm: 0x4003), the values, status.
+    b6 = framed(bytes.fromhex("B6 04 03 40 D0 07 E8 03 FF 1F 10"))
+    (t,) = Framer(from_device=True).feed(b6)
+    assert isinstance(t, Telegram)
+    mean = codec.parse_mean_reply(t)
+    assert mean.scans == 4
+    assert mean.values.values == (2000, 1000, 0x1FFF)
+    assert mean.values.units == Units.MM
+    assert codec.reply(Response.MEAN_VALUES, mean.to_data()).to_bytes() == b6
+    # B7: first and last index (LE16), the count word (2 values, cm: 0x0002), the values.
+    b7 = framed(bytes.fromhex("B7 0A 00 0B 00 02 00 C8 00 C9 00 10"))
+    (t,) = Framer(from_device=True).feed(b7)
+    assert isinstance(t, Telegram)
+    sub = codec.parse_subrange_reply(t)
+    assert (sub.first, sub.last, sub.values.values) == (10, 11, (200, 201))
+    assert sub.values.units == Units.CM
+    assert codec.reply(Response.SUBRANGE_VALUES, sub.to_data()).to_bytes() == b7
+    bad = codec.reply(Response.SUBRANGE_VALUES, bytes.fromhex("0A 00 0C 00 02 00 C8 00 C9 00"))
+    with pytest.raises(FrameError, match="10..12"):
+        codec.parse_subrange_reply(bad)
+
+
+def stream(rig: Rig, seconds: float) -> list[Telegram]:
+    out: list[Telegram] = []
+    for _ in range(round(seconds * 1000)):
+        rig.advance(0.001)
+        out += [e for e in rig.events() if isinstance(e, Telegram)]
+    return out
+
+
+def fast(rig: Rig) -> None:
+    rig.ask(codec.set_baud(500000))
+    rig.link.baud = 500000
+
+
+def test_mode_26_sends_the_mean_of_n_scans(rig: Rig) -> None:
+    fast(rig)
+    assert rig.ask(codec.select_mean_mode(4)).data == b"\x00"
+    telegrams = stream(rig, 1.0)
+    assert {t.command for t in telegrams} == {Response.MEAN_VALUES}
+    # One every 4 scans of 26.67 ms: 9 in a second (the 10th is due at 1.067 s).
+    assert len(telegrams) == 9
+    for t in telegrams:
+        mean = codec.parse_mean_reply(t)
+        assert mean.scans == 4
+        assert len(mean.values.values) == 361
+        assert set(mean.values.values) == {2000}  # noise-free: the mean is the range
+
+
+def test_mode_27_sends_the_subrange_every_scan(rig: Rig) -> None:
+    fast(rig)
+    assert rig.ask(codec.select_subrange_mode(1, 22)).data == b"\x00"
+    telegrams = stream(rig, 0.5)
+    assert len(telegrams) == 18  # every 26.67 ms
+    for t in telegrams:
+        sub = codec.parse_subrange_reply(t)
+        assert (sub.first, sub.last) == (1, 22)
+        assert len(sub.values.values) == 22
+
+
+def test_mode_2a_sends_each_revolution_as_a_partial_scan(rig: Rig) -> None:
+    fast(rig)
+    assert rig.ask(codec.select_mode(Mode.PARTIAL_SCANS)).data == b"\x00"
+    telegrams = stream(rig, 0.2)
+    # One per 13.33 ms mirror revolution, each on the line for 7.3 ms (361 bytes at 500k).
+    assert len(telegrams) == 14
+    parts = [codec.parse_values_reply(t) for t in telegrams]
+    assert all(p.partial for p in parts)
+    # 0.5 deg: x.00 deg (181 values, index 00) and x.50 deg (180 values, index 10) in turn.
+    assert [(len(p.values), p.partial_index) for p in parts[:4]] == [
+        (181, 0), (180, 2), (181, 0), (180, 2),
+    ]  # fmt: skip
+
+
+def test_mode_parameters_out_of_range_get_92(rig: Rig) -> None:
+    for data in ("26 01", "26", "27 00 00 05 00", "27 05 00 04 00", "27 01 00 6A 01"):
+        events = rig.send(codec.request(Command.SELECT_MODE, bytes.fromhex(data)))
+        assert [getattr(e, "command", e) for e in events] == [
+            Signal.ACK, Response.NOT_ACKNOWLEDGED,
+        ], data  # fmt: skip
+    assert rig.sim.mode == Mode.ON_REQUEST
