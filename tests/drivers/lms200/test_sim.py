@@ -12,6 +12,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from drivers.errors import FrameError
 from drivers.lms200 import codec
 from drivers.lms200.codec import (
     ACK,
@@ -23,7 +24,6 @@ from drivers.lms200.codec import (
     Units,
     Variant,
 )
-from drivers.errors import FrameError
 from drivers.lms200.framer import Framer, Signal
 from drivers.lms200.sim import FixedRanges, SimulatedLms200
 from tests.drivers.clocks import ManualClock
