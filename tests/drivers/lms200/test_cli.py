@@ -4,30 +4,22 @@ from __future__ import annotations
 
 import asyncio
 import json
-import signal
 from pathlib import Path
 
-from tests.conftest import CLI_STEP_S, csfd_process, json_line
-
-
-async def stop(proc: asyncio.subprocess.Process) -> None:
-    if proc.returncode is None:
-        proc.send_signal(signal.SIGTERM)
-    async with asyncio.timeout(CLI_STEP_S):
-        await proc.communicate()
+from tests.conftest import CLI_STEP_S, csfd_spawned, json_line
 
 
 async def test_device_prints_type_status_and_scans_then_leaves_9600(tmp_path: Path) -> None:
-    sim = await csfd_process(
-        "sim-device", "lms200", "--pty", "--json", "--status-every", "0.2", "--start-baud", "19200"
-    )  # fmt: skip
-    try:
+    # Both processes in their own process group, stopped however the test ends (csfd_spawned).
+    sim_args = ("--pty", "--json", "--status-every", "0.2", "--start-baud", "19200")
+    async with csfd_spawned("sim-device", "lms200", *sim_args) as sim:
         port = (await json_line(sim))["port"]
         plot = tmp_path / "scan.png"
-        dev = await csfd_process("device", "lms200", "--port", port, "--scans", "5", "--json",
-                         "--plot", str(plot))  # fmt: skip
-        async with asyncio.timeout(CLI_STEP_S):
-            out, err = await dev.communicate()
+        async with csfd_spawned(
+            "device", "lms200", "--port", port, "--scans", "5", "--json", "--plot", str(plot)
+        ) as dev:
+            async with asyncio.timeout(CLI_STEP_S):
+                out, err = await dev.communicate()
         assert dev.returncode == 0, err.decode()
         records = [json.loads(x) for x in out.decode().splitlines()]
         device = records[0]["device"]
@@ -51,16 +43,32 @@ async def test_device_prints_type_status_and_scans_then_leaves_9600(tmp_path: Pa
                 if st["scans_sent"] >= 5 and st["baud"] == 9600:
                     break
         assert st["mode"] == "25h"
-    finally:
-        await stop(sim)
+
+
+async def test_the_readme_fault_example_yields_scans() -> None:
+    # Issue 18.8: the README's `sim-device lms200 --pty --bit-flip-prob 1e-4 --garbage-prob 0.2
+    # --byte-at-a-time` never gave `device lms200` a scan ("no LMS200 answer at ... baud").
+    faults = ("--bit-flip-prob", "1e-4", "--garbage-prob", "0.2", "--byte-at-a-time")
+    async with csfd_spawned("sim-device", "lms200", "--pty", "--json", *faults) as sim:
+        port = (await json_line(sim))["port"]
+        async with csfd_spawned(
+            "device", "lms200", "--port", port, "--scans", "5", "--json"
+        ) as dev:
+            async with asyncio.timeout(CLI_STEP_S):
+                out, err = await dev.communicate()
+        assert dev.returncode == 0, err.decode()
+        scans = [json.loads(x)["scan"] for x in out.decode().splitlines() if '"scan"' in x]
+        assert len(scans) == 5
+        assert all(len(s["range_m"]) == 361 for s in scans)
 
 
 async def test_device_reports_a_missing_laser_and_fails(tmp_path: Path) -> None:
-    dev = await csfd_process(
-        "device", "lms200", "--port", str(tmp_path / "nothing"), "--connect-timeout", "0.5"
-    )
-    async with asyncio.timeout(CLI_STEP_S):
-        _, err = await dev.communicate()
+    missing = str(tmp_path / "nothing")
+    async with csfd_spawned(
+        "device", "lms200", "--port", missing, "--connect-timeout", "0.5"
+    ) as dev:
+        async with asyncio.timeout(CLI_STEP_S):
+            _, err = await dev.communicate()
     assert dev.returncode == 1
     assert "no LMS200 streaming" in err.decode()
 
@@ -72,8 +80,8 @@ async def test_bad_options_are_usage_errors() -> None:
         ("device", "lms200", "--variant", "180/0.25"),
         ("sim-device", "lms200", "--power-on-delay", "99"),
     ):
-        proc = await csfd_process(*args)
-        async with asyncio.timeout(CLI_STEP_S):
-            _, err = await proc.communicate()
+        async with csfd_spawned(*args) as proc:
+            async with asyncio.timeout(CLI_STEP_S):
+                _, err = await proc.communicate()
         assert proc.returncode == 2, args
         assert err.decode().count("\n") == 1, err.decode()
