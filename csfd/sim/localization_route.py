@@ -1,0 +1,365 @@
+"""Drive the localizer through the simulated world and measure it against the truth.
+
+A library for tests and the coming `csfd bench localization`: a robot drives a route over
+the whole field (a figure-eight at the configured top speed) among moving robots and a
+moving ball, in a world whose field is `field_error_m` larger than the model (as a real
+venue is); its odometry has a scale error, a heading drift per metre and noise; the LMS200's
+scans (361 beams, range noise) are delivered `scan_latency_s` after their capture, after the
+next odometry reading, so the filter applies them late. The kidnap trial drives small
+circles and displaces the robot without odometry. Virtual time throughout: the figures do
+not depend on the machine, except the CPU time per scan.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+from csfd.model.field import FieldGeometry
+from csfd.model.geometry import Point, Pose2D, wrap_angle
+from csfd.model.localization import GoalCue, LocalizationStatus
+from csfd.model.sensing import LaserScan, OdometryReading
+from csfd.modeling.localization.filter import (
+    LocalizationSetup,
+    Localizer,
+    apply_goal_cue,
+    correct_scan,
+    expected_goal_bearing,
+    predict_odometry,
+    relative,
+)
+from csfd.sim.world import World
+
+FloatArray = npt.NDArray[np.float64]
+
+LASER_MOUNT = Pose2D(0.1, 0.0, 0.0)
+# The LMS200's 180 deg at 0.5 deg, in the laser frame.
+BEAM_ANGLES_RAD = np.radians(np.arange(-90.0, 90.25, 0.5))
+LASER_MAX_RANGE_M = 8.0
+# Error above this counts as lost in the figures (the issue's lost_share definition).
+LOST_ERROR_M = 0.3
+
+
+@dataclass(frozen=True, slots=True)
+class RouteConfig:
+    duration_s: float = 60.0
+    speed_m_s: float = 1.5
+    others: int = 6
+    others_speed_m_s: float = 1.0
+    field_error_m: float = 0.01
+    # Odometry: translation scale error, turn scale error, heading drift per metre driven,
+    # and white noise per reading.
+    odometry_scale_error: float = 0.03
+    odometry_turn_scale_error: float = 0.02
+    heading_drift_rad_per_m: float = 0.01
+    odometry_noise_m: float = 0.002
+    odometry_noise_rad: float = 0.002
+    range_sigma_m: float = 0.005
+    odometry_period_s: float = 0.1
+    scan_period_s: float = 0.1
+    scan_offset_s: float = 0.05
+    scan_latency_s: float = 0.07
+    # The camera's goal sightings (the cue that settles the field's half): field of view
+    # (shared planning_team.md 6.4: +-60 deg) and bearing noise (ours).
+    goal_cues: bool = True
+    camera_half_fov_rad: float = math.radians(60.0)
+    cue_sigma_rad: float = math.radians(2.0)
+    seed: int = 0
+
+
+@dataclass(frozen=True, slots=True)
+class ErrorFigures:
+    rms_xy_m: float
+    rms_theta_deg: float
+    max_xy_m: float
+    lost_share: float
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class RouteRun:
+    """One run: the figures, the odometry baseline's, and the traces behind them."""
+
+    localization: ErrorFigures
+    odometry: ErrorFigures
+    scan_ms_mean: float
+    scan_ms_p99: float
+    time_s: FloatArray
+    truth: FloatArray  # (N, 3) x, y, theta at each evaluated instant
+    estimate: FloatArray
+    dead_reckoning: FloatArray
+    lost: npt.NDArray[np.bool_]
+
+
+class Motion:
+    """A robot's true motion: its pose at any time and the odometry's true increment."""
+
+    def pose(self, t_s: float) -> Pose2D:
+        raise NotImplementedError
+
+    def increment(self, t0_s: float, t1_s: float) -> Pose2D:
+        return relative(self.pose(t0_s), self.pose(t1_s))
+
+
+class FigureEight(Motion):
+    """A Lissajous figure-eight over the whole field at constant speed."""
+
+    def __init__(self, geometry: FieldGeometry, speed_m_s: float, margin_m: float = 0.7) -> None:
+        u = np.linspace(0.0, 2.0 * math.pi, 4001)
+        ax, ay = geometry.half_length_m - margin_m, geometry.half_width_m - margin_m
+        self._xy = np.stack([ax * np.sin(u), ay * np.sin(2.0 * u)], axis=1)
+        steps = np.hypot(*np.diff(self._xy, axis=0).T)
+        self._s = np.concatenate([[0.0], np.cumsum(steps)])
+        self._speed = speed_m_s
+
+    def pose(self, t_s: float) -> Pose2D:
+        s = (t_s * self._speed) % self._s[-1]
+        arc = self._s
+        k = min(int(np.searchsorted(arc, s, side="right")) - 1, len(arc) - 2)
+        share = (s - arc[k]) / (arc[k + 1] - arc[k])
+        a, b = self._xy[k], self._xy[k + 1]
+        p = a + share * (b - a)
+        return Pose2D(float(p[0]), float(p[1]), math.atan2(b[1] - a[1], b[0] - a[0]))
+
+
+class KidnappedCircle(Motion):
+    """Constant speed and turn rate from `start`; at `kidnap_s` the robot is carried
+    `shift_m` along the field direction `shift_dir_rad` and turned by `turn_rad`, which the
+    odometry does not see."""
+
+    def __init__(
+        self, start: Pose2D, v_m_s: float, omega_rad_s: float, kidnap_s: float,
+        shift_m: float, shift_dir_rad: float, turn_rad: float,
+    ) -> None:  # fmt: skip
+        self._start, self._v, self._w, self.kidnap_s = start, v_m_s, omega_rad_s, kidnap_s
+        before = self._arc(start, kidnap_s)
+        self._after = Pose2D(
+            before.x_m + shift_m * math.cos(shift_dir_rad),
+            before.y_m + shift_m * math.sin(shift_dir_rad),
+            wrap_angle(before.theta_rad + turn_rad),
+        )
+
+    def _arc(self, p: Pose2D, dt: float) -> Pose2D:
+        th = self._w * dt
+        if abs(self._w) < 1e-9:
+            return p.compose(Pose2D(self._v * dt, 0.0, 0.0))
+        r = self._v / self._w
+        return p.compose(Pose2D(r * math.sin(th), r * (1.0 - math.cos(th)), th))
+
+    def pose(self, t_s: float) -> Pose2D:
+        if t_s < self.kidnap_s:
+            return self._arc(self._start, t_s)
+        return self._arc(self._after, t_s - self.kidnap_s)
+
+    def increment(self, t0_s: float, t1_s: float) -> Pose2D:
+        if t0_s < self.kidnap_s <= t1_s:
+            first = relative(self.pose(t0_s), self._arc(self._start, self.kidnap_s))
+            return first.compose(relative(self._after, self.pose(t1_s)))
+        return relative(self.pose(t0_s), self.pose(t1_s))
+
+
+def _others(
+    geometry: FieldGeometry, count: int, speed_m_s: float
+) -> Callable[[float], list[Point]]:
+    """Robots circling at spread-out centres (their positions at a time)."""
+    hl, hw = geometry.half_length_m, geometry.half_width_m
+    centres = [
+        (hl * (-0.7 + 1.4 * (i % 3) / 2.0), hw * (0.45 if i % 2 else -0.45)) for i in range(count)
+    ]
+    radii = [0.6 + 0.1 * i for i in range(count)]
+
+    def at(t_s: float) -> list[Point]:
+        out = []
+        for i, ((cx, cy), r) in enumerate(zip(centres, radii, strict=True)):
+            phase = (speed_m_s / r) * t_s * (1 if i % 2 else -1) + i
+            out.append(Point(cx + r * math.cos(phase), cy + r * math.sin(phase)))
+        return out
+
+    return at
+
+
+def _scan(world: World, laser: Pose2D, sigma_m: float, rng: np.random.Generator) -> FloatArray:
+    hits = world.cast_rays(laser.point, BEAM_ANGLES_RAD + laser.theta_rad, LASER_MAX_RANGE_M,
+                           ignore="me")  # fmt: skip
+    r = hits.range_m + rng.normal(0.0, sigma_m, hits.range_m.shape)
+    r[~np.isfinite(hits.range_m)] = np.nan
+    return np.asarray(r, dtype=np.float64)
+
+
+def _goal_cues(
+    pose: Pose2D, geometry: FieldGeometry, stamp_s: float, config: RouteConfig,
+    rng: np.random.Generator,
+) -> list[GoalCue]:  # fmt: skip
+    """The goals the front camera sees from the true pose, with bearing noise."""
+    out = []
+    for opponent in (True, False):
+        bearing = expected_goal_bearing(pose, opponent, geometry)
+        if abs(bearing) <= config.camera_half_fov_rad:
+            noisy = bearing + rng.normal(0.0, config.cue_sigma_rad)
+            out.append(GoalCue(opponent, noisy, stamp_s))
+    return out
+
+
+def _figures(err_xy: FloatArray, err_th: FloatArray, lost: npt.NDArray[np.bool_]) -> ErrorFigures:
+    return ErrorFigures(
+        rms_xy_m=float(np.sqrt(np.mean(err_xy**2))),
+        rms_theta_deg=float(np.degrees(np.sqrt(np.mean(err_th**2)))),
+        max_xy_m=float(err_xy.max()),
+        lost_share=float(np.mean(lost | (err_xy > LOST_ERROR_M))),
+    )
+
+
+def drive(
+    model_geometry: FieldGeometry,
+    motion: Motion,
+    config: RouteConfig,
+    setup: LocalizationSetup | None = None,
+) -> RouteRun:
+    """Run the localizer on `motion` for `config.duration_s` of virtual time."""
+    rng = np.random.default_rng(config.seed)
+    e = config.field_error_m
+    world_geometry = dataclasses.replace(
+        model_geometry, length_m=model_geometry.length_m + e, width_m=model_geometry.width_m + e
+    )
+    world = World(world_geometry)
+    start = motion.pose(0.0)
+    world.add_robot("me", start)
+    others = _others(world_geometry, config.others, config.others_speed_m_s)
+    for i, p in enumerate(others(0.0)):
+        world.add_robot(f"o{i}", Pose2D(p.x_m, p.y_m, 0.0))
+    setup = setup or LocalizationSetup.for_field(model_geometry, LASER_MOUNT)
+    odo = Pose2D(0.0, 0.0, 0.0)
+    state = Localizer.starting_at(start, 0.05, math.radians(2.0), 0.0, odo)
+
+    events: list[tuple[float, int, float]] = []  # (delivery time, kind 0 odo / 1 scan, stamp)
+    n_odo = int(config.duration_s / config.odometry_period_s)
+    events += [
+        (k * config.odometry_period_s, 0, k * config.odometry_period_s) for k in range(1, n_odo + 1)
+    ]
+    t = config.scan_offset_s
+    while t + config.scan_latency_s <= config.duration_s:
+        events.append((t + config.scan_latency_s, 1, t))
+        t += config.scan_period_s
+    events.sort()
+
+    last_odo_s = 0.0
+    times, truth, est, dead, lost, cpu = [], [], [], [], [], []
+    for _, kind, stamp in events:
+        if kind == 0:
+            inc = motion.increment(last_odo_s, stamp)
+            dist = math.hypot(inc.x_m, inc.y_m)
+            noisy = Pose2D(
+                inc.x_m * (1.0 + config.odometry_scale_error)
+                + rng.normal(0.0, config.odometry_noise_m),
+                inc.y_m * (1.0 + config.odometry_scale_error),
+                inc.theta_rad * (1.0 + config.odometry_turn_scale_error)
+                + config.heading_drift_rad_per_m * dist
+                + rng.normal(0.0, config.odometry_noise_rad),
+            )
+            odo = odo.compose(noisy)
+            last_odo_s = stamp
+            state = predict_odometry(OdometryReading(odo, stamp), state, setup)
+            continue
+        here = motion.pose(stamp)
+        world.set_robot_pose("me", here)
+        for i, p in enumerate(others(stamp)):
+            if p.distance_to(here.point) < 0.6:  # keep them off our laser
+                away = math.atan2(p.y_m - here.y_m, p.x_m - here.x_m)
+                p = Point(here.x_m + 0.6 * math.cos(away), here.y_m + 0.6 * math.sin(away))
+            world.set_robot_pose(f"o{i}", Pose2D(p.x_m, p.y_m, 0.0))
+        world.ball = Point(1.5 * math.cos(0.8 * stamp), 1.2 * math.sin(0.8 * stamp))
+        if config.goal_cues:
+            for cue in _goal_cues(here, world_geometry, stamp, config, rng):
+                state = apply_goal_cue(cue, state, setup)
+        ranges = _scan(world, here.compose(LASER_MOUNT), config.range_sigma_m, rng)
+        began = time.thread_time()
+        state = correct_scan(LaserScan(ranges, BEAM_ANGLES_RAD, stamp), state, setup)
+        cpu.append((time.thread_time() - began) * 1e3)
+        latest = state.latest
+        t_now = latest.stamp_s
+        true_now = motion.pose(t_now)
+        times.append(t_now)
+        truth.append((true_now.x_m, true_now.y_m, true_now.theta_rad))
+        est.append(latest.mean)
+        reckoned = start.compose(latest.odo)  # the odometry frame starts at zero
+        dead.append((reckoned.x_m, reckoned.y_m, reckoned.theta_rad))
+        lost.append(state.status is LocalizationStatus.LOST)
+
+    tr, es, dr = np.array(truth), np.array(est), np.array(dead)
+    lost_arr = np.array(lost, dtype=bool)
+
+    def errors(a: FloatArray) -> tuple[FloatArray, FloatArray]:
+        xy = np.hypot(a[:, 0] - tr[:, 0], a[:, 1] - tr[:, 1])
+        th = np.abs(np.angle(np.exp(1j * (a[:, 2] - tr[:, 2]))))
+        return xy, th
+
+    loc_xy, loc_th = errors(es)
+    odo_xy, odo_th = errors(dr)
+    cpu_arr = np.array(cpu)
+    return RouteRun(
+        localization=_figures(loc_xy, loc_th, lost_arr),
+        odometry=_figures(odo_xy, odo_th, np.zeros_like(lost_arr)),
+        scan_ms_mean=float(cpu_arr.mean()),
+        scan_ms_p99=float(np.percentile(cpu_arr, 99)),
+        time_s=np.array(times),
+        truth=tr,
+        estimate=es,
+        dead_reckoning=dr,
+        lost=lost_arr,
+    )
+
+
+def recovery_time_s(
+    run: RouteRun, kidnap_s: float, within_m: float = 0.1, hold_s: float = 1.0
+) -> float | None:
+    """Time from the kidnap until the error stays below `within_m` for `hold_s` (None if it
+    never does within the run)."""
+    err = np.hypot(run.estimate[:, 0] - run.truth[:, 0], run.estimate[:, 1] - run.truth[:, 1])
+    t = run.time_s
+    after = np.nonzero(t >= kidnap_s)[0]
+    for k in after:
+        window = (t >= t[k]) & (t <= t[k] + hold_s)
+        if t[-1] < t[k] + hold_s:
+            return None
+        if np.all(err[window] < within_m):
+            return float(t[k] - kidnap_s)
+    return None
+
+
+@dataclass(frozen=True, slots=True)
+class KidnapResult:
+    # From the kidnap until the error stays below 10 cm for 1 s (None: not within the run).
+    recovery_s: float | None
+    # From the kidnap until the filter first said it was lost (None: it never did).
+    detected_s: float | None
+
+
+def kidnap_trial(
+    geometry: FieldGeometry,
+    seed: int,
+    *,
+    kidnap_s: float = 2.0,
+    duration_s: float = 8.0,
+    shift_m: float = 1.0,
+    turn_rad: float = math.pi / 2,
+    setup: LocalizationSetup | None = None,
+) -> KidnapResult:
+    """One kidnap: circling at 0.4 m/s from a random pose, displaced at `kidnap_s` by
+    `shift_m` in a random direction and turned by `turn_rad`, without odometry."""
+    rng = np.random.default_rng(seed)
+    begin = Pose2D(
+        rng.uniform(-geometry.half_length_m + 2.0, geometry.half_length_m - 2.0),
+        rng.uniform(-geometry.half_width_m + 1.5, geometry.half_width_m - 1.5),
+        rng.uniform(-math.pi, math.pi),
+    )
+    direction = rng.uniform(-math.pi, math.pi)
+    motion = KidnappedCircle(begin, 0.4, 0.5, kidnap_s, shift_m, direction, turn_rad)
+    run = drive(geometry, motion, RouteConfig(duration_s=duration_s, seed=seed), setup)
+    lost = np.nonzero(run.lost & (run.time_s >= kidnap_s))[0]
+    detected = float(run.time_s[lost[0]] - kidnap_s) if len(lost) else None
+    return KidnapResult(recovery_time_s(run, kidnap_s), detected)

@@ -1,0 +1,204 @@
+"""The pose filter on scripted trajectories in the simulated world (virtual time)."""
+
+from __future__ import annotations
+
+import math
+import statistics
+
+import numpy as np
+import pytest
+
+from csfd.model.geometry import Point, Pose2D
+from csfd.model.localization import GoalCue, LocalizationStatus
+from csfd.model.sensing import LaserScan, OdometryReading
+from csfd.modeling.localization.filter import (
+    LocalizationSetup,
+    Localizer,
+    apply_goal_cue,
+    correct_scan,
+    expected_goal_bearing,
+    predict_odometry,
+    step,
+)
+from csfd.modeling.localization.matching import mirror
+from csfd.sim.localization_route import (
+    FigureEight,
+    RouteConfig,
+    drive,
+    kidnap_trial,
+)
+from tests.modeling.test_localization_lines import ANGLES, FIELD, MOUNT, scan, world_with
+
+SETUP = LocalizationSetup.for_field(FIELD, MOUNT)
+ORIGIN = Pose2D(0.0, 0.0, 0.0)
+
+
+def start(pose: Pose2D, sigma_xy_m: float = 0.05, stamp_s: float = 0.0) -> Localizer:
+    return Localizer.starting_at(pose, sigma_xy_m, math.radians(2.0), stamp_s, ORIGIN)
+
+
+def error_m(state: Localizer, truth: Pose2D) -> float:
+    return state.estimate().pose.point.distance_to(truth.point)
+
+
+def test_a_figure_eight_at_top_speed_among_robots_stays_within_centimetres() -> None:
+    config = RouteConfig(duration_s=40.0)
+    run = drive(FIELD, FigureEight(FIELD, config.speed_m_s), config)
+    loc, odo = run.localization, run.odometry
+    assert loc.rms_xy_m < 0.03
+    assert loc.rms_theta_deg < 1.0
+    assert loc.max_xy_m < 0.10
+    assert loc.lost_share == 0.0
+    # The odometry alone (3 % scale error, drift) is off by decimetres to metres.
+    assert odo.rms_xy_m > 10 * loc.rms_xy_m
+    assert odo.max_xy_m > 0.5
+
+
+def test_a_stationary_robot_with_a_wrong_start_converges() -> None:
+    truth = Pose2D(-2.0, 0.5, 0.3)
+    w = world_with(truth, [Point(0.0, 0.0), Point(1.0, 1.5)])
+    state = Localizer.starting_at(Pose2D(-1.9, 0.42, 0.36), 0.15, math.radians(5.0), 0.0, ORIGIN)
+    for k in range(1, 6):
+        state = predict_odometry(OdometryReading(ORIGIN, 0.1 * k), state, SETUP)
+        state = correct_scan(
+            LaserScan(scan(w, truth, seed=k), ANGLES, 0.1 * k - 0.05), state, SETUP
+        )
+    est = state.estimate()
+    assert est.status is LocalizationStatus.TRACKING
+    assert error_m(state, truth) < 0.01
+    assert abs(math.remainder(est.pose.theta_rad - truth.theta_rad, 2 * math.pi)) < math.radians(
+        0.3
+    )
+    # The covariance floor: never more certain than the model allows.
+    assert est.sigma_xy_m > 0.005
+
+
+def test_a_late_scan_is_applied_at_its_capture_time() -> None:
+    """Driving at 1.5 m/s, a scan taken at 0.05 s arrives after the odometry of 0.1 and
+    0.2 s: applied at its stamp and replayed, it gives what applying it in time gives, and
+    not what it gives taken as current."""
+    v = 1.5
+
+    def truth_at(t: float) -> Pose2D:
+        return Pose2D(-3.0 + v * t, 0.4, 0.0)
+
+    def odo_at(t: float) -> Pose2D:
+        return Pose2D(v * t, 0.0, 0.0)
+
+    guess = Pose2D(-2.95, 0.45, 0.02)
+    w = world_with(truth_at(0.05), [])
+    r = scan(w, truth_at(0.05))
+    in_time = Localizer.starting_at(guess, 0.1, math.radians(3.0), 0.0, ORIGIN)
+    in_time = predict_odometry(OdometryReading(odo_at(0.05), 0.05), in_time, SETUP)
+    in_time = correct_scan(LaserScan(r, ANGLES, 0.05), in_time, SETUP)
+    late = Localizer.starting_at(guess, 0.1, math.radians(3.0), 0.0, ORIGIN)
+    as_current = late
+    for t in (0.1, 0.2):
+        in_time = predict_odometry(OdometryReading(odo_at(t), t), in_time, SETUP)
+        late = predict_odometry(OdometryReading(odo_at(t), t), late, SETUP)
+        as_current = predict_odometry(OdometryReading(odo_at(t), t), as_current, SETUP)
+    late = correct_scan(LaserScan(r, ANGLES, 0.05), late, SETUP)
+    as_current = correct_scan(LaserScan(r, ANGLES, 0.2), as_current, SETUP)
+    a, b = in_time.estimate(), late.estimate()
+    assert b.stamp_s == pytest.approx(0.2)
+    assert b.pose.x_m == pytest.approx(a.pose.x_m, abs=1e-3)
+    assert b.pose.y_m == pytest.approx(a.pose.y_m, abs=1e-3)
+    assert error_m(late, truth_at(0.2)) < 0.01
+    # The same scan taken as current pulls the pose back to where it was 0.15 s ago.
+    assert error_m(as_current, truth_at(0.2)) > 0.1
+
+
+def test_a_scan_older_than_the_history_or_out_of_order_is_dropped() -> None:
+    truth = Pose2D(-1.0, 0.0, 0.0)
+    w = world_with(truth, [])
+    state = start(truth)
+    for k in range(1, 11):
+        state = predict_odometry(OdometryReading(ORIGIN, 0.1 * k), state, SETUP)
+    # The history reaches 0.5 s back from the newest odometry (1.0 s).
+    too_old = correct_scan(LaserScan(scan(w, truth), ANGLES, 0.45), state, SETUP)
+    assert too_old.dropped_scans == 1
+    assert too_old.history == state.history
+    state = correct_scan(LaserScan(scan(w, truth), ANGLES, 0.75), state, SETUP)
+    assert state.dropped_scans == 0
+    before = state
+    state = correct_scan(LaserScan(scan(w, truth), ANGLES, 0.7), state, SETUP)  # out of order
+    assert state.dropped_scans == 1
+    assert state.history == before.history
+
+
+def test_a_scan_without_walls_coasts_on_odometry() -> None:
+    truth = Pose2D(-1.0, 0.0, 0.0)
+    state = start(truth)
+    sigma0 = state.estimate().sigma_xy_m
+    for k in range(1, 6):
+        odo = Pose2D(0.1 * k, 0.0, 0.0)
+        state = predict_odometry(OdometryReading(odo, 0.1 * k), state, SETUP)
+        blind = LaserScan(np.full(361, np.nan), ANGLES, 0.1 * k - 0.01)
+        est, state = step(None, blind, state, SETUP)
+    assert est.status is LocalizationStatus.COASTING
+    assert est.pose.x_m == pytest.approx(-0.5, abs=1e-9)
+    assert est.sigma_xy_m > sigma0
+
+
+def test_only_parallel_walls_correct_only_across_them() -> None:
+    """Facing along the field in the middle with the ends out of range: the side walls fix
+    y and the heading, not x."""
+    truth = Pose2D(0.0, 0.3, 0.0)
+    w = world_with(truth, [])
+    r = scan(w, truth)
+    r[np.abs(ANGLES) < math.radians(60.0)] = np.nan  # the far end blocked
+    guess = Pose2D(0.08, 0.36, 0.03)
+    state = Localizer.starting_at(guess, 0.1, math.radians(3.0), 0.0, ORIGIN)
+    state = predict_odometry(OdometryReading(ORIGIN, 0.1), state, SETUP)
+    state = correct_scan(LaserScan(r, ANGLES, 0.05), state, SETUP)
+    est = state.estimate()
+    assert est.matched_lines == 2
+    assert est.pose.y_m == pytest.approx(truth.y_m, abs=0.01)
+    assert abs(est.pose.theta_rad) < math.radians(0.5)
+    assert est.pose.x_m == pytest.approx(guess.x_m, abs=0.01)
+    assert est.covariance[0] > 0.09**2  # x stays as uncertain as before
+
+
+def test_continuity_keeps_the_right_half_on_a_route() -> None:
+    """Every scan fits the mirror pose as well as the truth; driving all over the field the
+    filter never swaps (it would show as metres of error)."""
+    config = RouteConfig(duration_s=20.0, goal_cues=False, seed=3)
+    run = drive(FIELD, FigureEight(FIELD, config.speed_m_s), config)
+    assert run.localization.max_xy_m < 0.1
+
+
+def test_the_camera_flips_a_wrong_half_and_confirms_a_right_one() -> None:
+    truth = Pose2D(-2.0, 0.5, 0.3)
+    w = world_with(truth, [])
+    wrong = start(mirror(truth))
+    right = start(truth)
+    seen = expected_goal_bearing(truth, True, FIELD)  # the opponent goal, ahead
+    for k in range(1, 4):
+        t = 0.1 * k
+        cue = GoalCue(True, seen + math.radians(1.0), t - 0.05)
+        for name in ("wrong", "right"):
+            state = wrong if name == "wrong" else right
+            state = predict_odometry(OdometryReading(ORIGIN, t), state, SETUP)
+            state = correct_scan(LaserScan(scan(w, truth, seed=k), ANGLES, t - 0.05), state, SETUP)
+            state = apply_goal_cue(cue, state, SETUP)
+            if name == "wrong":
+                wrong = state
+            else:
+                right = state
+        if k < 3:  # the mirror fits the laser as well: tracked, until the third cue
+            assert error_m(wrong, mirror(truth)) < 0.02
+    assert error_m(wrong, truth) < 0.02
+    assert error_m(right, truth) < 0.02
+    assert wrong.estimate().half_certain
+    assert right.estimate().half_certain
+
+
+def test_a_kidnap_is_detected_and_recovered() -> None:
+    """Ten kidnaps (1 m, 90 deg, no odometry): each is flagged lost within a second and
+    recovered in the run; the median recovery is within the issue's 2 s."""
+    results = [kidnap_trial(FIELD, seed) for seed in range(10)]
+    detected = [r.detected_s for r in results]
+    assert all(d is not None and d <= 1.0 for d in detected), detected
+    times = [r.recovery_s for r in results]
+    assert all(t is not None for t in times), times
+    assert statistics.median(t for t in times if t is not None) <= 2.0
