@@ -30,6 +30,8 @@ NAMES = ("alpha", "bravo", "charlie")
 # The team-over-time properties run hundreds of decide() calls per example: shrinking a
 # failure would take minutes, so they report the failing example as generated.
 NO_SHRINK = (Phase.explicit, Phase.reuse, Phase.generate)
+# Examples per team-over-time property (each runs 60-100 cycles of three robots, ~0.2 s).
+TEAM_EXAMPLES = 40
 utilities = st.floats(-20.0, 0.0, allow_nan=False)
 
 
@@ -263,13 +265,29 @@ def test_defending_position_kept_within_the_angle_dependent_tolerance(
 
 coords = st.tuples(st.floats(-4.0, 4.0), st.floats(-2.2, 2.2))
 headings = st.floats(-math.pi, math.pi)
-poses = st.lists(
-    st.tuples(coords, headings).map(lambda a: Pose2D(a[0][0], a[0][1], a[1])),
-    min_size=3,
-    max_size=3,
-).filter(
-    lambda ps: all(p.point.distance_to(q.point) > 0.5 for p, q in itertools.combinations(ps, 2))
-)
+# The three field players stand at distinct points of a lattice over the field, each moved a
+# little: apart by at least LATTICE_M - 2 * JITTER_M = 0.51 m (0.5 m is contact between two
+# robots) by construction, so no draw is rejected.
+LATTICE_M = 0.55
+JITTER_M = 0.02
+LATTICE_COLUMNS = 15  # x = -3.85 ... 3.85 m
+LATTICE_ROWS = 9  # y = -2.2 ... 2.2 m
+jitters = st.floats(-JITTER_M, JITTER_M)
+
+
+@st.composite
+def three_apart(draw: st.DrawFn) -> list[Pose2D]:
+    free = list(range(LATTICE_COLUMNS * LATTICE_ROWS))
+    placed = []
+    for _ in range(3):
+        column, row = divmod(free.pop(draw(st.integers(0, len(free) - 1))), LATTICE_ROWS)
+        x_m = LATTICE_M * (column - (LATTICE_COLUMNS - 1) / 2) + draw(jitters)
+        y_m = LATTICE_M * (row - (LATTICE_ROWS - 1) / 2) + draw(jitters)
+        placed.append(Pose2D(x_m, y_m, draw(headings)))
+    return placed
+
+
+poses = three_apart()
 balls = coords.map(lambda c: Point(*c))
 
 
@@ -279,7 +297,7 @@ def team(
     return Team(cfg, fg, dict(zip(NAMES, ps, strict=True)), ball, **kw)  # type: ignore[arg-type]
 
 
-@settings(phases=NO_SHRINK, max_examples=10, deadline=None)
+@settings(phases=NO_SHRINK, max_examples=TEAM_EXAMPLES)
 @given(ps=poses, ball=balls)
 def test_consistent_world_models_converge_to_unique_roles(
     cfg: CoordinationConfig, fg: FieldGeometry, ps: list[Pose2D], ball: Point
@@ -294,7 +312,7 @@ def test_consistent_world_models_converge_to_unique_roles(
         assert d.wanted is d.role
 
 
-@settings(phases=NO_SHRINK, max_examples=10, deadline=None)
+@settings(phases=NO_SHRINK, max_examples=TEAM_EXAMPLES)
 @given(ps=poses, ball=balls, seed=st.integers(0, 10_000))
 def test_small_noise_does_not_make_roles_oscillate(
     cfg: CoordinationConfig, fg: FieldGeometry, ps: list[Pose2D], ball: Point, seed: int
@@ -336,7 +354,7 @@ def test_without_hysteresis_noise_makes_roles_oscillate(
     assert changes["plain"] > 5
 
 
-@settings(phases=NO_SHRINK, max_examples=12, deadline=None)
+@settings(phases=NO_SHRINK, max_examples=TEAM_EXAMPLES)
 @given(ps=poses, ball=balls, lost=st.sampled_from(NAMES))
 def test_a_lost_teammates_role_is_taken_within_a_second(
     cfg: CoordinationConfig, fg: FieldGeometry, ps: list[Pose2D], ball: Point, lost: str
@@ -358,7 +376,7 @@ def test_a_lost_teammates_role_is_taken_within_a_second(
     assert unique(roles, needed)
 
 
-@settings(phases=NO_SHRINK, max_examples=10, deadline=None)
+@settings(phases=NO_SHRINK, max_examples=TEAM_EXAMPLES)
 @given(ps=poses, ball=balls, lost=st.sampled_from(NAMES))
 def test_a_teammate_coming_back_gets_a_role_and_roles_stay_unique(
     cfg: CoordinationConfig, fg: FieldGeometry, ps: list[Pose2D], ball: Point, lost: str
@@ -373,7 +391,7 @@ def test_a_teammate_coming_back_gets_a_role_and_roles_stay_unique(
     assert all(h == hist[-1] for h in t.run(10))
 
 
-@settings(phases=NO_SHRINK, max_examples=10, deadline=None)
+@settings(phases=NO_SHRINK, max_examples=TEAM_EXAMPLES)
 @given(ps=poses, ball=balls, seed=st.integers(0, 10_000))
 def test_delayed_and_lost_messages_still_give_unique_roles(
     cfg: CoordinationConfig, fg: FieldGeometry, ps: list[Pose2D], ball: Point, seed: int
@@ -389,7 +407,7 @@ def test_delayed_and_lost_messages_still_give_unique_roles(
     assert any(unique(h) for h in hist[-7:])
 
 
-@settings(phases=NO_SHRINK, max_examples=10, deadline=None)
+@settings(phases=NO_SHRINK, max_examples=TEAM_EXAMPLES)
 @given(
     ps=poses,
     ball=balls,
@@ -405,7 +423,7 @@ def test_disagreeing_world_models_still_give_unique_roles(
     assert all(h == hist[-1] for h in t.run(10))
 
 
-@settings(phases=NO_SHRINK, max_examples=10, deadline=None)
+@settings(phases=NO_SHRINK, max_examples=TEAM_EXAMPLES)
 @given(ps=poses, ball=balls, moved=balls)
 def test_a_swap_happens_on_both_robots_in_the_same_cycle(
     cfg: CoordinationConfig,
