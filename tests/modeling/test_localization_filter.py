@@ -202,3 +202,25 @@ def test_a_kidnap_is_detected_and_recovered() -> None:
     times = [r.recovery_s for r in results]
     assert all(t is not None for t in times), times
     assert statistics.median(t for t in times if t is not None) <= 2.0
+
+
+def test_a_malformed_scan_is_dropped_with_one_warning(caplog: pytest.LogCaptureFixture) -> None:
+    state = start(Pose2D(-1.0, 0.0, 0.0))
+    state = predict_odometry(OdometryReading(ORIGIN, 0.1), state, SETUP)
+    with caplog.at_level("WARNING"):
+        after = correct_scan(LaserScan(np.full(181, 3.0), ANGLES, 0.05), state, SETUP)
+    assert after.dropped_scans == 1
+    assert after.history == state.history
+    assert [r.getMessage() for r in caplog.records] == [
+        "laser scan dropped: (181,) ranges for (361,) angles, stamp 0.05"
+    ]
+
+
+def test_an_odometry_reset_is_not_taken_as_motion() -> None:
+    truth = Pose2D(-1.0, 0.0, 0.0)
+    state = start(truth)
+    state = predict_odometry(OdometryReading(Pose2D(0.05, 0.0, 0.0), 0.1), state, SETUP)
+    # The base restarted: its odometry frame is back at 3.0 m away from where it was.
+    state = predict_odometry(OdometryReading(Pose2D(3.05, 0.0, 0.0), 0.2), state, SETUP)
+    state = predict_odometry(OdometryReading(Pose2D(3.10, 0.0, 0.0), 0.3), state, SETUP)
+    assert state.estimate().pose.x_m == pytest.approx(-0.9, abs=1e-9)

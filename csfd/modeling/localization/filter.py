@@ -19,6 +19,7 @@ half is marked uncertain until `apply_goal_cue` (the camera's goal colours) sett
 
 from __future__ import annotations
 
+import logging
 import math
 from dataclasses import dataclass, replace
 
@@ -44,8 +45,11 @@ from csfd.modeling.localization.matching import (
     global_candidates,
     mirror,
 )
+from csfd.modeling.odometry import ODOMETRY_RESET_JUMP_M
 
 FloatArray = npt.NDArray[np.float64]
+
+log = logging.getLogger(__name__)
 
 
 @dataclass(frozen=True, slots=True)
@@ -228,14 +232,21 @@ def predict_odometry(
     reading: OdometryReading, state: Localizer, setup: LocalizationSetup
 ) -> Localizer:
     """Move the estimate by the odometry since the last reading. A reading not newer than
-    the last one is ignored."""
+    the last one is ignored; a jump larger than a SIP period allows is a reset of the base's
+    odometry frame, not motion."""
     last = state.latest
     if reading.stamp_s <= last.stamp_s:
         return state
-    mean, cov = predict(
-        last.mean, last.cov, relative(last.odo, reading.pose), reading.stamp_s - last.stamp_s,
-        setup.filter,
-    )  # fmt: skip
+    delta = relative(last.odo, reading.pose)
+    jump_m = math.hypot(delta.x_m, delta.y_m)
+    if jump_m > ODOMETRY_RESET_JUMP_M:
+        # The base was reset or reconnected: its frame moved, the robot did not. The history
+        # restarts in the new frame (a scan from before the reset is then dropped).
+        log.warning("odometry jumped %.2f m between two readings: taken as a reset", jump_m)
+        entry = _Entry(reading.stamp_s, reading.pose, last.mean, last.cov)
+        return replace(state, history=(entry,))
+    dt_s = reading.stamp_s - last.stamp_s
+    mean, cov = predict(last.mean, last.cov, delta, dt_s, setup.filter)
     entry = _Entry(reading.stamp_s, reading.pose, mean, cov)
     horizon = reading.stamp_s - setup.filter.history_s
     kept = tuple(e for e in state.history if e.stamp_s >= horizon)
@@ -393,6 +404,12 @@ def correct_scan(scan: LaserScan, state: Localizer, setup: LocalizationSetup) ->
     the kept history, or not newer than the last applied scan, is dropped (counted)."""
     history = state.history
     ts = scan.stamp_s
+    if np.shape(scan.range_m) != np.shape(scan.angle_rad) or not math.isfinite(ts):
+        log.warning(
+            "laser scan dropped: %s ranges for %s angles, stamp %s",
+            np.shape(scan.range_m), np.shape(scan.angle_rad), ts,
+        )  # fmt: skip
+        return replace(state, dropped_scans=state.dropped_scans + 1)
     if ts <= state.last_scan_s or ts < history[0].stamp_s:
         return replace(state, dropped_scans=state.dropped_scans + 1)
     # The last entry at or before the scan, and the odometry at the scan's instant.

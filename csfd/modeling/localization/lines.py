@@ -176,8 +176,9 @@ def extract_lines(
         pieces: list[tuple[int, int]] = []
         _split(pts, lo, hi, p.split_tolerance_m, pieces)
         for a, b in _merge(pts, pieces, p.split_tolerance_m):
-            if b - a < p.min_points:
-                continue
+            chord = pts[b - 1] - pts[a]
+            if b - a < p.min_points or math.hypot(chord[0], chord[1]) < p.min_length_m - 0.05:
+                continue  # too short to be a wall, whatever the fit (robots, the ball)
             seg = _segment(pts[a:b], p)
             if seg.length_m >= p.min_length_m and seg.residual_m <= p.split_tolerance_m:
                 segments.append(seg)
