@@ -1,7 +1,7 @@
 """SICK LMS200 telegrams, sans-IO: framing, CRC, the command set and the B0 measured values.
 
 Everything here is pure: bytes in, frozen values out, and back. No asyncio, no serial.
-Section numbers refer to shared/reference/protocols.md (SICK-TL is SICK's "LMS2xx Telegram
+Section numbers refer to docs/reference/protocols.md (SICK-TL is SICK's "LMS2xx Telegram
 listing", whose page numbers that reference cites).
 
 Direction is carried by the address byte: a telegram to the LMS has an address 0x00-0x7F and no

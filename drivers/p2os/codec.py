@@ -1,6 +1,6 @@
 """The P2OS codec, sans-IO: packets, checksums, command arguments, SIPs, CONFIGpac, SYNC2.
 
-Everything here is a pure function of bytes (shared/reference/protocols.md sections 1-4).
+Everything here is a pure function of bytes (docs/reference/protocols.md sections 1-4).
 Device units (position units, angle units, mm/s, volts x 10) stay in `RawSip`; `sip_*`
 functions and `Odometer` convert them to SI with a model's `RobotParams`.
 

@@ -1,6 +1,6 @@
 """The P2OS client command table, as data, in the manuals' own words.
 
-Source: shared/reference/protocols.md section 3 (P2OS 1.x; P2-MAN, P2PB-MAN, ARIA ArCommands.h,
+Source: docs/reference/protocols.md section 3 (P2OS 1.x; P2-MAN, P2PB-MAN, ARIA ArCommands.h,
 PLAYER-P2OS p2os.h, P3-MAN). Numbers 0-2 mean SYNC0/SYNC1/SYNC2 before the connection exists
 and PULSE/OPEN/CLOSE afterwards: the bytes are the same, the server's state tells them apart.
 """

@@ -1,6 +1,6 @@
 """A simulated Pioneer 2: the P2OS server's side of the codec, byte for byte.
 
-It implements the checklist of shared/reference/protocols.md section 8:
+It implements the checklist of docs/reference/protocols.md section 8:
 
 * the connection states WAIT -> SYNC0 -> SYNC1 -> SYNC2 -> OPEN (2.1); SYNC0/SYNC1 bytes are
   PULSE/OPEN while open and are ignored (the robot keeps streaming SIPs, 2.6), CLOSE goes back
