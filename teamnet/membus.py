@@ -102,7 +102,7 @@ class MemoryNetwork:
         for dst in self._buses:
             if dst is src or not dst.is_open:
                 continue
-            queues = [q for q in dst.queues if key_matches(q.key_expr, key)]
+            queues = dst.route(key)
             if not queues:
                 continue
             if self.rng.random() < self.link.loss:
@@ -175,6 +175,15 @@ class MemoryBus:
         self.token_changes: list[tuple[str, bool]] = []
         self.queryables: dict[str, Answer] = {}
         self._own_tokens: list[str] = []
+        self._routes: dict[str, list[_Queue]] = {}  # key -> the queues it matches
+
+    def route(self, key: str) -> list[_Queue]:
+        """The subscriptions `key` goes to (matched once per key, not per message)."""
+        queues = self._routes.get(key)
+        if queues is None:
+            queues = [q for q in self.queues if key_matches(q.key_expr, key)]
+            self._routes[key] = queues
+        return queues
 
     def new_epoch(self) -> int:
         return self.network.rng.getrandbits(32)
@@ -188,6 +197,7 @@ class MemoryBus:
         self._own_tokens.clear()
         self.is_open = False
         self.queues.clear()
+        self._routes.clear()
         self.watched.clear()
         self.queryables.clear()
 
@@ -200,6 +210,7 @@ class MemoryBus:
     def subscribe(self, key_expr: str, queue_size: int, stamp_on_arrival: bool) -> _Queue:
         q = _Queue(self, key_expr, queue_size, stamp_on_arrival)
         self.queues.append(q)
+        self._routes.clear()
         return q
 
     def declare_token(self, key: str) -> None:
