@@ -363,3 +363,31 @@ def kidnap_trial(
     lost = np.nonzero(run.lost & (run.time_s >= kidnap_s))[0]
     detected = float(run.time_s[lost[0]] - kidnap_s) if len(lost) else None
     return KidnapResult(recovery_time_s(run, kidnap_s), detected)
+
+
+def summary(
+    geometry: FieldGeometry, config: RouteConfig | None = None, kidnaps: int = 10
+) -> dict[str, dict[str, float | None]]:
+    """The figures of one route run and `kidnaps` kidnap trials, keyed as the issue's
+    `csfd bench localization --json` will print them (without the particle-filter baseline)."""
+    config = config or RouteConfig()
+    run = drive(geometry, FigureEight(geometry, config.speed_m_s), config)
+    recoveries = [kidnap_trial(geometry, seed).recovery_s for seed in range(kidnaps)]
+    known = sorted(t for t in recoveries if t is not None)
+    median = float(np.median(known)) if len(known) * 2 > len(recoveries) else None
+
+    def block(f: ErrorFigures) -> dict[str, float | None]:
+        return {
+            "rms_xy_m": f.rms_xy_m, "rms_theta_deg": f.rms_theta_deg, "max_xy_m": f.max_xy_m,
+            "lost_share": f.lost_share,
+        }  # fmt: skip
+
+    return {
+        "localization": {
+            **block(run.localization),
+            "scan_ms_mean": run.scan_ms_mean,
+            "scan_ms_p99": run.scan_ms_p99,
+            "kidnap_recovery_s": median,
+        },
+        "odometry": block(run.odometry),
+    }

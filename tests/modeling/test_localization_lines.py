@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from csfd.config import load_config
@@ -75,7 +75,10 @@ def test_an_empty_field_gives_its_walls_at_their_distances() -> None:
     assert sorted(found) == [0, 1, 2, 2, 3]  # the end wall either side of the mouth
 
 
-@settings(max_examples=40, deadline=None)
+@settings(max_examples=80, deadline=None)
+# Found by hypothesis: returns beyond range between two far points left a 7 m "line" through
+# the gap (missing beams now always break a run).
+@example(x=-3.453125, y=0.0, heading=-1.109375, seed=743)
 @given(
     x=st.floats(-3.5, 3.5),
     y=st.floats(-1.8, 1.8),

@@ -34,6 +34,8 @@ class LineExtractionParams:
     # adaptive breakpoint, so that a far wall seen at a slant is not cut into pieces).
     break_gap_m: float = 0.15
     break_incidence_rad: float = math.radians(10.0)
+    # More beams than this without a return between two points break the run (ours).
+    max_missing_beams: int = 2
     # A piece splits where a point is farther than this from its chord: max(3 cm, 3 sigma).
     split_tolerance_m: float = 0.03
     # The LMS200's statistical range noise (datasheet, mm mode): the fit's noise floor.
@@ -89,7 +91,11 @@ def _runs(pts: FloatArray, r: FloatArray, beam: FloatArray, p: LineExtractionPar
     with np.errstate(divide="ignore", invalid="ignore"):
         adaptive = np.minimum(r[:-1], r[1:]) * np.sin(dphi) / np.sin(np.maximum(lam - dphi, 1e-3))
     limit = np.maximum(p.break_gap_m, adaptive + 3.0 * p.range_sigma_m)
-    cuts = (np.nonzero(step > limit)[0] + 1).tolist()
+    # Missing returns between two points (NaN, beyond range) always break the run: the
+    # adaptive gap is only defined for neighbouring beams.
+    nominal = float(np.min(dphi[dphi > 0.0])) if np.any(dphi > 0.0) else 0.0
+    missing = dphi > (p.max_missing_beams + 0.5) * nominal
+    cuts = (np.nonzero((step > limit) | missing)[0] + 1).tolist()
     return [0, *cuts, len(pts)]
 
 
