@@ -1,0 +1,281 @@
+"""Our team's skills and action selection played in the match world (csfd.sim.world), from
+ground truth: the adapter between the world's snapshot and csfd.behaviour's pure steps.
+
+- `world_model_for(snap, name, ...)`: the WorldModel robot `name` would have, built from
+  the ground truth (small fixed uncertainties, every ball and player known).
+- `command_for(skill_command, ...)`: a skill's command as velocities, as the motion stage
+  would make it: PLAN through the planner and the clearance-speed follower (the ball an
+  obstacle when the skill asks), FACE as csfd.motion.drive.face, DIRECT limited by the
+  clearance ahead; every kind within the command's speed and turn limits.
+- `SkillTeam`: a run_match policy: the first robot keeps goal, the field player nearest
+  the ball (with hysteresis) is active, of the others the one nearer our goal strategic and
+  the other support; each robot runs csfd.behaviour.selection.step every control period.
+  It counts skill starts and durations for the match statistics.
+
+The role assignment here is a stand-in for the team coordination (csfd.coordination), which
+the daemons run; the skills and the selection are the daemon's own.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from csfd.behaviour import selection
+from csfd.behaviour.params import BehaviourConfig
+from csfd.behaviour.selection import SelectionState
+from csfd.behaviour.skills import SkillContext
+from csfd.config import build_section, read_toml
+from csfd.model.control import MotionRequest
+from csfd.model.field import FieldGeometry
+from csfd.model.geometry import Point, Pose2D
+from csfd.model.roles import Role
+from csfd.model.skill import Choice, MotionKind, SkillCommand, SkillName
+from csfd.model.world import (
+    BallEstimate,
+    ObstacleEstimate,
+    PoseEstimate,
+    TeammateState,
+    WorldModel,
+)
+from csfd.motion import drive
+from csfd.sim.match_config import Team
+from csfd.sim.opponents import Command
+from csfd.sim.physics import in_kick_zone
+from csfd.sim.referee import RefereeState
+from csfd.sim.world import WorldSnapshot
+from planners.base import Planner
+from planners.errors import PlannerError
+from planners.follow import follow_path
+from planners.params import MotionModelParams
+from planners.snapshot import snapshot_from_world
+
+# Ground truth given the uncertainties of a well-localized robot.
+SIGMA_XY_M = 0.02
+SIGMA_THETA_RAD = 0.01
+# The active role moves to another player only if it is this much nearer the ball.
+ACTIVE_HYSTERESIS_M = 0.3
+
+
+def load_behaviour_config(config_dir: Path) -> BehaviourConfig:
+    path = config_dir / "behaviour.toml"
+    config: BehaviourConfig = build_section(BehaviourConfig, read_toml(path), str(path))
+    return config
+
+
+def world_model_for(
+    snap: WorldSnapshot,
+    name: str,
+    geometry: FieldGeometry,
+    roles: Mapping[str, Role] | None = None,
+    *,
+    attack_sign: float = 1.0,
+) -> WorldModel:
+    """What robot `name` would know, from the ground truth, in its team's field frame
+    (`attack_sign` -1: the team attacks towards -x, so everything is turned by 180 deg)."""
+    roles = roles or {}
+    t = snap.time_s
+
+    def turn(p: Point) -> Point:
+        return p if attack_sign > 0 else Point(-p.x_m, -p.y_m)
+
+    def turn_pose(p: Pose2D) -> Pose2D:
+        if attack_sign > 0:
+            return p
+        return Pose2D(-p.x_m, -p.y_m, math.remainder(p.theta_rad + math.pi, math.tau))
+
+    me = snap.robot(name)
+    pose = PoseEstimate(turn_pose(me.pose), SIGMA_XY_M, SIGMA_THETA_RAD, t)
+    v = turn(snap.ball_velocity)
+    ball = BallEstimate(turn(snap.ball), v.x_m, v.y_m, 0.02, t)
+    mates: list[TeammateState] = []
+    opponents: list[ObstacleEstimate] = []
+    for b in snap.robots:
+        if b.name == name:
+            continue
+        if b.team == me.team:
+            role = roles.get(b.name)
+            holds = in_kick_zone(b.pose, b.radius_m, snap.ball, snap.ball_radius_m, 0.06, 0.26)
+            est = PoseEstimate(turn_pose(b.pose), SIGMA_XY_M, SIGMA_THETA_RAD, t)
+            mates.append(TeammateState(b.name, est, role.value if role else None, holds, t))
+        else:
+            opponents.append(ObstacleEstimate(turn(b.pose.point), b.radius_m, 0.03, t))
+    return WorldModel(name, pose, ball, tuple(mates), tuple(opponents), t)
+
+
+def _limit(v: float, omega: float, cmd: SkillCommand) -> tuple[float, float]:
+    """Within the command's speed and turn limits, scaling both so a curve keeps its radius."""
+    scale = 1.0
+    if abs(v) > cmd.speed_limit_m_s:
+        scale = cmd.speed_limit_m_s / abs(v)
+    if abs(omega) * scale > cmd.omega_limit_rad_s:
+        scale = cmd.omega_limit_rad_s / abs(omega)
+    if v == 0.0:  # a turn on the spot keeps its own rate, within the turn limit
+        return 0.0, max(-cmd.omega_limit_rad_s, min(cmd.omega_limit_rad_s, omega))
+    return v * scale, omega * scale
+
+
+def clearance_ahead_m(world: WorldModel, geometry: FieldGeometry) -> float:
+    """Distance from the robot's outline to the nearest player in its path (a robot-wide
+    corridor ahead); inf when none."""
+    pose = world.pose.pose
+    nearest = math.inf
+    others = [(o.position, o.radius_m) for o in world.opponents]
+    others += [(t.pose.pose.point, geometry.robot_radius_m) for t in world.teammates]
+    for centre, radius in others:
+        local = pose.to_local(centre)
+        if local.x_m > 0.0 and abs(local.y_m) < radius + geometry.robot_radius_m:
+            nearest = min(nearest, local.x_m - radius - geometry.robot_radius_m)
+    return max(nearest, 0.0)
+
+
+@dataclass(slots=True)
+class Driver:
+    """The motion stage for one robot: the planner and its previous path."""
+
+    planner: Planner
+    geometry: FieldGeometry
+    params: MotionModelParams
+    previous_path: tuple[Point, ...] = ()
+
+    def command(self, cmd: SkillCommand, world: WorldModel) -> Command:
+        if cmd.kind is MotionKind.FACE:
+            face = drive.face(MotionRequest(cmd.motion_request().manoeuvre, cmd.target), world)
+            v, omega = _limit(face.v_m_s, face.omega_rad_s, cmd)
+            return Command(v, omega, cmd.kick)
+        if cmd.kind is MotionKind.DIRECT:
+            v = cmd.v_m_s
+            if v > 0.0:
+                p = self.params
+                span = p.clearance_fast_m - p.clearance_slow_m
+                clear = clearance_ahead_m(world, self.geometry)
+                frac = min(max((clear - p.clearance_slow_m) / span, 0.0), 1.0)
+                v = min(v, p.v_min_m_s + (p.v_max_m_s - p.v_min_m_s) * frac)
+            v, omega = _limit(v, cmd.omega_rad_s, cmd)
+            return Command(v, omega, cmd.kick)
+        snapshot = snapshot_from_world(
+            world, self.geometry, avoid_ball=cmd.avoid_ball, previous_path=self.previous_path
+        )
+        try:
+            path = self.planner.plan(snapshot, cmd.target.point).waypoints
+        except PlannerError:
+            self.previous_path = ()
+            return Command(0.0, 0.0, cmd.kick)
+        self.previous_path = path
+        follow = follow_path(world.pose.pose, path, snapshot.obstacles, self.geometry, self.params)
+        v, omega = _limit(follow.v_m_s, follow.omega_rad_s, cmd)
+        if follow.arrived:
+            face = drive.face(MotionRequest(cmd.motion_request().manoeuvre, cmd.target), world)
+            v, omega = _limit(0.0, face.omega_rad_s, cmd)
+        return Command(v, omega, cmd.kick)
+
+
+@dataclass(slots=True)
+class SkillUse:
+    """Starts and total seconds of one skill over a match."""
+
+    starts: int = 0
+    seconds: float = 0.0
+
+    @property
+    def mean_s(self) -> float:
+        return self.seconds / self.starts if self.starts else 0.0
+
+
+def role_targets(ball: Point, geometry: FieldGeometry) -> dict[Role, Pose2D]:
+    """The strategic and support players' places, in the team's frame (a stand-in for the
+    coordination's targets): strategic between the ball and our goal, support up-field on
+    the other side of the ball."""
+    own = Point(-geometry.half_length_m, 0.0)
+    share = 0.4
+    sx = max(own.x_m + share * (ball.x_m - own.x_m), own.x_m + 1.2)
+    sy = own.y_m + share * (ball.y_m - own.y_m)
+    strategic = Pose2D(min(sx, -0.5), sy, own.bearing_to(ball))
+    side = -1.0 if ball.y_m > 0.0 else 1.0
+    ux = min(max(ball.x_m + 1.0, -1.0), geometry.half_length_m - 1.5)
+    support = Pose2D(ux, side * 1.3, 0.0)
+    return {Role.STRATEGIC: strategic, Role.SUPPORT: support}
+
+
+@dataclass(slots=True)
+class SkillTeam:
+    """Our team as a run_match policy (see the module's text)."""
+
+    geometry: FieldGeometry
+    config: BehaviourConfig
+    planner: Planner
+    motion: MotionModelParams
+    control_period_s: float
+    team: Team = Team.US
+    states: dict[str, SelectionState] = field(default_factory=dict)
+    drivers: dict[str, Driver] = field(default_factory=dict)
+    roles: dict[str, Role] = field(default_factory=dict)
+    use: dict[SkillName, SkillUse] = field(default_factory=dict)
+    choices: dict[str, Choice] = field(default_factory=dict)
+
+    def _assign(self, snap: WorldSnapshot) -> None:
+        players = snap.team(self.team.value)
+        previous = [n for n, r in self.roles.items() if r is Role.ACTIVE]
+        if not players:
+            return
+        self.roles = {players[0].name: Role.GOALKEEPER}
+        field_players = list(players[1:])
+        if not field_players:
+            return
+        ball = snap.ball
+
+        def d(name: str) -> float:
+            return snap.robot(name).pose.point.distance_to(ball)
+
+        active = min(field_players, key=lambda b: (d(b.name), b.name)).name
+        if previous and previous[0] != active and d(previous[0]) < d(active) + ACTIVE_HYSTERESIS_M:
+            active = previous[0]
+        self.roles[active] = Role.ACTIVE
+        rest = sorted(
+            (b for b in field_players if b.name != active),
+            key=lambda b: (b.pose.x_m * self.team.attack_sign, b.name),
+        )
+        for b, role in zip(rest, (Role.STRATEGIC, Role.SUPPORT), strict=False):
+            self.roles[b.name] = role
+        for b in rest[2:]:
+            self.roles[b.name] = Role.SUPPORT
+
+    def __call__(self, snap: WorldSnapshot, referee: RefereeState) -> dict[str, Command]:
+        self._assign(snap)
+        ctx = SkillContext(self.geometry, self.config.skills)
+        out: dict[str, Command] = {}
+        closed = referee.circle_closed_to is self.team
+        for b in snap.team(self.team.value):
+            role = self.roles[b.name]
+            world = world_model_for(
+                snap, b.name, self.geometry, self.roles, attack_sign=self.team.attack_sign
+            )
+            targets = role_targets(
+                world.ball.position if world.ball else Point(0, 0), self.geometry
+            )
+            target = targets.get(role, world.pose.pose)
+            state = self.states.get(b.name, SelectionState())
+            choice, state = selection.step(
+                world, role, target, ctx, self.config, state, snap.time_s
+            )
+            self._count(b.name, choice.skill)
+            self.states[b.name] = state
+            self.choices[b.name] = choice
+            driver = self.drivers.get(b.name)
+            if driver is None:
+                driver = Driver(self.planner, self.geometry, self.motion)
+                self.drivers[b.name] = driver
+            cmd = driver.command(choice.output.command, world)
+            if closed and role is not Role.GOALKEEPER:
+                cmd = Command(0.0, 0.0)  # their kick-off: stay out of the circle
+            out[b.name] = cmd
+        return out
+
+    def _count(self, name: str, skill: SkillName) -> None:
+        before = self.choices.get(name)
+        use = self.use.setdefault(skill, SkillUse())
+        if before is None or before.skill is not skill:
+            use.starts += 1
+        use.seconds += self.control_period_s
