@@ -89,6 +89,9 @@ def _read_scenarios(spec: str) -> list[tuple[str, Any]]:
             out.append((f"{label}:{n}", json.loads(line)))
         except json.JSONDecodeError as e:
             out.append((f"{label}:{n}", e))
+    if not any(isinstance(raw, dict) for _, raw in out):
+        # Not one scenario among the lines: the wrong file (a README), not many bad lines.
+        raise UsageError(f"{label}: neither a JSON scenario nor JSON lines of scenarios")
     return out
 
 

@@ -45,3 +45,9 @@ async def test_a_bad_option_is_one_line_and_exit_2(argv: tuple[str, ...], says: 
 async def test_a_plot_into_a_directory_is_refused(tmp_path: object) -> None:
     r = await csfd("roles", "--simulate", "10", "--plot", str(tmp_path))
     assert_one_error_line(r, "is a directory")
+
+
+async def test_a_file_that_is_no_scenario_is_one_error() -> None:
+    # Markdown: many lines, none of them JSON (it was one error line per line of the file).
+    r = await csfd("plan", "--scenario", "docs/cli.md")
+    assert_one_error_line(r, "neither a JSON scenario nor JSON lines")
