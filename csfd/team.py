@@ -66,6 +66,7 @@ class TeamComponent:
         self._open = False
         self.skipped_publishes = 0
         self.withheld_claims = 0  # utility reports sent without a role while listening
+        self._created_s = clock.now_s()  # listening starts here while the node opens
         # The control cycle reads teammates and utilities in the same cycle: one snapshot.
         self._cycle_view: tuple[float, Mapping[str, Teammate]] = (-1.0, {})
 
@@ -87,13 +88,14 @@ class TeamComponent:
     def may_claim(self, now_s: float) -> bool:
         """Whether this robot has heard its team long enough to claim a role (see the
         module's docstring)."""
+        heard = self.node.heard_team_since_s() if self._open else None
+        if heard is not None:
+            return now_s - heard >= self._config.loop.period_s
+        # Nobody heard: alone after a report timeout (counted from the node's opening, or
+        # from our start while it opens: a WLAN that never comes up must not bench us).
         opened = self.node.opened_s
-        if not self._open or opened is None:
-            return False
-        heard = self.node.heard_team_since_s()
-        if heard is None:
-            return now_s - opened >= self._config.coordination.report_timeout_s
-        return now_s - heard >= self._config.loop.period_s
+        start = opened if self._open and opened is not None else self._created_s
+        return now_s - start >= self._config.coordination.report_timeout_s
 
     # -- TeamLink ----------------------------------------------------------------------------
 
