@@ -22,6 +22,7 @@ BENCHES: tuple[tuple[str, str, str], ...] = (
     ("lms200", "LMS200 scan decoding and end-to-end scan rate", "csfd.bench.lms200"),
     ("p2os", "P2OS SIP decoding and connecting", "csfd.bench.p2os"),
     ("teamnet", "team network: latency, CPU and failure detection", "csfd.bench.teamnet"),
+    ("world", "match world: one step of 8 robots against an empty world", "csfd.bench.world"),
     ("cli", "command line start-up: --help and a config error", "csfd.bench.cli"),
 )
 

@@ -20,6 +20,7 @@ MISSING_DIR = "/nonexistent/x.png"
         (("bench", "teamnet", "--pings", "-1"), "--pings: must be at least 1"),
         (("bench", "lms200", "--seconds", "-1"), "--seconds: must be positive"),
         (("bench", "cli", "--runs", "0"), "--runs: must be at least 1"),
+        (("bench", "world", "--steps", "0"), "--steps: must be at least 1"),
         (("team", "watch", "--seconds", "-1"), "--seconds: must not be negative"),
         (("team", "watch", "--interval-s", "0"), "--interval-s: must be positive"),
         (("sim-device", "pioneer", "--loss-prob", "1.5"), "--loss-prob: must be in [0, 1]"),
