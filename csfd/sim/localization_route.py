@@ -66,7 +66,7 @@ class RouteConfig:
     scan_offset_s: float = 0.05
     scan_latency_s: float = 0.07
     # The camera's goal sightings (the cue that settles the field's half): field of view
-    # (shared planning_team.md 6.4: +-60 deg) and bearing noise (ours).
+    # (docs/reference/planning_team.md 6.4: +-60 deg) and bearing noise (ours).
     goal_cues: bool = True
     camera_half_fov_rad: float = math.radians(60.0)
     cue_sigma_rad: float = math.radians(2.0)
@@ -94,6 +94,7 @@ class RouteRun:
     estimate: FloatArray
     dead_reckoning: FloatArray
     lost: npt.NDArray[np.bool_]
+    scan_ms: FloatArray  # CPU time of each scan's correction
 
 
 class Motion:
@@ -311,6 +312,7 @@ def drive(
         estimate=es,
         dead_reckoning=dr,
         lost=lost_arr,
+        scan_ms=cpu_arr,
     )
 
 

@@ -101,8 +101,9 @@ def test_a_late_scan_is_applied_at_its_capture_time() -> None:
     as_current = correct_scan(LaserScan(r, ANGLES, 0.2), as_current, SETUP)
     a, b = in_time.estimate(), late.estimate()
     assert b.stamp_s == pytest.approx(0.2)
-    assert b.pose.x_m == pytest.approx(a.pose.x_m, abs=1e-3)
-    assert b.pose.y_m == pytest.approx(a.pose.y_m, abs=1e-3)
+    assert b.pose.x_m == pytest.approx(a.pose.x_m, abs=1e-9)
+    assert b.pose.y_m == pytest.approx(a.pose.y_m, abs=1e-9)
+    assert b.covariance == pytest.approx(a.covariance, abs=1e-12)
     assert error_m(late, truth_at(0.2)) < 0.01
     # The same scan taken as current pulls the pose back to where it was 0.15 s ago.
     assert error_m(as_current, truth_at(0.2)) > 0.1

@@ -54,7 +54,7 @@ log = logging.getLogger(__name__)
 
 @dataclass(frozen=True, slots=True)
 class FilterParams:
-    """Odometry noise after shared soccer.md 1.2 step 7; the rest ours unless marked."""
+    """Odometry noise after docs/reference/soccer.md 1.2 step 7; the rest ours unless marked."""
 
     # sigma_d = share * |d| + floor per step; sigma_theta = share * |dtheta| + per_m * |d|
     # + floor per step. The floors are given per 100 ms (one SIP) and scaled with time so

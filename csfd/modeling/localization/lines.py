@@ -24,7 +24,7 @@ FloatArray = npt.NDArray[np.float64]
 
 @dataclass(frozen=True, slots=True)
 class LineExtractionParams:
-    """Starting values from shared soccer.md 1.2 step 2 unless marked "ours"."""
+    """Starting values from docs/reference/soccer.md 1.2 step 2 unless marked "ours"."""
 
     # Returns beyond the LMS200's mm mode (8 m) or inside its housing are dropped.
     max_range_m: float = 8.0

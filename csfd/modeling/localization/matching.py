@@ -35,7 +35,7 @@ CHI2_3DOF_99 = 11.34
 
 @dataclass(frozen=True, slots=True)
 class MatchParams:
-    # Model error dominates the fit's own error (shared soccer.md 1.4: a 3 cm field error
+    # Model error dominates the fit's own error (docs/reference/soccer.md 1.4: a 3 cm field error
     # gave 4 cm pose error while the residuals claimed 2 mm): added to every line's
     # covariance. Values from soccer.md 1.2 step 6 (there as a floor of the pose).
     model_sigma_r_m: float = 0.02
