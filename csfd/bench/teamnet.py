@@ -10,6 +10,8 @@ each uses (from /proc) over the window, against four idle nodes (sessions open, 
 and four bare zenoh processes with the same traffic (no asyncio bridge, no msgpack).
 Detection: a child is SIGKILLed (process death) or SIGSTOPped (silence: the lease decides);
 the time until this process's node reports the leave.
+Memory bus: the same four nodes on teamnet.membus in virtual time (as a fast match runs
+them), each cycle publishing obs + util and reading the team: CPU per robot-cycle.
 With --mtls every node's links use mutual TLS and zenoh's access control, as a secured team
 runs (throw-away certificates in a temporary directory); the bare baselines stay plain tcp.
 """
@@ -35,12 +37,13 @@ from typing import Any
 import zenoh
 
 from csfd.cliargs import add_config_dir, port_number, positive_float, positive_int
-from csfd.clock import MonotonicClock
+from csfd.clock import MonotonicClock, VirtualClock
 from csfd.config import load_config
 from csfd.model.geometry import Point, Pose2D
 from csfd.model.reports import UtilityReport
 from csfd.model.world import BallEstimate, Observation, ObstacleEstimate, PoseEstimate
 from teamnet.config import TeamnetConfig
+from teamnet.membus import LinkModel, MemoryNetwork
 from teamnet.messages import Header, Message, ObsMessage, UtilMessage, encode
 from teamnet.node import PresenceEvent, TeamNode
 from teamnet.pki import CA_CERTIFICATE, TeamCA
@@ -410,6 +413,49 @@ async def detection(args: argparse.Namespace, team: str, port: int, sig: int) ->
     return [round(t * 1e3, 1) for t in times]
 
 
+# Cycles of the memory-bus figure: 20 s of virtual time of four robots.
+MEMORY_CYCLES = 200
+
+
+async def memory_bus_cost(config_dir: Path) -> dict[str, float]:
+    """CPU per robot-cycle of the node policy on the in-memory bus: encode and publish obs +
+    util, take, decode and store the teammates' (5 ms +- 2 ms latency, 5 % loss)."""
+    clock = VirtualClock(0.0)
+    net = MemoryNetwork(clock, seed=1, link=LinkModel(0.005, 0.002, 0.05))
+    cfg: TeamnetConfig = load_config(config_dir, "alpha").teamnet
+    team = load_config(config_dir, "alpha").team.name
+    scores = {"active": -1.0, "strategic": -2.0, "support": -3.0}
+    async with contextlib.AsyncExitStack() as stack:
+        nodes = [
+            await stack.enter_async_context(
+                TeamNode.on_bus(
+                    net.bus(cfg.max_message_bytes),
+                    cfg,
+                    team=team,
+                    robot=r,
+                    roster=ROBOTS,
+                    clock=clock,
+                )  # fmt: skip
+            )
+            for r in ROBOTS
+        ]
+        t0 = time.process_time()
+        for _ in range(MEMORY_CYCLES):
+            now = clock.now_s()
+            for node in nodes:
+                node.teammates()
+                node.publish_observation(observation(node.robot, now))
+                node.publish_utilities(UtilityReport(node.robot, scores, "support", None, now))
+                node.service()
+            clock.advance(PERIOD_S)
+        cpu_s = time.process_time() - t0
+        heard = min(len(n.teammates()) for n in nodes)
+    return {
+        "us_per_robot_cycle": round(cpu_s / (MEMORY_CYCLES * len(ROBOTS)) * 1e6, 1),
+        "teammates_heard_min": heard,
+    }
+
+
 async def _bench(args: argparse.Namespace) -> dict[str, Any]:
     cfg = load_config(args.config_dir, "alpha")
     team = cfg.team.name
@@ -422,6 +468,7 @@ async def _bench(args: argparse.Namespace) -> dict[str, Any]:
     bare = await cpu(args, team, p + 40, "raw_team")
     killed = await detection(args, team, p + 30, signal.SIGKILL)
     frozen = await detection(args, team, p + 31, signal.SIGSTOP)
+    memory = await memory_bus_cost(args.config_dir)
     return {
         "links": "mtls + acl" if args.pki else "tcp + usrpwd",
         "obs_message_bytes": size,
@@ -440,6 +487,7 @@ async def _bench(args: argparse.Namespace) -> dict[str, Any]:
         "lease_s": cfg.teamnet.lease_s,
         "detect_kill_ms": killed,
         "detect_freeze_ms": frozen,
+        "memory_bus": memory,
     }
 
 
@@ -476,6 +524,9 @@ def run(args: argparse.Namespace) -> int:
         f"after SIGSTOP (lease {figures['lease_s']} s): {figures['detect_freeze_ms']} ms "
         "(target < 2000)"
     )
+    mem = figures["memory_bus"]
+    print(f"memory bus (virtual time, 4 robots): {mem['us_per_robot_cycle']} us of CPU per "
+          "robot-cycle (publish obs + util, read the team)")  # fmt: skip
     return 0
 
 
