@@ -15,7 +15,7 @@ import dataclasses
 import itertools
 import math
 from collections.abc import AsyncIterator, Callable, Coroutine
-from typing import Any
+from typing import Any, TypeVar
 
 import pytest
 
@@ -29,18 +29,18 @@ from drivers.lms200.codec import (
     line_time_s,
     request,
 )
-from drivers.lms200.scan import Scan
 from drivers.lms200.sim import FixedRanges, SimulatedLms200
 from drivers.p2os.client import (
     ENABLE_TIMEOUT_S,
     MOTORS_OFF_WARN_S,
-    Odometry,
     PioneerClient,
 )
 from drivers.p2os.sim import FreeBody, PioneerSim, PioneerSimSettings
-from drivers.simhost import Faults, FaultySim, MemoryHost
+from drivers.simhost import DeviceSim, Faults, FaultySim, MemoryHost
 from tests.drivers.lms200.test_client import shipped_laser_config
 from tests.drivers.p2os.test_client import config as pioneer_config
+
+T = TypeVar("T")
 
 # Virtual seconds any one wait may take before the test fails.
 BOUND_S = 60.0
@@ -69,6 +69,24 @@ async def running(*coros: Coroutine[Any, Any, None]) -> AsyncIterator[list[async
                 await asyncio.wait([t])
 
 
+def collect(items: AsyncIterator[T]) -> tuple[list[T], Coroutine[Any, Any, None]]:
+    """A list that fills with `items`, and the coroutine that fills it (run it as a task)."""
+    out: list[T] = []
+
+    async def drain() -> None:
+        async for item in items:
+            out.append(item)
+
+    return out, drain()
+
+
+def laser_on_memory(clock: VirtualClock, device: DeviceSim) -> Lms200Client:
+    """An LMS200 client with the shipped [laser] settings, on `device` over memory://."""
+    host = MemoryHost(device)
+    host.start()
+    return Lms200Client(shipped_laser_config(), url=host.port_url, clock=clock)
+
+
 async def test_pioneer_drives_by_virtual_time_and_its_sip_timeout_fires_in_it() -> None:
     clock = VirtualClock(1000.0, autojump=True)
     sim = PioneerSim(FreeBody(), PioneerSimSettings(), clock=clock)
@@ -76,13 +94,8 @@ async def test_pioneer_drives_by_virtual_time_and_its_sip_timeout_fires_in_it() 
     host.start()
     cfg = pioneer_config(host.port_url)
     client = PioneerClient(cfg, clock=clock)
-    odometry: list[Odometry] = []
-
-    async def record() -> None:
-        async for odo in client.odometry():
-            odometry.append(odo)
-
-    async with running(sim.run(), client.run(), record()) as (sim_task, _, _):
+    odometry, record = collect(client.odometry())
+    async with running(sim.run(), client.run(), record) as (sim_task, _, _):
         await until(clock, lambda: client.connected, "connection")
         await until(clock, lambda: bool(client.latest and client.latest.motors_enabled), "motors")
         start_s = clock.now_s()
@@ -118,16 +131,9 @@ async def test_lms200_streams_in_virtual_time_and_a_stall_fires_in_it() -> None:
     clock = VirtualClock(autojump=True)
     config = shipped_laser_config()
     sim = SimulatedLms200(FixedRanges(2.0), range_noise_m=0.0, clock=clock)
-    host = MemoryHost(sim)
-    host.start()
-    client = Lms200Client(config, url=host.port_url, clock=clock)
-    scans: list[Scan] = []
-
-    async def record() -> None:
-        async for scan in client.scans():
-            scans.append(scan)
-
-    async with running(sim.run(), client.run(), record()):
+    client = laser_on_memory(clock, sim)
+    scans, record = collect(client.scans())
+    async with running(sim.run(), client.run(), record):
         await until(clock, lambda: client.state == LinkState.STREAMING, "streaming")
         # The probe found it at 9600 and it now runs at the configured rate.
         assert sim.baud == config.baud == 500_000
@@ -205,20 +211,12 @@ async def test_lms200_copes_with_the_readme_faults_byte_at_a_time() -> None:
     # --byte-at-a-time` never gave a scan: bytes came 1.04 ms apart whatever the line's
     # rate, so at 500 kbaud the laser's output queued up without end behind the answers.
     clock = VirtualClock(autojump=True)
-    config = shipped_laser_config()
     sim = SimulatedLms200(FixedRanges(2.0), clock=clock)
     faults = Faults(bit_flip_prob=1e-4, garbage_burst_prob=0.2, byte_at_a_time=True, seed=7)
     faulty = FaultySim(sim, faults, clock)
-    host = MemoryHost(faulty)
-    host.start()
-    client = Lms200Client(config, url=host.port_url, clock=clock)
-    scans: list[Scan] = []
-
-    async def record() -> None:
-        async for scan in client.scans():
-            scans.append(scan)
-
-    async with running(sim.run(), client.run(), record()):
+    client = laser_on_memory(clock, faulty)
+    scans, record = collect(client.scans())
+    async with running(sim.run(), client.run(), record):
         await until(clock, lambda: client.state == LinkState.STREAMING, "streaming")
         before = len(scans)
         await sleep(clock, 2.0)
@@ -237,9 +235,7 @@ def streaming_rig(clock: VirtualClock, **sim_options: Any) -> tuple[SimulatedLms
     raw = bytearray(sim.config.raw)
     raw[4] |= AVAILABILITY_REALTIME_INDICES  # the LMS numbers its scans: losses show
     sim.config = dataclasses.replace(sim.config, raw=bytes(raw))
-    host = MemoryHost(sim)
-    host.start()
-    return sim, Lms200Client(shipped_laser_config(), url=host.port_url, clock=clock)
+    return sim, laser_on_memory(clock, sim)
 
 
 async def test_a_b0_cut_by_a_request_costs_the_driver_at_most_the_next_scan() -> None:
@@ -249,13 +245,8 @@ async def test_a_b0_cut_by_a_request_costs_the_driver_at_most_the_next_scan() ->
     # check then finds the telegrams inside it: the driver is back within one telegram.
     clock = VirtualClock(autojump=True)
     sim, client = streaming_rig(clock)
-    scans: list[Scan] = []
-
-    async def record() -> None:
-        async for scan in client.scans():
-            scans.append(scan)
-
-    async with running(sim.run(), client.run(), record()):
+    scans, record = collect(client.scans())
+    async with running(sim.run(), client.run(), record):
         await until(clock, lambda: len(scans) >= 5, "five scans")
         for _ in range(5):
             # Half way through the next B0 (14.6 ms on the line at 500 kbaud).
