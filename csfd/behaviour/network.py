@@ -151,10 +151,17 @@ class Decision:
 
 
 def decide(
-    net: Network, props: Propositions, previous: Activations, params: NetworkParams
+    net: Network,
+    props: Propositions,
+    previous: Activations,
+    params: NetworkParams,
+    excluded: frozenset[SkillName] = frozenset(),
 ) -> Decision:
-    """Spread and select, lowering the threshold each round, for at most `rounds` rounds."""
-    executability = tuple(m.executability(props) for m in net.modules)
+    """Spread and select, lowering the threshold each round, for at most `rounds` rounds.
+    Modules whose skill is `excluded` (given up on for now) are not executable."""
+    executability = tuple(
+        0.0 if m.skill in excluded else m.executability(props) for m in net.modules
+    )
     state = previous
     winner: int | None = None
     for r in range(params.rounds):

@@ -119,6 +119,10 @@ class NetworkParams:
     min_utility: float = field(metadata={"min": 0.0, "max": 1.0})
     min_run_s: float = field(metadata={"min": 0.0, "max": 10.0})  # keep a started skill ...
     drop_executability: float = field(metadata={"min": 0.0, "max": 1.0})  # ... unless below
+    # A ball-handling skill (GetBall, TurnBall, TurnAwayBall, ShootGoal, ShootToPos) running
+    # longer than this is stuck (an opponent against it): it is given up on for cool_down_s.
+    give_up_s: float = field(metadata={"min": 0.1, "max": 60.0})
+    cool_down_s: float = field(metadata={"min": 0.0, "max": 60.0})
 
 
 @dataclass(frozen=True, slots=True)

@@ -275,6 +275,27 @@ class SelectionState:
     since_s: float = -math.inf
     have_ball_cycles: int = 0
     keeper: KeeperState = field(default_factory=KeeperState)
+    given_up: tuple[tuple[SkillName, float], ...] = ()  # (skill, until when)
+
+
+# Skills that hold or fight for the ball in place: the ones that can get stuck.
+STUCK_PRONE = frozenset({S.GET_BALL, S.TURN_BALL, S.TURN_AWAY_BALL, S.SHOOT_GOAL, S.SHOOT_TO_POS})
+
+
+def _given_up(
+    state: SelectionState, config: BehaviourConfig, now_s: float
+) -> tuple[tuple[SkillName, float], ...]:
+    """The skills given up on at `now_s`: the running one if it is stuck, and those whose
+    cool-down has not ended."""
+    kept = tuple((s, until) for s, until in state.given_up if until > now_s)
+    current = state.current
+    if (
+        current in STUCK_PRONE
+        and now_s - state.since_s > config.network.give_up_s
+        and current not in {s for s, _ in kept}
+    ):
+        kept += ((current, now_s + config.network.cool_down_s),)
+    return kept
 
 
 def _fallback(role: Role, props: Propositions) -> SkillName:
@@ -307,12 +328,16 @@ def step(
     assert net is not None
     previous = state.activations if state.role is role else zero_activations(net)
     props, aims = perceive(world, role_target, ctx, config, held, now_s)
-    decision = decide(net, props, previous, config.network)
+    given_up = _given_up(state, config, now_s) if state.role is role else ()
+    excluded = frozenset(s for s, _ in given_up)
+    decision = decide(net, props, previous, config.network, excluded)
     names = [m.skill for m in net.modules]
     chosen = names[decision.winner] if decision.winner is not None else _fallback(role, props)
     # Keep a started skill for min_run_s unless its preconditions fell away.
     current = state.current if state.role is role else None
-    if current is not None and current is not chosen and current in names:
+    if current is not None and current is not chosen and current in names and (
+        current not in excluded
+    ):
         young = now_s - state.since_s < config.network.min_run_s
         kept = decision.executability[names.index(current)]
         if young and kept >= config.network.drop_executability:
@@ -323,5 +348,5 @@ def step(
     activation = decision.activation[index] if index is not None else 0.0
     executability = decision.executability[index] if index is not None else 0.0
     activations = tuple(zip(names, decision.activation, strict=True))
-    new = SelectionState(role, decision.state, chosen, since, held, state.keeper)
+    new = SelectionState(role, decision.state, chosen, since, held, state.keeper, given_up)
     return Choice(chosen, activation, executability, activations, output), new

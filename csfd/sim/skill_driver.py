@@ -26,7 +26,7 @@ from pathlib import Path
 from csfd.behaviour import selection
 from csfd.behaviour.params import BehaviourConfig
 from csfd.behaviour.selection import SelectionState
-from csfd.behaviour.skills import SkillContext
+from csfd.behaviour.skills import SkillContext, opponent_goal, pre_grasp_point
 from csfd.config import build_section, read_toml
 from csfd.model.control import MotionRequest
 from csfd.model.field import FieldGeometry
@@ -209,6 +209,10 @@ class SkillTeam:
     motion: MotionModelParams
     control_period_s: float
     team: Team = Team.US
+    # The baseline of issue 15: field players only position (GoToPos, ObserveBall,
+    # SearchBall: the support network), the active one at the pre-grasp point behind the
+    # ball; nobody takes the ball. The goalkeeper is the same.
+    positioning_only: bool = False
     states: dict[str, SelectionState] = field(default_factory=dict)
     drivers: dict[str, Driver] = field(default_factory=dict)
     roles: dict[str, Role] = field(default_factory=dict)
@@ -252,13 +256,17 @@ class SkillTeam:
             world = world_model_for(
                 snap, b.name, self.geometry, self.roles, attack_sign=self.team.attack_sign
             )
-            targets = role_targets(
-                world.ball.position if world.ball else Point(0, 0), self.geometry
-            )
-            target = targets.get(role, world.pose.pose)
+            ball = world.ball.position if world.ball else Point(0.0, 0.0)
+            target = role_targets(ball, self.geometry).get(role, world.pose.pose)
+            acting = role
+            if self.positioning_only and role is not Role.GOALKEEPER:
+                acting = Role.SUPPORT
+                if role is Role.ACTIVE:
+                    p = pre_grasp_point(ball, opponent_goal(self.geometry), ctx)
+                    target = Pose2D(p.x_m, p.y_m, p.bearing_to(ball))
             state = self.states.get(b.name, SelectionState())
             choice, state = selection.step(
-                world, role, target, ctx, self.config, state, snap.time_s
+                world, acting, target, ctx, self.config, state, snap.time_s
             )
             self._count(b.name, choice.skill)
             self.states[b.name] = state

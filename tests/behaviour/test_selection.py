@@ -176,3 +176,22 @@ def test_a_started_skill_is_kept_for_min_run_s_while_still_executable() -> None:
     later = NOW_S + 0.05 + CONFIG.network.min_run_s
     choice, state = step(world(edge, ball), Role.ACTIVE, NOWHERE, CTX, CONFIG, state, later)
     assert choice.skill is S.GET_BALL
+
+
+def test_a_stuck_ball_skill_is_given_up_for_the_cool_down() -> None:
+    # At the pre-grasp point GetBall wins; held there (an opponent in the way, say) it runs
+    # past give_up_s, is left for cool_down_s, and may then run again.
+    ball = Point(1.0, 0.0)
+    wm = world(Pose2D(ball.x_m - CONFIG.skills.behind_m, 0.0, 0.0), ball)
+    n = CONFIG.network
+    state = SelectionState()
+    skills = []
+    t = NOW_S
+    while t < NOW_S + n.give_up_s + n.cool_down_s + 0.5:
+        choice, state = step(wm, Role.ACTIVE, NOWHERE, CTX, CONFIG, state, t)
+        skills.append((round(t - NOW_S, 1), choice.skill))
+        t += 0.1
+    first_other = next(t for t, s in skills if s is not S.GET_BALL)
+    assert first_other == pytest.approx(n.give_up_s + 0.1, abs=0.11)
+    back = next(t for t, s in skills if t > first_other and s is S.GET_BALL)
+    assert back == pytest.approx(first_other + n.cool_down_s, abs=0.11)
