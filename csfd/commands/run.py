@@ -1,13 +1,19 @@
 """`csfd run`: the robot daemon.
 
-SIGINT and SIGTERM stop it cleanly (exit 0): the daemon installs its own handlers. The daemon
-is imported only after the configuration has loaded, so a config error answers at once.
+SIGINT and SIGTERM stop it cleanly (exit 0): the daemon installs its own handlers once it
+runs; before that (loading the configuration, importing the daemon) a stop ends the start-up
+with exit 0 too, as there is nothing to clean up yet (`csfd team run` may stop its robots
+while they start). The daemon is imported only after the configuration has loaded, so a
+config error answers at once.
 """
 
 from __future__ import annotations
 
 import argparse
 import logging
+import signal
+import sys
+from types import FrameType
 from typing import TYPE_CHECKING
 
 from csfd.cliargs import add_config_dir, numbers, positive_float
@@ -54,7 +60,29 @@ def _point(text: str) -> Point:
     return Point(*_xy(text))
 
 
+class _StopWhileStarting(BaseException):  # noqa: N818 (not an error: a request)
+    """SIGINT or SIGTERM before the daemon has its own handlers. A BaseException, like
+    KeyboardInterrupt, so that nothing on the way treats it as a failure."""
+
+
+def _stop_while_starting(signum: int, frame: FrameType | None) -> None:
+    raise _StopWhileStarting(signal.Signals(signum).name)
+
+
 def handle(args: argparse.Namespace) -> int:
+    stops = (signal.SIGINT, signal.SIGTERM)
+    previous = {sig: signal.signal(sig, _stop_while_starting) for sig in stops}
+    try:
+        return _start(args)
+    except _StopWhileStarting as e:
+        print(f"csfd run: stopped while starting ({e})", file=sys.stderr)
+        return 0
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+
+
+def _start(args: argparse.Namespace) -> int:
     from csfd.config import load_config
     from csfd.errors import UsageError
 

@@ -30,13 +30,21 @@ def _children(pid: int) -> list[int]:
     return found
 
 
-def _ignores_sigint(pid: int) -> bool:
+def _signal_mask(pid: int, field: str) -> int:
+    """A process's SigIgn or SigCgt mask from /proc (0 if it has ended)."""
     try:
         status = Path(f"/proc/{pid}/status").read_text()
     except OSError:
-        return False
-    mask = next(line.split()[1] for line in status.splitlines() if line.startswith("SigIgn:"))
-    return bool(int(mask, 16) & (1 << (signal.SIGINT - 1)))
+        return 0
+    return int(next(ln.split()[1] for ln in status.splitlines() if ln.startswith(field)), 16)
+
+
+def _ignores_sigint(pid: int) -> bool:
+    return bool(_signal_mask(pid, "SigIgn:") & (1 << (signal.SIGINT - 1)))
+
+
+def _catches_sigterm(pid: int) -> bool:
+    return bool(_signal_mask(pid, "SigCgt:") & (1 << (signal.SIGTERM - 1)))
 
 
 async def _until(condition: Callable[[], bool]) -> None:
@@ -85,3 +93,19 @@ async def test_ctrl_c_stops_the_daemon_cleanly_with_0(etc_copy: Path) -> None:
             _, err = await proc.communicate()
     assert proc.returncode == 0, err
     assert b"Traceback" not in err
+
+
+async def test_a_stop_while_the_daemon_starts_is_clean_too(etc_copy: Path) -> None:
+    # `csfd team run` stops its robots with SIGTERM, possibly while they still import.
+    async with csfd_group(
+        "run", "--robot", "alpha", "--config-dir", str(etc_copy), "--sim", "--no-devices"
+    ) as proc:
+        # csfd run catches SIGTERM from its first step; the daemon's own handlers come
+        # after the configuration and the daemon's imports (a second or more).
+        await _until(lambda: _catches_sigterm(proc.pid))
+        os.kill(proc.pid, signal.SIGTERM)
+        async with asyncio.timeout(STEP_S):
+            _, err = await proc.communicate()
+    assert proc.returncode == 0, err
+    assert b"Traceback" not in err
+    assert b"stopped while starting" in err
