@@ -160,6 +160,7 @@ class Lms200Client:
         self._found_baud: int | None = None  # the laser answered on this open port
         self._mode = MeasuringMode.MM8_FIELDS_DAZZLE
         self._initialised_since_backoff = False
+        self._last_end_s = -math.inf  # when the last telegram read ended (stamping)
         self.state = LinkState.CONNECTING  # until run() has ended: STOPPED
         self.latest: Scan | None = None
         self.info: DeviceInfo | None = None
@@ -417,6 +418,7 @@ class Lms200Client:
         baud = cfg.baud
         stream = self._require_stream()
         last_scan = self._clock.now_s()
+        self._last_end_s = -math.inf
         while True:
             # A stall is a port that fell silent: no scan and no byte for stall_s (stamped on
             # arrival). Bytes that waited unread while this task was late (a loaded machine),
@@ -433,13 +435,13 @@ class Lms200Client:
                 self.counters["stalls"] += 1
                 _LOGGER.warning("lms200: no scan for %.3f s: re-initialising", stall_s)
                 raise _Reinit
-            for ev in events:
+            ends = self._telegram_ends(events, self._clock.now_s() if arrival is None else arrival)
+            for ev, arrived in zip(events, ends, strict=True):
                 if not isinstance(ev, Telegram):
                     continue
                 if ev.command == Response.VALUES:
-                    # The B0's last byte came with the newest chunk: stamped on arrival, and
-                    # the scan itself ended one line time before that.
-                    arrived = self._clock.now_s() if arrival is None else arrival
+                    # The B0's last byte arrived at `arrived`; the scan itself was complete
+                    # one line time before that.
                     line_s = line_time_s(len(ev.data) + _B0_OVERHEAD_BYTES, baud)
                     try:
                         scan = decode_scan(
@@ -458,6 +460,29 @@ class Lms200Client:
                     self._streaming_baud = None
                     _LOGGER.warning("lms200 sent its power-on telegram: re-initialising")
                     raise _Reinit
+
+    def _telegram_ends(self, events: list[Event], arrival_s: float) -> list[float]:
+        """When each event's last byte arrived. The newest chunk arrived at `arrival_s`; the
+        port gives no finer stamps, so events read together (this task was late) are spaced
+        back from it by the line time of what followed each: none ended later than that."""
+        baud = self.config.baud
+        lines = [
+            line_time_s(len(ev.data) + _B0_OVERHEAD_BYTES if isinstance(ev, Telegram) else 1, baud)
+            for ev in events
+        ]
+        ends = [arrival_s] * len(events)
+        t = arrival_s
+        for i in range(len(events) - 1, -1, -1):
+            ends[i] = t
+            t -= lines[i]
+        # ... and none ended before the one ahead of it (from an earlier chunk) plus its own
+        # line time, nor after the chunk that completed it arrived.
+        floor = self._last_end_s
+        for i, line_s in enumerate(lines):
+            ends[i] = min(arrival_s, max(ends[i], floor + line_s))
+            floor = ends[i]
+        self._last_end_s = floor
+        return ends
 
     def _publish(self, scan: Scan) -> None:
         self.latest = scan

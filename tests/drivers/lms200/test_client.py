@@ -7,6 +7,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import dataclasses
+import itertools
 import math
 import time
 import tomllib
@@ -422,9 +423,14 @@ async def test_a_late_event_loop_is_not_taken_for_a_stalled_laser(
     # wait on the port. Five times the loop is held for 0.4 s (stall threshold: 0.1 s).
     with device_in_another_thread(make_sim, tmp_path / "tty"):
         async with client_task(config, str(tmp_path / "tty")) as client:
-            await take(client, 3)
+            scans = await take(client, 3)
             for _ in range(5):
                 time.sleep(0.4)  # noqa: ASYNC251 - the point: this task holds the event loop
-                await take(client, 3)
+                scans += await take(client, 3)
             assert client.counters["stalls"] == 0
             assert client.counters["initialisations"] == 1
+    # Scans read together after a hold are not stamped alike: the port gives one arrival
+    # stamp per chunk, and the client spaces the telegrams of a chunk back by their line
+    # times, never before the scan ahead of them: the stamps stay in order.
+    gaps = [b.stamp_s - a.stamp_s for a, b in itertools.pairwise(scans)]
+    assert min(gaps) > 0, gaps

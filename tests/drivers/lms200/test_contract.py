@@ -94,8 +94,10 @@ async def test_contract(laser_url: str) -> None:
         assert (s.range_m[ok] < 8.183).all()  # mm mode: never an error code as a distance
     stamps = [s.stamp_s for s in scans]
     assert all(b > a for a, b in zip(stamps, stamps[1:], strict=False))
-    rate = (len(stamps) - 1) / (stamps[-1] - stamps[0])
-    assert rate == pytest.approx(37.5, rel=0.15)
+    # About 37.5 scans/s, judged by the typical gap between stamps: a host that reads late
+    # now and then (a loaded machine) bunches a few scans, which would skew the mean rate.
+    gaps = sorted(b - a for a, b in zip(stamps, stamps[1:], strict=False))
+    assert gaps[len(gaps) // 2] == pytest.approx(1 / 37.5, rel=0.15)
     # The clean shutdown left it at 9600: the next start finds it there.
     again, _ = await session(laser_url, 2)
     assert again.info is not None
