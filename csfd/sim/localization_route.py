@@ -128,6 +128,41 @@ class FigureEight(Motion):
         return Pose2D(float(p[0]), float(p[1]), math.atan2(b[1] - a[1], b[0] - a[0]))
 
 
+class Tour(Motion):
+    """Random waypoints over the field: turn in place towards the next one at
+    `turn_rad_s`, drive there straight at `speed_m_s`, repeat (the hard case for the
+    scan-to-odometry timing: fast turns on the spot)."""
+
+    def __init__(
+        self, geometry: FieldGeometry, speed_m_s: float, turn_rad_s: float, seed: int,
+        duration_s: float, margin_m: float = 0.7,
+    ) -> None:  # fmt: skip
+        rng = np.random.default_rng(seed)
+        hl, hw = geometry.half_length_m - margin_m, geometry.half_width_m - margin_m
+        pose, t = Pose2D(-hl, 0.0, 0.0), 0.0
+        # Pieces: (start time, start pose, speed, turn rate, duration).
+        self._pieces: list[tuple[float, Pose2D, float, float, float]] = []
+        while t < duration_s:
+            target = Point(rng.uniform(-hl, hl), rng.uniform(-hw, hw))
+            turn = wrap_angle(pose.point.bearing_to(target) - pose.theta_rad)
+            dt_turn = abs(turn) / turn_rad_s
+            self._pieces.append((t, pose, 0.0, math.copysign(turn_rad_s, turn), dt_turn))
+            t += dt_turn
+            pose = Pose2D(pose.x_m, pose.y_m, wrap_angle(pose.theta_rad + turn))
+            dist = pose.point.distance_to(target)
+            self._pieces.append((t, pose, speed_m_s, 0.0, dist / speed_m_s))
+            t += dist / speed_m_s
+            pose = Pose2D(target.x_m, target.y_m, pose.theta_rad)
+        self._starts = np.array([piece[0] for piece in self._pieces])
+
+    def pose(self, t_s: float) -> Pose2D:
+        k = max(int(np.searchsorted(self._starts, t_s, side="right")) - 1, 0)
+        t0, start, v, w, dur = self._pieces[k]
+        dt = min(max(t_s - t0, 0.0), dur)
+        moved = start.compose(Pose2D(v * dt, 0.0, 0.0))
+        return Pose2D(moved.x_m, moved.y_m, wrap_angle(start.theta_rad + w * dt))
+
+
 class KidnappedCircle(Motion):
     """Constant speed and turn rate from `start`; at `kidnap_s` the robot is carried
     `shift_m` along the field direction `shift_dir_rad` and turned by `turn_rad`, which the

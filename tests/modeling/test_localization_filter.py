@@ -24,6 +24,7 @@ from csfd.modeling.localization.matching import mirror
 from csfd.sim.localization_route import (
     FigureEight,
     RouteConfig,
+    Tour,
     drive,
     kidnap_trial,
 )
@@ -52,6 +53,18 @@ def test_a_figure_eight_at_top_speed_among_robots_stays_within_centimetres() -> 
     # The odometry alone (3 % scale error, drift) is off by decimetres to metres.
     assert odo.rms_xy_m > 10 * loc.rms_xy_m
     assert odo.max_xy_m > 0.5
+
+
+def test_fast_turns_on_the_spot_between_straight_runs_stay_within_centimetres() -> None:
+    """Turns at 3 rad/s that start and stop between two odometry readings: the pose at a
+    scan's instant is a guess there, and the filter must not trust it as exact."""
+    config = RouteConfig(duration_s=40.0, seed=1)
+    run = drive(FIELD, Tour(FIELD, config.speed_m_s, 3.0, 1, config.duration_s), config)
+    loc = run.localization
+    assert loc.rms_xy_m < 0.03
+    assert loc.rms_theta_deg < 1.0
+    assert loc.max_xy_m < 0.10
+    assert loc.lost_share == 0.0
 
 
 def test_a_stationary_robot_with_a_wrong_start_converges() -> None:
@@ -85,14 +98,15 @@ def test_a_late_scan_is_applied_at_its_capture_time() -> None:
     def odo_at(t: float) -> Pose2D:
         return Pose2D(v * t, 0.0, 0.0)
 
-    guess = Pose2D(-2.95, 0.45, 0.02)
+    guess = Pose2D(-3.1, 0.45, 0.02)
     w = world_with(truth_at(0.05), [])
     r = scan(w, truth_at(0.05))
-    in_time = Localizer.starting_at(guess, 0.1, math.radians(3.0), 0.0, ORIGIN)
-    in_time = predict_odometry(OdometryReading(odo_at(0.05), 0.05), in_time, SETUP)
+    # Both start driving at the same speed since -0.1 s (the odometry rate is known).
+    first = Localizer.starting_at(guess, 0.1, math.radians(3.0), -0.1, odo_at(-0.1))
+    first = predict_odometry(OdometryReading(odo_at(0.0), 0.0), first, SETUP)
+    in_time = predict_odometry(OdometryReading(odo_at(0.05), 0.05), first, SETUP)
     in_time = correct_scan(LaserScan(r, ANGLES, 0.05), in_time, SETUP)
-    late = Localizer.starting_at(guess, 0.1, math.radians(3.0), 0.0, ORIGIN)
-    as_current = late
+    late = as_current = first
     for t in (0.1, 0.2):
         in_time = predict_odometry(OdometryReading(odo_at(t), t), in_time, SETUP)
         late = predict_odometry(OdometryReading(odo_at(t), t), late, SETUP)
@@ -104,9 +118,28 @@ def test_a_late_scan_is_applied_at_its_capture_time() -> None:
     assert b.pose.x_m == pytest.approx(a.pose.x_m, abs=1e-9)
     assert b.pose.y_m == pytest.approx(a.pose.y_m, abs=1e-9)
     assert b.covariance == pytest.approx(a.covariance, abs=1e-12)
+    assert [e.stamp_s for e in in_time.history] == pytest.approx([-0.1, 0.0, 0.05, 0.1, 0.2])
     assert error_m(late, truth_at(0.2)) < 0.01
     # The same scan taken as current pulls the pose back to where it was 0.15 s ago.
     assert error_m(as_current, truth_at(0.2)) > 0.1
+
+
+def test_a_scan_newer_than_the_odometry_is_placed_at_the_odometry_rate() -> None:
+    v = 1.0
+    state = start(Pose2D(-3.0, 0.4, 0.0))
+    for t in (0.1, 0.2):
+        state = predict_odometry(OdometryReading(Pose2D(v * t, 0.0, 0.0), t), state, SETUP)
+    truth = Pose2D(-3.0 + v * 0.28, 0.4, 0.0)  # 80 ms after the newest odometry
+    w = world_with(truth, [])
+    ahead = correct_scan(LaserScan(scan(w, truth), ANGLES, 0.28), state, SETUP)
+    assert ahead.dropped_scans == 0
+    # The estimate is now for the scan's instant, 8 cm on from the newest odometry's.
+    assert ahead.estimate().stamp_s == pytest.approx(0.28)
+    assert error_m(ahead, truth) < 0.01
+    ahead = predict_odometry(OdometryReading(Pose2D(v * 0.3, 0.0, 0.0), 0.3), ahead, SETUP)
+    assert error_m(ahead, Pose2D(-3.0 + v * 0.3, 0.4, 0.0)) < 0.01
+    too_far = correct_scan(LaserScan(scan(w, truth), ANGLES, 0.5), state, SETUP)
+    assert too_far.dropped_scans == 1
 
 
 def test_a_scan_older_than_the_history_or_out_of_order_is_dropped() -> None:

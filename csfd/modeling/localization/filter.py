@@ -71,6 +71,12 @@ class FilterParams:
     # The posterior after each odometry reading is kept this long: a scan older than that
     # is dropped (soccer.md 1.2 step 7: 0.5 s).
     history_s: float = 0.5
+    # A scan newer than the newest odometry is placed by extrapolating the last interval's
+    # motion, up to this far; a later one is dropped (ours: 2.5 SIP periods).
+    max_extrapolation_s: float = 0.25
+    # The odometry pose between two readings is uncertain by this share of the change in
+    # speed from the interval before (ours; see `_odometry_at`).
+    interpolation_share: float = 0.5
     # Scans in a row with walls in view and none fitting the estimate before it counts as
     # lost (soccer.md 1.2 step 5 says 10 at 10 Hz; ours: 4, for the 2 s kidnap target).
     lost_after_scans: int = 4
@@ -402,6 +408,44 @@ def _close(a: Pose2D, b: Pose2D, p: FilterParams) -> bool:
     )
 
 
+def _rate(history: tuple[_Entry, ...], k: int) -> tuple[float, float, float]:
+    """The odometry's motion per second (robot frame) over the interval ending at entry k."""
+    if k == 0:
+        return (0.0, 0.0, 0.0)
+    a, b = history[k - 1], history[k]
+    inc, dt = relative(a.odo, b.odo), b.stamp_s - a.stamp_s
+    if dt <= 0.0:
+        return (0.0, 0.0, 0.0)
+    return (inc.x_m / dt, inc.y_m / dt, inc.theta_rad / dt)
+
+
+def _odometry_at(
+    history: tuple[_Entry, ...], k: int, ts: float, p: FilterParams
+) -> tuple[Pose2D, float, float]:
+    """The odometry pose at `ts` and the 1-sigma (xy, theta) of that guess: interpolated
+    within the interval after entry k, or extrapolated at the last interval's rate past the
+    newest entry. A SIP gives poses, not the motion in between: where the speed changed from
+    the previous interval (a turn started or stopped), the guess is uncertain by a share of
+    the change (`interpolation_share`); at constant speed it is exact."""
+    base = history[k]
+    vx, vy, w = _rate(history, k)
+    if k + 1 < len(history):
+        nxt = history[k + 1]
+        dt = nxt.stamp_s - base.stamp_s
+        share = (ts - base.stamp_s) / dt
+        odo = _interpolate(base.odo, nxt.odo, share)
+        inc = relative(base.odo, nxt.odo)
+        change_xy = math.hypot(inc.x_m - vx * dt, inc.y_m - vy * dt)
+        change_theta = abs(wrap_angle(inc.theta_rad - w * dt))
+        weight = 2.0 * min(share, 1.0 - share)
+    else:
+        dt = ts - base.stamp_s
+        odo = base.odo.compose(Pose2D(vx * dt, vy * dt, w * dt))
+        change_xy, change_theta, weight = math.hypot(vx, vy) * dt, abs(w) * dt, 1.0
+    scale = p.interpolation_share * weight
+    return odo, scale * change_xy, scale * change_theta
+
+
 def correct_scan(scan: LaserScan, state: Localizer, setup: LocalizationSetup) -> Localizer:
     """Apply one scan at its capture time and replay the later odometry. A scan older than
     the kept history, or not newer than the last applied scan, is dropped (counted)."""
@@ -415,18 +459,17 @@ def correct_scan(scan: LaserScan, state: Localizer, setup: LocalizationSetup) ->
         return replace(state, dropped_scans=state.dropped_scans + 1)
     if ts <= state.last_scan_s or ts < history[0].stamp_s:
         return replace(state, dropped_scans=state.dropped_scans + 1)
+    if ts > history[-1].stamp_s + setup.filter.max_extrapolation_s:
+        return replace(state, dropped_scans=state.dropped_scans + 1)
     # The last entry at or before the scan, and the odometry at the scan's instant.
     k = max(i for i, e in enumerate(history) if e.stamp_s <= ts)
     base = history[k]
-    if k + 1 < len(history):
-        nxt = history[k + 1]
-        share = (ts - base.stamp_s) / (nxt.stamp_s - base.stamp_s)
-        odo_ts = _interpolate(base.odo, nxt.odo, share)
-    else:
-        odo_ts = base.odo
+    odo_ts, sigma_xy, sigma_theta = _odometry_at(history, k, ts, setup.filter)
     mean, cov = predict(
         base.mean, base.cov, relative(base.odo, odo_ts), ts - base.stamp_s, setup.filter
     )
+    if sigma_xy > 0.0 or sigma_theta > 0.0:
+        cov = _flat(_mat(cov) + np.diag([sigma_xy**2, sigma_xy**2, sigma_theta**2]))
     segments = extract_lines(scan.range_m, scan.angle_rad, setup.mount, setup.lines)
     points, _, _ = scan_points_in_robot_frame(
         scan.range_m, scan.angle_rad, setup.mount, setup.lines
@@ -439,7 +482,9 @@ def correct_scan(scan: LaserScan, state: Localizer, setup: LocalizationSetup) ->
         mean, cov = predict(mean, cov, relative(prev_odo, e.odo), e.stamp_s - prev_s, setup.filter)
         replayed.append(_Entry(e.stamp_s, e.odo, mean, cov))
         prev_odo, prev_s = e.odo, e.stamp_s
-    return replace(outcome.state, history=(*history[: k + 1], *replayed), last_scan_s=ts)
+    # A scan at an odometry reading's instant replaces that reading's entry.
+    kept = history[:k] if base.stamp_s == ts else history[: k + 1]
+    return replace(outcome.state, history=(*kept, *replayed), last_scan_s=ts)
 
 
 def step(
