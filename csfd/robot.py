@@ -45,6 +45,7 @@ from planners.registry import make_planner
 _LOGGER = logging.getLogger(__name__)
 
 STARTING, WAITING_FOR_ODOMETRY = "starting", "waiting for odometry"
+LISTENING = "listening to the team"
 # Notes of the motion stage that an operator follows as states (csfd.motion.drive).
 _AT_TARGET, _BLIND, _NO_PLAN = "at target", "laser blind", "no plan"
 
@@ -80,6 +81,11 @@ class TeamLink(Protocol):
         ...
 
     def utility_reports(self, now_s: float) -> Mapping[str, UtilityReport]: ...
+
+    def may_claim(self, now_s: float) -> bool:
+        """Whether this robot has heard its team long enough to act on a role (a robot that
+        has just (re)started must not play a role its teammates hold)."""
+        ...
 
     def publish(self, observation: Observation, decision: Decision | None) -> None:
         """Send the observation, and the utility report when coordination ran."""
@@ -184,10 +190,16 @@ class Robot:
             goal = coordination.goto(model, self.goto)
         request, hold = positioning.step(goal, mem.hold)
         # Motion.
-        command, motion = drive.step(
-            request, model, obstacles.scan_age_s(scan, now), mem.motion, self.planner,
-            cfg.field, cfg.planner.motion,
-        )  # fmt: skip
+        if self.goto is None and self.team is not None and not self.team.may_claim(now):
+            # Just (re)started: listen to the team for a report period before acting on a
+            # role, standing still (the reports meanwhile claim none, csfd.team).
+            goal = Goal(pose.pose, True, None)
+            command, motion = MotionCommand(0.0, 0.0, 0, LISTENING), mem.motion
+        else:
+            command, motion = drive.step(
+                request, model, obstacles.scan_age_s(scan, now), mem.motion, self.planner,
+                cfg.field, cfg.planner.motion,
+            )  # fmt: skip
         self.memory = Memory(dead_reckoning, obstacle_memory, coordination_state, hold, motion)
         # The edge: actuation, teamnet, status.
         self._command(command)
@@ -250,15 +262,18 @@ def operator_events(before: CycleOutcome, after: CycleOutcome) -> list[tuple[int
     if began(_AT_TARGET) and after.target is not None:
         t = after.target
         events.append((logging.INFO, f"arrived at target ({t.x_m:+.2f}, {t.y_m:+.2f})"))
-    for prefix, lost, back in (
-        (WAITING_FOR_ODOMETRY, "no odometry: holding still", "odometry back"),
-        (_BLIND, "laser blind: forward speed limited", "laser back: full speed allowed"),
-        (_NO_PLAN, f"no path: {after.note}", "planning again"),
-    ):
+    for prefix, level, lost, back in (
+        (WAITING_FOR_ODOMETRY, logging.WARNING, "no odometry: holding still", "odometry back"),
+        (_BLIND, logging.WARNING, "laser blind: forward speed limited",
+         "laser back: full speed allowed"),
+        (_NO_PLAN, logging.WARNING, f"no path: {after.note}", "planning again"),
+        (LISTENING, logging.INFO, "listening to the team before taking a role",
+         "heard the team: taking a role"),
+    ):  # fmt: skip
         if began(prefix) and before.note == STARTING:
             events.append((logging.INFO, f"{lost} (starting)"))
         elif began(prefix):
-            events.append((logging.WARNING, lost))
+            events.append((level, lost))
         elif ended(prefix):
             events.append((logging.INFO, back))
     return events

@@ -57,3 +57,17 @@ def test_a_failed_plan_is_reported_once_with_its_reason() -> None:
     assert messages(outcome("driving"), outcome(failed)) == [f"no path: {failed}"]
     assert messages(outcome(failed), outcome(failed)) == []
     assert messages(outcome(failed), outcome("driving")) == ["planning again"]
+
+
+def test_listening_to_the_team_is_no_warning() -> None:
+    from csfd.robot import LISTENING
+
+    start = outcome(WAITING_FOR_ODOMETRY, None)
+    events = operator_events(start, outcome(LISTENING, None))
+    assert events == [
+        (logging.INFO, "odometry back"),
+        (logging.INFO, "listening to the team before taking a role"),
+    ]
+    assert messages(outcome(LISTENING, None), outcome("driving")) == [
+        "role none -> active", "heard the team: taking a role",
+    ]  # fmt: skip
