@@ -109,7 +109,8 @@ class TeamnetConfig:
     status_period_s: float = field(metadata={"min": 0.1, "max": 60.0})
     # Received payloads longer than this are dropped unread.
     max_message_bytes: int = field(metadata={"min": 256, "max": 65536})
-    # Teammates' samples held until the event loop reads (zenoh's ring); the oldest go first.
+    # Samples held per teammate key until the event loop reads (a ring each, so a flooded key
+    # cannot push another's out); the oldest go first.
     inbox_size: int = field(metadata={"min": 8, "max": 100000})
     # Worker threads of zenoh's runtime in this process (one runtime for receiving, sending,
     # accepting and the rest); 0: zenoh's defaults (six threads). The environment variable
