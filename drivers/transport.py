@@ -126,6 +126,36 @@ def parse_port_url(url: str) -> PortUrl:
     )
 
 
+# 8N1: a start bit, 8 data bits, a stop bit.
+BITS_PER_BYTE = 10
+# Frames' end times stay strictly in order by at least this much.
+ORDER_EPS_S = 1e-6
+
+
+def arrival_ends(
+    arrival_s: float, sizes: list[int], baud: int, after_s: float = -float("inf")
+) -> list[float]:
+    """When each of several frames read in one chunk ended on the line.
+
+    The port stamps only the chunk (`arrival_s`, its last byte); frames read together (the
+    reader was late) are spaced back from it by the line time of the frames that followed
+    each, and none ends before `after_s` (the end of the frame ahead of them, from an earlier
+    chunk) plus its own line time, nor after `arrival_s` (unless order needs ORDER_EPS_S
+    more). `sizes` are the frames' lengths in bytes, in order."""
+    lines = [n * BITS_PER_BYTE / baud for n in sizes]
+    ends = [arrival_s] * len(sizes)
+    t = arrival_s
+    for i in range(len(sizes) - 1, -1, -1):
+        ends[i] = t
+        t -= lines[i]
+    floor = after_s
+    for i, line_s in enumerate(lines):
+        # If an earlier estimate was too late, order still wins (by a microsecond).
+        ends[i] = max(min(arrival_s, max(ends[i], floor + line_s)), floor + ORDER_EPS_S)
+        floor = ends[i]
+    return ends
+
+
 class LineTransport(asyncio.Transport):
     """An in-process transport whose line speed can be set (a MemoryHost's client side)."""
 

@@ -65,7 +65,7 @@ from drivers.lms200.codec import (
 from drivers.lms200.config import LaserConfig
 from drivers.lms200.framer import Event, Framer, Signal
 from drivers.lms200.scan import Scan, decode_scan
-from drivers.transport import ByteStream, open_stream, parse_port_url
+from drivers.transport import ByteStream, arrival_ends, open_stream, parse_port_url
 
 _LOGGER = logging.getLogger(__name__)
 
@@ -462,26 +462,14 @@ class Lms200Client:
                     raise _Reinit
 
     def _telegram_ends(self, events: list[Event], arrival_s: float) -> list[float]:
-        """When each event's last byte arrived. The newest chunk arrived at `arrival_s`; the
-        port gives no finer stamps, so events read together (this task was late) are spaced
-        back from it by the line time of what followed each: none ended later than that."""
-        baud = self.config.baud
-        lines = [
-            line_time_s(len(ev.data) + _B0_OVERHEAD_BYTES if isinstance(ev, Telegram) else 1, baud)
-            for ev in events
+        """When each event's last byte arrived (transport.arrival_ends: events read together
+        are spaced back from the chunk's arrival by line times, in order)."""
+        sizes = [
+            len(ev.data) + _B0_OVERHEAD_BYTES if isinstance(ev, Telegram) else 1 for ev in events
         ]
-        ends = [arrival_s] * len(events)
-        t = arrival_s
-        for i in range(len(events) - 1, -1, -1):
-            ends[i] = t
-            t -= lines[i]
-        # ... and none ended before the one ahead of it (from an earlier chunk) plus its own
-        # line time, nor after the chunk that completed it arrived.
-        floor = self._last_end_s
-        for i, line_s in enumerate(lines):
-            ends[i] = min(arrival_s, max(ends[i], floor + line_s))
-            floor = ends[i]
-        self._last_end_s = floor
+        ends = arrival_ends(arrival_s, sizes, self.config.baud, self._last_end_s)
+        if ends:
+            self._last_end_s = ends[-1]
         return ends
 
     def _publish(self, scan: Scan) -> None:

@@ -55,7 +55,7 @@ from drivers.p2os.commands import Command
 from drivers.p2os.config import PioneerConfig
 from drivers.p2os.framer import Framer
 from drivers.p2os.models import RobotParams, params_for
-from drivers.transport import ByteStream, open_stream
+from drivers.transport import ByteStream, arrival_ends, open_stream
 
 _LOGGER = logging.getLogger(__name__)
 
@@ -408,7 +408,7 @@ class PioneerClient:
             raise DeviceTimeout(f"{self.port}: no packet within {timeout_s} s") from None
         return self._pending.popleft()
 
-    def _on_packet(self, body: bytes) -> None:
+    def _on_packet(self, body: bytes, arrived_s: float | None = None) -> None:
         kind = body[0]
         if kind in codec.STANDARD_SIP_TYPES:
             try:
@@ -416,7 +416,7 @@ class PioneerClient:
             except FrameError:
                 self.counters["bad_sips"] += 1
                 return
-            self._on_sip(sip)
+            self._on_sip(sip, self._arrival_s() if arrived_s is None else arrived_s)
         elif kind == codec.CONFIG_PAC:
             try:
                 self.robot_config = codec.decode_config(body)
@@ -431,8 +431,7 @@ class PioneerClient:
         arrived = None if stream is None else stream.last_arrival_s
         return self._clock.now_s() if arrived is None else arrived
 
-    def _on_sip(self, sip: RawSip) -> None:
-        now = self._arrival_s()
+    def _on_sip(self, sip: RawSip, now: float) -> None:
         self._last_sip_t = now
         self._seq += 1
         self.counters["sips"] += 1
@@ -467,9 +466,18 @@ class PioneerClient:
         self._wake.set()
 
     async def _reader(self, stream: ByteStream) -> None:
+        last_end_s = -math.inf
         while True:
-            for body in self._framer.feed(await stream.read()):
-                self._on_packet(body)
+            bodies = self._framer.feed(await stream.read())
+            if not bodies:
+                continue
+            # SIPs read together (this task was late) are stamped apart, by line times.
+            sizes = [len(b) + codec.PACKET_OVERHEAD_BYTES for b in bodies]
+            baud = stream.baudrate or self.config.baudrate
+            ends = arrival_ends(self._arrival_s(), sizes, baud, last_end_s)
+            last_end_s = ends[-1]
+            for body, end_s in zip(bodies, ends, strict=True):
+                self._on_packet(body, end_s)
 
     # -- packets out --------------------------------------------------------------------------
 

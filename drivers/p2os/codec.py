@@ -29,7 +29,9 @@ MIN_COUNT = 3
 MAX_COUNT = 200
 # Keep every packet we build under 200 bytes in total (1.1; Player refuses more).
 MAX_PACKET_BYTES = 200
-MAX_BODY_BYTES = MAX_PACKET_BYTES - 5
+# A packet besides its body: the two header bytes, the count and the two checksum bytes.
+PACKET_OVERHEAD_BYTES = 5
+MAX_BODY_BYTES = MAX_PACKET_BYTES - PACKET_OVERHEAD_BYTES
 
 # Standard SIP types (4.1): Player accepts 0x30-0x34, ARIA 0x32 (stopped) and 0x33 (moving).
 SIP_STOPPED = 0x32

@@ -9,7 +9,7 @@ import pytest
 from csfd.clock import VirtualClock
 from drivers.errors import DeviceUnavailable
 from drivers.simhost import Faults, FaultySim, MemoryHost, PtyHost, SimLink, TcpHost
-from drivers.transport import ByteStream, PortUrlError, open_stream, parse_port_url
+from drivers.transport import ByteStream, PortUrlError, arrival_ends, open_stream, parse_port_url
 
 STEP_S = 2.0  # bound on every single await in these tests
 
@@ -231,3 +231,20 @@ async def test_memory_line_carries_bytes_and_baud_and_unplugs_like_a_pty() -> No
     assert await read_exactly(again, 1) == b"b"
     await again.close()
     host.close()
+
+
+def test_frames_read_together_are_spaced_back_by_their_line_times() -> None:
+    b0_s = 732 * 10 / 500_000  # one B0 on a 500 kbaud line: 14.64 ms
+    # Three B0s in one chunk that arrived at t = 1: each ended one line time before the next.
+    assert arrival_ends(1.0, [732, 732, 732], 500_000) == pytest.approx(
+        [1.0 - 2 * b0_s, 1.0 - b0_s, 1.0]
+    )
+    # None before the frame ahead of it (from the chunk before) plus its own line time.
+    ends = arrival_ends(1.0, [732, 732], 500_000, after_s=0.975)
+    assert ends == pytest.approx([0.975 + b0_s, 1.0])
+    # An earlier estimate that was too late: order still holds, by a microsecond.
+    late = arrival_ends(1.0, [732, 732], 500_000, after_s=0.999)
+    assert late[0] > 0.999
+    assert late[1] > late[0]
+    assert late[1] - 1.0 < 1e-5
+    assert arrival_ends(1.0, [], 9600) == []

@@ -419,8 +419,15 @@ async def test_a_late_event_loop_is_not_taken_for_a_silent_robot(tmp_path: Path)
 
     with device_in_another_thread(make, tmp_path / "tty"):
         client = PioneerClient(config(str(tmp_path / "tty")))
+        stamps: list[float] = []
+
+        async def record() -> None:
+            async for odo in client.odometry():
+                stamps.append(odo.stamp_s)
+
         async with asyncio.TaskGroup() as tg:
             task = tg.create_task(client.run())
+            recorder = tg.create_task(record())
             try:
                 await client.wait_connected(CONNECT_S)
                 for _ in range(3):
@@ -430,4 +437,8 @@ async def test_a_late_event_loop_is_not_taken_for_a_silent_robot(tmp_path: Path)
                 assert client.counters["sip_timeouts"] == 0
                 assert client.counters["connects"] == 1
             finally:
+                recorder.cancel()
                 task.cancel()
+    # The SIPs that waited on the port are read together but stamped apart, in order.
+    assert len(stamps) > 10
+    assert all(b > a for a, b in itertools.pairwise(stamps)), stamps
