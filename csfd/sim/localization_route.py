@@ -17,6 +17,7 @@ import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 import numpy.typing as npt
@@ -428,3 +429,41 @@ def summary(
         },
         "odometry": block(run.odometry),
     }
+
+
+def plot_route(run: RouteRun, geometry: FieldGeometry, out: Path, title: str = "") -> None:
+    """The true, estimated and dead-reckoned trajectories over the field, and the
+    localization error over time (a PNG at `out`)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.patches import Rectangle
+
+    hl, hw = geometry.half_length_m, geometry.half_width_m
+    fig, (top, bottom) = plt.subplots(2, 1, figsize=(9, 8), gridspec_kw={"height_ratios": [5, 2.4]})
+    top.add_patch(Rectangle((-hl, -hw), 2 * hl, 2 * hw, fill=False, lw=1.5))
+    gw, gd = geometry.goal_width_m / 2, geometry.goal_depth_m
+    for x in (hl, -hl - gd):
+        top.add_patch(Rectangle((x, -gw), gd, 2 * gw, alpha=0.2, color="gold"))
+    top.plot(run.dead_reckoning[:, 0], run.dead_reckoning[:, 1], color="0.7", lw=0.8,
+             label="odometry alone")  # fmt: skip
+    top.plot(run.truth[:, 0], run.truth[:, 1], color="black", lw=2.0, label="truth")
+    top.plot(run.estimate[:, 0], run.estimate[:, 1], color="tab:red", lw=0.8, label="estimate")
+    top.set_xlim(-hl - gd - 0.2, hl + gd + 0.2)
+    top.set_ylim(-hw - 0.2, hw + 0.2)
+    top.set_aspect("equal")
+    top.legend(loc="upper right", fontsize=8)
+    top.set_title(title or "laser localization on the simulated route")
+    err_cm = 100 * np.hypot(
+        run.estimate[:, 0] - run.truth[:, 0], run.estimate[:, 1] - run.truth[:, 1]
+    )
+    err_deg = np.degrees(np.abs(np.angle(np.exp(1j * (run.estimate[:, 2] - run.truth[:, 2])))))
+    bottom.plot(run.time_s, err_cm, color="tab:red", lw=0.8, label="position error (cm)")
+    bottom.plot(run.time_s, err_deg, color="tab:blue", lw=0.8, label="heading error (deg)")
+    bottom.set_xlabel("time (s)")
+    bottom.set_ylim(bottom=0.0)
+    bottom.legend(loc="upper right", fontsize=8)
+    fig.tight_layout()
+    fig.savefig(out, dpi=100)
+    plt.close(fig)

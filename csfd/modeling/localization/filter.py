@@ -266,12 +266,11 @@ def _update(
     mean: tuple[float, float, float], cov: tuple[float, ...], matches: tuple[LineMatch, ...]
 ) -> tuple[tuple[float, float, float], tuple[float, ...]]:
     """The EKF update with the stacked line measurements."""
-    ms = matches
-    k = len(ms)
+    k = len(matches)
     h = np.zeros((2 * k, 3))
     nu = np.zeros(2 * k)
     r = np.zeros((2 * k, 2 * k))
-    for n, m in enumerate(ms):
+    for n, m in enumerate(matches):
         h[2 * n : 2 * n + 2] = m.jacobian
         nu[2 * n : 2 * n + 2] = m.innovation
         va, car, vr = m.noise
