@@ -69,6 +69,8 @@ class RouteConfig:
     # The camera's goal sightings (the cue that settles the field's half): field of view
     # (docs/reference/planning_team.md 6.4: +-60 deg) and bearing noise (ours).
     goal_cues: bool = True
+    # (start, end) of a time window in which the laser sees nothing (every beam NaN).
+    blind_s: tuple[float, float] | None = None
     camera_half_fov_rad: float = math.radians(60.0)
     cue_sigma_rad: float = math.radians(2.0)
     seed: int = 0
@@ -314,6 +316,8 @@ def drive(
             for cue in _goal_cues(here, world_geometry, stamp, config, rng):
                 state = apply_goal_cue(cue, state, setup)
         ranges = _scan(world, here.compose(LASER_MOUNT), config.range_sigma_m, rng)
+        if config.blind_s is not None and config.blind_s[0] <= stamp < config.blind_s[1]:
+            ranges[:] = np.nan
         began = time.thread_time()
         state = correct_scan(LaserScan(ranges, BEAM_ANGLES_RAD, stamp), state, setup)
         cpu.append((time.thread_time() - began) * 1e3)

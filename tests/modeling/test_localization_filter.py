@@ -258,3 +258,15 @@ def test_an_odometry_reset_is_not_taken_as_motion() -> None:
     state = predict_odometry(OdometryReading(Pose2D(3.05, 0.0, 0.0), 0.2), state, SETUP)
     state = predict_odometry(OdometryReading(Pose2D(3.10, 0.0, 0.0), 0.3), state, SETUP)
     assert state.estimate().pose.x_m == pytest.approx(-0.9, abs=1e-9)
+
+
+def test_after_five_blind_seconds_the_walls_are_found_again() -> None:
+    """7.5 m driven on odometry alone (the laser sees nothing), then the walls pull the
+    estimate back without a relocalization."""
+    config = RouteConfig(duration_s=15.0, blind_s=(5.0, 10.0))
+    run = drive(FIELD, FigureEight(FIELD, config.speed_m_s), config)
+    err = np.hypot(run.estimate[:, 0] - run.truth[:, 0], run.estimate[:, 1] - run.truth[:, 1])
+    blind = (run.time_s >= 5.0) & (run.time_s < 10.0)
+    assert err[blind].max() > 0.1  # the odometry did drift
+    assert not run.lost.any()
+    assert err[run.time_s >= 11.0].max() < 0.03
