@@ -126,11 +126,11 @@ def _run(args: argparse.Namespace, config: Config) -> int:
         config_digest(config), args.config_dir, config.robot.name,
     )  # fmt: skip
     _LOGGER.debug("configuration tree", extra={"config": to_dict(config)})
-    # The device simulators pace themselves on real time (pty I/O), so the virtual clock
-    # runs the loop without them.
-    devices = not args.no_devices and args.clock == "real"
+    # On the virtual clock the simulated devices talk over in-process lines (a pty's I/O
+    # would run on real time); the drivers and simulators wait on the same clock.
     daemon = build_daemon(
-        config, clock, sim=args.sim, config_dir=args.config_dir, devices=devices,
+        config, clock, sim=args.sim, config_dir=args.config_dir, devices=not args.no_devices,
         duration_s=args.duration, goto=args.goto, sim_obstacles=args.sim_obstacle,
+        memory_links=args.clock == "virtual",
     )  # fmt: skip
     return asyncio.run(run_until_stopped(daemon))
