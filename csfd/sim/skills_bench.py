@@ -4,6 +4,7 @@ and the figure of a goal scored: what docs/skills.md quotes.
     .venv/bin/python -m csfd.sim.skills_bench --seconds 600 --seeds 1,2,3,4,5 \\
         --presets swarm,zonal,reactive --modes skills,positioning
     .venv/bin/python -m csfd.sim.skills_bench --figure docs/figures/skills-goal.png
+    .venv/bin/python -m csfd.sim.skills_bench --keeper-shots 60 --seeds 1
 
 Prints one JSON object per match and one total per mode and preset. A stand-in for issue
 15's `csfd bench match` until the CLI gets it (the CLI is not this module's).
@@ -12,17 +13,27 @@ Prints one JSON object per match and one total per mode and preset. A stand-in f
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
+import math
 import sys
 from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
+
+from csfd.behaviour import goalkeeper
+from csfd.behaviour.goalkeeper import KeeperState
+from csfd.behaviour.skills import SkillContext
 from csfd.config import load_config
 from csfd.model.field import FieldGeometry
+from csfd.model.geometry import Point, Pose2D
 from csfd.paths import default_config_dir
 from csfd.sim.match import MatchResult, run_match
 from csfd.sim.match_config import MatchConfig, Team, load_match_config
-from csfd.sim.skill_driver import SkillTeam, load_behaviour_config
+from csfd.sim.skill_driver import Driver, SkillTeam, load_behaviour_config, world_model_for
+from csfd.sim.world import World
 from planners.registry import make_planner
 
 
@@ -139,6 +150,78 @@ def goal_figure(
     return goals[0].played_s
 
 
+@dataclass(frozen=True, slots=True)
+class KeeperShots:
+    shots: int
+    saved: int  # by our goalkeeper
+    still_saved: int  # by a keeper standing at the goal centre, the same shots
+    left_area: int  # shots during which our keeper was ever outside its penalty area
+
+
+def keeper_shots(config_dir: Path, shots: int, seed: int = 1) -> KeeperShots:
+    """Shots at our goal at the kicker's speed from 2-4 m out, within +-1 rad of the goal's
+    axis, aimed within +-0.85 m of its centre: how many our goalkeeper stops (it starts at
+    the goal centre and has 1.5 s while the shooter holds the ball) and how many a keeper
+    standing at the goal centre stops."""
+    config = load_config(config_dir, "alpha")
+    match = load_match_config(config_dir)
+    f = config.field
+    behaviour = load_behaviour_config(config_dir)
+    ctx = SkillContext(f, behaviour.skills)
+    planner = make_planner(f, config.planner)
+    line = goalkeeper.line_x_m(ctx, behaviour.keeper)
+    rng = np.random.default_rng(seed)
+    period, substep = match.control_period_s, match.physics.substep_s
+
+    def crossed(world: World, seconds: float) -> bool:
+        for _ in range(round(seconds / substep)):
+            world.step(substep)
+            ball = world.ball
+            if ball.x_m < -f.half_length_m and abs(ball.y_m) < f.goal_width_m / 2.0:
+                return True
+        return False
+
+    def setup(start: Point, aim_y: float) -> World:
+        world = World(f, match.physics)
+        world.add_robot("us-1", Pose2D(line, 0.0, math.pi / 2), team=Team.US.value)
+        pose = Pose2D(start.x_m, start.y_m, start.bearing_to(Point(-f.half_length_m, aim_y)))
+        world.add_robot("them-2", pose, team=Team.THEM.value)
+        reach = f.robot_radius_m + f.ball_radius_m + 0.002
+        world.ball = Point(
+            pose.x_m + reach * math.cos(pose.theta_rad),
+            pose.y_m + reach * math.sin(pose.theta_rad),
+        )
+        return world
+
+    saved = still_saved = left = 0
+    for _ in range(shots):
+        d, a = rng.uniform(2.0, 4.0), rng.uniform(-1.0, 1.0)
+        start = Point(-f.half_length_m + d * math.cos(a), d * math.sin(a))
+        aim_y = rng.uniform(-0.85, 0.85)
+        still = setup(start, aim_y)
+        still.kick("them-2")
+        still_saved += not crossed(still, 4.0)
+        world = setup(start, aim_y)
+        drive = Driver(planner, f, config.planner.motion)
+        state = KeeperState()
+        conceded = outside = False
+        for cycle in range(round(5.5 / period)):
+            if cycle == round(1.5 / period):
+                world.kick("them-2")
+            snap = world.snapshot()
+            wm = world_model_for(snap, "us-1", f)
+            out, state = goalkeeper.step(wm, ctx, behaviour.keeper, state, snap.time_s)
+            cmd = drive.command(out.command, wm)
+            world.set_command("us-1", cmd.v_m_s, cmd.omega_rad_s)
+            if cmd.kick:
+                world.kick("us-1")
+            conceded = conceded or crossed(world, period)
+            outside = outside or not goalkeeper.in_penalty_area(world.robot("us-1").pose.point, ctx)
+        saved += not conceded
+        left += outside
+    return KeeperShots(shots, saved, still_saved, left)
+
+
 def main(argv: Sequence[str] | None = None) -> None:
     parser = argparse.ArgumentParser(prog="python -m csfd.sim.skills_bench")
     parser.add_argument("--config-dir", type=Path, default=default_config_dir())
@@ -149,7 +232,12 @@ def main(argv: Sequence[str] | None = None) -> None:
     parser.add_argument("--figure", type=Path, help="plot a goal of ours instead")
     parser.add_argument("--figure-preset", default="swarm")
     parser.add_argument("--figure-seed", type=int, default=1)
+    parser.add_argument("--keeper-shots", type=int, help="measure the goalkeeper instead")
     args = parser.parse_args(argv)
+    if args.keeper_shots is not None:
+        seed = int(args.seeds.split(",")[0])
+        _emit(dataclasses.asdict(keeper_shots(args.config_dir, args.keeper_shots, seed)))
+        return
     if args.figure is not None:
         played = goal_figure(args.config_dir, args.figure, args.figure_preset, args.figure_seed)
         _emit({"figure": str(args.figure), "goal_played_s": round(played, 1)})

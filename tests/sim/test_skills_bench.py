@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from csfd.sim.skills_bench import goal_figure, measure
+from csfd.sim.skills_bench import goal_figure, keeper_shots, measure
 from tests.conftest import ETC
 
 
@@ -28,3 +28,10 @@ def test_the_goal_figure_plots_a_goal_of_ours(tmp_path: Path) -> None:
     played_s = goal_figure(ETC, out, "none", 1, seconds=30.0)
     assert 0.0 < played_s < 30.0
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_the_goalkeeper_stops_more_random_shots_than_a_still_keeper_and_stays_in_its_area() -> None:
+    result = keeper_shots(ETC, 12, seed=2)
+    assert result.shots == 12
+    assert result.saved > result.still_saved
+    assert result.left_area == 0
