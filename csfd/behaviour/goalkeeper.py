@@ -95,7 +95,8 @@ def clear_target(ball: Point, ctx: SkillContext) -> Point:
 
 
 def _clear(world: WorldModel, ctx: SkillContext, params: KeeperParams) -> SkillOutput:
-    assert world.ball is not None
+    if world.ball is None:  # _may_clear said there is one
+        raise ValueError("clearing needs a ball")
     pose, ball = world.pose.pose, world.ball.position
     aim = clear_target(ball, ctx)
     if skills.has_ball(world, ctx):

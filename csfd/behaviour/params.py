@@ -19,9 +19,10 @@ class SkillParams:
     behind_m: float = field(metadata={"min": 0.3, "max": 2.0})
     behind_done_m: float = field(metadata={"min": 0.01, "max": 1.0})
     behind_done_rad: float = field(metadata={"min": 0.01, "max": 1.0})
-    # GetBall: the final approach's speed; it fails when the ball is this far off the axis.
+    # GetBall: the final approach's speed; it fails when the ball is this much farther away
+    # than the pre-grasp point.
     get_ball_speed_m_s: float = field(metadata={"min": 0.05, "max": 1.5})
-    get_ball_lateral_fail_m: float = field(metadata={"min": 0.05, "max": 1.0})
+    get_ball_lost_m: float = field(metadata={"min": 0.05, "max": 1.0})
     # With the ball: the flippers keep it up to 0.8 m/s and 90 deg/s (below both).
     with_ball_speed_m_s: float = field(metadata={"min": 0.05, "max": 1.5})
     with_ball_turn_rad_s: float = field(metadata={"min": 0.1, "max": 3.0})

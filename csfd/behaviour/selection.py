@@ -325,7 +325,8 @@ def step(
         new = SelectionState(role, (), out.skill, since, held, keeper)
         return Choice(out.skill, 1.0, 1.0, ((out.skill, 1.0),), out), new
     net = network_for(role, config.goals)
-    assert net is not None
+    if net is None:
+        raise ValueError(f"no behaviour network for the role {role}")
     previous = state.activations if state.role is role else zero_activations(net)
     props, aims = perceive(world, role_target, ctx, config, held, now_s)
     given_up = _given_up(state, config, now_s) if state.role is role else ()
@@ -335,8 +336,11 @@ def step(
     chosen = names[decision.winner] if decision.winner is not None else _fallback(role, props)
     # Keep a started skill for min_run_s unless its preconditions fell away.
     current = state.current if state.role is role else None
-    if current is not None and current is not chosen and current in names and (
-        current not in excluded
+    if (
+        current is not None
+        and current is not chosen
+        and current in names
+        and (current not in excluded)
     ):
         young = now_s - state.since_s < config.network.min_run_s
         kept = decision.executability[names.index(current)]

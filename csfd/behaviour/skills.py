@@ -97,22 +97,22 @@ def free_ahead_m(world: WorldModel, ctx: SkillContext) -> float:
         hits.append((hw - pose.y_m) / s)
     if s < -1e-9:
         hits.append((-hw - pose.y_m) / s)
-    for o in _players(world):
-        local = pose.to_local(o[0])
-        radius = o[1] + f.ball_radius_m
+    for centre, r in _players(world, f):
+        local = pose.to_local(centre)
+        radius = r + f.ball_radius_m
         if local.x_m > 0.0 and abs(local.y_m) < radius:
             hits.append(local.x_m - math.sqrt(radius * radius - local.y_m**2))
     return max(min(hits, default=math.inf) - start, 0.0)
 
 
-def _players(world: WorldModel) -> Iterable[tuple[Point, float]]:
+def _players(world: WorldModel, field: FieldGeometry) -> Iterable[tuple[Point, float]]:
     """Every other player as (centre, radius): opponents from the laser, teammates' reports."""
     for o in world.opponents:
         if o.teammate != world.me:
             yield o.position, o.radius_m
     for t in world.teammates:
         if t.name != world.me:
-            yield t.pose.pose.point, 0.25
+            yield t.pose.pose.point, field.robot_radius_m
 
 
 def goal_gap(world: WorldModel, ctx: SkillContext, source: Point) -> tuple[Point, float]:
@@ -125,7 +125,7 @@ def goal_gap(world: WorldModel, ctx: SkillContext, source: Point) -> tuple[Point
     depth = x_goal - source.x_m
     if depth <= 1e-6:
         return Point(x_goal, 0.0), 0.0
-    for centre, radius in _players(world):
+    for centre, radius in _players(world, ctx.field):
         along = centre.x_m - source.x_m
         if along <= 0.0 or centre.x_m > x_goal + radius:
             continue
@@ -155,7 +155,7 @@ def corridor_free(world: WorldModel, ctx: SkillContext, start: Point, end: Point
     """No player within `corridor_half_width_m` (plus its radius) of the segment."""
     dx, dy = end.x_m - start.x_m, end.y_m - start.y_m
     n2 = max(dx * dx + dy * dy, 1e-12)
-    for centre, radius in _players(world):
+    for centre, radius in _players(world, ctx.field):
         t = ((centre.x_m - start.x_m) * dx + (centre.y_m - start.y_m) * dy) / n2
         t = min(max(t, 0.0), 1.0)
         near = Point(start.x_m + t * dx, start.y_m + t * dy)
@@ -240,15 +240,14 @@ def go_to_ball(world: WorldModel, ctx: SkillContext, aim: Point) -> SkillOutput:
 def get_ball(world: WorldModel, ctx: SkillContext) -> SkillOutput:
     """The final approach: turn to the ball, then drive slowly straight at it until it is
     between the flippers (then they close on it). Succeeds with the ball held; fails when
-    the ball has got away (farther than the pre-grasp distance plus
-    `get_ball_lateral_fail_m`)."""
+    the ball has got away (farther than the pre-grasp distance plus `get_ball_lost_m`)."""
     local = ball_local(world)
     if local is None:
         return _lost(SkillName.GET_BALL, world)
     p = ctx.params
     if has_ball(world, ctx):
         return _out(SkillName.GET_BALL, _stay(world), SkillStatus.SUCCEEDED)
-    if math.hypot(local.x_m, local.y_m) > p.behind_m + p.get_ball_lateral_fail_m:
+    if math.hypot(local.x_m, local.y_m) > p.behind_m + p.get_ball_lost_m:
         return _out(SkillName.GET_BALL, _stay(world), SkillStatus.FAILED, "ball got away")
     err = math.atan2(local.y_m, local.x_m)
     # Drive only when facing it: at the ball, a turn while driving sweeps it away.

@@ -55,6 +55,9 @@ from planners.snapshot import snapshot_from_world
 # Ground truth given the uncertainties of a well-localized robot.
 SIGMA_XY_M = 0.02
 SIGMA_THETA_RAD = 0.01
+# A teammate "has the ball" (its report's has_ball) in this contact zone: the skills' own.
+HAS_BALL_GAP_M = 0.06
+HAS_BALL_HALF_ANGLE_RAD = 0.2618
 # The active role moves to another player only if it is this much nearer the ball.
 ACTIVE_HYSTERESIS_M = 0.3
 
@@ -97,7 +100,14 @@ def world_model_for(
             continue
         if b.team == me.team:
             role = roles.get(b.name)
-            holds = in_kick_zone(b.pose, b.radius_m, snap.ball, snap.ball_radius_m, 0.06, 0.26)
+            holds = in_kick_zone(
+                b.pose,
+                b.radius_m,
+                snap.ball,
+                snap.ball_radius_m,
+                HAS_BALL_GAP_M,
+                HAS_BALL_HALF_ANGLE_RAD,
+            )
             est = PoseEstimate(turn_pose(b.pose), SIGMA_XY_M, SIGMA_THETA_RAD, t)
             mates.append(TeammateState(b.name, est, role.value if role else None, holds, t))
         else:
