@@ -242,3 +242,20 @@ def test_dribble_keeps_the_ball_to_the_shooting_range() -> None:
     wm = world_model_for(w.snapshot(), "us-2", FIELD)
     assert skills.has_ball(wm, CTX)
     assert wm.pose.pose.point.distance_to(aim) < 0.5
+
+
+def test_a_team_attacking_towards_minus_x_sees_the_field_turned() -> None:
+    w = physics_world()
+    w.add_robot("them-2", Pose2D(2.0, 0.5, math.pi), team="them")
+    w.add_robot("us-2", Pose2D(-1.0, -1.0, 0.0), team="us")
+    w.ball = Point(1.0, 0.2)
+    wm = world_model_for(w.snapshot(), "them-2", FIELD, attack_sign=-1.0)
+    assert wm.pose.pose.x_m == pytest.approx(-2.0)
+    assert wm.pose.pose.y_m == pytest.approx(-0.5)
+    assert wm.pose.pose.theta_rad == pytest.approx(0.0, abs=1e-12)
+    assert wm.ball is not None
+    assert wm.ball.position == Point(-1.0, -0.2)
+    assert [o.position for o in wm.opponents] == [Point(1.0, 1.0)]
+    # So its skills aim at the goal at -x in the world: GoToBall goes to the ball's +x side.
+    out = skills.go_to_ball(wm, CTX, GOAL)
+    assert out.command.target.x_m < wm.ball.position.x_m  # in its own frame: behind the ball
