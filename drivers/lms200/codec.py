@@ -21,6 +21,13 @@ import numpy.typing as npt
 
 from drivers.errors import FrameError
 
+# Re-exported: the settings are the codec's vocabulary too (kept apart for a light config).
+from drivers.lms200.settings import BAUD_RATES as BAUD_RATES
+from drivers.lms200.settings import MIRROR_PERIOD_S as MIRROR_PERIOD_S
+from drivers.lms200.settings import POWER_ON_BAUD as POWER_ON_BAUD
+from drivers.lms200.settings import Units as Units
+from drivers.lms200.settings import Variant as Variant
+
 FloatArray = npt.NDArray[np.float64]
 
 STX = 0x02  # start of every telegram (5.1)
@@ -36,7 +43,6 @@ MAX_LENGTH_FIELD = MAX_TELEGRAM_BYTES - FRAME_OVERHEAD_BYTES
 HEALTHY_STATUS = 0x10  # status byte of a healthy LMS200 (type 6, no error) (5.1)
 BITS_PER_BYTE_ON_LINE = 10  # 8N1: start bit, 8 data bits, stop bit (5.1)
 DEFAULT_PASSWORD = b"SICK_LMS"  # installation-mode password, factory default (6.1)
-MIRROR_PERIOD_S = 1.0 / 75.0  # the mirror turns at 75 Hz; one 1-degree scan per turn (6.6)
 
 
 def crc16_reference(data: bytes | bytearray | memoryview) -> int:
@@ -173,8 +179,6 @@ BAUD_MODES: dict[int, Mode] = {
     38400: Mode.BAUD_38400,
     500000: Mode.BAUD_500000,
 }
-BAUD_RATES: tuple[int, ...] = (9600, 19200, 38400, 500000)  # the LMS200's rates (5.1)
-POWER_ON_BAUD = 9600  # the rate after power-on or reset (5.1, Table 4-1)
 
 
 class ModeStatus(enum.IntEnum):
@@ -183,18 +187,6 @@ class ModeStatus(enum.IntEnum):
     OK = 0x00
     WRONG_PASSWORD = 0x01
     LMS_FAULT = 0x02
-
-
-class Units(enum.IntEnum):
-    """Count-word bits 14-15 (6.4) and the 77h units byte (6.3; only CM and MM there)."""
-
-    CM = 0
-    MM = 1
-    DECIMETRE = 2  # reserved in SICK-TL; ARIA reads it as 10 cm
-
-    @property
-    def metres(self) -> float:
-        return {Units.CM: 0.01, Units.MM: 0.001, Units.DECIMETRE: 0.1}[self]
 
 
 class MeasuringMode(enum.IntEnum):
@@ -343,59 +335,6 @@ def set_baud(baud: int, address: int = 0) -> Telegram:
         return select_mode(BAUD_MODES[baud], address=address)
     except KeyError:
         raise ValueError(f"the LMS200 has no {baud} baud rate (only {BAUD_RATES})") from None
-
-
-@dataclass(frozen=True, slots=True)
-class Variant:
-    """Angular range and resolution (3Bh); 0.25 degree only over 100 degrees (6.1)."""
-
-    angle_deg: int  # 100 or 180
-    resolution_cdeg: int  # 1/100 degree: 25, 50 or 100
-
-    def validate(self) -> None:
-        if self.angle_deg not in (100, 180) or self.resolution_cdeg not in (25, 50, 100):
-            raise ValueError(f"no such variant {self.angle_deg} deg / {self.resolution_cdeg} cdeg")
-        if self.resolution_cdeg == 25 and self.angle_deg != 100:
-            raise ValueError("0.25 degree resolution exists only over 100 degrees")
-
-    @property
-    def valid(self) -> bool:
-        try:
-            self.validate()
-        except ValueError:
-            return False
-        return True
-
-    @property
-    def value_count(self) -> int:
-        """181, 361, 101, 201 or 401 values per scan (6.4)."""
-        return self.angle_deg * 100 // self.resolution_cdeg + 1
-
-    @property
-    def revolutions(self) -> int:
-        """Mirror turns per scan: the LMS measures 1-degree steps per turn and interlaces (6.6)."""
-        return 100 // self.resolution_cdeg
-
-    @property
-    def scan_period_s(self) -> float:
-        """13.3 ms at 1 degree, 26.7 ms at 0.5 degree (37.5 scans/s), 53.3 ms at 0.25 degree."""
-        return self.revolutions * MIRROR_PERIOD_S
-
-    @property
-    def first_angle_deg(self) -> float:
-        """Of the 180-degree frame (0 = the scanner's right): 0, or 40 for the 100-degree range."""
-        return (180 - self.angle_deg) / 2.0
-
-    def angles_rad(self) -> FloatArray:
-        """Ray directions in the laser frame: 0 = straight ahead, counter-clockwise positive.
-
-        The telegram's first value is at the scanner's right, so this runs from -angle/2 to
-        +angle/2 (the SICK frame's 0-180 degrees minus 90).
-        """
-        step = self.resolution_cdeg / 100.0
-        deg = self.first_angle_deg + step * np.arange(self.value_count) - 90.0
-        rad: FloatArray = np.deg2rad(deg)
-        return rad
 
 
 VARIANT_180_HALF = Variant(180, 50)  # the LMS200's default and what the robots use (6.1)

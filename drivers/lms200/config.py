@@ -7,7 +7,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Literal
 
-from drivers.lms200.codec import BAUD_RATES, Units, Variant
+from drivers.lms200.settings import BAUD_RATES, Units, Variant
 
 Baud = Literal[9600, 19200, 38400, 500000]
 
