@@ -23,8 +23,9 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from csfd.behaviour import selection
-from csfd.behaviour.params import BehaviourConfig
+from csfd.behaviour import goalkeeper, selection
+from csfd.behaviour.goalkeeper import KeeperState
+from csfd.behaviour.params import BehaviourConfig, KeeperParams
 from csfd.behaviour.selection import SelectionState
 from csfd.behaviour.skills import SkillContext, opponent_goal, pre_grasp_point
 from csfd.config import build_section, read_toml
@@ -45,7 +46,7 @@ from csfd.sim.match_config import Team
 from csfd.sim.opponents import Command
 from csfd.sim.physics import in_kick_zone
 from csfd.sim.referee import RefereeState
-from csfd.sim.world import WorldSnapshot
+from csfd.sim.world import World, WorldSnapshot
 from planners.base import Planner
 from planners.errors import PlannerError
 from planners.follow import follow_path
@@ -180,6 +181,26 @@ class Driver:
             face = drive.face(MotionRequest(cmd.motion_request().manoeuvre, cmd.target), world)
             v, omega = _limit(0.0, face.omega_rad_s, cmd)
         return Command(v, omega, cmd.kick)
+
+
+def keeper_cycle(
+    world: World,
+    name: str,
+    drive: Driver,
+    ctx: SkillContext,
+    params: KeeperParams,
+    state: KeeperState,
+) -> KeeperState:
+    """One control decision of goalkeeper `name`, applied to the world (the world does not
+    step): its command set, its kick pulsed."""
+    snap = world.snapshot()
+    wm = world_model_for(snap, name, ctx.field)
+    out, state = goalkeeper.step(wm, ctx, params, state, snap.time_s)
+    cmd = drive.command(out.command, wm)
+    world.set_command(name, cmd.v_m_s, cmd.omega_rad_s)
+    if cmd.kick:
+        world.kick(name)
+    return state
 
 
 @dataclass(slots=True)

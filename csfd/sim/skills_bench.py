@@ -32,7 +32,7 @@ from csfd.model.geometry import Point, Pose2D
 from csfd.paths import default_config_dir
 from csfd.sim.match import MatchResult, run_match
 from csfd.sim.match_config import MatchConfig, Team, load_match_config
-from csfd.sim.skill_driver import Driver, SkillTeam, load_behaviour_config, world_model_for
+from csfd.sim.skill_driver import Driver, SkillTeam, keeper_cycle, load_behaviour_config
 from csfd.sim.world import World
 from planners.registry import make_planner
 
@@ -208,13 +208,7 @@ def keeper_shots(config_dir: Path, shots: int, seed: int = 1) -> KeeperShots:
         for cycle in range(round(5.5 / period)):
             if cycle == round(1.5 / period):
                 world.kick("them-2")
-            snap = world.snapshot()
-            wm = world_model_for(snap, "us-1", f)
-            out, state = goalkeeper.step(wm, ctx, behaviour.keeper, state, snap.time_s)
-            cmd = drive.command(out.command, wm)
-            world.set_command("us-1", cmd.v_m_s, cmd.omega_rad_s)
-            if cmd.kick:
-                world.kick("us-1")
+            state = keeper_cycle(world, "us-1", drive, ctx, behaviour.keeper, state)
             conceded = conceded or crossed(world, period)
             outside = outside or not goalkeeper.in_penalty_area(world.robot("us-1").pose.point, ctx)
         saved += not conceded

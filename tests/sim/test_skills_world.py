@@ -17,7 +17,7 @@ from csfd.config import load_config
 from csfd.model.geometry import Point, Pose2D
 from csfd.model.skill import SkillName, SkillOutput, SkillStatus
 from csfd.model.world import WorldModel
-from csfd.sim.skill_driver import Driver, load_behaviour_config, world_model_for
+from csfd.sim.skill_driver import Driver, keeper_cycle, load_behaviour_config, world_model_for
 from csfd.sim.world import World
 from planners.registry import make_planner
 from tests.conftest import ETC
@@ -145,13 +145,7 @@ def keep(w: World, state: KeeperState, seconds: float, drive: Driver) -> KeeperS
     """The goalkeeper us-1 plays for `seconds`; the ball never enters our goal and the keeper
     never leaves the penalty area."""
     for _ in range(round(seconds / PERIOD_S)):
-        snap = w.snapshot()
-        wm = world_model_for(snap, "us-1", FIELD)
-        out, state = goalkeeper.step(wm, CTX, BEHAVIOUR.keeper, state, snap.time_s)
-        cmd = drive.command(out.command, wm)
-        w.set_command("us-1", cmd.v_m_s, cmd.omega_rad_s)
-        if cmd.kick:
-            w.kick("us-1")
+        state = keeper_cycle(w, "us-1", drive, CTX, BEHAVIOUR.keeper, state)
         assert not scores(w, -1.0, PERIOD_S), w.ball
         assert goalkeeper.in_penalty_area(w.robot("us-1").pose.point, CTX)
     return state
