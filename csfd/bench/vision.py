@@ -75,7 +75,9 @@ def run(args: argparse.Namespace) -> int:
             samples_out=args.samples_out,
         )
         if args.plot:
-            accuracy.plot(by_noise[NOISE_LEVELS_PX[0]], str(args.plot))
+            from csfd.plotting.vision import accuracy_curves
+
+            accuracy_curves(args.plot, by_noise[NOISE_LEVELS_PX[0]])
         if args.json:
             _emit(
                 json.dumps(

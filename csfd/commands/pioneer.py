@@ -121,14 +121,25 @@ async def _session(client: PioneerClient, args: argparse.Namespace, path: list[O
             {"identity": record, "port": client.port},
             f"connected to {ident.name!r} ({ident.robot_class} {ident.subclass}) on {client.port}",
         )
+        kicks_before = client.counters["kicks"]
+        kick_told = not args.kick
         if args.kick:
             client.kick()
+        kicker_mask = 1 << client.config.kicker_bit
+        kicker_seen = False
         deadline = None if args.for_s is None else loop.time() + args.for_s
         try:
             async with asyncio.timeout_at(deadline):
                 async for odo in client.odometry():
                     path.append(odo)
+                    if not kick_told and client.counters["kicks"] > kicks_before:
+                        kick_told = True
+                        _tell_kick(args, client.config.kicker_bit, client.config.kick_pulse_s)
                     print(json.dumps(odo.to_dict()) if args.json else _human(odo), flush=True)
+                    if odo.digout & kicker_mask and not kicker_seen:
+                        kicker_seen = True
+                        emit(args, {"kicker": "on", "digout": odo.digout},
+                             f"kicker on: the Pioneer reports dout={odo.digout:02X}")  # fmt: skip
                     if args.drive is not None:
                         try:
                             client.set_velocity(*args.drive)
@@ -139,6 +150,10 @@ async def _session(client: PioneerClient, args: argparse.Namespace, path: list[O
         except TimeoutError:
             pass
         await client.stop()
+        if not kick_told and client.counters["kicks"] > kicks_before:
+            _tell_kick(args, client.config.kicker_bit, client.config.kick_pulse_s)
+        elif not kick_told:
+            emit(args, {"kick": "not sent"}, "kick not sent: the session ended first")
         status = client.status()
         emit(
             args,
@@ -148,6 +163,14 @@ async def _session(client: PioneerClient, args: argparse.Namespace, path: list[O
         )
         run.cancel()
     return 0
+
+
+def _tell_kick(args: argparse.Namespace, bit: int, pulse_s: float) -> None:
+    emit(
+        args,
+        {"kick": "sent", "kicker_bit": bit, "pulse_s": pulse_s},
+        f"kick sent: DIGOUT bit {bit} on for {pulse_s:g} s",
+    )
 
 
 # -- csfd sim-device pioneer --------------------------------------------------------------------

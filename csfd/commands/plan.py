@@ -132,6 +132,4 @@ def handle(args: argparse.Namespace) -> int:
             if not single:
                 path = path.with_name(f"{path.stem}-{index:03d}{path.suffix}")
             draw_scenario(sc, outcomes, path)
-            if not args.json:
-                print(f"  drawn to {path}")
     return status

@@ -9,6 +9,7 @@ from pathlib import Path
 import matplotlib.pyplot as plt
 import numpy as np
 
+from csfd.plotting import save
 from drivers.lms200.scan import Scan
 from drivers.p2os.client import Odometry
 
@@ -27,8 +28,7 @@ def odometry_path(path: Sequence[Odometry], file: Path, port: str) -> None:
     ax.set_ylabel("y (m)")
     ax.set_title(f"Pioneer odometry, {len(path)} SIPs, {port}")
     ax.grid(True, alpha=0.3)
-    fig.savefig(file, dpi=100, bbox_inches="tight")
-    plt.close(fig)
+    save(fig, file, dpi=100, bbox_inches="tight")
 
 
 def laser_scan(scan: Scan, file: Path, port: str) -> None:
@@ -44,5 +44,4 @@ def laser_scan(scan: Scan, file: Path, port: str) -> None:
     ax.set_title(f"LMS200 scan #{scan.scan_counter}, {port}")
     ax.grid(True, alpha=0.3)
     ax.legend(loc="lower right")
-    fig.savefig(file, dpi=100, bbox_inches="tight")
-    plt.close(fig)
+    save(fig, file, dpi=100, bbox_inches="tight")

@@ -14,6 +14,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.patches import Circle, Rectangle
 
+from csfd.plotting import save
 from planners.potential_field.planner import PotentialFieldSearch, potential_grid
 from planners.registry import PLANNER_NAMES, PLANNERS
 
@@ -158,5 +159,4 @@ def draw_scenario(sc: Scenario, outcomes: list[Outcome], path: Path) -> None:
         sp.legend(fontsize=8)
         sp.grid(alpha=0.3)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save(fig, path, dpi=110)

@@ -15,6 +15,7 @@ from csfd.coordination.scenario import Scenario, ScenarioResult
 from csfd.coordination.simulation import SimResult
 from csfd.model.field import FieldGeometry
 from csfd.model.roles import FIELD_ROLES, Role
+from csfd.plotting import save
 
 ROLE_COLOURS = {
     Role.GOALKEEPER: "tab:gray",
@@ -82,8 +83,7 @@ def plot_fields(res: ScenarioResult, scn: Scenario, fg: FieldGeometry, path: Pat
         holder = [n for n, d in res.decisions.items() if d.role is role]
         ax.set_title(f"{role.value} position (holder: {', '.join(holder) or 'nobody'})")
     fig.suptitle(f"{scn.description} -- fields as {scn.view} sees them (light = desirable)")
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
+    save(fig, path, dpi=90)
 
 
 def plot_timeline(result: SimResult, path: Path) -> None:
@@ -106,5 +106,4 @@ def plot_timeline(result: SimResult, path: Path) -> None:
     ax.set_yticks(range(len(names)), names)
     ax.set_xlabel("simulated time (s)")
     ax.legend(loc="upper right", ncols=4, fontsize=8)
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
+    save(fig, path, dpi=90)

@@ -10,6 +10,7 @@ import matplotlib.pyplot as plt
 from matplotlib.patches import Circle
 
 from csfd.model.field import FieldGeometry
+from csfd.plotting import save
 from csfd.plotting.roles import ROLE_COLOURS, draw_field
 
 
@@ -35,5 +36,4 @@ def plot_team(snap: dict[str, Any], fg: FieldGeometry, path: Path) -> None:
             ax.add_patch(Circle((bx, by), fg.ball_radius_m, color="orange", alpha=0.6))
     ax.set_title(f"team {snap['team']}: roles and ball sightings from the team's messages")
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save(fig, path, dpi=110)

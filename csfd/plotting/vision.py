@@ -1,5 +1,6 @@
 """Figures for `csfd vision` and `csfd calibrate`: a frame with its colour classes and the
-regions found, a Tsai calibration's fit, and the Delaunay interpolation (the paper's fig. 2)."""
+regions found, a Tsai calibration's fit, the Delaunay interpolation (the paper's fig. 2), and
+the two mappings' accuracy over distance (fig. 3)."""
 
 from __future__ import annotations
 
@@ -9,6 +10,8 @@ import matplotlib.patches as patches
 import matplotlib.pyplot as plt
 import numpy as np
 
+from csfd.plotting import save
+from csfd.vision.accuracy import AccuracyRow
 from csfd.vision.delaunay import DelaunayMap
 from csfd.vision.pipeline import VisionPercepts
 from csfd.vision.segmentation import ColourTable, Segmentation
@@ -51,8 +54,7 @@ def frame_regions(
                 fontsize=7,
             )
     fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
+    save(fig, path, dpi=100)
 
 
 def tsai_fit(path: Path, cam: TsaiCamera, data: CalibrationData) -> None:
@@ -65,8 +67,7 @@ def tsai_fit(path: Path, cam: TsaiCamera, data: CalibrationData) -> None:
     ax.invert_yaxis()
     ax.set_aspect("equal")
     ax.legend()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
+    save(fig, path, dpi=100)
 
 
 def delaunay_map(path: Path, m: DelaunayMap) -> None:
@@ -82,5 +83,21 @@ def delaunay_map(path: Path, m: DelaunayMap) -> None:
     b.set(title="(b) field (robot frame)", xlabel="-y [m] (right)", ylabel="x [m] (forward)")
     b.set_aspect("equal")
     fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
+    save(fig, path, dpi=100)
+
+
+def accuracy_curves(path: Path, rows: list[AccuracyRow]) -> None:
+    """The paper's figure 3: bearing and distance errors of both mappings over distance."""
+    d = [r.distance_m for r in rows]
+    fig, (a, b) = plt.subplots(1, 2, figsize=(10, 4))
+    a.plot(d, [r.delaunay_bearing_deg for r in rows], "o-", label="interpolation")
+    a.plot(d, [r.tsai_bearing_deg for r in rows], "s--", label="Tsai")
+    a.set(xlabel="ball distance [m]", ylabel="mean |bearing error| [deg]", title="(a) direction")
+    b.plot(d, [r.delaunay_distance_pct for r in rows], "o-", label="interpolation")
+    b.plot(d, [r.tsai_distance_pct for r in rows], "s--", label="Tsai")
+    b.set(xlabel="ball distance [m]", ylabel="mean |distance error| [%]", title="(b) distance")
+    for ax in (a, b):
+        ax.grid(True, alpha=0.3)
+        ax.legend(loc="best")
+    fig.tight_layout()
+    save(fig, path, dpi=100)

@@ -260,25 +260,3 @@ def evaluate_noise_levels(
 
 def _mean(v: list[float]) -> float:
     return float(np.mean(v)) if v else float("nan")
-
-
-def plot(rows: list[AccuracyRow], path: str) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    d = [r.distance_m for r in rows]
-    fig, (a, b) = plt.subplots(1, 2, figsize=(10, 4))
-    a.plot(d, [r.delaunay_bearing_deg for r in rows], "o-", label="interpolation")
-    a.plot(d, [r.tsai_bearing_deg for r in rows], "s--", label="Tsai")
-    a.set(xlabel="ball distance [m]", ylabel="mean |bearing error| [deg]", title="(a) direction")
-    b.plot(d, [r.delaunay_distance_pct for r in rows], "o-", label="interpolation")
-    b.plot(d, [r.tsai_distance_pct for r in rows], "s--", label="Tsai")
-    b.set(xlabel="ball distance [m]", ylabel="mean |distance error| [%]", title="(b) distance")
-    for ax in (a, b):
-        ax.grid(True, alpha=0.3)
-        ax.legend()
-    fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
