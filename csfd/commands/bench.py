@@ -23,6 +23,11 @@ BENCHES: tuple[tuple[str, str, str], ...] = (
     ("p2os", "P2OS SIP decoding and connecting", "csfd.bench.p2os"),
     ("teamnet", "team network: latency, CPU and failure detection", "csfd.bench.teamnet"),
     ("world", "match world: one step of 8 robots against an empty world", "csfd.bench.world"),
+    (
+        "render",
+        "synthetic camera: one frame, compiled against the numpy reference",
+        "csfd.bench.render",
+    ),
     ("cli", "command line start-up: --help and a config error", "csfd.bench.cli"),
 )
 

@@ -39,7 +39,8 @@ def _on_line(px: float, py: float, field: FloatArray) -> bool:
     if ax > hl or ay > hw:
         return False
     half = lw / 2.0
-    if ax <= half or abs(math.hypot(px, py) - ccr) <= half:
+    r2 = px * px + py * py  # on the centre circle: |r - ccr| <= half, without the root
+    if ax <= half or (ccr - half) ** 2 <= r2 <= (ccr + half) ** 2:
         return True
     if ax >= hl - lw or ay >= hw - lw:
         return True

@@ -27,3 +27,13 @@ async def test_bench_world_times_eight_robots_against_an_empty_world() -> None:
     assert figures["robots"] == 8
     assert figures["step_median_us"] > 0.0
     assert figures["empty_world_median_us"] > 0.0
+
+
+async def test_bench_render_times_the_compiled_camera_against_the_reference() -> None:
+    r = await csfd("bench", "render", "--frames", "5", "--json")
+    assert r.code == 0, r.err
+    figures = json.loads(r.out)
+    assert figures["frame"] == "320x240"
+    # The ratio is the reported medians' (rounding to 3 decimals of ms aside).
+    ratio = figures["compiled_median_ms"] / figures["reference_median_ms"]
+    assert abs(figures["ratio"] - ratio) <= 0.01 * ratio + 1e-3
