@@ -35,6 +35,7 @@ from csfd.modeling.localization.filter import (
     predict_odometry,
     relative,
 )
+from csfd.modeling.localization.timing import LMS200_REVOLUTION_S, ScanTiming
 from csfd.sim.world import World
 
 FloatArray = npt.NDArray[np.float64]
@@ -64,8 +65,12 @@ class RouteConfig:
     range_sigma_m: float = 0.005
     odometry_period_s: float = 0.1
     scan_period_s: float = 0.1
+    # Scans complete (their stamp) at this offset into each odometry period and are
+    # delivered this long after; the world's LMS200 sweeps at this revolution time (0: every
+    # beam at the stamp).
     scan_offset_s: float = 0.05
     scan_latency_s: float = 0.07
+    laser_revolution_s: float = LMS200_REVOLUTION_S
     # The camera's goal sightings (the cue that settles the field's half): field of view
     # (docs/reference/planning_team.md 6.4: +-60 deg) and bearing noise (ours).
     goal_cues: bool = True
@@ -222,12 +227,28 @@ def _others(
     return at
 
 
-def _scan(world: World, laser: Pose2D, sigma_m: float, rng: np.random.Generator) -> FloatArray:
-    hits = world.cast_rays(laser.point, BEAM_ANGLES_RAD + laser.theta_rad, LASER_MAX_RANGE_M,
-                           ignore="me")  # fmt: skip
-    r = hits.range_m + rng.normal(0.0, sigma_m, hits.range_m.shape)
-    r[~np.isfinite(hits.range_m)] = np.nan
-    return np.asarray(r, dtype=np.float64)
+# The sweep is simulated in this many groups of beams, each cast from the laser's pose at
+# the group's mean time (2 ms apart at most for a 0.5 deg scan).
+SWEEP_GROUPS = 10
+
+
+def swept_scan(
+    world: World, motion: Motion, stamp_s: float, timing: ScanTiming, sigma_m: float,
+    rng: np.random.Generator,
+) -> FloatArray:  # fmt: skip
+    """A scan stamped at its completion, each beam cast from where the laser was when the
+    LMS200 measured it (`timing`; `ScanTiming(0.0)`: all at the stamp)."""
+    offsets = timing.beam_offsets_s(BEAM_ANGLES_RAD)
+    order = np.argsort(offsets)
+    r = np.full(len(BEAM_ANGLES_RAD), np.inf)
+    for group in np.array_split(order, SWEEP_GROUPS if timing.revolution_s > 0.0 else 1):
+        laser = motion.pose(stamp_s + float(offsets[group].mean())).compose(LASER_MOUNT)
+        hits = world.cast_rays(laser.point, BEAM_ANGLES_RAD[group] + laser.theta_rad,
+                               LASER_MAX_RANGE_M, ignore="me")  # fmt: skip
+        r[group] = hits.range_m
+    noisy = r + rng.normal(0.0, sigma_m, r.shape)
+    noisy[~np.isfinite(r)] = np.nan
+    return np.asarray(noisy, dtype=np.float64)
 
 
 def _goal_cues(
@@ -315,7 +336,8 @@ def drive(
         if config.goal_cues:
             for cue in _goal_cues(here, world_geometry, stamp, config, rng):
                 state = apply_goal_cue(cue, state, setup)
-        ranges = _scan(world, here.compose(LASER_MOUNT), config.range_sigma_m, rng)
+        sweep = ScanTiming(config.laser_revolution_s)
+        ranges = swept_scan(world, motion, stamp, sweep, config.range_sigma_m, rng)
         if config.blind_s is not None and config.blind_s[0] <= stamp < config.blind_s[1]:
             ranges[:] = np.nan
         began = time.thread_time()

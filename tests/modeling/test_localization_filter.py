@@ -21,16 +21,19 @@ from csfd.modeling.localization.filter import (
     step,
 )
 from csfd.modeling.localization.matching import mirror
+from csfd.modeling.localization.timing import ScanTiming
 from csfd.sim.localization_route import (
     FigureEight,
     RouteConfig,
+    RouteRun,
     Tour,
     drive,
     kidnap_trial,
 )
 from tests.modeling.test_localization_lines import ANGLES, FIELD, MOUNT, scan, world_with
 
-SETUP = LocalizationSetup.for_field(FIELD, MOUNT)
+# The scans made here by hand are taken at one instant (the routes sweep like an LMS200).
+SETUP = LocalizationSetup.for_field(FIELD, MOUNT, timing=ScanTiming(0.0))
 ORIGIN = Pose2D(0.0, 0.0, 0.0)
 
 
@@ -262,11 +265,17 @@ def test_an_odometry_reset_is_not_taken_as_motion() -> None:
 
 def test_after_five_blind_seconds_the_walls_are_found_again() -> None:
     """7.5 m driven on odometry alone (the laser sees nothing), then the walls pull the
-    estimate back without a relocalization."""
+    estimate back, without a relocalization, to what the same route gives never blind."""
     config = RouteConfig(duration_s=15.0, blind_s=(5.0, 10.0))
     run = drive(FIELD, FigureEight(FIELD, config.speed_m_s), config)
-    err = np.hypot(run.estimate[:, 0] - run.truth[:, 0], run.estimate[:, 1] - run.truth[:, 1])
+    seeing = drive(FIELD, FigureEight(FIELD, config.speed_m_s), RouteConfig(duration_s=15.0))
+
+    def error(r: RouteRun) -> np.ndarray:
+        return np.hypot(r.estimate[:, 0] - r.truth[:, 0], r.estimate[:, 1] - r.truth[:, 1])
+
     blind = (run.time_s >= 5.0) & (run.time_s < 10.0)
-    assert err[blind].max() > 0.1  # the odometry did drift
+    after = run.time_s >= 10.5
+    assert error(run)[blind].max() > 0.1  # the odometry did drift
     assert not run.lost.any()
-    assert err[run.time_s >= 11.0].max() < 0.03
+    assert error(run)[after].max() <= error(seeing)[after].max() + 0.005
+    assert np.sqrt(np.mean(error(run)[after] ** 2)) < 0.03

@@ -34,6 +34,7 @@ from csfd.modeling.localization.field_model import FieldModel, field_model
 from csfd.modeling.localization.lines import (
     LineExtractionParams,
     LineSegment,
+    Sweep,
     extract_lines,
     scan_points_in_robot_frame,
 )
@@ -45,6 +46,7 @@ from csfd.modeling.localization.matching import (
     global_candidates,
     mirror,
 )
+from csfd.modeling.localization.timing import ScanTiming
 from csfd.modeling.odometry import ODOMETRY_RESET_JUMP_M
 
 FloatArray = npt.NDArray[np.float64]
@@ -169,6 +171,7 @@ class LocalizationSetup:
     lines: LineExtractionParams
     matching: MatchParams
     filter: FilterParams
+    timing: ScanTiming
 
     @staticmethod
     def for_field(
@@ -177,6 +180,7 @@ class LocalizationSetup:
         lines: LineExtractionParams | None = None,
         matching: MatchParams | None = None,
         filter_params: FilterParams | None = None,
+        timing: ScanTiming | None = None,
     ) -> LocalizationSetup:
         return LocalizationSetup(
             geometry,
@@ -185,6 +189,7 @@ class LocalizationSetup:
             lines or LineExtractionParams(),
             matching or MatchParams(),
             filter_params or FilterParams(),
+            timing or ScanTiming(),
         )
 
 
@@ -446,17 +451,20 @@ def _odometry_at(
 
 
 def correct_scan(scan: LaserScan, state: Localizer, setup: LocalizationSetup) -> Localizer:
-    """Apply one scan at its capture time and replay the later odometry. A scan older than
-    the kept history, or not newer than the last applied scan, is dropped (counted)."""
+    """Apply one scan at its measuring time (the mean of its beams' times, before its stamp)
+    and replay the later odometry. A scan older than the kept history, too far ahead of the
+    odometry, or not newer than the last applied scan is dropped (counted)."""
     history = state.history
-    ts = scan.stamp_s
-    if np.shape(scan.range_m) != np.shape(scan.angle_rad) or not math.isfinite(ts):
+    if np.shape(scan.range_m) != np.shape(scan.angle_rad) or not math.isfinite(scan.stamp_s):
         log.warning(
             "laser scan dropped: %s ranges for %s angles, stamp %s",
-            np.shape(scan.range_m), np.shape(scan.angle_rad), ts,
+            np.shape(scan.range_m), np.shape(scan.angle_rad), scan.stamp_s,
         )  # fmt: skip
         return replace(state, dropped_scans=state.dropped_scans + 1)
-    if ts <= state.last_scan_s or ts < history[0].stamp_s:
+    offsets = setup.timing.beam_offsets_s(scan.angle_rad)
+    mean_offset = float(offsets.mean()) if len(offsets) else 0.0
+    ts = scan.stamp_s + mean_offset
+    if scan.stamp_s <= state.last_scan_s or ts < history[0].stamp_s:
         return replace(state, dropped_scans=state.dropped_scans + 1)
     if ts > history[-1].stamp_s + setup.filter.max_extrapolation_s:
         return replace(state, dropped_scans=state.dropped_scans + 1)
@@ -469,9 +477,10 @@ def correct_scan(scan: LaserScan, state: Localizer, setup: LocalizationSetup) ->
     )
     if sigma_xy > 0.0 or sigma_theta > 0.0:
         cov = _flat(_mat(cov) + np.diag([sigma_xy**2, sigma_xy**2, sigma_theta**2]))
-    segments = extract_lines(scan.range_m, scan.angle_rad, setup.mount, setup.lines)
+    sweep = Sweep(offsets - mean_offset, _velocity_at(history, k))
+    segments = extract_lines(scan.range_m, scan.angle_rad, setup.mount, setup.lines, sweep)
     points, _, _ = scan_points_in_robot_frame(
-        scan.range_m, scan.angle_rad, setup.mount, setup.lines
+        scan.range_m, scan.angle_rad, setup.mount, setup.lines, sweep
     )
     outcome = _correct_at(_AtScan(mean, cov, odo_ts, segments, points), state, setup)
     mean, cov = outcome.mean, outcome.cov
@@ -483,7 +492,13 @@ def correct_scan(scan: LaserScan, state: Localizer, setup: LocalizationSetup) ->
         prev_odo, prev_s = e.odo, e.stamp_s
     # A scan at an odometry reading's instant replaces that reading's entry.
     kept = history[:k] if base.stamp_s == ts else history[: k + 1]
-    return replace(outcome.state, history=(*kept, *replayed), last_scan_s=ts)
+    return replace(outcome.state, history=(*kept, *replayed), last_scan_s=scan.stamp_s)
+
+
+def _velocity_at(history: tuple[_Entry, ...], k: int) -> tuple[float, float, float]:
+    """The odometry's velocity over the interval after entry k (the last one's past the
+    newest entry)."""
+    return _rate(history, k + 1) if k + 1 < len(history) else _rate(history, k)
 
 
 def step(

@@ -65,10 +65,24 @@ class LineSegment:
         return self.start.distance_to(self.end)
 
 
+@dataclass(frozen=True, slots=True, eq=False)
+class Sweep:
+    """The robot's motion while the scan was taken: each beam's time relative to the
+    reference instant and the robot's velocity (robot frame: m/s, m/s, rad/s)."""
+
+    beam_dt_s: FloatArray
+    velocity: tuple[float, float, float]
+
+
 def scan_points_in_robot_frame(
-    range_m: FloatArray, angle_rad: FloatArray, mount: Pose2D, params: LineExtractionParams
+    range_m: FloatArray,
+    angle_rad: FloatArray,
+    mount: Pose2D,
+    params: LineExtractionParams,
+    sweep: Sweep | None = None,
 ) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """The valid returns (N x 2, robot frame, scan order) with their ranges and beam angles."""
+    """The valid returns (N x 2, robot frame, scan order) with their ranges and beam angles;
+    with a `sweep`, each in the robot frame of the reference instant."""
     r = np.asarray(range_m, dtype=np.float64)
     a = np.asarray(angle_rad, dtype=np.float64)
     with np.errstate(invalid="ignore"):
@@ -78,6 +92,15 @@ def scan_points_in_robot_frame(
     c, s = math.cos(mount.theta_rad), math.sin(mount.theta_rad)
     lx, ly = r * np.cos(a), r * np.sin(a)
     pts = np.stack([mount.x_m + c * lx - s * ly, mount.y_m + s * lx + c * ly], axis=1)
+    if sweep is not None:
+        # The robot at a beam's time, seen from the reference instant: moved by v dt, turned
+        # by w dt (constant velocity over the 20 ms of a scan).
+        vx, vy, w = sweep.velocity
+        dt = sweep.beam_dt_s[ok]
+        th = w * dt
+        ct, st = np.cos(th), np.sin(th)
+        x, y = pts[:, 0], pts[:, 1]
+        pts = np.stack([vx * dt + ct * x - st * y, vy * dt + st * x + ct * y], axis=1)
     return pts, r, heading
 
 
@@ -169,11 +192,13 @@ def extract_lines(
     angle_rad: FloatArray,
     mount: Pose2D,
     params: LineExtractionParams | None = None,
+    sweep: Sweep | None = None,
 ) -> tuple[LineSegment, ...]:
     """The wall segments in one scan (ranges per beam, NaN for no return; beam angles in the
-    laser frame), in the robot frame given the laser's `mount` pose on the robot."""
+    laser frame), in the robot frame given the laser's `mount` pose on the robot (with a
+    `sweep`: the robot frame at its reference instant)."""
     p = params or LineExtractionParams()
-    pts, r, beam = scan_points_in_robot_frame(range_m, angle_rad, mount, p)
+    pts, r, beam = scan_points_in_robot_frame(range_m, angle_rad, mount, p, sweep)
     bounds = _runs(pts, r, beam, p)
     segments: list[LineSegment] = []
     for lo, hi in zip(bounds[:-1], bounds[1:], strict=True):
