@@ -56,7 +56,7 @@ class CameraMount:
 class SyntheticConfig:
     """The synthetic camera of `csfd run --sim`."""
 
-    # Rendering costs about 20 ms a frame: the simulated camera runs slower than a real one.
+    # A compiled frame renders in about 3 ms (csfd bench render): it runs at a camera's rate.
     rate_hz: float = field(metadata={"min": 0.1, "max": 120.0})
     supersample: int = field(metadata={"min": 1, "max": 8})
     noise_y: float = field(metadata={"min": 0.0, "max": 50.0})
