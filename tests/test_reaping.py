@@ -5,10 +5,12 @@ from __future__ import annotations
 import asyncio
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
 from tests import processes
+from tests.conftest import REPO
 
 # A parent that starts a child, prints the child's pid, and waits; with "stubborn" both
 # ignore SIGTERM (as a hung daemon would).
@@ -121,3 +123,42 @@ def test_a_blocking_run_returns_what_the_process_printed() -> None:
         timeout_s=LINE_TIMEOUT_S,
     )
     assert (done.returncode, done.stdout, done.stderr) == (0, "out\n", "err\n")
+
+
+# A test file that leaks, for a pytest run of its own with the suite's two checks.
+LEAKY_TESTS = """
+import subprocess, sys
+from tests import processes
+from tests.conftest import no_lingering_processes, nothing_alive_at_the_end  # noqa: F401
+
+SLEEPER = [sys.executable, "-c", "import time; time.sleep(3600)"]
+
+async def test_forgets_its_group():
+    proc = await processes.start(*SLEEPER)
+    print("GROUP", proc.pid, flush=True)
+
+def test_forgets_a_child_started_another_way():
+    print("CHILD", subprocess.Popen(SLEEPER).pid, flush=True)
+"""
+# Bound on the inner pytest run (a Python start-up and two short tests, on a loaded machine).
+INNER_RUN_TIMEOUT_S = 120.0
+
+
+def test_a_leak_fails_the_test_and_the_session_and_is_killed(tmp_path: Path) -> None:
+    leaky = tmp_path / "test_leaky.py"
+    leaky.write_text(LEAKY_TESTS)
+    done = processes.run(
+        [sys.executable, "-m", "pytest", "-q", "-s", "-p", "no:cacheprovider",
+         "-c", str(REPO / "pyproject.toml"), "--rootdir", str(REPO), str(leaky)],
+        timeout_s=INNER_RUN_TIMEOUT_S, cwd=REPO,
+    )  # fmt: skip
+    out = done.stdout
+    assert done.returncode == 1, out
+    group = int(out.split("GROUP ")[1].split()[0])
+    child = int(out.split("CHILD ")[1].split()[0])
+    # Each check reports as an error of the test it ran after, naming what it killed.
+    assert "ERROR ::test_forgets_its_group - AssertionError: test left processes" in out
+    assert f"test left processes behind (now killed): group {group}" in out
+    assert "the suite left processes behind (now killed): group " in out
+    assert f"(pid {child}, a child of pytest)" in out
+    assert gone(group, child)
