@@ -4,7 +4,14 @@ drivers.p2os.sim knows nothing of csfd: it moves its robot through a `SimBody`. 
 is that body: the named robot's disc in the World. A move goes through only if
 `World.disc_is_free` says the disc at the new pose touches no wall, goal and other robot;
 otherwise the simulated wheels stall (the SIP's stall bits), as a real Pioneer pushing
-against a wall does. `simulated_pioneer()` builds the simulator from the `[pioneer]` config.
+against a wall does.
+
+In a World with physics (the shared match world) the body is `PhysicsBody` instead: the
+simulated wheels' velocity becomes `World.set_command`, the physics moves the body with its
+contacts when the world is stepped (by whoever owns the world: the match host), the SIP's
+odometry integrates the wheels (pushing against a wall or a robot is odometry error, as on a
+real robot), and a rising edge of the `[pioneer] kicker_bit` DIGOUT bit is `World.kick`.
+`simulated_pioneer()` builds the simulator from the `[pioneer]` config and picks the body.
 """
 
 from __future__ import annotations
@@ -46,6 +53,40 @@ class WorldBody:
         return True
 
 
+# The wheels count as stalled while they are commanded at least this fast and the body follows
+# at less than this share of it (the physics' drive slips against a wall or a robot).
+STALL_MIN_SPEED_M_S = 0.1
+STALL_FOLLOW_SHARE = 0.3
+
+
+class PhysicsBody(WorldBody):
+    """Robot `robot` of a `world` with physics, driven through its velocity setpoint."""
+
+    def __init__(self, world: World, robot: str, kicker_bit: int) -> None:
+        super().__init__(world, robot)
+        if world.physics is None:
+            raise ValueError("PhysicsBody needs a World built with a PhysicsConfig")
+        self.kicker_mask = 1 << kicker_bit
+        self._digout = 0
+        self.kicks = 0  # kicker pulses seen (rising edges)
+        self.kicks_hit = 0  # of which hit the ball
+
+    def drive(self, v_m_s: float, omega_rad_s: float) -> bool:
+        self.world.set_command(self.robot, v_m_s, omega_rad_s)
+        if abs(v_m_s) < STALL_MIN_SPEED_M_S:
+            return False
+        actual_m_s = self.world.robot(self.robot).v_m_s
+        return actual_m_s * v_m_s < STALL_FOLLOW_SHARE * v_m_s * v_m_s
+
+    def outputs(self, digout: int) -> None:
+        rising = digout & ~self._digout & self.kicker_mask
+        self._digout = digout
+        if rising:
+            self.kicks += 1
+            if self.world.kick(self.robot):
+                self.kicks_hit += 1
+
+
 def simulated_pioneer(
     world: World,
     robot: str,
@@ -56,10 +97,16 @@ def simulated_pioneer(
 ) -> PioneerSim:
     """The simulated Pioneer of `robot` (which must be in `world`), configured by
     `[pioneer.sim]`; it reports `[pioneer] model` as its subclass and `robot` as its name.
-    `clock` is the daemon's (the simulator ticks and stamps on it)."""
+    `clock` is the daemon's (the simulator ticks and stamps on it). In a world with physics
+    the robot is a `PhysicsBody` (driven, with the kicker), else a teleported `WorldBody`."""
     identity = Identity(robot[:19], "Pioneer", pioneer.model)
     settings = settings_from_config(pioneer.sim, identity, line_baud=line_baud)
-    return PioneerSim(WorldBody(world, robot), settings, clock=clock)
+    body = (
+        WorldBody(world, robot)
+        if world.physics is None
+        else PhysicsBody(world, robot, pioneer.kicker_bit)
+    )
+    return PioneerSim(body, settings, clock=clock)
 
 
 class SimulatedPioneerDevice(ServedSimDevice):

@@ -18,7 +18,9 @@ It implements the checklist of docs/reference/protocols.md section 8:
 * bad checksums are dropped silently (the framer counts them), as the real server does;
 * unicycle kinematics with the speed and acceleration limits; the robot's true pose lives
   outside (`SimBody`, injected): each step asks the body to move, and a refused move (a wall,
-  another robot) stalls the wheels (stall bits set, odometry does not advance);
+  another robot) stalls the wheels (stall bits set, odometry does not advance); a body with
+  dynamics of its own (`DrivenBody`, a physics world) is driven instead: its wheels get the
+  velocity, the odometry integrates the wheels, and DIGOUT changes reach it (the kicker);
 * an optional line speed: when the pty host reports the client's rate and it differs from the
   robot's (`settings.line_baud`), every byte is dropped, as a UART at the wrong rate reads
   garbage (7.1.4).
@@ -38,7 +40,7 @@ import logging
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Protocol
+from typing import Protocol, runtime_checkable
 
 from drivers.clock import SYSTEM_CLOCK, Clock
 from drivers.p2os import codec
@@ -79,6 +81,21 @@ class SimBody(Protocol):
 
     def move_to(self, pose: SimPose) -> bool:
         """Put the robot there; False (and stay) if it would collide."""
+        ...
+
+
+@runtime_checkable
+class DrivenBody(SimBody, Protocol):
+    """A body with dynamics of its own (a physics world): the simulator commands its wheels
+    instead of moving it, and its odometry integrates the wheels, so a body pushed, or held
+    against a wall while the wheels spin, is odometry error, as on a real robot."""
+
+    def drive(self, v_m_s: float, omega_rad_s: float) -> bool:
+        """The wheels' velocity from now on; True while the body does not follow (stalled)."""
+        ...
+
+    def outputs(self, digout: int) -> None:
+        """The digital outputs (DIGOUT) changed to `digout` (a kicker hangs on one bit)."""
         ...
 
 
@@ -196,6 +213,7 @@ class PioneerSim:
         self.settings = settings
         self.params: RobotParams = params_for(settings.identity.subclass)
         self._body = body
+        self._driven = body if isinstance(body, DrivenBody) else None
         self._clock = clock
         self._sonar_range = sonar_range_m
         self._link: SimLink | None = None
@@ -414,6 +432,8 @@ class PioneerSim:
             if cmd.raw16 is not None:
                 mask, value = cmd.raw16 >> 8, cmd.raw16 & 0xFF
                 self.digout = (self.digout & ~mask & 0xFF) | (value & mask)
+                if self._driven is not None:
+                    self._driven.outputs(self.digout)
         elif v is None:
             return  # a motion command without its value (a bare type byte): nothing to do
         elif n == Command.VEL:
@@ -483,6 +503,8 @@ class PioneerSim:
         if not self.motors_enabled or self.state is not SimState.OPEN:
             m.v_mm_s = m.w_rad_s = 0.0
             self.stalled = False
+            if self._driven is not None:
+                self._driven.drive(0.0, 0.0)
             return
         v_t, w_t = self._targets()
         m.v_mm_s = _ramp(m.v_mm_s, v_t, self.accel_mm_s2 * dt, self.decel_mm_s2 * dt)
@@ -494,9 +516,18 @@ class PioneerSim:
         )
         if m.v_mm_s == 0.0 and m.w_rad_s == 0.0:
             self.stalled = False
+            if self._driven is not None:
+                self._driven.drive(0.0, 0.0)
             return
         dist_m = m.v_mm_s / 1000.0 * dt
         dth = m.w_rad_s * dt
+        if self._driven is not None:
+            if self._driven.drive(m.v_mm_s / 1000.0, m.w_rad_s):
+                self._stall()
+            else:
+                self.stalled = False
+            self._integrate(dist_m, dth)  # the wheels turned, whatever the body did
+            return
         here = self._body.pose()
         mid = here.theta_rad + dth / 2.0
         there = SimPose(
@@ -516,6 +547,11 @@ class PioneerSim:
             moved, turned = 0.0, 0.0
             m.v_mm_s = m.w_rad_s = 0.0
             self._stall()
+        self._integrate(moved, turned)
+
+    def _integrate(self, moved: float, turned: float) -> None:
+        """Odometry and encoders after the wheels moved `moved` m and turned `turned` rad."""
+        m = self.m
         o = self.odo
         omid = o.theta_rad + turned / 2.0
         self.odo = SimPose(
