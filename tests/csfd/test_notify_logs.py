@@ -13,13 +13,16 @@ import pytest
 from csfd.logs import HumanFormatter, JsonFormatter
 from csfd.notify import Notifier
 
+# The datagrams are queued before the test reads them: this only guards against a hang.
+RECV_TIMEOUT_S = 30.0
+
 
 @pytest.mark.parametrize("abstract", [False, True])
 def test_notifications_reach_the_socket(tmp_path: Path, abstract: bool) -> None:
     name = f"csfd-test-{os.getpid()}" if abstract else str(tmp_path / "n.sock")
     listener = socket.socket(socket.AF_UNIX, socket.SOCK_DGRAM)
     listener.bind("\0" + name if abstract else name)
-    listener.settimeout(5.0)
+    listener.settimeout(RECV_TIMEOUT_S)
     try:
         n = Notifier({"NOTIFY_SOCKET": "@" + name if abstract else name})
         assert n.ready("up")
