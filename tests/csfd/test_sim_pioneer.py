@@ -20,7 +20,8 @@ from tests.conftest import ETC
 from tests.drivers.clocks import ManualClock
 
 CONFIG = load_config(ETC, "alpha")
-STEP_S = 5.0
+# Bound on each awaited step over the pty (a hang guard for a loaded machine, not a limit).
+STEP_S = 30.0
 
 
 def test_world_body_refuses_moves_into_walls_and_robots() -> None:
