@@ -26,6 +26,7 @@ from csfd.cliargs import add_config_dir, non_negative_int, positive_int
 from csfd.config import build_section, load_layers
 from csfd.model.field import FieldGeometry
 from csfd.model.geometry import Point, Pose2D
+from csfd.progress import track
 from csfd.scenarios.planner import parse_scenario, run_scenario
 from planners.baseline import grid_dijkstra
 from planners.errors import PlannerError
@@ -168,7 +169,7 @@ def run(args: argparse.Namespace) -> int:
                 fn(snap, target)
             except PlannerError:
                 pass
-    for snap, target in cases:
+    for snap, target in track(cases, "planning the random cases"):
         res, dt = timed(lambda: pf.plan(snap, target))  # noqa: B023 - called at once
         pf_t.append(dt)
         p = None
@@ -311,7 +312,7 @@ def _flip_trials(
         planner = PotentialFieldPlanner(field, params)
         rnd = random.Random(seed)
         flips = 0
-        for _ in range(trials):
+        for _ in track(range(trials), f"hysteresis trials {label}"):
             robot = Pose2D(-3.0, 0.0, 0.0)
             previous: tuple[Point, ...] = ()
             last_side = 0

@@ -24,6 +24,7 @@ from csfd.coordination.simulation import SimResult, simulate
 from csfd.coordination.stats import team_stats
 from csfd.model.field import FieldGeometry
 from csfd.model.roles import FIELD_ROLES
+from csfd.progress import steps
 from csfd.scenarios.match import (
     add_sim_arguments,
     format_stats,
@@ -82,7 +83,9 @@ def run(args: argparse.Namespace) -> int:
     texts = []
     shares = {}
     for label, cfg in (("csfd", config), ("art-baseline", art_baseline(config))):
-        result = simulate(params, cfg, fg)
+        cycles = round(params.duration_s / params.period_s)
+        with steps(f"{label}: simulating {params.duration_s:g} s", cycles) as advance:
+            result = simulate(params, cfg, fg, advance)
         stats = team_stats(result.ticks, result.period_s, len(FIELD_ROLES))
         runs[label] = stats_json(stats, result, params)
         texts.append(f"== {label}\n{format_stats(stats, result, params)}")

@@ -38,6 +38,7 @@ from csfd.commands.device import (
 )
 from csfd.config import load_config
 from csfd.errors import UsageError
+from csfd.progress import waiting
 from drivers.lms200.client import Lms200Client
 from drivers.lms200.codec import BAUD_RATES, Variant
 from drivers.lms200.config import LaserConfig
@@ -144,8 +145,10 @@ async def _session(client: Lms200Client, args: argparse.Namespace, last: list[Sc
     async with asyncio.TaskGroup() as tg:
         run = tg.create_task(client.run(), name="lms200")
         try:
-            async with asyncio.timeout(args.connect_timeout):
-                await client.wait_streaming()
+            what = f"{client.url} (the LMS200 to stream, up to {args.connect_timeout:g} s)"
+            with waiting(what):
+                async with asyncio.timeout(args.connect_timeout):
+                    await client.wait_streaming()
         except TimeoutError:
             print(
                 f"csfd: error: no LMS200 streaming on {client.url} within "

@@ -35,6 +35,7 @@ from csfd.commands.device import (
 )
 from csfd.config import load_config
 from csfd.errors import UsageError
+from csfd.progress import waiting
 from drivers.errors import DeviceTimeout, DeviceUnavailable
 from drivers.p2os.client import Odometry, PioneerClient
 from drivers.p2os.config import PioneerConfig, PioneerSimConfig
@@ -108,7 +109,8 @@ async def _session(client: PioneerClient, args: argparse.Namespace, path: list[O
     async with asyncio.TaskGroup() as tg:
         run = tg.create_task(client.run(), name="pioneer")
         try:
-            await client.wait_connected(args.connect_timeout)
+            with waiting(f"{client.port} (the Pioneer, up to {args.connect_timeout:g} s)"):
+                await client.wait_connected(args.connect_timeout)
         except DeviceTimeout as e:
             print(f"csfd: error: {e} ({client.last_error})", file=sys.stderr)
             run.cancel()

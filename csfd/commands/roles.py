@@ -25,6 +25,7 @@ from csfd.coordination.simulation import simulate
 from csfd.coordination.stats import team_stats
 from csfd.errors import UsageError
 from csfd.model.roles import FIELD_ROLES
+from csfd.progress import steps
 from csfd.scenarios.match import (
     add_sim_arguments,
     format_stats,
@@ -95,7 +96,8 @@ def _handle_scenario(args: argparse.Namespace) -> int:
 def run_simulation(args: argparse.Namespace, seconds: float) -> int:
     config, fg, names, keeper = team_coordination(args.config_dir)
     params = sim_params(args, seconds, names, keeper)
-    result = simulate(params, config, fg)
+    with steps(f"simulating {seconds:g} s", round(params.duration_s / params.period_s)) as advance:
+        result = simulate(params, config, fg, advance)
     stats = team_stats(result.ticks, result.period_s, len(FIELD_ROLES))
     if getattr(args, "plot", None) is not None:
         from csfd.plotting.roles import plot_timeline

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import math
 import random
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 
 from csfd.coordination.assignment import CoordinationState, UtilityReport, decide
@@ -153,8 +153,14 @@ def _clamp_inside(body: _Body, fg: FieldGeometry) -> None:
     body.pose = Pose2D(max(-hx, min(hx, pose.x_m)), max(-hy, min(hy, pose.y_m)), pose.theta_rad)
 
 
-def simulate(params: SimParams, config: CoordinationConfig, fg: FieldGeometry) -> SimResult:
-    """Run the match and log every cycle's role claims."""
+def simulate(
+    params: SimParams,
+    config: CoordinationConfig,
+    fg: FieldGeometry,
+    advance: Callable[[int], None] | None = None,
+) -> SimResult:
+    """Run the match and log every cycle's role claims (`advance(1)` after each cycle, for a
+    progress bar)."""
     rng = random.Random(params.seed)
     p = params
     dt = p.period_s / _SUBSTEPS
@@ -186,6 +192,8 @@ def simulate(params: SimParams, config: CoordinationConfig, fg: FieldGeometry) -
         return not any(d.robot == name and d.start_s <= t < d.end_s for d in p.dropouts)
 
     for k in range(steps):
+        if advance is not None:
+            advance(1)
         t = k * p.period_s
         alive = [n for n in p.names if up(n, t)]
         for i, d in enumerate(p.dropouts):

@@ -27,6 +27,7 @@ import numpy.typing as npt
 
 from csfd.model.field import FieldGeometry
 from csfd.model.geometry import Point, Pose2D
+from csfd.progress import track
 from csfd.sim.world import World
 from csfd.vision import tsai
 from csfd.vision.calibration import DelaunayMapper, TsaiMapper
@@ -196,7 +197,7 @@ def evaluate_noise_levels(
     cam, n_small, n_large = calibrate_tsai(mount, rng)
     tsai_map = TsaiMapper(cam)
     img, fld = [], []
-    for p in sample_positions():
+    for p in track(sample_positions(), "rendering the calibration samples"):
         c = _ball_centroid(renderer, world, table, p, rng)
         if c is not None:
             img.append(c)
@@ -206,7 +207,7 @@ def evaluate_noise_levels(
         write_samples(samples_out, np.array(img), np.array(fld))
 
     seen: dict[float, list[tuple[float, tuple[float, float]]]] = {}
-    for d in distances_m:
+    for d in track(distances_m, "rendering the test balls"):
         seen[d] = []
         for b_deg in bearings_deg:
             b = math.radians(b_deg)
