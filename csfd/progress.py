@@ -13,7 +13,7 @@ from collections.abc import Callable, Iterable, Iterator, Sized
 from typing import TYPE_CHECKING, TypeVar
 
 if TYPE_CHECKING:
-    from rich.progress import Progress
+    from rich.progress import Progress, ProgressColumn
 
 T = TypeVar("T")
 
@@ -26,27 +26,35 @@ def drawing() -> bool:
     return sys.stderr.isatty()
 
 
-def _bar() -> Progress:
+def _on_stderr(*columns: ProgressColumn | str) -> Progress:
+    """A transient rich display of `columns` on stderr."""
     from rich.console import Console
+    from rich.progress import Progress
+
+    return Progress(
+        *columns,
+        console=Console(stderr=True),
+        transient=True,
+        refresh_per_second=REFRESH_PER_S,
+    )
+
+
+def _bar() -> Progress:
     from rich.progress import (
         BarColumn,
         MofNCompleteColumn,
-        Progress,
         TextColumn,
         TimeElapsedColumn,
         TimeRemainingColumn,
     )
 
-    return Progress(
+    return _on_stderr(
         TextColumn("{task.description}"),
         BarColumn(),
         MofNCompleteColumn(),
         TimeElapsedColumn(),
         TextColumn("left"),
         TimeRemainingColumn(),
-        console=Console(stderr=True),
-        transient=True,
-        refresh_per_second=REFRESH_PER_S,
     )
 
 
@@ -77,21 +85,15 @@ def waiting(what: str) -> Iterator[None]:
     if not drawing():
         yield
         return
-    from rich.console import Console
-    from rich.progress import Progress, ProgressColumn, SpinnerColumn, Task, TextColumn
+    from rich.progress import ProgressColumn, SpinnerColumn, Task, TextColumn
     from rich.text import Text
 
     class Seconds(ProgressColumn):
         def render(self, task: Task) -> Text:
             return Text(f"{task.elapsed or 0.0:.0f} s")
 
-    with Progress(
-        SpinnerColumn(),
-        TextColumn("waiting for {task.description} ..."),
-        Seconds(),
-        console=Console(stderr=True),
-        transient=True,
-        refresh_per_second=REFRESH_PER_S,
+    with _on_stderr(
+        SpinnerColumn(), TextColumn("waiting for {task.description} ..."), Seconds()
     ) as line:
         line.add_task(what, total=None)
         yield
