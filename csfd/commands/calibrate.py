@@ -1,4 +1,7 @@
-"""`csfd calibrate tsai|delaunay`: calibrate a camera's image -> robot-frame mapping into etc/."""
+"""`csfd calibrate tsai|delaunay`: calibrate a camera's image -> robot-frame mapping into the
+configuration directory's calibration/ folder (or `--out FILE`; `--dry-run` writes nothing),
+saying where before it writes; `csfd calibrate colours`: a colour class's YUV box, printed.
+Example inputs: etc/calibration/examples/ (docs/vision.md)."""
 
 from __future__ import annotations
 
@@ -60,7 +63,9 @@ def configure(p: argparse.ArgumentParser) -> None:
         q.add_argument("--robot", default="alpha", help="robot whose camera this is")
         q.add_argument("--camera", default="front", help="camera name in [vision.cameras]")
         q.add_argument(
-            "--out", type=writable_file, help="output file (default etc/calibration/R-C.toml)"
+            "--out",
+            type=writable_file,
+            help="output file (default: CONFIG_DIR/calibration/ROBOT-CAMERA.toml)",
         )
         q.add_argument("--dry-run", action="store_true", help="do not write a file")
         q.add_argument("--json", action="store_true", help="print the result as JSON")
@@ -72,6 +77,19 @@ def configure(p: argparse.ArgumentParser) -> None:
 def _out(args: argparse.Namespace) -> Path:
     out: Path = args.out or args.config_dir / "calibration" / f"{args.robot}-{args.camera}.toml"
     return out
+
+
+def _tell_destination(args: argparse.Namespace, out: Path) -> None:
+    """One line on stderr, before anything is written (stdout stays the result)."""
+    if args.dry_run:
+        sys.stderr.write("dry run: nothing is written\n")
+    elif args.out is None:
+        sys.stderr.write(
+            f"writing {out} (the configuration's calibration; --out FILE or --dry-run to change)\n"
+        )
+    else:
+        sys.stderr.write(f"writing {out}\n")
+    sys.stderr.flush()
 
 
 def _tsai(args: argparse.Namespace) -> int:
@@ -106,6 +124,7 @@ def _tsai(args: argparse.Namespace) -> int:
         raise UsageError(str(e)) from None
     errs = tsai.calibration_errors(cam, data)
     out = _out(args)
+    _tell_destination(args, out)
     if not args.dry_run:
         write_tsai(out, cam, note=f"{kind}, {data.n} points from {args.points}", errors=errs)
     if args.plot:
@@ -138,6 +157,7 @@ def _delaunay(args: argparse.Namespace) -> int:
     except SampleError as e:
         raise UsageError(str(e)) from None
     out = _out(args)
+    _tell_destination(args, out)
     if not args.dry_run:
         write_delaunay(out, m, note=f"{len(m.image_px)} samples from {args.samples}")
     if args.plot:
