@@ -63,7 +63,8 @@ class FilterParams:
     # that the noise does not depend on the odometry rate. The shares are ours: 5 % where
     # the reference proposes 2 %, because the base's scale error (a few per cent) is
     # systematic and white noise at 2 % makes the filter trail it (measured on the
-    # simulated route with 3 % scale error: RMS 1.4 cm at 2 %, 0.9 cm at 5 %).
+    # simulated route with 3 % scale error, scans as one instant: RMS 1.4 cm at 2 %, 0.8 cm at
+    # 5 %).
     distance_share: float = 0.05
     distance_floor_m: float = 0.002
     turn_share: float = 0.05
