@@ -9,7 +9,6 @@ systemd would restart it), it is reported when the team stops.
 from __future__ import annotations
 
 import asyncio
-import contextlib
 import logging
 import signal
 import socket
@@ -24,8 +23,9 @@ from csfd.status import socket_path
 
 _LOGGER = logging.getLogger(__name__)
 
-# Each daemon stops within 1 s of SIGTERM; past this bound it is killed.
-TEAM_STOP_TIMEOUT_S = 5.0
+# A daemon stops within 1 s of SIGTERM, unless a worker thread is busy (a camera's first
+# frame loads the compiled segmentation: seconds on a loaded machine); past this, killed.
+TEAM_STOP_TIMEOUT_S = 15.0
 # A running daemon accepts on its status socket at once; a stale socket refuses at once.
 STATUS_PROBE_TIMEOUT_S = 1.0
 
@@ -78,22 +78,24 @@ async def run_team(
     waits = {robot: asyncio.ensure_future(p.wait()) for robot, p in procs.items()}
     stopper = asyncio.ensure_future(stop.wait())
     try:
-        all_done: asyncio.Future[Any] = asyncio.gather(*waits.values())
-        either: set[asyncio.Future[Any]] = {all_done, stopper}
-        await asyncio.wait(either, return_when=asyncio.FIRST_COMPLETED)
+        # Until every daemon has ended by itself, or a signal asks the team to stop.
+        pending: set[asyncio.Future[Any]] = set(waits.values())
+        while pending and not stop.is_set():
+            _, pending = await asyncio.wait(
+                {*pending, stopper}, return_when=asyncio.FIRST_COMPLETED
+            )
+            pending.discard(stopper)
         if stop.is_set():
             for p in procs.values():
                 if p.returncode is None:
                     p.send_signal(signal.SIGTERM)
-            with contextlib.suppress(TimeoutError):
-                async with asyncio.timeout(TEAM_STOP_TIMEOUT_S):
-                    await all_done
+            # asyncio.wait, not a timeout around a gather: nothing of ours gets cancelled.
+            await asyncio.wait(waits.values(), timeout=TEAM_STOP_TIMEOUT_S)
         for robot, p in procs.items():
             if p.returncode is None:
                 _LOGGER.error("%s did not stop within %.0f s: killed", robot, TEAM_STOP_TIMEOUT_S)
                 p.kill()
-                await p.wait()
-        await all_done
+        await asyncio.wait(waits.values())
     finally:
         stopper.cancel()
         for sig in (signal.SIGINT, signal.SIGTERM):

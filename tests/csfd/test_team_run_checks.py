@@ -53,3 +53,35 @@ async def test_a_second_team_on_the_same_configuration_is_one_line_and_exit_2(
         assert "already running here: alpha" in lines[0]
         # The first team is untouched by the attempt.
         assert (await request_status(path, STATUS_TIMEOUT_S))["robot"] == "alpha"
+
+
+async def test_a_daemon_that_does_not_stop_is_killed_and_reported_without_a_traceback(
+    tmp_path: Path,
+) -> None:
+    import os
+    import signal
+
+    from tests import processes
+
+    etc = copy_etc(tmp_path)
+    team = ("team", "run", "--sim", "--robots", "alpha", "--config-dir", str(etc))
+    async with csfd_spawned(*team, "--duration", "300") as proc:
+        path = socket_path(str(tmp_path / "run"), "alpha")
+        async with asyncio.timeout(CLI_STEP_S):
+            while True:
+                try:
+                    pid = int((await request_status(path, STATUS_TIMEOUT_S))["pid"])
+                    break
+                except CsfdError:
+                    await asyncio.sleep(0.2)
+        os.kill(pid, signal.SIGSTOP)  # frozen: it cannot act on the team's SIGTERM
+        proc.send_signal(signal.SIGINT)
+        async with asyncio.timeout(CLI_STEP_S):
+            code = await proc.wait()
+        assert proc.stderr is not None
+        err = (await proc.stderr.read()).decode()
+    assert code == 1
+    assert "alpha did not stop within" in err
+    assert "alpha: exit -9" in err
+    assert "Traceback" not in err
+    assert not processes.live_members(proc.pid)
