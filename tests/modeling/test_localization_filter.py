@@ -141,8 +141,13 @@ def test_a_scan_newer_than_the_odometry_is_placed_at_the_odometry_rate() -> None
     assert error_m(ahead, truth) < 0.01
     ahead = predict_odometry(OdometryReading(Pose2D(v * 0.3, 0.0, 0.0), 0.3), ahead, SETUP)
     assert error_m(ahead, Pose2D(-3.0 + v * 0.3, 0.4, 0.0)) < 0.01
-    too_far = correct_scan(LaserScan(scan(w, truth), ANGLES, 0.5), state, SETUP)
+    far_scan = LaserScan(scan(w, truth), ANGLES, 0.5)
+    too_far = correct_scan(far_scan, state, SETUP)
     assert too_far.dropped_scans == 1
+    # Offered again by `step` once the odometry caught up, it is taken.
+    _, caught_up = step(OdometryReading(Pose2D(v * 0.3, 0.0, 0.0), 0.3), far_scan, too_far, SETUP)
+    assert caught_up.last_scan_s == 0.5
+    assert caught_up.dropped_scans == 1
 
 
 def test_a_scan_older_than_the_history_or_out_of_order_is_dropped() -> None:
@@ -248,8 +253,15 @@ def test_a_malformed_scan_is_dropped_with_one_warning(caplog: pytest.LogCaptureF
         after = correct_scan(LaserScan(np.full(181, 3.0), ANGLES, 0.05), state, SETUP)
     assert after.dropped_scans == 1
     assert after.history == state.history
+    bad_angles = ANGLES.copy()
+    bad_angles[7] = np.nan
+    with caplog.at_level("WARNING"):
+        after = correct_scan(LaserScan(np.full(361, 3.0), bad_angles, 0.06), after, SETUP)
+    assert after.dropped_scans == 2
+    assert after.history == state.history
     assert [r.getMessage() for r in caplog.records] == [
-        "laser scan dropped: (181,) ranges for (361,) angles, stamp 0.05"
+        "laser scan dropped: (181,) ranges for (361,) angles (0 not finite), stamp 0.05",
+        "laser scan dropped: (361,) ranges for (361,) angles (1 not finite), stamp 0.06",
     ]
 
 

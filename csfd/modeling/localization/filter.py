@@ -456,18 +456,27 @@ def correct_scan(scan: LaserScan, state: Localizer, setup: LocalizationSetup) ->
     and replay the later odometry. A scan older than the kept history, too far ahead of the
     odometry, or not newer than the last applied scan is dropped (counted)."""
     history = state.history
-    if np.shape(scan.range_m) != np.shape(scan.angle_rad) or not math.isfinite(scan.stamp_s):
+    malformed = (
+        np.shape(scan.range_m) != np.shape(scan.angle_rad)
+        or not math.isfinite(scan.stamp_s)
+        or not np.all(np.isfinite(scan.angle_rad))
+    )
+    if malformed:
         log.warning(
-            "laser scan dropped: %s ranges for %s angles, stamp %s",
-            np.shape(scan.range_m), np.shape(scan.angle_rad), scan.stamp_s,
+            "laser scan dropped: %s ranges for %s angles (%d not finite), stamp %s",
+            np.shape(scan.range_m), np.shape(scan.angle_rad),
+            np.count_nonzero(~np.isfinite(scan.angle_rad)), scan.stamp_s,
         )  # fmt: skip
         return replace(state, dropped_scans=state.dropped_scans + 1)
     offsets = setup.timing.beam_offsets_s(scan.angle_rad)
     mean_offset = float(offsets.mean()) if len(offsets) else 0.0
     ts = scan.stamp_s + mean_offset
-    if scan.stamp_s <= state.last_scan_s or ts < history[0].stamp_s:
+    if scan.stamp_s <= state.last_scan_s:
         return replace(state, dropped_scans=state.dropped_scans + 1)
+    if ts < history[0].stamp_s:  # older than the history: it never will fit
+        return replace(state, dropped_scans=state.dropped_scans + 1, last_scan_s=scan.stamp_s)
     if ts > history[-1].stamp_s + setup.filter.max_extrapolation_s:
+        # Ahead of the odometry: `step` offers the scan again once the odometry caught up.
         return replace(state, dropped_scans=state.dropped_scans + 1)
     # The last entry at or before the scan, and the odometry at the scan's instant.
     k = max(i for i, e in enumerate(history) if e.stamp_s <= ts)
@@ -509,7 +518,8 @@ def step(
     setup: LocalizationSetup,
 ) -> tuple[LocalizationEstimate, Localizer]:
     """One cycle: the newest odometry (if newer), then the newest scan (if newer) at its
-    capture time. The estimate is for the newest odometry instant."""
+    measuring time. The estimate is for the newest odometry instant (or the scan's, when the
+    scan is newer)."""
     if odometry is not None:
         state = predict_odometry(odometry, state, setup)
     if scan is not None and scan.stamp_s > state.last_scan_s:
