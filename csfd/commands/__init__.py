@@ -49,6 +49,11 @@ COMMANDS: tuple[Command, ...] = (
         "run one simulated device (pty or TCP)",
         lazy("csfd.commands.device:configure_sim"),
     ),
+    Command(
+        "match",
+        "a real-time match of the four daemons in one simulated world",
+        lazy("csfd.commands.match:configure"),
+    ),
     Command("router", "run a zenoh router for the team", lazy("csfd.commands.router:configure")),
     Command(
         "team",

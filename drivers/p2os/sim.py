@@ -247,6 +247,11 @@ class PioneerSim:
             self._open()
             self.motors_enabled = True
 
+    @property
+    def body(self) -> SimBody:
+        """The body this simulator moves (or drives)."""
+        return self._body
+
     # -- DeviceSim --------------------------------------------------------------------------
 
     def attach(self, link: SimLink) -> None:

@@ -51,7 +51,7 @@ def test_physics_pioneer_drives_and_its_wheels_stall_against_the_wall() -> None:
     world.ball = Point(-3.0, -2.0)
     clock = ManualClock(0.0)
     sim = _open_pioneer(world, clock)
-    assert isinstance(sim._body, PhysicsBody)
+    assert isinstance(sim.body, PhysicsBody)
     sim.feed(encode_command(Command.VEL, 400))
     _run(world, sim, clock, 1.0)
     assert world.robot("alpha").pose.x_m > 3.6  # the physics moved it
@@ -77,7 +77,7 @@ def test_kicker_pulse_on_digout_kicks_a_ball_in_the_zone() -> None:
     r = CONFIG.field.robot_radius_m + CONFIG.field.ball_radius_m
     clock = ManualClock(0.0)
     sim = _open_pioneer(world, clock)
-    body = sim._body
+    body = sim.body
     assert isinstance(body, PhysicsBody)
     bit = CONFIG.pioneer.kicker_bit
     kick_on = encode_command(Command.DIGOUT, (1 << bit << 8) | (1 << bit))

@@ -1,0 +1,354 @@
+"""The match world host: one World with physics in real time, the referee, an opponent
+preset, and for each of our robots its simulated Pioneer and LMS200 served on ptys.
+
+`csfd match` runs it as a process of its own (`python -m csfd.sim.host ...`) and talks to
+it in JSON lines on stdout (docs/match.md):
+
+    {"endpoints": {"alpha": {"pioneer": "/tmp/.../alpha-pioneer", "laser": "..."}, ...}}
+    {"status": {"phase": ..., "played_s": ..., "score": {...}, ...}}   # about once a second
+    {"summary": {...}}                                                  # at the end
+
+The world stands still (the devices already answer) until a line `start` arrives on stdin,
+so the daemons can start first; end of stdin (the launcher gone) or SIGINT/SIGTERM ends the
+match early, with its summary. After the final whistle the world halts, the summary is
+printed, and the devices go on answering until stdin ends, so that the daemons can be
+stopped before their devices vanish. The physics runs in 10 ms substeps, stepped every
+`STEP_PERIOD_S` on the system clock; the referee, the opponents and the statistics run every
+control period of etc/match.toml (0.1 s).
+
+Our robots move by their simulated Pioneers' wheel commands (csfd.sim.pioneer.PhysicsBody).
+The daemons do not act on referee decisions yet: the host carries out the referee's
+placements by teleporting every robot (kick-off positions, the dropped ball), and halts the
+opponents at stoppages; our robots go on driving whatever their daemons command.
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import contextlib
+import dataclasses
+import json
+import logging
+import math
+import signal
+import sys
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from csfd.config import Config, load_config
+from csfd.errors import CsfdError
+from csfd.model.geometry import Point
+from csfd.sim.lms200 import SimulatedLms200Device
+from csfd.sim.match import MatchResult, build_world, place_for_kickoff
+from csfd.sim.match_config import MatchConfig, Team, load_match_config
+from csfd.sim.opponents import OpponentTeam
+from csfd.sim.pioneer import PhysicsBody, SimulatedPioneerDevice
+from csfd.sim.referee import (
+    EventKind,
+    Phase,
+    RefereeState,
+    kickoff_poses,
+    referee_step,
+    start_match,
+)
+from csfd.sim.stats import MatchStats, stats_step
+from csfd.sim.world import World
+from drivers.clock import SYSTEM_CLOCK
+
+_LOGGER = logging.getLogger(__name__)
+
+# The physics is stepped this often (in its own 10 ms substeps; a late step catches up).
+STEP_PERIOD_S = 0.01
+# A step later than this catches up no further: the world slows down rather than bursting.
+MAX_CATCH_UP_S = 0.1
+# A status line this often.
+STATUS_PERIOD_S = 1.0
+# The command that starts the match, on stdin.
+START_LINE = "start"
+
+
+class HostError(CsfdError):
+    """The match host cannot start (configuration, robots)."""
+
+
+@dataclass(frozen=True, slots=True)
+class HostOptions:
+    config_dir: Path
+    robots: tuple[str, ...]  # our robots, goalkeeper first (the kick-off poses' order)
+    link_dir: Path  # where the device ptys' symlinks go
+    opponents: str = "zonal"
+    duration_s: float = 600.0  # playing time, both halves
+    seed: int = 0
+
+
+class MatchHost:
+    """One match world and its devices (see the module doc)."""
+
+    def __init__(self, options: HostOptions) -> None:
+        self.options = options
+        try:
+            self.configs: dict[str, Config] = {
+                r: load_config(options.config_dir, r) for r in options.robots
+            }
+        except CsfdError as e:
+            raise HostError(str(e)) from e
+        self.match: MatchConfig = load_match_config(options.config_dir)
+        if not options.robots:
+            raise HostError("no robots for the match")
+        self.geometry = self.configs[options.robots[0]].field
+        self.world: World = build_world(self.match, self.geometry, options.opponents, our_size=0)
+        poses = kickoff_poses(self.match.kickoff, Team.US, kicking=True)
+        if len(options.robots) > len(poses):
+            raise HostError(f"at most {len(poses)} robots (kick-off poses), got {options.robots}")
+        for robot, pose in zip(options.robots, poses, strict=False):
+            self.world.add_robot(robot, pose, team=Team.US.value)
+        rng = np.random.default_rng(options.seed)
+        self.first_kickoff = Team.US if rng.integers(2) == 0 else Team.THEM
+        self.them = OpponentTeam(
+            self.match.preset(options.opponents),
+            Team.THEM,
+            self.geometry,
+            self.match.physics.kicker,
+            self.match.physics.robot.decel_m_s2,
+            int(rng.integers(2**31)),
+        )
+        options.link_dir.mkdir(parents=True, exist_ok=True)
+        self.pioneers = {
+            r: SimulatedPioneerDevice(
+                self.world, r, c.pioneer, link_path=options.link_dir / f"{r}-pioneer"
+            )
+            for r, c in self.configs.items()
+        }
+        self.lasers = {
+            r: SimulatedLms200Device(
+                self.world, r, c.laser, link_path=options.link_dir / f"{r}-laser"
+            )
+            for r, c in self.configs.items()
+        }
+        self.referee_config = dataclasses.replace(
+            self.match.referee, half_s=options.duration_s / self.match.referee.halves
+        )
+        self.referee: RefereeState | None = None
+        self.stats = MatchStats()
+        self.distance_m = {b.name: 0.0 for b in self.world.robots()}
+        self.ball_distance_m = 0.0
+        self._positions: dict[str, Point] = {}
+        self._ball = self.world.ball
+        self._mark_positions()
+        self.summary_sent = False
+        self.wall_s = 0.0
+
+    def endpoints(self) -> dict[str, dict[str, str]]:
+        """Each robot's device ports, for its `[pioneer] port` and `[laser] port`."""
+        return {
+            r: {"pioneer": self.pioneers[r].port_url, "laser": self.lasers[r].port_url}
+            for r in self.options.robots
+        }
+
+    # -- the match ---------------------------------------------------------------------------
+
+    def _carry_out(self, referee: RefereeState) -> None:
+        for e in referee.new_events:
+            _LOGGER.info("referee at %.1f s: %s %s %s", e.t_s, e.kind, e.team or "", e.detail)
+            if e.kind is EventKind.KICKOFF_POSITIONS and e.team is not None:
+                place_for_kickoff(self.world, self.match, e.team)
+            elif e.kind is EventKind.DROPPED_BALL and e.spot is not None:
+                self.world.ball = e.spot
+
+    def control_step(self) -> None:
+        """One control period's referee, opponents and statistics (after the physics)."""
+        world, referee = self.world, self.referee
+        assert referee is not None
+        self._count_distance()
+        snap = world.snapshot()
+        referee = referee_step(referee, snap, self.referee_config, self.geometry)
+        events = world.drain_ball_events()
+        self.stats = stats_step(self.stats, snap, events, referee, self.geometry, self.match.stats)
+        if referee.playing:
+            closed = referee.circle_closed_to is Team.THEM
+            for name, cmd in self.them.commands(snap, circle_closed=closed).items():
+                world.set_command(name, cmd.v_m_s, cmd.omega_rad_s)
+                if cmd.kick:
+                    world.kick(name)
+        else:
+            world.halt()  # ours are driven again by their Pioneers' next wheel commands
+        self.referee = referee
+        self._carry_out(referee)
+        self._mark_positions()  # placements (teleports) are not driven
+
+    def _mark_positions(self) -> None:
+        self._positions = {b.name: b.pose.point for b in self.world.robots()}
+        self._ball = self.world.ball
+
+    def _count_distance(self) -> None:
+        """Add the way each robot went since the last control step to its distance."""
+        for b in self.world.robots():
+            self.distance_m[b.name] += b.pose.point.distance_to(self._positions[b.name])
+        self.ball_distance_m += self.world.ball.distance_to(self._ball)
+
+    def status(self) -> dict[str, Any]:
+        ref = self.referee
+        snap = self.world.snapshot()
+        return {
+            "phase": "waiting" if ref is None else ref.phase.value,
+            "half": 0 if ref is None else ref.half,
+            "played_s": 0.0 if ref is None else round(ref.played_s, 1),
+            "world_s": round(snap.time_s, 2),
+            "score": {"us": 0, "them": 0}
+            if ref is None
+            else {"us": ref.score.us, "them": ref.score.them},
+            "ball": {"x_m": round(snap.ball.x_m, 3), "y_m": round(snap.ball.y_m, 3)},
+        }
+
+    def summary(self) -> dict[str, Any]:
+        ref = self.referee if self.referee is not None else start_match(self.first_kickoff)
+        result = MatchResult(
+            self.options.seed,
+            self.options.opponents,
+            ref.played_s,
+            self.world.time_s,
+            self.wall_s,
+            ref.phase is Phase.FINISHED,
+            ref,
+            self.stats,
+            (),
+        )
+        kicks = {
+            r: {"kicks": b.kicks, "kicks_hit": b.kicks_hit}
+            for r, p in self.pioneers.items()
+            if isinstance(b := p.sim.body, PhysicsBody)
+        }
+        return result.summary() | {
+            "finished": result.finished,
+            "world_s": round(self.world.time_s, 2),
+            "distance_m": {name: round(d, 2) for name, d in self.distance_m.items()},
+            "ball_distance_m": round(self.ball_distance_m, 2),
+            "kicks": kicks,
+        }
+
+    async def play(self, started: asyncio.Event, emit: Callable[[dict[str, Any]], None]) -> None:
+        """Step the world in real time until the final whistle; from `started` on, with the
+        referee (before it, the world stands and the devices answer)."""
+        period = self.match.control_period_s
+        clock = SYSTEM_CLOCK
+        last = clock.now_s()
+        next_control = next_status = last
+        t0_wall = time.perf_counter()
+        while self.referee is None or self.referee.phase is not Phase.FINISHED:
+            now = clock.now_s()
+            if started.is_set():
+                if self.referee is None:
+                    t0_wall = time.perf_counter()
+                    self.referee = start_match(self.first_kickoff, self.world.time_s)
+                    self._carry_out(self.referee)
+                    self._mark_positions()
+                    next_control = now
+                self.world.step(min(now - last, MAX_CATCH_UP_S))
+                if now >= next_control:
+                    self.control_step()
+                    next_control = max(next_control + period, now)
+                self.wall_s = time.perf_counter() - t0_wall
+            last = now
+            if now >= next_status:
+                emit({"status": self.status()})
+                next_status += STATUS_PERIOD_S
+            await clock.sleep_until(now + STEP_PERIOD_S)
+
+    async def run(self, started: asyncio.Event, emit: Callable[[dict[str, Any]], None]) -> None:
+        """Serve the devices and play (see `play`); at the final whistle, halt, emit the
+        summary and go on serving the devices (the daemons are stopped first) until
+        cancelled."""
+        async with asyncio.TaskGroup() as tg:
+            devices = [
+                *(
+                    tg.create_task(d.run(), name=f"sim-pioneer-{r}")
+                    for r, d in self.pioneers.items()
+                ),
+                *(tg.create_task(d.run(), name=f"sim-lms200-{r}") for r, d in self.lasers.items()),
+            ]
+            for served in [*self.pioneers.values(), *self.lasers.values()]:
+                await served.start()  # the ptys exist before anyone is told where they are
+            emit({"endpoints": self.endpoints()})
+            try:
+                await self.play(started, emit)
+                self.world.halt()
+                emit({"summary": self.summary()})
+                self.summary_sent = True
+                await asyncio.Event().wait()  # until cancelled: the devices keep answering
+            finally:
+                for task in devices:
+                    task.cancel()
+
+
+# -- the process -----------------------------------------------------------------------------
+
+
+def _emit(record: dict[str, Any]) -> None:
+    sys.stdout.write(json.dumps(record) + "\n")
+    sys.stdout.flush()
+
+
+async def _watch_stdin(started: asyncio.Event, stop: asyncio.Event) -> None:
+    """`start` on stdin starts the match; end of stdin (the launcher gone) stops it."""
+    loop = asyncio.get_running_loop()
+    reader = asyncio.StreamReader()
+    await loop.connect_read_pipe(lambda: asyncio.StreamReaderProtocol(reader), sys.stdin)
+    while line := await reader.readline():
+        if line.strip().decode(errors="replace") == START_LINE:
+            started.set()
+    stop.set()
+
+
+async def serve(options: HostOptions) -> int:
+    host = MatchHost(options)
+    started, stop = asyncio.Event(), asyncio.Event()
+    loop = asyncio.get_running_loop()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        loop.add_signal_handler(sig, stop.set)
+    match = asyncio.ensure_future(host.run(started, _emit))
+    watcher = asyncio.ensure_future(_watch_stdin(started, stop))
+    stopper = asyncio.ensure_future(stop.wait())
+    try:
+        await asyncio.wait({match, stopper}, return_when=asyncio.FIRST_COMPLETED)
+    finally:
+        for task in (match, watcher, stopper):
+            task.cancel()
+        with contextlib.suppress(asyncio.CancelledError):
+            await match
+    if not host.summary_sent:
+        _emit({"summary": host.summary()})
+    return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="python -m csfd.sim.host", description=__doc__)
+    p.add_argument("--config-dir", type=Path, required=True)
+    p.add_argument("--robots", required=True, help="comma-separated, goalkeeper first")
+    p.add_argument("--link-dir", type=Path, required=True)
+    p.add_argument("--opponents", default="zonal")
+    p.add_argument("--duration", type=float, default=600.0)
+    p.add_argument("--seed", type=int, default=0)
+    args = p.parse_args(argv)
+    logging.basicConfig(level=logging.INFO, format="sim-world: %(levelname)s %(message)s")
+    if not (args.duration > 0 and math.isfinite(args.duration)):
+        sys.stderr.write("sim-world: --duration must be a positive number of seconds\n")
+        return 2
+    options = HostOptions(
+        args.config_dir, tuple(args.robots.split(",")), args.link_dir,
+        args.opponents, args.duration, args.seed,
+    )  # fmt: skip
+    try:
+        return asyncio.run(serve(options))
+    except CsfdError as e:
+        sys.stderr.write(f"sim-world: {e}\n")
+        return 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
