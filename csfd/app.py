@@ -93,6 +93,7 @@ class Daemon:
         self.motion: MotionStopper | None = None
         self._tasks: dict[str, asyncio.Task[None]] = {}
         self._stop = asyncio.Event()
+        self._failures: list[Exception] = []  # tasks that failed: run() raises them at the end
         self._stall_next_cycle = False
         self._on_time_cycles = 0
         self._ready_sent = False
@@ -223,6 +224,8 @@ class Daemon:
             for sig in installed:
                 loop.remove_signal_handler(sig)
             self.notifier.close()
+        if self._failures:
+            raise ExceptionGroup("daemon tasks failed", self._failures)
         return EXIT_OK
 
     async def _tracked(self, name: str, coro: Awaitable[None]) -> None:
@@ -232,10 +235,13 @@ class Daemon:
         except asyncio.CancelledError:
             self.board.tasks[name] = "stopped"
             raise
-        except Exception:
+        except Exception as e:
+            # Not raised into the TaskGroup, which would cancel everything at once: the daemon
+            # stops in its order (motion first, drivers before simulators) and run() raises it.
             self.board.tasks[name] = "failed"
             _LOGGER.exception("task %s failed", name)
-            raise
+            self._failures.append(e)
+            self.request_stop()
         else:
             self.board.tasks[name] = "finished"
             if name == "control-loop":

@@ -431,6 +431,10 @@ async def test_a_failing_task_takes_the_daemon_down_with_exit_1(
     failed = [e for e in log if e["msg"] == "task teamnet failed"]
     assert len(failed) == 1
     assert "Address already in use" in failed[0]["exc"]
+    # The failure stops the daemon in its order, as a SIGTERM would: motion first.
+    messages = [e["msg"] for e in log]
+    after = messages[messages.index("task teamnet failed") :]
+    assert after.index("stopping") < after.index("motion stopped")
     last = log[-1]
     assert last["level"] == "error"
     assert last["msg"].startswith("daemon failed: TeamnetError: cannot open the zenoh session")
