@@ -4,9 +4,11 @@ A library for tests and the coming `csfd bench localization`: a robot drives a r
 the whole field (a figure-eight at the configured top speed) among moving robots and a
 moving ball, in a world whose field is `field_error_m` larger than the model (as a real
 venue is); its odometry has a scale error, a heading drift per metre and noise; the LMS200's
-scans (361 beams, range noise) are delivered `scan_latency_s` after their capture, after the
-next odometry reading, so the filter applies them late. The kidnap trial drives small
-circles and displaces the robot without odometry. Virtual time throughout: the figures do
+scans (361 beams, range noise, each beam cast from where the laser was when it was
+measured) are stamped at their completion and delivered `scan_latency_s` later, after the
+next odometry reading, so the filter applies them late. `Tour` drives straight runs and
+turns on the spot instead. The kidnap trial drives small circles and displaces the robot
+without odometry. Virtual time throughout: the figures do
 not depend on the machine, except the CPU time per scan.
 """
 

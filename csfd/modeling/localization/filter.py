@@ -1,12 +1,13 @@
 """The pose filter: an EKF on (x, y, theta) predicted with P2OS odometry increments and
-corrected with the scan's line matches at the scan's capture time, with coasting, loss
+corrected with the scan's line matches at the scan's measuring time, with coasting, loss
 detection, global re-localization and the field's mirror symmetry.
 
 A scan arrives after the odometry of later instants (the LMS200 needs 27 ms per telegram
 at 500 kbaud, and the cycle picks it up later still). The filter keeps the posterior after
-every odometry reading for `history_s`; a scan is applied at its stamp (odometry
-interpolated to it) and the later odometry is replayed on top, so a late scan corrects the
-past and the present exactly as an in-time one would have.
+every odometry reading for `history_s`; a scan is applied at its measuring time (the mean
+of its beams' times, from its stamp and `timing.ScanTiming`; the odometry interpolated to
+it, each beam moved to it) and the later odometry is replayed on top, so a late scan
+corrects the past and the present exactly as an in-time one would have.
 
 Status: TRACKING while lines match; COASTING on odometry while the scans show too few walls
 (blocked view, facing one wall); LOST when, for `lost_after_scans` scans in a row, the walls
@@ -300,7 +301,7 @@ class _ScanOutcome:
 
 @dataclass(frozen=True, slots=True, eq=False)
 class _AtScan:
-    """The prediction at a scan's capture time and what the scan shows."""
+    """The prediction at a scan's measuring time and what the scan shows."""
 
     mean: tuple[float, float, float]
     cov: tuple[float, ...]
@@ -310,7 +311,7 @@ class _AtScan:
 
 
 def _correct_at(scan: _AtScan, state: Localizer, setup: LocalizationSetup) -> _ScanOutcome:
-    """One scan's correction at its capture time: tracking, coasting, loss and relocalization."""
+    """One scan's correction at its measuring time: tracking, coasting, loss, relocalization."""
     p = setup.filter
     if state.status is LocalizationStatus.LOST:
         return _relocalize(scan, state, setup)
