@@ -77,9 +77,9 @@ def _handle_scenario(args: argparse.Namespace) -> int:
     scn = load_scenario(args.scenario)
     res = run_scenario(scn, config, fg)
     if args.plot is not None:
-        from csfd.plotting.roles import plot_fields
+        from csfd.plotting.roles import configured_opponent_goal, plot_fields
 
-        plot_fields(res, scn, fg, args.plot)
+        plot_fields(res, scn, fg, configured_opponent_goal(args.config_dir), args.plot)
     if args.json:
         print(json.dumps(scenario_json(res), indent=2))
         return 0

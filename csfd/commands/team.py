@@ -297,9 +297,11 @@ async def watch(args: argparse.Namespace) -> None:
                         continue
                     snap = snapshot(node)
                     if args.plot is not None:
+                        from csfd.plotting.roles import configured_opponent_goal
                         from csfd.plotting.team import plot_team
 
-                        plot_team(snap, _field(args), args.plot)
+                        goal = configured_opponent_goal(args.config_dir)
+                        plot_team(snap, _field(args), goal, args.plot)
                     if args.json:
                         print(json.dumps(snap), flush=True)
                     else:

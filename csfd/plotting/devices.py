@@ -43,5 +43,5 @@ def laser_scan(scan: Scan, file: Path, port: str) -> None:
     ax.set_ylabel("y (m)")
     ax.set_title(f"LMS200 scan #{scan.scan_counter}, {port}")
     ax.grid(True, alpha=0.3)
-    ax.legend(loc="lower right")
+    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0))  # outside: a scan fills its axes
     save(fig, file, dpi=100, bbox_inches="tight")

@@ -134,7 +134,8 @@ def draw_scenario(sc: Scenario, outcomes: list[Outcome], path: Path) -> None:
     ax.plot(sc.target.x_m, sc.target.y_m, "*", color="tab:green", ms=14, zorder=6)
     if snap.previous_path:
         prev = np.array([(p.x_m, p.y_m) for p in snap.previous_path])
-        ax.plot(prev[:, 0], prev[:, 1], color="w", ls="-.", lw=1, label="previous path", zorder=4)
+        # Magenta: visible on the grey levels and in the legend (white was neither).
+        ax.plot(prev[:, 0], prev[:, 1], color="m", ls="-.", lw=1.3, label="previous path", zorder=4)
     ax.set_xlim(-f.half_length_m - 0.1, f.half_length_m + 0.1)
     ax.set_ylim(-f.half_width_m - 0.1, f.half_width_m + 0.1)
     ax.set_aspect("equal")

@@ -5,14 +5,18 @@ marked white) and, for a simulated match, each robot's role over time."""
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib import patheffects
 from matplotlib.axes import Axes
 from matplotlib.patches import Circle, Rectangle
 
+from csfd.config import load_layers
 from csfd.coordination.scenario import Scenario, ScenarioResult
 from csfd.coordination.simulation import SimResult
+from csfd.errors import ConfigError
 from csfd.model.field import FieldGeometry
 from csfd.model.roles import FIELD_ROLES, Role
 from csfd.plotting import save
@@ -25,13 +29,37 @@ ROLE_COLOURS = {
 }
 
 
-def draw_field(ax: Axes, fg: FieldGeometry) -> None:
-    """The walled field with its goals (own goal yellow at -x, opponent blue at +x)."""
+# A label readable on any background (the grey field, a goal's colour): black on a white halo.
+READABLE_LABEL: dict[str, Any] = {
+    "color": "k",
+    "path_effects": [patheffects.withStroke(linewidth=2.5, foreground="w")],
+}
+# How each goal colour is drawn.
+GOAL_COLOURS = {"yellow": "gold", "blue": "royalblue"}
+
+
+def configured_opponent_goal(config_dir: Path) -> str:
+    """The colour of the goal we attack, `[vision] opponent_goal`: the one source of which
+    goal is whose (the camera and the synthetic renderer read it too). Our frame always has
+    the opponent goal at +x."""
+    merged, origin = load_layers(config_dir, None)
+    colour = merged.get("vision", {}).get("opponent_goal")
+    if colour not in GOAL_COLOURS:
+        file = origin.get("vision.opponent_goal", str(config_dir / "defaults.toml"))
+        raise ConfigError(file, "vision.opponent_goal", f"one of {', '.join(GOAL_COLOURS)}")
+    return str(colour)
+
+
+def draw_field(ax: Axes, fg: FieldGeometry, opponent_goal: str) -> None:
+    """The walled field with its goals: the opponent goal (`opponent_goal`'s colour) at +x,
+    our own goal (the other colour) at -x."""
     hx, hy = fg.half_length_m, fg.half_width_m
     ax.add_patch(Rectangle((-hx, -hy), fg.length_m, fg.width_m, fill=False, lw=1.5))
     ax.plot([0, 0], [-hy, hy], color="k", lw=0.5)
     ax.add_patch(Circle((0, 0), fg.centre_circle_radius_m, fill=False, lw=0.5))
-    for sign, colour in ((-1, "gold"), (1, "royalblue")):
+    (own,) = (c for c in GOAL_COLOURS if c != opponent_goal)
+    for sign, goal in ((-1, own), (1, opponent_goal)):
+        colour = GOAL_COLOURS[goal]
         ax.add_patch(
             Rectangle(
                 (sign * hx if sign > 0 else -hx - fg.goal_depth_m, -fg.goal_width_m / 2),
@@ -45,7 +73,9 @@ def draw_field(ax: Axes, fg: FieldGeometry) -> None:
     ax.set_aspect("equal")
 
 
-def plot_fields(res: ScenarioResult, scn: Scenario, fg: FieldGeometry, path: Path) -> None:
+def plot_fields(
+    res: ScenarioResult, scn: Scenario, fg: FieldGeometry, opponent_goal: str, path: Path
+) -> None:
     """Three panels, one per field role, from the view robot's perspective."""
     fig, axes = plt.subplots(1, 3, figsize=(18, 4.6), constrained_layout=True)
     for ax, role in zip(axes, FIELD_ROLES, strict=True):
@@ -64,7 +94,7 @@ def plot_fields(res: ScenarioResult, scn: Scenario, fg: FieldGeometry, path: Pat
             cmap="gray",
             interpolation="nearest",
         )
-        draw_field(ax, fg)
+        draw_field(ax, fg, opponent_goal)
         for r in scn.robot:
             d = res.decisions.get(r.name)
             colour = ROLE_COLOURS.get(d.role, "k") if d is not None else "k"
@@ -74,7 +104,8 @@ def plot_fields(res: ScenarioResult, scn: Scenario, fg: FieldGeometry, path: Pat
                 (r.x_m, r.y_m + fg.robot_radius_m + 0.05),
                 ha="center",
                 fontsize=8,
-                color="w",
+                annotation_clip=False,
+                **READABLE_LABEL,
             )
         for o in scn.opponent:
             ax.add_patch(Circle((o.x_m, o.y_m), fg.robot_radius_m, color="k", ec="w"))
@@ -82,8 +113,10 @@ def plot_fields(res: ScenarioResult, scn: Scenario, fg: FieldGeometry, path: Pat
         ax.plot(f.target.x_m, f.target.y_m, "s", ms=9, mfc="white", mec="black")
         holder = [n for n, d in res.decisions.items() if d.role is role]
         ax.set_title(f"{role.value} position (holder: {', '.join(holder) or 'nobody'})")
+        ax.set_xlabel("x (m)")
+        ax.set_ylabel("y (m)")
     fig.suptitle(f"{scn.description} -- fields as {scn.view} sees them (light = desirable)")
-    save(fig, path, dpi=90)
+    save(fig, path, dpi=90, bbox_inches="tight")
 
 
 def plot_timeline(result: SimResult, path: Path) -> None:
@@ -105,5 +138,13 @@ def plot_timeline(result: SimResult, path: Path) -> None:
             )
     ax.set_yticks(range(len(names)), names)
     ax.set_xlabel("simulated time (s)")
-    ax.legend(loc="upper right", ncols=4, fontsize=8)
-    save(fig, path, dpi=90)
+    # Above the axes: inside, it hides a robot's row.
+    ax.legend(
+        loc="lower right",
+        bbox_to_anchor=(1.0, 1.0),
+        ncols=4,
+        fontsize=8,
+        frameon=False,
+        markerscale=3,
+    )
+    save(fig, path, dpi=90, bbox_inches="tight")

@@ -66,8 +66,8 @@ def tsai_fit(path: Path, cam: TsaiCamera, data: CalibrationData) -> None:
     ax.set(title="Tsai calibration: calibration points", xlabel="u [px]", ylabel="v [px]")
     ax.invert_yaxis()
     ax.set_aspect("equal")
-    ax.legend()
-    save(fig, path, dpi=100)
+    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0))  # outside the points
+    save(fig, path, dpi=100, bbox_inches="tight")
 
 
 def delaunay_map(path: Path, m: DelaunayMap) -> None:
