@@ -59,10 +59,14 @@ def _format(summary: dict[str, Any]) -> str:
 
 
 def handle(args: argparse.Namespace) -> int:
-    from csfd.sim.launcher import MatchOptions, run_match_processes
+    from csfd.sim.launcher import MatchError, MatchOptions, run_match_processes
 
     options = MatchOptions(args.config_dir, args.opponents, args.duration, args.seed, args.out)
     progress = sys.stderr if sys.stderr.isatty() else None
-    summary = asyncio.run(run_match_processes(options, progress))
+    try:
+        summary = asyncio.run(run_match_processes(options, progress))
+    except MatchError as e:  # the world died, or a process would not start: not a usage error
+        print(f"csfd match: error: {e}", file=sys.stderr)
+        return 1
     print(json.dumps(summary) if args.json else _format(summary))
     return 0

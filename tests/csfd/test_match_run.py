@@ -100,3 +100,31 @@ async def test_ctrl_c_ends_the_match_with_a_summary_and_reaps_everything(
     assert summary["duration_s"] < 600.0
     assert set(summary["robots"]) == {"goalie", "alpha", "bravo", "charlie"}
     assert _processes_naming(str(tmp_path / "out")) == []
+
+
+async def test_the_world_dying_ends_the_match_with_one_error_line_and_reaps_everything(
+    tmp_path: Path,
+) -> None:
+    out = str(tmp_path / "out")
+    async with _match(tmp_path, "--duration", "600", "--opponents", "zonal") as proc:
+        world_log = tmp_path / "out" / "world.log"
+        async with asyncio.timeout(MATCH_BOUND_S):
+            while not (world_log.exists() and "referee at" in world_log.read_text()):  # noqa: ASYNC110
+                assert proc.returncode is None
+                await asyncio.sleep(POLL_S)
+        (world,) = [p for p in _processes_naming(out) if _is_world_host(p)]
+        os.kill(world, signal.SIGKILL)
+        async with asyncio.timeout(MATCH_BOUND_S):
+            stdout, stderr = await proc.communicate()
+    assert proc.returncode == 1
+    assert stdout.decode() == ""
+    errors = [line for line in stderr.decode().splitlines() if "world host died" in line]
+    assert len(errors) == 1, stderr.decode()
+    assert _processes_naming(out) == []
+
+
+def _is_world_host(pid: int) -> bool:
+    try:
+        return b"csfd.sim.host" in (Path("/proc") / str(pid) / "cmdline").read_bytes()
+    except OSError:
+        return False
