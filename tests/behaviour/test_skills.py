@@ -59,7 +59,8 @@ def test_the_pre_grasp_point_is_behind_the_ball_and_inside_the_walls() -> None:
     p = skills.pre_grasp_point(Point(1.0, 0.0), GOAL, CTX)
     assert p == Point(1.0 - P.behind_m, 0.0)
     corner = skills.pre_grasp_point(Point(-HL + 0.2, HW - 0.2), GOAL, CTX)
-    assert abs(corner.x_m) <= HL - R and abs(corner.y_m) <= HW - R
+    assert abs(corner.x_m) <= HL - R
+    assert abs(corner.y_m) <= HW - R
 
 
 def test_shoot_goal_kicks_only_aimed_in_range_with_the_ball() -> None:
