@@ -157,7 +157,7 @@ def draw_scenario(sc: Scenario, outcomes: list[Outcome], path: Path) -> None:
             )
         sp.set_xlabel("distance along the path (m)")
         sp.set_ylabel("speed (m/s)")
-        sp.legend(fontsize=8)
+        sp.legend(fontsize=8, loc="lower center", bbox_to_anchor=(0.5, 1.0), ncol=2, frameon=False)
         sp.grid(alpha=0.3)
     fig.tight_layout()
     save(fig, path, dpi=110)
