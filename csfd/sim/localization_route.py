@@ -350,7 +350,7 @@ def drive(
         true_now = motion.pose(t_now)
         times.append(t_now)
         truth.append((true_now.x_m, true_now.y_m, true_now.theta_rad))
-        est.append(latest.mean)
+        est.append(latest.mean[:3])
         reckoned = start.compose(latest.odo)  # the odometry frame starts at zero
         dead.append((reckoned.x_m, reckoned.y_m, reckoned.theta_rad))
         lost.append(state.status is LocalizationStatus.LOST)

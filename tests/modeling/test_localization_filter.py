@@ -291,3 +291,17 @@ def test_after_five_blind_seconds_the_walls_are_found_again() -> None:
     assert not run.lost.any()
     assert error(run)[after].max() <= error(seeing)[after].max() + 0.005
     assert np.sqrt(np.mean(error(run)[after] ** 2)) < 0.03
+
+
+def test_the_odometry_scale_error_is_learnt() -> None:
+    """Driving at 1 m/s on odometry that counts 3 % too far, the filter learns the scale
+    (1 / 1.03) from the walls."""
+    w = world_with(Pose2D(-3.0, 0.5, 0.0), [])
+    state = start(Pose2D(-3.0, 0.5, 0.0))
+    for k in range(1, 61):
+        t = 0.1 * k
+        state = predict_odometry(OdometryReading(Pose2D(1.03 * t, 0.0, 0.0), t), state, SETUP)
+        here = Pose2D(-3.0 + t, 0.5, 0.0)
+        state = correct_scan(LaserScan(scan(w, here, seed=k), ANGLES, t), state, SETUP)
+    assert state.latest.mean[3] == pytest.approx(1.0 / 1.03, abs=0.005)
+    assert error_m(state, Pose2D(3.0, 0.5, 0.0)) < 0.01

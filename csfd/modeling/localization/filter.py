@@ -54,6 +54,12 @@ FloatArray = npt.NDArray[np.float64]
 
 log = logging.getLogger(__name__)
 
+# The state: x, y (m), theta (rad) and the odometry's translation scale (its distances are
+# this share of the true ones' inverse: true step = scale * odometry step).
+Mean = tuple[float, float, float, float]
+STATE_SIZE = 4
+SCALE = 3
+
 
 @dataclass(frozen=True, slots=True)
 class FilterParams:
@@ -72,6 +78,11 @@ class FilterParams:
     turn_per_m_rad: float = 0.005
     turn_floor_rad: float = math.radians(0.2)
     floor_period_s: float = 0.1
+    # The odometry's translation scale, estimated: its start sigma and its random walk per
+    # square-root second (ours: a few per cent is the Pioneer's; it changes with the floor
+    # and the tyres, slowly).
+    scale_sigma: float = 0.05
+    scale_walk_per_sqrt_s: float = 0.001
     # The posterior after each odometry reading is kept this long: a scan older than that
     # is dropped (soccer.md 1.2 step 7: 0.5 s).
     history_s: float = 0.5
@@ -112,7 +123,7 @@ class _Entry:
 
     stamp_s: float
     odo: Pose2D
-    mean: tuple[float, float, float]
+    mean: Mean
     cov: tuple[float, ...]
 
 
@@ -148,8 +159,10 @@ class Localizer:
         pose: Pose2D, sigma_xy_m: float, sigma_theta_rad: float, stamp_s: float, odo: Pose2D
     ) -> Localizer:
         """A filter at a known pose (the kick-off position: the half is known)."""
-        cov = np.diag([sigma_xy_m**2, sigma_xy_m**2, sigma_theta_rad**2])
-        entry = _Entry(stamp_s, odo, (pose.x_m, pose.y_m, pose.theta_rad), _flat(cov))
+        cov = np.diag(
+            [sigma_xy_m**2, sigma_xy_m**2, sigma_theta_rad**2, FilterParams().scale_sigma ** 2]
+        )
+        entry = _Entry(stamp_s, odo, (pose.x_m, pose.y_m, pose.theta_rad, 1.0), _flat(cov))
         return Localizer((entry,), LocalizationStatus.TRACKING, True, last_tracked=pose)
 
     @property
@@ -159,7 +172,12 @@ class Localizer:
     def estimate(self) -> LocalizationEstimate:
         e = self.latest
         return LocalizationEstimate(
-            Pose2D(*e.mean), e.cov, self.status, self.half_certain, self.matched_lines, e.stamp_s
+            _pose(e.mean),
+            _flat(_mat(e.cov)[:3, :3]),
+            self.status,
+            self.half_certain,
+            self.matched_lines,
+            e.stamp_s,
         )
 
 
@@ -200,7 +218,11 @@ def _flat(m: FloatArray) -> tuple[float, ...]:
 
 
 def _mat(c: tuple[float, ...]) -> FloatArray:
-    return np.array(c, dtype=np.float64).reshape(3, 3)
+    return np.array(c, dtype=np.float64).reshape(STATE_SIZE, STATE_SIZE)
+
+
+def _pose(mean: Mean) -> Pose2D:
+    return Pose2D(mean[0], mean[1], mean[2])
 
 
 def relative(a: Pose2D, b: Pose2D) -> Pose2D:
@@ -218,19 +240,28 @@ def _interpolate(a: Pose2D, b: Pose2D, share: float) -> Pose2D:
 
 
 def predict(
-    mean: tuple[float, float, float],
+    mean: Mean,
     cov: tuple[float, ...],
     delta: Pose2D,
     dt_s: float,
     p: FilterParams,
-) -> tuple[tuple[float, float, float], tuple[float, ...]]:
-    """The EKF prediction by one odometry increment `delta` (robot frame) taken over `dt_s`."""
-    x, y, th = mean
+) -> tuple[Mean, tuple[float, ...]]:
+    """The EKF prediction by one odometry increment `delta` (robot frame) taken over `dt_s`,
+    its translation corrected by the estimated scale."""
+    x, y, th, k = mean
     c, s = math.cos(th), math.sin(th)
-    dx, dy = delta.x_m, delta.y_m
-    new = (x + c * dx - s * dy, y + s * dx + c * dy, wrap_angle(th + delta.theta_rad))
-    f = np.array([[1.0, 0.0, -s * dx - c * dy], [0.0, 1.0, c * dx - s * dy], [0.0, 0.0, 1.0]])
-    g = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    ox, oy = delta.x_m, delta.y_m
+    dx, dy = k * ox, k * oy
+    new = (x + c * dx - s * dy, y + s * dx + c * dy, wrap_angle(th + delta.theta_rad), k)
+    f = np.array(
+        [
+            [1.0, 0.0, -s * dx - c * dy, c * ox - s * oy],
+            [0.0, 1.0, c * dx - s * dy, s * ox + c * oy],
+            [0.0, 0.0, 1.0, 0.0],
+            [0.0, 0.0, 0.0, 1.0],
+        ]
+    )
+    g = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0], [0.0, 0.0, 0.0]])
     dist = math.hypot(dx, dy)
     time_share = math.sqrt(max(dt_s, 0.0) / p.floor_period_s)
     sd = p.distance_share * dist + p.distance_floor_m * time_share
@@ -241,6 +272,7 @@ def predict(
     )
     q = np.diag([sd * sd, sd * sd, st * st])
     pm = f @ _mat(cov) @ f.T + g @ q @ g.T
+    pm[SCALE, SCALE] += p.scale_walk_per_sqrt_s**2 * max(dt_s, 0.0)
     return new, _flat(pm)
 
 
@@ -270,15 +302,15 @@ def predict_odometry(
 
 
 def _update(
-    mean: tuple[float, float, float], cov: tuple[float, ...], matches: tuple[LineMatch, ...]
-) -> tuple[tuple[float, float, float], tuple[float, ...]]:
+    mean: Mean, cov: tuple[float, ...], matches: tuple[LineMatch, ...]
+) -> tuple[Mean, tuple[float, ...]]:
     """The EKF update with the stacked line measurements."""
     k = len(matches)
-    h = np.zeros((2 * k, 3))
+    h = np.zeros((2 * k, STATE_SIZE))
     nu = np.zeros(2 * k)
     r = np.zeros((2 * k, 2 * k))
     for n, m in enumerate(matches):
-        h[2 * n : 2 * n + 2] = m.jacobian
+        h[2 * n : 2 * n + 2, :3] = m.jacobian
         nu[2 * n : 2 * n + 2] = m.innovation
         va, car, vr = m.noise
         r[2 * n : 2 * n + 2, 2 * n : 2 * n + 2] = [[va, car], [car, vr]]
@@ -286,15 +318,16 @@ def _update(
     s = h @ pm @ h.T + r
     gain = np.linalg.solve(s, h @ pm).T
     x = np.array(mean) + gain @ nu
-    ikh = np.eye(3) - gain @ h
+    ikh = np.eye(STATE_SIZE) - gain @ h
     # Joseph form: stays symmetric and positive under rounding.
     pn = ikh @ pm @ ikh.T + gain @ r @ gain.T
-    return (float(x[0]), float(x[1]), wrap_angle(float(x[2]))), _flat(0.5 * (pn + pn.T))
+    new = (float(x[0]), float(x[1]), wrap_angle(float(x[2])), float(x[3]))
+    return new, _flat(0.5 * (pn + pn.T))
 
 
 @dataclass(frozen=True, slots=True)
 class _ScanOutcome:
-    mean: tuple[float, float, float]
+    mean: Mean
     cov: tuple[float, ...]
     state: Localizer
 
@@ -303,7 +336,7 @@ class _ScanOutcome:
 class _AtScan:
     """The prediction at a scan's measuring time and what the scan shows."""
 
-    mean: tuple[float, float, float]
+    mean: Mean
     cov: tuple[float, ...]
     odo: Pose2D
     segments: tuple[LineSegment, ...]
@@ -316,7 +349,7 @@ def _correct_at(scan: _AtScan, state: Localizer, setup: LocalizationSetup) -> _S
     if state.status is LocalizationStatus.LOST:
         return _relocalize(scan, state, setup)
     mean, cov, segments = scan.mean, scan.cov, scan.segments
-    matches = associate(segments, Pose2D(*mean), _mat(cov), setup.model, setup.matching)
+    matches = associate(segments, _pose(mean), _mat(cov)[:3, :3], setup.model, setup.matching)
     unexplained = len(segments) - len(matches)
     if matches:
         mean, cov = _update(mean, cov, matches)
@@ -328,7 +361,7 @@ def _correct_at(scan: _AtScan, state: Localizer, setup: LocalizationSetup) -> _S
     if misses >= p.lost_after_scans:
         status = LocalizationStatus.LOST
     tracked = (
-        Pose2D(*mean)
+        _pose(mean)
         if status is LocalizationStatus.TRACKING and not contradicts
         else state.last_tracked
     )
@@ -357,19 +390,22 @@ def _relocalize(scan: _AtScan, state: Localizer, setup: LocalizationSetup) -> _S
         if near:
             chosen, count = max(near, key=lambda c: c.score), pending.count + 1
     if chosen is None:
-        chosen = _choose_candidate(cands, Pose2D(*mean), odo, state, setup)
+        chosen = _choose_candidate(cands, _pose(mean), odo, state, setup)
     if count < p.confirm_scans:
         return _ScanOutcome(mean, cov, replace(lost, pending=_Pending(chosen.pose, odo, count)))
     # Confirmed: restart the filter there and refine with this scan's lines.
     pose = chosen.pose
-    fresh = _flat(np.diag([p.relocalized_sigma_xy_m**2] * 2 + [p.relocalized_sigma_theta_rad**2]))
-    start = (pose.x_m, pose.y_m, pose.theta_rad)
-    matches = associate(segments, pose, _mat(fresh), setup.model, setup.matching)
+    # The scale the odometry showed so far is kept: the kidnap did not change the wheels.
+    scale_var = _mat(cov)[SCALE, SCALE]
+    sigmas = [p.relocalized_sigma_xy_m**2] * 2 + [p.relocalized_sigma_theta_rad**2, scale_var]
+    fresh = _flat(np.diag(sigmas))
+    start = (pose.x_m, pose.y_m, pose.theta_rad, mean[SCALE])
+    matches = associate(segments, pose, _mat(fresh)[:3, :3], setup.model, setup.matching)
     new_mean, new_cov = _update(start, fresh, matches) if matches else (start, fresh)
     half_certain = _fits_cue(pose, odo, state, setup) is True
     new = replace(
         state, status=LocalizationStatus.TRACKING, half_certain=half_certain,
-        matched_lines=len(matches), misses=0, pending=None, last_tracked=Pose2D(*new_mean),
+        matched_lines=len(matches), misses=0, pending=None, last_tracked=_pose(new_mean),
         cue_votes=(),
     )  # fmt: skip
     return _ScanOutcome(new_mean, new_cov, new)
@@ -487,7 +523,7 @@ def correct_scan(scan: LaserScan, state: Localizer, setup: LocalizationSetup) ->
         base.mean, base.cov, relative(base.odo, odo_ts), ts - base.stamp_s, setup.filter
     )
     if sigma_xy > 0.0 or sigma_theta > 0.0:
-        cov = _flat(_mat(cov) + np.diag([sigma_xy**2, sigma_xy**2, sigma_theta**2]))
+        cov = _flat(_mat(cov) + np.diag([sigma_xy**2, sigma_xy**2, sigma_theta**2, 0.0]))
     sweep = Sweep(offsets - mean_offset, _velocity_at(history, k))
     segments = extract_lines(scan.range_m, scan.angle_rad, setup.mount, setup.lines, sweep)
     points, _, _ = scan_points_in_robot_frame(
@@ -529,9 +565,10 @@ def step(
 
 
 def _mirrored(e: _Entry) -> _Entry:
-    x, y, th = e.mean
-    j = np.diag([-1.0, -1.0, 1.0])
-    return _Entry(e.stamp_s, e.odo, (-x, -y, wrap_angle(th + math.pi)), _flat(j @ _mat(e.cov) @ j))
+    x, y, th, k = e.mean
+    j = np.diag([-1.0, -1.0, 1.0, 1.0])
+    flipped = (-x, -y, wrap_angle(th + math.pi), k)
+    return _Entry(e.stamp_s, e.odo, flipped, _flat(j @ _mat(e.cov) @ j))
 
 
 def expected_goal_bearing(pose: Pose2D, opponent_goal: bool, geometry: FieldGeometry) -> float:
@@ -553,7 +590,7 @@ def pose_at(state: Localizer, stamp_s: float) -> tuple[Pose2D, Pose2D]:
         odo = _interpolate(
             base.odo, nxt.odo, (stamp_s - base.stamp_s) / (nxt.stamp_s - base.stamp_s)
         )
-    return Pose2D(*base.mean).compose(relative(base.odo, odo)), odo
+    return _pose(base.mean).compose(relative(base.odo, odo)), odo
 
 
 def apply_goal_cue(cue: GoalCue, state: Localizer, setup: LocalizationSetup) -> Localizer:
