@@ -1,7 +1,7 @@
 """`csfd match`: a real-time match of our four daemons in one shared simulated world.
 
     csfd match [--config-dir DIR] [--opponents swarm|zonal|reactive|none] [--duration S]
-               [--seed N] [--out DIR] [--json]
+               [--seed N] [--out DIR] [--no-cameras] [--json]
 
 The world host (csfd.sim.host: physics, referee, opponents, our robots' simulated Pioneers
 and lasers on ptys) and one `csfd run` daemon per robot in hardware mode, each in its own
@@ -33,6 +33,10 @@ def configure(p: argparse.ArgumentParser) -> None:
     )  # fmt: skip
     p.add_argument("--seed", type=int, default=0, help="the kick-off toss and the opponents")
     p.add_argument("--out", type=Path, metavar="DIR", help="keep the logs and the config here")
+    p.add_argument(
+        "--no-cameras", action="store_true",
+        help="cameras off (default: they render the shared world from its ground truth)",
+    )  # fmt: skip
     p.add_argument("--json", action="store_true", help="the summary as one JSON line")
     p.set_defaults(handler=handle)
 
@@ -61,7 +65,10 @@ def _format(summary: dict[str, Any]) -> str:
 def handle(args: argparse.Namespace) -> int:
     from csfd.sim.launcher import MatchError, MatchOptions, run_match_processes
 
-    options = MatchOptions(args.config_dir, args.opponents, args.duration, args.seed, args.out)
+    options = MatchOptions(
+        args.config_dir, args.opponents, args.duration, args.seed, args.out,
+        cameras=not args.no_cameras,
+    )  # fmt: skip
     progress = sys.stderr if sys.stderr.isatty() else None
     try:
         summary = asyncio.run(run_match_processes(options, progress))

@@ -4,7 +4,8 @@ preset, and for each of our robots its simulated Pioneer and LMS200 served on pt
 `csfd match` runs it as a process of its own (`python -m csfd.sim.host ...`) and talks to
 it in JSON lines on stdout (docs/match.md):
 
-    {"endpoints": {"alpha": {"pioneer": "/tmp/.../alpha-pioneer", "laser": "..."}, ...}}
+    {"endpoints": {"alpha": {"pioneer": "/tmp/.../alpha-pioneer", "laser": "..."}, ...},
+     "truth": "/tmp/.../truth.sock"}      # the ground truth for the cameras (csfd.sim.truth)
     {"status": {"phase": ..., "played_s": ..., "score": {...}, ...}}   # about once a second
     {"summary": {...}}                                                  # at the end
 
@@ -58,6 +59,7 @@ from csfd.sim.referee import (
     start_match,
 )
 from csfd.sim.stats import MatchStats, stats_step
+from csfd.sim.truth import TruthServer
 from csfd.sim.world import World
 from drivers.clock import SYSTEM_CLOCK
 
@@ -67,6 +69,8 @@ _LOGGER = logging.getLogger(__name__)
 STEP_PERIOD_S = 0.01
 # A step later than this catches up no further: the world slows down rather than bursting.
 MAX_CATCH_UP_S = 0.1
+# The ground truth goes to the daemons' cameras this often (the camera rate).
+TRUTH_PERIOD_S = 1.0 / 30.0
 # A status line this often.
 STATUS_PERIOD_S = 1.0
 # The command that starts the match, on stdin.
@@ -131,6 +135,7 @@ class MatchHost:
             )
             for r, c in self.configs.items()
         }
+        self.truth = TruthServer(self.world, options.link_dir / "truth.sock")
         self.referee_config = dataclasses.replace(
             self.match.referee, half_s=options.duration_s / self.match.referee.halves
         )
@@ -238,7 +243,7 @@ class MatchHost:
         period = self.match.control_period_s
         clock = SYSTEM_CLOCK
         last = clock.now_s()
-        next_control = next_status = last
+        next_control = next_status = next_truth = last
         t0_wall = time.perf_counter()
         while self.referee is None or self.referee.phase is not Phase.FINISHED:
             now = clock.now_s()
@@ -255,6 +260,9 @@ class MatchHost:
                     next_control = max(next_control + period, now)
                 self.wall_s = time.perf_counter() - t0_wall
             last = now
+            if now >= next_truth:
+                self.truth.publish()
+                next_truth = max(next_truth + TRUTH_PERIOD_S, now)
             if now >= next_status:
                 emit({"status": self.status()})
                 next_status += STATUS_PERIOD_S
@@ -274,7 +282,8 @@ class MatchHost:
             ]
             for served in [*self.pioneers.values(), *self.lasers.values()]:
                 await served.start()  # the ptys exist before anyone is told where they are
-            emit({"endpoints": self.endpoints()})
+            await self.truth.start()
+            emit({"endpoints": self.endpoints(), "truth": str(self.truth.path)})
             try:
                 await self.play(started, emit)
                 self.world.halt()
@@ -284,6 +293,7 @@ class MatchHost:
             finally:
                 for task in devices:
                     task.cancel()
+                await self.truth.close()
 
 
 # -- the process -----------------------------------------------------------------------------

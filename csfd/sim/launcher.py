@@ -10,9 +10,8 @@ waits until every daemon answers on its status socket, and starts the match. Eve
 is in its own process group and is reaped on every path: the final whistle, Ctrl-C (SIGINT,
 SIGTERM), the world dying (one error line), an error of ours.
 
-The cameras are switched off in the match's config (`[vision] enabled = false`): the
-daemon's synthetic camera renders a world of its own, not the shared one, and a camera
-source of the shared world's ground truth is not built yet (docs/match.md).
+Each camera's source is `truth:SOCKET`: the daemon renders the shared world from the world
+host's ground-truth stream (csfd.sim.truth); `cameras=False` switches them off instead.
 """
 
 from __future__ import annotations
@@ -68,6 +67,7 @@ class MatchOptions:
     duration_s: float = 600.0
     seed: int = 0
     out_dir: Path | None = None  # logs, the private config; a temporary directory if None
+    cameras: bool = True  # the cameras render the shared world's ground truth; False: off
 
 
 @dataclass(slots=True)
@@ -113,9 +113,10 @@ def set_toml_key(text: str, section: str, key: str, value: object) -> str:
     return "\n".join([*lines, "", f"[{section}]", line]) + "\n"
 
 
-def private_config(source: Path, target: Path, run_dir: Path) -> Path:
+def private_config(source: Path, target: Path, run_dir: Path, *, cameras: bool) -> Path:
     """A copy of `source` for one match: status sockets under `run_dir`, the team mesh on
-    free loopback ports, the cameras off. Device ports are set by `set_endpoints`."""
+    free loopback ports, the cameras off unless `cameras`. Device ports (and the cameras'
+    ground-truth source) are set by `set_endpoints`."""
     etc = target / "etc"
     shutil.copytree(source, etc)
     robot_files = sorted((etc / "robots").glob("*.toml"))
@@ -125,18 +126,29 @@ def private_config(source: Path, target: Path, run_dir: Path) -> Path:
     for p, text in texts.items():
         p.write_text(re.sub(r"127\.0\.0\.1:(\d+)", lambda m: f"127.0.0.1:{fresh[m[1]]}", text))
     team = etc / "team.toml"
-    # This match's own sockets; the cameras off (they would see no shared world yet).
-    text = set_toml_key(team.read_text(), "status", "socket_dir", str(run_dir))
-    team.write_text(set_toml_key(text, "vision", "enabled", False))
+    text = set_toml_key(team.read_text(), "status", "socket_dir", str(run_dir))  # our own
+    if not cameras:
+        text = set_toml_key(text, "vision", "enabled", False)
+    team.write_text(text)
     return etc
 
 
-def set_endpoints(etc: Path, endpoints: dict[str, dict[str, str]]) -> None:
-    """Each robot's `[pioneer] port` and `[laser] port` on the world's devices."""
+def set_endpoints(
+    etc: Path,
+    endpoints: dict[str, dict[str, str]],
+    truth: str | None = None,
+    cameras: dict[str, tuple[str, ...]] | None = None,
+) -> None:
+    """Each robot's `[pioneer] port` and `[laser] port` on the world's devices, and with
+    `truth`, each of its `cameras` (robot -> camera names) on the ground-truth stream."""
     for robot, ports in endpoints.items():
         path = robot_file(etc, robot)
         text = set_toml_key(path.read_text(), "pioneer", "port", ports["pioneer"])
-        path.write_text(set_toml_key(text, "laser", "port", ports["laser"]))
+        text = set_toml_key(text, "laser", "port", ports["laser"])
+        if truth is not None and cameras is not None:
+            for camera in cameras.get(robot, ()):
+                text = set_toml_key(text, f"vision.cameras.{camera}", "source", f"truth:{truth}")
+        path.write_text(text)
 
 
 def _commit() -> str:
@@ -186,7 +198,9 @@ class MatchRun:
         self.out = out
         # Short paths: a Unix socket's path has at most 107 bytes.
         self.run_dir = Path(tempfile.mkdtemp(prefix="csfd-match-run-"))
-        self.etc = private_config(options.config_dir, out / "match", self.run_dir)
+        self.etc = private_config(
+            options.config_dir, out / "match", self.run_dir, cameras=options.cameras
+        )
         self.world: asyncio.subprocess.Process | None = None
         self.daemons: dict[str, asyncio.subprocess.Process] = {}
         self.watch = {r: _RobotWatch() for r in self.robots}
@@ -198,7 +212,7 @@ class MatchRun:
 
     # -- processes ---------------------------------------------------------------------------
 
-    async def _start_world(self) -> dict[str, dict[str, str]]:
+    async def _start_world(self) -> dict[str, Any]:
         o = self.options
         log = (self.out / "world.log").open("wb")
         self.world = await asyncio.create_subprocess_exec(
@@ -215,8 +229,7 @@ class MatchRun:
                 while True:
                     record = await self.world_lines.get()
                     if "endpoints" in record:
-                        endpoints: dict[str, dict[str, str]] = record["endpoints"]
-                        return endpoints
+                        return record
                     if "eof" in record:
                         raise MatchError(f"the world host died at start ({self._world_tail()})")
         except TimeoutError:
@@ -362,8 +375,10 @@ class MatchRun:
             loop.add_signal_handler(sig, self.stop.set)
         finished = False
         try:
-            endpoints = await self._start_world()
-            set_endpoints(self.etc, endpoints)
+            started = await self._start_world()
+            cameras = {r: tuple(c.vision.cameras) for r, c in self.source_configs.items()}
+            truth = started["truth"] if self.options.cameras else None
+            set_endpoints(self.etc, started["endpoints"], truth, cameras)
             await self._start_daemons()
             await self._wait_daemons_ready()
             if not self.stop.is_set():

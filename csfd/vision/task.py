@@ -222,9 +222,19 @@ def open_source(
     if src.startswith("replay:"):
         p = Path(src.removeprefix("replay:"))
         return ReplaySource(p if p.is_absolute() else config_dir / p, loop=True)
+    if src.startswith("truth:") and robot is not None:  # the shared match world (csfd match)
+        from csfd.sim.truth import TruthCamera
+
+        return TruthCamera(
+            Path(src.removeprefix("truth:")), robot, camera.mount,
+            supersample=cfg.synthetic.supersample, noise_y=cfg.synthetic.noise_y,
+            noise_uv=cfg.synthetic.noise_uv, seed=cfg.synthetic.seed + zlib.crc32(name.encode()),
+            opponent_goal=cfg.opponent_goal,
+        )  # fmt: skip
     raise ConfigError(
-        f"vision.cameras.{name}", "source", '"synthetic", "opencv:DEV" or "replay:PATH"'
-    )
+        f"vision.cameras.{name}", "source",
+        '"synthetic", "opencv:DEV", "replay:PATH" or "truth:SOCKET"',
+    )  # fmt: skip
 
 
 def load_camera_mapper(camera: CameraConfig, config_dir: Path) -> TsaiMapper | DelaunayMapper:
