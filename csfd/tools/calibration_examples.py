@@ -1,8 +1,9 @@
 """The example inputs of `csfd calibrate tsai|delaunay|colours` (etc/calibration/examples/),
 made from the configured front camera's synthetic model:
 
-* `tsai-points.txt`: Willson's `xw yw zw Xf Yf` lines, a 7 x 5 grid of floor points in the
-  robot frame (metres) and their pixels through the camera model, with 0.2 px of noise;
+* `tsai-points.txt`: Willson's `xw yw zw Xf Yf` lines, the floor points of a 9 x 9 grid that
+  the camera sees, in the robot frame (metres), and their pixels through the camera model,
+  with 0.2 px of noise;
 * `delaunay-samples.csv`: `u_px,v_px,x_m,y_m`, the ball's image centre at rings in front
   of the robot (the paper's interpolation samples, thinned out);
 * `colours-frame.png` and `colours-mask.png`: a rendered frame (no sensor noise, so the file
@@ -35,6 +36,7 @@ PIXEL_NOISE_PX = 0.2
 ROBOT_POSE = Pose2D(-3.0, 0.0, 0.0)  # looking down the field, the ball in front
 BALL_AHEAD_M = 1.5
 MASK_INSET_PX = 1.5  # the mask stays inside the ball's outline, as a careful marker's does
+BORDER_PX = 4.0  # a dot or ball this near the image border is not measured
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -49,8 +51,10 @@ def main(argv: list[str] | None = None) -> int:
     out: Path = args.out_dir
     out.mkdir(parents=True, exist_ok=True)
 
-    xs, ys = np.meshgrid(np.linspace(0.6, 2.4, 7), np.linspace(-0.6, 0.6, 5))
+    xs, ys = np.meshgrid(np.linspace(0.6, 3.0, 9), np.linspace(-0.8, 0.8, 9))
     floor = np.column_stack([xs.ravel(), ys.ravel(), np.zeros(xs.size)])
+    image = cam.world_to_image(floor)
+    floor = floor[_inside(image, mount.width_px, mount.height_px)]
     px = cam.world_to_image(floor) + rng.normal(0.0, PIXEL_NOISE_PX, (len(floor), 2))
     lines = ["# xw yw zw (m, robot frame)  Xf Yf (px): floor points of the front camera"]
     lines += [
@@ -67,9 +71,7 @@ def main(argv: list[str] | None = None) -> int:
     ]
     centres = np.array([(x, y, r_ball) for x, y in ring])
     image = cam.world_to_image(centres)
-    seen = np.all(np.isfinite(image), axis=1)
-    seen &= (image[:, 0] >= 0) & (image[:, 0] < mount.width_px)
-    seen &= (image[:, 1] >= 0) & (image[:, 1] < mount.height_px)
+    seen = _inside(image, mount.width_px, mount.height_px)
     write_samples(out / "delaunay-samples.csv", image[seen], centres[seen, :2])
 
     world = World(cfg.field)
@@ -89,6 +91,18 @@ def main(argv: list[str] | None = None) -> int:
     for name in sorted(q.name for q in out.iterdir()):
         print(f"wrote {out / name}")
     return 0
+
+
+def _inside(pixels: np.ndarray, width_px: int, height_px: int) -> np.ndarray:
+    """Which pixels a camera can measure: in the image, away from its border."""
+    u, v = pixels[:, 0], pixels[:, 1]
+    with np.errstate(invalid="ignore"):  # NaN: behind the camera
+        return (
+            (u >= BORDER_PX)
+            & (u < width_px - BORDER_PX)
+            & (v >= BORDER_PX)
+            & (v < height_px - BORDER_PX)
+        )
 
 
 if __name__ == "__main__":

@@ -21,7 +21,7 @@ async def test_tsai_example_dry_run() -> None:
     assert result.code == 0, result.err
     assert result.err.splitlines() == ["dry run: nothing is written"]
     doc = json.loads(result.out)
-    assert doc["points"] == 35
+    assert doc["points"] == 66
     assert doc["written"] is None
     assert doc["distorted_error_mean_px"] < 0.5  # the points carry 0.2 px of noise
 
