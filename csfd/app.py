@@ -21,7 +21,6 @@ from csfd.clock import Clock
 from csfd.config import Config
 from csfd.loop import ControlLoop, Cycle, LoopStats
 from csfd.notify import Notifier
-from csfd.sim.world import World
 from csfd.status import StatusBoard, StatusServer, socket_path
 
 _LOGGER = logging.getLogger(__name__)
@@ -74,7 +73,6 @@ class Daemon:
         self.config = config
         self.clock = clock
         self.sim = sim
-        self.world: World | None = World(config.field) if sim else None
         self._duration_s = duration_s
         self.notifier = notifier if notifier is not None else Notifier()
         self.stats = LoopStats()

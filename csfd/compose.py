@@ -22,6 +22,7 @@ from csfd.model.geometry import Point, Pose2D
 from csfd.robot import CameraBall, Robot
 from csfd.sim.lms200 import SimulatedLms200Device
 from csfd.sim.pioneer import SimulatedPioneerDevice
+from csfd.sim.world import World
 from csfd.team import TeamComponent
 from csfd.vision.task import build_camera_tasks
 from drivers.lms200.client import Lms200Client
@@ -42,21 +43,22 @@ def build_daemon(
     on in-process lines instead of ptys, so that a VirtualClock runs them too (tests)."""
     daemon = Daemon(config, clock, sim=sim, duration_s=duration_s)
     pioneer_port, laser_port = config.pioneer.port, config.laser.port
-    if sim:
-        assert daemon.world is not None
+    # The ground truth of `--sim` belongs to the composition, not to the supervisor: the
+    # simulated devices and cameras stand in it.
+    world = World(config.field) if sim else None
+    if world is not None:
         start = config.robot.sim_start
-        daemon.world.add_robot(config.robot.name, Pose2D(start.x_m, start.y_m, start.theta_rad))
+        world.add_robot(config.robot.name, Pose2D(start.x_m, start.y_m, start.theta_rad))
         for i, p in enumerate(sim_obstacles):
-            daemon.world.add_robot(f"obstacle-{i + 1}", Pose2D(p.x_m, p.y_m, 0.0))
+            world.add_robot(f"obstacle-{i + 1}", Pose2D(p.x_m, p.y_m, 0.0))
     if devices:
-        if sim:
-            assert daemon.world is not None
+        if world is not None:
             name = config.robot.name
             sim_pioneer = SimulatedPioneerDevice(
-                daemon.world, name, config.pioneer, clock=clock, memory=memory_links
+                world, name, config.pioneer, clock=clock, memory=memory_links
             )
             sim_laser = SimulatedLms200Device(
-                daemon.world, name, config.laser, clock=clock, memory=memory_links
+                world, name, config.laser, clock=clock, memory=memory_links
             )
             daemon.add_component(sim_pioneer)
             daemon.add_component(sim_laser)
@@ -71,7 +73,7 @@ def build_daemon(
         cameras = build_camera_tasks(
             config.vision, clock, config_dir=config_dir,
             ball_radius_m=config.field.ball_radius_m, robot_radius_m=config.field.robot_radius_m,
-            world=daemon.world, robot=config.robot.name,
+            world=world, robot=config.robot.name,
         )  # fmt: skip
         for camera in cameras:
             daemon.add_component(camera)

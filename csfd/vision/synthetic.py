@@ -409,6 +409,10 @@ class SyntheticCamera:
         self._rng = np.random.default_rng(seed)
         self._index = 0
 
+    def warm_up(self) -> None:
+        """Render one frame and drop it: loads (on a fresh install, compiles) the renderer."""
+        self.renderer.render(self.world, Pose2D(0.0, 0.0, 0.0))
+
     def read(self) -> Frame:
         pose = self.world.robot(self.robot).pose
         yuv = self.renderer.render(

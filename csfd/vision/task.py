@@ -85,6 +85,14 @@ class CameraTask:
             return None
         return p
 
+    def _warm_up(self) -> None:
+        """Load the compiled code of the segmentation and, for a rendering source, of the
+        renderer (in the worker thread, before the first frame is due)."""
+        self.pipeline.table.warm_up()
+        warm_up = getattr(self.source, "warm_up", None)
+        if callable(warm_up):
+            warm_up()
+
     def _work(self, stamp_s: float) -> VisionPercepts:
         frame = self.source.read()
         _, percepts = self.pipeline.process(
@@ -110,7 +118,7 @@ class CameraTask:
         """Process frames until cancelled (or the end of a replay, or `max_frames`)."""
         # The first segmentation loads the compiled code (compiles it on a fresh install, a few
         # seconds): done here, so that it never counts as a stalled camera.
-        await asyncio.get_running_loop().run_in_executor(None, self.pipeline.table.warm_up)
+        await asyncio.get_running_loop().run_in_executor(None, self._warm_up)
         self._state = "running"
         next_s = self.clock.now_s()
         retry_s = CAMERA_RETRY_S
