@@ -67,7 +67,8 @@ async def test_shipped_examples_are_what_the_generator_makes(tmp_path: Path) -> 
         async with asyncio.timeout(STEP_S):
             out, err = await proc.communicate()
     assert proc.returncode == 0, (out, err)
-    assert _contents(tmp_path) == _contents(EXAMPLES)
+    stale = "etc/calibration/examples/ is stale: python -m csfd.tools.calibration_examples"
+    assert _contents(tmp_path) == _contents(EXAMPLES), stale
 
 
 def _contents(folder: Path) -> dict[str, bytes]:
