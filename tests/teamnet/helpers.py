@@ -6,14 +6,22 @@ import asyncio
 import dataclasses
 import shutil
 import socket
-from collections.abc import Callable, Sequence
+from collections.abc import AsyncIterator, Callable, Sequence
+from contextlib import asynccontextmanager
 from pathlib import Path
 from typing import Any
 
+import pytest
+import zenoh
+
+from csfd.clock import MonotonicClock
 from csfd.config import load_config
 from csfd.model.geometry import Point, Pose2D
 from csfd.model.world import BallEstimate, Observation, ObstacleEstimate, PoseEstimate
+from teamnet import keys
 from teamnet.config import TeamnetConfig
+from teamnet.messages import Header, ObsMessage, encode
+from teamnet.node import Clock, TeamNode
 from tests.conftest import ETC
 
 TEAM = "csf"
@@ -85,3 +93,72 @@ async def wait_until(pred: Callable[[], bool], timeout_s: float = WAIT_S) -> Non
 
 
 ETC_DIR: Path = ETC
+
+
+def make_node(robot: str, cfg: TeamnetConfig, clock: Clock | None = None, **kw: Any) -> TeamNode:
+    """A node of the test team (etc/ of the repository), on the monotonic clock unless told."""
+    return TeamNode.from_config(
+        cfg,
+        team=TEAM,
+        robot=robot,
+        roster=ROSTER,
+        base_dir=ETC_DIR,
+        clock=clock or MonotonicClock(),
+        **kw,
+    )
+
+
+@asynccontextmanager
+async def running(node: TeamNode) -> AsyncIterator[TeamNode]:
+    """The node open and its `run()` going; on exit, run() must end by our cancel only."""
+    async with node:
+        task = asyncio.create_task(node.run(), name=f"teamnet-{node.robot}")
+        try:
+            yield node
+        finally:
+            task.cancel()
+            with pytest.raises(asyncio.CancelledError):
+                await task
+
+
+@asynccontextmanager
+async def session(zc: zenoh.Config) -> AsyncIterator[zenoh.Session]:
+    """A bare zenoh session (to play an outsider or a misbehaving sender)."""
+    s = await asyncio.to_thread(zenoh.open, zc)
+    try:
+        yield s
+    finally:
+        await asyncio.to_thread(s.close)
+
+
+def obs_bytes(sender: str, seq: int, x_m: float, t: float = 10.0) -> bytes:
+    """An encoded observation message, as a raw session would put it."""
+    return encode(ObsMessage(Header(sender, seq, t), observation(sender, t, x_m=x_m)))
+
+
+async def put_until_linked(raw: zenoh.Session, sender: str, nodes: Sequence[TeamNode]) -> int:
+    """Put `sender`'s observations from a raw session until every node lists it as a
+    teammate; returns the last sequence number used."""
+    seq = 0
+
+    def linked() -> bool:
+        nonlocal seq
+        seq += 1
+        raw.put(keys.topic_key(TEAM, sender, "obs"), obs_bytes(sender, seq, 0.5))
+        return all(sender in n.teammates() for n in nodes)
+
+    await wait_until(linked)
+    return seq
+
+
+def pose_x_arrived(nodes: Sequence[TeamNode], sender: str, x_m: float) -> Callable[[], bool]:
+    """Whether every node holds an observation from `sender` at `x_m`."""
+
+    def arrived() -> bool:
+        views = [n.teammates().get(sender) for n in nodes]
+        return all(
+            v is not None and v.observation is not None and v.observation.pose.pose.x_m == x_m
+            for v in views
+        )
+
+    return arrived

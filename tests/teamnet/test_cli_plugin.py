@@ -12,16 +12,13 @@ import pytest
 
 from csfd.clock import MonotonicClock
 from csfd.model.reports import UtilityReport
-from teamnet.node import TeamNode
 from teamnet.zcli import decode_csf, decode_msgpack, encode_msgpack
 from tests import processes
 from tests.conftest import CLI_STEP_S
 from tests.teamnet.helpers import (
-    ETC_DIR,
-    ROSTER,
-    TEAM,
     free_port,
     loopback,
+    make_node,
     net_config,
     observation,
 )
@@ -43,14 +40,7 @@ async def _first_line_with(proc: asyncio.subprocess.Process, prefix: str) -> str
 async def test_zenoh_subscribe_prints_live_team_messages_as_json() -> None:
     port = free_port()
     clock = MonotonicClock()
-    node = TeamNode.from_config(
-        net_config([loopback(port)]),
-        team=TEAM,
-        robot="alpha",
-        roster=ROSTER,
-        base_dir=ETC_DIR,
-        clock=clock,
-    )
+    node = make_node("alpha", net_config([loopback(port)]), clock)
     async with node:
         run = asyncio.create_task(node.run(), name="teamnet-alpha")
 

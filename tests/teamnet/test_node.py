@@ -16,7 +16,6 @@ import zenoh
 from csfd.clock import MonotonicClock, VirtualClock
 from csfd.model.reports import UtilityReport
 from teamnet import keys
-from teamnet.config import TeamnetConfig
 from teamnet.messages import (
     SCHEMA_VERSION,
     Header,
@@ -26,7 +25,7 @@ from teamnet.messages import (
     decode,
     encode,
 )
-from teamnet.node import Clock, TeamNode
+from teamnet.node import TeamNode
 from teamnet.zbus import _Inbox
 from teamnet.zconfig import zenoh_config
 from tests.teamnet.helpers import (
@@ -36,33 +35,13 @@ from tests.teamnet.helpers import (
     WAIT_S,
     free_port,
     loopback,
+    make_node,
     net_config,
     observation,
+    running,
+    session,
     wait_until,
 )
-
-
-def make_node(robot: str, cfg: TeamnetConfig, clock: Clock | None = None) -> TeamNode:
-    return TeamNode.from_config(
-        cfg,
-        team=TEAM,
-        robot=robot,
-        roster=ROSTER,
-        base_dir=ETC_DIR,
-        clock=clock or MonotonicClock(),
-    )
-
-
-@asynccontextmanager
-async def running(node: TeamNode) -> AsyncIterator[TeamNode]:
-    async with node:
-        task = asyncio.create_task(node.run(), name=f"teamnet-{node.robot}")
-        try:
-            yield node
-        finally:
-            task.cancel()
-            with pytest.raises(asyncio.CancelledError):
-                await task
 
 
 @asynccontextmanager
@@ -70,11 +49,8 @@ async def raw_session(user: str, connect: str) -> AsyncIterator[zenoh.Session]:
     """A bare zenoh session with the team's credentials (to play a misbehaving sender)."""
     cfg = net_config([], [connect])
     zc = zenoh_config(cfg, team=TEAM, user=user, roster=ROSTER, base_dir=ETC_DIR)
-    session = await asyncio.to_thread(zenoh.open, zc)
-    try:
-        yield session
-    finally:
-        await asyncio.to_thread(session.close)
+    async with session(zc) as s:
+        yield s
 
 
 UTIL = UtilityReport(

@@ -23,14 +23,14 @@ from csfd.clock import MonotonicClock
 from teamnet.config import TeamnetConfig
 from teamnet.node import PresenceEvent, TeamNode
 from tests.teamnet.helpers import (
-    ETC_DIR,
     ROSTER,
-    TEAM,
     WAIT_S,
     free_port,
     loopback,
+    make_node,
     net_config,
     observation,
+    running,
     wait_until,
 )
 
@@ -95,27 +95,7 @@ async def teammate(robot: str, **spec: Any) -> AsyncIterator[Teammate]:
 
 
 def observer(cfg: TeamnetConfig, **kw: Any) -> TeamNode:
-    return TeamNode.from_config(
-        cfg,
-        team=TEAM,
-        robot="goalie",
-        roster=ROSTER,
-        base_dir=ETC_DIR,
-        clock=MonotonicClock(),
-        **kw,
-    )
-
-
-@asynccontextmanager
-async def running(node: TeamNode) -> AsyncIterator[TeamNode]:
-    async with node:
-        task = asyncio.create_task(node.run(), name="teamnet-observer")
-        try:
-            yield node
-        finally:
-            task.cancel()
-            with contextlib.suppress(asyncio.CancelledError):
-                await task
+    return make_node("goalie", cfg, **kw)
 
 
 async def publish_10_hz(node: TeamNode) -> None:

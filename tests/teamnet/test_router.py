@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import asyncio
-import contextlib
 import dataclasses
 import json
 import shutil
@@ -27,12 +26,17 @@ from tests.teamnet.helpers import (
     WAIT_S,
     free_port,
     loopback,
+    make_node,
     net_config,
+    obs_bytes,
     observation,
     plain_etc,
+    pose_x_arrived,
+    put_until_linked,
+    running,
+    session,
     wait_until,
 )
-from tests.teamnet.test_security import obs_bytes, running, session
 
 
 @asynccontextmanager
@@ -66,18 +70,8 @@ async def router(*extra: str) -> AsyncIterator[tuple[asyncio.subprocess.Process,
 
 @asynccontextmanager
 async def client(robot: str, endpoint: str) -> AsyncIterator[TeamNode]:
-    cfg = net_config([], [endpoint], mode="client")
-    node = TeamNode.from_config(
-        cfg, team=TEAM, robot=robot, roster=ROSTER, base_dir=ETC_DIR, clock=MonotonicClock()
-    )
-    async with node:
-        task = asyncio.create_task(node.run(), name=f"teamnet-{robot}")
-        try:
-            yield node
-        finally:
-            task.cancel()
-            with contextlib.suppress(asyncio.CancelledError):
-                await task
+    async with running(make_node(robot, net_config([], [endpoint], mode="client"))) as node:
+        yield node
 
 
 async def test_clients_exchange_through_csfd_router(tmp_path: Path) -> None:
@@ -149,26 +143,10 @@ async def test_router_with_mtls_acl_stops_a_client_speaking_for_another(tmp_path
         bravo_cfg = dataclasses.replace(tls_client("bravo"), acl=False)
         bravo_zc = zenoh_config(bravo_cfg, team=TEAM, user="bravo", roster=ROSTER, base_dir=etc)
         async with running(alpha_node) as alpha, session(bravo_zc) as bravo:
-            seq = 0
-
-            def linked() -> bool:
-                nonlocal seq
-                seq += 1
-                bravo.put(keys.topic_key(TEAM, "bravo", "obs"), obs_bytes("bravo", seq, 0.5))
-                return "bravo" in alpha.teammates()
-
-            await wait_until(linked)
+            seq = await put_until_linked(bravo, "bravo", [alpha])
             # bravo speaks for goalie on goalie's key: the router's access control drops it.
             bravo.put(keys.topic_key(TEAM, "goalie", "obs"), obs_bytes("goalie", 1, 99.0))
             bravo.put(keys.topic_key(TEAM, "bravo", "obs"), obs_bytes("bravo", seq + 1, 7.0))
 
-            def honest_arrived() -> bool:
-                view = alpha.teammates().get("bravo")
-                return (
-                    view is not None
-                    and view.observation is not None
-                    and (view.observation.pose.pose.x_m == 7.0)
-                )
-
-            await wait_until(honest_arrived)
+            await wait_until(pose_x_arrived([alpha], "bravo", 7.0))
             assert alpha.status()["teammates"]["goalie"]["received"] == 0

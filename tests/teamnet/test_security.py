@@ -9,8 +9,6 @@ import asyncio
 import dataclasses
 import json
 import shutil
-from collections.abc import AsyncIterator
-from contextlib import asynccontextmanager
 from pathlib import Path
 
 import pytest
@@ -21,7 +19,6 @@ from csfd.config import Config, load_team
 from teamnet import keys
 from teamnet.config import TeamnetConfig
 from teamnet.errors import TeamnetError
-from teamnet.messages import Header, ObsMessage, encode
 from teamnet.node import TeamNode
 from teamnet.pki import TeamCA
 from teamnet.zconfig import SecurityConfigError, zenoh_config
@@ -33,43 +30,18 @@ from tests.teamnet.helpers import (
     WAIT_S,
     free_port,
     loopback,
+    make_node,
     net_config,
+    obs_bytes,
     observation,
+    pose_x_arrived,
+    put_until_linked,
+    running,
+    session,
     wait_until,
 )
 
 T = 10.0
-
-
-def node(robot: str, cfg: TeamnetConfig) -> TeamNode:
-    return TeamNode.from_config(
-        cfg, team=TEAM, robot=robot, roster=ROSTER, base_dir=ETC_DIR, clock=MonotonicClock()
-    )
-
-
-@asynccontextmanager
-async def running(n: TeamNode) -> AsyncIterator[TeamNode]:
-    async with n:
-        task = asyncio.create_task(n.run(), name=f"teamnet-{n.robot}")
-        try:
-            yield n
-        finally:
-            task.cancel()
-            with pytest.raises(asyncio.CancelledError):
-                await task
-
-
-@asynccontextmanager
-async def session(zc: zenoh.Config) -> AsyncIterator[zenoh.Session]:
-    s = await asyncio.to_thread(zenoh.open, zc)
-    try:
-        yield s
-    finally:
-        await asyncio.to_thread(s.close)
-
-
-def obs_bytes(sender: str, seq: int, x_m: float) -> bytes:
-    return encode(ObsMessage(Header(sender, seq, T), observation(sender, T, x_m=x_m)))
 
 
 def credentials(tmp_path: Path, **override: str) -> Path:
@@ -80,6 +52,30 @@ def credentials(tmp_path: Path, **override: str) -> Path:
     path = tmp_path / "creds.txt"
     path.write_text("".join(f"{u}:{p}\n" for u, p in users.items()))
     return path
+
+
+async def eavesdrop(
+    outsider: zenoh.Session, claims: str, *, listener: TeamNode, speaker: TeamNode
+) -> list[str]:
+    """The outsider subscribes to every csf key and puts observations in `claims`'s name
+    while two members talk, until `listener` has 20 from `speaker`; what it heard."""
+    heard: list[str] = []
+    sub = outsider.declare_subscriber(
+        "csf/**", lambda s: heard.append(str(s.key_expr)), allowed_origin=zenoh.Locality.REMOTE
+    )
+    n = 0
+
+    def traffic() -> bool:
+        nonlocal n
+        n += 1
+        outsider.put(keys.topic_key(TEAM, claims, "obs"), obs_bytes(claims, n, 1.0))
+        listener.publish_observation(observation(listener.robot, T))
+        speaker.publish_observation(observation(speaker.robot, T))
+        return bool(listener.status()["teammates"][speaker.robot]["received"] >= 20)
+
+    await wait_until(traffic)
+    sub.undeclare()  # type: ignore[no-untyped-call]
+    return heard
 
 
 @pytest.mark.parametrize(
@@ -97,28 +93,14 @@ async def test_wrong_credentials_can_neither_publish_nor_read(
         net_config([], [loopback(port)]), credentials_file=str(bad_creds)
     )
     async with (
-        running(node("bravo", good)) as bravo,
-        running(node("alpha", net_config([], [loopback(port)]))) as alpha,
+        running(make_node("bravo", good)) as bravo,
+        running(make_node("alpha", net_config([], [loopback(port)]))) as alpha,
         session(
             zenoh_config(outsider_cfg, team=TEAM, user=user, roster=ROSTER, base_dir=ETC_DIR)
         ) as outsider,
     ):
-        heard: list[str] = []
-        sub = outsider.declare_subscriber(
-            "csf/**", lambda s: heard.append(str(s.key_expr)), allowed_origin=zenoh.Locality.REMOTE
-        )
-        n = 0
-
-        def traffic() -> bool:
-            nonlocal n
-            n += 1
-            outsider.put(keys.topic_key(TEAM, "charlie", "obs"), obs_bytes("charlie", n, 1.0))
-            bravo.publish_observation(observation("bravo", T))
-            alpha.publish_observation(observation("alpha", T))
-            return bool(bravo.status()["teammates"]["alpha"]["received"] >= 20)
-
-        await wait_until(traffic)  # the members talk all along ...
-        sub.undeclare()  # type: ignore[no-untyped-call]
+        # The members talk all along ...
+        heard = await eavesdrop(outsider, "charlie", listener=bravo, speaker=alpha)
         tokens = await asyncio.to_thread(
             lambda: [r for r in outsider.liveliness().get("csf/**", timeout=1.0) if r.ok]
         )
@@ -136,9 +118,9 @@ async def test_wrong_credentials_in_client_mode_fail_at_once(tmp_path: Path) -> 
         mode="client",
         credentials_file=str(credentials(tmp_path, alpha="guessed-wrong")),
     )
-    async with running(node("bravo", net_config([loopback(port)]))):
+    async with running(make_node("bravo", net_config([loopback(port)]))):
         with pytest.raises(TeamnetError, match="cannot open the zenoh session"):
-            async with node("alpha", bad):
+            async with make_node("alpha", bad):
                 pass
 
 
@@ -169,16 +151,8 @@ async def test_a_teammate_cannot_send_in_another_robots_name(
         goalie_cfg = mtls(ca, "goalie", [g_ep], [], acl=True)
         bravo_cfg = mtls(ca, "bravo", [], [g_ep.replace("127.0.0.1", "localhost")], acl=False)
     bravo_zc = zenoh_config(bravo_cfg, team=TEAM, user="bravo", roster=ROSTER, base_dir=ETC_DIR)
-    async with session(bravo_zc) as bravo, running(node("goalie", goalie_cfg)) as goalie:
-        seq = 0
-
-        def linked() -> bool:
-            nonlocal seq
-            seq += 1
-            bravo.put(keys.topic_key(TEAM, "bravo", "obs"), obs_bytes("bravo", seq, 0.5))
-            return "bravo" in goalie.teammates()
-
-        await wait_until(linked)
+    async with session(bravo_zc) as bravo, running(make_node("goalie", goalie_cfg)) as goalie:
+        seq = await put_until_linked(bravo, "bravo", [goalie])
         await asyncio.sleep(0.05)
         before = goalie.status()["dropped"]
         # 1. alpha's key, a perfect alpha message: zenoh's access control drops it.
@@ -188,15 +162,7 @@ async def test_a_teammate_cannot_send_in_another_robots_name(
         # 3. then bravo's honest message, on the same link and priority (so it comes last).
         bravo.put(keys.topic_key(TEAM, "bravo", "obs"), obs_bytes("bravo", seq + 1, 7.0))
 
-        def honest_arrived() -> bool:
-            view = goalie.teammates().get("bravo")
-            return (
-                view is not None
-                and view.observation is not None
-                and (view.observation.pose.pose.x_m == 7.0)
-            )
-
-        await wait_until(honest_arrived)
+        await wait_until(pose_x_arrived([goalie], "bravo", 7.0))
         st = goalie.status()
         assert st["teammates"]["alpha"]["received"] == 0
         assert "alpha" not in goalie.teammates()
@@ -214,26 +180,11 @@ async def test_certificates_from_another_ca_get_no_link(tmp_path: Path) -> None:
     rogue_cfg = mtls(rogue_ca, "bravo", [], [f"tls/localhost:{ep}"], acl=False)
     rogue_zc = zenoh_config(rogue_cfg, team=TEAM, user="bravo", roster=ROSTER, base_dir=ETC_DIR)
     async with (
-        running(node("goalie", goalie_cfg)) as goalie,
-        running(node("alpha", alpha_cfg)) as alpha,
+        running(make_node("goalie", goalie_cfg)) as goalie,
+        running(make_node("alpha", alpha_cfg)) as alpha,
         session(rogue_zc) as rogue,
     ):
-        heard: list[str] = []
-        sub = rogue.declare_subscriber(
-            "csf/**", lambda s: heard.append(str(s.key_expr)), allowed_origin=zenoh.Locality.REMOTE
-        )
-        n = 0
-
-        def traffic() -> bool:
-            nonlocal n
-            n += 1
-            rogue.put(keys.topic_key(TEAM, "bravo", "obs"), obs_bytes("bravo", n, 1.0))
-            goalie.publish_observation(observation("goalie", T))
-            alpha.publish_observation(observation("alpha", T))
-            return bool(goalie.status()["teammates"]["alpha"]["received"] >= 20)
-
-        await wait_until(traffic)
-        sub.undeclare()  # type: ignore[no-untyped-call]
+        heard = await eavesdrop(rogue, "bravo", listener=goalie, speaker=alpha)
         assert heard == []
         assert goalie.status()["teammates"]["bravo"]["received"] == 0
         assert rogue.info.peers_zid() == []
@@ -308,7 +259,7 @@ async def test_a_reader_cannot_publish(tmp_path: Path, auth: str) -> None:
             mtls(ca, "watch", [], [f"tls/localhost:{port}"], acl=False), mode="client"
         )
     watch_zc = zenoh_config(watch_cfg, team=TEAM, user="watch", roster=ROSTER, base_dir=ETC_DIR)
-    async with running(node("alpha", alpha_cfg)) as alpha, session(watch_zc) as watch:
+    async with running(make_node("alpha", alpha_cfg)) as alpha, session(watch_zc) as watch:
         heard: list[str] = []
         # The team's key space (with acl, a reader may subscribe inside it only).
         sub = watch.declare_subscriber(f"csf/{TEAM}/**", lambda s: heard.append(str(s.key_expr)))
@@ -379,32 +330,17 @@ async def test_the_shipped_configuration_binds_each_robots_data_to_that_robot(
         running(member("charlie")) as charlie,
         session(bravo_zc) as bravo,
     ):
-        seq = 0
-
-        def linked() -> bool:
-            nonlocal seq
-            seq += 1
-            bravo.put(keys.topic_key(TEAM, "bravo", "obs"), obs_bytes("bravo", seq, 0.5))
-            return all("bravo" in n.teammates() for n in (goalie, charlie))
-
-        await wait_until(linked)
+        seq = await put_until_linked(bravo, "bravo", [goalie, charlie])
         before = {n.robot: n.status()["dropped"] for n in (goalie, charlie)}
         # alpha's key, perfect alpha messages: zenoh's access control drops them.
-        for n in range(1, 11):
-            bravo.put(keys.topic_key(TEAM, "alpha", "obs"), obs_bytes("alpha", n, 99.0))
+        for forged_seq in range(1, 11):
+            bravo.put(keys.topic_key(TEAM, "alpha", "obs"), obs_bytes("alpha", forged_seq, 99.0))
         # bravo's own key, a message claiming to be alpha's: the node's check drops it.
         bravo.put(keys.topic_key(TEAM, "bravo", "obs"), obs_bytes("alpha", 11, 98.0))
         # Then an honest message on the same link and priority, so it arrives last.
         bravo.put(keys.topic_key(TEAM, "bravo", "obs"), obs_bytes("bravo", seq + 1, 7.0))
 
-        def honest_arrived() -> bool:
-            views = [n.teammates().get("bravo") for n in (goalie, charlie)]
-            return all(
-                v is not None and v.observation is not None and v.observation.pose.pose.x_m == 7.0
-                for v in views
-            )
-
-        await wait_until(honest_arrived)
+        await wait_until(pose_x_arrived([goalie, charlie], "bravo", 7.0))
         for n in (goalie, charlie):
             st = n.status()
             assert st["teammates"]["alpha"]["received"] == 0

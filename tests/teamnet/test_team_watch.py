@@ -9,14 +9,11 @@ from pathlib import Path
 
 from csfd.clock import MonotonicClock
 from csfd.model.reports import UtilityReport
-from teamnet.node import TeamNode
 from tests.conftest import CLI_STEP_S, csfd_spawned
 from tests.teamnet.helpers import (
-    ETC_DIR,
-    ROSTER,
-    TEAM,
     free_port,
     loopback,
+    make_node,
     net_config,
     observation,
     plain_etc,
@@ -27,14 +24,7 @@ async def test_team_watch_shows_pose_role_utilities_and_link(tmp_path: Path) -> 
     picture = tmp_path / "team.png"
     port = free_port()
     clock = MonotonicClock()
-    node = TeamNode.from_config(
-        net_config([loopback(port)]),
-        team=TEAM,
-        robot="bravo",
-        roster=ROSTER,
-        base_dir=ETC_DIR,
-        clock=clock,
-    )
+    node = make_node("bravo", net_config([loopback(port)]), clock)
     scores = {"active": -1.25, "strategic": -2.5, "support": -0.75}
     util = UtilityReport("bravo", scores, "support", "active", 0.0)
 
