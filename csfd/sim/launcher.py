@@ -162,6 +162,21 @@ def _commit() -> str:
     return out.stdout.strip() or "unknown"
 
 
+def cpu_share(pid: int) -> float | None:
+    """The CPU time process `pid` (all its threads) has used over its lifetime, as a share of
+    one core; None when it is gone or /proc cannot say."""
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text().rpartition(") ")[2].split()
+        uptime_s = float(Path("/proc/uptime").read_text().split()[0])
+    except (OSError, ValueError, IndexError):
+        return None
+    tick = os.sysconf("SC_CLK_TCK")
+    # Fields after "(comm) ": state is [0], utime [11], stime [12], starttime [19].
+    cpu_s = (int(stat[11]) + int(stat[12])) / tick
+    alive_s = uptime_s - int(stat[19]) / tick
+    return round(cpu_s / alive_s, 3) if alive_s > 0 else None
+
+
 async def _stop_group(proc: asyncio.subprocess.Process, name: str) -> None:
     """SIGTERM to `proc`'s process group, SIGKILL past STOP_TIMEOUT_S; reaped either way."""
     if proc.returncode is None:
@@ -209,6 +224,8 @@ class MatchRun:
         self.world_lines: asyncio.Queue[dict[str, Any]] = asyncio.Queue()
         self._world_reader: asyncio.Future[None] | None = None
         self.stop = asyncio.Event()
+        self.cpu: dict[str, float | None] = {}  # the daemons' CPU shares at the end
+        self.world_cpu: float | None = None
 
     # -- processes ---------------------------------------------------------------------------
 
@@ -384,6 +401,8 @@ class MatchRun:
             if not self.stop.is_set():
                 finished = await self._play()
             await self._poll_all(0.0)  # the daemons' last figures
+            self.cpu = {r: cpu_share(p.pid) for r, p in self.daemons.items()}
+            self.world_cpu = None if self.world is None else cpu_share(self.world.pid)
         finally:
             for sig in (signal.SIGINT, signal.SIGTERM):
                 loop.remove_signal_handler(sig)
@@ -410,6 +429,7 @@ class MatchRun:
                 "skipped_ticks": w.loop.get("skipped_ticks"),
                 "distance_m": distance.get(r),
                 "roles_s": {k: round(v, 1) for k, v in w.roles_s.items()},
+                "cpu_share": self.cpu.get(r),
                 "exit_code": self.daemons[r].returncode if r in self.daemons else None,
             }
 
@@ -425,6 +445,7 @@ class MatchRun:
             "shots": world.get("shots", {"us": 0, "them": 0}),
             "shots_on_target": world.get("shots_on_target", {"us": 0, "them": 0}),
             "robots": {r: robot(r) for r in self.robots},
+            "world_cpu_share": self.world_cpu,
             "ball_distance_m": world.get("ball_distance_m", 0.0),
             "opponent_distance_m": {k: v for k, v in distance.items() if k not in self.watch},
             "kicks": world.get("kicks", {}),

@@ -78,6 +78,8 @@ async def test_a_short_match_moves_the_ball_and_reaps_every_process(tmp_path: Pa
     assert all(r["exit_code"] == 0 for r in robots.values())
     assert all(r["roles_s"] for r in robots.values())  # every daemon took a role
     assert sum(r["distance_m"] for r in robots.values()) > 0.0  # the daemons drove them
+    assert all(r["cpu_share"] > 0.0 for r in robots.values())
+    assert summary["world_cpu_share"] > 0.0
     assert summary["commit"] != ""
     assert len(summary["load_avg"]) == 3
     assert _processes_naming(str(tmp_path / "out")) == []
