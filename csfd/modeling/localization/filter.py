@@ -61,6 +61,11 @@ STATE_SIZE = 4
 SCALE = 3
 
 
+# The odometry's translation scale is 1 within this 1-sigma before the walls taught it (ours:
+# a Pioneer's is a few per cent off).
+START_SCALE_SIGMA = 0.05
+
+
 @dataclass(frozen=True, slots=True)
 class FilterParams:
     """Odometry noise after docs/reference/soccer.md 1.2 step 7; the rest ours unless marked."""
@@ -78,10 +83,9 @@ class FilterParams:
     turn_per_m_rad: float = 0.005
     turn_floor_rad: float = math.radians(0.2)
     floor_period_s: float = 0.1
-    # The odometry's translation scale, estimated: its start sigma and its random walk per
-    # square-root second (ours: a few per cent is the Pioneer's; it changes with the floor
-    # and the tyres, slowly).
-    scale_sigma: float = 0.05
+    # The odometry's translation scale, estimated (its start: `Localizer.starting_at`): its
+    # random walk per square-root second (ours: it changes with the floor and the tyres,
+    # slowly).
     scale_walk_per_sqrt_s: float = 0.001
     # The posterior after each odometry reading is kept this long: a scan older than that
     # is dropped (soccer.md 1.2 step 7: 0.5 s).
@@ -156,13 +160,19 @@ class Localizer:
 
     @staticmethod
     def starting_at(
-        pose: Pose2D, sigma_xy_m: float, sigma_theta_rad: float, stamp_s: float, odo: Pose2D
+        pose: Pose2D,
+        sigma_xy_m: float,
+        sigma_theta_rad: float,
+        stamp_s: float,
+        odo: Pose2D,
+        *,
+        scale: float = 1.0,
+        scale_sigma: float = START_SCALE_SIGMA,
     ) -> Localizer:
-        """A filter at a known pose (the kick-off position: the half is known)."""
-        cov = np.diag(
-            [sigma_xy_m**2, sigma_xy_m**2, sigma_theta_rad**2, FilterParams().scale_sigma ** 2]
-        )
-        entry = _Entry(stamp_s, odo, (pose.x_m, pose.y_m, pose.theta_rad, 1.0), _flat(cov))
+        """A filter at a known pose (the kick-off position: the half is known), with the
+        odometry's scale as known so far (1 +- `scale_sigma` by default)."""
+        cov = np.diag([sigma_xy_m**2, sigma_xy_m**2, sigma_theta_rad**2, scale_sigma**2])
+        entry = _Entry(stamp_s, odo, (pose.x_m, pose.y_m, pose.theta_rad, scale), _flat(cov))
         return Localizer((entry,), LocalizationStatus.TRACKING, True, last_tracked=pose)
 
     @property
