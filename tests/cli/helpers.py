@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import json
 import os
 import signal
 import sys
@@ -40,6 +41,16 @@ async def csfd_group(*args: str) -> AsyncIterator[asyncio.subprocess.Process]:
             os.killpg(proc.pid, signal.SIGKILL)
         async with asyncio.timeout(STEP_S):
             await proc.wait()
+
+
+@contextlib.asynccontextmanager
+async def simulated_pioneer() -> AsyncIterator[str]:
+    """`csfd sim-device pioneer --pty` for the body of the `async with`: its device path."""
+    async with csfd_group("sim-device", "pioneer", "--pty", "--json") as sim:
+        assert sim.stdout is not None
+        async with asyncio.timeout(STEP_S):
+            banner = json.loads(await sim.stdout.readline())
+        yield str(banner["device"])
 
 
 async def csfd(*args: str) -> Finished:

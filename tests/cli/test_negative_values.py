@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import asyncio
 import json
 from typing import Any
 
@@ -10,7 +9,7 @@ import pytest
 
 from csfd.cli import build_parser
 from csfd.model.geometry import Point
-from tests.cli.helpers import STEP_S, assert_one_error_line, csfd, csfd_group
+from tests.cli.helpers import assert_one_error_line, csfd, simulated_pioneer
 
 
 @pytest.mark.parametrize(
@@ -58,13 +57,9 @@ async def test_vision_pose_without_equals_is_the_same_as_with() -> None:
 
 
 async def test_drive_backwards_with_a_negative_speed() -> None:
-    async with csfd_group("sim-device", "pioneer", "--pty", "--json") as sim:
-        assert sim.stdout is not None
-        async with asyncio.timeout(STEP_S):
-            banner = json.loads(await sim.stdout.readline())
+    async with simulated_pioneer() as port:
         dev = await csfd(
-            "device", "pioneer", "--port", banner["device"], "--drive", "-0.2,0",
-            "--for", "1.5", "--json",
+            "device", "pioneer", "--port", port, "--drive", "-0.2,0", "--for", "1.5", "--json",
         )  # fmt: skip
     assert dev.code == 0, dev.err
     odometry = [r for r in map(json.loads, dev.out.splitlines()) if "x_m" in r]

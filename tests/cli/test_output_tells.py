@@ -2,13 +2,12 @@
 
 from __future__ import annotations
 
-import asyncio
 import json
 from pathlib import Path
 
 import pytest
 
-from tests.cli.helpers import REPO, STEP_S, csfd, csfd_group
+from tests.cli.helpers import REPO, csfd, simulated_pioneer
 
 
 @pytest.mark.parametrize(
@@ -30,15 +29,10 @@ async def test_plot_says_where_the_file_went(command: tuple[str, ...], tmp_path:
 
 
 async def test_kick_is_confirmed_in_the_device_lines() -> None:
-    async with csfd_group("sim-device", "pioneer", "--pty", "--json") as sim:
-        assert sim.stdout is not None
-        async with asyncio.timeout(STEP_S):
-            banner = json.loads(await sim.stdout.readline())
-        human = await csfd(
-            "device", "pioneer", "--port", banner["device"], "--kick", "--count", "8"
-        )
+    async with simulated_pioneer() as port:
+        human = await csfd("device", "pioneer", "--port", port, "--kick", "--count", "8")
         machine = await csfd(
-            "device", "pioneer", "--port", banner["device"], "--kick", "--count", "8", "--json"
+            "device", "pioneer", "--port", port, "--kick", "--count", "8", "--json"
         )
     assert human.code == 0, human.err
     assert any(line.startswith("kick sent: DIGOUT bit 0 on for") for line in human.out.splitlines())
