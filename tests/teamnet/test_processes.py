@@ -22,6 +22,7 @@ import msgpack
 from csfd.clock import MonotonicClock
 from teamnet.config import TeamnetConfig
 from teamnet.node import PresenceEvent, TeamNode
+from tests import processes
 from tests.teamnet.helpers import (
     ROSTER,
     WAIT_S,
@@ -68,30 +69,27 @@ class Teammate:
 
 @asynccontextmanager
 async def teammate(robot: str, **spec: Any) -> AsyncIterator[Teammate]:
-    proc = await asyncio.create_subprocess_exec(
+    async with processes.spawned(
         sys.executable,
         str(SCRIPT),
         json.dumps({"robot": robot, **spec}),
         stdin=asyncio.subprocess.PIPE,
         stdout=asyncio.subprocess.PIPE,
         stderr=asyncio.subprocess.PIPE,
-    )
-    mate = Teammate(proc)
-    try:
-        await mate.until(lambda line: line.get("ready"))
-        yield mate
-    finally:
-        if proc.returncode is None:
-            try:
+    ) as proc:
+        mate = Teammate(proc)
+        try:
+            await mate.until(lambda line: line.get("ready"))
+            yield mate
+        finally:
+            if proc.returncode is None:
                 with contextlib.suppress(ProcessLookupError):  # it may have just ended
                     os.kill(proc.pid, signal.SIGCONT)  # in case the test froze it
                 assert proc.stdin is not None
-                proc.stdin.close()
-                async with asyncio.timeout(WAIT_S):
-                    await proc.wait()
-            except TimeoutError:
-                proc.kill()
-                await proc.wait()
+                proc.stdin.close()  # its clean end; `spawned` kills it if that fails
+                with contextlib.suppress(TimeoutError):
+                    async with asyncio.timeout(WAIT_S):
+                        await proc.wait()
 
 
 def observer(cfg: TeamnetConfig, **kw: Any) -> TeamNode:

@@ -19,6 +19,7 @@ from teamnet.config import TeamnetConfig
 from teamnet.node import TeamNode
 from teamnet.pki import TeamCA
 from teamnet.zconfig import zenoh_config
+from tests import processes
 from tests.teamnet.helpers import (
     ETC_DIR,
     ROSTER,
@@ -41,7 +42,7 @@ from tests.teamnet.helpers import (
 
 @asynccontextmanager
 async def router(*extra: str) -> AsyncIterator[tuple[asyncio.subprocess.Process, dict[str, Any]]]:
-    proc = await asyncio.create_subprocess_exec(
+    async with processes.spawned(
         sys.executable,
         "-m",
         "csfd",
@@ -51,21 +52,12 @@ async def router(*extra: str) -> AsyncIterator[tuple[asyncio.subprocess.Process,
         "--json",
         *extra,
         stdout=asyncio.subprocess.PIPE,
-    )
-    try:
+        grace_s=WAIT_S,
+    ) as proc:
         assert proc.stdout is not None
         async with asyncio.timeout(WAIT_S):
             line = await proc.stdout.readline()
         yield proc, json.loads(line)["router"]
-    finally:
-        if proc.returncode is None:
-            proc.send_signal(signal.SIGTERM)
-            try:
-                async with asyncio.timeout(WAIT_S):
-                    await proc.wait()
-            except TimeoutError:
-                proc.kill()
-                await proc.wait()
 
 
 @asynccontextmanager
