@@ -3,17 +3,20 @@ kicker pulse on DIGOUT kicking a ball in the kick zone (in-process, on a manual 
 
 from __future__ import annotations
 
+import asyncio
 import math
 
 import numpy as np
 import pytest
 
+from csfd.clock import VirtualClock
 from csfd.config import load_config
 from csfd.model.geometry import Point, Pose2D
 from csfd.sim.lms200 import WorldLaserView
 from csfd.sim.match_config import load_match_config
-from csfd.sim.pioneer import PhysicsBody, simulated_pioneer
+from csfd.sim.pioneer import PhysicsBody, SimulatedPioneerDevice, simulated_pioneer
 from csfd.sim.world import World
+from drivers.p2os.client import PioneerClient
 from drivers.p2os.codec import encode_command
 from drivers.p2os.commands import Command
 from drivers.p2os.sim import PioneerSim, SimState
@@ -24,6 +27,8 @@ from tests.drivers.clocks import ManualClock
 CONFIG = load_config(ETC, "alpha")
 PHYSICS = load_match_config(ETC).physics
 TICK_S = 0.02  # the world host steps about this often
+# A bound against hangs in virtual seconds (they run as fast as they compute).
+VIRTUAL_BOUND_S = 30.0
 
 
 def _open_pioneer(world: World, clock: ManualClock) -> PioneerSim:
@@ -113,3 +118,40 @@ def test_laser_view_sees_both_teams_and_the_ball() -> None:
     ranges = view.ranges_m(np.array([0.0, math.pi / 2, -math.pi / 2]))
     r_robot, r_ball = CONFIG.field.robot_radius_m, CONFIG.field.ball_radius_m
     assert ranges == pytest.approx([2.0 - r_robot, 1.5 - r_robot, 1.0 - r_ball], abs=1e-6)
+
+
+async def test_the_p2os_client_kicks_the_ball_through_the_simulated_pioneer() -> None:
+    """PioneerClient.kick() -> DIGOUT pulse over a memory:// line -> World.kick, in
+    virtual time, with the world stepped as the match host steps it."""
+    world = World(CONFIG.field, PHYSICS)
+    world.add_robot("alpha", Pose2D(0.0, 0.0, 0.0), team="us")
+    world.ball = Point(CONFIG.field.robot_radius_m + CONFIG.field.ball_radius_m + 0.01, 0.0)
+    clock = VirtualClock(autojump=True)
+    device = SimulatedPioneerDevice(world, "alpha", CONFIG.pioneer, clock=clock, memory=True)
+    client = PioneerClient(CONFIG.pioneer, clock=clock, port=device.port_url)
+    body = device.sim.body
+    assert isinstance(body, PhysicsBody)
+
+    async def step_world() -> None:
+        while True:
+            world.step(TICK_S)
+            await clock.sleep_until(clock.now_s() + TICK_S)
+
+    tasks = [
+        asyncio.create_task(device.run(), name="sim-pioneer"),
+        asyncio.create_task(client.run(), name="pioneer"),
+        asyncio.create_task(step_world(), name="world"),
+    ]
+    try:
+        await client.wait_connected(VIRTUAL_BOUND_S)
+        assert world.ball_in_kick_zone("alpha")
+        client.kick()
+        async with asyncio.timeout(VIRTUAL_BOUND_S):
+            while body.kicks_hit == 0:  # noqa: ASYNC110 (the simulator has no event for it)
+                await clock.sleep_until(clock.now_s() + TICK_S)
+        assert body.kicks == 1
+        assert world.snapshot().ball_velocity.x_m > 3.0
+    finally:
+        for task in tasks:
+            task.cancel()
+        await asyncio.gather(*tasks, return_exceptions=True)
