@@ -47,8 +47,21 @@ DEFAULT = PioneerSimSettings()
 
 
 class Rig:
-    def __init__(self, sim: PioneerSim, host: PtyHost, client: PioneerClient) -> None:
+    def __init__(
+        self,
+        sim: PioneerSim,
+        host: PtyHost | TcpHost,
+        client: PioneerClient,
+        run_task: asyncio.Task[None],
+    ) -> None:
         self.sim, self.host, self.client = sim, host, client
+        self._run_task = run_task
+
+    async def stop_client(self) -> None:
+        """Cancel the client's run() (its shutdown path) and wait, bounded, until it ends."""
+        self._run_task.cancel()
+        async with asyncio.timeout(STEP_S):
+            await asyncio.wait([self._run_task])
 
 
 @asynccontextmanager
@@ -56,19 +69,19 @@ async def rig(
     settings: PioneerSimSettings = DEFAULT,
     wrap: Callable[[PioneerSim], DeviceSim] = lambda s: s,
     body: FreeBody | None = None,
+    host_type: type[PtyHost] | type[TcpHost] = PtyHost,
     **cfg: Any,
 ) -> AsyncIterator[Rig]:
     sim = PioneerSim(body or FreeBody(SimPose(1.0, -0.5, 0.0)), settings)
-    async with PtyHost(wrap(sim)) as host, asyncio.TaskGroup() as tg:
+    async with host_type(wrap(sim)) as host, asyncio.TaskGroup() as tg:
         client = PioneerClient(config(host.port_url, **cfg))
         sim_task = tg.create_task(sim.run(), name="sim")
         run_task = tg.create_task(client.run(), name="client")
+        rig = Rig(sim, host, client, run_task)
         try:
-            yield Rig(sim, host, client)
+            yield rig
         finally:
-            run_task.cancel()
-            async with asyncio.timeout(STEP_S):
-                await asyncio.wait([run_task])
+            await rig.stop_client()
             sim_task.cancel()
 
 
@@ -306,24 +319,18 @@ async def test_byte_at_a_time_delivery() -> None:
 
 
 async def test_shutdown_stops_disables_and_closes_the_robot() -> None:
-    sim = PioneerSim(FreeBody(), PioneerSimSettings())
-    async with PtyHost(sim) as host, asyncio.TaskGroup() as tg:
-        client = PioneerClient(config(host.port_url))
-        sim_task = tg.create_task(sim.run())
-        run_task = tg.create_task(client.run())
+    async with rig(body=FreeBody()) as r:
+        sim, client = r.sim, r.client
         await client.wait_connected(CONNECT_S)
         client.set_velocity(0.3, 0.2)
         await until(lambda: sim.velocity[0] > 0.1, "driving")
-        run_task.cancel()
-        async with asyncio.timeout(STEP_S):
-            await asyncio.wait([run_task])
+        await r.stop_client()
         await until(lambda: sim.state is SimState.WAIT, "robot closed")
         assert not sim.motors_enabled
         assert sim.setpoints == (0.0, 0.0)
         assert sim.velocity == (0.0, 0.0)
         assert client.state is LinkState.CLOSED
         assert sim.counters.commands.get("ENABLE", 0) >= 2  # on, then off
-        sim_task.cancel()
 
 
 async def test_refused_before_connect_and_reconnect_backoff_when_absent() -> None:
@@ -339,19 +346,12 @@ async def test_refused_before_connect_and_reconnect_backoff_when_absent() -> Non
 
 
 async def test_over_tcp() -> None:
-    sim = PioneerSim(FreeBody(), PioneerSimSettings())
-    async with TcpHost(sim) as host, asyncio.TaskGroup() as tg:
-        client = PioneerClient(config(host.port_url))
-        sim_task = tg.create_task(sim.run())
-        run_task = tg.create_task(client.run())
-        await client.wait_connected(CONNECT_S)
-        client.set_velocity(0.2, 0.0)
-        await until(lambda: sim.velocity[0] > 0.15, "driving")
-        run_task.cancel()
-        async with asyncio.timeout(STEP_S):
-            await asyncio.wait([run_task])
-        await until(lambda: sim.state is SimState.WAIT, "robot closed")
-        sim_task.cancel()
+    async with rig(body=FreeBody(), host_type=TcpHost) as r:
+        await r.client.wait_connected(CONNECT_S)
+        r.client.set_velocity(0.2, 0.0)
+        await until(lambda: r.sim.velocity[0] > 0.15, "driving")
+        await r.stop_client()
+        await until(lambda: r.sim.state is SimState.WAIT, "robot closed")
 
 
 def pinned_factors() -> dict[str, dict[str, Any]]:
