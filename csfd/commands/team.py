@@ -46,7 +46,8 @@ def configure(p: argparse.ArgumentParser) -> None:
         "--connect",
         action="append",
         metavar="ENDPOINT",
-        help="a robot's or the router's endpoint (client mode); default: peer mode as in etc/",
+        help="a robot's or the router's endpoint (client mode); repeated, a peer linked to "
+        "each (every robot listed is heard); default: peer mode as in etc/",
     )
     w.add_argument("--user", default=WATCH_USER, help="user name in the credentials file")
     w.add_argument("--interval-s", type=positive_float, default=0.5, help="refresh period")
@@ -259,7 +260,9 @@ def watcher(args: argparse.Namespace) -> TeamNode:
     team = merged.get("team", {})
     cfg = dataclasses.replace(
         cfg,
-        mode="client" if args.connect else cfg.mode,
+        # One endpoint: a client of that robot or router. Several: a peer linked to each (a
+        # robot routes only its own messages to a client, so a client of one robot sees one).
+        mode=("client" if len(args.connect) == 1 else "peer") if args.connect else cfg.mode,
         listen=(),
         connect=tuple(args.connect or cfg.connect),
         user=args.user,
