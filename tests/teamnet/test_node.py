@@ -7,7 +7,7 @@ import dataclasses
 import threading
 from collections.abc import AsyncIterator, Callable
 from contextlib import asynccontextmanager
-from typing import Any
+from typing import Any, TypeVar
 
 import msgpack
 import pytest
@@ -51,6 +51,26 @@ async def raw_session(user: str, connect: str) -> AsyncIterator[zenoh.Session]:
     zc = zenoh_config(cfg, team=TEAM, user=user, roster=ROSTER, base_dir=ETC_DIR)
     async with session(zc) as s:
         yield s
+
+
+STATUS_KEY = keys.topic_key(TEAM, "alpha", "status")
+T = TypeVar("T")
+
+
+async def ask_until_answered(
+    s: zenoh.Session, key: str, answer: Callable[[zenoh.Reply], T | None]
+) -> list[T]:
+    """Query `key` until some reply has an `answer` (the first query may go out before the
+    link is up); those answers."""
+
+    def ask() -> list[T]:
+        return [a for r in s.get(key, timeout=WAIT_S) if (a := answer(r)) is not None]
+
+    async with asyncio.timeout(WAIT_S):
+        got: list[T] = []
+        while not got:
+            got = await asyncio.to_thread(ask)
+    return got
 
 
 UTIL = UtilityReport(
@@ -216,15 +236,9 @@ async def test_status_queryable_answers_with_the_provider_snapshot() -> None:
     async with running(make_node("alpha", net_config([loopback(port)]))) as a:
         a.set_status_provider(lambda: {"state": "playing", "overruns": 0})
         async with raw_session("watch", loopback(port)) as s:
-
-            def ask() -> list[Any]:
-                replies = s.get(keys.topic_key(TEAM, "alpha", "status"), timeout=WAIT_S)
-                return [r.ok.payload.to_bytes() for r in replies if r.ok is not None]
-
-            async with asyncio.timeout(WAIT_S):
-                got: list[Any] = []
-                while not got:  # the first query may go out before the link is up
-                    got = await asyncio.to_thread(ask)
+            got = await ask_until_answered(
+                s, STATUS_KEY, lambda r: None if r.ok is None else r.ok.payload.to_bytes()
+            )
         msg = decode(got[0])
         assert isinstance(msg, StatusMessage)
         assert msg.header.sender == "alpha"
@@ -337,15 +351,9 @@ async def test_a_failing_status_provider_gets_an_error_reply_and_the_node_goes_o
     async with running(make_node("alpha", net_config([loopback(port)]))) as a:
         a.set_status_provider(broken)
         async with raw_session("watch", loopback(port)) as s:
-
-            def ask() -> list[str]:
-                replies = s.get(keys.topic_key(TEAM, "alpha", "status"), timeout=WAIT_S)
-                return [r.err.payload.to_string() for r in replies if r.err is not None]
-
-            async with asyncio.timeout(WAIT_S):
-                errors: list[str] = []
-                while not errors:
-                    errors = await asyncio.to_thread(ask)
+            errors = await ask_until_answered(
+                s, STATUS_KEY, lambda r: None if r.err is None else r.err.payload.to_string()
+            )
         assert "status provider failed" in errors[0]
         a.set_status_provider(lambda: {"state": "ok"})
         assert a.status()["open"]
