@@ -54,13 +54,16 @@ def report(
 # --- the optimum ---------------------------------------------------------------------------
 
 
+def utility_table(rows: list[tuple[float, float, float]]) -> dict[str, dict[Role, float]]:
+    """{robot of NAMES: {field role: utility}}, one row per robot."""
+    return {n: dict(zip(FIELD_ROLES, row, strict=True)) for n, row in zip(NAMES, rows, strict=True)}
+
+
 @given(st.lists(st.tuples(utilities, utilities, utilities), min_size=3, max_size=3))
 def test_assignment_maximises_the_summed_utility(
     cfg: CoordinationConfig, rows: list[tuple[float, float, float]]
 ) -> None:
-    table = {
-        n: dict(zip(FIELD_ROLES, row, strict=True)) for n, row in zip(NAMES, rows, strict=True)
-    }
+    table = utility_table(rows)
     got = optimal_assignment(table, {}, cfg)
     assert sorted(got.values()) == sorted(FIELD_ROLES)
     total = sum(table[n][r] for n, r in got.items())
@@ -73,9 +76,7 @@ def test_assignment_maximises_the_summed_utility(
 def test_assignment_is_the_same_on_every_robot(
     cfg: CoordinationConfig, rows: list[tuple[float, float, float]]
 ) -> None:
-    table = {
-        n: dict(zip(FIELD_ROLES, row, strict=True)) for n, row in zip(NAMES, rows, strict=True)
-    }
+    table = utility_table(rows)
     reordered = dict(reversed(list(table.items())))
     assert optimal_assignment(table, {}, cfg) == optimal_assignment(reordered, {}, cfg)
 
