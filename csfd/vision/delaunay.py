@@ -17,6 +17,8 @@ import numpy as np
 import numpy.typing as npt
 from scipy.spatial import Delaunay, QhullError
 
+from csfd.vision.number_rows import read_number_rows
+
 FloatArray = npt.NDArray[np.float64]
 
 MIN_SAMPLES = 3
@@ -78,28 +80,7 @@ class DelaunayMap:
 
 def read_samples(path: Path) -> DelaunayMap:
     """Samples as CSV (or whitespace) rows `u_px v_px x_m y_m`; a header line is skipped."""
-    rows: list[list[float]] = []
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as e:
-        raise SampleError(f"{path}: cannot read ({e.strerror})") from None
-    for lineno, raw in enumerate(text.splitlines(), 1):
-        line = raw.split("#", 1)[0].strip()
-        if not line:
-            continue
-        parts = line.replace(",", " ").split()
-        try:
-            values = [float(p) for p in parts]
-        except ValueError:
-            if not rows and lineno == 1:
-                continue
-            raise SampleError(f"{path}:{lineno}: expected four numbers") from None
-        if len(values) != 4:
-            raise SampleError(f"{path}:{lineno}: expected four numbers, got {len(values)}")
-        rows.append(values)
-    if not rows:
-        raise SampleError(f"{path}: no samples")
-    a = np.array(rows)
+    a = read_number_rows(path, 4, SampleError, "no samples")
     return DelaunayMap(a[:, 0:2], a[:, 2:4])
 
 

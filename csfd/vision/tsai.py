@@ -29,6 +29,8 @@ import numpy as np
 import numpy.typing as npt
 from scipy.optimize import least_squares
 
+from csfd.vision.number_rows import read_number_rows
+
 FloatArray = npt.NDArray[np.float64]
 
 # Willson's lmdif settings (cal_main.h): relative sensor (ftol) and parameter (xtol)
@@ -657,28 +659,7 @@ def calibration_errors(cam: TsaiCamera, data: CalibrationData) -> CalibrationErr
 def read_points(path: Path) -> CalibrationData:
     """Calibration points: Willson's `xw yw zw Xf Yf` per line (whitespace), or CSV with the
     same five columns (an optional header line of names is skipped; `#` starts a comment)."""
-    rows: list[list[float]] = []
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as e:
-        raise CalibrationError(f"{path}: cannot read ({e.strerror})") from None
-    for lineno, raw in enumerate(text.splitlines(), 1):
-        line = raw.split("#", 1)[0].strip()
-        if not line:
-            continue
-        parts = [p for p in line.replace(",", " ").split() if p]
-        try:
-            values = [float(p) for p in parts]
-        except ValueError:
-            if not rows and lineno == 1:
-                continue  # a CSV header
-            raise CalibrationError(f"{path}:{lineno}: expected five numbers") from None
-        if len(values) != 5:
-            raise CalibrationError(f"{path}:{lineno}: expected five numbers, got {len(values)}")
-        rows.append(values)
-    if not rows:
-        raise CalibrationError(f"{path}: no calibration points")
-    a = np.array(rows, dtype=np.float64)
+    a = read_number_rows(path, 5, CalibrationError, "no calibration points")
     return CalibrationData(a[:, 0:3], a[:, 3:5])
 
 
