@@ -213,9 +213,14 @@ class MatchRun:
         self.out = out
         # Short paths: a Unix socket's path has at most 107 bytes.
         self.run_dir = Path(tempfile.mkdtemp(prefix="csfd-match-run-"))
-        self.etc = private_config(
-            options.config_dir, out / "match", self.run_dir, cameras=options.cameras
-        )
+        try:
+            self.etc = private_config(
+                options.config_dir, out / "match", self.run_dir, cameras=options.cameras
+            )
+        except BaseException:
+            shutil.rmtree(self.run_dir, ignore_errors=True)
+            self.close()
+            raise
         self.world: asyncio.subprocess.Process | None = None
         self.daemons: dict[str, asyncio.subprocess.Process] = {}
         self.watch = {r: _RobotWatch() for r in self.robots}
@@ -396,8 +401,9 @@ class MatchRun:
             cameras = {r: tuple(c.vision.cameras) for r, c in self.source_configs.items()}
             truth = started["truth"] if self.options.cameras else None
             set_endpoints(self.etc, started["endpoints"], truth, cameras)
-            await self._start_daemons()
-            await self._wait_daemons_ready()
+            if not self.stop.is_set():  # Ctrl-C while the world started: no daemons
+                await self._start_daemons()
+                await self._wait_daemons_ready()
             if not self.stop.is_set():
                 finished = await self._play()
             await self._poll_all(0.0)  # the daemons' last figures
