@@ -73,16 +73,20 @@ async def rig(
     **cfg: Any,
 ) -> AsyncIterator[Rig]:
     sim = PioneerSim(body or FreeBody(SimPose(1.0, -0.5, 0.0)), settings)
-    async with host_type(wrap(sim)) as host, asyncio.TaskGroup() as tg:
-        client = PioneerClient(config(host.port_url, **cfg))
-        sim_task = tg.create_task(sim.run(), name="sim")
-        run_task = tg.create_task(client.run(), name="client")
-        rig = Rig(sim, host, client, run_task)
-        try:
-            yield rig
-        finally:
-            await rig.stop_client()
-            sim_task.cancel()
+    device = wrap(sim)
+    async with host_type(device) as host:
+        async with asyncio.TaskGroup() as tg:
+            client = PioneerClient(config(host.port_url, **cfg))
+            sim_task = tg.create_task(sim.run(), name="sim")
+            run_task = tg.create_task(client.run(), name="client")
+            rig = Rig(sim, host, client, run_task)
+            try:
+                yield rig
+            finally:
+                await rig.stop_client()
+                sim_task.cancel()
+        if isinstance(device, FaultySim):
+            await device.close()  # what is still in flight (a paced byte) goes with it
 
 
 async def until(pred: Callable[[], bool], what: str, timeout_s: float = STEP_S) -> None:
