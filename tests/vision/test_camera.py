@@ -11,7 +11,7 @@ import cv2
 import numpy as np
 import pytest
 
-from csfd.clock import MonotonicClock
+from csfd.clock import Clock, MonotonicClock
 from csfd.config import Config
 from csfd.model.geometry import Point, Pose2D
 from csfd.vision.calibration import TsaiMapper
@@ -21,7 +21,7 @@ from csfd.vision.synthetic import SyntheticCamera, mount_camera
 from csfd.vision.task import CameraTask, build_camera_tasks
 from drivers.camera.colour import bgr_to_yuv, yuv_to_bgr, yuyv_to_yuv
 from drivers.camera.replay import ReplaySource
-from drivers.camera.source import CameraError, EndOfStream, Frame
+from drivers.camera.source import CameraError, EndOfStream, Frame, FrameSource
 from tests.vision.conftest import BALL, scene
 
 TASK_TIMEOUT_S = 20.0  # bound on every await on the task (a few synthetic frames)
@@ -34,6 +34,21 @@ def _pipeline(config: Config) -> Pipeline:
         ball_radius_m=config.field.ball_radius_m,
         robot_radius_m=config.field.robot_radius_m,
         opponent_goal="yellow",
+    )
+
+
+def _task(
+    config: Config, source: FrameSource, clock: Clock, *, rate_hz: float, frame_timeout_s: float
+) -> CameraTask:
+    """Camera "c" on the test pipeline, its detections stale after 0.3 s."""
+    return CameraTask(
+        "c",
+        source,
+        _pipeline(config),
+        clock,
+        rate_hz=rate_hz,
+        frame_timeout_s=frame_timeout_s,
+        stale_after_s=0.3,
     )
 
 
@@ -174,15 +189,7 @@ async def test_a_stalled_camera_is_counted_never_read_twice_at_once(
     config: Config, rendered_scene: np.ndarray
 ) -> None:
     src = _StuckOnce(rendered_scene)
-    task = CameraTask(
-        "c",
-        src,
-        _pipeline(config),
-        MonotonicClock(),
-        rate_hz=100.0,
-        frame_timeout_s=0.02,
-        stale_after_s=0.3,
-    )
+    task = _task(config, src, MonotonicClock(), rate_hz=100.0, frame_timeout_s=0.02)
     async with asyncio.timeout(TASK_TIMEOUT_S):
         runner = asyncio.create_task(task.run())
         while task.timeouts < 2:  # noqa: ASYNC110 (polling a thread-driven counter)
@@ -214,15 +221,7 @@ async def test_slow_processing_drops_periods_instead_of_queueing(
         def close(self) -> None:
             pass
 
-    task = CameraTask(
-        "c",
-        Slow(),
-        _pipeline(config),
-        MonotonicClock(),
-        rate_hz=200.0,
-        frame_timeout_s=1.0,
-        stale_after_s=0.3,
-    )
+    task = _task(config, Slow(), MonotonicClock(), rate_hz=200.0, frame_timeout_s=1.0)
     async with asyncio.timeout(TASK_TIMEOUT_S):
         await task.run(max_frames=4)
     assert task.frames == 4
@@ -291,10 +290,7 @@ async def test_an_absent_camera_is_retried_less_and_less_often_and_logged_once_e
             pass
 
     src = AwayThenBack(failures=7)
-    task = CameraTask(
-        "c", src, _pipeline(config), clock, rate_hz=10.0, frame_timeout_s=1.0,
-        stale_after_s=0.3,
-    )  # fmt: skip
+    task = _task(config, src, clock, rate_hz=10.0, frame_timeout_s=1.0)
     with caplog.at_level("DEBUG", logger="csfd.vision.task"):
         async with asyncio.timeout(TASK_TIMEOUT_S):
             await task.run()
