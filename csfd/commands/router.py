@@ -1,6 +1,6 @@
 """`csfd router`: a zenoh router for the team (coach station, or more than one LAN).
 
-zenohd is not on PyPI (shared/reference/stack.md 2.4), so the router is a zenoh-python
+zenohd is not on PyPI (docs/reference/stack.md 2.4), so the router is a zenoh-python
 session in "router" mode. Its security settings are the team's `[teamnet]` section
 (etc/defaults.toml + etc/team.toml): user/password (user "router" in the credentials file),
 TLS/mTLS with the router's own certificate (CN "router"), and with `acl` the same rule as on

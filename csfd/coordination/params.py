@@ -1,7 +1,7 @@
 """The `[coordination]` config section: utility weights, hysteresis, persistence, distances.
 
 The defaults live in etc/defaults.toml. Where the paper gives no number (it gives none for
-weights, gains or timeouts) the value is a proposal of shared/reference/planning_team.md 5.4
+weights, gains or timeouts) the value is a proposal of docs/reference/planning_team.md 5.4
 or our own, and says so in etc/defaults.toml.
 """
 

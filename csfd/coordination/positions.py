@@ -2,7 +2,7 @@
 
 Each role's field is a cost over a grid of cells covering the field inside the walls (lower
 is more desirable); the role's target is the cell of least cost. The paper gives the terms
-but no formulas; the shapes below are ours (docs/readme/08-coordination.md):
+but no formulas; the shapes below are ours (docs/coordination.md):
 
 - active: at least `active_clearance_m` from other players, at the optimum distance to the
   ball, at an angle around the ball interpolated by the ball's x between a defensive variant

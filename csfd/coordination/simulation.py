@@ -6,7 +6,7 @@ disagree), runs `decide` with the reports it has received, and publishes its rep
 channel with latency and loss. The ball is moved by a script: it rolls with friction,
 bounces off the walls, is kicked by whoever reaches it (our active player towards the
 opponent goal, opponents towards ours) and gets random pushes (scrambles). Robots are
-unicycles with the limits of shared/reference/planning_team.md 6.2. Robots can be dropped
+unicycles with the limits of docs/reference/planning_team.md 6.2. Robots can be dropped
 out for a time (they stop publishing, vanish from the others' world models and come back
 with a fresh state, as after a reboot).
 """
@@ -44,7 +44,7 @@ class Dropout:
 
 @dataclass(frozen=True, slots=True)
 class SimParams:
-    """The simulated match. Defaults follow shared/reference/planning_team.md 6.2-6.4."""
+    """The simulated match. Defaults follow docs/reference/planning_team.md 6.2-6.4."""
 
     duration_s: float
     seed: int = 1

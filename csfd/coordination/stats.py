@@ -1,7 +1,7 @@
 """The paper's statistics of a role log (table 1 and the formation figures of section 5.1).
 
 Computed from the holders' own claims, one sample per control cycle, as
-shared/reference/planning_team.md 5.4 (5, 6) describes:
+docs/reference/planning_team.md 5.4 (5, 6) describes:
 
 - role kept: the mean length of a robot's uninterrupted run in one role;
 - not unique: the share of time a role had more than one holder, and the mean length of

@@ -2,7 +2,7 @@
 
 "Basically a heuristic for the time it would take the player to reach the position": the
 weighted sum of the paper's five criteria, each turned into seconds, negated so that larger
-is better (shared/reference/planning_team.md 5.4):
+is better (docs/reference/planning_team.md 5.4):
 
     u = -( w_d * d / v_nom + w_1 * |a1| / w_nom + w_2 * |a2| / w_nom
            + w_b * |b| / w_nom + w_n * n * t_block )

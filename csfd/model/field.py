@@ -14,7 +14,7 @@ class FieldGeometry:
     """The playing area inside the walls, centred on the centre spot; all lengths in metres.
 
     The 2001 rule text is lost; these numbers are the reference's recommendation
-    (shared/reference/planning_team.md section 6.1), not verified values.
+    (docs/reference/planning_team.md section 6.1), not verified values.
     """
 
     length_m: float = field(metadata={"min": 1.0, "max": 30.0})

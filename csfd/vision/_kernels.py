@@ -1,6 +1,6 @@
 """CMVision's segmentation in compiled passes (numba): classification, runs, union-find, stats.
 
-The algorithm of shared/reference/vision.md section 1: every pixel's class through the three
+The algorithm of docs/reference/vision.md section 1: every pixel's class through the three
 bitmask lookup tables (lowest set bit wins), run-length encoding of each row of class ids,
 4-connected merging of equal-class runs in adjacent rows by union-find (the smaller run index
 becomes the root, so a region's root is its first run in raster order), then one pass over

@@ -2,7 +2,7 @@
 
 The robot frame is the calibration's world frame (metres; x forward, y left, z up, origin on
 the floor under the robot's centre). Tsai maps the ball's centroid through the plane at the
-ball's centre height (shared/reference/vision.md 6.2) and floor contacts through z = 0;
+ball's centre height (docs/reference/vision.md 6.2) and floor contacts through z = 0;
 Delaunay interpolation was trained on ball centroids, so it maps those directly.
 """
 

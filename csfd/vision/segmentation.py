@@ -1,4 +1,4 @@
-"""CMVision-style colour segmentation of YUV images (shared/reference/vision.md section 1).
+"""CMVision-style colour segmentation of YUV images (docs/reference/vision.md section 1).
 
 Each colour class is an axis-aligned box in YUV with inclusive bounds. Classification is
 CMVision's: three 256-entry lookup tables of class bitmasks, one per channel, and a pixel's

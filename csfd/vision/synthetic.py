@@ -2,7 +2,7 @@
 
 Per-pixel ray casting through the camera's Tsai model (exact, distortion included; no cubic
 solve, because Tsai's distortion maps distorted to undistorted), with k x k supersampling for
-realistic partial-coverage edge pixels (shared/reference/vision.md section 6.1). The scene:
+realistic partial-coverage edge pixels (docs/reference/vision.md section 6.1). The scene:
 green carpet with white lines, white walls, the yellow and blue goals as coloured boxes, the
 orange ball as a shaded sphere with a contact shadow, and the robots as black cylinders. The
 sensor: BT.601 studio YUV, chroma shared by pixel pairs (4:2:2), Gaussian noise, 8 bits.
@@ -432,7 +432,7 @@ class SyntheticCamera:
 
 
 # ---------------------------------------------------------------------------------------------
-# Dot-matrix calibration targets (shared/reference/vision.md 6.3)
+# Dot-matrix calibration targets (docs/reference/vision.md 6.3)
 
 TARGET_WHITE_RGB = (0.9, 0.9, 0.9)
 TARGET_DOT_RGB = (0.05, 0.05, 0.05)

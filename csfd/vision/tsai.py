@@ -1,6 +1,6 @@
 """Tsai's camera model and calibration (11 parameters), as Reg Willson implemented it (v3.0b3).
 
-The model (shared/reference/vision.md section 2):
+The model (docs/reference/vision.md section 2):
 
 * camera = R . world + T, with R = Rz(Rz) . Ry(Ry) . Rx(Rx) (roll-pitch-yaw after Paul);
 * undistorted sensor point Xu = f xc / zc, Yu = f yc / zc (mm on the sensor);
