@@ -111,22 +111,20 @@ def test_coplanar_full_optimization_matches_ccal_fo(
     )
 
 
-def test_noncoplanar_basic_matches_nccal(data_dir: Path, expected: dict[str, Any]) -> None:
-    data = tsai.read_points(data_dir / "ncc_cd.dat")
-    cam = tsai.calibrate_noncoplanar(data, tsai.PHOTOMETRICS_STAR_I, cx_px=258.0, cy_px=204.0)
-    e = expected["noncoplanar"]["nccal_basic_3param"]
-    _check_all(cam, e, rel=1e-5)
-    _check_stats(tsai.calibration_errors(cam, data), e["error_stats"], tol_px=1e-5)
-
-
-def test_noncoplanar_full_optimization_matches_nccal_fo(
-    data_dir: Path, expected: dict[str, Any]
+@pytest.mark.parametrize(
+    ("full", "run"),
+    [(False, "nccal_basic_3param"), (True, "nccal_full_optimization")],
+    ids=["nccal", "nccal_fo"],
+)
+def test_noncoplanar_matches_nccal(
+    data_dir: Path, expected: dict[str, Any], full: bool, run: str
 ) -> None:
+    """Willson's `nccal` (basic) and `nccal_fo` (full optimization), to the same tolerances."""
     data = tsai.read_points(data_dir / "ncc_cd.dat")
     cam = tsai.calibrate_noncoplanar(
-        data, tsai.PHOTOMETRICS_STAR_I, cx_px=258.0, cy_px=204.0, full=True
+        data, tsai.PHOTOMETRICS_STAR_I, cx_px=258.0, cy_px=204.0, full=full
     )
-    e = expected["noncoplanar"]["nccal_full_optimization"]
+    e = expected["noncoplanar"][run]
     _check_all(cam, e, rel=1e-5)
     _check_stats(tsai.calibration_errors(cam, data), e["error_stats"], tol_px=1e-5)
 
