@@ -151,6 +151,7 @@ class Lms200Client:
         self._clock = clock
         self._variant = config.variant
         self._stream: ByteStream | None = None
+        self._failing_since_s: float | None = None  # since when opening fails (for the log)
         self._framer = Framer(from_device=True, address=config.address)
         self._events: collections.deque[Event] = collections.deque()
         self._subscribers: set[asyncio.Queue[Scan | None]] = set()
@@ -242,9 +243,13 @@ class Lms200Client:
                         self.url, baudrate=POWER_ON_BAUD, clock=self._clock
                     )
                 except (DeviceUnavailable, DeviceTimeout) as e:
+                    # The first failure of a run of them is the news; the retries are not.
                     self.counters["connect_failures"] += 1
                     self.last_error = str(e)
-                    _LOGGER.debug("lms200: %s", e)
+                    log = _LOGGER.warning if self._failing_since_s is None else _LOGGER.debug
+                    log("lms200 at %s: cannot open: %s (retrying)", self.url, e)
+                    if self._failing_since_s is None:
+                        self._failing_since_s = self._clock.now_s()
                 else:
                     try:
                         await self._serve()
@@ -318,6 +323,12 @@ class Lms200Client:
             self._streaming_baud = None
             self._found_baud = baud
             _LOGGER.info("lms200 at %s answers at %d baud", self.url, baud)
+            if self._failing_since_s is not None:
+                _LOGGER.info(
+                    "lms200 at %s: found after %.1f s of retrying",
+                    self.url, self._clock.now_s() - self._failing_since_s,
+                )  # fmt: skip
+                self._failing_since_s = None
             return baud
         raise DeviceTimeout(f"{self.url}: no LMS200 answer at {BAUD_RATES} baud")
 

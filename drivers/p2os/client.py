@@ -201,6 +201,7 @@ class PioneerClient:
         self._last_sip_t = 0.0
         self._stopped_since: float | None = None
         self._connected_at: float | None = None
+        self._failing_since_s: float | None = None  # since when connecting fails (for the log)
         self._enable_sent_at: float | None = None
         self._last_enable_s = 0.0
         self._motors_warned = False
@@ -338,8 +339,12 @@ class PioneerClient:
                         _LOGGER.warning("pioneer %s: link lost: %s", self.port, e)
                         backoff = self.config.reconnect_initial_s
                     else:
+                        # The first failure of a run of them is the news; the retries are not.
                         self.counters["connect_failures"] += 1
-                        _LOGGER.info("pioneer %s: cannot connect: %s", self.port, e)
+                        log = _LOGGER.warning if self._failing_since_s is None else _LOGGER.debug
+                        log("pioneer %s: cannot connect: %s (retrying)", self.port, e)
+                        if self._failing_since_s is None:
+                            self._failing_since_s = self._clock.now_s()
                 finally:
                     self._set_disconnected()
                 await sleep(self._clock, backoff)
@@ -368,6 +373,12 @@ class PioneerClient:
             self._state = LinkState.CONNECTED
             self._connected_at = self._clock.now_s()
             self.counters["connects"] += 1
+            if self._failing_since_s is not None:
+                _LOGGER.info(
+                    "pioneer %s: found after %.1f s of retrying",
+                    self.port, self._connected_at - self._failing_since_s,
+                )  # fmt: skip
+                self._failing_since_s = None
             self._connected.set()
             try:
                 async with asyncio.TaskGroup() as tg:

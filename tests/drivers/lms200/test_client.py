@@ -434,3 +434,20 @@ async def test_a_late_event_loop_is_not_taken_for_a_stalled_laser(
     # times, never before the scan ahead of them: the stamps stay in order.
     gaps = [b.stamp_s - a.stamp_s for a, b in itertools.pairwise(scans)]
     assert min(gaps) > 0, gaps
+
+
+async def test_an_absent_laser_is_logged_at_once_and_once(
+    config: LaserConfig, caplog: pytest.LogCaptureFixture
+) -> None:
+    absent = dataclasses.replace(config, reconnect_initial_s=0.01, reconnect_max_s=0.05)
+    client = Lms200Client(absent, url="/nonexistent/tty")
+    with caplog.at_level("DEBUG", logger="drivers.lms200.client"):
+        async with asyncio.TaskGroup() as tg:
+            task = tg.create_task(client.run())
+            async with asyncio.timeout(WAIT_S):
+                while client.status()["connect_failures"] < 4:  # noqa: ASYNC110
+                    await asyncio.sleep(0.02)
+            task.cancel()
+    warnings = [r for r in caplog.records if r.levelname == "WARNING"]
+    assert len(warnings) == 1
+    assert "cannot open" in warnings[0].getMessage()

@@ -446,3 +446,18 @@ async def test_a_late_event_loop_is_not_taken_for_a_silent_robot(tmp_path: Path)
     # The SIPs that waited on the port are read together but stamped apart, in order.
     assert len(stamps) > 10
     assert all(b > a for a, b in itertools.pairwise(stamps)), stamps
+
+
+async def test_an_absent_base_is_logged_once_not_at_every_retry(
+    caplog: pytest.LogCaptureFixture,
+) -> None:
+    client = PioneerClient(config("/nonexistent/tty", reconnect_max_s=0.05))
+    with caplog.at_level("DEBUG", logger="drivers.p2os.client"):
+        async with asyncio.TaskGroup() as tg:
+            task = tg.create_task(client.run())
+            await until(lambda: client.status()["connect_failures"] >= 4, "retries")
+            task.cancel()
+    warnings = [r for r in caplog.records if r.levelname == "WARNING"]
+    assert len(warnings) == 1
+    assert "cannot connect" in warnings[0].getMessage()
+    assert sum("cannot connect" in r.getMessage() for r in caplog.records) >= 4  # at debug
