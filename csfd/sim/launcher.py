@@ -34,7 +34,7 @@ from pathlib import Path
 from typing import Any, TextIO
 
 from csfd.config import DEFAULT_CONFIG_DIR, config_digest, load_team, robot_file
-from csfd.errors import CsfdError
+from csfd.errors import CsfdError, UsageError
 from csfd.sim.host import START_LINE
 from csfd.sim.match_config import load_match_config
 from csfd.status import request_status, socket_path
@@ -118,6 +118,8 @@ def private_config(source: Path, target: Path, run_dir: Path, *, cameras: bool) 
     free loopback ports, the cameras off unless `cameras`. Device ports (and the cameras'
     ground-truth source) are set by `set_endpoints`."""
     etc = target / "etc"
+    if etc.exists():
+        raise UsageError(f"{target.parent} already holds a match (its {etc}): choose another --out")
     shutil.copytree(source, etc)
     robot_files = sorted((etc / "robots").glob("*.toml"))
     texts = {p: p.read_text() for p in robot_files}

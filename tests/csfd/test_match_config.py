@@ -8,7 +8,7 @@ from pathlib import Path
 
 from csfd.config import load_config
 from csfd.sim.launcher import private_config, set_endpoints, set_toml_key
-from tests.conftest import copy_etc
+from tests.conftest import copy_etc, run_csfd
 
 ROBOTS = ("goalie", "alpha", "bravo", "charlie")
 
@@ -44,3 +44,12 @@ def test_the_private_config_has_its_own_sockets_ports_and_endpoints(tmp_path: Pa
 
 def _ports(robot_file: Path) -> set[str]:
     return set(re.findall(r"127\.0\.0\.1:(\d+)", robot_file.read_text()))
+
+
+def test_an_out_dir_that_holds_a_match_already_is_one_line_and_exit_2(tmp_path: Path) -> None:
+    (tmp_path / "match" / "etc").mkdir(parents=True)
+    done = run_csfd("match", "--duration", "5", "--out", str(tmp_path), "--no-cameras")
+    assert done.returncode == 2
+    lines = done.stderr.strip().splitlines()
+    assert len(lines) == 1, done.stderr
+    assert "already holds a match" in lines[0]
