@@ -1,4 +1,4 @@
-# Two entry points: `make run` (the simulated team) and `make test` (lint, types, imports, unit, tests).
+# Two entry points: `make run` (a simulated match) and `make test` (lint, types, imports, unit, tests).
 PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
@@ -6,7 +6,7 @@ STAMP := $(VENV)/.installed-stamp
 ROBOT ?= alpha
 RUN_ARGS ?=
 
-.PHONY: run run-robot test lint setup bench clean
+.PHONY: run team run-robot test lint setup bench clean
 
 $(STAMP): pyproject.toml requirements.lock
 	$(PYTHON) -m venv $(VENV)
@@ -24,8 +24,12 @@ $(PKI_STAMP): etc/team.toml etc/defaults.toml | $(STAMP)
 
 setup: $(STAMP) $(PKI_STAMP)
 
-# The whole simulated team: four daemons (goalkeeper and three field players) over zenoh.
+# A simulated match: our four daemons in one shared world against the zonal opponents.
 run: $(STAMP) $(PKI_STAMP)
+	$(BIN)/csfd match --opponents zonal $(RUN_ARGS)
+
+# The team without a match: four daemons, each in a simulated world of its own, over zenoh.
+team: $(STAMP) $(PKI_STAMP)
 	$(BIN)/csfd team run --sim $(RUN_ARGS)
 
 # One robot's daemon on simulated devices.
