@@ -30,11 +30,14 @@ ETC = REPO / "etc"
 SHIPPED_TEAM_PORTS = (7451, 7452, 7453, 7454)
 
 # Hypothesis on a machine that other jobs load: no per-example deadline (a wall-clock limit)
-# and no complaint that generating data is slow. "dev" keeps hypothesis' defaults, for a
-# developer who wants to hear about slow examples: HYPOTHESIS_PROFILE=dev.
-settings.register_profile(
-    "ci", deadline=None, suppress_health_check=[HealthCheck.too_slow], print_blob=True
-)
+# and no complaint that generating data is slow. "ci" (the default) draws the same examples
+# on every run (derandomize), so a green suite stays green and a red one is red for a reason
+# in the change, not in the draw. "explore" draws new examples every run, to hunt for bugs
+# (what it finds is pinned with @example once fixed, or as a strict xfail while it is not);
+# "dev" keeps hypothesis' defaults: HYPOTHESIS_PROFILE=explore or dev.
+_BUSY_MACHINE = {"deadline": None, "suppress_health_check": [HealthCheck.too_slow]}
+settings.register_profile("ci", derandomize=True, database=None, print_blob=True, **_BUSY_MACHINE)
+settings.register_profile("explore", print_blob=True, **_BUSY_MACHINE)
 settings.register_profile("dev")
 settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
 

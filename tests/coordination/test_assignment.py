@@ -7,6 +7,7 @@ import itertools
 import math
 
 import numpy as np
+import pytest
 from hypothesis import Phase, example, given, settings
 from hypothesis import strategies as st
 from scipy.optimize import linear_sum_assignment
@@ -328,6 +329,27 @@ def test_small_noise_does_not_make_roles_oscillate(
         runs = [k for k, _ in itertools.groupby(h[name] for h in later)]
         assert len(runs) == len(set(runs)), f"{name} went back and forth: {runs}"
         assert len(runs) <= 2
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="known defect: under 2 cm of noise a swap near a tie can flicker (bravo "
+    "support -> active -> support -> active around 2.9-3.1 s): one robot moves at the swap "
+    "moment while its partner's wish flips back for a cycle, and the double-role rule then "
+    "sends the first one back; found by hypothesis, not fixed yet",
+)
+def test_known_swap_flicker_under_noise(cfg: CoordinationConfig, fg: FieldGeometry) -> None:
+    ps = [
+        Pose2D(-1.6493024147727524, -1.0964622719647743, 1.303188516071513),
+        Pose2D(-1.6597946103704206, -0.018097628963020567, 1.788983913401113),
+        Pose2D(0.5397538918530502, -0.01597555226539157, -3.374475110809075e-53),
+    ]
+    t = team(cfg, fg, ps, Point(1.8600832682105954, 1.2713373521936004), noise_m=0.02, seed=156)
+    t.run(20)
+    later = t.run(50)
+    for name in NAMES:
+        runs = [k for k, _ in itertools.groupby(h[name] for h in later)]
+        assert len(runs) == len(set(runs)), f"{name} went back and forth: {runs}"
 
 
 def test_without_hysteresis_noise_makes_roles_oscillate(
