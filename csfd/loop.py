@@ -37,6 +37,11 @@ class Cycle:
         return self.start_s - self.deadline_s
 
 
+# The since-start lateness is counted in bins this wide, up to 1 s (later is the last bin).
+LATENESS_BIN_S = 1e-4
+LATENESS_BINS = 10_000
+
+
 @dataclass(frozen=True, slots=True)
 class LoopFigures:
     """Lateness and compute time over the recent window, and counters since start."""
@@ -50,6 +55,9 @@ class LoopFigures:
     compute_p50_s: float
     compute_p99_s: float
     compute_max_s: float
+    # Since the start, not the window (to LATENESS_BIN_S: a match's summary quotes these).
+    lateness_p99_since_start_s: float = math.nan
+    lateness_max_since_start_s: float = math.nan
 
     def as_dict(self) -> dict[str, float | int]:
         return {name: getattr(self, name) for name in self.__dataclass_fields__}
@@ -61,6 +69,9 @@ class LoopStats:
     def __init__(self, window: int = STATS_WINDOW_CYCLES) -> None:
         self._lateness: deque[float] = deque(maxlen=window)
         self._compute: deque[float] = deque(maxlen=window)
+        # Every cycle's lateness since the start, counted in bins (memory stays bounded).
+        self._lateness_bins = np.zeros(LATENESS_BINS, dtype=np.int64)
+        self._lateness_max_s = -math.inf
         self.cycles = 0
         self.overruns = 0
         self.skipped_ticks = 0
@@ -68,8 +79,18 @@ class LoopStats:
     def record(self, lateness_s: float, compute_s: float, overrun: bool) -> None:
         self._lateness.append(lateness_s)
         self._compute.append(compute_s)
+        self._lateness_bins[min(max(int(lateness_s / LATENESS_BIN_S), 0), LATENESS_BINS - 1)] += 1
+        self._lateness_max_s = max(self._lateness_max_s, lateness_s)
         self.cycles += 1
         self.overruns += overrun
+
+    def _lateness_since_start(self, q: float) -> float:
+        """The q-th percentile of every cycle's lateness, to the upper edge of its bin."""
+        if self.cycles == 0:
+            return math.nan
+        rank = math.ceil(q / 100.0 * self.cycles)
+        index = int(np.searchsorted(np.cumsum(self._lateness_bins), rank))
+        return (index + 1) * LATENESS_BIN_S
 
     def figures(self) -> LoopFigures:
         def pct(values: deque[float], q: float) -> float:
@@ -85,6 +106,8 @@ class LoopStats:
             compute_p50_s=pct(self._compute, 50),
             compute_p99_s=pct(self._compute, 99),
             compute_max_s=max(self._compute, default=math.nan),
+            lateness_p99_since_start_s=self._lateness_since_start(99),
+            lateness_max_since_start_s=self._lateness_max_s if self.cycles else math.nan,
         )
 
 

@@ -430,7 +430,8 @@ class MatchRun:
 
         def robot(r: str) -> dict[str, Any]:
             w = self.watch[r]
-            p99 = w.loop.get("lateness_p99_s")
+            # Over the whole match (the status' window is the last minute only).
+            p99 = w.loop.get("lateness_p99_since_start_s", w.loop.get("lateness_p99_s"))
             return {
                 "loop_p99_ms": None if p99 is None else round(1000.0 * p99, 2),
                 "overruns": w.loop.get("overruns"),

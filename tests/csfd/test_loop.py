@@ -150,3 +150,25 @@ async def test_a_skip_after_a_late_start_is_reported_as_lateness_not_a_negative_
     )
     assert loop.stats.skipped_ticks == 2
     assert loop.stats.overruns == 0
+
+
+def test_the_since_start_lateness_keeps_what_the_window_forgot() -> None:
+    from csfd.loop import LATENESS_BIN_S, STATS_WINDOW_CYCLES, LoopStats
+
+    stats = LoopStats()
+    # A bad start (20 cycles 80 ms late), then 980 on time within a millisecond: the last
+    # window sees only the good part; the whole run's p99 is the bad start's.
+    for _ in range(20):
+        stats.record(0.080, 0.001, False)
+    for _ in range(980):
+        stats.record(0.001, 0.001, False)
+    f = stats.figures()
+    assert STATS_WINDOW_CYCLES <= 980
+    assert f.lateness_p99_s == pytest.approx(0.001)
+    assert f.lateness_p99_since_start_s == pytest.approx(0.080, abs=LATENESS_BIN_S * 1.01)
+    assert f.lateness_max_since_start_s == pytest.approx(0.080)
+    # Negative lateness (a timer that fired early) and more than a second land in the
+    # first and last bins; nothing is lost.
+    stats.record(-0.002, 0.0, False)
+    stats.record(5.0, 0.0, False)
+    assert stats.figures().lateness_max_since_start_s == 5.0
