@@ -130,3 +130,21 @@ def _is_world_host(pid: int) -> bool:
         return b"csfd.sim.host" in (Path("/proc") / str(pid) / "cmdline").read_bytes()
     except OSError:
         return False
+
+
+async def test_two_matches_at_once_do_not_collide(tmp_path: Path) -> None:
+    # Each match makes its own ports, status sockets and ptys: two on one machine (as
+    # parallel tests and benchmarks run them) both play to the final whistle.
+    async def play(where: Path, seed: str) -> tuple[int, dict[str, Any], str]:
+        async with _match(where, "--duration", "8", "--no-cameras", "--seed", seed) as proc:
+            return await _summary(proc)
+
+    for name in ("a", "b"):
+        (tmp_path / name).mkdir()
+    results = await asyncio.gather(play(tmp_path / "a", "1"), play(tmp_path / "b", "2"))
+    for code, summary, err in results:
+        assert code == 0, err
+        assert summary["finished"]
+        assert all(r["exit_code"] == 0 for r in summary["robots"].values())
+        assert all(r["roles_s"] for r in summary["robots"].values())
+    assert not _processes_naming(str(tmp_path))
