@@ -11,7 +11,6 @@ import json
 import os
 import shutil
 import signal
-import socket
 import subprocess
 import sys
 import tempfile
@@ -22,6 +21,7 @@ from typing import Any
 import pytest
 from hypothesis import HealthCheck, settings
 
+from csfd.sim.launcher import free_tcp_ports  # also what the tests import from here
 from tests import processes
 
 REPO = Path(__file__).resolve().parent.parent
@@ -81,18 +81,6 @@ def nothing_alive_at_the_end() -> Iterator[None]:
         else:
             leaked += processes.reap([group])
     assert not leaked, "the suite left processes behind (now killed): " + "; ".join(leaked)
-
-
-def free_tcp_ports(n: int) -> list[int]:
-    """n loopback TCP ports that were free a moment ago."""
-    socks = [socket.socket() for _ in range(n)]
-    try:
-        for s in socks:
-            s.bind(("127.0.0.1", 0))
-        return [s.getsockname()[1] for s in socks]
-    finally:
-        for s in socks:
-            s.close()
 
 
 @functools.cache
