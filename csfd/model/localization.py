@@ -56,4 +56,6 @@ class LocalizationEstimate:
         return math.sqrt(max(self.covariance[8], 0.0))
 
     def as_pose_estimate(self) -> PoseEstimate:
-        return PoseEstimate(self.pose, self.sigma_xy_m, self.sigma_theta_rad, self.stamp_s)
+        return PoseEstimate(
+            self.pose, self.sigma_xy_m, self.sigma_theta_rad, self.stamp_s, self.covariance
+        )

@@ -13,12 +13,24 @@ from csfd.model.geometry import Point, Pose2D
 
 @dataclass(frozen=True, slots=True)
 class PoseEstimate:
-    """A robot's pose with its 1-sigma uncertainty."""
+    """A robot's pose with its 1-sigma uncertainty and, where the estimator knows it, the
+    full covariance of (x, y, theta) (m^2, m rad, rad^2; row-major 3 x 3). `sigma_xy_m` is
+    then the larger axis of the position's 1-sigma ellipse."""
 
     pose: Pose2D
     sigma_xy_m: float
     sigma_theta_rad: float
     stamp_s: float
+    # Row-major 3 x 3; empty: only the sigmas are known (see `covariance_3x3`).
+    covariance: tuple[float, ...] = ()
+
+    @property
+    def covariance_3x3(self) -> tuple[float, ...]:
+        """The covariance, row-major 3 x 3: the estimator's, or diagonal from the sigmas."""
+        if len(self.covariance) == 9:
+            return self.covariance
+        sxy2, sth2 = self.sigma_xy_m**2, self.sigma_theta_rad**2
+        return (sxy2, 0.0, 0.0, 0.0, sxy2, 0.0, 0.0, 0.0, sth2)
 
 
 @dataclass(frozen=True, slots=True)
