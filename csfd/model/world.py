@@ -35,13 +35,25 @@ class PoseEstimate:
 
 @dataclass(frozen=True, slots=True)
 class BallEstimate:
-    """Where the ball is (field frame), how fast it moves, and how sure we are."""
+    """Where the ball is (field frame), how fast it moves, and how sure we are: `sigma_m` is
+    the larger axis of the position's 1-sigma ellipse, `covariance` (where the tracker knows
+    it) the position's full 2 x 2 covariance (m^2, row-major)."""
 
     position: Point
     vx_m_s: float
     vy_m_s: float
     sigma_m: float
     stamp_s: float
+    # Row-major 2 x 2; empty: only the sigma is known (see `covariance_2x2`).
+    covariance: tuple[float, ...] = ()
+
+    @property
+    def covariance_2x2(self) -> tuple[float, ...]:
+        """The position covariance, row-major 2 x 2: the tracker's, or round from the sigma."""
+        if len(self.covariance) == 4:
+            return self.covariance
+        s2 = self.sigma_m**2
+        return (s2, 0.0, 0.0, s2)
 
 
 @dataclass(frozen=True, slots=True)
