@@ -20,6 +20,7 @@ owns its limit); an input that is missing or stale is left out, never taken as c
 from __future__ import annotations
 
 import logging
+import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any, Protocol
@@ -36,7 +37,7 @@ from csfd.model.sensing import BallSighting, LaserScan, OdometryReading
 from csfd.model.world import BallEstimate, Observation, TeammateState, WorldModel
 from csfd.modeling import ball, obstacles, odometry, world
 from csfd.motion import drive
-from csfd.vision.task import CameraTask
+from csfd.vision.pipeline import VisionPercepts
 from drivers.errors import DeviceUnavailable
 from drivers.lms200.client import Lms200Client
 from drivers.p2os.client import PioneerClient
@@ -50,6 +51,35 @@ LISTENING = "listening to the team"
 _AT_TARGET, _BLIND, _NO_PLAN = "at target", "laser blind", "no plan"
 
 
+# The stages of the cycle that `StageTimes` tells apart (`csfd bench match` reports them).
+STAGES = ("drivers", "camera", "teamnet", "localization", "world_model", "coordination",
+          "behaviour", "planner", "other")  # fmt: skip
+
+
+class StageTimes:
+    """Wall time (perf_counter) spent in each stage of the cycle, summed since the start: two
+    clock reads per stage, cheap enough to stay on. `lap(stage)` charges the time since the
+    previous lap (or `start()`) to `stage`."""
+
+    def __init__(self) -> None:
+        self.total_s = dict.fromkeys(STAGES, 0.0)
+        self._last = 0.0
+
+    def start(self) -> None:
+        self._last = time.perf_counter()
+
+    def lap(self, stage: str) -> None:
+        now = time.perf_counter()
+        self.total_s[stage] += now - self._last
+        self._last = now
+
+
+class PerceptSource(Protocol):
+    """A camera as the control cycle reads it (a CameraTask, or a fast match's model)."""
+
+    def fresh(self, now_s: float) -> VisionPercepts | None: ...
+
+
 class BallSource(Protocol):
     """Our own cameras' current ball sightings (robot frame)."""
 
@@ -59,7 +89,7 @@ class BallSource(Protocol):
 class CameraBall:
     """The ball sightings of the robot's cameras that are fresh and have a position."""
 
-    def __init__(self, cameras: Sequence[CameraTask]) -> None:
+    def __init__(self, cameras: Sequence[PerceptSource]) -> None:
         self.cameras = cameras
 
     def sightings(self, now_s: float) -> Sequence[BallSighting]:
@@ -153,16 +183,22 @@ class Robot:
         self.last = CycleOutcome(None, None, None, 0, (), None, 0.0, 0.0, STARTING)
         self.counters = {"cycles": 0, "planner_failures": 0, "refused_commands": 0,
                          "stale_odometry": 0, "odometry_resets": 0}  # fmt: skip
+        self.stages = StageTimes()
 
     # -- the cycle -------------------------------------------------------------------------
 
     async def step(self, cycle: Cycle) -> None:
         now, cfg, mem = cycle.start_s, self.config, self.memory
         self.counters["cycles"] += 1
+        laps = self.stages
+        laps.start()
         # Read the devices.
         odo, scan = self._odometry(), self._scan()
+        laps.lap("drivers")
         mates = self.team.teammates(now) if self.team is not None else ()
+        laps.lap("teamnet")
         sightings = self.camera.sightings(now) if self.camera is not None else ()
+        laps.lap("camera")
         # Modeling.
         pose, dead_reckoning = odometry.step(odo, mem.odometry, now)
         if pose is None:
@@ -176,9 +212,11 @@ class Robot:
         seen, obstacle_memory = obstacles.step(
             scan, pose, self._mount, mem.obstacles, cfg.field, now
         )
+        laps.lap("localization")
         teammates = [state for state, _ in mates]
         the_ball = ball.step(sightings, [b for _, b in mates if b is not None], pose, now)
         model = world.step(cfg.robot.name, pose, the_ball, teammates, seen, now)
+        laps.lap("world_model")
         # Behaviour.
         decision, coordination_state = None, mem.coordination
         if self.goto is None:
@@ -188,7 +226,9 @@ class Robot:
             )
         else:
             goal = coordination.goto(model, self.goto)
+        laps.lap("coordination")
         request, hold = positioning.step(goal, mem.hold)
+        laps.lap("behaviour")
         # Motion.
         if self.goto is None and self.team is not None and not self.team.may_claim(now):
             # Just (re)started: listen to the team for a report period before acting on a
@@ -200,17 +240,21 @@ class Robot:
                 request, model, obstacles.scan_age_s(scan, now), mem.motion, self.planner,
                 cfg.field, cfg.planner.motion,
             )  # fmt: skip
+        laps.lap("planner")
         self.memory = Memory(dead_reckoning, obstacle_memory, coordination_state, hold, motion)
         # The edge: actuation, teamnet, status.
         self._command(command)
+        laps.lap("drivers")
         if self.team is not None:
             observation = Observation(model.me, pose, model.ball, model.opponents, now)
             self.team.publish(observation, decision)
+        laps.lap("teamnet")
         self.counters["planner_failures"] += command.plan_failed
         outcome = _outcome(model, goal, command)
         for level, message in operator_events(self.last, outcome):
             _LOGGER.log(level, message)
         self.last = outcome
+        laps.lap("other")
 
     def _odometry(self) -> OdometryReading | None:
         sip = self.pioneer.latest
@@ -242,6 +286,7 @@ class Robot:
             "command": {"v_m_s": last.v_m_s, "omega_rad_s": last.omega_rad_s},
             **self.counters,
             "odometry_resets": self.memory.odometry.resets,
+            "stage_s": {k: round(v, 6) for k, v in self.stages.total_s.items()},
         }
 
 
