@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import logging
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any, Protocol
 
@@ -29,7 +29,7 @@ from csfd.behaviour import coordination, positioning
 from csfd.config import Config
 from csfd.coordination.assignment import CoordinationState, Decision
 from csfd.loop import Cycle
-from csfd.model.control import Goal, MotionCommand
+from csfd.model.control import Goal, MotionCommand, MotionRequest
 from csfd.model.geometry import Point, Pose2D
 from csfd.model.reports import UtilityReport
 from csfd.model.roles import Role
@@ -138,6 +138,31 @@ class CycleOutcome:
 
 
 @dataclass(frozen=True, slots=True)
+class CycleRecord:
+    """One cycle's inputs and outcome for the game log (csfd.gamelog): references to the
+    cycle's own frozen values, nothing copied; `model` and what follows it are None while
+    waiting for odometry."""
+
+    cycle: int
+    t_s: float
+    lateness_s: float
+    odometry: OdometryReading | None
+    scan: LaserScan | None
+    sightings: tuple[BallSighting, ...]
+    model: WorldModel | None
+    goal: Goal | None
+    request: MotionRequest | None
+    decision: Decision | None
+    command: MotionCommand
+    path: tuple[Point, ...]
+
+
+# Takes each cycle's record at the end of the cycle (the game log's recorder: it must only
+# queue it, the loop thread waits for it).
+RecordSink = Callable[[CycleRecord], None]
+
+
+@dataclass(frozen=True, slots=True)
 class Memory:
     """Everything the steps carry from one cycle to the next."""
 
@@ -184,6 +209,7 @@ class Robot:
         self.counters = {"cycles": 0, "planner_failures": 0, "refused_commands": 0,
                          "stale_odometry": 0, "odometry_resets": 0}  # fmt: skip
         self.stages = StageTimes()
+        self.record: RecordSink | None = None  # the game log's, when it records
 
     # -- the cycle -------------------------------------------------------------------------
 
@@ -208,6 +234,11 @@ class Robot:
             for level, message in operator_events(self.last, outcome):
                 _LOGGER.log(level, message)
             self.last = outcome
+            if self.record is not None:
+                waiting = MotionCommand(0.0, 0.0, 0, WAITING_FOR_ODOMETRY)
+                self.record(CycleRecord(cycle.index, now, cycle.lateness_s, odo, scan,
+                                        tuple(sightings), None, None, None, None, waiting,
+                                        ()))  # fmt: skip
             return
         seen, obstacle_memory = obstacles.step(
             scan, pose, self._mount, mem.obstacles, cfg.field, now
@@ -254,6 +285,10 @@ class Robot:
         for level, message in operator_events(self.last, outcome):
             _LOGGER.log(level, message)
         self.last = outcome
+        if self.record is not None:
+            self.record(CycleRecord(cycle.index, now, cycle.lateness_s, odo, scan,
+                                    tuple(sightings), model, goal, request, decision, command,
+                                    motion.previous_path))  # fmt: skip
         laps.lap("other")
 
     def _odometry(self) -> OdometryReading | None:
