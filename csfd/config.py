@@ -29,6 +29,7 @@ from typing import Any, Literal
 from csfd.coordination.params import CoordinationConfig
 from csfd.errors import ConfigError
 from csfd.model.field import FieldGeometry
+from csfd.model.localization import LocalizationConfig
 from csfd.model.roles import Role
 from csfd.paths import default_config_dir
 from csfd.vision.config import VisionConfig
@@ -119,6 +120,7 @@ class Config:
     planner: PlannerConfig
     teamnet: TeamnetConfig
     vision: VisionConfig
+    localization: LocalizationConfig
 
 
 # ---------------------------------------------------------------------------------------------

@@ -181,10 +181,11 @@ class Localizer:
 
     def estimate(self) -> LocalizationEstimate:
         e = self.latest
+        relocalizing = self.status is LocalizationStatus.LOST and self.pending is not None
         return LocalizationEstimate(
             _pose(e.mean),
             _flat(_mat(e.cov)[:3, :3]),
-            self.status,
+            LocalizationStatus.RELOCALIZING if relocalizing else self.status,
             self.half_certain,
             self.matched_lines,
             e.stamp_s,

@@ -1,0 +1,216 @@
+"""The pose step of the control cycle (csfd.modeling.pose) on scripted inputs: scans
+ray-cast in the simulated world at known poses, odometry and goal cues made by hand."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import pytest
+
+from csfd.config import load_config
+from csfd.model.geometry import Pose2D
+from csfd.model.localization import GoalCue, LocalizationEstimate, LocalizationStatus
+from csfd.model.sensing import LaserScan, OdometryReading
+from csfd.modeling import pose
+from csfd.modeling.localization.filter import expected_goal_bearing
+from csfd.modeling.localization.matching import mirror
+from tests.conftest import ETC
+from tests.modeling.test_localization_lines import ANGLES, FIELD, MOUNT, scan, world_with
+
+CONFIG = load_config(ETC, "alpha").localization
+SETUP = pose.setup_from_config(CONFIG, FIELD, MOUNT)
+# The odometry's own frame starts elsewhere than the field's (as a Pioneer's does).
+ODO_ORIGIN = Pose2D(3.0, -1.0, 1.0)
+PERIOD_S = 0.1
+
+
+def odometry_at(t_s: float, moved_m: float = 0.0) -> OdometryReading:
+    return OdometryReading(ODO_ORIGIN.compose(Pose2D(moved_m, 0.0, 0.0)), t_s)
+
+
+def cycles(
+    truth: Pose2D,
+    memory: pose.PoseMemory,
+    n: int,
+    *,
+    cue: bool = False,
+    laser: bool = True,
+    first: int = 1,
+) -> tuple[LocalizationEstimate | None, pose.PoseMemory]:
+    """`n` cycles of a robot standing at `truth`: odometry every cycle, a scan completed
+    half a cycle before it, and the opponent goal's bearing if `cue`."""
+    w = world_with(truth, [])
+    estimate = None
+    for k in range(first, first + n):
+        t = PERIOD_S * k
+        s = LaserScan(scan(w, truth, seed=k), ANGLES, t - 0.05) if laser else None
+        bearing = expected_goal_bearing(truth, True, FIELD) + math.radians(1.0)
+        cues = [GoalCue(True, bearing, t - 0.03)] if cue else []
+        estimate, memory = pose.step(odometry_at(t), s, cues, memory, SETUP, t)
+    return estimate, memory
+
+
+def test_no_current_odometry_is_no_pose() -> None:
+    memory = pose.PoseMemory.starting_at(Pose2D(-2.0, 0.5, 0.3), CONFIG)
+    estimate, after = pose.step(None, None, [], memory, SETUP, 1.0)
+    assert estimate is None
+    assert after == memory
+    stale = odometry_at(0.5)
+    estimate, after = pose.step(stale, None, [], memory, SETUP, 1.0)
+    assert estimate is None
+    assert after == memory
+
+
+def test_it_starts_at_the_start_pose_and_tracks_the_walls() -> None:
+    truth = Pose2D(-2.0, 0.5, 0.3)
+    memory = pose.PoseMemory.starting_at(Pose2D(-1.95, 0.47, 0.32), CONFIG)
+    estimate, memory = cycles(truth, memory, 5)
+    assert estimate is not None
+    assert estimate.status is LocalizationStatus.TRACKING
+    assert estimate.pose.point.distance_to(truth.point) < 0.01
+    assert len(estimate.covariance) == 9
+    assert estimate.sigma_xy_m < 0.03
+    # The world model's pose carries the covariance.
+    assert estimate.as_pose_estimate().covariance == estimate.covariance
+
+
+def test_a_goal_cue_resolves_the_mirror() -> None:
+    """Started on the mirror pose (the laser fits it as well as the truth), the goal the
+    camera sees in front flips the estimate to the right half after three frames; each
+    frame votes once however many cycles it stays fresh."""
+    truth = Pose2D(-2.0, 0.5, 0.3)
+    memory = pose.PoseMemory.starting_at(mirror(truth), CONFIG)
+    estimate, memory = cycles(truth, memory, 3)
+    assert estimate is not None
+    assert estimate.pose.point.distance_to(mirror(truth).point) < 0.02
+    # One frame's cue, fresh for three cycles, is one vote: no flip.
+    w = world_with(truth, [])
+    bearing = expected_goal_bearing(truth, True, FIELD)
+    one_frame = [GoalCue(True, bearing, 0.38)]
+    for k in (4, 5, 6):
+        t = PERIOD_S * k
+        s = LaserScan(scan(w, truth, seed=k), ANGLES, t - 0.05)
+        estimate, memory = pose.step(odometry_at(t), s, one_frame, memory, SETUP, t)
+    assert estimate is not None
+    assert estimate.pose.point.distance_to(mirror(truth).point) < 0.02
+    assert memory.localizer is not None
+    assert len(memory.localizer.cue_votes) == 1
+    estimate, memory = cycles(truth, memory, 2, cue=True, first=7)
+    assert estimate is not None
+    assert estimate.pose.point.distance_to(truth.point) < 0.02
+    assert estimate.half_certain
+
+
+def test_without_scans_it_coasts_on_odometry() -> None:
+    truth = Pose2D(-2.0, 0.5, 0.3)
+    memory = pose.PoseMemory.starting_at(truth, CONFIG)
+    estimate, memory = cycles(truth, memory, 3)
+    assert estimate is not None
+    assert estimate.status is LocalizationStatus.TRACKING
+    sigma_before = estimate.sigma_xy_m
+    # The laser goes away; the robot drives 1 m straight on.
+    for k in range(4, 14):
+        t = PERIOD_S * k
+        estimate, memory = pose.step(odometry_at(t, 0.1 * (k - 3)), None, [], memory, SETUP, t)
+    assert estimate is not None
+    assert estimate.status is LocalizationStatus.COASTING
+    assert estimate.pose.point.distance_to(truth.compose(Pose2D(1.0, 0.0, 0.0)).point) < 0.01
+    assert estimate.sigma_xy_m > sigma_before
+
+
+def test_a_late_scan_is_applied_at_its_time() -> None:
+    """A scan captured while driving and picked up two cycles later corrects the pose at its
+    measuring time: the same estimate as when it had come in time, and not the one it gives
+    taken as current."""
+    speed = 1.5
+    start = Pose2D(-2.0, 0.5, 0.3)
+    w = world_with(start, [])
+
+    def at(t_s: float) -> Pose2D:
+        return start.compose(Pose2D(speed * t_s, 0.0, 0.0))
+
+    def odo(t_s: float) -> OdometryReading:
+        return odometry_at(t_s, speed * t_s)
+
+    def scan_at(stamp_s: float) -> LaserScan:
+        # Taken at one instant, as the `instant` setup reads it.
+        w.set_robot_pose("me", at(stamp_s))
+        return LaserScan(scan(w, at(stamp_s), seed=7), ANGLES, stamp_s)
+
+    instant = pose.setup_from_config(
+        dataclasses.replace(CONFIG, laser_revolution_s=0.0), FIELD, MOUNT
+    )
+    # The start is 8 cm off, so the scan's correction shows.
+    guess = Pose2D(-2.06, 0.55, 0.3)
+    _, base = pose.step(
+        odo(0.0), None, [], pose.PoseMemory.starting_at(guess, CONFIG), instant, 0.0
+    )
+    captured = scan_at(0.05)
+    _, in_time = pose.step(odo(0.1), captured, [], base, instant, 0.1)
+    _, in_time = pose.step(odo(0.2), None, [], in_time, instant, 0.2)
+    _, in_time = pose.step(odo(0.3), None, [], in_time, instant, 0.3)
+    _, late = pose.step(odo(0.1), None, [], base, instant, 0.1)
+    _, late = pose.step(odo(0.2), None, [], late, instant, 0.2)
+    late_estimate, late = pose.step(odo(0.3), captured, [], late, instant, 0.3)
+    assert late.localizer is not None
+    assert in_time.localizer is not None
+    a, b = in_time.localizer.estimate(), late_estimate
+    assert b is not None
+    assert b.matched_lines >= 2
+    assert a.pose.point.distance_to(b.pose.point) < 1e-6
+    assert b.pose.point.distance_to(at(0.3).point) < 0.03
+    # The same scan stamped as current would pull the estimate back by 0.25 s of driving.
+    relabelled = LaserScan(captured.range_m, captured.angle_rad, 0.3)
+    _, wrong = pose.step(odo(0.1), None, [], base, instant, 0.1)
+    _, wrong = pose.step(odo(0.2), None, [], wrong, instant, 0.2)
+    _, wrong = pose.step(odo(0.3), relabelled, [], wrong, instant, 0.3)
+    assert wrong.localizer is not None
+    assert wrong.localizer.estimate().pose.point.distance_to(at(0.3).point) > 0.1
+    # The same scan offered again in later cycles is not applied again.
+    dropped = late.localizer.dropped_scans
+    again, late = pose.step(odo(0.4), captured, [], late, instant, 0.4)
+    assert late.localizer is not None
+    assert late.localizer.dropped_scans == dropped
+    # ... and 0.35 s after it, with no newer scan, the estimate is coasting.
+    assert again is not None
+    assert again.status is LocalizationStatus.COASTING
+
+
+def test_an_odometry_reset_is_counted_and_not_taken_as_motion() -> None:
+    truth = Pose2D(-2.0, 0.5, 0.3)
+    memory = pose.PoseMemory.starting_at(truth, CONFIG)
+    _, memory = cycles(truth, memory, 2)
+    reset = OdometryReading(Pose2D(0.0, 0.0, 0.0), 0.3)
+    estimate, memory = pose.step(reset, None, [], memory, SETUP, 0.3)
+    assert memory.odometry_resets == 1
+    assert estimate is not None
+    assert estimate.pose.point.distance_to(truth.point) < 0.02
+
+
+def test_a_wrong_start_is_lost_then_relocalized_by_the_global_search() -> None:
+    """Started 1 m and 90 degrees off (a robot put down elsewhere than its configured start),
+    the walls contradict the estimate: lost, relocalizing, then tracking at the truth."""
+    truth = Pose2D(-2.0, 0.5, 0.3)
+    memory = pose.PoseMemory.starting_at(Pose2D(-1.0, 0.5, 0.3 + math.pi / 2), CONFIG)
+    seen: list[LocalizationStatus] = []
+    estimate = None
+    for k in range(1, 20):
+        estimate, memory = cycles(truth, memory, 1, first=k)
+        assert estimate is not None
+        seen.append(estimate.status)
+    assert estimate is not None
+    assert LocalizationStatus.LOST in seen
+    assert LocalizationStatus.RELOCALIZING in seen
+    assert seen[-1] is LocalizationStatus.TRACKING
+    assert estimate.pose.point.distance_to(truth.point) < 0.05
+    assert abs(estimate.pose.theta_rad - truth.theta_rad) < math.radians(2.0)
+
+
+@pytest.mark.parametrize("share", [0.0, 0.5])
+def test_the_config_reaches_the_filter(share: float) -> None:
+    changed = dataclasses.replace(CONFIG, odometry_distance_share=share)
+    setup = pose.setup_from_config(changed, FIELD, MOUNT)
+    assert setup.filter.distance_share == share
+    assert setup.filter.lost_after_scans == CONFIG.lost_after_scans
+    assert setup.timing.revolution_s == CONFIG.laser_revolution_s
