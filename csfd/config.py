@@ -1,4 +1,5 @@
-"""Layered TOML configuration: etc/defaults.toml, then etc/team.toml, then etc/robots/<name>.toml.
+"""Layered TOML configuration: etc/defaults.toml and etc/behaviour.toml, then etc/team.toml, then
+etc/robots/<name>.toml.
 
 Each layer may only set keys that the schema knows; every value is type- and range-checked,
 and any problem becomes one ConfigError naming the file, the key and what was expected.
@@ -26,6 +27,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
+from csfd.behaviour.params import BehaviourConfig
 from csfd.coordination.params import CoordinationConfig
 from csfd.errors import ConfigError
 from csfd.model.field import FieldGeometry
@@ -63,6 +65,12 @@ class LogConfig:
     level: LogLevel
     # Empty: log to stderr (journald takes it under systemd).
     file: str
+    # The game log (csfd.gamelog, docs/logs.md): MCAP files in this directory; empty: off.
+    mcap_dir: str
+    # A log file is closed and the next one begun past this size (compressed bytes).
+    mcap_max_bytes: int = field(metadata={"min": 65_536, "max": 2**40})
+    # Every this many laser scans, one goes into the log (its size: docs/logs.md).
+    mcap_scan_every: int = field(metadata={"min": 1, "max": 1000})
 
 
 @dataclass(frozen=True, slots=True)
@@ -120,6 +128,7 @@ class Config:
     planner: PlannerConfig
     teamnet: TeamnetConfig
     vision: VisionConfig
+    behaviour: BehaviourConfig  # etc/behaviour.toml
     localization: LocalizationConfig
 
 
@@ -326,10 +335,12 @@ def load_layers(config_dir: Path, robot: str | None) -> tuple[dict[str, Any], di
     """Read and merge the layers; the robot layer is skipped when `robot` is None."""
     defaults = config_dir / "defaults.toml"
     layers = [_Layer(defaults, read_toml(defaults, " (every configuration directory has one)"))]
+    behaviour = config_dir / "behaviour.toml"  # the skills' and selection's parameters
+    layers.append(_Layer(behaviour, read_toml(behaviour, " (the skills' parameters)")))
     team_file = config_dir / "team.toml"
     layers.append(_Layer(team_file, read_toml(team_file, " (it lists the team's members)")))
     if robot is not None:
-        members = _members(team_file, layers[1].data)
+        members = _members(team_file, layers[-1].data)
         if robot not in members:
             raise ConfigError(
                 str(team_file),

@@ -25,6 +25,7 @@ from dataclasses import dataclass
 from csfd.behaviour import skills
 from csfd.behaviour.params import KeeperParams
 from csfd.behaviour.skills import SkillContext
+from csfd.model.control import KickRequest
 from csfd.model.geometry import Point, Pose2D, wrap_angle
 from csfd.model.skill import MotionKind, SkillCommand, SkillName, SkillOutput, SkillStatus
 from csfd.model.world import WorldModel
@@ -101,7 +102,10 @@ def _clear(world: WorldModel, ctx: SkillContext, params: KeeperParams) -> SkillO
     aim = clear_target(ball, ctx)
     if skills.has_ball(world, ctx):
         if math.cos(pose.theta_rad) >= params.clear_facing_cos:
-            cmd = SkillCommand(MotionKind.FACE, pose, 0.0, kick=True)
+            # Anywhere within acos(clear_facing_cos) of the field's direction (+x) will do.
+            ahead = Point(pose.x_m + 1.0, pose.y_m)
+            kick = KickRequest(ahead, math.acos(params.clear_facing_cos))
+            cmd = SkillCommand(MotionKind.FACE, pose, 0.0, kick=kick)
             return SkillOutput(SkillName.CLEAR_BALL, cmd, SkillStatus.SUCCEEDED, "kick")
         turned = skills.turn_ball(world, ctx, aim)
         return SkillOutput(SkillName.CLEAR_BALL, turned.command, SkillStatus.RUNNING, "turn")

@@ -1,6 +1,6 @@
 """The parameters of the skills, the goalkeeper and the action selection (etc/behaviour.toml).
 
-Load them with csfd.config.build_section(BehaviourConfig, read_toml(path), path). Lengths
+csfd.config loads the file's `[behaviour]` table into Config.behaviour. Lengths
 are from the robot's centre unless a name says otherwise; the ramps of the perceptions are
 (value where the proposition is fully true, value where it is fully false).
 """
@@ -8,6 +8,11 @@ are from the robot's centre unless a name says otherwise; the ramps of the perce
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Literal
+
+# "skills": the skills and the action selection; "positioning": every field player drives to
+# its role's target and faces the ball (the behaviour before the skills: the baseline).
+BehaviourMode = Literal["skills", "positioning"]
 
 
 @dataclass(frozen=True, slots=True)
@@ -128,6 +133,7 @@ class NetworkParams:
 
 @dataclass(frozen=True, slots=True)
 class BehaviourConfig:
+    mode: BehaviourMode
     skills: SkillParams
     keeper: KeeperParams
     perception: PerceptionParams

@@ -15,6 +15,7 @@ from collections.abc import Iterable
 from dataclasses import dataclass
 
 from csfd.behaviour.params import SkillParams
+from csfd.model.control import KickRequest
 from csfd.model.field import FieldGeometry
 from csfd.model.geometry import Point, Pose2D, wrap_angle
 from csfd.model.skill import MotionKind, SkillCommand, SkillName, SkillOutput, SkillStatus
@@ -30,6 +31,9 @@ class SkillContext:
 
     field: FieldGeometry
     params: SkillParams
+    # The ball sensor's reading (the daemon's haveBall); None: judged from the world
+    # model's ball (the simulator's ground truth).
+    have_ball: bool | None = None
 
 
 # -- geometry the skills and the perceptions share ---------------------------------------------
@@ -52,9 +56,12 @@ def ball_local(world: WorldModel) -> Point | None:
 
 
 def has_ball(world: WorldModel, ctx: SkillContext) -> bool:
-    """The ball between the flippers: its surface within `have_ball_gap_m` of the front and
-    within the contact zone's bearing. On the robot this is the laser's near field (the
-    camera does not see that close); here it comes from the world model's ball."""
+    """The ball between the flippers. On the robot this is the ball sensor
+    (`ctx.have_ball`, csfd.modeling.have_ball: the camera does not see that close); without
+    one, the world model's ball: its surface within `have_ball_gap_m` of the front and within
+    the contact zone's bearing."""
+    if ctx.have_ball is not None:
+        return ctx.have_ball
     local = ball_local(world)
     if local is None:
         return False
@@ -348,7 +355,7 @@ def shoot_goal(world: WorldModel, ctx: SkillContext) -> SkillOutput:
     bearing = pose.point.bearing_to(aim)
     err = abs(wrap_angle(bearing - pose.theta_rad))
     if err < tolerance and pose.point.distance_to(aim) <= p.shoot_range_m:
-        cmd = SkillCommand(MotionKind.FACE, pose, 0.0, kick=True)
+        cmd = SkillCommand(MotionKind.FACE, pose, 0.0, kick=KickRequest(aim, tolerance))
         return _out(SkillName.SHOOT_GOAL, cmd, SkillStatus.SUCCEEDED, "kick")
     return _out(SkillName.SHOOT_GOAL, _turn_with_ball(world, ctx, bearing))
 
@@ -362,7 +369,8 @@ def shoot_to_pos(world: WorldModel, ctx: SkillContext, target: Point) -> SkillOu
     bearing = pose.point.bearing_to(target)
     aimed = abs(wrap_angle(bearing - pose.theta_rad)) < ctx.params.pass_aim_tolerance_rad
     if aimed and corridor_free(world, ctx, pose.point, target):
-        cmd = SkillCommand(MotionKind.FACE, pose, 0.0, kick=True)
+        kick = KickRequest(target, ctx.params.pass_aim_tolerance_rad)
+        cmd = SkillCommand(MotionKind.FACE, pose, 0.0, kick=kick)
         return _out(SkillName.SHOOT_TO_POS, cmd, SkillStatus.SUCCEEDED, "kick")
     return _out(SkillName.SHOOT_TO_POS, _turn_with_ball(world, ctx, bearing))
 

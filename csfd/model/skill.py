@@ -7,8 +7,8 @@ A skill's command is one of three kinds of motion, plus the kicker pulse:
 - DIRECT: the velocities `v_m_s`, `omega_rad_s` for the last centimetres with the ball (the
   motion stage still limits `v_m_s` by the clearance ahead and `speed_limit_m_s`).
 Every kind keeps the turn rate within `omega_limit_rad_s` (scaling the speed with it, so a
-curve keeps its radius).
-This extends csfd.model.control.MotionRequest (PLAN and FACE are its DRIVE and FACE).
+curve keeps its radius). `motion_request` makes the motion stage's MotionRequest of it (PLAN,
+FACE and DIRECT are its DRIVE, FACE and DIRECT manoeuvres; the kick a KickRequest).
 """
 
 from __future__ import annotations
@@ -17,7 +17,7 @@ import enum
 import math
 from dataclasses import dataclass
 
-from csfd.model.control import Manoeuvre, MotionRequest
+from csfd.model.control import KickRequest, Manoeuvre, MotionRequest
 from csfd.model.geometry import Pose2D
 
 
@@ -42,6 +42,13 @@ class MotionKind(enum.Enum):
     DIRECT = "direct"
 
 
+_MANOEUVRE = {
+    MotionKind.PLAN: Manoeuvre.DRIVE,
+    MotionKind.FACE: Manoeuvre.FACE,
+    MotionKind.DIRECT: Manoeuvre.DIRECT,
+}
+
+
 class SkillStatus(enum.Enum):
     RUNNING = "running"
     SUCCEEDED = "succeeded"  # its effect holds (the robot is there, has the ball, kicked)
@@ -55,14 +62,24 @@ class SkillCommand:
     speed_limit_m_s: float
     v_m_s: float = 0.0
     omega_rad_s: float = 0.0
-    kick: bool = False
+    kick: KickRequest | None = None  # kick towards its aim, once facing it
     avoid_ball: bool = False
     omega_limit_rad_s: float = math.inf  # with the ball: the flippers' turn limit
 
-    def motion_request(self) -> MotionRequest:
-        """The request of today's motion stage for a PLAN or FACE command."""
-        manoeuvre = Manoeuvre.FACE if self.kind is MotionKind.FACE else Manoeuvre.DRIVE
-        return MotionRequest(manoeuvre, self.target)
+    def motion_request(self, *, have_ball: bool = False) -> MotionRequest:
+        """The motion stage's request for this command; the flippers close on a held ball
+        (and open for a kick)."""
+        return MotionRequest(
+            _MANOEUVRE[self.kind],
+            self.target,
+            speed_limit_m_s=self.speed_limit_m_s,
+            omega_limit_rad_s=self.omega_limit_rad_s,
+            avoid_ball=self.avoid_ball,
+            v_m_s=self.v_m_s,
+            omega_rad_s=self.omega_rad_s,
+            kick=self.kick,
+            flippers_closed=have_ball and self.kick is None,
+        )
 
 
 @dataclass(frozen=True, slots=True)

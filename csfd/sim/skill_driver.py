@@ -3,10 +3,9 @@ ground truth: the adapter between the world's snapshot and csfd.behaviour's pure
 
 - `world_model_for(snap, name, ...)`: the WorldModel robot `name` would have, built from
   the ground truth (small fixed uncertainties, every ball and player known).
-- `command_for(skill_command, ...)`: a skill's command as velocities, as the motion stage
-  would make it: PLAN through the planner and the clearance-speed follower (the ball an
-  obstacle when the skill asks), FACE as csfd.motion.drive.face, DIRECT limited by the
-  clearance ahead; every kind within the command's speed and turn limits.
+- `Driver`: a skill's command as velocities and the kick through the daemon's own motion
+  stage (csfd.motion.drive.step: the planner, the clearance-speed follower, the limits, the
+  kicker's guard), the ball sensor being the ball in the kicker's zone.
 - `SkillTeam`: a run_match policy: the first robot keeps goal, the field player nearest
   the ball (with hysteresis) is active, of the others the one nearer our goal strategic and
   the other support; each robot runs csfd.behaviour.selection.step every control period.
@@ -29,11 +28,10 @@ from csfd.behaviour.params import BehaviourConfig, KeeperParams
 from csfd.behaviour.selection import SelectionState
 from csfd.behaviour.skills import SkillContext, opponent_goal, pre_grasp_point
 from csfd.config import build_section, read_toml
-from csfd.model.control import MotionRequest
 from csfd.model.field import FieldGeometry
 from csfd.model.geometry import Point, Pose2D
 from csfd.model.roles import Role
-from csfd.model.skill import Choice, MotionKind, SkillCommand, SkillName
+from csfd.model.skill import Choice, SkillCommand, SkillName
 from csfd.model.world import (
     BallEstimate,
     ObstacleEstimate,
@@ -48,10 +46,7 @@ from csfd.sim.physics import in_kick_zone
 from csfd.sim.referee import RefereeState
 from csfd.sim.world import World, WorldSnapshot
 from planners.base import Planner
-from planners.errors import PlannerError
-from planners.follow import follow_path
 from planners.params import MotionModelParams
-from planners.snapshot import snapshot_from_world
 
 # Ground truth given the uncertainties of a well-localized robot.
 SIGMA_XY_M = 0.02
@@ -61,11 +56,16 @@ HAS_BALL_GAP_M = 0.06
 HAS_BALL_HALF_ANGLE_RAD = 0.2618
 # The active role moves to another player only if it is this much nearer the ball.
 ACTIVE_HYSTERESIS_M = 0.3
+# The ground truth's "scan" is as fresh as a scan gets.
+FRESH_SCAN_AGE_S = 0.0
 
 
 def load_behaviour_config(config_dir: Path) -> BehaviourConfig:
+    """etc/behaviour.toml's `[behaviour]` on its own (the daemons' Config.behaviour is the
+    same table, with team.toml and the robot file layered on it)."""
     path = config_dir / "behaviour.toml"
-    config: BehaviourConfig = build_section(BehaviourConfig, read_toml(path), str(path))
+    table = read_toml(path).get("behaviour", {})
+    config: BehaviourConfig = build_section(BehaviourConfig, table, f"{path} [behaviour]")
     return config
 
 
@@ -116,71 +116,38 @@ def world_model_for(
     return WorldModel(name, pose, ball, tuple(mates), tuple(opponents), t)
 
 
-def _limit(v: float, omega: float, cmd: SkillCommand) -> tuple[float, float]:
-    """Within the command's speed and turn limits, scaling both so a curve keeps its radius."""
-    scale = 1.0
-    if abs(v) > cmd.speed_limit_m_s:
-        scale = cmd.speed_limit_m_s / abs(v)
-    if abs(omega) * scale > cmd.omega_limit_rad_s:
-        scale = cmd.omega_limit_rad_s / abs(omega)
-    if v == 0.0:  # a turn on the spot keeps its own rate, within the turn limit
-        return 0.0, max(-cmd.omega_limit_rad_s, min(cmd.omega_limit_rad_s, omega))
-    return v * scale, omega * scale
-
-
-def clearance_ahead_m(world: WorldModel, geometry: FieldGeometry) -> float:
-    """Distance from the robot's outline to the nearest player in its path (a robot-wide
-    corridor ahead); inf when none."""
-    pose = world.pose.pose
-    nearest = math.inf
-    others = [(o.position, o.radius_m) for o in world.opponents]
-    others += [(t.pose.pose.point, geometry.robot_radius_m) for t in world.teammates]
-    for centre, radius in others:
-        local = pose.to_local(centre)
-        if local.x_m > 0.0 and abs(local.y_m) < radius + geometry.robot_radius_m:
-            nearest = min(nearest, local.x_m - radius - geometry.robot_radius_m)
-    return max(nearest, 0.0)
+def sensed_ball(world: WorldModel, geometry: FieldGeometry) -> bool:
+    """The ball sensor of the simulator's robots: the ball in the kicker's contact zone."""
+    if world.ball is None:
+        return False
+    return in_kick_zone(
+        world.pose.pose,
+        geometry.robot_radius_m,
+        world.ball.position,
+        geometry.ball_radius_m,
+        HAS_BALL_GAP_M,
+        HAS_BALL_HALF_ANGLE_RAD,
+    )
 
 
 @dataclass(slots=True)
 class Driver:
-    """The motion stage for one robot: the planner and its previous path."""
+    """The daemon's motion stage (csfd.motion.drive.step) for one robot: the planner and its
+    memory. The scan is always fresh here (the ground truth sees everything)."""
 
     planner: Planner
     geometry: FieldGeometry
     params: MotionModelParams
-    previous_path: tuple[Point, ...] = ()
+    motion: drive.Motion = field(default_factory=drive.Motion)
 
     def command(self, cmd: SkillCommand, world: WorldModel) -> Command:
-        if cmd.kind is MotionKind.FACE:
-            face = drive.face(MotionRequest(cmd.motion_request().manoeuvre, cmd.target), world)
-            v, omega = _limit(face.v_m_s, face.omega_rad_s, cmd)
-            return Command(v, omega, cmd.kick)
-        if cmd.kind is MotionKind.DIRECT:
-            v = cmd.v_m_s
-            if v > 0.0:
-                p = self.params
-                span = p.clearance_fast_m - p.clearance_slow_m
-                clear = clearance_ahead_m(world, self.geometry)
-                frac = min(max((clear - p.clearance_slow_m) / span, 0.0), 1.0)
-                v = min(v, p.v_min_m_s + (p.v_max_m_s - p.v_min_m_s) * frac)
-            v, omega = _limit(v, cmd.omega_rad_s, cmd)
-            return Command(v, omega, cmd.kick)
-        snapshot = snapshot_from_world(
-            world, self.geometry, avoid_ball=cmd.avoid_ball, previous_path=self.previous_path
-        )
-        try:
-            path = self.planner.plan(snapshot, cmd.target.point).waypoints
-        except PlannerError:
-            self.previous_path = ()
-            return Command(0.0, 0.0, cmd.kick)
-        self.previous_path = path
-        follow = follow_path(world.pose.pose, path, snapshot.obstacles, self.geometry, self.params)
-        v, omega = _limit(follow.v_m_s, follow.omega_rad_s, cmd)
-        if follow.arrived:
-            face = drive.face(MotionRequest(cmd.motion_request().manoeuvre, cmd.target), world)
-            v, omega = _limit(0.0, face.omega_rad_s, cmd)
-        return Command(v, omega, cmd.kick)
+        have_ball = sensed_ball(world, self.geometry)
+        request = cmd.motion_request(have_ball=have_ball)
+        out, self.motion = drive.step(
+            request, world, FRESH_SCAN_AGE_S, self.motion, self.planner, self.geometry,
+            self.params, have_ball=have_ball,
+        )  # fmt: skip
+        return Command(out.v_m_s, out.omega_rad_s, out.kick)
 
 
 def keeper_cycle(

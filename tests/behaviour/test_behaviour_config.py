@@ -33,7 +33,7 @@ def test_a_ramp_is_one_at_true_at_and_zero_at_false_at_either_way_round() -> Non
     ],
 )
 def test_a_bad_value_names_the_key(section: str, key: str, value: object, message: str) -> None:
-    data = read_toml(BEHAVIOUR_TOML)
+    data = read_toml(BEHAVIOUR_TOML)["behaviour"]
     data[section][key] = value
     with pytest.raises(ConfigError, match=message):
         build_section(BehaviourConfig, data, str(BEHAVIOUR_TOML))

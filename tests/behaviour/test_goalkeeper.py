@@ -72,7 +72,7 @@ def test_the_keeper_kicks_a_held_ball_only_facing_the_field() -> None:
         ball = Point(pose.x_m + d * math.cos(theta), pose.y_m + d * math.sin(theta))
         out, _ = goalkeeper.step(world(pose, ball), CTX, K, KeeperState(), NOW_S)
         assert out.skill is SkillName.CLEAR_BALL
-        assert out.command.kick is kicks
+        assert (out.command.kick is not None) is kicks
 
 
 def test_a_reversal_waits_reversal_s_unless_it_is_an_interception() -> None:

@@ -7,7 +7,7 @@ from pathlib import Path
 
 from csfd.behaviour.params import BehaviourConfig
 from csfd.behaviour.skills import SkillContext
-from csfd.config import build_section, load_config, read_toml
+from csfd.config import load_config
 from csfd.model.geometry import Point, Pose2D
 from csfd.model.roles import Role
 from csfd.model.world import (
@@ -21,9 +21,7 @@ from tests.conftest import ETC
 
 FIELD = load_config(ETC, "alpha").field
 BEHAVIOUR_TOML = Path(ETC) / "behaviour.toml"
-CONFIG: BehaviourConfig = build_section(
-    BehaviourConfig, read_toml(BEHAVIOUR_TOML), str(BEHAVIOUR_TOML)
-)
+CONFIG: BehaviourConfig = load_config(ETC, "alpha").behaviour
 CTX = SkillContext(FIELD, CONFIG.skills)
 R, BR = FIELD.robot_radius_m, FIELD.ball_radius_m
 NOW_S = 100.0
