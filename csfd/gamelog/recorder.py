@@ -1,0 +1,203 @@
+"""The recorders: what the control loop (or the world host) hands over is queued, and one
+writer thread encodes it and writes it into rotating MCAP files (csfd.gamelog.writer).
+
+The loop's share is one `queue.put_nowait` of a record that references the cycle's own
+frozen values; a full queue (a writer that cannot keep up, a disk that hangs) drops the
+record and counts it, it never blocks the loop. Encoding errors are counted and logged once,
+they never end the thread. `csfd status` shows the counters under the `gamelog` device.
+
+    recorder = RobotRecorder(config, clock, daemon.board.snapshot)   # a daemon component
+    robot.record = recorder.submit                                    # csfd.robot's seam
+"""
+
+from __future__ import annotations
+
+import asyncio
+import logging
+import os
+import queue
+import threading
+import time
+from collections.abc import Callable, Iterable, Mapping
+from pathlib import Path
+from typing import Any, Generic, TypeVar
+
+from csfd.clock import Clock
+from csfd.config import Config, config_digest
+from csfd.gamelog.channels import robot_channels
+from csfd.gamelog.records import HealthSample, RobotMessages, field_scene
+from csfd.gamelog.writer import Message, RotatingMcap
+from csfd.model.geometry import Pose2D
+from csfd.robot import CycleRecord
+from csfd.runinfo import RunInfo, run_info
+
+_LOGGER = logging.getLogger(__name__)
+
+T = TypeVar("T")
+
+# Records waiting for the writer thread: 100 s of a robot's cycles at 10 Hz.
+QUEUE_RECORDS = 1000
+# At shutdown the writer thread gets this long to write what is queued and finish the file
+# (its summary and index); past it the thread is left behind (it is a daemon thread).
+FINISH_TIMEOUT_S = 3.0
+# The daemon's health (status snapshot) goes into the log this often.
+HEALTH_PERIOD_S = 1.0
+# The environment variable by which `csfd match` tells its daemons the match's seed (for
+# the run metadata of their logs; a robot on the field has none).
+SEED_ENV = "CSFD_RUN_SEED"
+
+
+def clock_offset_s(clock: Clock) -> float:
+    """The epoch offset of `clock`: wall time = clock time + this."""
+    return time.time() - clock.now_s()
+
+
+class _Stop:
+    """The end-of-queue marker."""
+
+
+class BackgroundWriter(Generic[T]):
+    """A bounded queue of records to one writer thread, which turns each into messages
+    (`expand`) and writes them (`mcap`)."""
+
+    def __init__(
+        self,
+        mcap: RotatingMcap,
+        expand: Callable[[T], Iterable[Message]],
+        *,
+        name: str,
+        queue_records: int = QUEUE_RECORDS,
+    ) -> None:
+        self.mcap = mcap
+        self.expand = expand
+        self.name = name
+        self._queue: queue.Queue[T | _Stop] = queue.Queue(maxsize=queue_records)
+        self._thread: threading.Thread | None = None
+        self.submitted = 0
+        self.dropped = 0
+        self.encode_errors = 0
+
+    def start(self) -> None:
+        self._thread = threading.Thread(target=self._run, name=self.name, daemon=True)
+        self._thread.start()
+
+    def submit(self, record: T) -> None:
+        """Queue `record` (any thread; never blocks): dropped and counted when full."""
+        try:
+            self._queue.put_nowait(record)
+            self.submitted += 1
+        except queue.Full:
+            self.dropped += 1
+
+    def _run(self) -> None:
+        while not isinstance(item := self._queue.get(), _Stop):
+            try:
+                messages = list(self.expand(item))
+            except Exception:  # noqa: BLE001 (one bad record must not end the log)
+                self.encode_errors += 1
+                if self.encode_errors == 1:
+                    _LOGGER.exception("game log: a record could not be encoded (counted)")
+                continue
+            for topic, t_ns, data in messages:
+                self.mcap.write(topic, t_ns, data)
+        self.mcap.close()
+
+    def stop(self, timeout_s: float = FINISH_TIMEOUT_S) -> bool:
+        """Write what is queued, finish the file; False if the thread did not end in time."""
+        thread = self._thread
+        if thread is None:
+            return True
+        deadline = time.monotonic() + timeout_s
+        try:
+            self._queue.put(_Stop(), timeout=timeout_s)
+        except queue.Full:
+            _LOGGER.warning("game log: the writer is stuck; its last records are lost")
+            return False
+        thread.join(max(0.0, deadline - time.monotonic()))
+        if thread.is_alive():
+            _LOGGER.warning("game log: the writer did not finish within %.1f s", timeout_s)
+            return False
+        return True
+
+    def counters(self) -> dict[str, int]:
+        return {
+            "queued": self._queue.qsize(),
+            "submitted": self.submitted,
+            "dropped": self.dropped,
+            "encode_errors": self.encode_errors,
+            **self.mcap.counters.as_dict(),
+        }
+
+
+def metadata(info: RunInfo, **extra: str) -> dict[str, dict[str, str]]:
+    """The MCAP metadata records of a log: `run` (csfd.runinfo) and `log` (who wrote it)."""
+    return {"run": info.as_strings(), "log": dict(extra)}
+
+
+def seed_from_env(environ: Mapping[str, str]) -> int | None:
+    raw = environ.get(SEED_ENV, "")
+    try:
+        return int(raw) if raw else None
+    except ValueError:
+        return None
+
+
+class RobotRecorder:
+    """The daemon's game log (a component: `run` owns the writer thread)."""
+
+    name = "gamelog"
+
+    def __init__(
+        self,
+        config: Config,
+        clock: Clock,
+        snapshot: Callable[[], Mapping[str, Any]],
+        *,
+        seed: int | None = None,
+    ) -> None:
+        self.clock = clock
+        self.snapshot = snapshot
+        robot = config.robot.name
+        offset = clock_offset_s(clock)
+        self.directory = Path(config.log.mcap_dir)
+        if seed is None:
+            seed = seed_from_env(os.environ)
+        info = run_info(seed=seed, config_digest=config_digest(config))
+        mount = config.laser.mount
+        mcap = RotatingMcap(
+            self.directory, robot, robot_channels(robot),
+            max_bytes=config.log.mcap_max_bytes,
+            metadata=metadata(info, writer="robot", robot=robot, team=config.team.name,
+                              clock_offset_s=repr(offset)),
+            preamble=field_scene(config.field),
+        )  # fmt: skip
+        expand = RobotMessages(
+            robot, Pose2D(mount.x_m, mount.y_m, mount.theta_rad),
+            scan_every=config.log.mcap_scan_every, clock_offset_s=offset,
+        )  # fmt: skip
+        self.writer: BackgroundWriter[CycleRecord | HealthSample] = BackgroundWriter(
+            mcap, expand, name=f"gamelog-{robot}"
+        )
+
+    def submit(self, record: CycleRecord) -> None:
+        """The robot's record sink (the control loop's thread: one queue put)."""
+        self.writer.submit(record)
+
+    async def run(self) -> None:
+        self.writer.start()
+        try:
+            while True:
+                await self.clock.sleep_until(self.clock.now_s() + HEALTH_PERIOD_S)
+                sample = HealthSample(self.clock.now_s(), self.snapshot(), self.writer.counters())
+                self.writer.submit(sample)
+        finally:
+            await asyncio.to_thread(self.writer.stop)
+
+    def status(self) -> dict[str, Any]:
+        mcap = self.writer.mcap
+        return {
+            "directory": str(self.directory),
+            "file": None if mcap.path is None else str(mcap.path),
+            **self.writer.counters(),
+            "last_error": mcap.last_error,
+        }
