@@ -6,8 +6,10 @@
 | `csf/<team>/<robot>/util` | role utilities, the role held and the role wanted | put, 10 Hz |
 | `csf/<team>/<robot>/status` | the daemon's status snapshot | queryable, and put at 1 Hz |
 | `csf/<team>/<robot>/alive` | presence | liveliness token |
+| `csf/<team>/referee` | the referee's decisions for this team | put, on change and at 2 Hz |
 
-A robot writes only below its own `csf/<team>/<robot>/`; with authentication on, zenoh's
+A robot writes only below its own `csf/<team>/<robot>/`, and only the holder of the referee's
+credential (`REFEREE_NAME`) on the team's referee key; with authentication on, zenoh's
 access control enforces that on every receiving node (see teamnet.zconfig).
 """
 
@@ -23,6 +25,9 @@ ROOT: Final = "csf"
 Topic = Literal["obs", "util", "status"]
 TOPICS: Final[tuple[Topic, ...]] = ("obs", "util", "status")
 ALIVE: Final = "alive"
+REFEREE: Final = "referee"
+# The referee's identity: its certificate's CN and its messages' `src`.
+REFEREE_NAME: Final = "referee"
 
 # A name becomes one key chunk: no wildcards, separators, selectors or verbatim chunks.
 NAME_PATTERN: Final = re.compile(r"^[a-z0-9][a-z0-9_-]{0,31}$")
@@ -46,6 +51,12 @@ def alive_key(team: str, robot: str) -> str:
 def team_data_pattern(team: str) -> str:
     """Every robot's published topics (obs, util, status) of one team."""
     return f"{ROOT}/{check_name(team, 'team')}/*/*"
+
+
+def referee_key(team: str) -> str:
+    """Where the referee puts its decisions for `team` (one key per team: each team hears
+    the score and the kick-off from its own side)."""
+    return f"{ROOT}/{check_name(team, 'team')}/{REFEREE}"
 
 
 def team_alive_pattern(team: str) -> str:

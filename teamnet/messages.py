@@ -1,14 +1,15 @@
 """The team's wire format: msgpack maps, one declared schema table per topic (sans-IO).
 
 Every message is a msgpack map; the tables below (`HEADER`, `OBS_SCHEMA`, `UTIL_SCHEMA`,
-`STATUS_SCHEMA`) declare its fields in wire order with their types and bounds, and drive the
-encoder, the validating decoder and the decoder's fast path (teamnet.schema). The envelope:
+`STATUS_SCHEMA`, `REFEREE_SCHEMA`) declare its fields in wire order with their types and
+bounds, and drive the encoder, the validating decoder and the decoder's fast path
+(teamnet.schema). The envelope:
 
 | field | type | meaning |
 |---|---|---|
 | `v` | int | schema version (`SCHEMA_VERSION`); any other value is dropped |
-| `k` | str | kind: `obs`, `util` or `status` (must match the key's topic) |
-| `src` | str | the sending robot (must match the key's robot and be in the roster) |
+| `k` | str | kind: `obs`, `util`, `status` or `referee` (must match the key's topic) |
+| `src` | str | the sending robot (must match the key's robot and be in the roster), or `referee` |
 | `ep` | int | the sender's session epoch, 0 .. 2**32-1, random per session |
 | `seq` | int | per-sender, per-kind sequence number in the epoch, 0 .. 2**32-1 |
 | `t_ms` | int | the sender's monotonic clock at sending, milliseconds |
@@ -40,6 +41,7 @@ from typing import Any, Final, Literal
 import msgpack
 
 from csfd.model.geometry import Point, Pose2D
+from csfd.model.referee import GamePhase, RefereeDecision, Side
 from csfd.model.reports import UtilityReport
 from csfd.model.roles import Role
 from csfd.model.world import BallEstimate, Observation, ObstacleEstimate, PoseEstimate
@@ -72,8 +74,15 @@ MAX_EPOCH: Final = 2**32 - 1
 MAX_T_MS: Final = 2**63 - 1
 DEFAULT_MAX_BYTES: Final = 4096
 
-Kind = Literal["obs", "util", "status"]
-KINDS: Final[tuple[Kind, ...]] = ("obs", "util", "status")
+Kind = Literal["obs", "util", "status", "referee"]
+KINDS: Final[tuple[Kind, ...]] = ("obs", "util", "status", "referee")
+# The referee message: phases and sides by their wire names; a match of at most a day.
+GAME_PHASES: Final = tuple(p.value for p in GamePhase)
+SIDES: Final = tuple(s.value for s in Side)
+MAX_GOALS: Final = 999
+MAX_HALVES: Final = 9
+MAX_GAME_S: Final = 86400.0
+MAX_KICKOFF_POSES: Final = 8
 
 _C, _TAU, _V = MAX_COORD_M, 2 * math.pi, MAX_SPEED_M_S
 
@@ -141,7 +150,35 @@ UTIL_SCHEMA: Final = Schema(
 STATUS_SCHEMA: Final = Schema(
     "status", (JsonMap("st", "the daemon's status snapshot"),), single_float=False
 )
-SCHEMAS: Final[Mapping[str, Schema]] = {s.kind: s for s in (OBS_SCHEMA, UTIL_SCHEMA, STATUS_SCHEMA)}
+REFEREE_SCHEMA: Final = Schema(
+    "referee",
+    (
+        Name("ph", doc="phase: " + ", ".join(GAME_PHASES)),
+        Name("ko", nullable=True, doc="who kicks off next: us (the key's team) or them"),
+        Group(
+            "score",
+            (Int("us", 0, MAX_GOALS, "the key's team"), Int("them", 0, MAX_GOALS, "the other")),
+            doc="the score",
+        ),
+        Int("half", 1, MAX_HALVES, "the half, 1-based"),
+        Num("clock_s", 0.0, MAX_GAME_S, "playing time of this half"),
+        Num("played_s", 0.0, MAX_GAME_S, "playing time of the match"),
+        Columns(
+            "kop",
+            (
+                Num("x_m", -_C, _C, "field x"),
+                Num("y_m", -_C, _C, "field y"),
+                Num("th_rad", -_TAU, _TAU, "heading"),
+            ),
+            MAX_KICKOFF_POSES,
+            doc="the key's team's kick-off poses, goalkeeper first",
+        ),
+    ),
+    single_float=False,
+)
+SCHEMAS: Final[Mapping[str, Schema]] = {
+    s.kind: s for s in (OBS_SCHEMA, UTIL_SCHEMA, STATUS_SCHEMA, REFEREE_SCHEMA)
+}
 _ROLE_SET: Final = frozenset(ROLES)
 
 
@@ -179,7 +216,16 @@ class StatusMessage:
     kind: Kind = field(default="status", init=False)
 
 
-Message = ObsMessage | UtilMessage | StatusMessage
+@dataclass(frozen=True, slots=True)
+class RefereeMessage:
+    """The referee's decision for the team of the key it is put on (`src` is the referee)."""
+
+    header: Header
+    decision: RefereeDecision
+    kind: Kind = field(default="referee", init=False)
+
+
+Message = ObsMessage | UtilMessage | StatusMessage | RefereeMessage
 
 
 # ---------------------------------------------------------------------------------------------
@@ -216,11 +262,31 @@ def _status_message(h: Header, v: tuple[Any, ...], t: float) -> StatusMessage:
     return StatusMessage(h, v[0])
 
 
+def _referee_values(d: RefereeDecision) -> tuple[Any, ...]:
+    poses = tuple((p.x_m, p.y_m, p.theta_rad) for p in d.kickoff_poses)
+    kickoff = None if d.kickoff is None else d.kickoff.value
+    return (d.phase.value, kickoff, (d.score_us, d.score_them), d.half, d.half_clock_s,
+            d.played_s, poses)  # fmt: skip
+
+
+def _referee_message(h: Header, v: tuple[Any, ...], t: float) -> RefereeMessage:
+    phase, kickoff, (us, them), half, clock_s, played_s, rows = v
+    if phase not in GAME_PHASES:
+        raise MessageError(DropReason.BAD_VALUE, f"ph={phase!r} is not one of {GAME_PHASES}")
+    if kickoff is not None and kickoff not in SIDES:
+        raise MessageError(DropReason.BAD_VALUE, f"ko={kickoff!r} is not one of {SIDES}")
+    poses = tuple(Pose2D(x, y, th) for x, y, th in rows)
+    side = None if kickoff is None else Side(kickoff)
+    decision = RefereeDecision(GamePhase(phase), side, us, them, half, clock_s, played_s, poses)
+    return RefereeMessage(h, decision)
+
+
 _Build = Callable[[Header, tuple[Any, ...], float], Message]
 _BUILD: Final[Mapping[str, _Build]] = {
     "obs": _obs_message,
     "util": _util_message,
     "status": _status_message,
+    "referee": _referee_message,
 }
 
 
@@ -250,6 +316,8 @@ def encode(msg: Message) -> bytes:
         if r.robot != h.sender:
             raise MessageError(DropReason.FORGED, "report.robot differs from the sender")
         body = (r.utilities, r.role_held, r.role_wanted)
+    elif isinstance(msg, RefereeMessage):
+        body = _referee_values(msg.decision)
     else:
         body = (msg.status,)
     table = SCHEMAS[msg.kind]
@@ -333,7 +401,7 @@ def schema_markdown() -> str:
         "| message | field | type | range | meaning |",
         "|---|---|---|---|---|",
         f"| all | `v` | int | {SCHEMA_VERSION} | schema version |",
-        "| all | `k` | str | obs, util, status | kind (the key's topic) |",
+        f"| all | `k` | str | {', '.join(KINDS)} | kind (the key's topic) |",
     ]
     tables = [("all", Schema("header", HEADER, False)), *SCHEMAS.items()]
     for kind, table in tables:

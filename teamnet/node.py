@@ -347,6 +347,13 @@ class TeamNode:
         else:
             self._send_failures += 1
 
+    def subscribe(self, key: str) -> Subscription:
+        """A bounded queue (`inbox_size`) of what arrives on one more key of the team, for a
+        reader beside the teammate table (teamnet.referee on the referee key). Open only."""
+        if not self._open:
+            raise TeamnetError("the node is not open")
+        return self._bus.subscribe(key, self._inbox_size, False)
+
     # -- what consumers read (event-loop thread) -----------------------------------------
 
     def teammates(self) -> dict[str, Teammate]:

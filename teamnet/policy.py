@@ -32,7 +32,15 @@ from csfd.model.reports import UtilityReport
 from csfd.model.world import Observation
 from teamnet import keys
 from teamnet.errors import DropReason, MessageError, TeamnetError
-from teamnet.messages import Header, Kind, Message, ObsMessage, UtilMessage, decode
+from teamnet.messages import (
+    Header,
+    Kind,
+    Message,
+    ObsMessage,
+    StatusMessage,
+    UtilMessage,
+    decode,
+)
 
 _LOGGER = logging.getLogger(__name__)
 
@@ -236,7 +244,7 @@ class TeamTable:
             peer.obs, peer.obs_rx_s = msg.observation, now_s
         elif isinstance(msg, UtilMessage):
             peer.util, peer.util_rx_s = msg.report, now_s
-        else:
+        elif isinstance(msg, StatusMessage):  # a topic's kind is never the referee's
             peer.status = msg.status
         return robot, msg
 

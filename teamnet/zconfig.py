@@ -39,7 +39,7 @@ import zenoh
 # SecurityConfigError is re-exported: callers of zenoh_config catch it from here.
 from teamnet.config import SecurityConfigError as SecurityConfigError
 from teamnet.config import TeamnetConfig, files_problem, read_credentials
-from teamnet.keys import ROOT, check_name, robot_prefix
+from teamnet.keys import REFEREE_NAME, ROOT, check_name, referee_key, robot_prefix
 
 ZenohMode = Literal["peer", "client", "router"]
 
@@ -86,9 +86,12 @@ ROUTER_NAME: Final = "router"  # the CN (and user) of a `csfd router`
 def acl_rules(
     team: str, writers: Sequence[str], readers: Sequence[str], relays: Sequence[str] = ()
 ) -> dict[str, Any]:
-    """zenoh access control: each writer writes only below its own prefix; all may read;
-    a relay (the router a client node connects to, which checks its own clients) may
-    forward anything of the team."""
+    """zenoh access control: each writer writes only below its own prefix; only the
+    referee's certificate puts on the team's referee key; all may read; a relay (the router
+    a client node connects to, which checks its own clients) may forward anything of the
+    team."""
+    if REFEREE_NAME in writers:  # its prefix `csf/<team>/referee/**` covers the referee key
+        raise SecurityConfigError(f"no robot may be named {REFEREE_NAME!r}: it is the referee's")
     rules: list[dict[str, Any]] = [
         {
             "id": "egress",
@@ -119,6 +122,17 @@ def acl_rules(
         )
         subjects.append({"id": f"robot-{name}", "cert_common_names": [name]})
         policies.append({"rules": [f"write-{name}", "read"], "subjects": [f"robot-{name}"]})
+    rules.append(
+        {
+            "id": "write-referee",
+            "messages": ["put"],
+            "flows": ["ingress"],
+            "permission": "allow",
+            "key_exprs": [referee_key(team)],
+        }
+    )
+    subjects.append({"id": "referee", "cert_common_names": [REFEREE_NAME]})
+    policies.append({"rules": ["write-referee", "read"], "subjects": ["referee"]})
     if relays:
         rules.append(
             {

@@ -87,13 +87,14 @@ def nothing_alive_at_the_end() -> Iterator[None]:
 def _team_pki() -> Path:
     """The team certificates the shipped configuration needs (mutual TLS), made once per
     test process as `csfd team certs` makes them: a team CA, one certificate per member,
-    the router and every reader. Removed when the process ends."""
+    the router, the referee and every reader. Removed when the process ends."""
     from csfd.config import load_layers
+    from teamnet.keys import REFEREE_NAME
     from teamnet.pki import TeamCA
     from teamnet.zconfig import ROUTER_NAME
 
     merged, _ = load_layers(ETC, None)
-    names = [*merged["team"]["members"], ROUTER_NAME, *merged["teamnet"]["readers"]]
+    names = [*merged["team"]["members"], ROUTER_NAME, REFEREE_NAME, *merged["teamnet"]["readers"]]
     pki = Path(tempfile.mkdtemp(prefix="csfd-test-pki-"))
     atexit.register(shutil.rmtree, pki, ignore_errors=True)
     ca = TeamCA.create(pki, "csf-test-team-ca")

@@ -2,7 +2,7 @@
 
 `csfd team watch`: a live table of the teammates, read from the team's zenoh traffic.
 
-`csfd team certs`: the team's CA and a certificate per robot, router and reader (mtls).
+`csfd team certs`: the team's CA and a certificate per robot, router, referee and reader (mtls).
 
 The watcher is a silent observer (it announces and publishes nothing) that logs in as the
 user "watch" of the credentials file (with mtls: a certificate named in teamnet.readers).
@@ -132,13 +132,15 @@ def _hosts(specs: list[str], names: list[str]) -> dict[str, list[str]]:
 
 def handle_certs(args: argparse.Namespace) -> int:
     from csfd.config import load_layers
+    from teamnet.keys import REFEREE_NAME
     from teamnet.pki import CA_CERTIFICATE, CA_KEY, PkiError, TeamCA, files_for
     from teamnet.zconfig import ROUTER_NAME
 
     merged, _ = load_layers(args.config_dir, None)
     members = [str(m) for m in merged.get("team", {}).get("members", [])]
     readers = [str(r) for r in merged.get("teamnet", {}).get("readers", [])]
-    names = list(dict.fromkeys([*members, ROUTER_NAME, WATCH_USER, *readers, *args.reader]))
+    names = list(dict.fromkeys([*members, ROUTER_NAME, REFEREE_NAME, WATCH_USER, *readers,
+                                *args.reader]))  # fmt: skip
     hosts = _hosts(args.host, names)
     out: Path = args.out
     try:

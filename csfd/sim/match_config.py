@@ -112,6 +112,11 @@ class RefereeConfig:
     pinned_gap_m: float = field(metadata={"min": 0.0, "max": 0.1})  # "touching" a robot
     drop_pause_s: float = field(metadata={"min": 0.0, "max": 60.0})
     drop_clearance_m: float = field(metadata={"min": 0.0, "max": 3.0})
+    # Self-placing teams (our daemons): placed within this of a kick-off pose, this slow ...
+    placed_m: float = field(metadata={"min": 0.01, "max": 2.0})
+    placed_speed_m_s: float = field(metadata={"min": 0.0, "max": 2.0})
+    # ... or the kick-off goes on after this long.
+    prepare_max_s: float = field(metadata={"min": 0.0, "max": 300.0})
 
 
 @dataclass(frozen=True, slots=True)

@@ -8,6 +8,10 @@ circle, and the events with their times), ready to be put on teamnet as it is.
 Rules (docs/world.md):
 - Kick-off: the robots stand at their kick-off positions (`kickoff_poses`) for `kickoff_wait_s`,
   then play starts; the other team keeps out of the centre circle until the ball has moved.
+  A team that places itself (`self_placing`: our daemons, told by the referee message) is
+  first given PREPARE, until each of its robots stands within `placed_m` of a kick-off pose
+  of its own and slower than `placed_speed_m_s` (or `prepare_max_s` passed: the kick-off
+  goes on and the event names who was not placed); the world places the others at once.
 - Goal: the whole ball over the goal line between the posts. After `goal_pause_s` the team
   that conceded kicks off.
 - Dropped ball: no robot moved the ball by `stuck_move_m` for `stuck_s` of play, or it was
@@ -27,11 +31,13 @@ from dataclasses import dataclass
 
 from csfd.model.field import FieldGeometry
 from csfd.model.geometry import Point, Pose2D, wrap_angle
+from csfd.model.referee import GamePhase, RefereeDecision, Side
 from csfd.sim.match_config import KickoffConfig, RefereeConfig, Team
 from csfd.sim.world import WorldSnapshot
 
 
 class Phase(enum.StrEnum):
+    PREPARE = "prepare"  # self-placing teams drive to their kick-off positions
     KICKOFF = "kickoff"  # placed at the kick-off positions, waiting for the whistle
     PLAYING = "playing"
     GOAL = "goal"
@@ -43,6 +49,7 @@ class Phase(enum.StrEnum):
 
 class EventKind(enum.StrEnum):
     KICKOFF_POSITIONS = "kickoff_positions"  # the world places robots and ball (at `spot`)
+    PLACED = "placed"  # the self-placing teams stand at their kick-off positions
     KICKOFF = "kickoff"  # the whistle: play
     KICKOFF_TAKEN = "kickoff_taken"  # the ball moved: the centre circle is open
     GOAL = "goal"
@@ -90,6 +97,9 @@ class RefereeState:
     last_t_s: float
     events: tuple[RefereeEvent, ...]  # every event of the match so far
     new_events: tuple[RefereeEvent, ...]  # the events of the last transition
+    # The teams that go to their kick-off positions themselves (PREPARE); the world places
+    # the others.
+    self_placing: frozenset[Team] = frozenset()
 
     @property
     def playing(self) -> bool:
@@ -129,11 +139,53 @@ def kickoff_poses(kickoff: KickoffConfig, team: Team, kicking: bool) -> tuple[Po
     return tuple(Pose2D(-p.x_m, -p.y_m, wrap_angle(p.theta_rad + math.pi)) for p in poses)
 
 
-def start_match(first_kickoff: Team, t_s: float = 0.0) -> RefereeState:
-    """The match before its first kick-off: everyone to the kick-off positions."""
+# What each internal phase tells the robots (the referee message's phase).
+_GAME_PHASE: dict[Phase, GamePhase] = {
+    Phase.PREPARE: GamePhase.KICKOFF_PREPARE,
+    Phase.KICKOFF: GamePhase.KICKOFF_PREPARE,  # placed: wait there for the whistle
+    Phase.PLAYING: GamePhase.PLAYING,
+    Phase.GOAL: GamePhase.STOPPED,
+    Phase.DROPPED_BALL: GamePhase.STOPPED,
+    Phase.HALF_TIME: GamePhase.HALF_TIME,
+    Phase.STOPPED: GamePhase.STOPPED,
+    Phase.FINISHED: GamePhase.FINISHED,
+}
+
+
+def referee_decision(state: RefereeState, team: Team, kickoff: KickoffConfig) -> RefereeDecision:
+    """The decision as `team` hears it on its referee key (csfd.model.referee): play after
+    the kick-off whistle is READY while the centre circle is still closed, the kick-off
+    poses are `team`'s for the pending kick-off (world coordinates, goalkeeper first)."""
+    phase = _GAME_PHASE[state.phase]
+    if phase is GamePhase.PLAYING and state.circle_closed_to is not None:
+        phase = GamePhase.READY
+    pending = phase in (GamePhase.KICKOFF_PREPARE, GamePhase.READY) or state.phase is Phase.GOAL
+    if state.phase is Phase.STOPPED and state.resume_phase in (Phase.PREPARE, Phase.KICKOFF):
+        pending = True
+    side = Side.US if state.kickoff_team is team else Side.THEM
+    ours, theirs = state.score.us, state.score.them
+    if team is Team.THEM:
+        ours, theirs = theirs, ours
+    return RefereeDecision(
+        phase=phase,
+        kickoff=side if pending else None,
+        score_us=ours,
+        score_them=theirs,
+        half=state.half,
+        half_clock_s=state.half_clock_s,
+        played_s=state.played_s,
+        kickoff_poses=kickoff_poses(kickoff, team, kicking=state.kickoff_team is team),
+    )
+
+
+def start_match(
+    first_kickoff: Team, t_s: float = 0.0, self_placing: frozenset[Team] = frozenset()
+) -> RefereeState:
+    """The match before its first kick-off: everyone to the kick-off positions (the teams
+    in `self_placing` go there themselves, in PREPARE)."""
     event = RefereeEvent(t_s, EventKind.KICKOFF_POSITIONS, first_kickoff, Point(0.0, 0.0))
     return RefereeState(
-        phase=Phase.KICKOFF,
+        phase=Phase.PREPARE if self_placing else Phase.KICKOFF,
         half=1,
         half_clock_s=0.0,
         played_s=0.0,
@@ -149,6 +201,7 @@ def start_match(first_kickoff: Team, t_s: float = 0.0) -> RefereeState:
         last_t_s=t_s,
         events=(event,),
         new_events=(event,),
+        self_placing=self_placing,
     )
 
 
@@ -229,17 +282,49 @@ def drop_spot(snap: WorldSnapshot, geometry: FieldGeometry, clearance_m: float) 
     return max(spots, key=room)
 
 
+def unplaced(
+    snap: WorldSnapshot, kickoff: KickoffConfig, state: RefereeState, config: RefereeConfig
+) -> tuple[str, ...]:
+    """The robots of the self-placing teams not yet at a kick-off pose of their own team
+    (each pose holds one robot) or still moving, by name; () when all are placed."""
+    out: list[str] = []
+    for team in sorted(state.self_placing):
+        poses = kickoff_poses(kickoff, team, kicking=team is state.kickoff_team)
+        robots = snap.team(team.value)
+        free = list(poses)
+        for body in sorted(robots, key=lambda b: b.name):
+            near = [p for p in free if p.point.distance_to(body.pose.point) <= config.placed_m]
+            if not near or abs(body.v_m_s) > config.placed_speed_m_s:
+                out.append(body.name)
+                continue
+            free.remove(min(near, key=lambda p: p.point.distance_to(body.pose.point)))
+    return tuple(out)
+
+
 def referee_step(
     state: RefereeState,
     snap: WorldSnapshot,
     config: RefereeConfig,
     geometry: FieldGeometry,
+    kickoff: KickoffConfig | None = None,
 ) -> RefereeState:
-    """The referee's state after seeing `snap` (taken at world time `snap.time_s`)."""
+    """The referee's state after seeing `snap` (taken at world time `snap.time_s`);
+    `kickoff` (the poses) is needed only with self-placing teams."""
     t = snap.time_s
     dt = max(t - state.last_t_s, 0.0)
     s = dataclasses.replace(state, last_t_s=t, new_events=())
     waited = t - s.phase_since_s
+    if s.phase is Phase.PREPARE:
+        if kickoff is None:
+            raise ValueError("a referee with self-placing teams needs the kick-off poses")
+        late = unplaced(snap, kickoff, s, config)
+        if late and waited < config.prepare_max_s:
+            return s
+        detail = f"not placed: {', '.join(late)}" if late else ""
+        return _emit(
+            s, RefereeEvent(t, EventKind.PLACED, s.kickoff_team, detail=detail),
+            phase=Phase.KICKOFF, phase_since_s=t,
+        )  # fmt: skip
     if s.phase is Phase.KICKOFF and waited >= config.kickoff_wait_s:
         return _play_on(s, snap, RefereeEvent(t, EventKind.KICKOFF, s.kickoff_team))
     if s.phase is Phase.GOAL and waited >= config.goal_pause_s:
@@ -274,7 +359,7 @@ def _kickoff_positions(s: RefereeState, t: float, team: Team) -> RefereeState:
     return _emit(
         s,
         RefereeEvent(t, EventKind.KICKOFF_POSITIONS, team, Point(0.0, 0.0)),
-        phase=Phase.KICKOFF,
+        phase=Phase.PREPARE if s.self_placing else Phase.KICKOFF,
         phase_since_s=t,
         kickoff_team=team,
         circle_closed_to=team.other,
