@@ -34,6 +34,7 @@ from csfd.model.field import FieldGeometry
 from csfd.model.localization import LocalizationConfig
 from csfd.model.roles import Role
 from csfd.paths import default_config_dir
+from csfd.sim.odometry_slip import OdometrySlip
 from csfd.vision.config import VisionConfig
 from drivers.lms200.config import LaserConfig
 from drivers.p2os.config import PioneerConfig
@@ -110,6 +111,8 @@ class RobotConfig:
     number: int = field(metadata={"min": 1, "max": 99})
     roles: tuple[Role, ...]
     sim_start: StartPose
+    # The simulated base's odometry error (csfd.sim.pioneer); all zero: exact odometry.
+    sim_odometry: OdometrySlip
 
 
 @dataclass(frozen=True, slots=True)

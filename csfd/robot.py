@@ -3,7 +3,8 @@ the base, report. The steps are pure and live in their stages (docs/architecture
 
     devices:   odometry         laser scan           cameras          teamnet
                   |                 |                   |                |
-    modeling:  odometry.step -> obstacles.step      ball.step <- teammates' balls
+    modeling:  pose.step      -> obstacles.step      ball.step <- teammates' balls
+               (laser localization; goal cues)
                   \\________________|___________________|________________/
                                 world.step -> WorldModel
                                     |
@@ -20,6 +21,7 @@ owns its limit); an input that is missing or stale is left out, never taken as c
 from __future__ import annotations
 
 import logging
+import math
 import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
@@ -31,11 +33,13 @@ from csfd.coordination.assignment import CoordinationState, Decision
 from csfd.loop import Cycle
 from csfd.model.control import Goal, MotionCommand, MotionRequest
 from csfd.model.geometry import Point, Pose2D
+from csfd.model.localization import GoalCue, LocalizationEstimate, LocalizationStatus
 from csfd.model.reports import UtilityReport
 from csfd.model.roles import Role
 from csfd.model.sensing import BallSighting, LaserScan, OdometryReading
 from csfd.model.world import BallEstimate, Observation, TeammateState, WorldModel
-from csfd.modeling import ball, obstacles, odometry, world
+from csfd.modeling import ball, obstacles, world
+from csfd.modeling import pose as pose_stage
 from csfd.motion import drive
 from csfd.vision.pipeline import VisionPercepts
 from drivers.errors import DeviceUnavailable
@@ -85,6 +89,11 @@ class BallSource(Protocol):
 
     def sightings(self, now_s: float) -> Sequence[BallSighting]: ...
 
+    def goal_cues(self, now_s: float) -> Sequence[GoalCue]:
+        """The goals the cameras see now: which one and its bearing (the localizer's cue
+        for the field's half)."""
+        ...
+
 
 class CameraBall:
     """The ball sightings of the robot's cameras that are fresh and have a position."""
@@ -101,6 +110,17 @@ class CameraBall:
                 continue
             seen.append(BallSighting(b.position, b.distance_m or 0.0, percepts.stamp_s))
         return seen
+
+    def goal_cues(self, now_s: float) -> Sequence[GoalCue]:
+        cues = []
+        for camera in self.cameras:
+            percepts = camera.fresh(now_s)
+            if percepts is None:
+                continue
+            for g in percepts.goals:
+                if g.bearing_rad is not None:
+                    cues.append(GoalCue(g.kind == "opponent_goal", g.bearing_rad, percepts.stamp_s))
+        return cues
 
 
 class TeamLink(Protocol):
@@ -166,7 +186,7 @@ RecordSink = Callable[[CycleRecord], None]
 class Memory:
     """Everything the steps carry from one cycle to the next."""
 
-    odometry: odometry.DeadReckoning
+    pose: pose_stage.PoseMemory
     obstacles: obstacles.ObstacleMemory
     coordination: CoordinationState
     hold: positioning.Hold
@@ -194,8 +214,14 @@ class Robot:
         self.goto = goto
         start, m = config.robot.sim_start, config.laser.mount
         self._mount = Pose2D(m.x_m, m.y_m, m.theta_rad)
+        self._localization_setup = pose_stage.setup_from_config(
+            config.localization, config.field, self._mount
+        )
+        self.localization: LocalizationEstimate | None = None
         self.memory = Memory(
-            odometry.DeadReckoning.starting_at(Pose2D(start.x_m, start.y_m, start.theta_rad)),
+            pose_stage.PoseMemory.starting_at(
+                Pose2D(start.x_m, start.y_m, start.theta_rad), config.localization
+            ),
             obstacles.ObstacleMemory(),
             CoordinationState.initial(config.robot.name, Role.GOALKEEPER in config.robot.roles),
             positioning.Hold(),
@@ -226,7 +252,12 @@ class Robot:
         sightings = self.camera.sightings(now) if self.camera is not None else ()
         laps.lap("camera")
         # Modeling.
-        pose, dead_reckoning = odometry.step(odo, mem.odometry, now)
+        cues = self.camera.goal_cues(now) if self.camera is not None else ()
+        estimate, pose_memory = pose_stage.step(
+            odo, scan, cues, mem.pose, self._localization_setup, now
+        )
+        self._localization_events(estimate)
+        pose = None if estimate is None else estimate.as_pose_estimate()
         if pose is None:
             self.counters["stale_odometry"] += odo is not None
             self._command(MotionCommand(0.0, 0.0, 0, WAITING_FOR_ODOMETRY))
@@ -272,7 +303,7 @@ class Robot:
                 cfg.field, cfg.planner.motion,
             )  # fmt: skip
         laps.lap("planner")
-        self.memory = Memory(dead_reckoning, obstacle_memory, coordination_state, hold, motion)
+        self.memory = Memory(pose_memory, obstacle_memory, coordination_state, hold, motion)
         # The edge: actuation, teamnet, status.
         self._command(command)
         laps.lap("drivers")
@@ -290,6 +321,23 @@ class Robot:
                                     tuple(sightings), model, goal, request, decision, command,
                                     motion.previous_path))  # fmt: skip
         laps.lap("other")
+
+    def _localization_events(self, estimate: LocalizationEstimate | None) -> None:
+        """Keep the newest estimate for the status; log the localizer losing and finding
+        itself, once each."""
+        before = self.localization
+        if estimate is None:
+            return
+        self.localization = estimate
+        lost = (LocalizationStatus.LOST, LocalizationStatus.RELOCALIZING)
+        was_lost = before is not None and before.status in lost
+        if estimate.status in lost and not was_lost:
+            _LOGGER.warning("localization lost: the walls in view contradict the pose")
+        elif was_lost and estimate.status not in lost:
+            p = estimate.pose
+            _LOGGER.info("localization found again at (%+.2f, %+.2f, %+.0f deg)%s", p.x_m,
+                         p.y_m, math.degrees(p.theta_rad),
+                         "" if estimate.half_certain else ", half not yet certain")  # fmt: skip
 
     def _odometry(self) -> OdometryReading | None:
         sip = self.pioneer.latest
@@ -320,7 +368,8 @@ class Robot:
             "ball": None if last.ball is None else _point_dict(last.ball),
             "command": {"v_m_s": last.v_m_s, "omega_rad_s": last.omega_rad_s},
             **self.counters,
-            "odometry_resets": self.memory.odometry.resets,
+            "odometry_resets": self.memory.pose.odometry_resets,
+            "localization": _localization_dict(self.localization, self.memory.pose),
             "stage_s": {k: round(v, 6) for k, v in self.stages.total_s.items()},
         }
 
@@ -366,6 +415,24 @@ def _outcome(model: WorldModel, goal: Goal, command: MotionCommand) -> CycleOutc
         None if model.ball is None else model.ball.position, command.v_m_s,
         command.omega_rad_s, command.note,
     )  # fmt: skip
+
+
+def _localization_dict(
+    e: LocalizationEstimate | None, memory: pose_stage.PoseMemory
+) -> dict[str, Any] | None:
+    """The localizer's state and the pose's uncertainty (1-sigma), for `csfd status`."""
+    if e is None:
+        return None
+    dropped = 0 if memory.localizer is None else memory.localizer.dropped_scans
+    return {
+        "state": e.status.value,
+        "sigma_xy_m": round(e.sigma_xy_m, 4),
+        "sigma_theta_rad": round(e.sigma_theta_rad, 4),
+        "covariance": [float(f"{c:.3g}") for c in e.covariance],
+        "half_certain": e.half_certain,
+        "matched_lines": e.matched_lines,
+        "dropped_scans": dropped,
+    }
 
 
 def _pose_dict(p: Pose2D) -> dict[str, float]:

@@ -66,6 +66,20 @@ def _device_line(name: str, dev: dict[str, Any]) -> str:
     return f"  {name:<13} " + ", ".join(words)
 
 
+def _localization_line(loc: dict[str, Any]) -> str:
+    """The localizer's state and the pose's 1-sigma uncertainty."""
+    words = [f"localization: {loc.get('state', '?')}"]
+    sxy, sth = loc.get("sigma_xy_m"), loc.get("sigma_theta_rad")
+    if isinstance(sxy, float | int) and isinstance(sth, float | int):
+        words.append(f"pose +-{100 * sxy:.1f} cm, +-{math.degrees(sth):.1f} deg (1 sigma)")
+    words.append(f"{loc.get('matched_lines', 0)} walls matched")
+    if loc.get("half_certain") is False:
+        words.append("field half not certain")
+    if loc.get("dropped_scans"):
+        words.append(f"{loc['dropped_scans']} scans dropped")
+    return ", ".join(words)
+
+
 def format_status(snap: dict[str, Any]) -> str:
     """The snapshot as a short summary for a person (`--json` gives every figure)."""
     loop = snap["loop"]
@@ -89,6 +103,9 @@ def format_status(snap: dict[str, Any]) -> str:
             f"{command.get('v_m_s', 0.0):.2f} m/s, "
             f"{math.degrees(command.get('omega_rad_s', 0.0)):.0f} deg/s"
         )
+        loc = control.get("localization")
+        if isinstance(loc, dict):
+            lines.append(_localization_line(loc))
     if snap["devices"]:
         lines.append("devices:")
         lines += [_device_line(name, dev) for name, dev in snap["devices"].items()]

@@ -12,14 +12,22 @@ contacts when the world is stepped (by whoever owns the world: the match host), 
 odometry integrates the wheels (pushing against a wall or a robot is odometry error, as on a
 real robot), and a rising edge of the `[pioneer] kicker_bit` DIGOUT bit is `World.kick`.
 `simulated_pioneer()` builds the simulator from the `[pioneer]` config and picks the body.
+
+`OdometrySlip` (`[robot.sim_odometry]`) makes the odometry wrong as a real base's is: both
+bodies move the robot by the wheels' motion divided by (1 + scale error), its turn likewise,
+less a heading drift per metre, while the SIP's odometry counts the wheels' motion. So the
+odometry reads a few per cent too far and turns where the robot went straight; the laser
+localizer has to take that out, dead reckoning cannot.
 """
 
 from __future__ import annotations
 
 import asyncio
+import math
 from pathlib import Path
 
 from csfd.model.geometry import Point, Pose2D
+from csfd.sim.odometry_slip import NO_SLIP, OdometrySlip
 from csfd.sim.world import World
 from drivers.clock import SYSTEM_CLOCK, Clock
 from drivers.p2os.codec import Identity
@@ -31,9 +39,10 @@ from drivers.simhost import Faults, ServedDevice, ServedSimDevice
 class WorldBody:
     """Robot `robot` of `world` as the simulated Pioneer's body."""
 
-    def __init__(self, world: World, robot: str) -> None:
+    def __init__(self, world: World, robot: str, slip: OdometrySlip = NO_SLIP) -> None:
         self.world = world
         self.robot = robot
+        self.slip = slip
         world.robot(robot)  # KeyError now rather than at the first step
 
     def pose(self) -> SimPose:
@@ -44,6 +53,8 @@ class WorldBody:
         body = self.world.robot(self.robot)
         here = body.pose
         target = Pose2D(pose.x_m, pose.y_m, pose.theta_rad)
+        if self.slip != NO_SLIP:
+            target = self._slipped(here, target)
         moved = (pose.x_m, pose.y_m) != (here.x_m, here.y_m)
         if moved and not self.world.disc_is_free(
             Point(pose.x_m, pose.y_m), body.radius_m, ignore=self.robot
@@ -51,6 +62,21 @@ class WorldBody:
             return False
         self.world.set_robot_pose(self.robot, target)
         return True
+
+    def _slipped(self, here: Pose2D, wheels: Pose2D) -> Pose2D:
+        """Where the body goes when the wheels' motion from `here` ends at `wheels` (the
+        simulator steps along the mid-step heading)."""
+        turn = math.remainder(wheels.theta_rad - here.theta_rad, math.tau)
+        mid = here.theta_rad + turn / 2.0
+        dx, dy = wheels.x_m - here.x_m, wheels.y_m - here.y_m
+        distance = dx * math.cos(mid) + dy * math.sin(mid)
+        d, w = self.slip.true_motion(distance, turn)
+        mid = here.theta_rad + w / 2.0
+        return Pose2D(
+            here.x_m + d * math.cos(mid),
+            here.y_m + d * math.sin(mid),
+            math.remainder(here.theta_rad + w, math.tau),
+        )
 
 
 # The wheels count as stalled while they are commanded at least this fast and the body follows
@@ -62,8 +88,10 @@ STALL_FOLLOW_SHARE = 0.3
 class PhysicsBody(WorldBody):
     """Robot `robot` of a `world` with physics, driven through its velocity setpoint."""
 
-    def __init__(self, world: World, robot: str, kicker_bit: int) -> None:
-        super().__init__(world, robot)
+    def __init__(
+        self, world: World, robot: str, kicker_bit: int, slip: OdometrySlip = NO_SLIP
+    ) -> None:
+        super().__init__(world, robot, slip)
         if world.physics is None:
             raise ValueError("PhysicsBody needs a World built with a PhysicsConfig")
         self.kicker_mask = 1 << kicker_bit
@@ -72,6 +100,8 @@ class PhysicsBody(WorldBody):
         self.kicks_hit = 0  # of which hit the ball
 
     def drive(self, v_m_s: float, omega_rad_s: float) -> bool:
+        # The wheels' speeds are what the odometry counts; the body follows the slipped ones.
+        v_m_s, omega_rad_s = self.slip.true_motion(v_m_s, omega_rad_s)
         self.world.set_command(self.robot, v_m_s, omega_rad_s)
         if abs(v_m_s) < STALL_MIN_SPEED_M_S:
             return False
@@ -94,17 +124,19 @@ def simulated_pioneer(
     *,
     clock: Clock = SYSTEM_CLOCK,
     line_baud: int | None = None,
+    slip: OdometrySlip = NO_SLIP,
 ) -> PioneerSim:
     """The simulated Pioneer of `robot` (which must be in `world`), configured by
     `[pioneer.sim]`; it reports `[pioneer] model` as its subclass and `robot` as its name.
     `clock` is the daemon's (the simulator ticks and stamps on it). In a world with physics
-    the robot is a `PhysicsBody` (driven, with the kicker), else a teleported `WorldBody`."""
+    the robot is a `PhysicsBody` (driven, with the kicker), else a teleported `WorldBody`;
+    either's odometry is off its true motion by `slip`."""
     identity = Identity(robot[:19], "Pioneer", pioneer.model)
     settings = settings_from_config(pioneer.sim, identity, line_baud=line_baud)
     body = (
-        WorldBody(world, robot)
+        WorldBody(world, robot, slip)
         if world.physics is None
-        else PhysicsBody(world, robot, pioneer.kicker_bit)
+        else PhysicsBody(world, robot, pioneer.kicker_bit, slip)
     )
     return PioneerSim(body, settings, clock=clock)
 
@@ -138,11 +170,14 @@ class SimulatedPioneerDevice(ServedSimDevice):
         clock: Clock = SYSTEM_CLOCK,
         line_baud: int | None = None,
         memory: bool = False,
+        slip: OdometrySlip = NO_SLIP,
     ) -> None:
         # vanish = (every_s, for_s): the device disappears every `every_s` seconds of presence
         # for `for_s` seconds (the USB cable pulled and plugged back in).
         self.vanish = vanish
-        self.sim = simulated_pioneer(world, robot, pioneer, clock=clock, line_baud=line_baud)
+        self.sim = simulated_pioneer(
+            world, robot, pioneer, clock=clock, line_baud=line_baud, slip=slip
+        )
         self.served = ServedDevice(
             self.sim, faults=faults, tcp_port=tcp_port, link_path=link_path, memory=memory,
             clock=clock,
