@@ -55,8 +55,9 @@ def build_daemon(
         if world is not None:
             name = config.robot.name
             sim_pioneer = SimulatedPioneerDevice(
-                world, name, config.pioneer, clock=clock, memory=memory_links
-            )
+                world, name, config.pioneer, clock=clock, memory=memory_links,
+                slip=config.robot.sim_odometry,
+            )  # fmt: skip
             sim_laser = SimulatedLms200Device(
                 world, name, config.laser, clock=clock, memory=memory_links
             )

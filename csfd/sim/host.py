@@ -125,7 +125,11 @@ class MatchHost:
         options.link_dir.mkdir(parents=True, exist_ok=True)
         self.pioneers = {
             r: SimulatedPioneerDevice(
-                self.world, r, c.pioneer, link_path=options.link_dir / f"{r}-pioneer"
+                self.world,
+                r,
+                c.pioneer,
+                link_path=options.link_dir / f"{r}-pioneer",
+                slip=c.robot.sim_odometry,
             )
             for r, c in self.configs.items()
         }
