@@ -69,10 +69,14 @@ class Daemon:
         sim: bool,
         duration_s: float | None = None,
         notifier: Notifier | None = None,
+        handle_signals: bool = True,
     ) -> None:
+        """`handle_signals=False`: SIGTERM/SIGINT are left to whoever runs several daemons in
+        one process (a fast match), which stops them with `request_stop()`."""
         self.config = config
         self.clock = clock
         self.sim = sim
+        self._handle_signals = handle_signals
         self._duration_s = duration_s
         self.notifier = notifier if notifier is not None else Notifier()
         self.stats = LoopStats()
@@ -181,6 +185,8 @@ class Daemon:
                 await asyncio.wait({task}, timeout=remaining)
 
     def _install_signals(self) -> list[signal.Signals]:
+        if not self._handle_signals:
+            return []
         loop = asyncio.get_running_loop()
         installed = [signal.SIGTERM, signal.SIGINT]
         for sig in installed:

@@ -13,22 +13,32 @@ from __future__ import annotations
 
 import logging
 from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Protocol
 
-from csfd.app import Daemon
+from csfd.app import Component, Daemon
 from csfd.clock import Clock
 from csfd.config import Config
 from csfd.model.geometry import Point, Pose2D
-from csfd.robot import CameraBall, Robot
+from csfd.robot import CameraBall, PerceptSource, Robot
+from csfd.sim.camera_model import CameraModel
 from csfd.sim.lms200 import SimulatedLms200Device
+from csfd.sim.percept_camera import PerceptCamera
 from csfd.sim.pioneer import SimulatedPioneerDevice
 from csfd.sim.world import World
 from csfd.team import TeamComponent
 from csfd.vision.task import build_camera_tasks
 from drivers.lms200.client import Lms200Client
 from drivers.p2os.client import PioneerClient
+from teamnet.bus import Bus
+from teamnet.node import TeamNode
 
 _LOGGER = logging.getLogger(__name__)
+
+
+class _Camera(Component, PerceptSource, Protocol):
+    """A camera component the control cycle reads (a CameraTask, a PerceptCamera)."""
 
 
 def build_daemon(
@@ -64,33 +74,107 @@ def build_daemon(
             daemon.add_component(sim_pioneer)
             daemon.add_component(sim_laser)
             pioneer_port, laser_port = sim_pioneer.port_url, sim_laser.port_url
-        pioneer = PioneerClient(config.pioneer, clock=clock, port=pioneer_port)
-        laser = Lms200Client(config.laser, url=laser_port, clock=clock)
-        # The drivers reconnect inside their tasks: those tasks must stay alive for the
-        # watchdog pings to go on, a disconnected device is only reported.
-        daemon.add_component(pioneer, critical=True)
-        daemon.add_component(laser, critical=True)
-        daemon.motion = pioneer
         cameras = build_camera_tasks(
             config.vision, clock, config_dir=config_dir,
             ball_radius_m=config.field.ball_radius_m, robot_radius_m=config.field.robot_radius_m,
             world=world, robot=config.robot.name,
         )  # fmt: skip
-        for camera in cameras:
-            daemon.add_component(camera)
         team = TeamComponent(config, clock, config_dir, daemon.board.snapshot)
-        daemon.add_component(team)
-        robot = Robot(
-            config, pioneer, laser, camera=CameraBall(cameras) if cameras else None, team=team,
-            goto=goto,
-        )  # fmt: skip
-        daemon.add_step(robot.step)
-        daemon.board.add_part("control", robot.status)
+        _add_control(daemon, config, clock, pioneer_port, laser_port, cameras, team, goto=goto)
+    _describe(daemon, "sim" if sim else "hardware")
+    return daemon
+
+
+def _add_control(
+    daemon: Daemon, config: Config, clock: Clock, pioneer_port: str, laser_port: str,
+    cameras: Sequence[_Camera], team: TeamComponent, *, goto: Point | None = None,
+) -> Robot:  # fmt: skip
+    """The drivers, the cameras, teamnet and the control step: what every daemon with
+    devices runs, whatever serves the devices."""
+    pioneer = PioneerClient(config.pioneer, clock=clock, port=pioneer_port)
+    laser = Lms200Client(config.laser, url=laser_port, clock=clock)
+    # The drivers reconnect inside their tasks: those tasks must stay alive for the
+    # watchdog pings to go on, a disconnected device is only reported.
+    daemon.add_component(pioneer, critical=True)
+    daemon.add_component(laser, critical=True)
+    daemon.motion = pioneer
+    for camera in cameras:
+        daemon.add_component(camera)
+    daemon.add_component(team)
+    robot = Robot(
+        config, pioneer, laser, camera=CameraBall(cameras) if cameras else None, team=team,
+        goto=goto,
+    )  # fmt: skip
+    daemon.add_step(robot.step)
+    daemon.board.add_part("control", robot.status)
+    if config.log.mcap_dir:
+        # The game log (docs/logs.md): imported only when it records (mcap, foxglove-sdk).
+        from csfd.gamelog.recorder import RobotRecorder
+
+        recorder = RobotRecorder(config, clock, daemon.board.snapshot)
+        daemon.add_component(recorder)
+        robot.record = recorder.submit
+    return robot
+
+
+def _describe(daemon: Daemon, mode: str) -> None:
     daemon.board.add_part(
         "composition",
-        lambda: {
-            "mode": "sim" if sim else "hardware",
-            "components": [c.name for c in daemon.components],
-        },
+        lambda: {"mode": mode, "components": [c.name for c in daemon.components]},
     )
-    return daemon
+
+
+@dataclass(frozen=True, slots=True)
+class MatchDaemon:
+    """A daemon of a fast match and its control cycle (the match reads roles and stage
+    timings from the Robot directly)."""
+
+    daemon: Daemon
+    robot: Robot
+    pioneer: SimulatedPioneerDevice
+
+
+def build_match_daemon(
+    config: Config, clock: Clock, *, world: World, config_dir: Path, bus: Bus, seed: int
+) -> MatchDaemon:
+    """The daemon of one robot standing in a shared match World (`csfd match --fast`): the
+    same components and control step as `build_daemon`'s, with its simulated Pioneer (a
+    PhysicsBody in `world`) and LMS200 on in-process lines, each camera replaced by the
+    percept model of the shared world (csfd.sim.percept_camera), and its team node on `bus`
+    (a MemoryBus of the match's network). Only the transports differ: give it a
+    VirtualClock. `seed` draws the camera model's noise. `world` must hold the robot."""
+    name = config.robot.name
+    daemon = Daemon(config, clock, sim=True, handle_signals=False)
+    sim_pioneer = SimulatedPioneerDevice(world, name, config.pioneer, clock=clock, memory=True)
+    sim_laser = SimulatedLms200Device(world, name, config.laser, clock=clock, memory=True)
+    daemon.add_component(sim_pioneer)
+    daemon.add_component(sim_laser)
+    cameras: list[PerceptCamera] = []
+    if config.vision.enabled:
+        vision = config.vision
+        ball_min_area_px = vision.colours["orange"].min_area_px
+        for i, (camera, cfg) in enumerate(vision.cameras.items()):
+            model = CameraModel(
+                cfg.mount, config.field, ball_min_area_px=ball_min_area_px, seed=seed + i
+            )
+            cameras.append(
+                PerceptCamera(
+                    camera,
+                    model,
+                    world,
+                    name,
+                    clock,
+                    rate_hz=vision.rate_hz,
+                    stale_after_s=vision.stale_after_s,
+                )  # fmt: skip
+            )
+    node = TeamNode.on_bus(
+        bus, config.teamnet, team=config.team.name, robot=name, roster=config.team.members,
+        clock=clock,
+    )  # fmt: skip
+    team = TeamComponent(config, clock, config_dir, daemon.board.snapshot, node=node)
+    robot = _add_control(
+        daemon, config, clock, sim_pioneer.port_url, sim_laser.port_url, cameras, team
+    )
+    _describe(daemon, "fast match")
+    return MatchDaemon(daemon, robot, sim_pioneer)

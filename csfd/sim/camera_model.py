@@ -134,16 +134,16 @@ class CameraModel:
 
     # -- objects ----------------------------------------------------------------------------
 
-    def _ball(self, me: Body, snap: WorldSnapshot) -> Percept | None:
-        local = me.pose.to_local(snap.ball)
+    def _ball(
+        self, me: Body, snap: WorldSnapshot, others: tuple[Body, ...], local: Point,
+        uv: FloatArray, side_uv: FloatArray,
+    ) -> Percept | None:  # fmt: skip
+        """The ball, given the pixels of its centre and of a point a ball radius above it."""
         r = snap.ball_radius_m
-        centre = np.array([[local.x_m, local.y_m, r]])
-        uv = self._project(centre)[0]
         if not np.all(np.isfinite(uv)):
             return None
         # The ball's image: a disc of the radius a ball-sized offset across the view makes.
-        side = np.array([[local.x_m, local.y_m, 2.0 * r]])
-        r_px = float(np.linalg.norm(self._project(side)[0] - uv))
+        r_px = float(np.linalg.norm(side_uv - uv))
         if not math.isfinite(r_px) or r_px <= 0.0:
             return None
         points = uv[None, :] + self._disc * r_px
@@ -152,7 +152,6 @@ class CameraModel:
         area_px = int(round(share * math.pi * r_px * r_px))
         if area_px < self.ball_min_area_px:
             return None
-        others = tuple(b for b in snap.robots if b.name != me.name)
         if self._hidden(me.pose, snap.ball, "", others) or not self._detected():
             return None
         # A ball cut by the image's edge is located where its visible part's centroid maps,
@@ -163,37 +162,33 @@ class CameraModel:
             return None
         return self._percept("ball", Point(float(xy[0]), float(xy[1])), centroid, area_px)
 
-    def _robots(self, me: Body, snap: WorldSnapshot) -> tuple[Percept, ...]:
-        others = tuple(b for b in snap.robots if b.name != me.name)
+    def _robots(
+        self, me: Body, others: tuple[Body, ...], near: list[tuple[float, Body, Point]],
+        uv: FloatArray,
+    ) -> tuple[Percept, ...]:  # fmt: skip
+        """The robots in range (`near`: distance, body, robot-frame centre), given the pixels
+        of their floor contacts nearest to the camera."""
         seen: list[tuple[float, Percept]] = []
-        for b in others:
-            local = me.pose.to_local(b.pose.point)
-            d = math.hypot(local.x_m, local.y_m)
-            if d <= b.radius_m or d > self.params.robot_range_m:
-                continue
-            # Where the pipeline looks: the body's floor contact nearest to the camera.
-            near = Point(local.x_m * (d - b.radius_m) / d, local.y_m * (d - b.radius_m) / d)
-            uv = self._project(np.array([[near.x_m, near.y_m, 0.0]]))[0]
-            if not self._in_image(uv[None, :])[0]:
+        inside = self._in_image(uv)
+        for (d, b, local), point_uv, in_view in zip(near, uv, inside, strict=True):
+            if not in_view:
                 continue
             if self._hidden(me.pose, b.pose.point, b.name, others) or not self._detected():
                 continue
-            seen.append((d, self._percept("robot", local, uv, 0)))
+            seen.append((d, self._percept("robot", local, point_uv, 0)))
         seen.sort(key=lambda x: x[0])
         return tuple(p for _, p in seen[:MAX_ROBOTS])
 
-    def _goals(self, me: Body, snap: WorldSnapshot) -> tuple[Percept, ...]:
-        hl, half_height = self.field.half_length_m, self.field.goal_height_m / 2.0
+    def _goals(self, mouths: list[tuple[float, Point]], uv: FloatArray) -> tuple[Percept, ...]:
+        """The goals (`mouths`: side, robot-frame mouth centre), given their pixels."""
         goals = []
-        for sign in (1.0, -1.0):
-            mouth = Point(sign * hl, 0.0)
-            local = me.pose.to_local(mouth)
-            uv = self._project(np.array([[local.x_m, local.y_m, half_height]]))[0]
-            if not self._in_image(uv[None, :])[0] or not self._detected():
+        inside = self._in_image(uv)
+        for (sign, local), point_uv, in_view in zip(mouths, uv, inside, strict=True):
+            if not in_view or not self._detected():
                 continue
             opponents = (sign > 0) == self.opponent_goal_at_positive_x
             kind = "opponent_goal" if opponents else "own_goal"
-            goals.append(self._percept(kind, local, uv, 0))
+            goals.append(self._percept(kind, local, point_uv, 0))
         return tuple(goals)
 
     def percepts(
@@ -201,7 +196,31 @@ class CameraModel:
     ) -> VisionPercepts:
         """What this camera on `robot` reports for the world as `snap` shows it."""
         me = snap.robot(robot)
+        others = tuple(b for b in snap.robots if b.name != me.name)
+        ball = me.pose.to_local(snap.ball)
+        r = snap.ball_radius_m
+        near: list[tuple[float, Body, Point]] = []
+        for b in others:
+            local = me.pose.to_local(b.pose.point)
+            d = math.hypot(local.x_m, local.y_m)
+            if b.radius_m < d <= self.params.robot_range_m:
+                near.append((d, b, local))
+        mouths = [(sign, me.pose.to_local(Point(sign * self.field.half_length_m, 0.0)))
+                  for sign in (1.0, -1.0)]  # fmt: skip
+        # Every point of the frame is projected in one call (the lens' distortion is solved
+        # iteratively per call): the ball's centre and a ball radius above it, each robot's
+        # floor contact nearest to the camera (where the pipeline looks), the goal mouths.
+        half_height = self.field.goal_height_m / 2.0
+        points = [(ball.x_m, ball.y_m, r), (ball.x_m, ball.y_m, 2.0 * r)]
+        points += [(p.x_m * (d - b.radius_m) / d, p.y_m * (d - b.radius_m) / d, 0.0)
+                   for d, b, p in near]  # fmt: skip
+        points += [(p.x_m, p.y_m, half_height) for _, p in mouths]
+        uv = self._project(np.array(points, dtype=np.float64))
+        n = len(near)
         return VisionPercepts(
-            camera, frame_index, stamp_s, self._ball(me, snap), self._goals(me, snap),
-            self._robots(me, snap), 0.0,
+            camera, frame_index, stamp_s,
+            self._ball(me, snap, others, ball, uv[0], uv[1]),
+            self._goals(mouths, uv[2 + n :]),
+            self._robots(me, others, near, uv[2 : 2 + n]),
+            0.0,
         )  # fmt: skip

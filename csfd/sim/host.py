@@ -35,7 +35,7 @@ import math
 import signal
 import sys
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -44,6 +44,7 @@ import numpy as np
 
 from csfd.config import Config, load_config
 from csfd.errors import CsfdError
+from csfd.model.field import FieldGeometry
 from csfd.model.geometry import Point
 from csfd.sim.lms200 import SimulatedLms200Device
 from csfd.sim.match import MatchResult, build_world, place_for_kickoff
@@ -91,57 +92,55 @@ class HostOptions:
     seed: int = 0
 
 
-class MatchHost:
-    """One match world and its devices (see the module doc)."""
+def kicks_of(pioneers: Mapping[str, SimulatedPioneerDevice]) -> dict[str, dict[str, int]]:
+    """Each robot's kicker pulses and hits, from its simulated Pioneer's body."""
+    return {
+        r: {"kicks": b.kicks, "kicks_hit": b.kicks_hit}
+        for r, p in pioneers.items()
+        if isinstance(b := p.sim.body, PhysicsBody)
+    }
 
-    def __init__(self, options: HostOptions) -> None:
-        self.options = options
-        try:
-            self.configs: dict[str, Config] = {
-                r: load_config(options.config_dir, r) for r in options.robots
-            }
-        except CsfdError as e:
-            raise HostError(str(e)) from e
-        self.match: MatchConfig = load_match_config(options.config_dir)
-        if not options.robots:
+
+class MatchPlay:
+    """The match without its devices: one World with physics (our robots at the kick-off
+    positions, the opponents of the preset), the referee, the opponents and the statistics.
+    Whoever owns the clock calls `advance(now_s)` often (every `STEP_PERIOD_S`): the host on
+    the system clock, a fast match (csfd.sim.fast) on its virtual clock; both play the same
+    steps in the same order."""
+
+    def __init__(
+        self,
+        match: MatchConfig,
+        geometry: FieldGeometry,
+        robots: Sequence[str],
+        opponents: str,
+        duration_s: float,
+        seed: int,
+    ) -> None:
+        if not robots:
             raise HostError("no robots for the match")
-        self.geometry = self.configs[options.robots[0]].field
-        self.world: World = build_world(self.match, self.geometry, options.opponents, our_size=0)
-        poses = kickoff_poses(self.match.kickoff, Team.US, kicking=True)
-        if len(options.robots) > len(poses):
-            raise HostError(f"at most {len(poses)} robots (kick-off poses), got {options.robots}")
-        for robot, pose in zip(options.robots, poses, strict=False):
+        self.match = match
+        self.geometry = geometry
+        self.opponents = opponents
+        self.seed = seed
+        self.world: World = build_world(match, geometry, opponents, our_size=0)
+        poses = kickoff_poses(match.kickoff, Team.US, kicking=True)
+        if len(robots) > len(poses):
+            raise HostError(f"at most {len(poses)} robots (kick-off poses), got {robots}")
+        for robot, pose in zip(robots, poses, strict=False):
             self.world.add_robot(robot, pose, team=Team.US.value)
-        rng = np.random.default_rng(options.seed)
+        rng = np.random.default_rng(seed)
         self.first_kickoff = Team.US if rng.integers(2) == 0 else Team.THEM
         self.them = OpponentTeam(
-            self.match.preset(options.opponents),
+            match.preset(opponents),
             Team.THEM,
-            self.geometry,
-            self.match.physics.kicker,
-            self.match.physics.robot.decel_m_s2,
+            geometry,
+            match.physics.kicker,
+            match.physics.robot.decel_m_s2,
             int(rng.integers(2**31)),
         )
-        options.link_dir.mkdir(parents=True, exist_ok=True)
-        self.pioneers = {
-            r: SimulatedPioneerDevice(
-                self.world,
-                r,
-                c.pioneer,
-                link_path=options.link_dir / f"{r}-pioneer",
-                slip=c.robot.sim_odometry,
-            )
-            for r, c in self.configs.items()
-        }
-        self.lasers = {
-            r: SimulatedLms200Device(
-                self.world, r, c.laser, link_path=options.link_dir / f"{r}-laser"
-            )
-            for r, c in self.configs.items()
-        }
-        self.truth = TruthServer(self.world, options.link_dir / "truth.sock")
         self.referee_config = dataclasses.replace(
-            self.match.referee, half_s=options.duration_s / self.match.referee.halves
+            match.referee, half_s=duration_s / match.referee.halves
         )
         self.referee: RefereeState | None = None
         self.stats = MatchStats()
@@ -150,17 +149,31 @@ class MatchHost:
         self._positions: dict[str, Point] = {}
         self._ball = self.world.ball
         self._mark_positions()
-        self.summary_sent = False
-        self.wall_s = 0.0
+        self._last_s: float | None = None
+        self._next_control_s = 0.0
 
-    def endpoints(self) -> dict[str, dict[str, str]]:
-        """Each robot's device ports, for its `[pioneer] port` and `[laser] port`."""
-        return {
-            r: {"pioneer": self.pioneers[r].port_url, "laser": self.lasers[r].port_url}
-            for r in self.options.robots
-        }
+    @property
+    def finished(self) -> bool:
+        return self.referee is not None and self.referee.phase is Phase.FINISHED
 
-    # -- the match ---------------------------------------------------------------------------
+    def kick_off(self, now_s: float) -> None:
+        """Start the match: the referee's first kick-off positions; control steps from now."""
+        self.referee = start_match(self.first_kickoff, self.world.time_s)
+        self._carry_out(self.referee)
+        self._mark_positions()
+        self._last_s = self._next_control_s = now_s
+
+    def advance(self, now_s: float) -> None:
+        """Step the physics by the time since the last call (at most `MAX_CATCH_UP_S`), and
+        the referee, opponents and statistics when a control period is due."""
+        if self.referee is None:
+            self.kick_off(now_s)
+        last = now_s if self._last_s is None else self._last_s
+        self._last_s = now_s
+        self.world.step(min(now_s - last, MAX_CATCH_UP_S))
+        if now_s >= self._next_control_s:
+            self.control_step()
+            self._next_control_s = max(self._next_control_s + self.match.control_period_s, now_s)
 
     def _carry_out(self, referee: RefereeState) -> None:
         for e in referee.new_events:
@@ -215,55 +228,94 @@ class MatchHost:
             "ball": {"x_m": round(snap.ball.x_m, 3), "y_m": round(snap.ball.y_m, 3)},
         }
 
-    def summary(self) -> dict[str, Any]:
+    def summary(self, wall_s: float) -> dict[str, Any]:
+        """The world's side of the match summary (docs/match.md)."""
         ref = self.referee if self.referee is not None else start_match(self.first_kickoff)
         result = MatchResult(
-            self.options.seed,
-            self.options.opponents,
-            ref.played_s,
-            self.world.time_s,
-            self.wall_s,
-            ref.phase is Phase.FINISHED,
-            ref,
-            self.stats,
-            (),
-        )
-        kicks = {
-            r: {"kicks": b.kicks, "kicks_hit": b.kicks_hit}
-            for r, p in self.pioneers.items()
-            if isinstance(b := p.sim.body, PhysicsBody)
-        }
+            self.seed, self.opponents, ref.played_s, self.world.time_s, wall_s,
+            ref.phase is Phase.FINISHED, ref, self.stats, (),
+        )  # fmt: skip
         return result.summary() | {
             "finished": result.finished,
             "world_s": round(self.world.time_s, 2),
             "distance_m": {name: round(d, 2) for name, d in self.distance_m.items()},
             "ball_distance_m": round(self.ball_distance_m, 2),
-            "kicks": kicks,
         }
+
+
+class MatchHost:
+    """One match world and its devices (see the module doc)."""
+
+    def __init__(self, options: HostOptions) -> None:
+        self.options = options
+        try:
+            self.configs: dict[str, Config] = {
+                r: load_config(options.config_dir, r) for r in options.robots
+            }
+        except CsfdError as e:
+            raise HostError(str(e)) from e
+        self.match: MatchConfig = load_match_config(options.config_dir)
+        if not options.robots:
+            raise HostError("no robots for the match")
+        self.geometry = self.configs[options.robots[0]].field
+        self.play_state = MatchPlay(
+            self.match, self.geometry, options.robots, options.opponents, options.duration_s,
+            options.seed,
+        )  # fmt: skip
+        self.world: World = self.play_state.world
+        options.link_dir.mkdir(parents=True, exist_ok=True)
+        self.pioneers = {
+            r: SimulatedPioneerDevice(
+                self.world,
+                r,
+                c.pioneer,
+                link_path=options.link_dir / f"{r}-pioneer",
+                slip=c.robot.sim_odometry,
+            )
+            for r, c in self.configs.items()
+        }
+        self.lasers = {
+            r: SimulatedLms200Device(
+                self.world, r, c.laser, link_path=options.link_dir / f"{r}-laser"
+            )
+            for r, c in self.configs.items()
+        }
+        self.truth = TruthServer(self.world, options.link_dir / "truth.sock")
+        self.summary_sent = False
+        self.wall_s = 0.0
+
+    @property
+    def referee(self) -> RefereeState | None:
+        return self.play_state.referee
+
+    def endpoints(self) -> dict[str, dict[str, str]]:
+        """Each robot's device ports, for its `[pioneer] port` and `[laser] port`."""
+        return {
+            r: {"pioneer": self.pioneers[r].port_url, "laser": self.lasers[r].port_url}
+            for r in self.options.robots
+        }
+
+    # -- the match ---------------------------------------------------------------------------
+
+    def status(self) -> dict[str, Any]:
+        return self.play_state.status()
+
+    def summary(self) -> dict[str, Any]:
+        return self.play_state.summary(self.wall_s) | {"kicks": kicks_of(self.pioneers)}
 
     async def play(self, started: asyncio.Event, emit: Callable[[dict[str, Any]], None]) -> None:
         """Step the world in real time until the final whistle; from `started` on, with the
         referee (before it, the world stands and the devices answer)."""
-        period = self.match.control_period_s
         clock = SYSTEM_CLOCK
-        last = clock.now_s()
-        next_control = next_status = next_truth = last
+        next_status = next_truth = clock.now_s()
         t0_wall = time.perf_counter()
-        while self.referee is None or self.referee.phase is not Phase.FINISHED:
+        while not self.play_state.finished:
             now = clock.now_s()
             if started.is_set():
                 if self.referee is None:
                     t0_wall = time.perf_counter()
-                    self.referee = start_match(self.first_kickoff, self.world.time_s)
-                    self._carry_out(self.referee)
-                    self._mark_positions()
-                    next_control = now
-                self.world.step(min(now - last, MAX_CATCH_UP_S))
-                if now >= next_control:
-                    self.control_step()
-                    next_control = max(next_control + period, now)
+                self.play_state.advance(now)
                 self.wall_s = time.perf_counter() - t0_wall
-            last = now
             if now >= next_truth:
                 self.truth.publish()
                 next_truth = max(next_truth + TRUTH_PERIOD_S, now)

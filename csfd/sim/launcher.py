@@ -153,7 +153,8 @@ def set_endpoints(
         path.write_text(text)
 
 
-def _commit() -> str:
+def commit_of() -> str:
+    """The checkout's commit (12 hex digits), or "unknown"."""
     try:
         out = subprocess.run(
             ["git", "rev-parse", "--short=12", "HEAD"], cwd=REPO, capture_output=True,
@@ -446,6 +447,7 @@ class MatchRun:
             "duration_s": world.get("duration_s", 0.0),
             "wall_s": round(wall_s, 2),
             "match_wall_s": world.get("wall_s"),
+            "speedup": world.get("speedup"),
             "finished": finished,
             "opponents": self.options.opponents,
             "score": world.get("score", {"us": 0, "them": 0}),
@@ -458,7 +460,7 @@ class MatchRun:
             "ball_distance_m": world.get("ball_distance_m", 0.0),
             "opponent_distance_m": {k: v for k, v in distance.items() if k not in self.watch},
             "kicks": world.get("kicks", {}),
-            "commit": _commit(),
+            "commit": commit_of(),
             "seed": self.options.seed,
             "config_digest": self.digest,
             "load_avg": [round(x, 2) for x in os.getloadavg()],
