@@ -54,7 +54,17 @@ COMMANDS: tuple[Command, ...] = (
         "a real-time match of the four daemons in one simulated world",
         lazy("csfd.commands.match:configure"),
     ),
+    Command(
+        "report",
+        "table 1, formation and errors from the game logs of matches",
+        lazy("csfd.commands.report:configure"),
+    ),
     Command("router", "run a zenoh router for the team", lazy("csfd.commands.router:configure")),
+    Command(
+        "view",
+        "serve the team live (or replay a match's logs) to the Foxglove app",
+        lazy("csfd.commands.view:configure"),
+    ),
     Command(
         "team",
         "run the whole team, or watch it on the network",

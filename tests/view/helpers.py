@@ -1,0 +1,68 @@
+"""Pieces of the view's tests: `csfd view` as a process, and team members that talk."""
+
+from __future__ import annotations
+
+import asyncio
+import re
+from collections.abc import AsyncIterator, Sequence
+from contextlib import AsyncExitStack, asynccontextmanager
+from pathlib import Path
+
+from csfd.clock import MonotonicClock
+from csfd.config import load_team
+from csfd.model.reports import UtilityReport
+from teamnet.node import TeamNode
+from tests.conftest import csfd_spawned
+from tests.teamnet.helpers import ROSTER, TEAM, observation, running
+from tests.view.wsclient import WAIT_S
+
+SERVING = re.compile(rb"csfd view: ws://127\.0\.0\.1:(\d+) ")
+# How often the test's members publish (the daemons' 10 Hz).
+PUBLISH_PERIOD_S = 0.1
+
+
+@asynccontextmanager
+async def view_process(*args: str) -> AsyncIterator[int]:
+    """`csfd view ARGS --port 0`, stopped on exit; yields the port it serves on."""
+    async with csfd_spawned("view", *args, "--port", "0") as proc:
+        assert proc.stdout is not None
+        async with asyncio.timeout(WAIT_S):
+            line = await proc.stdout.readline()
+        match = SERVING.match(line)
+        if match is None:
+            assert proc.stderr is not None
+            err = await proc.stderr.read()
+            raise AssertionError(f"csfd view said {line!r}; stderr: {err.decode()[-2000:]}")
+        yield int(match[1])
+
+
+@asynccontextmanager
+async def talking_members(etc: Path, roles: dict[str, str]) -> AsyncIterator[dict[str, TeamNode]]:
+    """Members of the shipped team (etc/ `etc`) as teamnet nodes, each publishing an
+    observation (at x = its index) and its role `roles[name]` every PUBLISH_PERIOD_S."""
+    team = load_team(etc)
+    async with AsyncExitStack() as stack:
+        nodes = {}
+        for name in roles:
+            node = TeamNode.from_config(team[name].teamnet, team=TEAM, robot=name, roster=ROSTER,
+                                        base_dir=etc, clock=MonotonicClock())  # fmt: skip
+            nodes[name] = await stack.enter_async_context(running(node))
+
+        async def publish() -> None:
+            while True:
+                for i, (name, node) in enumerate(nodes.items()):
+                    now = MonotonicClock().now_s()
+                    node.publish_observation(observation(name, now, x_m=float(i)))
+                    node.publish_utilities(UtilityReport(name, {}, roles[name], None, now))
+                await asyncio.sleep(PUBLISH_PERIOD_S)
+
+        task = asyncio.create_task(publish(), name="members-publish")
+        try:
+            yield nodes
+        finally:
+            task.cancel()
+            await asyncio.gather(task, return_exceptions=True)
+
+
+def members(names: Sequence[str]) -> dict[str, str]:
+    return dict.fromkeys(names, "support")

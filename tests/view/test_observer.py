@@ -1,0 +1,85 @@
+"""The view's `observer` credential reads the team and can publish nothing a robot accepts
+(the shipped mtls + acl; the certificate made as `csfd team certs` makes it)."""
+
+from __future__ import annotations
+
+import asyncio
+from pathlib import Path
+
+import pytest
+
+from csfd.clock import MonotonicClock
+from csfd.config import load_team
+from csfd.model.reports import UtilityReport
+from csfd.view.live import OBSERVER_NAME, LiveOptions, member_endpoints, observer_config
+from teamnet import keys
+from teamnet.messages import Header, UtilMessage, encode
+from teamnet.node import TeamNode
+from teamnet.zconfig import zenoh_config
+from tests.conftest import copy_etc
+from tests.teamnet.helpers import (
+    ROSTER,
+    TEAM,
+    WAIT_S,
+    obs_bytes,
+    observation,
+    running,
+    session,
+    wait_until,
+)
+
+T = 10.0
+
+
+def test_the_shipped_readers_include_the_observer() -> None:
+    etc_team = load_team(Path(__file__).resolve().parents[2] / "etc")
+    assert all(OBSERVER_NAME in c.teamnet.readers for c in etc_team.values())
+
+
+@pytest.mark.parametrize("mode", ["client", "peer"])
+async def test_the_observer_reads_the_team_and_cannot_publish(tmp_path: Path, mode: str) -> None:
+    """The view's own zenoh configuration (client of alpha, or the view's default: a peer
+    linked to every member) reads alpha, then puts perfect messages of every kind on bravo's,
+    alpha's and its own keys and declares bravo's liveliness token: alpha accepts none,
+    counts none as dropped (zenoh refused them), and never sees bravo."""
+    etc = copy_etc(tmp_path)
+    alpha_cfg = load_team(etc)["alpha"].teamnet
+    connect = alpha_cfg.listen if mode == "client" else member_endpoints(etc)
+    cfg, team, roster = observer_config(LiveOptions(etc, connect=connect, multicast=False))
+    assert cfg.mode == mode
+    zc = zenoh_config(cfg, team=team, user=OBSERVER_NAME, roster=roster, base_dir=etc)
+    alpha_node = TeamNode.from_config(alpha_cfg, team=TEAM, robot="alpha", roster=ROSTER,
+                                      base_dir=etc, clock=MonotonicClock())  # fmt: skip
+    async with running(alpha_node) as alpha, session(zc) as observer:
+        heard: list[str] = []
+        sub = observer.declare_subscriber(f"csf/{TEAM}/**", lambda s: heard.append(str(s.key_expr)))
+
+        def reads() -> bool:
+            alpha.publish_observation(observation("alpha", T))
+            return "csf/csf/alpha/obs" in heard
+
+        await wait_until(reads)  # the observer reads ...
+        sub.undeclare()  # type: ignore[no-untyped-call]
+        before = alpha.status()
+        token = observer.liveliness().declare_token(keys.alive_key(TEAM, "bravo"))
+        for seq in range(1, 101):  # ... and writes: perfect messages, each kind, several keys
+            for robot in ("bravo", "alpha", OBSERVER_NAME):
+                observer.put(keys.topic_key(TEAM, robot, "obs"), obs_bytes(robot, seq, 1.0))
+                util = UtilMessage(Header(robot, seq, T), UtilityReport(robot, {}, "active",
+                                                                        None, T))  # fmt: skip
+                observer.put(keys.topic_key(TEAM, robot, "util"), encode(util))
+        # A query after the puts, on the same link: alpha answers it from its event loop
+        # after taking in everything that came before it.
+        status_key = keys.topic_key(TEAM, "alpha", "status")
+        replies = await asyncio.to_thread(
+            lambda: [r.ok for r in observer.get(status_key, timeout=WAIT_S)]
+        )
+        after = alpha.status()
+        present = alpha.present()
+        token.undeclare()  # type: ignore[no-untyped-call]
+    assert len(replies) == 1  # the barrier was answered: the link carried the puts
+    assert replies[0] is not None
+    assert after["teammates"]["bravo"]["received"] == 0
+    assert OBSERVER_NAME not in after["teammates"]
+    assert after["dropped"] == before["dropped"]  # refused inside zenoh: not even a drop
+    assert "bravo" not in present
