@@ -28,12 +28,14 @@ from dataclasses import dataclass
 from typing import Any, Protocol
 
 from csfd.behaviour import coordination, positioning
+from csfd.behaviour import referee as referee_rules
 from csfd.config import Config
 from csfd.coordination.assignment import CoordinationState, Decision
 from csfd.loop import Cycle
 from csfd.model.control import Goal, MotionCommand, MotionRequest
 from csfd.model.geometry import Point, Pose2D
 from csfd.model.localization import GoalCue, LocalizationEstimate, LocalizationStatus
+from csfd.model.referee import HeardReferee
 from csfd.model.reports import UtilityReport
 from csfd.model.roles import Role
 from csfd.model.sensing import BallSighting, LaserScan, OdometryReading
@@ -141,6 +143,11 @@ class TeamLink(Protocol):
         """Send the observation, and the utility report when coordination ran."""
         ...
 
+    def heard_referee(self, now_s: float) -> HeardReferee | None:
+        """The referee's latest decision for our team (`csf/<team>/referee`) and its age;
+        None: never heard one."""
+        ...
+
 
 @dataclass(frozen=True, slots=True)
 class CycleOutcome:
@@ -207,6 +214,7 @@ class Robot:
         goto: Point | None = None,
     ) -> None:
         self.config = config
+        self.referee_order = referee_rules.NO_REFEREE  # no referee heard: play
         self.pioneer = pioneer
         self.laser = laser
         self.camera = camera
@@ -290,9 +298,17 @@ class Robot:
             goal = coordination.goto(model, self.goto)
         laps.lap("coordination")
         request, hold = positioning.step(goal, mem.hold)
+        # The referee's word: halt, go to the kick-off pose, keep out of the centre circle.
+        heard = self.team.heard_referee(now) if self.team is not None else None
+        order = self.referee_order = referee_rules.step(heard, model, cfg.team.members)
+        ruled = referee_rules.override(order, goal, mem.hold, model, cfg.field)
+        if ruled is not None:
+            goal, request, hold = ruled
         laps.lap("behaviour")
         # Motion.
-        if self.goto is None and self.team is not None and not self.team.may_claim(now):
+        if order.halts:  # at once: no planning, the last path dropped by the next plan
+            command, motion = MotionCommand(0.0, 0.0, 0, order.note), mem.motion
+        elif self.goto is None and self.team is not None and not self.team.may_claim(now):
             # Just (re)started: listen to the team for a report period before acting on a
             # role, standing still (the reports meanwhile claim none, csfd.team).
             goal = Goal(pose.pose, True, None)
@@ -371,6 +387,11 @@ class Robot:
             "odometry_resets": self.memory.pose.odometry_resets,
             "localization": _localization_dict(self.localization, self.memory.pose),
             "stage_s": {k: round(v, 6) for k, v in self.stages.total_s.items()},
+            "referee": {
+                "phase": None if (o := self.referee_order).phase is None else o.phase.value,
+                "order": o.order.value,
+                "note": o.note,
+            },
         }
 
 
@@ -426,6 +447,10 @@ def _localization_dict(
     dropped = 0 if memory.localizer is None else memory.localizer.dropped_scans
     return {
         "state": e.status.value,
+        "stamp_s": round(e.stamp_s, 4),
+        "x_m": round(e.pose.x_m, 4),
+        "y_m": round(e.pose.y_m, 4),
+        "theta_rad": round(e.pose.theta_rad, 4),
         "sigma_xy_m": round(e.sigma_xy_m, 4),
         "sigma_theta_rad": round(e.sigma_theta_rad, 4),
         "covariance": [float(f"{c:.3g}") for c in e.covariance],

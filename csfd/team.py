@@ -26,10 +26,13 @@ from csfd.clock import Clock
 from csfd.config import Config
 from csfd.coordination.assignment import Decision
 from csfd.errors import ConfigError
+from csfd.model.referee import HeardReferee
 from csfd.model.reports import UtilityReport
 from csfd.model.world import BallEstimate, Observation, TeammateState
+from teamnet.bus import Subscription
 from teamnet.errors import TeamnetError
 from teamnet.node import Teammate, TeamNode
+from teamnet.referee import RefereeReader
 
 _LOGGER = logging.getLogger(__name__)
 
@@ -69,21 +72,34 @@ class TeamComponent:
         self._created_s = clock.now_s()  # listening starts here while the node opens
         # The control cycle reads teammates and utilities in the same cycle: one snapshot.
         self._cycle_view: tuple[float, Mapping[str, Teammate]] = (-1.0, {})
+        # The referee's decisions on `csf/<team>/referee` (docs/match.md, the referee).
+        self.referee = RefereeReader(config.team.name, config.teamnet.max_message_bytes)
+        self._referee_sub: Subscription | None = None
 
     async def run(self) -> None:
         async with self.node:
+            self._referee_sub = self.node.subscribe(self.referee.key)
             self._open = True
             try:
                 await self.node.run()
             finally:
                 self._open = False
+                self._referee_sub = None
 
     def status(self) -> dict[str, Any]:
         counters = {"skipped_publishes": self.skipped_publishes,
                     "withheld_claims": self.withheld_claims}  # fmt: skip
         if not self._open:
             return {"state": "opening", **counters}
-        return {"state": "open", **counters, **self.node.status()}
+        referee = self.referee.status(self._clock.now_s())
+        return {"state": "open", **counters, **self.node.status(), "referee": referee}
+
+    def heard_referee(self, now_s: float) -> HeardReferee | None:
+        """The referee's latest decision for our team and its age (None: never heard)."""
+        if self._referee_sub is not None:
+            for key, payload, rx_s in self._referee_sub.take():
+                self.referee.receive(key, payload, rx_s)
+        return self.referee.latest(now_s)
 
     def may_claim(self, now_s: float) -> bool:
         """Whether this robot has heard its team long enough to claim a role (see the
