@@ -73,6 +73,9 @@ class _Robot:
     last_kick_s: float = -math.inf
     kicks: int = 0
     closed: bool = False
+    # The flippers as the robot's own output commands them (a simulated Pioneer's flipper
+    # bit); None: automatic, closing on a ball in the kicker's zone (scripted players).
+    flippers_commanded: bool | None = None
 
 
 @dataclass(frozen=True, slots=True)
@@ -300,6 +303,11 @@ class Physics:
         for r in self._robots.values():
             r.v_cmd_m_s = r.omega_cmd_rad_s = 0.0
 
+    def set_flippers(self, name: str, *, closed: bool) -> None:
+        """From now on `name`'s flippers follow this command (closed: they hold a ball within
+        the holding limits; open: they let it go), no longer closing by themselves."""
+        self._robot(name).flippers_commanded = closed
+
     def ball_in_kick_zone(self, name: str) -> bool:
         r = self._robot(name)
         return in_kick_zone(
@@ -374,17 +382,20 @@ class Physics:
                 g.sensor = not closed
 
     def _update_flippers(self, r: _Robot) -> None:
-        """Close on a ball in the kicker's zone within the holding limits; open otherwise."""
+        """Close on a ball in the kicker's zone within the holding limits (commanded: closed
+        as commanded, within the same limits); open otherwise."""
         fc, kc = self.config.flippers, self.config.kicker
-        b, ball = r.body.position, self.ball.position
-        near = (ball - b).length <= r.radius_m + self.geometry.ball_radius_m + kc.zone_gap_m
-        hold = (
-            near
-            and 0.0 <= r.v_m_s <= fc.hold_speed_max_m_s
+        within_limits = (
+            0.0 <= r.v_m_s <= fc.hold_speed_max_m_s
             and abs(r.omega_rad_s) <= fc.hold_turn_max_rad_s
             and self.time_s - r.last_kick_s >= fc.release_s
-            and (r.closed or self.ball_in_kick_zone(r.name))
         )
+        if r.flippers_commanded is not None:
+            self._set_flippers(r, closed=r.flippers_commanded and within_limits)
+            return
+        b, ball = r.body.position, self.ball.position
+        near = (ball - b).length <= r.radius_m + self.geometry.ball_radius_m + kc.zone_gap_m
+        hold = near and within_limits and (r.closed or self.ball_in_kick_zone(r.name))
         self._set_flippers(r, closed=hold)
 
     def _substep(self, h: float) -> None:

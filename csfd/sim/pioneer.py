@@ -10,7 +10,9 @@ In a World with physics (the shared match world) the body is `PhysicsBody` inste
 simulated wheels' velocity becomes `World.set_command`, the physics moves the body with its
 contacts when the world is stepped (by whoever owns the world: the match host), the SIP's
 odometry integrates the wheels (pushing against a wall or a robot is odometry error, as on a
-real robot), and a rising edge of the `[pioneer] kicker_bit` DIGOUT bit is `World.kick`.
+real robot), a rising edge of the `[pioneer] kicker_bit` DIGOUT bit is `World.kick`, the
+`flipper_bit` closes and opens the flippers (`World.set_flippers`), and the ball sensor's
+DIGIN bit (`ball_sensor_bit`, active low or high) reads the ball in the kicker's zone.
 `simulated_pioneer()` builds the simulator from the `[pioneer]` config and picks the body.
 
 `OdometrySlip` (`[robot.sim_odometry]`) makes the odometry wrong as a real base's is: both
@@ -24,6 +26,7 @@ from __future__ import annotations
 
 import asyncio
 import math
+from dataclasses import dataclass
 from pathlib import Path
 
 from csfd.model.geometry import Point, Pose2D
@@ -32,7 +35,7 @@ from csfd.sim.world import World
 from drivers.clock import SYSTEM_CLOCK, Clock
 from drivers.p2os.codec import Identity
 from drivers.p2os.config import PioneerConfig
-from drivers.p2os.sim import PioneerSim, SimPose, settings_from_config
+from drivers.p2os.sim import IDLE_DIGIN, PioneerSim, SimPose, settings_from_config
 from drivers.simhost import Faults, ServedDevice, ServedSimDevice
 
 
@@ -85,6 +88,15 @@ STALL_MIN_SPEED_M_S = 0.1
 STALL_FOLLOW_SHARE = 0.3
 
 
+@dataclass(frozen=True, slots=True)
+class DigitalWiring:
+    """Where the flippers and the ball sensor hang on the Pioneer's digital I/O."""
+
+    flipper_bit: int
+    ball_sensor_bit: int
+    ball_sensor_active_low: bool
+
+
 class PhysicsBody(WorldBody):
     """Robot `robot` of a `world` with physics, driven through its velocity setpoint."""
 
@@ -95,6 +107,7 @@ class PhysicsBody(WorldBody):
         if world.physics is None:
             raise ValueError("PhysicsBody needs a World built with a PhysicsConfig")
         self.kicker_mask = 1 << kicker_bit
+        self.wiring: DigitalWiring | None = None
         self._digout = 0
         self.kicks = 0  # kicker pulses seen (rising edges)
         self.kicks_hit = 0  # of which hit the ball
@@ -108,8 +121,26 @@ class PhysicsBody(WorldBody):
         actual_m_s = self.world.robot(self.robot).v_m_s
         return actual_m_s * v_m_s < STALL_FOLLOW_SHARE * v_m_s * v_m_s
 
+    def wire(self, wiring: DigitalWiring) -> None:
+        """Connect the flippers and the ball sensor: from now on the flippers follow the
+        flipper bit (open until it is set), and DIGIN carries the sensor."""
+        self.wiring = wiring
+        self.world.set_flippers(self.robot, closed=bool(self._digout & 1 << wiring.flipper_bit))
+
+    def inputs(self) -> int:
+        w = self.wiring
+        if w is None:
+            return IDLE_DIGIN
+        mask = 1 << w.ball_sensor_bit
+        if self.world.ball_in_kick_zone(self.robot) is w.ball_sensor_active_low:
+            return IDLE_DIGIN & ~mask
+        return IDLE_DIGIN | mask
+
     def outputs(self, digout: int) -> None:
         rising = digout & ~self._digout & self.kicker_mask
+        w = self.wiring
+        if w is not None and (digout ^ self._digout) & 1 << w.flipper_bit:
+            self.world.set_flippers(self.robot, closed=bool(digout & 1 << w.flipper_bit))
         self._digout = digout
         if rising:
             self.kicks += 1
@@ -133,11 +164,16 @@ def simulated_pioneer(
     either's odometry is off its true motion by `slip`."""
     identity = Identity(robot[:19], "Pioneer", pioneer.model)
     settings = settings_from_config(pioneer.sim, identity, line_baud=line_baud)
-    body = (
-        WorldBody(world, robot, slip)
-        if world.physics is None
-        else PhysicsBody(world, robot, pioneer.kicker_bit, slip)
-    )
+    body: WorldBody
+    if world.physics is None:
+        body = WorldBody(world, robot, slip)
+    else:
+        body = PhysicsBody(world, robot, pioneer.kicker_bit, slip)
+        body.wire(
+            DigitalWiring(
+                pioneer.flipper_bit, pioneer.ball_sensor_bit, pioneer.ball_sensor_active_low
+            )
+        )
     return PioneerSim(body, settings, clock=clock)
 
 

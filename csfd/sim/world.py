@@ -213,6 +213,10 @@ class World:
         """Pulse robot `name`'s kicker; True when it hit the ball."""
         return self._dynamics().kick(name)
 
+    def set_flippers(self, name: str, *, closed: bool) -> None:
+        """Robot `name`'s flippers from now on as commanded (not closing by themselves)."""
+        self._dynamics().set_flippers(name, closed=closed)
+
     def ball_in_kick_zone(self, name: str) -> bool:
         return self._dynamics().ball_in_kick_zone(name)
 

@@ -8,13 +8,15 @@
         odo = client.latest                # newest Odometry (or None)
         async for odo in client.odometry(): ...
         client.kick()
+        client.set_flippers(closed=True)   # the flipper bit; resent until a SIP echoes it
         await client.stop()
         status = client.status()
     # cancelling run() stops the robot, disables the motors and sends CLOSE.
 
 `run()` never returns by itself: it opens the port, synchronises (SYNC0/1/2 with echo checks
 and retries; a robot still OPEN from a dead client answers SYNC0 with SIPs: CLOSE, wait, sync
-again), sends OPEN, the limits (SETV/SETRV/SETA/SETRA), zero velocity, kicker off and ENABLE 1,
+again), sends OPEN, the limits (SETV/SETRV/SETA/SETRA), zero velocity, kicker off, flippers open and
+ENABLE 1,
 then reads SIPs and keeps the link alive: every keepalive period the current setpoints go out
 again (VEL, RVEL), which is both the watchdog keepalive and the resend P2OS's lack of
 acknowledgements calls for (protocols.md 2.8). When the link fails (device unplugged, no SIP
@@ -197,6 +199,8 @@ class PioneerClient:
         self._set_at = 0.0
         self._kick_requested = False
         self._kick_off_at: float | None = None
+        self._flippers_closed = False  # what the caller wants
+        self._flippers_sent_s = -math.inf  # when the flipper bit last went out
         self._last_tx = 0.0
         self._last_sip_t = 0.0
         self._stopped_since: float | None = None
@@ -220,6 +224,7 @@ class PioneerClient:
             "watchdog_stops": 0,
             "expired_setpoints": 0,
             "kicks": 0,
+            "flipper_commands": 0,
             "sip_timeouts": 0,
             "motors_off_warnings": 0,
         }
@@ -283,6 +288,21 @@ class PioneerClient:
             raise DeviceUnavailable(f"{self.port}: Pioneer not connected ({self._state.value})")
         self._kick_requested = True
         self._wake.set()
+
+    def set_flippers(self, *, closed: bool) -> None:
+        """Close (hold the ball) or open the flippers: the `flipper_bit` DIGOUT output. The
+        wish holds across reconnects; the bit is sent at once and again every keepalive
+        period until a SIP echoes it (P2OS acknowledges nothing). Never refused: while
+        disconnected it is sent on connecting."""
+        if closed != self._flippers_closed:
+            self._flippers_closed = closed
+            self._flippers_sent_s = -math.inf
+            self._wake.set()
+
+    @property
+    def flippers_closed(self) -> bool:
+        """The flippers as the caller wants them (the SIP's DIGOUT says what the robot has)."""
+        return self._flippers_closed
 
     async def odometry(self) -> AsyncIterator[Odometry]:
         """Every new Odometry from now on (a slow reader loses the oldest ones)."""
@@ -542,7 +562,9 @@ class PioneerClient:
         await self._send(stream, Command.SETRA, -max(1, round(math.degrees(c.rot_decel_rad_s2))))
         await self._send(stream, Command.VEL, 0)
         await self._send(stream, Command.RVEL, 0)
-        await self._send(stream, Command.DIGOUT, 1 << c.kicker_bit << 8)  # kicker off
+        # Kicker off, flippers open: the outputs start from a known state after a reconnect.
+        await self._send(stream, Command.DIGOUT, (1 << c.kicker_bit | 1 << c.flipper_bit) << 8)
+        self._flippers_sent_s = -math.inf  # then as the caller wants them
         await self._enable(stream)
 
     async def _enable(self, stream: ByteStream) -> None:
@@ -679,6 +701,7 @@ class PioneerClient:
             elif self._kick_off_at is not None and self._clock.now_s() >= self._kick_off_at:
                 self._kick_off_at = None
                 await self._send(stream, Command.DIGOUT, kick_off)
+            await self._send_flippers(stream)
             await stream.drain()
             wait = c.keepalive_s
             if self._kick_off_at is not None:
@@ -688,16 +711,34 @@ class PioneerClient:
                 async with timeout(self._clock, wait):
                     await self._wake.wait()
 
+    async def _send_flippers(self, stream: ByteStream) -> None:
+        """The flipper bit, when the caller changed it or the robot's echo (the last SIP's
+        DIGOUT) still differs a keepalive period after it was sent."""
+        c = self.config
+        mask = 1 << c.flipper_bit
+        echoed = (
+            self.latest is not None and bool(self.latest.digout & mask) == self._flippers_closed
+        )
+        now = self._clock.now_s()
+        if echoed and self._flippers_sent_s > -math.inf:
+            return
+        if now - self._flippers_sent_s < c.keepalive_s:
+            return
+        await self._send(stream, Command.DIGOUT, mask << 8 | (mask if self._flippers_closed else 0))
+        self._flippers_sent_s = now
+        self.counters["flipper_commands"] += 1
+
     async def _shutdown(self, stream: ByteStream) -> None:
-        """Stop, motors off, kicker off, CLOSE (bounded by SHUTDOWN_TIMEOUT_S)."""
+        """Stop, motors off, kicker off, flippers open, CLOSE (bounded by
+        SHUTDOWN_TIMEOUT_S)."""
         self._v_mm_s = self._rv_deg_s = 0
-        kick_off = 1 << self.config.kicker_bit << 8
+        outputs_off = (1 << self.config.kicker_bit | 1 << self.config.flipper_bit) << 8
         try:
             async with timeout(self._clock, SHUTDOWN_TIMEOUT_S):
                 await self._send(stream, Command.STOP)
                 await self._send(stream, Command.VEL, 0)
                 await self._send(stream, Command.RVEL, 0)
-                await self._send(stream, Command.DIGOUT, kick_off)
+                await self._send(stream, Command.DIGOUT, outputs_off)
                 await self._send(stream, Command.ENABLE, 0)
                 await self._send(stream, Command.CLOSE)
                 await stream.drain()

@@ -40,6 +40,12 @@ class PioneerConfig:
     # The kicker solenoid hangs on this user digital output (DIGOUT bit 0..7).
     kicker_bit: int = field(metadata={"min": 0, "max": 7})
     kick_pulse_s: float = field(metadata={"min": 0.005, "max": 1.0})
+    # The flippers' actuator on its own DIGOUT bit: set = closed (holding the ball).
+    flipper_bit: int = field(metadata={"min": 0, "max": 7})
+    # The ball sensor between the flippers (a light barrier) on this DIGIN bit; active low:
+    # the bit reads 0 while the ball breaks the beam (P2OS's inputs idle high).
+    ball_sensor_bit: int = field(metadata={"min": 0, "max": 7})
+    ball_sensor_active_low: bool
     # A velocity command older than this is replaced by zero (the caller died or stalled).
     command_timeout_s: float = field(metadata={"min": 0.05, "max": 5.0})
     # Setpoints (or a PULSE) go out this often; well inside the robot's 2 s watchdog.
@@ -52,3 +58,10 @@ class PioneerConfig:
     # How the wrapping XPOS/YPOS counters are unwrapped (protocols.md 4.3).
     counter_unwrap: Literal["mod4096", "aria15"]
     sim: PioneerSimConfig
+
+    def __post_init__(self) -> None:
+        if self.flipper_bit == self.kicker_bit:
+            raise ValueError(
+                f"flipper_bit and kicker_bit are both DIGOUT bit {self.kicker_bit}: "
+                "the flippers need an output of their own"
+            )

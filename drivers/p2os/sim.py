@@ -20,7 +20,8 @@ It implements the checklist of docs/reference/protocols.md section 8:
   outside (`SimBody`, injected): each step asks the body to move, and a refused move (a wall,
   another robot) stalls the wheels (stall bits set, odometry does not advance); a body with
   dynamics of its own (`DrivenBody`, a physics world) is driven instead: its wheels get the
-  velocity, the odometry integrates the wheels, and DIGOUT changes reach it (the kicker);
+  velocity, the odometry integrates the wheels, DIGOUT changes reach it (the kicker, the
+  flippers) and the SIP's DIGIN is its inputs (the ball sensor); DIGIN idles at 0xFF;
 * an optional line speed: when the pty host reports the client's rate and it differs from the
   robot's (`settings.line_baud`), every byte is dropped, as a UART at the wrong rate reads
   garbage (7.1.4).
@@ -61,6 +62,8 @@ PHYSICS_STEP_S = 0.01
 RX_SILENCE_S = 0.05
 # Sonar readings per SIP (P2OS reports only the new ones; 16 sonars at ~25 Hz = 4 per SIP).
 SONARS_PER_SIP = 4
+# The digital inputs with nothing connected: P2OS's inputs idle high.
+IDLE_DIGIN = 0xFF
 # Heading mode reaches its target within this much (rad); then it holds it.
 HEADING_DONE_RAD = math.radians(0.5)
 
@@ -95,7 +98,12 @@ class DrivenBody(SimBody, Protocol):
         ...
 
     def outputs(self, digout: int) -> None:
-        """The digital outputs (DIGOUT) changed to `digout` (a kicker hangs on one bit)."""
+        """The digital outputs (DIGOUT) changed to `digout` (the kicker and the flippers hang
+        on bits of it)."""
+        ...
+
+    def inputs(self) -> int:
+        """The digital inputs (the SIP's DIGIN) now: a ball sensor reads the world."""
         ...
 
 
@@ -611,7 +619,7 @@ class PioneerSim:
             anport=self.anport,
             grip_state=0,
             analog=0,
-            digin=0xFF,
+            digin=IDLE_DIGIN if self._driven is None else self._driven.inputs() & 0xFF,
             digout=self.digout,
         )
 

@@ -34,7 +34,8 @@ def config(port: str = "", **changes: Any) -> PioneerConfig:
     base = PioneerConfig(
         port=port, model="p2dx", baudrate=9600, max_v_m_s=1.0, max_omega_rad_s=3.0,
         accel_m_s2=2.0, decel_m_s2=2.0, rot_accel_rad_s2=10.0, rot_decel_rad_s2=10.0,
-        kicker_bit=2, kick_pulse_s=0.25, command_timeout_s=2.0, keepalive_s=0.1,
+        kicker_bit=2, kick_pulse_s=0.25, flipper_bit=3, ball_sensor_bit=0,
+        ball_sensor_active_low=True, command_timeout_s=2.0, keepalive_s=0.1,
         sip_timeout_s=1.0, reconnect_initial_s=0.05, reconnect_max_s=0.4,
         counter_unwrap="mod4096",
         sim=PioneerSimConfig(sip_cycle_s=0.1, watchdog_s=2.0, counter_modulus=32768,
@@ -285,6 +286,23 @@ async def test_kick_pulses_the_configured_output_bit() -> None:
                     break
         assert set(seen) <= {0x00, 0x04}
         assert r.client.status()["kicks"] == 1
+
+
+async def test_the_flippers_have_their_own_output_bit_and_start_open() -> None:
+    async with rig(settings=dataclasses.replace(DEFAULT, start_open=False)) as r:
+        r.client.set_flippers(closed=True)  # before connecting: sent on connecting
+        await r.client.wait_connected(CONNECT_S)
+        flipper, kicker = 1 << 3, 1 << 2
+        await until(lambda: r.sim.digout & flipper == flipper, "flippers closed")
+        r.client.kick()
+        await until(lambda: r.client.status()["kicks"] == 1, "the kick sent")
+        await until(lambda: r.sim.digout & kicker == 0, "the kick's pulse over")
+        assert r.sim.digout & flipper == flipper  # the kick left the flippers alone
+        r.client.set_flippers(closed=False)
+        await until(lambda: r.sim.digout == 0, "flippers open")
+        assert r.client.status()["flipper_commands"] >= 2
+        await r.stop_client()
+        assert r.sim.digout == 0
 
 
 async def test_bit_flips_and_garbage_are_counted_and_survived() -> None:
