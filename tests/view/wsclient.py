@@ -13,10 +13,11 @@ from typing import Any, Final
 
 import websockets
 from websockets.asyncio.client import ClientConnection
+from websockets.typing import Subprotocol
 
 # The subprotocol foxglove-sdk 0.30's server speaks (it answers `foxglove.websocket.v1` with
 # HTTP 400).
-SUBPROTOCOL: Final = "foxglove.sdk.v1"
+SUBPROTOCOL: Final = Subprotocol("foxglove.sdk.v1")
 MESSAGE_DATA: Final = 0x01  # binary opcode: subscription id u32, log time u64 (ns), payload
 # Every wait on the view in these tests is bounded by this (a loaded 2-core machine).
 WAIT_S: Final = 60.0

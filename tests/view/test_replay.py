@@ -1,0 +1,137 @@
+"""`csfd view --replay`: a match's MCAP logs, written by the game log's own writer in its
+channel layout (docs/logs.md), merged by time and served as the live view's scene."""
+
+from __future__ import annotations
+
+import asyncio
+import json
+from pathlib import Path
+
+import pytest
+
+from csfd.config import load_config
+from csfd.gamelog.channels import robot_channels, robot_topic, world_channels
+from csfd.gamelog.records import encode, field_scene
+from csfd.gamelog.writer import RotatingMcap
+from csfd.view.errors import ViewError
+from csfd.view.replay import file_messages, log_files, merged
+from tests.conftest import ETC
+from tests.view import protowire as pw
+from tests.view.helpers import view_process
+from tests.view.wsclient import WAIT_S, connected
+
+FG = load_config(ETC, "alpha").field
+T0_NS = 1_800_000_000_000_000_000  # a match in 2027
+PERIOD_NS = 100_000_000
+CYCLES = 30
+# Small files: the robot's log rotates several times in three seconds.
+ROTATE_BYTES = 6_000
+
+
+def robot_records(cycle: int) -> dict[str, dict[str, object]]:
+    """alpha's records of one cycle, as the daemon's recorder writes them."""
+    t_s = cycle * 0.1
+    x = -1.0 + 0.05 * cycle
+    cov = [0.04, 0.01, 0.0, 0.01, 0.02, 0.0, 0.0, 0.0, 0.01]
+    return {
+        "world_model": {
+            "t_s": t_s, "cycle": cycle,
+            "pose": {"x_m": x, "y_m": 0.5, "theta_rad": 0.2, "sigma_xy_m": 0.2,
+                     "sigma_theta_rad": 0.1, "covariance": cov, "stamp_s": t_s},
+            "ball": {"x_m": 2.0, "y_m": -0.5, "vx_m_s": 0.0, "vy_m_s": 0.0, "sigma_m": 0.1,
+                     "covariance": [0.01, 0.0, 0.0, 0.01], "stamp_s": t_s},
+            "teammates": [], "opponents": [],
+        },
+        "role": {"t_s": t_s, "cycle": cycle, "role": "active", "wanted": "active",
+                 "at_target": False, "target": None, "utilities": {}, "positions": {},
+                 "assignment": {}, "skill": "dribble"},
+        "plan": {"t_s": t_s, "cycle": cycle, "manoeuvre": "drive",
+                 "target": {"x_m": 2.0, "y_m": -0.5, "theta_rad": 0.0}, "at_target": False,
+                 "waypoints": [{"x_m": 0.5, "y_m": 0.0}]},
+    }  # fmt: skip
+
+
+def truth(cycle: int) -> dict[str, object]:
+    return {"t_s": cycle * 0.1, "world_s": cycle * 0.1, "played_s": cycle * 0.1,
+            "phase": "playing", "ball": {"x_m": 2.05, "y_m": -0.5},
+            "robots": [{"name": "alpha", "team": "us", "x_m": -1.0 + 0.05 * cycle, "y_m": 0.52,
+                        "theta_rad": 0.2},
+                       {"name": "them-1", "team": "them", "x_m": 3.0, "y_m": 1.0,
+                        "theta_rad": 3.1}]}  # fmt: skip
+
+
+def write_match(directory: Path) -> int:
+    """alpha's and the world's logs of three seconds; the number of messages written."""
+    alpha = RotatingMcap(directory, "alpha", robot_channels("alpha"), max_bytes=ROTATE_BYTES,
+                         preamble=field_scene(FG))  # fmt: skip
+    world = RotatingMcap(directory, "world", world_channels(), max_bytes=1 << 20,
+                         preamble=field_scene(FG))  # fmt: skip
+    for cycle in range(CYCLES):
+        t_ns = T0_NS + cycle * PERIOD_NS
+        for channel, record in robot_records(cycle).items():
+            alpha.write(robot_topic("alpha", channel), t_ns, encode(record))
+        world.write("/world/truth", t_ns + 1, encode(truth(cycle)))
+    alpha.close()
+    world.close()
+    assert alpha.counters.write_errors == world.counters.write_errors == 0
+    return alpha.counters.messages + world.counters.messages
+
+
+def test_the_files_of_a_match_merge_by_time(tmp_path: Path) -> None:
+    written = write_match(tmp_path)
+    files = log_files(tmp_path)
+    assert len([f for f in files if f.name.startswith("alpha-")]) > 1  # rotated
+    messages = list(merged(files))
+    times = [m.log_time_ns for m in messages]
+    assert times == sorted(times)
+    # Every message written, plus the field each file begins with.
+    assert len(messages) == written + len(files)
+    assert sum(m.topic == "/world/truth" for m in messages) == CYCLES
+
+
+def test_a_file_cut_short_is_read_as_far_as_it_goes(
+    tmp_path: Path, caplog: pytest.LogCaptureFixture
+) -> None:
+    write_match(tmp_path / "logs")
+    whole = tmp_path / "logs" / "world-000.mcap"
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(whole.read_bytes()[: whole.stat().st_size // 2])
+    got = list(file_messages(cut))  # no exception
+    assert "read as far as it goes" in caplog.text
+    assert len(got) < CYCLES + 1
+
+
+def test_nothing_to_replay_is_one_clear_error(tmp_path: Path) -> None:
+    with pytest.raises(ViewError, match="no .mcap files"):
+        log_files(tmp_path)
+    with pytest.raises(ViewError, match="no such file"):
+        log_files(tmp_path / "missing")
+
+
+async def test_the_replay_serves_the_scene_and_the_logged_channels(tmp_path: Path) -> None:
+    """A Foxglove client of `csfd view --replay DIR` gets the live view's scene (alpha with
+    role, skill, target, its ellipse; the ground truth) and the logs' own channels."""
+    write_match(tmp_path / "match")
+    async with (
+        view_process("--replay", str(tmp_path / "match"), "--rate", "2") as port,
+        connected(port) as client,
+    ):
+        await client.subscribe("/field/scene")
+        await client.subscribe("/robot/alpha/world_model")
+        seen: dict[str, pw.Fields] = {}
+        logged: list[dict[str, object]] = []
+        async with asyncio.timeout(WAIT_S):
+            async for topic, log_time_ns, payload in client.messages():
+                if topic == "/field/scene":
+                    seen.update(pw.entities(payload))
+                else:
+                    assert log_time_ns >= T0_NS  # the logs' own times
+                    logged.append(json.loads(payload))
+                if {"robot/alpha", "target/alpha", "truth/ball", "field/lines"} <= set(
+                    seen
+                ) and logged:
+                    break
+    assert pw.texts(seen["robot/alpha"]) == ["alpha\nactive / dribble"]
+    assert {"truth/robot/alpha", "truth/robot/them-1", "ball/alpha", "ball/fused"} <= set(seen)
+    assert logged[0]["pose"]["y_m"] == 0.5  # type: ignore[index]
+    assert client.channels["/robot/alpha/world_model"]["schemaName"] == "csfd.WorldModel"
