@@ -20,16 +20,30 @@ import threading
 import time
 from collections.abc import Callable, Iterable, Mapping
 from pathlib import Path
-from typing import Any, Generic, TypeVar
+from typing import TYPE_CHECKING, Any, Generic, TypeVar
 
 from csfd.clock import Clock
 from csfd.config import Config, config_digest
-from csfd.gamelog.channels import robot_channels
-from csfd.gamelog.records import HealthSample, RobotMessages, field_scene
+from csfd.gamelog.channels import robot_channels, world_channels
+from csfd.gamelog.records import (
+    HealthSample,
+    RobotMessages,
+    encode,
+    field_scene,
+    ns,
+    point,
+    truth_record,
+    world_topic,
+)
 from csfd.gamelog.writer import Message, RotatingMcap
+from csfd.model.field import FieldGeometry
 from csfd.model.geometry import Pose2D
 from csfd.robot import CycleRecord
 from csfd.runinfo import RunInfo, run_info
+
+if TYPE_CHECKING:
+    from csfd.sim.referee import RefereeState
+    from csfd.sim.world import WorldSnapshot
 
 _LOGGER = logging.getLogger(__name__)
 
@@ -45,6 +59,8 @@ HEALTH_PERIOD_S = 1.0
 # The environment variable by which `csfd match` tells its daemons the match's seed (for
 # the run metadata of their logs; a robot on the field has none).
 SEED_ENV = "CSFD_RUN_SEED"
+# The world host's files: <dir>/world-000.mcap, ...
+WORLD_STEM = "world"
 
 
 def clock_offset_s(clock: Clock) -> float:
@@ -192,6 +208,12 @@ class RobotRecorder:
                 self.writer.submit(sample)
         finally:
             await asyncio.to_thread(self.writer.stop)
+            c = self.writer.counters()
+            _LOGGER.info(
+                "game log: %d messages in %d file(s) in %s; dropped %d, lost %d, write errors "
+                "%d, encode errors %d", c["messages"], c["files"], self.directory, c["dropped"],
+                c["lost"], c["write_errors"], c["encode_errors"], extra={"gamelog": c},
+            )  # fmt: skip
 
     def status(self) -> dict[str, Any]:
         mcap = self.writer.mcap
@@ -201,3 +223,71 @@ class RobotRecorder:
             **self.writer.counters(),
             "last_error": mcap.last_error,
         }
+
+
+class WorldRecorder:
+    """The match world's game log: the ground truth every control period, the referee's
+    events, the host's status and its summary (`/world/*`, docs/logs.md). Synchronous to
+    call (each call is one queue put); `start()` and `close()` own the writer thread."""
+
+    def __init__(
+        self,
+        directory: Path,
+        field: FieldGeometry,
+        clock: Clock,
+        *,
+        seed: int,
+        config_digest: str,
+        max_bytes: int,
+        opponents: str = "",
+    ) -> None:
+        self.clock = clock
+        self.offset_s = clock_offset_s(clock)
+        info = run_info(seed=seed, config_digest=config_digest)
+        mcap = RotatingMcap(
+            directory, WORLD_STEM, world_channels(), max_bytes=max_bytes,
+            metadata=metadata(info, writer="world", opponents=opponents,
+                              clock_offset_s=repr(self.offset_s)),
+            preamble=field_scene(field),
+        )  # fmt: skip
+        self.writer: BackgroundWriter[Message] = BackgroundWriter(
+            mcap, _as_is, name="gamelog-world"
+        )
+
+    def start(self) -> None:
+        self.writer.start()
+
+    def _put(self, channel: str, t_s: float, body: Mapping[str, Any]) -> None:
+        self.writer.submit((world_topic(channel), ns(t_s, self.offset_s), encode(body)))
+
+    def control(self, snapshot: WorldSnapshot, referee: RefereeState | None) -> None:
+        """One control period: the ground truth, and the referee's new events."""
+        now = self.clock.now_s()
+        phase = "waiting" if referee is None else referee.phase.value
+        played = 0.0 if referee is None else referee.played_s
+        robots = [(b.name, b.team, b.pose) for b in snapshot.robots]
+        self._put(
+            "truth", now, truth_record(now, snapshot.time_s, played, phase, snapshot.ball, robots)
+        )
+        for e in () if referee is None else referee.new_events:
+            self._put("referee", now, {
+                "t_s": now, "world_s": e.t_s, "played_s": played, "kind": str(e.kind.value),
+                "team": None if e.team is None else e.team.value, "detail": e.detail,
+                "spot": None if e.spot is None else point(e.spot),
+            })  # fmt: skip
+
+    def status(self, status: Mapping[str, Any]) -> None:
+        now = self.clock.now_s()
+        self._put("status", now, {"t_s": now, **status})
+
+    def summary(self, summary: Mapping[str, Any]) -> None:
+        now = self.clock.now_s()
+        self._put("summary", now, {"t_s": now, **summary})
+
+    def close(self) -> bool:
+        """Write what is queued and finish the file (blocking, bounded)."""
+        return self.writer.stop()
+
+
+def _as_is(message: Message) -> Iterable[Message]:
+    return (message,)

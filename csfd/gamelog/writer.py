@@ -36,6 +36,7 @@ CHUNK_BYTES = 256 * 1024
 RETRY_S = 5.0
 LIBRARY = "csfd"
 SUFFIX = ".mcap"
+_MAX_TIME_NS = 2**64 - 1
 
 # (topic, log time in ns since the epoch, encoded message)
 Message = tuple[str, int, bytes]
@@ -177,6 +178,7 @@ class RotatingMcap:
 
     def write(self, topic: str, log_time_ns: int, data: bytes) -> None:
         """Add one message (to the current file, a new one, or to the lost count)."""
+        log_time_ns = min(max(log_time_ns, 0), _MAX_TIME_NS)  # MCAP times are uint64
         if self._writer is None:
             if self._monotonic() < self._retry_at:
                 self.counters.lost += 1
