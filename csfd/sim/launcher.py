@@ -68,6 +68,7 @@ class MatchOptions:
     seed: int = 0
     out_dir: Path | None = None  # logs, the private config; a temporary directory if None
     cameras: bool = True  # the cameras render the shared world's ground truth; False: off
+    view_port: int | None = None  # `csfd view` beside the match on this port; None: none
 
 
 @dataclass(slots=True)
@@ -226,6 +227,7 @@ class MatchRun:
             raise
         self.world: asyncio.subprocess.Process | None = None
         self.daemons: dict[str, asyncio.subprocess.Process] = {}
+        self.view: asyncio.subprocess.Process | None = None
         self.watch = {r: _RobotWatch() for r in self.robots}
         self.world_status: dict[str, Any] = {}
         self.world_summary: dict[str, Any] | None = None
@@ -297,6 +299,22 @@ class MatchRun:
                 cwd=REPO, process_group=0,
             )  # fmt: skip
             log.close()
+
+    async def _start_view(self, truth: str) -> None:
+        """`csfd view` on the match's team and ground truth (docs/view.md), if asked for."""
+        port = self.options.view_port
+        if port is None:
+            return
+        log = (self.out / "view.log").open("wb")
+        self.view = await asyncio.create_subprocess_exec(
+            sys.executable, "-m", "csfd", "view", "--config-dir", str(self.etc),
+            "--port", str(port), "--truth", truth, "--no-multicast",
+            stdin=asyncio.subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT,
+            cwd=REPO, process_group=0,
+        )  # fmt: skip
+        log.close()
+        if self.progress is not None:
+            self.progress.write(f"view: ws://127.0.0.1:{port} (log: {self.out / 'view.log'})\n")
 
     async def _poll(self, robot: str, dt_s: float) -> None:
         config = self.source_configs[robot]
@@ -404,6 +422,7 @@ class MatchRun:
             cameras = {r: tuple(c.vision.cameras) for r, c in self.source_configs.items()}
             truth = started["truth"] if self.options.cameras else None
             set_endpoints(self.etc, started["endpoints"], truth, cameras)
+            await self._start_view(started["truth"])
             if not self.stop.is_set():  # Ctrl-C while the world started: no daemons
                 await self._start_daemons()
                 await self._wait_daemons_ready()
@@ -417,6 +436,7 @@ class MatchRun:
                 loop.remove_signal_handler(sig)
             await asyncio.gather(
                 *(_stop_group(p, f"daemon {r}") for r, p in self.daemons.items()),
+                *([_stop_group(self.view, "the view")] if self.view is not None else []),
                 return_exceptions=True,
             )
             await self._end_world()
