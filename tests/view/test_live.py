@@ -7,10 +7,16 @@ import asyncio
 import json
 from pathlib import Path
 
+from csfd.config import load_config
+from csfd.model.geometry import Point, Pose2D
+from csfd.sim.truth import TruthServer
+from csfd.sim.world import World
 from tests.conftest import copy_etc
 from tests.view import protowire as pw
 from tests.view.helpers import talking_members, view_process
 from tests.view.wsclient import WAIT_S, connected
+
+TRUTH_PERIOD_S = 1.0 / 30.0  # the world host's cadence
 
 
 async def test_the_view_serves_the_team_as_a_scene_update(tmp_path: Path) -> None:
@@ -42,3 +48,52 @@ async def test_the_view_serves_the_team_as_a_scene_update(tmp_path: Path) -> Non
     assert {"field/walls", "field/goal/own", "field/goal/opponent", "ball/fused"} <= set(seen)
     assert team["alpha"]["role"] == "active"
     assert team["bravo"]["x_m"] == 1.0  # the test's bravo publishes x = 1
+
+
+async def test_the_view_shows_the_ground_truth_of_a_simulated_world(tmp_path: Path) -> None:
+    """The world host's truth socket (csfd.sim.truth, a real World and Unix socket): the
+    scene shows our robot as a ring and the other team's as discs, the ball, and /truth
+    carries the lines."""
+    etc = copy_etc(tmp_path)
+    world = World(load_config(etc, "alpha").field)
+    world.add_robot("alpha", Pose2D(-1.0, 0.0, 0.0), team="us")
+    world.add_robot("them-1", Pose2D(2.5, 1.0, 3.0), team="them")
+    world.ball = Point(0.5, -0.5)
+    server = TruthServer(world, tmp_path / "truth.sock")
+    await server.start()
+
+    async def publish() -> None:
+        while True:
+            server.publish()
+            await asyncio.sleep(TRUTH_PERIOD_S)
+
+    feeder = asyncio.create_task(publish())
+    try:
+        async with (
+            view_process("--config-dir", str(etc), "--no-multicast",
+                         "--truth", str(server.path)) as port,
+            connected(port) as client,
+        ):  # fmt: skip
+            await client.subscribe("/field/scene")
+            await client.subscribe("/truth")
+            seen: dict[str, pw.Fields] = {}
+            truth: dict[str, object] = {}
+            async with asyncio.timeout(WAIT_S):
+                async for topic, _, payload in client.messages():
+                    if topic == "/field/scene":
+                        seen.update(pw.entities(payload))
+                    else:
+                        truth = json.loads(payload)
+                    if {"truth/robot/alpha", "truth/robot/them-1", "truth/ball"} <= set(
+                        seen
+                    ) and truth:
+                        break
+    finally:
+        feeder.cancel()
+        await asyncio.gather(feeder, return_exceptions=True)
+        await server.close()
+    assert pw.texts(seen["truth/robot/them-1"]) == ["them-1"]
+    assert pw.ENTITY_CYLINDERS in seen["truth/robot/them-1"]  # the other team: a disc
+    assert pw.ENTITY_CYLINDERS not in seen["truth/robot/alpha"]  # ours: a ring
+    assert truth["ball"] == [0.5, -0.5]
+    assert "robot/alpha" not in seen  # nobody of the team talks: truth only
