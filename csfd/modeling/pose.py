@@ -19,6 +19,8 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
 
+import numpy as np
+
 from csfd.model.field import FieldGeometry
 from csfd.model.geometry import Pose2D
 from csfd.model.localization import (
@@ -33,8 +35,9 @@ from csfd.modeling.localization.filter import (
     LocalizationSetup,
     Localizer,
     apply_goal_cue,
+    correct_scan,
+    predict_odometry,
 )
-from csfd.modeling.localization.filter import step as localizer_step
 from csfd.modeling.localization.matching import MatchParams
 from csfd.modeling.localization.timing import ScanTiming
 from csfd.modeling.odometry import ODOMETRY_RESET_JUMP_M, is_current
@@ -80,6 +83,8 @@ class PoseMemory:
     last_odometry: OdometryReading | None = None
     # Odometry jumps taken as resets of the base's frame (the filter does not move).
     odometry_resets: int = 0
+    # A scan measured after the newest odometry reading, held for the next cycle.
+    waiting_scan: LaserScan | None = None
 
     @staticmethod
     def starting_at(start: Pose2D, config: LocalizationConfig) -> PoseMemory:
@@ -109,7 +114,9 @@ def step(
             memory.start, memory.start_sigma_xy_m, memory.start_sigma_theta_rad,
             reading.stamp_s, reading.pose,
         )  # fmt: skip
-    estimate, state = localizer_step(reading, scan, state, setup)
+    state = predict_odometry(reading, state, setup)
+    state, waiting = _apply_scans(memory.waiting_scan, scan, state, setup)
+    estimate = state.estimate()
     # Both goals may be in one frame: every cue newer than the last cycle's counts.
     new_cues = sorted(
         (c for c in cues if c.stamp_s > memory.last_cue_s and math.isfinite(c.bearing_rad)),
@@ -125,6 +132,40 @@ def step(
         estimate = replace(estimate, status=LocalizationStatus.COASTING)
     new_memory = replace(
         memory, localizer=state, last_cue_s=last_cue_s, last_odometry=reading,
-        odometry_resets=resets,
+        odometry_resets=resets, waiting_scan=waiting,
     )  # fmt: skip
     return estimate, new_memory
+
+
+def _apply_scans(
+    waiting: LaserScan | None, scan: LaserScan | None, state: Localizer, setup: LocalizationSetup
+) -> tuple[Localizer, LaserScan | None]:
+    """Apply the scan held from an earlier cycle and this cycle's newest scan, each once
+    the odometry has passed its measuring time; a scan measured after the newest odometry
+    reading waits for the next one (returned). Placing it by extrapolating the odometry
+    instead puts an entry into the history whose guessed odometry the following readings
+    are measured against: in the daemon, where scans often complete just after a SIP, those
+    guesses compounded into metres of error within a second (measured)."""
+    for candidate in (waiting, scan):
+        if candidate is None or candidate.stamp_s <= state.last_scan_s:
+            continue
+        if _measured_at_s(candidate, setup) > state.latest.stamp_s:
+            if waiting is None or candidate.stamp_s > waiting.stamp_s:
+                waiting = candidate
+            continue
+        state = correct_scan(candidate, state, setup)
+        if candidate is waiting:
+            waiting = None
+    if waiting is not None and waiting.stamp_s <= state.last_scan_s:
+        waiting = None
+    return state, waiting
+
+
+def _measured_at_s(scan: LaserScan, setup: LocalizationSetup) -> float:
+    """The scan's measuring time: the mean of its beams' times (before its stamp); a
+    malformed scan's is -inf (the filter drops it at once, with one warning line)."""
+    angles = np.asarray(scan.angle_rad)
+    if np.shape(scan.range_m) != angles.shape or not np.all(np.isfinite(angles)):
+        return -math.inf
+    offsets = setup.timing.beam_offsets_s(angles)
+    return scan.stamp_s + (float(offsets.mean()) if len(offsets) else 0.0)

@@ -214,3 +214,39 @@ def test_the_config_reaches_the_filter(share: float) -> None:
     assert setup.filter.distance_share == share
     assert setup.filter.lost_after_scans == CONFIG.lost_after_scans
     assert setup.timing.revolution_s == CONFIG.laser_revolution_s
+
+
+def test_a_scan_newer_than_the_odometry_waits_for_the_next_reading() -> None:
+    """A scan completed after the newest SIP is held for one cycle and then applied at its
+    measuring time: the same estimate as when the odometry had come first."""
+    speed = 1.2
+    start = Pose2D(-2.0, 0.5, 0.3)
+    w = world_with(start, [])
+    instant = pose.setup_from_config(
+        dataclasses.replace(CONFIG, laser_revolution_s=0.0), FIELD, MOUNT
+    )
+
+    def odo(t_s: float) -> OdometryReading:
+        return odometry_at(t_s, speed * t_s)
+
+    truth_at = start.compose(Pose2D(speed * 0.15, 0.0, 0.0))
+    w.set_robot_pose("me", truth_at)
+    ahead = LaserScan(scan(w, truth_at, seed=3), ANGLES, 0.15)
+    guess = Pose2D(-2.05, 0.55, 0.3)
+    _, base = pose.step(
+        odo(0.0), None, [], pose.PoseMemory.starting_at(guess, CONFIG), instant, 0.0
+    )
+    _, held = pose.step(odo(0.1), ahead, [], base, instant, 0.16)
+    assert held.waiting_scan is ahead
+    assert held.localizer is not None
+    assert held.localizer.last_scan_s < 0.15
+    estimate, held = pose.step(odo(0.2), None, [], held, instant, 0.26)
+    assert held.waiting_scan is None
+    _, in_order = pose.step(odo(0.1), None, [], base, instant, 0.1)
+    _, in_order = pose.step(odo(0.2), ahead, [], in_order, instant, 0.2)
+    assert estimate is not None
+    assert in_order.localizer is not None
+    assert estimate.matched_lines >= 2
+    expected = in_order.localizer.estimate().pose
+    assert estimate.pose.point.distance_to(expected.point) < 1e-9
+    assert estimate.pose.point.distance_to(start.compose(Pose2D(speed * 0.2, 0, 0)).point) < 0.02
