@@ -38,11 +38,11 @@ import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from csfd.config import Config, load_config
+from csfd.config import Config, config_digest, load_config
 from csfd.errors import CsfdError
 from csfd.model.field import FieldGeometry
 from csfd.model.geometry import Point
@@ -61,8 +61,11 @@ from csfd.sim.referee import (
 )
 from csfd.sim.stats import MatchStats, stats_step
 from csfd.sim.truth import TruthServer
-from csfd.sim.world import World
+from csfd.sim.world import World, WorldSnapshot
 from drivers.clock import SYSTEM_CLOCK
+
+if TYPE_CHECKING:
+    from csfd.gamelog.recorder import WorldRecorder
 
 _LOGGER = logging.getLogger(__name__)
 
@@ -90,6 +93,7 @@ class HostOptions:
     opponents: str = "zonal"
     duration_s: float = 600.0  # playing time, both halves
     seed: int = 0
+    mcap_dir: Path | None = None  # the world's game log (docs/logs.md); None: not kept
 
 
 def kicks_of(pioneers: Mapping[str, SimulatedPioneerDevice]) -> dict[str, dict[str, int]]:
@@ -151,6 +155,8 @@ class MatchPlay:
         self._mark_positions()
         self._last_s: float | None = None
         self._next_control_s = 0.0
+        # Told the world after every control period (the game log's ground truth).
+        self.on_control: Callable[[WorldSnapshot, RefereeState], None] | None = None
 
     @property
     def finished(self) -> bool:
@@ -161,6 +167,8 @@ class MatchPlay:
         self.referee = start_match(self.first_kickoff, self.world.time_s)
         self._carry_out(self.referee)
         self._mark_positions()
+        if self.on_control is not None:
+            self.on_control(self.world.snapshot(), self.referee)
         self._last_s = self._next_control_s = now_s
 
     def advance(self, now_s: float) -> None:
@@ -203,6 +211,8 @@ class MatchPlay:
         self.referee = referee
         self._carry_out(referee)
         self._mark_positions()  # placements (teleports) are not driven
+        if self.on_control is not None:
+            self.on_control(world.snapshot(), referee)
 
     def _mark_positions(self) -> None:
         self._positions = {b.name: b.pose.point for b in self.world.robots()}
@@ -281,6 +291,18 @@ class MatchHost:
             for r, c in self.configs.items()
         }
         self.truth = TruthServer(self.world, options.link_dir / "truth.sock")
+        self.recorder: WorldRecorder | None = None
+        if options.mcap_dir is not None:
+            from csfd.gamelog.recorder import WorldRecorder
+
+            digest = config_digest({"match": self.match, "team": self.configs})
+            self.recorder = WorldRecorder(
+                options.mcap_dir, self.geometry, SYSTEM_CLOCK, seed=options.seed,
+                config_digest=digest, opponents=options.opponents,
+                max_bytes=self.configs[options.robots[0]].log.mcap_max_bytes,
+            )  # fmt: skip
+            self.play_state.on_control = self.recorder.control
+            self.recorder.start()
         self.summary_sent = False
         self.wall_s = 0.0
 
@@ -320,7 +342,10 @@ class MatchHost:
                 self.truth.publish()
                 next_truth = max(next_truth + TRUTH_PERIOD_S, now)
             if now >= next_status:
-                emit({"status": self.status()})
+                status = self.status()
+                emit({"status": status})
+                if self.recorder is not None:
+                    self.recorder.status(status)
                 next_status += STATUS_PERIOD_S
             await clock.sleep_until(now + STEP_PERIOD_S)
 
@@ -389,6 +414,9 @@ async def serve(options: HostOptions) -> int:
             await match
     if not host.summary_sent:
         _emit({"summary": host.summary()})
+    if host.recorder is not None:
+        host.recorder.summary(host.summary())
+        await asyncio.to_thread(host.recorder.close)
     return 0
 
 
@@ -400,6 +428,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--opponents", default="zonal")
     p.add_argument("--duration", type=float, default=600.0)
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--mcap-dir", type=Path, help="keep the world's game log here")
     args = p.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="sim-world: %(levelname)s %(message)s")
     if not (args.duration > 0 and math.isfinite(args.duration)):
@@ -407,7 +436,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     options = HostOptions(
         args.config_dir, tuple(args.robots.split(",")), args.link_dir,
-        args.opponents, args.duration, args.seed,
+        args.opponents, args.duration, args.seed, args.mcap_dir,
     )  # fmt: skip
     try:
         return asyncio.run(serve(options))
