@@ -27,6 +27,9 @@ REPO = Path(__file__).resolve().parents[1]
 # `git rev-parse` answers in milliseconds; past this the commit is "unknown", never a hang.
 GIT_TIMEOUT_S = 10.0
 UNKNOWN = "unknown"
+# The environment variable by which `csfd match` tells its daemons the match's seed (for
+# the run metadata of their logs; a robot on the field has none).
+SEED_ENV = "CSFD_RUN_SEED"
 
 
 @functools.cache

@@ -39,7 +39,7 @@ from csfd.gamelog.writer import Message, RotatingMcap
 from csfd.model.field import FieldGeometry
 from csfd.model.geometry import Pose2D
 from csfd.robot import CycleRecord
-from csfd.runinfo import RunInfo, run_info
+from csfd.runinfo import SEED_ENV, RunInfo, run_info
 
 if TYPE_CHECKING:
     from csfd.sim.referee import RefereeState
@@ -56,9 +56,6 @@ QUEUE_RECORDS = 1000
 FINISH_TIMEOUT_S = 3.0
 # The daemon's health (status snapshot) goes into the log this often.
 HEALTH_PERIOD_S = 1.0
-# The environment variable by which `csfd match` tells its daemons the match's seed (for
-# the run metadata of their logs; a robot on the field has none).
-SEED_ENV = "CSFD_RUN_SEED"
 # The world host's files: <dir>/world-000.mcap, ...
 WORLD_STEM = "world"
 

@@ -35,6 +35,7 @@ from typing import Any, TextIO
 
 from csfd.config import DEFAULT_CONFIG_DIR, config_digest, load_team, robot_file
 from csfd.errors import CsfdError, UsageError
+from csfd.runinfo import SEED_ENV
 from csfd.sim.host import START_LINE
 from csfd.sim.match_config import load_match_config
 from csfd.status import request_status, socket_path
@@ -215,12 +216,18 @@ class MatchRun:
             out = options.out_dir
             out.mkdir(parents=True, exist_ok=True)
         self.out = out
+        # The game logs (docs/logs.md) of every daemon and the world, kept with --out only.
+        self.mcap_dir = None if options.out_dir is None else out / "mcap"
         # Short paths: a Unix socket's path has at most 107 bytes.
         self.run_dir = Path(tempfile.mkdtemp(prefix="csfd-match-run-"))
         try:
             self.etc = private_config(
                 options.config_dir, out / "match", self.run_dir, cameras=options.cameras
             )
+            if self.mcap_dir is not None:
+                team = self.etc / "team.toml"
+                team.write_text(set_toml_key(team.read_text(), "log", "mcap_dir",
+                                             str(self.mcap_dir.resolve())))  # fmt: skip
         except BaseException:
             shutil.rmtree(self.run_dir, ignore_errors=True)
             self.close()
@@ -246,6 +253,7 @@ class MatchRun:
             sys.executable, "-m", "csfd.sim.host", "--config-dir", str(self.etc),
             "--robots", ",".join(self.robots), "--link-dir", str(self.run_dir / "dev"),
             "--opponents", o.opponents, "--duration", str(o.duration_s), "--seed", str(o.seed),
+            *(() if self.mcap_dir is None else ("--mcap-dir", str(self.mcap_dir))),
             stdin=asyncio.subprocess.PIPE, stdout=asyncio.subprocess.PIPE, stderr=log,
             cwd=REPO, process_group=0,
         )  # fmt: skip
@@ -296,7 +304,7 @@ class MatchRun:
                 sys.executable, "-m", "csfd", "run", "--robot", robot,
                 "--config-dir", str(self.etc),
                 stdin=asyncio.subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT,
-                cwd=REPO, process_group=0,
+                cwd=REPO, process_group=0, env=os.environ | {SEED_ENV: str(self.options.seed)},
             )  # fmt: skip
             log.close()
 
