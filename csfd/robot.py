@@ -3,10 +3,10 @@ the base, report. The steps are pure and live in their stages (docs/architecture
 
     devices:   odometry         laser scan           cameras          teamnet
                   |                 |                   |                |
-    modeling:  pose.step      -> obstacles.step      ball.step <- teammates' balls
+    modeling:  pose.step      -> obstacles.step      ball.step (own cameras)
                (laser localization; goal cues)
                   \\________________|___________________|________________/
-                                world.step -> WorldModel
+                                world.step -> WorldModel (ours fused with the team's)
                                     |
     behaviour: coordination.step (or goto) -> Goal -> positioning.step -> MotionRequest
                                     |
@@ -39,8 +39,8 @@ from csfd.model.referee import HeardReferee
 from csfd.model.reports import UtilityReport
 from csfd.model.roles import Role
 from csfd.model.sensing import BallSighting, LaserScan, OdometryReading
-from csfd.model.world import BallEstimate, Observation, TeammateState, WorldModel
-from csfd.modeling import ball, obstacles, world
+from csfd.model.world import Observation, TeammateState, WorldModel
+from csfd.modeling import ball, obstacles, tracking, world
 from csfd.modeling import pose as pose_stage
 from csfd.motion import drive
 from csfd.vision.pipeline import VisionPercepts
@@ -128,8 +128,9 @@ class CameraBall:
 class TeamLink(Protocol):
     """What the control cycle needs of teamnet."""
 
-    def teammates(self, now_s: float) -> Sequence[tuple[TeammateState, BallEstimate | None]]:
-        """Fresh teammates: their state and the ball as they see it."""
+    def teammates(self, now_s: float) -> Sequence[tuple[TeammateState, Observation]]:
+        """Fresh teammates: their state and their observation (what each sensed itself,
+        stamps on our clock)."""
         ...
 
     def utility_reports(self, now_s: float) -> Mapping[str, UtilityReport]: ...
@@ -198,6 +199,8 @@ class Memory:
     coordination: CoordinationState
     hold: positioning.Hold
     motion: drive.Motion
+    ball: ball.BallTrack = ball.BallTrack()
+    players: tracking.Tracks = tracking.Tracks()
 
 
 class Robot:
@@ -244,6 +247,7 @@ class Robot:
                          "stale_odometry": 0, "odometry_resets": 0}  # fmt: skip
         self.stages = StageTimes()
         self.record: RecordSink | None = None  # the game log's, when it records
+        self.team_view = world.TeamView()  # the last cycle's ball estimates and player tracks
 
     # -- the cycle -------------------------------------------------------------------------
 
@@ -284,8 +288,15 @@ class Robot:
         )
         laps.lap("localization")
         teammates = [state for state, _ in mates]
-        the_ball = ball.step(sightings, [b for _, b in mates if b is not None], pose, now)
-        model = world.step(cfg.robot.name, pose, the_ball, teammates, seen, now)
+        # Our own ball (the camera's filter), then the team's: our ball fused with what each
+        # teammate sensed itself, and the players tracked over everybody's laser.
+        motion_now = (self.last.v_m_s, self.last.omega_rad_s)  # the last command
+        ball_track, own_ball = ball.step(mem.ball, sightings, pose, now, motion=motion_now)
+        detections = [o for o in seen if scan is not None and o.stamp_s == scan.stamp_s]
+        model, self.team_view = world.step(
+            cfg.robot.name, pose, own_ball, teammates, seen, now,
+            reports=[obs for _, obs in mates], detections=detections, tracks=mem.players,
+        )  # fmt: skip
         laps.lap("world_model")
         # Behaviour.
         decision, coordination_state = None, mem.coordination
@@ -319,12 +330,15 @@ class Robot:
                 cfg.field, cfg.planner.motion,
             )  # fmt: skip
         laps.lap("planner")
-        self.memory = Memory(pose_memory, obstacle_memory, coordination_state, hold, motion)
+        self.memory = Memory(pose_memory, obstacle_memory, coordination_state, hold, motion,
+                             ball_track, self.team_view.tracks)  # fmt: skip
         # The edge: actuation, teamnet, status.
         self._command(command)
         laps.lap("drivers")
         if self.team is not None:
-            observation = Observation(model.me, pose, model.ball, model.opponents, now)
+            observation = world.own_observation(
+                model.me, pose, ball_track, detections, teammates, now
+            )  # only what we sensed ourselves: no echoes
             self.team.publish(observation, decision)
         laps.lap("teamnet")
         self.counters["planner_failures"] += command.plan_failed
@@ -382,6 +396,7 @@ class Robot:
             "waypoints": last.waypoints,
             "obstacles": [_point_dict(p) for p in last.obstacles],
             "ball": None if last.ball is None else _point_dict(last.ball),
+            "ball_model": self.team_view.status(),
             "command": {"v_m_s": last.v_m_s, "omega_rad_s": last.omega_rad_s},
             **self.counters,
             "odometry_resets": self.memory.pose.odometry_resets,

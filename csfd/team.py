@@ -28,7 +28,7 @@ from csfd.coordination.assignment import Decision
 from csfd.errors import ConfigError
 from csfd.model.referee import HeardReferee
 from csfd.model.reports import UtilityReport
-from csfd.model.world import BallEstimate, Observation, TeammateState
+from csfd.model.world import Observation, TeammateState
 from teamnet.bus import Subscription
 from teamnet.errors import TeamnetError
 from teamnet.node import Teammate, TeamNode
@@ -122,7 +122,7 @@ class TeamComponent:
             self._cycle_view = (now_s, mates)
         return mates
 
-    def teammates(self, now_s: float) -> Sequence[tuple[TeammateState, BallEstimate | None]]:
+    def teammates(self, now_s: float) -> Sequence[tuple[TeammateState, Observation]]:
         if not self._open:
             return ()
         field = self._config.field
@@ -135,7 +135,7 @@ class TeamComponent:
             role = mate.util.role_held if mate.util is not None else None
             ball = obs.ball
             has_ball = ball is not None and obs.pose.pose.point.distance_to(ball.position) < reach
-            out.append((TeammateState(mate.name, obs.pose, role, has_ball, obs.stamp_s), ball))
+            out.append((TeammateState(mate.name, obs.pose, role, has_ball, obs.stamp_s), obs))
         return out
 
     def utility_reports(self, now_s: float) -> Mapping[str, UtilityReport]:

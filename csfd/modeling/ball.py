@@ -1,44 +1,270 @@
-"""The ball: our own cameras' freshest sighting, else the most certain teammate's."""
+"""The ball as this robot's own cameras see it: a Kalman filter on position and velocity.
+
+State (x, y, vx, vy) in the field frame. Prediction: constant velocity, slowed along the
+velocity by the carpet's rolling deceleration, with white-acceleration process noise (a
+kick, a bounce). Measurement: a sighting (robot frame, at its frame's time) put into the
+field with the robot's pose; its noise is radial (along the line of sight, growing with
+the square of the distance, as an image-to-floor mapping's does) and lateral (bearing),
+plus the pose's own covariance propagated through the camera-to-field transform.
+
+Outliers (CS Freiburg paired the filter with a coarse probability grid to catch them; this
+is the documented equivalent, docs/worldmodel.md): a sighting is fed to the filter only if
+it passes a chi-square gate on the innovation. A sighting that fails it starts (or feeds) a
+*candidate* filter; when `reacquire_hits` gated-out sightings in a row agree with the
+candidate, the candidate replaces the track (the ball was kicked, or the track was wrong).
+One stray sighting is rejected and costs nothing; a real jump costs a few frames. A track
+with no accepted sighting for `stale_s` takes the next sighting as a fresh start (the ball
+may be anywhere by then), and after `lost_s` the ball is lost: no estimate at all.
+
+The step is pure: the track goes in and the new one comes out (docs/architecture.md).
+"""
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
+from dataclasses import dataclass, replace
 
+import numpy as np
+import numpy.typing as npt
+
+from csfd.model.geometry import Point, Pose2D
 from csfd.model.sensing import BallSighting
 from csfd.model.world import BallEstimate, PoseEstimate
 
-# Camera percepts come at up to 30 Hz, teammates' at 10 Hz; a ball older than this is no ball.
+FloatArray = npt.NDArray[np.float64]
+
+# A sighting older than this (its frame's time against the cycle's) is not taken in: the
+# cameras deliver at 30 Hz, and a frame this old belongs to a camera that has stalled.
 BALL_MAX_AGE_S = 0.5
-# The ball's uncertainty: a few cm, growing with distance (about 2 % of the distance, the
-# vision error budget), plus our own pose's.
-BALL_SIGMA_M = 0.03
-BALL_SIGMA_PER_M = 0.02
 
 
-def seen_ball(sightings: Sequence[BallSighting], pose: PoseEstimate) -> BallEstimate | None:
-    """The freshest of our cameras' sightings, put into the field with the current pose.
+@dataclass(frozen=True, slots=True)
+class BallTrackParams:
+    """The ball filter's numbers (docs/reference/soccer.md 2.2 for where they come from)."""
 
-    A sighting is in the robot frame of the moment its frame was taken; the current pose is
-    used for it (a frame is at most the camera's staleness limit old, and the robot moves
-    little meanwhile near the ball, where it matters).
-    """
-    if not sightings:
-        return None
-    newest = max(sightings, key=lambda s: s.stamp_s)
-    sigma = BALL_SIGMA_M + BALL_SIGMA_PER_M * newest.distance_m + pose.sigma_xy_m
-    return BallEstimate(pose.pose.to_field(newest.position), 0.0, 0.0, sigma, newest.stamp_s)
+    accel_sigma_m_s2: float = 2.0  # white acceleration: kicks and bounces
+    rolling_decel_m_s2: float = 0.4  # the carpet slows a rolling ball
+    # The camera's error (above the synthetic camera model's, for the real pipeline):
+    # radial sigma = base + per_m2 * d^2, lateral sigma = base + per_m * d.
+    radial_sigma_m: float = 0.02
+    radial_sigma_per_m2: float = 0.005
+    lateral_sigma_m: float = 0.01
+    lateral_sigma_per_m: float = 0.01
+    gate_d2: float = 9.21  # chi-square, 2 degrees of freedom, 99 %
+    reacquire_hits: int = 2  # gated-out sightings in a row that move the track
+    stale_s: float = 0.5  # no accepted sighting this long: the next one starts afresh
+    lost_s: float = 2.0  # no accepted sighting this long: the ball is lost
+    initial_speed_sigma_m_s: float = 1.5  # a new track's velocity is unknown
+    still_speed_m_s: float = 0.2  # slower than this is reported as lying still
+    max_speed_m_s: float = 10.0  # faster is a glitch: the velocity is clipped
+
+
+DEFAULT_PARAMS = BallTrackParams()
+
+
+# Arrays have no useful equality; a track is compared by identity.
+@dataclass(frozen=True, slots=True, eq=False)
+class Filter:
+    """One Kalman filter: mean (x, y, vx, vy) and covariance, at `stamp_s`."""
+
+    mean: FloatArray
+    cov: FloatArray
+    stamp_s: float
+    hits: int = 1
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class BallTrack:
+    """The ball filter's memory between cycles."""
+
+    filter: Filter | None = None  # None: no ball (never seen, or lost)
+    candidate: Filter | None = None  # gated-out sightings that agree with each other
+    last_accepted_s: float = -math.inf  # the last sighting the filter took (frame time)
+    last_frame_s: float = -math.inf  # the newest sighting looked at (never twice)
+    rejected: int = 0  # sightings gated out (for status)
+
+    def estimate(
+        self, now_s: float, params: BallTrackParams = DEFAULT_PARAMS
+    ) -> BallEstimate | None:
+        """The ball predicted to `now_s`, or None when there is none or it is lost. Its
+        stamp is the frame time of the last sighting taken (how old the knowledge is, for
+        behaviour); position and velocity are those at `now_s`."""
+        f = self.filter
+        if f is None or now_s - self.last_accepted_s > params.lost_s:
+            return None
+        b = to_estimate(predict(f, max(now_s, f.stamp_s), params), params)
+        return replace(b, stamp_s=self.last_accepted_s)
+
+    def own_sighting(
+        self, now_s: float, params: BallTrackParams = DEFAULT_PARAMS
+    ) -> BallEstimate | None:
+        """What this robot itself sensed, for its teammates: the filter at its last accepted
+        sighting (stamped with that frame's time), or None when it has not seen the ball
+        for `stale_s`. Never a prediction past the last sighting, never a teammate's ball."""
+        f = self.filter
+        if f is None or now_s - self.last_accepted_s > params.stale_s:
+            return None
+        return to_estimate(f, params)
+
+
+def measurement(
+    sighting: BallSighting, pose: PoseEstimate, params: BallTrackParams = DEFAULT_PARAMS
+) -> tuple[FloatArray, FloatArray]:
+    """The sighting in the field frame and its covariance (the camera's error along and
+    across the line of sight, plus the pose's covariance through the transform's Jacobian)."""
+    p = pose.pose
+    c, s = math.cos(p.theta_rad), math.sin(p.theta_rad)
+    mx, my = sighting.position.x_m, sighting.position.y_m
+    z = np.array([p.x_m + c * mx - s * my, p.y_m + s * mx + c * my])
+    d = math.hypot(mx, my)
+    radial = params.radial_sigma_m + params.radial_sigma_per_m2 * d * d
+    lateral = params.lateral_sigma_m + params.lateral_sigma_per_m * d
+    bearing = math.atan2(my, mx) + p.theta_rad
+    u = np.array([math.cos(bearing), math.sin(bearing)])
+    n = np.array([-u[1], u[0]])
+    r_cam = radial**2 * np.outer(u, u) + lateral**2 * np.outer(n, n)
+    # d(field point) / d(x, y, theta): identity for the position, the rotated offset turned
+    # by 90 degrees for the heading.
+    jac = np.array([[1.0, 0.0, -s * mx - c * my], [0.0, 1.0, c * mx - s * my]])
+    pose_cov = np.array(pose.covariance_3x3, dtype=float).reshape(3, 3)
+    return z, r_cam + jac @ pose_cov @ jac.T
+
+
+def predict(f: Filter, t_s: float, params: BallTrackParams = DEFAULT_PARAMS) -> Filter:
+    """The filter at `t_s` (no later than now): constant velocity, slowed by rolling."""
+    dt = t_s - f.stamp_s
+    if dt <= 0.0:
+        return f
+    x, y, vx, vy = f.mean
+    speed = math.hypot(vx, vy)
+    # Rolling deceleration along the velocity, until the ball stops.
+    t_roll = min(dt, speed / params.rolling_decel_m_s2) if speed > 0.0 else 0.0
+    travel = speed * t_roll - 0.5 * params.rolling_decel_m_s2 * t_roll * t_roll
+    new_speed = max(0.0, speed - params.rolling_decel_m_s2 * dt)
+    ux, uy = (vx / speed, vy / speed) if speed > 0.0 else (0.0, 0.0)
+    mean = np.array([x + ux * travel, y + uy * travel, ux * new_speed, uy * new_speed])
+    fm = np.eye(4)
+    fm[0, 2] = fm[1, 3] = dt
+    q = params.accel_sigma_m_s2**2
+    g = np.array([[dt**4 / 4, dt**3 / 2], [dt**3 / 2, dt**2]]) * q
+    qm = np.zeros((4, 4))
+    qm[np.ix_([0, 2], [0, 2])] = g
+    qm[np.ix_([1, 3], [1, 3])] = g
+    return Filter(mean, fm @ f.cov @ fm.T + qm, t_s, f.hits)
+
+
+_H = np.array([[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0]])
+
+
+def innovation_d2(f: Filter, z: FloatArray, r: FloatArray) -> float:
+    """The squared Mahalanobis distance of a measurement from the filter's position."""
+    nu = z - f.mean[:2]
+    s = f.cov[:2, :2] + r
+    return float(nu @ np.linalg.solve(s, nu))
+
+
+def update(
+    f: Filter, z: FloatArray, r: FloatArray, params: BallTrackParams = DEFAULT_PARAMS
+) -> Filter:
+    """The filter after one position measurement (Joseph form: stays symmetric, positive)."""
+    s = f.cov[:2, :2] + r
+    k = np.linalg.solve(s, _H @ f.cov).T  # P H^T S^-1, S symmetric
+    mean = f.mean + k @ (z - f.mean[:2])
+    a = np.eye(4) - k @ _H
+    cov = a @ f.cov @ a.T + k @ r @ k.T
+    speed = math.hypot(mean[2], mean[3])
+    if speed > params.max_speed_m_s:
+        mean[2:] *= params.max_speed_m_s / speed
+    return Filter(mean, cov, f.stamp_s, f.hits + 1)
+
+
+def start(
+    z: FloatArray, r: FloatArray, t_s: float, params: BallTrackParams = DEFAULT_PARAMS
+) -> Filter:
+    """A new filter at a sighting: its position, velocity unknown (zero, wide)."""
+    cov = np.zeros((4, 4))
+    cov[:2, :2] = r
+    cov[2, 2] = cov[3, 3] = params.initial_speed_sigma_m_s**2
+    return Filter(np.array([z[0], z[1], 0.0, 0.0]), cov, t_s)
+
+
+def to_estimate(f: Filter, params: BallTrackParams = DEFAULT_PARAMS) -> BallEstimate:
+    """The filter as the world model's value: position, velocity (zero below
+    `still_speed_m_s`: a lying ball does not creep), the larger axis of its 1-sigma ellipse
+    and its covariance."""
+    x, y, vx, vy = (float(v) for v in f.mean)
+    if math.hypot(vx, vy) < params.still_speed_m_s:
+        vx = vy = 0.0
+    p = f.cov[:2, :2]
+    sigma = math.sqrt(max(float(np.linalg.eigvalsh(p)[-1]), 0.0))
+    cov = (float(p[0, 0]), float(p[0, 1]), float(p[1, 0]), float(p[1, 1]))
+    return BallEstimate(Point(x, y), vx, vy, sigma, f.stamp_s, cov)
+
+
+def _take(
+    track: BallTrack, z: FloatArray, r: FloatArray, t_s: float, params: BallTrackParams
+) -> BallTrack:
+    """The track after one sighting (field frame) at frame time `t_s`."""
+    f = track.filter
+    if f is None or t_s - track.last_accepted_s > params.stale_s:
+        return BallTrack(start(z, r, t_s, params), None, t_s, t_s, track.rejected)
+    predicted = predict(f, t_s, params)
+    if innovation_d2(predicted, z, r) <= params.gate_d2:
+        return BallTrack(update(predicted, z, r, params), None, t_s, t_s, track.rejected)
+    # Gated out: an outlier, or the ball has jumped (a kick); the candidate decides.
+    c = track.candidate
+    if c is not None:
+        c = predict(c, t_s, params)
+    if c is not None and innovation_d2(c, z, r) <= params.gate_d2:
+        c = update(c, z, r, params)
+    else:
+        c = start(z, r, t_s, params)
+    if c.hits >= params.reacquire_hits:
+        return BallTrack(c, None, t_s, t_s, track.rejected + 1)
+    return BallTrack(f, c, track.last_accepted_s, t_s, track.rejected + 1)
+
+
+def pose_at(pose: PoseEstimate, t_s: float, motion: tuple[float, float]) -> PoseEstimate:
+    """The pose at `t_s` (a frame's time, before the pose's stamp), moved back along the
+    robot's motion (v m/s, omega rad/s): a robot turning at 2 rad/s has turned 4 degrees
+    since a frame 33 ms old, 14 cm at 2 m."""
+    dt = pose.stamp_s - t_s
+    v, omega = motion
+    if dt <= 0.0 or (v == 0.0 and omega == 0.0):
+        return pose
+    p = pose.pose
+    theta = p.theta_rad - omega * dt
+    mid = 0.5 * (p.theta_rad + theta)
+    back = Pose2D(p.x_m - v * dt * math.cos(mid), p.y_m - v * dt * math.sin(mid), theta)
+    return replace(pose, pose=back, stamp_s=t_s)
 
 
 def step(
+    track: BallTrack,
     sightings: Sequence[BallSighting],
-    teammates_balls: Sequence[BallEstimate],
     pose: PoseEstimate,
     now_s: float,
-) -> BallEstimate | None:
-    """The ball to act on: our own if fresh, else the most certain fresh teammate sighting,
-    else none. Sightings older than BALL_MAX_AGE_S are left out."""
-    own = seen_ball([s for s in sightings if now_s - s.stamp_s <= BALL_MAX_AGE_S], pose)
-    if own is not None:
-        return own
-    theirs = [b for b in teammates_balls if now_s - b.stamp_s <= BALL_MAX_AGE_S]
-    return min(theirs, key=lambda b: b.sigma_m) if theirs else None
+    params: BallTrackParams = DEFAULT_PARAMS,
+    *,
+    motion: tuple[float, float] = (0.0, 0.0),
+) -> tuple[BallTrack, BallEstimate | None]:
+    """Take this cycle's new sightings (in frame order; one already taken, or older than
+    BALL_MAX_AGE_S, is left out) and return the new track and the ball predicted to now.
+
+    A sighting is in the robot frame of its frame's moment; `pose` (the cycle's) is moved
+    back to that moment along `motion`, the robot's (v, omega) (see pose_at)."""
+    fresh = sorted(
+        (
+            s
+            for s in sightings
+            if s.stamp_s > track.last_frame_s and now_s - s.stamp_s <= BALL_MAX_AGE_S
+        ),
+        key=lambda s: s.stamp_s,
+    )
+    for s in fresh:
+        z, r = measurement(s, pose_at(pose, s.stamp_s, motion), params)
+        track = _take(track, z, r, s.stamp_s, params)
+    if track.filter is not None and now_s - track.last_accepted_s > params.lost_s:
+        track = replace(track, filter=None, candidate=None)
+    return track, track.estimate(now_s, params)

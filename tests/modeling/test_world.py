@@ -1,10 +1,21 @@
-"""The world model's assembly: laser obstacles where a teammate stands carry its name."""
+"""The world model's assembly: laser obstacles where a teammate stands carry its name; the
+ball is the team's; the players the teammates see and we do not are added; what we publish
+is only our own."""
 
 from __future__ import annotations
 
 from csfd.model.geometry import Point, Pose2D
-from csfd.model.world import ObstacleEstimate, PoseEstimate, TeammateState
-from csfd.modeling.world import TEAMMATE_MATCH_M, step
+from csfd.model.sensing import BallSighting
+from csfd.model.world import (
+    BallEstimate,
+    Observation,
+    ObstacleEstimate,
+    PoseEstimate,
+    TeammateState,
+)
+from csfd.modeling import ball
+from csfd.modeling.tracking import Tracks
+from csfd.modeling.world import TEAMMATE_MATCH_M, own_observation, step
 
 ME = PoseEstimate(Pose2D(-2.0, 0.0, 0.0), 0.05, 0.05, 1.0)
 
@@ -17,7 +28,7 @@ def test_an_obstacle_near_a_teammate_is_tagged_with_the_nearest_ones_name() -> N
     mates = [_mate("bravo", 1.0, 0.0), _mate("charlie", 1.0, 0.8)]
     near_bravo = ObstacleEstimate(Point(1.1, 0.2), 0.25, 0.1, 1.0)
     stranger = ObstacleEstimate(Point(1.0 + TEAMMATE_MATCH_M + 0.05, -0.3), 0.25, 0.1, 1.0)
-    world = step("alpha", ME, None, mates, [near_bravo, stranger], 1.0)
+    world, _ = step("alpha", ME, None, mates, [near_bravo, stranger], 1.0)
     assert world.me == "alpha"
     assert world.pose == ME
     assert world.teammates == tuple(mates)
@@ -28,4 +39,42 @@ def test_an_obstacle_near_a_teammate_is_tagged_with_the_nearest_ones_name() -> N
 
 def test_without_teammates_nothing_is_tagged() -> None:
     o = ObstacleEstimate(Point(1.0, 0.0), 0.25, 0.1, 1.0)
-    assert step("alpha", ME, None, [], [o], 1.0).opponents == (o,)
+    assert step("alpha", ME, None, [], [o], 1.0)[0].opponents == (o,)
+
+
+def _report(name: str, t: float, ball_at: Point | None, players: tuple[Point, ...]) -> Observation:
+    pose = PoseEstimate(Pose2D(1.0, 1.0, 0.0), 0.03, 0.02, t)
+    b = None if ball_at is None else BallEstimate(ball_at, 0.0, 0.0, 0.04, t)
+    obst = tuple(ObstacleEstimate(p, 0.25, 0.05, t) for p in players)
+    return Observation(name, pose, b, obst, t)
+
+
+def test_the_teams_ball_and_a_player_only_a_teammate_sees_are_in_our_model() -> None:
+    mates = [_mate("bravo", 1.0, 1.0)]
+    tracks = Tracks()
+    for t in (0.9, 1.0):  # two reports: the player's track is confirmed
+        report = _report("bravo", t, Point(2.0, -1.0), (Point(3.0, 2.0),))
+        model, view = step("alpha", ME, None, mates, [], t, tracks=tracks, reports=[report])
+        tracks = view.tracks
+    assert model.ball is not None
+    assert model.ball.position.distance_to(Point(2.0, -1.0)) < 0.01
+    assert view.ball is not None
+    assert view.ball.used == ("bravo",)
+    assert [o.position.distance_to(Point(3.0, 2.0)) < 0.05 for o in model.opponents] == [True]
+    assert model.opponents[0].teammate is None
+    assert view.status()["fused"]["x_m"] == 2.0
+
+
+def test_a_robot_that_does_not_see_the_ball_publishes_none_and_never_a_teammates() -> None:
+    # We saw the ball until t=1.0, then not: we still know it (from bravo), publish none.
+    track, _ = ball.step(ball.BallTrack(), [BallSighting(Point(1.0, 0.0), 1.0, 1.0)], ME, 1.0)
+    assert own_observation("alpha", ME, track, [], [], 1.05).ball is not None
+    later = 1.0 + ball.DEFAULT_PARAMS.stale_s + 0.1
+    mates = [_mate("bravo", 1.0, 1.0)]
+    reports = [_report("bravo", later, Point(-1.0, 0.0), ())]
+    track, own = ball.step(track, [], ME, later)
+    model, _ = step("alpha", ME, own, mates, [], later, reports=reports)
+    assert model.ball is not None  # we know the ball ...
+    published = own_observation("alpha", ME, track, [], mates, later)
+    assert published.ball is None  # ... but tell nobody: it is not ours
+    assert published.obstacles == ()

@@ -1,0 +1,174 @@
+"""The team's ball: this robot's own estimate fused with what its teammates saw themselves.
+
+Every robot publishes only its own sighting (csfd.modeling.ball.BallTrack.own_sighting), so
+what arrives here are independent estimates, each stamped with its capture time. Each
+robot fuses the same way (no central process, no single point of failure):
+
+1. **Time.** A teammate's stamp is on our clock as "received minus its age" (teamnet); the
+   message's flight is not in that age, so the stamp is moved back by the bus's stated
+   latency (`latency_s`, the value docs/reference/soccer.md 3.3 gives for an unsynchronised
+   WLAN), and the latency's spread is added to the uncertainty below. Robots' clocks are
+   never compared.
+2. **Prediction.** Every estimate is predicted to now along its velocity (rolling, as the
+   own filter does), its covariance grown by the unknown velocity's error over its age.
+3. **Consistency.** Two estimates agree when their difference passes a chi-square gate on
+   the sum of their covariances. The largest group that agrees with one member wins (ties:
+   the one with our own estimate, then the most certain); the rest are rejected. So one
+   robot's wrong ball is outvoted as soon as two others agree, and with only two that
+   disagree we keep our own (or the more certain one).
+4. **Combination.** The winners are combined by their inverse covariances (information
+   weighting; their errors are independent sensors' and poses'); the velocity with the
+   same weights.
+
+A robot that does not see the ball still knows it from its teammates; a robot that sees it
+close by hardly moves from its own estimate (its covariance is small).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+from csfd.model.geometry import Point
+from csfd.model.world import BallEstimate
+
+FloatArray = npt.NDArray[np.float64]
+
+
+@dataclass(frozen=True, slots=True)
+class FusionParams:
+    latency_s: float = 0.03  # the bus's stated one-way latency (a WLAN, no clock sync)
+    latency_sigma_s: float = 0.03  # its spread
+    velocity_sigma_m_s: float = 0.3  # a reported velocity's error, grown into position by age
+    rolling_decel_m_s2: float = 0.4
+    gate_d2: float = 9.21  # chi-square, 2 degrees of freedom, 99 %
+    max_age_s: float = 0.5  # a teammate's ball older than this (after latency) is left out
+
+
+DEFAULT_FUSION = FusionParams()
+
+
+@dataclass(frozen=True, slots=True)
+class Vote:
+    """One robot's ball, predicted to the fusion's instant."""
+
+    source: str
+    mean: tuple[float, float]
+    velocity: tuple[float, float]
+    cov: tuple[float, float, float, float]  # row-major 2 x 2, m^2
+    seen_s: float  # when it was sighted (our clock)
+
+
+@dataclass(frozen=True, slots=True)
+class FusedBall:
+    """The team's ball and who it came from."""
+
+    ball: BallEstimate
+    used: tuple[str, ...]  # the sources combined (our own name first when it is one)
+    rejected: tuple[str, ...]  # the sources outvoted
+
+
+def vote(
+    source: str,
+    b: BallEstimate,
+    now_s: float,
+    *,
+    in_flight_s: float = 0.0,
+    params: FusionParams = DEFAULT_FUSION,
+) -> Vote:
+    """`b` predicted to `now_s`; `in_flight_s` moves its stamp back by the message's flight
+    (a teammate's: the stated latency; ours: 0, and it is at `now_s` already: its stamp is
+    its last sighting's, csfd.modeling.ball.BallTrack.estimate)."""
+    seen = b.stamp_s - in_flight_s
+    age = max(0.0, now_s - seen) if in_flight_s > 0.0 else 0.0
+    speed = math.hypot(b.vx_m_s, b.vy_m_s)
+    t_roll = min(age, speed / params.rolling_decel_m_s2) if speed > 0.0 else 0.0
+    travel = speed * t_roll - 0.5 * params.rolling_decel_m_s2 * t_roll * t_roll
+    ux, uy = (b.vx_m_s / speed, b.vy_m_s / speed) if speed > 0.0 else (0.0, 0.0)
+    left = max(0.0, speed - params.rolling_decel_m_s2 * age)
+    # The position's error grows with the velocity's over the age, and with the flight's
+    # spread times the speed (for a teammate's).
+    flight = params.latency_sigma_s * speed if in_flight_s > 0.0 else 0.0
+    grow = (params.velocity_sigma_m_s * age) ** 2 + flight**2
+    cxx, cxy, cyx, cyy = b.covariance_2x2
+    return Vote(
+        source,
+        (b.position.x_m + ux * travel, b.position.y_m + uy * travel),
+        (ux * left, uy * left),
+        (cxx + grow, cxy, cyx, cyy + grow),
+        seen,
+    )
+
+
+def _cov(v: Vote) -> FloatArray:
+    return np.array(v.cov, dtype=float).reshape(2, 2)
+
+
+def agree(a: Vote, b: Vote, gate_d2: float) -> bool:
+    """Whether two votes are the same ball (chi-square on the sum of their covariances)."""
+    d = np.array(a.mean) - np.array(b.mean)
+    s = _cov(a) + _cov(b)
+    return float(d @ np.linalg.solve(s, d)) <= gate_d2
+
+
+def combine(votes: Sequence[Vote]) -> BallEstimate:
+    """The votes combined by their inverse covariances (position and velocity); stamped
+    with the newest sighting among them."""
+    infos = [np.linalg.inv(_cov(v)) for v in votes]
+    info = sum(infos[1:], infos[0])
+    cov = np.linalg.inv(info)
+    mean = cov @ sum((i @ np.array(v.mean) for i, v in zip(infos, votes, strict=True)), np.zeros(2))
+    vel = cov @ sum(
+        (i @ np.array(v.velocity) for i, v in zip(infos, votes, strict=True)), np.zeros(2)
+    )
+    sigma = math.sqrt(max(float(np.linalg.eigvalsh(cov)[-1]), 0.0))
+    c = (float(cov[0, 0]), float(cov[0, 1]), float(cov[1, 0]), float(cov[1, 1]))
+    return BallEstimate(
+        Point(float(mean[0]), float(mean[1])),
+        float(vel[0]),
+        float(vel[1]),
+        sigma,
+        max(v.seen_s for v in votes),
+        c,
+    )
+
+
+def fuse(
+    votes: Sequence[Vote], own: str | None, params: FusionParams = DEFAULT_FUSION
+) -> FusedBall | None:
+    """The largest group of votes that agree with one of them, combined (module docstring).
+    `own`: our own vote's source name (it wins ties)."""
+    if not votes:
+        return None
+
+    def rank(i: int) -> tuple[int, int, float]:
+        support = sum(agree(votes[i], w, params.gate_d2) for w in votes)
+        c = votes[i].cov
+        return (support, votes[i].source == own, -(c[0] + c[3]))
+
+    best = max(range(len(votes)), key=rank)
+    chosen = [w for w in votes if agree(votes[best], w, params.gate_d2)]
+    used = tuple(sorted((w.source for w in chosen), key=lambda s: (s != own, s)))
+    rejected = tuple(sorted(w.source for w in votes if w not in chosen))
+    return FusedBall(combine(chosen), used, rejected)
+
+
+def step(
+    me: str,
+    own: BallEstimate | None,
+    teammates_balls: Sequence[tuple[str, BallEstimate]],
+    now_s: float,
+    params: FusionParams = DEFAULT_FUSION,
+) -> FusedBall | None:
+    """The team's ball at `now_s` from our own estimate (None: we do not know it) and the
+    teammates' own sightings (stamped on our clock as received minus age)."""
+    votes = [] if own is None else [vote(me, own, now_s, params=params)]
+    for name, b in teammates_balls:
+        if now_s - (b.stamp_s - params.latency_s) > params.max_age_s:
+            continue
+        votes.append(vote(name, b, now_s, in_flight_s=params.latency_s, params=params))
+    return fuse(votes, me if own is not None else None, params)

@@ -1,0 +1,235 @@
+"""The other players: multi-object tracking over the laser's obstacles, ours and the team's.
+
+One constant-velocity Kalman filter per track. Each batch of detections (one robot's one
+scan: our own this cycle, or a teammate's newest report) is associated with the tracks by
+global nearest neighbour on the Mahalanobis distance (the Hungarian algorithm,
+`scipy.optimize.linear_sum_assignment`), pairs beyond the chi-square gate left apart. A
+detection that no track takes starts a tentative track; a tentative track is confirmed by
+its second hit within `birth_window_s` (about 3 cycles) and dropped otherwise; any track
+dies after `death_s` without a hit. A speed above `max_speed_m_s` is a glitch (clipped).
+
+Identity: a track within the gate (or `teammate_match_m`) of a team member's own reported
+pose is that member (our own pose included: a teammate's laser sees us); the rest are
+opponents. docs/reference/soccer.md 2.3 has the values' sources.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+from scipy.optimize import linear_sum_assignment
+
+from csfd.model.geometry import Point
+from csfd.model.world import ObstacleEstimate, PoseEstimate
+
+FloatArray = npt.NDArray[np.float64]
+
+
+@dataclass(frozen=True, slots=True)
+class TrackingParams:
+    accel_sigma_m_s2: float = 1.5
+    gate_d2: float = 9.21  # chi-square, 2 degrees of freedom, 99 %
+    birth_hits: int = 2
+    birth_window_s: float = 0.3  # 3 cycles
+    death_s: float = 1.0
+    max_speed_m_s: float = 5.0
+    initial_speed_sigma_m_s: float = 1.0
+    teammate_match_m: float = 0.5
+    # A detection's sigma is at least this (the laser sees a body's near face).
+    min_sigma_m: float = 0.05
+    # A report's age grows its sigma by this speed times the age (a player moves meanwhile).
+    report_speed_m_s: float = 1.0
+
+
+DEFAULT_TRACKING = TrackingParams()
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class Track:
+    """One tracked player: (x, y, vx, vy) and covariance at `stamp_s`."""
+
+    ident: int
+    mean: FloatArray
+    cov: FloatArray
+    stamp_s: float
+    radius_m: float
+    hits: int
+    born_s: float
+    last_hit_s: float
+
+    @property
+    def position(self) -> Point:
+        return Point(float(self.mean[0]), float(self.mean[1]))
+
+
+@dataclass(frozen=True, slots=True)
+class Tracks:
+    """The tracker's memory between cycles."""
+
+    tracks: tuple[Track, ...] = ()
+    next_ident: int = 1
+    # (source, stamp of its newest batch taken): a report is taken once, however often read.
+    taken: tuple[tuple[str, float], ...] = ()
+
+
+def _predict(t: Track, now_s: float, params: TrackingParams) -> Track:
+    dt = now_s - t.stamp_s
+    if dt <= 0.0:
+        return t
+    fm = np.eye(4)
+    fm[0, 2] = fm[1, 3] = dt
+    g = np.array([[dt**4 / 4, dt**3 / 2], [dt**3 / 2, dt**2]]) * params.accel_sigma_m_s2**2
+    q = np.zeros((4, 4))
+    q[np.ix_([0, 2], [0, 2])] = g
+    q[np.ix_([1, 3], [1, 3])] = g
+    return Track(t.ident, fm @ t.mean, fm @ t.cov @ fm.T + q, now_s, t.radius_m, t.hits,
+                 t.born_s, t.last_hit_s)  # fmt: skip
+
+
+def _r(d: ObstacleEstimate, params: TrackingParams) -> FloatArray:
+    return np.eye(2) * max(d.sigma_m, params.min_sigma_m) ** 2
+
+
+def _d2(t: Track, d: ObstacleEstimate, params: TrackingParams) -> float:
+    nu = np.array([d.position.x_m - t.mean[0], d.position.y_m - t.mean[1]])
+    s = t.cov[:2, :2] + _r(d, params)
+    return float(nu @ np.linalg.solve(s, nu))
+
+
+def _update(t: Track, d: ObstacleEstimate, now_s: float, params: TrackingParams) -> Track:
+    r = _r(d, params)
+    h = np.zeros((2, 4))
+    h[0, 0] = h[1, 1] = 1.0
+    s = t.cov[:2, :2] + r
+    k = np.linalg.solve(s, h @ t.cov).T
+    z = np.array([d.position.x_m, d.position.y_m])
+    mean = t.mean + k @ (z - t.mean[:2])
+    a = np.eye(4) - k @ h
+    cov = a @ t.cov @ a.T + k @ r @ k.T
+    speed = math.hypot(mean[2], mean[3])
+    if speed > params.max_speed_m_s:
+        mean[2:] *= params.max_speed_m_s / speed
+    return Track(t.ident, mean, cov, t.stamp_s, d.radius_m, t.hits + 1, t.born_s, now_s)
+
+
+def _birth(ident: int, d: ObstacleEstimate, now_s: float, params: TrackingParams) -> Track:
+    cov = np.zeros((4, 4))
+    cov[:2, :2] = _r(d, params)
+    cov[2, 2] = cov[3, 3] = params.initial_speed_sigma_m_s**2
+    mean = np.array([d.position.x_m, d.position.y_m, 0.0, 0.0])
+    return Track(ident, mean, cov, now_s, d.radius_m, 1, now_s, now_s)
+
+
+def associate(
+    tracks: Sequence[Track], detections: Sequence[ObstacleEstimate], params: TrackingParams
+) -> list[tuple[int, int]]:
+    """(track index, detection index) pairs: the assignment of least total Mahalanobis
+    distance, pairs beyond the gate left out."""
+    if not tracks or not detections:
+        return []
+    cost = np.array([[_d2(t, d, params) for d in detections] for t in tracks])
+    # Pairs beyond the gate must never be chosen over leaving both apart.
+    big = params.gate_d2 * 1e3
+    rows, cols = linear_sum_assignment(np.where(cost <= params.gate_d2, cost, big))
+    return [
+        (int(i), int(j)) for i, j in zip(rows, cols, strict=True) if cost[i, j] <= params.gate_d2
+    ]
+
+
+def update(
+    state: Tracks,
+    detections: Sequence[ObstacleEstimate],
+    now_s: float,
+    params: TrackingParams = DEFAULT_TRACKING,
+) -> Tracks:
+    """The tracks after one robot's batch of detections at `now_s`."""
+    tracks = [_predict(t, now_s, params) for t in state.tracks]
+    pairs = associate(tracks, detections, params)
+    taken = {j for _, j in pairs}
+    for i, j in pairs:
+        tracks[i] = _update(tracks[i], detections[j], now_s, params)
+    ident = state.next_ident
+    for j, d in enumerate(detections):
+        if j not in taken:
+            tracks.append(_birth(ident, d, now_s, params))
+            ident += 1
+    return Tracks(tuple(tracks), ident, state.taken)
+
+
+def prune(state: Tracks, now_s: float, params: TrackingParams = DEFAULT_TRACKING) -> Tracks:
+    """Drop tentative tracks not confirmed in their window and tracks without a hit for
+    `death_s`."""
+    kept = tuple(
+        t
+        for t in state.tracks
+        if now_s - t.last_hit_s <= params.death_s
+        and (t.hits >= params.birth_hits or now_s - t.born_s <= params.birth_window_s)
+    )
+    return Tracks(kept, state.next_ident, state.taken)
+
+
+def labelled(
+    state: Tracks,
+    members: Sequence[tuple[str, PoseEstimate]],
+    now_s: float,
+    params: TrackingParams = DEFAULT_TRACKING,
+) -> tuple[ObstacleEstimate, ...]:
+    """The confirmed tracks at `now_s`, each near a team member's own pose tagged with that
+    member's name (the nearest), the rest opponents (`teammate` None)."""
+    out = []
+    for t in state.tracks:
+        if t.hits < params.birth_hits:
+            continue
+        t = _predict(t, now_s, params)
+        p = t.position
+        name = None
+        best = math.inf
+        for member, pose in members:
+            dist = pose.pose.point.distance_to(p)
+            nu = np.array([pose.pose.x_m - p.x_m, pose.pose.y_m - p.y_m])
+            s = t.cov[:2, :2] + np.eye(2) * pose.sigma_xy_m**2
+            near = (
+                dist < params.teammate_match_m
+                or float(nu @ np.linalg.solve(s, nu)) <= params.gate_d2
+            )
+            if near and dist < best:
+                name, best = member, dist
+        sigma = math.sqrt(max(float(np.linalg.eigvalsh(t.cov[:2, :2])[-1]), 0.0))
+        out.append(ObstacleEstimate(p, t.radius_m, sigma, now_s, name))
+    return tuple(out)
+
+
+def aged(
+    d: ObstacleEstimate, now_s: float, params: TrackingParams = DEFAULT_TRACKING
+) -> ObstacleEstimate:
+    """A detection taken at `now_s` although made at its stamp: its sigma grown by what a
+    player can move meanwhile."""
+    age = max(0.0, now_s - d.stamp_s)
+    sigma = math.hypot(d.sigma_m, params.report_speed_m_s * age)
+    return ObstacleEstimate(d.position, d.radius_m, sigma, d.stamp_s, d.teammate)
+
+
+def step(
+    state: Tracks,
+    batches: Sequence[tuple[str, Sequence[ObstacleEstimate]]],
+    members: Sequence[tuple[str, PoseEstimate]],
+    now_s: float,
+    params: TrackingParams = DEFAULT_TRACKING,
+) -> tuple[Tracks, tuple[ObstacleEstimate, ...]]:
+    """One cycle: each source's batch (our scan's detections, each teammate's report; a
+    batch already taken is skipped) in turn, then pruning; returns the new tracks and the
+    labelled players at `now_s`."""
+    taken = dict(state.taken)
+    for source, batch in batches:
+        newest = max((d.stamp_s for d in batch), default=None)
+        if newest is None or newest <= taken.get(source, -math.inf):
+            continue
+        taken[source] = newest
+        state = update(state, [aged(d, now_s, params) for d in batch], now_s, params)
+    state = Tracks(state.tracks, state.next_ident, tuple(sorted(taken.items())))
+    state = prune(state, now_s, params)
+    return state, labelled(state, members, now_s, params)

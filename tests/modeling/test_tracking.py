@@ -1,0 +1,86 @@
+"""Player tracking: birth after two hits, death after misses, association that keeps
+identities, teammates told from opponents, a report taken once."""
+
+from __future__ import annotations
+
+from csfd.model.geometry import Point, Pose2D
+from csfd.model.world import ObstacleEstimate, PoseEstimate
+from csfd.modeling.tracking import DEFAULT_TRACKING, Tracks, associate, step, update
+
+CYCLE_S = 0.1
+
+
+def _det(x: float, y: float, t: float, sigma: float = 0.05) -> ObstacleEstimate:
+    return ObstacleEstimate(Point(x, y), 0.25, sigma, t)
+
+
+def test_a_track_is_born_on_its_second_hit_and_a_single_hit_fades() -> None:
+    state, out = step(Tracks(), [("me", [_det(1.0, 0.0, 0.1)])], [], 0.1)
+    assert out == ()  # one hit: tentative
+    state, out = step(state, [("me", [_det(1.02, 0.0, 0.2)])], [], 0.2)
+    assert len(out) == 1
+    assert out[0].position.distance_to(Point(1.02, 0.0)) < 0.03
+    assert out[0].teammate is None
+    # A lone ghost: one hit, then nothing; gone once its birth window has passed.
+    ghost, _ = step(Tracks(), [("me", [_det(-1.0, 0.0, 0.1)])], [], 0.1)
+    t = 0.1 + DEFAULT_TRACKING.birth_window_s + 0.05
+    ghost, out = step(ghost, [], [], t)
+    assert ghost.tracks == ()
+
+
+def test_a_track_dies_after_a_second_without_a_hit() -> None:
+    state = Tracks()
+    for k in range(1, 4):
+        state, out = step(state, [("me", [_det(1.0, 0.0, k * CYCLE_S)])], [], k * CYCLE_S)
+    assert len(out) == 1
+    state, out = step(state, [], [], 0.3 + DEFAULT_TRACKING.death_s - 0.01)
+    assert len(out) == 1  # still held, predicted
+    state, out = step(state, [], [], 0.3 + DEFAULT_TRACKING.death_s + 0.01)
+    assert out == ()
+    assert state.tracks == ()
+
+
+def test_association_keeps_each_player_on_its_track() -> None:
+    # Two players 0.6 m apart walking towards each other's side at 1 m/s in y.
+    state = Tracks()
+    for k in range(1, 15):
+        t = k * CYCLE_S
+        dets = [_det(0.0, -1.0 + 1.0 * t, t), _det(0.6, 1.0 - 1.0 * t, t)]
+        state, _ = step(state, [("me", list(reversed(dets)) if k % 2 else dets)], [], t)
+    assert len(state.tracks) == 2
+    by_x = sorted(state.tracks, key=lambda tr: tr.mean[0])
+    assert by_x[0].mean[3] > 0.8  # the one at x=0 walks +y ...
+    assert by_x[1].mean[3] < -0.8  # ... the one at x=0.6 walks -y
+    assert {tr.ident for tr in state.tracks} == {1, 2}  # nobody was reborn
+
+
+def test_the_hungarian_assignment_leaves_out_pairs_beyond_the_gate() -> None:
+    state = update(Tracks(), [_det(0.0, 0.0, 0.0), _det(2.0, 0.0, 0.0)], 0.0)
+    pairs = associate(list(state.tracks), [_det(2.05, 0.0, 0.0), _det(5.0, 5.0, 0.0)],
+                      DEFAULT_TRACKING)  # fmt: skip
+    assert pairs == [(1, 0)]
+
+
+def test_teammates_are_told_from_opponents_by_their_own_poses() -> None:
+    mates = [("bravo", PoseEstimate(Pose2D(1.0, 1.0, 0.0), 0.03, 0.02, 0.2)),
+             ("alpha", PoseEstimate(Pose2D(-2.0, 0.0, 0.0), 0.03, 0.02, 0.2))]  # fmt: skip
+    state = Tracks()
+    for k in (1, 2):
+        t = k * CYCLE_S
+        batch = [_det(1.1, 0.95, t), _det(0.0, -1.5, t), _det(-1.9, 0.05, t)]
+        state, out = step(state, [("charlie", batch)], mates, t)
+    names = {o.teammate: o.position for o in out}
+    assert set(names) == {None, "alpha", "bravo"}
+    assert names[None].distance_to(Point(0.0, -1.5)) < 0.05
+    assert names["bravo"].distance_to(Point(1.1, 0.95)) < 0.05
+
+
+def test_a_report_is_taken_once_and_two_robots_sightings_make_one_track() -> None:
+    report = [_det(1.0, 0.0, 0.08, sigma=0.1)]
+    state, _ = step(Tracks(), [("bravo", report)], [], 0.1)
+    state, out = step(state, [("bravo", report)], [], 0.2)  # read again: not a second hit
+    assert out == ()
+    # Our own laser and a teammate's report of the same player: one track, confirmed.
+    state, out = step(state, [("me", [_det(1.03, 0.0, 0.2)])], [], 0.2)
+    assert len(state.tracks) == 1
+    assert len(out) == 1
