@@ -24,6 +24,12 @@ BENCHES: tuple[tuple[str, str, str], ...] = (
     ("teamnet", "team network: latency, CPU and failure detection", "csfd.bench.teamnet"),
     ("world", "match world: one step of 8 robots against an empty world", "csfd.bench.world"),
     (
+        "localization",
+        "laser localization against the truth, odometry and a particle filter",
+        "csfd.bench.localization",
+    ),
+    ("match", "fast matches: speed-up, cost per robot-cycle by stage, results", "csfd.bench.match"),
+    (
         "render",
         "synthetic camera: one frame, compiled against the numpy reference",
         "csfd.bench.render",

@@ -2,12 +2,16 @@
 
     csfd match [--config-dir DIR] [--opponents swarm|zonal|reactive|none] [--duration S]
                [--seed N] [--out DIR] [--no-cameras] [--json]
+    csfd match --fast [--link-latency-ms MS] [--link-loss P] ...   (virtual time)
 
 The world host (csfd.sim.host: physics, referee, opponents, our robots' simulated Pioneers
 and lasers on ptys) and one `csfd run` daemon per robot in hardware mode, each in its own
 process group; a live status line on a terminal (game clock, score, roles), then a summary
 (`--json`: one JSON object as the last line). Ctrl-C ends the match early with its summary,
 exit 0; every process is reaped on every path (docs/match.md).
+
+`--fast` plays the same match in this one process on a virtual clock (csfd.sim.fast), as
+fast as the machine computes it and the same for the same `--seed`.
 """
 
 from __future__ import annotations
@@ -20,6 +24,7 @@ from pathlib import Path
 from typing import Any
 
 from csfd.cliargs import add_config_dir, positive_float
+from csfd.errors import UsageError
 
 OPPONENTS = ("swarm", "zonal", "reactive", "none")
 
@@ -38,7 +43,33 @@ def configure(p: argparse.ArgumentParser) -> None:
         help="cameras off (default: they render the shared world from its ground truth)",
     )  # fmt: skip
     p.add_argument("--json", action="store_true", help="the summary as one JSON line")
+    p.add_argument(
+        "--fast", action="store_true",
+        help="virtual time, in this process: as fast as the machine computes, repeatable by seed",
+    )  # fmt: skip
+    p.add_argument(
+        "--link-latency-ms", type=_non_negative, default=None, metavar="MS",
+        help="--fast: the team network's one-way latency (default 5 ms, jitter 2 ms)",
+    )  # fmt: skip
+    p.add_argument(
+        "--link-loss", type=_probability, default=None, metavar="P",
+        help="--fast: the share of team messages lost (default 0.01)",
+    )  # fmt: skip
     p.set_defaults(handler=handle)
+
+
+def _non_negative(text: str) -> float:
+    value = float(text)
+    if not value >= 0.0 or value == float("inf"):
+        raise argparse.ArgumentTypeError(f"must be a finite number >= 0, got {text}")
+    return value
+
+
+def _probability(text: str) -> float:
+    value = float(text)
+    if not 0.0 <= value <= 1.0:
+        raise argparse.ArgumentTypeError(f"must be in [0, 1], got {text}")
+    return value
 
 
 def _format(summary: dict[str, Any]) -> str:
@@ -63,6 +94,11 @@ def _format(summary: dict[str, Any]) -> str:
 
 
 def handle(args: argparse.Namespace) -> int:
+    if args.fast:
+        return _fast(args)
+    if args.link_latency_ms is not None or args.link_loss is not None:
+        raise UsageError("--link-latency-ms and --link-loss are for --fast (in real time, the "
+                         "team network is the loopback's)")  # fmt: skip
     from csfd.sim.launcher import MatchError, MatchOptions, run_match_processes
 
     options = MatchOptions(
@@ -77,3 +113,63 @@ def handle(args: argparse.Namespace) -> int:
         return 1
     print(json.dumps(summary) if args.json else _format(summary))
     return 0
+
+
+def _fast(args: argparse.Namespace) -> int:
+    import dataclasses
+
+    from csfd.sim.fast import DEFAULT_LINK, FastMatchError, FastOptions, run_fast
+
+    if args.out is not None:
+        raise UsageError("--out is for the real-time match (a fast match has no processes "
+                         "and no logs of its own; --json gives its summary)")  # fmt: skip
+    link = DEFAULT_LINK
+    if args.link_latency_ms is not None:
+        latency_s = args.link_latency_ms / 1000.0
+        link = dataclasses.replace(
+            link, latency_s=latency_s, jitter_s=min(link.jitter_s, latency_s)
+        )
+    if args.link_loss is not None:
+        link = dataclasses.replace(link, loss=args.link_loss)
+    options = FastOptions(
+        args.config_dir, args.opponents, args.duration, args.seed, link,
+        cameras=not args.no_cameras,
+    )  # fmt: skip
+    line = StatusLine(sys.stderr) if sys.stderr.isatty() else None
+    try:
+        summary = run_fast(options, None if line is None else line.show)
+    except FastMatchError as e:
+        print(f"csfd match: error: {e}", file=sys.stderr)
+        return 1
+    finally:
+        if line is not None:
+            line.close()
+    print(json.dumps(summary) if args.json else _format(summary))
+    return 0
+
+
+class StatusLine:
+    """The live status line of a fast match on a terminal: phase, game clock, score, roles,
+    and how fast it goes."""
+
+    def __init__(self, out: Any) -> None:
+        self.out = out
+        self.drawn = False
+
+    def show(self, status: dict[str, Any]) -> None:
+        score = status["score"]
+        roles = " ".join(f"{r}:{role or '-'}" for r, role in status["roles"].items())
+        wall = status.get("wall_s") or 0.0
+        speed = f"{status['world_s'] / wall:4.1f}x" if wall > 0 else "   -"
+        line = (
+            f"{status['phase']:>9} half {status['half']} {status['played_s']:6.1f} s  "
+            f"us {score['us']} - {score['them']} them  {roles}  {speed}"
+        )
+        self.out.write("\r\x1b[2K" + line)
+        self.out.flush()
+        self.drawn = True
+
+    def close(self) -> None:
+        if self.drawn:
+            self.out.write("\n")
+            self.out.flush()

@@ -43,7 +43,7 @@ import shutil
 import signal
 import tempfile
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -86,6 +86,43 @@ def component_of(task_name: str) -> str:
     return "other"
 
 
+class _MatchLogContext(logging.Filter):
+    """Adds the robot a record came from (or "match") and the match's virtual time."""
+
+    def __init__(self, clock: VirtualClock) -> None:
+        super().__init__()
+        self.clock = clock
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        record.robot = _ROBOT.get() or "match"
+        record.virtual_s = self.clock.now_s()
+        return True
+
+
+@contextlib.contextmanager
+def match_logging(clock: VirtualClock, level: int = logging.WARNING) -> Iterator[None]:
+    """The daemons' log lines on stderr while a fast match plays, each with its robot and
+    the virtual time (`alpha 12.3 s WARNING laser blind ...`), unless logging is set up
+    already (a test's, a caller's)."""
+    root = logging.getLogger()
+    if root.handlers:
+        yield
+        return
+    handler = logging.StreamHandler()
+    handler.addFilter(_MatchLogContext(clock))
+    handler.setFormatter(
+        logging.Formatter("%(robot)s %(virtual_s).1f s %(levelname)s %(name)s: %(message)s")
+    )
+    root.addHandler(handler)
+    previous = root.level
+    root.setLevel(level)
+    try:
+        yield
+    finally:
+        root.removeHandler(handler)
+        root.setLevel(previous)
+
+
 class FastMatchError(CsfdError):
     """The fast match cannot start, or a daemon failed in it."""
 
@@ -100,6 +137,7 @@ class FastOptions:
     # `[behaviour] mode` for every robot (the bench's positioning-only baseline); None: as
     # configured.
     behaviour_mode: str | None = None
+    cameras: bool = True  # False: [vision] off for every robot (no percepts)
 
 
 @dataclass(slots=True)
@@ -213,6 +251,8 @@ class FastMatch:
                 bus=bus, seed=_seeded(options.seed, i, 1),
             )  # fmt: skip
         self.watch = {r: _Watch() for r in self.robots}
+        # Called after every step of the match (a test's scripted situation).
+        self.on_step: Callable[[MatchPlay], None] | None = None
         self.world_s_wall = 0.0  # in the world's steps (physics, referee, opponents, stats)
         self.wall_s = 0.0
         self.match_wall_s = 0.0
@@ -230,7 +270,8 @@ class FastMatch:
             laser, sim=dataclasses.replace(laser.sim, seed=_seeded(o.seed, index, 2) % 2**31)
         )
         status = dataclasses.replace(config.status, socket_dir=str(self.socket_dir))
-        config = dataclasses.replace(config, laser=laser, status=status)
+        vision = dataclasses.replace(config.vision, enabled=config.vision.enabled and o.cameras)
+        config = dataclasses.replace(config, laser=laser, status=status, vision=vision)
         return _with_behaviour_mode(config, o.behaviour_mode)
 
     # -- the match ---------------------------------------------------------------------------
@@ -267,6 +308,8 @@ class FastMatch:
             world_t0 = time.perf_counter()
             play.advance(now)
             self.world_s_wall += time.perf_counter() - world_t0
+            if self.on_step is not None:
+                self.on_step(play)
             if now >= next_sample:
                 for r, d in self.daemons.items():
                     role = d.robot.last.role
@@ -438,7 +481,8 @@ async def play_fast(
     for sig in stops:
         loop.add_signal_handler(sig, match.stop.set)
     try:
-        return await match.run()
+        with match_logging(match.clock):
+            return await match.run()
     finally:
         for sig in stops:
             with contextlib.suppress(ValueError, RuntimeError):

@@ -1,0 +1,156 @@
+"""`csfd match --fast`: the four daemons and the match on one virtual clock (csfd.sim.fast).
+
+In-process: a short match against zonal in which our daemons drive, the ball moves, a goal is
+scripted (the ball put rolling into their goal once play is on) and the referee restarts
+after it. As processes: two `--fast --seed 5` matches at once (they must not collide) give
+the same score, goals and per-robot figures; `csfd bench match` prints its JSON.
+Simulated durations are kept short: the suite runs on two busy cores.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import json
+from pathlib import Path
+from typing import Any
+
+from csfd.model.geometry import Point
+from csfd.sim.fast import FastMatch, FastOptions
+from csfd.sim.host import MatchPlay
+from csfd.sim.referee import EventKind, Phase
+from tests.conftest import ETC, csfd_spawned
+
+ROBOTS = {"goalie", "alpha", "bravo", "charlie"}
+# Bounds against hangs, not time limits: a 60 s fast match takes ~30 s of wall time on an
+# idle 2-core machine, several times that on a loaded one.
+MATCH_BOUND_S = 1200.0
+# The scripted shot: from this far before their goal line, at this speed, straight in.
+SHOT_FROM_M = 0.6
+SHOT_SPEED_M_S = 2.0
+
+
+class ScriptedGoal:
+    """Once play has run `after_s`, the ball is put rolling into their goal (at +x); then the
+    ball's positions after the restart are recorded."""
+
+    def __init__(self, after_s: float) -> None:
+        self.after_s = after_s
+        self.shot = False
+        self.after_restart: list[Point] = []
+
+    def __call__(self, play: MatchPlay) -> None:
+        ref = play.referee
+        if ref is None:
+            return
+        if not self.shot and ref.phase is Phase.PLAYING and ref.played_s >= self.after_s:
+            self.shot = True
+            world, physics = play.world, play.world.physics
+            assert physics is not None
+            world.ball = Point(play.geometry.half_length_m - SHOT_FROM_M, 0.0)
+            physics.ball.velocity = (SHOT_SPEED_M_S, 0.0)
+        goals = [e for e in ref.events if e.kind is EventKind.GOAL]
+        restarted = goals and any(
+            e.kind is EventKind.KICKOFF and e.t_s > goals[0].t_s for e in ref.events
+        )
+        if restarted and ref.phase is Phase.PLAYING:
+            self.after_restart.append(play.world.ball)
+
+
+async def test_the_daemons_play_and_the_referee_restarts_after_a_goal() -> None:
+    match = FastMatch(FastOptions(ETC, opponents="zonal", duration_s=16.0, seed=2))
+    script = ScriptedGoal(after_s=3.0)
+    match.on_step = script
+    async with asyncio.timeout(MATCH_BOUND_S):
+        summary = await match.run()
+    assert summary["finished"]
+    assert summary["duration_s"] >= 16.0
+    events = match.play.referee.events if match.play.referee is not None else ()
+    goal = next(e for e in events if e.kind is EventKind.GOAL)
+    assert goal.team is not None and goal.team.value == "us"
+    assert summary["score"]["us"] >= 1
+    assert summary["goals"][0]["team"] == "us"
+    after = [e for e in events if e.t_s > goal.t_s]
+    assert after[0].kind is EventKind.KICKOFF_POSITIONS
+    assert after[0].team is not None and after[0].team.value == "them"  # who conceded
+    assert any(e.kind is EventKind.KICKOFF for e in after)
+    # Play went on after the restart: the ball left the centre spot (their kick-off).
+    assert script.after_restart
+    assert max(p.distance_to(Point(0.0, 0.0)) for p in script.after_restart) > 0.1
+    robots = summary["robots"]
+    assert set(robots) == ROBOTS
+    assert all(r["exit_code"] == 0 for r in robots.values())
+    assert all(r["roles_s"] for r in robots.values())  # every daemon took a role
+    assert sum(r["distance_m"] for r in robots.values()) > 1.0  # their Pioneers drove them
+    assert all(r["cycles"] > 100 for r in robots.values())  # 10 Hz over the match
+    assert summary["speedup"] > 0.0
+    costs = summary["costs"]
+    assert costs["robot_cycles"] == sum(r["cycles"] for r in robots.values())
+    assert {"localization", "coordination", "planner", "teamnet"} <= set(costs["stages_ms"])
+
+
+def _same_match(summary: dict[str, Any]) -> dict[str, Any]:
+    """What the seed decides: the score, the goals, the statistics, each robot's way."""
+    return {
+        "score": summary["score"],
+        "goals": summary["goals"],
+        "possession_share": summary["possession_share"],
+        "shots": summary["shots"],
+        "ball_distance_m": summary["ball_distance_m"],
+        "robots": {
+            name: {"distance_m": r["distance_m"], "roles_s": r["roles_s"], "cycles": r["cycles"]}
+            for name, r in summary["robots"].items()
+        },
+        "opponent_distance_m": summary["opponent_distance_m"],
+    }
+
+
+async def _fast_summary(*args: str) -> tuple[int, dict[str, Any], str]:
+    async with csfd_spawned(
+        "match", "--fast", "--config-dir", str(ETC), "--json", *args, grace_s=30.0
+    ) as proc:  # fmt: skip
+        async with asyncio.timeout(MATCH_BOUND_S):
+            out, err = await proc.communicate()
+    assert proc.returncode is not None
+    lines = out.decode().strip().splitlines()
+    assert lines, err.decode()
+    return proc.returncode, json.loads(lines[-1]), err.decode()
+
+
+async def test_two_fast_matches_at_once_with_one_seed_play_the_same_match() -> None:
+    first, second = await asyncio.gather(
+        _fast_summary("--seed", "5", "--duration", "60"),
+        _fast_summary("--seed", "5", "--duration", "60"),
+    )
+    for code, summary, err in (first, second):
+        assert code == 0, err
+        assert summary["finished"]
+        assert summary["mode"] == "fast"
+        assert set(summary["robots"]) == ROBOTS
+    assert first[1]["ball_distance_m"] > 0.0
+    assert _same_match(first[1]) == _same_match(second[1])
+
+
+async def test_bench_match_prints_its_figures_as_json(tmp_path: Path) -> None:
+    async with csfd_spawned(
+        "bench", "match", "--config-dir", str(ETC), "--duration", "20", "--json",
+        grace_s=30.0,
+    ) as proc:  # fmt: skip
+        async with asyncio.timeout(MATCH_BOUND_S):
+            out, err = await proc.communicate()
+    assert proc.returncode == 0, err.decode()
+    figures = json.loads(out.decode().strip().splitlines()[-1])
+    assert figures["speedup"] > 0.0
+    assert figures["matches"] == 1
+    assert figures["duration_s"] == 20.0
+    assert {"localization", "coordination", "planner", "teamnet"} <= set(figures["stages_ms"])
+    assert "device_simulators" in figures["components_ms"]
+    assert figures["world_ms"] > 0.0
+    for side in ("presets", "baseline"):
+        zonal = figures[side]["zonal"]
+        for key in ("for", "against", "wins", "draws", "losses", "possession_share"):
+            assert key in zonal
+        assert zonal["wins"] + zonal["draws"] + zonal["losses"] == 1
+        assert set(zonal["shots"]) == {"us", "them"}
+        assert set(zonal["shots_on_target"]) == {"us", "them"}
+    for key in ("commit", "seed", "config_digest", "load_avg", "baseline_mode"):
+        assert key in figures
