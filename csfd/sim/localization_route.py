@@ -17,9 +17,10 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Protocol
 
 import numpy as np
 import numpy.typing as npt
@@ -105,6 +106,28 @@ class RouteRun:
     dead_reckoning: FloatArray
     lost: npt.NDArray[np.bool_]
     scan_ms: FloatArray  # CPU time of each scan's correction
+    # Other estimators fed the same readings and scans (`drive(baselines=...)`), by name.
+    baselines: dict[str, BaselineRun] = dataclasses.field(default_factory=dict)
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class BaselineRun:
+    """Another estimator's figures and trace on the same route (evaluated at the same
+    instants as the localizer)."""
+
+    figures: ErrorFigures
+    estimate: FloatArray
+    scan_ms: FloatArray
+
+
+class Estimator(Protocol):
+    """A pose estimator fed the route's odometry and scans beside the localizer (the
+    benchmark's particle filter): `scan` gets each scan with the odometry pose at its
+    measuring time, `pose` answers for the newest odometry pose."""
+
+    def scan(self, scan: LaserScan, measured_s: float, odometry: Pose2D) -> None: ...
+
+    def pose(self, odometry: Pose2D) -> Pose2D: ...
 
 
 class Motion:
@@ -118,18 +141,23 @@ class Motion:
 
 
 class FigureEight(Motion):
-    """A Lissajous figure-eight over the whole field at constant speed."""
+    """A Lissajous figure-eight over the whole field at constant speed, starting
+    `phase_share` of the way round (robots on the same figure, spread out)."""
 
-    def __init__(self, geometry: FieldGeometry, speed_m_s: float, margin_m: float = 0.7) -> None:
+    def __init__(
+        self, geometry: FieldGeometry, speed_m_s: float, margin_m: float = 0.7,
+        phase_share: float = 0.0,
+    ) -> None:  # fmt: skip
         u = np.linspace(0.0, 2.0 * math.pi, 4001)
         ax, ay = geometry.half_length_m - margin_m, geometry.half_width_m - margin_m
         self._xy = np.stack([ax * np.sin(u), ay * np.sin(2.0 * u)], axis=1)
         steps = np.hypot(*np.diff(self._xy, axis=0).T)
         self._s = np.concatenate([[0.0], np.cumsum(steps)])
         self._speed = speed_m_s
+        self._phase_m = phase_share * float(self._s[-1])
 
     def pose(self, t_s: float) -> Pose2D:
-        s = (t_s * self._speed) % self._s[-1]
+        s = (t_s * self._speed + self._phase_m) % self._s[-1]
         arc = self._s
         k = min(int(np.searchsorted(arc, s, side="right")) - 1, len(arc) - 2)
         share = (s - arc[k]) / (arc[k + 1] - arc[k])
@@ -281,8 +309,10 @@ def drive(
     motion: Motion,
     config: RouteConfig,
     setup: LocalizationSetup | None = None,
+    baselines: Mapping[str, Callable[[Pose2D], Estimator]] | None = None,
 ) -> RouteRun:
-    """Run the localizer on `motion` for `config.duration_s` of virtual time."""
+    """Run the localizer on `motion` for `config.duration_s` of virtual time; each of
+    `baselines` (a factory taking the start pose) is fed the same odometry and scans."""
     rng = np.random.default_rng(config.seed)
     e = config.field_error_m
     world_geometry = dataclasses.replace(
@@ -297,6 +327,10 @@ def drive(
     setup = setup or LocalizationSetup.for_field(model_geometry, LASER_MOUNT)
     odo = Pose2D(0.0, 0.0, 0.0)
     state = Localizer.starting_at(start, 0.05, math.radians(2.0), 0.0, odo)
+    others_run = {name: make(start) for name, make in (baselines or {}).items()}
+    other_est: dict[str, list[tuple[float, float, float]]] = {n: [] for n in others_run}
+    other_cpu: dict[str, list[float]] = {n: [] for n in others_run}
+    readings: list[tuple[float, Pose2D]] = [(0.0, odo)]
 
     events: list[tuple[float, int, float]] = []  # (delivery time, kind 0 odo / 1 scan, stamp)
     n_odo = int(config.duration_s / config.odometry_period_s)
@@ -325,6 +359,7 @@ def drive(
             )
             odo = odo.compose(noisy)
             last_odo_s = stamp
+            readings.append((stamp, odo))
             state = predict_odometry(OdometryReading(odo, stamp), state, setup)
             continue
         here = motion.pose(stamp)
@@ -345,6 +380,16 @@ def drive(
         began = time.thread_time()
         state = correct_scan(LaserScan(ranges, BEAM_ANGLES_RAD, stamp), state, setup)
         cpu.append((time.thread_time() - began) * 1e3)
+        if others_run:
+            scan_msg = LaserScan(ranges, BEAM_ANGLES_RAD, stamp)
+            measured_s = stamp + float(sweep.beam_offsets_s(BEAM_ANGLES_RAD).mean())
+            odo_then = _odometry_between(readings, measured_s)
+            for name, estimator in others_run.items():
+                began = time.thread_time()
+                estimator.scan(scan_msg, measured_s, odo_then)
+                other_cpu[name].append((time.thread_time() - began) * 1e3)
+                guess = estimator.pose(odo)
+                other_est[name].append((guess.x_m, guess.y_m, guess.theta_rad))
         latest = state.latest
         t_now = latest.stamp_s
         true_now = motion.pose(t_now)
@@ -366,6 +411,13 @@ def drive(
     loc_xy, loc_th = errors(es)
     odo_xy, odo_th = errors(dr)
     cpu_arr = np.array(cpu)
+    baseline_runs = {}
+    for name in others_run:
+        arr = np.array(other_est[name])
+        xy, th = errors(arr)
+        baseline_runs[name] = BaselineRun(
+            _figures(xy, th, np.zeros_like(lost_arr)), arr, np.array(other_cpu[name])
+        )
     return RouteRun(
         localization=_figures(loc_xy, loc_th, lost_arr),
         odometry=_figures(odo_xy, odo_th, np.zeros_like(lost_arr)),
@@ -377,15 +429,34 @@ def drive(
         dead_reckoning=dr,
         lost=lost_arr,
         scan_ms=cpu_arr,
+        baselines=baseline_runs,
     )
 
 
+def _odometry_between(readings: list[tuple[float, Pose2D]], t_s: float) -> Pose2D:
+    """The odometry pose at `t_s`, interpolated between the readings around it (the last
+    one's past the newest)."""
+    for k in range(len(readings) - 1, 0, -1):  # the scan is recent: search from the end
+        (t0, a), (t1, b) = readings[k - 1], readings[k]
+        if t0 <= t_s <= t1:
+            share = (t_s - t0) / (t1 - t0)
+            return Pose2D(
+                a.x_m + share * (b.x_m - a.x_m),
+                a.y_m + share * (b.y_m - a.y_m),
+                wrap_angle(a.theta_rad + share * wrap_angle(b.theta_rad - a.theta_rad)),
+            )
+    return readings[-1][1]
+
+
 def recovery_time_s(
-    run: RouteRun, kidnap_s: float, within_m: float = 0.1, hold_s: float = 1.0
-) -> float | None:
-    """Time from the kidnap until the error stays below `within_m` for `hold_s` (None if it
-    never does within the run)."""
-    err = np.hypot(run.estimate[:, 0] - run.truth[:, 0], run.estimate[:, 1] - run.truth[:, 1])
+    run: RouteRun, kidnap_s: float, within_m: float = 0.1, hold_s: float = 1.0,
+    estimate: FloatArray | None = None,
+) -> float | None:  # fmt: skip
+    """Time from the kidnap until the error of the localizer (or of `estimate`, a trace at
+    the run's instants) stays below `within_m` for `hold_s` (None if it never does within
+    the run)."""
+    est = run.estimate if estimate is None else estimate
+    err = np.hypot(est[:, 0] - run.truth[:, 0], est[:, 1] - run.truth[:, 1])
     t = run.time_s
     after = np.nonzero(t >= kidnap_s)[0]
     for k in after:
@@ -403,6 +474,9 @@ class KidnapResult:
     recovery_s: float | None
     # From the kidnap until the filter first said it was lost (None: it never did).
     detected_s: float | None
+    # The same recovery time for the odometry alone and for each baseline.
+    odometry_recovery_s: float | None = None
+    baseline_recovery_s: Mapping[str, float | None] = dataclasses.field(default_factory=dict)
 
 
 def kidnap_trial(
@@ -414,6 +488,7 @@ def kidnap_trial(
     shift_m: float = 1.0,
     turn_rad: float = math.pi / 2,
     setup: LocalizationSetup | None = None,
+    baselines: Mapping[str, Callable[[Pose2D], Estimator]] | None = None,
 ) -> KidnapResult:
     """One kidnap: circling at 0.4 m/s from a random pose, displaced at `kidnap_s` by
     `shift_m` in a random direction and turned by `turn_rad`, without odometry."""
@@ -425,10 +500,15 @@ def kidnap_trial(
     )
     direction = rng.uniform(-math.pi, math.pi)
     motion = KidnappedCircle(begin, 0.4, 0.5, kidnap_s, shift_m, direction, turn_rad)
-    run = drive(geometry, motion, RouteConfig(duration_s=duration_s, seed=seed), setup)
+    run = drive(geometry, motion, RouteConfig(duration_s=duration_s, seed=seed), setup, baselines)
     lost = np.nonzero(run.lost & (run.time_s >= kidnap_s))[0]
     detected = float(run.time_s[lost[0]] - kidnap_s) if len(lost) else None
-    return KidnapResult(recovery_time_s(run, kidnap_s), detected)
+    others = {
+        name: recovery_time_s(run, kidnap_s, estimate=b.estimate)
+        for name, b in run.baselines.items()
+    }
+    odometry = recovery_time_s(run, kidnap_s, estimate=run.dead_reckoning)
+    return KidnapResult(recovery_time_s(run, kidnap_s), detected, odometry, others)
 
 
 def summary(
@@ -477,6 +557,10 @@ def plot_route(run: RouteRun, geometry: FieldGeometry, out: Path, title: str = "
     top.plot(run.dead_reckoning[:, 0], run.dead_reckoning[:, 1], color="0.7", lw=0.8,
              label="odometry alone")  # fmt: skip
     top.plot(run.truth[:, 0], run.truth[:, 1], color="black", lw=2.0, label="truth")
+    colours = ("tab:orange", "tab:green")
+    for (name, baseline), colour in zip(run.baselines.items(), colours, strict=False):
+        top.plot(baseline.estimate[:, 0], baseline.estimate[:, 1], color=colour, lw=0.6,
+                 label=name.replace("_", " "))  # fmt: skip
     top.plot(run.estimate[:, 0], run.estimate[:, 1], color="tab:red", lw=0.8, label="estimate")
     top.set_xlim(-hl - gd - 0.2, hl + gd + 0.2)
     top.set_ylim(-hw - 0.2, hw + 0.2)
@@ -489,6 +573,12 @@ def plot_route(run: RouteRun, geometry: FieldGeometry, out: Path, title: str = "
     err_deg = np.degrees(np.abs(np.angle(np.exp(1j * (run.estimate[:, 2] - run.truth[:, 2])))))
     bottom.plot(run.time_s, err_cm, color="tab:red", lw=0.8, label="position error (cm)")
     bottom.plot(run.time_s, err_deg, color="tab:blue", lw=0.8, label="heading error (deg)")
+    for name, baseline in run.baselines.items():
+        b_cm = 100 * np.hypot(
+            baseline.estimate[:, 0] - run.truth[:, 0], baseline.estimate[:, 1] - run.truth[:, 1]
+        )
+        bottom.plot(run.time_s, b_cm, color="tab:orange", lw=0.6,
+                    label=f"{name.replace('_', ' ')} position error (cm)")  # fmt: skip
     bottom.set_xlabel("time (s)")
     bottom.set_ylim(bottom=0.0)
     bottom.legend(loc="upper right", fontsize=8)
