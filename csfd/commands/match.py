@@ -1,7 +1,7 @@
 """`csfd match`: a real-time match of our four daemons in one shared simulated world.
 
     csfd match [--config-dir DIR] [--opponents swarm|zonal|reactive|none] [--duration S]
-               [--seed N] [--out DIR] [--no-cameras] [--json]
+               [--seed N] [--out DIR] [--no-cameras] [--view [PORT]] [--json]
     csfd match --fast [--link-latency-ms MS] [--link-loss P] ...   (virtual time)
 
 The world host (csfd.sim.host: physics, referee, opponents, our robots' simulated Pioneers
@@ -24,6 +24,7 @@ from pathlib import Path
 from typing import Any
 
 from csfd.cliargs import add_config_dir, positive_float
+from csfd.commands.view import DEFAULT_PORT, view_port
 from csfd.errors import UsageError
 
 OPPONENTS = ("swarm", "zonal", "reactive", "none")
@@ -43,6 +44,10 @@ def configure(p: argparse.ArgumentParser) -> None:
         help="cameras off (default: they render the shared world from its ground truth)",
     )  # fmt: skip
     p.add_argument("--json", action="store_true", help="the summary as one JSON line")
+    p.add_argument(
+        "--view", nargs="?", type=view_port, const=DEFAULT_PORT, default=None, metavar="PORT",
+        help=f"serve csfd view beside the match on ws://127.0.0.1:PORT (default {DEFAULT_PORT})",
+    )  # fmt: skip
     p.add_argument(
         "--fast", action="store_true",
         help="virtual time, in this process: as fast as the machine computes, repeatable by seed",
@@ -103,7 +108,7 @@ def handle(args: argparse.Namespace) -> int:
 
     options = MatchOptions(
         args.config_dir, args.opponents, args.duration, args.seed, args.out,
-        cameras=not args.no_cameras,
+        cameras=not args.no_cameras, view_port=args.view,
     )  # fmt: skip
     progress = sys.stderr if sys.stderr.isatty() else None
     try:
@@ -120,6 +125,9 @@ def _fast(args: argparse.Namespace) -> int:
 
     from csfd.sim.fast import DEFAULT_LINK, FastMatchError, FastOptions, run_fast
 
+    if args.view is not None:
+        raise UsageError("--view is for the real-time match (the view reads the team's zenoh "
+                         "traffic; a fast match's team talks in this process only)")  # fmt: skip
     if args.out is not None:
         raise UsageError("--out is for the real-time match (a fast match has no processes "
                          "and no logs of its own; --json gives its summary)")  # fmt: skip

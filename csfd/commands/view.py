@@ -25,9 +25,10 @@ from typing import Any
 from csfd.cliargs import add_config_dir, non_negative_float, positive_float, writable_file
 
 MAX_PORT = 65535
+DEFAULT_PORT = 8765
 
 
-def _port(text: str) -> int:
+def view_port(text: str) -> int:
     """A TCP port, or 0 (the system picks a free one)."""
     try:
         value = int(text)
@@ -48,7 +49,9 @@ def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--host", default="127.0.0.1", help="the address to serve on (default: loopback)"
     )
-    p.add_argument("--port", type=_port, default=8765, help="the WebSocket port (0: any free one)")
+    p.add_argument(
+        "--port", type=view_port, default=DEFAULT_PORT, help="the WebSocket port (0: any free one)"
+    )
     p.add_argument("--truth", type=Path, metavar="SOCKET",
                    help="the simulated world's ground-truth socket (from csfd match)")  # fmt: skip
     p.add_argument("--rate-hz", type=positive_float, default=10.0, help="scene updates per second")
