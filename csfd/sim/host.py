@@ -18,9 +18,12 @@ stopped before their devices vanish. The physics runs in 10 ms substeps, stepped
 control period of etc/match.toml (0.1 s).
 
 Our robots move by their simulated Pioneers' wheel commands (csfd.sim.pioneer.PhysicsBody).
-The daemons do not act on referee decisions yet: the host carries out the referee's
-placements by teleporting every robot (kick-off positions, the dropped ball), and halts the
-opponents at stoppages; our robots go on driving whatever their daemons command.
+The referee's decisions reach our daemons over teamnet (csfd.sim.referee_link: a session
+with the referee's credential; before `start` they hear STOPPED), and the daemons act on
+them: they drive to their kick-off positions themselves (the referee waits for them, phase
+PREPARE) and halt at stoppages. The host places only the opponents and the ball for a
+kick-off (the ball again once our robots stand, in case one nudged it) and the ball for a
+dropped ball, and halts the opponents at stoppages.
 """
 
 from __future__ import annotations
@@ -56,9 +59,12 @@ from csfd.sim.referee import (
     Phase,
     RefereeState,
     kickoff_poses,
+    referee_decision,
     referee_step,
     start_match,
+    stop,
 )
+from csfd.sim.referee_link import RefereeBox, RefereeLinkError, referee_bus
 from csfd.sim.stats import MatchStats, stats_step
 from csfd.sim.truth import TruthServer
 from csfd.sim.world import World, WorldSnapshot
@@ -110,7 +116,11 @@ class MatchPlay:
     positions, the opponents of the preset), the referee, the opponents and the statistics.
     Whoever owns the clock calls `advance(now_s)` often (every `STEP_PERIOD_S`): the host on
     the system clock, a fast match (csfd.sim.fast) on its virtual clock; both play the same
-    steps in the same order."""
+    steps in the same order.
+
+    `self_placing`: the teams that go to their kick-off positions themselves (daemons that
+    hear the referee); the world places the others. `referee_box`: where the referee's
+    decisions are published (csfd.sim.referee_link); before the kick-off it says STOPPED."""
 
     def __init__(
         self,
@@ -120,6 +130,9 @@ class MatchPlay:
         opponents: str,
         duration_s: float,
         seed: int,
+        *,
+        self_placing: frozenset[Team] = frozenset(),
+        referee_box: RefereeBox | None = None,
     ) -> None:
         if not robots:
             raise HostError("no robots for the match")
@@ -147,6 +160,9 @@ class MatchPlay:
             match.referee, half_s=duration_s / match.referee.halves
         )
         self.referee: RefereeState | None = None
+        self.self_placing = self_placing
+        self.referee_box = referee_box
+        self.waiting = stop(start_match(self.first_kickoff, 0.0, self_placing), 0.0)
         self.stats = MatchStats()
         self.distance_m = {b.name: 0.0 for b in self.world.robots()}
         self.ball_distance_m = 0.0
@@ -164,7 +180,7 @@ class MatchPlay:
 
     def kick_off(self, now_s: float) -> None:
         """Start the match: the referee's first kick-off positions; control steps from now."""
-        self.referee = start_match(self.first_kickoff, self.world.time_s)
+        self.referee = start_match(self.first_kickoff, self.world.time_s, self.self_placing)
         self._carry_out(self.referee)
         self._mark_positions()
         if self.on_control is not None:
@@ -182,14 +198,51 @@ class MatchPlay:
         if now_s >= self._next_control_s:
             self.control_step()
             self._next_control_s = max(self._next_control_s + self.match.control_period_s, now_s)
+            self.publish_referee(now_s)
+
+    def publish_referee(self, now_s: float) -> None:
+        """The referee's decision to the robots (when it changed, or is due again)."""
+        if self.referee_box is not None:
+            self.referee_box.offer(self.referee or self.waiting, now_s)
+
+    def decision_phase(self) -> str:
+        """The phase our robots hear from the referee."""
+        state = self.referee or self.waiting
+        return referee_decision(state, Team.US, self.match.kickoff).phase.value
 
     def _carry_out(self, referee: RefereeState) -> None:
         for e in referee.new_events:
             _LOGGER.info("referee at %.1f s: %s %s %s", e.t_s, e.kind, e.team or "", e.detail)
             if e.kind is EventKind.KICKOFF_POSITIONS and e.team is not None:
-                place_for_kickoff(self.world, self.match, e.team)
+                if self.self_placing:
+                    self._place_others(e.team)
+                else:
+                    place_for_kickoff(self.world, self.match, e.team)
+            elif e.kind is EventKind.PLACED:
+                self.world.ball = Point(0.0, 0.0)  # in case a robot nudged it on its way
             elif e.kind is EventKind.DROPPED_BALL and e.spot is not None:
                 self.world.ball = e.spot
+
+    def _place_others(self, kicking: Team) -> None:
+        """The referee's hands: the teams that do not place themselves to their kick-off
+        poses, the ball to the centre spot."""
+        for team in Team:
+            if team in self.self_placing:
+                continue
+            poses = kickoff_poses(self.match.kickoff, team, kicking=team is kicking)
+            for body, pose in zip(self.world.snapshot().team(team.value), poses, strict=False):
+                self.world.set_robot_pose(body.name, pose)
+        self.world.ball = Point(0.0, 0.0)
+
+    def _halt(self) -> None:
+        """At a stoppage: every robot the world drives halts (self-placing teams halt on
+        the referee's word, and drive to their kick-off positions)."""
+        if not self.self_placing:
+            self.world.halt()  # ours are driven again by their Pioneers' next wheel commands
+            return
+        for body in self.world.robots():
+            if Team(body.team) not in self.self_placing:
+                self.world.set_command(body.name, 0.0, 0.0)
 
     def control_step(self) -> None:
         """One control period's referee, opponents and statistics (after the physics)."""
@@ -197,7 +250,9 @@ class MatchPlay:
         assert referee is not None
         self._count_distance()
         snap = world.snapshot()
-        referee = referee_step(referee, snap, self.referee_config, self.geometry)
+        referee = referee_step(
+            referee, snap, self.referee_config, self.geometry, self.match.kickoff
+        )
         events = world.drain_ball_events()
         self.stats = stats_step(self.stats, snap, events, referee, self.geometry, self.match.stats)
         if referee.playing:
@@ -207,7 +262,7 @@ class MatchPlay:
                 if cmd.kick:
                     world.kick(name)
         else:
-            world.halt()  # ours are driven again by their Pioneers' next wheel commands
+            self._halt()
         self.referee = referee
         self._carry_out(referee)
         self._mark_positions()  # placements (teleports) are not driven
@@ -229,6 +284,7 @@ class MatchPlay:
         snap = self.world.snapshot()
         return {
             "phase": "waiting" if ref is None else ref.phase.value,
+            "referee": self.decision_phase(),
             "half": 0 if ref is None else ref.half,
             "played_s": 0.0 if ref is None else round(ref.played_s, 1),
             "world_s": round(snap.time_s, 2),
@@ -240,7 +296,7 @@ class MatchPlay:
 
     def summary(self, wall_s: float) -> dict[str, Any]:
         """The world's side of the match summary (docs/match.md)."""
-        ref = self.referee if self.referee is not None else start_match(self.first_kickoff)
+        ref = self.referee or self.waiting
         result = MatchResult(
             self.seed, self.opponents, ref.played_s, self.world.time_s, wall_s,
             ref.phase is Phase.FINISHED, ref, self.stats, (),
@@ -268,9 +324,15 @@ class MatchHost:
         if not options.robots:
             raise HostError("no robots for the match")
         self.geometry = self.configs[options.robots[0]].field
+        try:  # the referee box: our daemons hear the referee and place themselves
+            bus = referee_bus(self.configs, options.config_dir, SYSTEM_CLOCK)
+        except RefereeLinkError as e:
+            raise HostError(str(e)) from e
+        team = self.configs[options.robots[0]].team.name
         self.play_state = MatchPlay(
             self.match, self.geometry, options.robots, options.opponents, options.duration_s,
-            options.seed,
+            options.seed, self_placing=frozenset({Team.US}),
+            referee_box=RefereeBox(bus, {team: Team.US}, self.match.kickoff),
         )  # fmt: skip
         self.world: World = self.play_state.world
         options.link_dir.mkdir(parents=True, exist_ok=True)
@@ -338,6 +400,8 @@ class MatchHost:
                     t0_wall = time.perf_counter()
                 self.play_state.advance(now)
                 self.wall_s = time.perf_counter() - t0_wall
+            else:
+                self.play_state.publish_referee(now)  # STOPPED until the match starts
             if now >= next_truth:
                 self.truth.publish()
                 next_truth = max(next_truth + TRUTH_PERIOD_S, now)
@@ -364,17 +428,24 @@ class MatchHost:
             for served in [*self.pioneers.values(), *self.lasers.values()]:
                 await served.start()  # the ptys exist before anyone is told where they are
             await self.truth.start()
+            box = self.play_state.referee_box
+            assert box is not None
+            await box.bus.open()
             emit({"endpoints": self.endpoints(), "truth": str(self.truth.path)})
             try:
                 await self.play(started, emit)
                 self.world.halt()
                 emit({"summary": self.summary()})
                 self.summary_sent = True
-                await asyncio.Event().wait()  # until cancelled: the devices keep answering
+                while True:  # until cancelled: the devices answer, the referee says FINISHED
+                    now = SYSTEM_CLOCK.now_s()
+                    self.play_state.publish_referee(now)
+                    await SYSTEM_CLOCK.sleep_until(now + STATUS_PERIOD_S / 4)
             finally:
                 for task in devices:
                     task.cancel()
                 await self.truth.close()
+                await box.bus.close()
 
 
 # -- the process -----------------------------------------------------------------------------

@@ -368,8 +368,9 @@ class MatchRun:
         s = self.world_status
         score = s.get("score", {})
         roles = " ".join(f"{r}:{self.watch[r].role or '-'}" for r in self.robots)
+        phase = s.get("referee", s.get("phase", "?"))  # what our robots hear
         line = (
-            f"{s.get('phase', '?'):>9} half {s.get('half', 0)} {s.get('played_s', 0.0):6.1f} s"
+            f"{phase:>15} half {s.get('half', 0)} {s.get('played_s', 0.0):6.1f} s"
             f"  us {score.get('us', 0)} - {score.get('them', 0)} them  {roles}"
         )
         self.progress.write("\r\x1b[2K" + line)
