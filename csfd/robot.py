@@ -8,11 +8,12 @@ the base, report. The steps are pure and live in their stages (docs/architecture
                   \\________________|___________________|________________/
                                 world.step -> WorldModel (ours fused with the team's)
                                     |
-    behaviour: coordination.step (or goto) -> Goal -> positioning.step -> MotionRequest
+    behaviour: coordination.step (or goto) -> Goal -> play.step (positioning, or the skills
+               picked per role; haveBall from the ball sensor) -> MotionRequest
                                     |
-    motion:    drive.step (planner, follower, blind guard) -> MotionCommand
+    motion:    drive.step (planner, follower, blind guard, kicker guard) -> MotionCommand
                                     |
-    edge:      base.set_velocity; observation and utilities -> teamnet; status
+    edge:      base.set_velocity, flippers, kick; observation and utilities -> teamnet; status
 
 Every input carries its stamp and is used only while younger than its limit (each step
 owns its limit); an input that is missing or stale is left out, never taken as current.
@@ -24,11 +25,12 @@ import logging
 import math
 import time
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any, Protocol
 
-from csfd.behaviour import coordination, positioning
+from csfd.behaviour import coordination, play, positioning
 from csfd.behaviour import referee as referee_rules
+from csfd.behaviour.selection import SelectionState
 from csfd.config import Config
 from csfd.coordination.assignment import CoordinationState, Decision
 from csfd.loop import Cycle
@@ -39,8 +41,9 @@ from csfd.model.referee import HeardReferee
 from csfd.model.reports import UtilityReport
 from csfd.model.roles import Role
 from csfd.model.sensing import BallSighting, LaserScan, OdometryReading
+from csfd.model.skill import Choice
 from csfd.model.world import Observation, TeammateState, WorldModel
-from csfd.modeling import ball, obstacles, tracking, world
+from csfd.modeling import ball, have_ball, obstacles, tracking, world
 from csfd.modeling import pose as pose_stage
 from csfd.motion import drive
 from csfd.vision.pipeline import VisionPercepts
@@ -201,6 +204,7 @@ class Memory:
     motion: drive.Motion
     ball: ball.BallTrack = ball.BallTrack()
     players: tracking.Tracks = tracking.Tracks()
+    selection: SelectionState = SelectionState()
 
 
 class Robot:
@@ -244,7 +248,11 @@ class Robot:
         self.planner.warm_up()
         self.last = CycleOutcome(None, None, None, 0, (), None, 0.0, 0.0, STARTING)
         self.counters = {"cycles": 0, "planner_failures": 0, "refused_commands": 0,
-                         "stale_odometry": 0, "odometry_resets": 0}  # fmt: skip
+                         "stale_odometry": 0, "odometry_resets": 0, "kicks": 0}  # fmt: skip
+        # The behaviour stage's last choice, the ball sensor, each skill's starts and seconds.
+        self.choice: Choice | None = None
+        self.have_ball = False
+        self.skills = play.SkillTally()
         self.stages = StageTimes()
         self.record: RecordSink | None = None  # the game log's, when it records
         self.team_view = world.TeamView()  # the last cycle's ball estimates and player tracks
@@ -297,6 +305,9 @@ class Robot:
             cfg.robot.name, pose, own_ball, teammates, seen, now,
             reports=[obs for _, obs in mates], detections=detections, tracks=mem.players,
         )  # fmt: skip
+        held = self.have_ball = self._ball_sensed(now)
+        if held:  # the camera cannot see it there: the sensor places it
+            model = replace(model, ball=have_ball.held_ball(pose, cfg.field, now))
         laps.lap("world_model")
         # Behaviour.
         decision, coordination_state = None, mem.coordination
@@ -308,7 +319,11 @@ class Robot:
         else:
             goal = coordination.goto(model, self.goto)
         laps.lap("coordination")
-        request, hold = positioning.step(goal, mem.hold)
+        request, choice, played = play.step(
+            goal, model, held, cfg.behaviour, cfg.field, play.Play(mem.hold, mem.selection), now
+        )
+        hold, self.choice = played.hold, choice
+        self.skills.count(None if choice is None else choice.skill.value, cfg.loop.period_s)
         # The referee's word: halt, go to the kick-off pose, keep out of the centre circle.
         heard = self.team.heard_referee(now) if self.team is not None else None
         order = self.referee_order = referee_rules.step(heard, model, cfg.team.members)
@@ -327,11 +342,11 @@ class Robot:
         else:
             command, motion = drive.step(
                 request, model, obstacles.scan_age_s(scan, now), mem.motion, self.planner,
-                cfg.field, cfg.planner.motion,
+                cfg.field, cfg.planner.motion, have_ball=held,
             )  # fmt: skip
         laps.lap("planner")
         self.memory = Memory(pose_memory, obstacle_memory, coordination_state, hold, motion,
-                             ball_track, self.team_view.tracks)  # fmt: skip
+                             ball_track, self.team_view.tracks, played.selection)  # fmt: skip
         # The edge: actuation, teamnet, status.
         self._command(command)
         laps.lap("drivers")
@@ -379,9 +394,21 @@ class Robot:
         scan = self.laser.latest if self.laser is not None else None
         return None if scan is None else LaserScan(scan.range_m, scan.angle_rad, scan.stamp_s)
 
+    def _ball_sensed(self, now_s: float) -> bool:
+        sip, c = self.pioneer.latest, self.config.pioneer
+        digin = None if sip is None else sip.digin
+        stamp = math.nan if sip is None else sip.stamp_s
+        return have_ball.sensed(
+            digin, stamp, now_s, c.ball_sensor_bit, active_low=c.ball_sensor_active_low
+        )
+
     def _command(self, command: MotionCommand) -> None:
+        self.pioneer.set_flippers(closed=command.flippers_closed)  # never refused
         try:
             self.pioneer.set_velocity(command.v_m_s, command.omega_rad_s)
+            if command.kick:
+                self.pioneer.kick()
+                self.counters["kicks"] += 1
         except DeviceUnavailable:
             # The base is away: the command is refused, not queued; the driver reconnects.
             self.counters["refused_commands"] += 1
@@ -402,6 +429,8 @@ class Robot:
             "odometry_resets": self.memory.pose.odometry_resets,
             "localization": _localization_dict(self.localization, self.memory.pose),
             "stage_s": {k: round(v, 6) for k, v in self.stages.total_s.items()},
+            "skill": _skill_dict(self.choice, self.have_ball, self.config.behaviour.mode),
+            "skills": self.skills.as_dict(),
             "referee": {
                 "phase": None if (o := self.referee_order).phase is None else o.phase.value,
                 "order": o.order.value,
@@ -473,6 +502,16 @@ def _localization_dict(
         "matched_lines": e.matched_lines,
         "dropped_scans": dropped,
     }
+
+
+def _skill_dict(choice: Choice | None, held: bool, mode: str) -> dict[str, Any]:
+    """The skill running, its activation and executability (`csfd status`, `team watch`)."""
+    out: dict[str, Any] = {"mode": mode, "have_ball": held, "name": None}
+    if choice is not None:
+        out |= {"name": choice.skill.value, "activation": round(choice.activation, 3),
+                "executability": round(choice.executability, 3),
+                "status": choice.output.status.value, "note": choice.output.note}  # fmt: skip
+    return out
 
 
 def _pose_dict(p: Pose2D) -> dict[str, float]:

@@ -16,6 +16,7 @@ import contextlib
 import dataclasses
 import json
 import sys
+from collections.abc import Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -193,6 +194,7 @@ def snapshot(node: TeamNode) -> dict[str, Any]:
             "wants": None,
             "utilities": None,
             "util_age_s": None,
+            "skill": _skill(node.teammate_status(name)),
         }
         if m is not None and m.observation is not None:
             p = m.observation.pose.pose
@@ -209,6 +211,20 @@ def snapshot(node: TeamNode) -> dict[str, Any]:
     return {"team": node.team, "robots": out, "dropped": st["dropped"]}
 
 
+def _skill(status: Mapping[str, Any] | None) -> str | None:
+    """The skill and its activation from a teammate's periodic status ("GetBall 0.62";
+    None before its first status, or when it positions without skills)."""
+    control = status.get("control") if isinstance(status, Mapping) else None
+    skill = control.get("skill") if isinstance(control, Mapping) else None
+    if not isinstance(skill, Mapping) or not isinstance(skill.get("name"), str):
+        return None
+    activation = skill.get("activation")
+    held = " (ball)" if skill.get("have_ball") is True else ""
+    if isinstance(activation, int | float):
+        return f"{skill['name']} {activation:.2f}{held}"
+    return f"{skill['name']}{held}"
+
+
 def _fmt(v: Any) -> str:
     if v is None:
         return "-"
@@ -220,8 +236,8 @@ def _fmt(v: Any) -> str:
 
 
 def format_table(snap: dict[str, Any]) -> str:
-    head = ["robot", "up", "pose x,y,th", "ball", "role", "wants", "utilities", "obs age",
-            "util age", "rx", "loss", "last rx"]  # fmt: skip
+    head = ["robot", "up", "pose x,y,th", "ball", "role", "wants", "skill", "utilities",
+            "obs age", "util age", "rx", "loss", "last rx"]  # fmt: skip
     rows = [head]
     for name, r in snap["robots"].items():
         util = r["utilities"]
@@ -233,6 +249,7 @@ def format_table(snap: dict[str, Any]) -> str:
                 _fmt(r["ball"]),
                 _fmt(r["role"]),
                 _fmt(r["wants"]),
+                _fmt(r["skill"]),
                 "-" if not util else " ".join(f"{k[:3]}={v:.2f}" for k, v in util.items()),
                 _fmt(r["obs_age_s"]),
                 _fmt(r["util_age_s"]),

@@ -25,6 +25,7 @@ from pathlib import Path
 from csfd.behaviour import goalkeeper, selection
 from csfd.behaviour.goalkeeper import KeeperState
 from csfd.behaviour.params import BehaviourConfig, KeeperParams
+from csfd.behaviour.play import SkillUse
 from csfd.behaviour.selection import SelectionState
 from csfd.behaviour.skills import SkillContext, opponent_goal, pre_grasp_point
 from csfd.config import build_section, read_toml
@@ -168,18 +169,6 @@ def keeper_cycle(
     if cmd.kick:
         world.kick(name)
     return state
-
-
-@dataclass(slots=True)
-class SkillUse:
-    """Starts and total seconds of one skill over a match."""
-
-    starts: int = 0
-    seconds: float = 0.0
-
-    @property
-    def mean_s(self) -> float:
-        return self.seconds / self.starts if self.starts else 0.0
 
 
 def role_targets(ball: Point, geometry: FieldGeometry) -> dict[Role, Pose2D]:

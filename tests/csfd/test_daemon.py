@@ -123,6 +123,18 @@ async def daemon(tmp_path: Path, notify: NotifyListener) -> AsyncIterator[Daemon
         yield d
 
 
+@pytest.fixture
+async def positioning_daemon(
+    tmp_path: Path, notify: NotifyListener
+) -> AsyncIterator[DaemonProcess]:
+    """A daemon in the positioning mode (to its role's target; the skills chase the ball)."""
+    etc = copy_etc(tmp_path)
+    behaviour = etc / "behaviour.toml"
+    behaviour.write_text(behaviour.read_text().replace('mode = "skills"', 'mode = "positioning"'))
+    async with running_daemon(etc, notify, *csfd_run()) as d:
+        yield d
+
+
 async def test_ready_then_regular_watchdog_pings_then_clean_stop(
     daemon: DaemonProcess, notify: NotifyListener
 ) -> None:
@@ -213,7 +225,10 @@ async def test_status_reports_loop_figures_and_tasks(daemon: DaemonProcess) -> N
     assert await daemon.stop() == 0
 
 
-async def test_the_simulated_robot_drives_to_its_role_position(daemon: DaemonProcess) -> None:
+async def test_the_simulated_robot_drives_to_its_role_position(
+    positioning_daemon: DaemonProcess,
+) -> None:
+    daemon = positioning_daemon
     # The whole chain: sim devices on ptys -> drivers -> pose, obstacles -> coordination ->
     # planner -> follower -> P2OS commands -> the simulated base moves in the world.
     previous_pose = None
