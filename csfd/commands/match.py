@@ -128,9 +128,6 @@ def _fast(args: argparse.Namespace) -> int:
     if args.view is not None:
         raise UsageError("--view is for the real-time match (the view reads the team's zenoh "
                          "traffic; a fast match's team talks in this process only)")  # fmt: skip
-    if args.out is not None:
-        raise UsageError("--out is for the real-time match (a fast match has no processes "
-                         "and no logs of its own; --json gives its summary)")  # fmt: skip
     link = DEFAULT_LINK
     if args.link_latency_ms is not None:
         latency_s = args.link_latency_ms / 1000.0
@@ -141,7 +138,7 @@ def _fast(args: argparse.Namespace) -> int:
         link = dataclasses.replace(link, loss=args.link_loss)
     options = FastOptions(
         args.config_dir, args.opponents, args.duration, args.seed, link,
-        cameras=not args.no_cameras,
+        cameras=not args.no_cameras, mcap_dir=None if args.out is None else args.out / "mcap",
     )  # fmt: skip
     line = StatusLine(sys.stderr) if sys.stderr.isatty() else None
     try:

@@ -29,8 +29,10 @@ from csfd.model.geometry import Point
 from csfd.model.roles import FIELD_ROLES, Role
 
 GRID_PERIOD_S = 0.1
-# A robot's last role record older than this (3.5 cycles) means the robot is down.
-ROLE_STALE_S = 0.35
+# A robot holds the role of its last record until this long after it: a daemon late by a
+# few cycles (a loaded machine skips ticks) still holds its role; one silent for longer is
+# down (a robot taken off, a dead daemon).
+ROLE_STALE_S = 2.0
 ROLES = (Role.GOALKEEPER, *FIELD_ROLES)
 # The world's phases outside the match proper.
 _OUTSIDE = ("waiting", "finished")

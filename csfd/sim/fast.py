@@ -46,7 +46,7 @@ import time
 from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -58,6 +58,9 @@ from csfd.errors import CsfdError
 from csfd.sim.host import STEP_PERIOD_S, HostError, MatchPlay, kicks_of
 from csfd.sim.launcher import commit_of
 from csfd.sim.match_config import MatchConfig, load_match_config
+
+if TYPE_CHECKING:
+    from csfd.gamelog.recorder import WorldRecorder
 from teamnet.membus import LinkModel, MemoryNetwork
 
 _LOGGER = logging.getLogger(__name__)
@@ -138,6 +141,8 @@ class FastOptions:
     # configured.
     behaviour_mode: str | None = None
     cameras: bool = True  # False: [vision] off for every robot (no percepts)
+    # The game logs (docs/logs.md) of every daemon and of the world; None: none kept.
+    mcap_dir: Path | None = None
 
 
 @dataclass(slots=True)
@@ -241,6 +246,17 @@ class FastMatch:
         except HostError as e:
             shutil.rmtree(self.socket_dir, ignore_errors=True)
             raise FastMatchError(str(e)) from e
+        self.recorder: WorldRecorder | None = None
+        if options.mcap_dir is not None:
+            from csfd.gamelog.recorder import WorldRecorder
+
+            self.recorder = WorldRecorder(
+                options.mcap_dir, source[self.robots[0]].field, self.clock, seed=options.seed,
+                config_digest=self.digest, opponents=options.opponents,
+                max_bytes=source[self.robots[0]].log.mcap_max_bytes,
+            )  # fmt: skip
+            self.play.on_control = self.recorder.control
+            self.recorder.start()
         self.network = MemoryNetwork(self.clock, _seeded(options.seed, 0, 0), options.link)
         self.daemons: dict[str, MatchDaemon] = {}
         for i, (name, config) in enumerate(source.items(), start=1):
@@ -272,6 +288,9 @@ class FastMatch:
         status = dataclasses.replace(config.status, socket_dir=str(self.socket_dir))
         vision = dataclasses.replace(config.vision, enabled=config.vision.enabled and o.cameras)
         config = dataclasses.replace(config, laser=laser, status=status, vision=vision)
+        if o.mcap_dir is not None:
+            log = dataclasses.replace(config.log, mcap_dir=str(o.mcap_dir))
+            config = dataclasses.replace(config, log=log)
         return _with_behaviour_mode(config, o.behaviour_mode)
 
     # -- the match ---------------------------------------------------------------------------
@@ -349,6 +368,9 @@ class FastMatch:
             }
             shutil.rmtree(self.socket_dir, ignore_errors=True)
             self.wall_s = time.perf_counter() - t0
+            if self.recorder is not None:
+                self.recorder.summary(self.summary())
+                await asyncio.to_thread(self.recorder.close)
         return self.summary()
 
     # -- the summary -------------------------------------------------------------------------
@@ -458,7 +480,7 @@ class FastMatch:
             "seed": self.options.seed,
             "config_digest": self.digest,
             "load_avg": [round(x, 2) for x in os.getloadavg()],
-            "out_dir": None,
+            "out_dir": None if self.options.mcap_dir is None else str(self.options.mcap_dir.parent),
         }
 
 
