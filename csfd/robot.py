@@ -352,7 +352,7 @@ class Robot:
         laps.lap("drivers")
         if self.team is not None:
             observation = world.own_observation(
-                model.me, pose, ball_track, detections, teammates, now
+                model.me, pose, ball_track, detections, now
             )  # only what we sensed ourselves: no echoes
             self.team.publish(observation, decision)
         laps.lap("teamnet")

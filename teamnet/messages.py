@@ -18,12 +18,13 @@ The epoch is drawn from the seed in a fast match; a new epoch is a restarted sen
 
 Clocks of different robots are unrelated, so every stamp inside a message travels as an age
 relative to `t_ms` (`age_ms` = t - stamp, an integer >= 0): a receiver puts the data on its
-own clock as "received now, minus the age" (WLAN latency is ignored: a few ms against a
-100 ms cycle).
+own clock as "received now, minus the age"; the flight itself is not in the age, and the
+fusion accounts for it (csfd.modeling.fusion: the bus's stated latency).
 
 Floats in `obs` and `util` are sent as float32 (msgpack `use_single_float`): 1e-6 m
-resolution within a 10 m field, and half the bytes; an `obs` with pose, ball and three
-obstacles is under 300 bytes. `status` keeps double precision.
+resolution within a 10 m field, and half the bytes; an `obs` with pose and ball (with their
+covariances) and three obstacles is under 400 bytes, the largest a robot sends under 600
+(csfd.modeling.world.own_observation). `status` keeps double precision.
 
 Unknown extra fields are ignored (additive changes need no version bump); a change of meaning
 bumps `SCHEMA_VERSION`. Version 2 added `ep`: with it a sender restart is recognised by its
@@ -85,6 +86,7 @@ MAX_GAME_S: Final = 86400.0
 MAX_KICKOFF_POSES: Final = 8
 
 _C, _TAU, _V = MAX_COORD_M, 2 * math.pi, MAX_SPEED_M_S
+_C2, _CT = MAX_COORD_M**2, MAX_COORD_M * 2 * math.pi  # bounds of the covariances' entries
 
 # The declared tables (wire order). `v` and `k` come first and are checked on their own:
 # they decide which table applies.
@@ -106,6 +108,12 @@ OBS_SCHEMA: Final = Schema(
                 Num("sxy_m", 0.0, _C, "1-sigma position"),
                 Num("sth_rad", 0.0, _TAU, "1-sigma heading"),
                 AgeMs("age_ms"),
+                Num("cxx", 0.0, _C2, "covariance x x, m^2"),
+                Num("cxy", -_C2, _C2, "covariance x y, m^2"),
+                Num("cxt", -_CT, _CT, "covariance x heading, m rad"),
+                Num("cyy", 0.0, _C2, "covariance y y, m^2"),
+                Num("cyt", -_CT, _CT, "covariance y heading, m rad"),
+                Num("ctt", 0.0, _TAU * _TAU, "covariance heading heading, rad^2"),
             ),
             doc="the robot's pose estimate",
         ),
@@ -116,11 +124,14 @@ OBS_SCHEMA: Final = Schema(
                 Num("y_m", -_C, _C, "field y"),
                 Num("vx_m_s", -_V, _V, "velocity x"),
                 Num("vy_m_s", -_V, _V, "velocity y"),
-                Num("s_m", 0.0, _C, "1-sigma position"),
-                AgeMs("age_ms"),
+                Num("s_m", 0.0, _C, "1-sigma position (the ellipse's larger axis)"),
+                AgeMs("age_ms", "the sighting's age relative to `t_ms`, ms"),
+                Num("cxx", 0.0, _C2, "covariance x x, m^2"),
+                Num("cxy", -_C2, _C2, "covariance x y, m^2"),
+                Num("cyy", 0.0, _C2, "covariance y y, m^2"),
             ),
             nullable=True,
-            doc="the ball as the robot sees it, or nil",
+            doc="the ball as the robot's own cameras see it (never a teammate's), or nil",
         ),
         Columns(
             "obst",
@@ -234,19 +245,29 @@ Message = ObsMessage | UtilMessage | StatusMessage | RefereeMessage
 
 def _obs_values(t_s: float, o: Observation) -> tuple[Any, ...]:
     p, b = o.pose, o.ball
+    # A variance a hair below zero (rounding in a filter) must not make the obs unsendable.
+    c = p.covariance_3x3
+    c = (max(c[0], 0.0), c[1], c[2], c[3], max(c[4], 0.0), c[5], c[6], c[7], max(c[8], 0.0))
     pose = (p.pose.x_m, p.pose.y_m, p.pose.theta_rad, p.sigma_xy_m, p.sigma_theta_rad,
-            t_s - p.stamp_s)  # fmt: skip
+            t_s - p.stamp_s, c[0], c[1], c[2], c[4], c[5], c[8])  # fmt: skip
     ball = None if b is None else (b.position.x_m, b.position.y_m, b.vx_m_s, b.vy_m_s,
-                                   b.sigma_m, t_s - b.stamp_s)  # fmt: skip
+                                   b.sigma_m, t_s - b.stamp_s, *_ball_cov(b))  # fmt: skip
     rows = tuple((ob.position.x_m, ob.position.y_m, ob.radius_m, ob.sigma_m, t_s - ob.stamp_s,
                   ob.teammate) for ob in o.obstacles)  # fmt: skip
     return pose, ball, rows
 
 
+def _ball_cov(b: BallEstimate) -> tuple[float, float, float]:
+    cxx, cxy, _, cyy = b.covariance_2x2
+    return max(cxx, 0.0), cxy, max(cyy, 0.0)
+
+
 def _obs_message(h: Header, v: tuple[Any, ...], t: float) -> ObsMessage:
-    (x, y, th, sxy, sth, age), b, rows = v
-    pose = PoseEstimate(Pose2D(x, y, th), sxy, sth, t - age)
-    ball = None if b is None else BallEstimate(Point(b[0], b[1]), b[2], b[3], b[4], t - b[5])
+    (x, y, th, sxy, sth, age, cxx, cxy, cxt, cyy, cyt, ctt), b, rows = v
+    cov = (cxx, cxy, cxt, cxy, cyy, cyt, cxt, cyt, ctt)
+    pose = PoseEstimate(Pose2D(x, y, th), sxy, sth, t - age, cov)
+    ball = None if b is None else BallEstimate(Point(b[0], b[1]), b[2], b[3], b[4], t - b[5],
+                                               (b[6], b[7], b[7], b[8]))  # fmt: skip
     obstacles = tuple(
         ObstacleEstimate(Point(ox, oy), r, s, t - a, mate) for ox, oy, r, s, a, mate in rows
     )

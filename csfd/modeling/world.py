@@ -31,6 +31,9 @@ from csfd.modeling.ball import BallTrack
 TEAMMATE_MATCH_M = 0.5
 # A team track this close to one of our own obstacles is that obstacle (ours is fresher).
 SAME_PLAYER_M = 0.5
+# At most this many players go into our observation (the nearest): 4 v 4 leaves 7 others,
+# and it keeps the largest observation message under 600 bytes (tests/teamnet).
+PUBLISHED_PLAYERS = 10
 
 
 def tag_teammates(
@@ -52,13 +55,16 @@ def own_observation(
     pose: PoseEstimate,
     track: BallTrack,
     detections: Sequence[ObstacleEstimate],
-    teammates: Sequence[TeammateState],
     now_s: float,
 ) -> Observation:
     """What this robot publishes: only what it sensed itself (its pose, its own camera's
-    ball while it sees it, this scan's players, those where a teammate stands tagged),
-    never the team's ball or tracks, so nothing echoes around the team."""
-    own = tag_teammates(detections, teammates)
+    ball while it sees it, this scan's players, the PUBLISHED_PLAYERS nearest), never the
+    team's ball or tracks, so nothing echoes around the team. The players go untagged:
+    every receiver tells teammates from opponents by the poses it hears itself
+    (csfd.modeling.tracking), and a name per row would cost up to 33 bytes."""
+    here = pose.pose.point
+    nearest = sorted(detections, key=lambda o: o.position.distance_to(here))[:PUBLISHED_PLAYERS]
+    own = tuple(ObstacleEstimate(o.position, o.radius_m, o.sigma_m, o.stamp_s) for o in nearest)
     return Observation(me, pose, track.own_sighting(now_s), own, now_s)
 
 

@@ -68,13 +68,13 @@ def test_the_teams_ball_and_a_player_only_a_teammate_sees_are_in_our_model() -> 
 def test_a_robot_that_does_not_see_the_ball_publishes_none_and_never_a_teammates() -> None:
     # We saw the ball until t=1.0, then not: we still know it (from bravo), publish none.
     track, _ = ball.step(ball.BallTrack(), [BallSighting(Point(1.0, 0.0), 1.0, 1.0)], ME, 1.0)
-    assert own_observation("alpha", ME, track, [], [], 1.05).ball is not None
+    assert own_observation("alpha", ME, track, [], 1.05).ball is not None
     later = 1.0 + ball.DEFAULT_PARAMS.stale_s + 0.1
     mates = [_mate("bravo", 1.0, 1.0)]
     reports = [_report("bravo", later, Point(-1.0, 0.0), ())]
     track, own = ball.step(track, [], ME, later)
     model, _ = step("alpha", ME, own, mates, [], later, reports=reports)
     assert model.ball is not None  # we know the ball ...
-    published = own_observation("alpha", ME, track, [], mates, later)
+    published = own_observation("alpha", ME, track, [], later)
     assert published.ball is None  # ... but tell nobody: it is not ours
     assert published.obstacles == ()

@@ -12,11 +12,16 @@ from hypothesis import strategies as st
 
 from csfd.model.geometry import Point, Pose2D
 from csfd.model.reports import UtilityReport
+from csfd.model.sensing import BallSighting
 from csfd.model.world import BallEstimate, Observation, ObstacleEstimate, PoseEstimate
+from csfd.modeling import ball
+from csfd.modeling.world import PUBLISHED_PLAYERS, own_observation
 from teamnet import keys
 from teamnet.errors import DropReason, InvalidName, MessageError
 from teamnet.messages import (
+    MAX_EPOCH,
     MAX_OBSTACLES,
+    MAX_SEQ,
     ROLES,
     Header,
     ObsMessage,
@@ -29,7 +34,8 @@ from teamnet.messages import (
 
 # Our own format, so the vectors pin it: a change here is a wire-format change (bump `v`).
 # Version 2's vectors are version 1's (88 a1 76 01 ...) with the map one entry longer
-# (89), v = 2, and `ep` = 5 (a2 65 70 05) after `src`, edited by hand.
+# (89), v = 2, and `ep` = 5 (a2 65 70 05) after `src`, edited by hand. The obs vector grew
+# the pose's and the ball's covariances (additive: same version), re-encoded.
 # All values are exact in float32, so the decoded message equals the original.
 T = 100.0
 OBS = Observation(
@@ -41,11 +47,13 @@ OBS = Observation(
 )
 OBS_HEX = (
     "89a17602a16ba36f6273a3737263a5616c706861a2657005a373657107a4745f6d73ce000186a0a4706f7365"
-    "86a3785f6dcabfc00000a3795f6dca3e800000a674685f726164ca3f000000a57378795f6dca3d800000a773"
-    "74685f726164ca3d000000a66167655f6d730aa462616c6c86a3785f6dca3f800000a3795f6dcabf000000a6"
-    "76785f6d5f73ca3f000000a676795f6d5f73cabe800000a3735f6dca3e000000a66167655f6d731ea46f6273"
-    "7486a3785f6d91ca40000000a3795f6d91ca3f800000a3725f6d91ca3e800000a3735f6d91ca3e000000a661"
-    "67655f6d739114a46d61746591a5627261766f"
+    "8ca3785f6dcabfc00000a3795f6dca3e800000a674685f726164ca3f000000a57378795f6dca3d800000a773"
+    "74685f726164ca3d000000a66167655f6d730aa3637878ca3b800000a3637879ca00000000a3637874ca0000"
+    "0000a3637979ca3b800000a3637974ca00000000a3637474ca3a800000a462616c6c89a3785f6dca3f800000"
+    "a3795f6dcabf000000a676785f6d5f73ca3f000000a676795f6d5f73cabe800000a3735f6dca3e000000a661"
+    "67655f6d731ea3637878ca3c800000a3637879ca00000000a3637979ca3c800000a46f62737486a3785f6d91"
+    "ca40000000a3795f6d91ca3f800000a3725f6d91ca3e800000a3735f6d91ca3e000000a66167655f6d739114"
+    "a46d61746591a5627261766f"
 )
 UTIL = UtilityReport(
     "alpha", {"active": -2.5, "strategic": -4.0, "support": -3.0}, "support", "active", T
@@ -81,7 +89,7 @@ def test_golden_util_vector() -> None:
     assert msg.report == UTIL
 
 
-def test_typical_observation_fits_the_300_byte_budget() -> None:
+def test_typical_observation_fits_the_400_byte_budget() -> None:
     t = 86_400.0 * 30  # a month of uptime, a long sequence: the widest integers
     obst = tuple(
         ObstacleEstimate(Point(1.234 + i, -2.345), 0.25, 0.1, t - 0.2, None) for i in range(3)
@@ -94,7 +102,25 @@ def test_typical_observation_fits_the_300_byte_budget() -> None:
         t,
     )
     data = encode(ObsMessage(Header("charlie", 2**31, t), obs))
-    assert len(data) <= 300
+    assert len(data) <= 400
+
+
+def test_the_largest_observation_a_robot_sends_fits_600_bytes() -> None:
+    # The widest of everything: a 32-character name, the largest sequence and clock, ages
+    # of a minute (3-byte integers), full covariances, the ball, and more players than the
+    # robot publishes.
+    name = "r" * 32
+    t = 2.0**40  # ms beyond 2**32: a 9-byte integer, as wide as MAX_T_MS
+    cov3 = (0.5, -0.25, 0.125, -0.25, 0.5, 0.0625, 0.125, 0.0625, 0.03125)
+    pose = PoseEstimate(Pose2D(-2.13, 1.234, 0.77), 0.05, 0.02, t - 59.0, cov3)
+    track, _ = ball.step(ball.BallTrack(), [BallSighting(Point(3.0, 0.5), 3.0, t - 0.1)],
+                         pose, t)  # fmt: skip
+    players = [ObstacleEstimate(Point(0.1 * i, -2.345), 0.25, 0.1, t - 59.0) for i in range(40)]
+    obs = own_observation(name, pose, track, players, t)
+    assert obs.ball is not None
+    assert len(obs.obstacles) == PUBLISHED_PLAYERS
+    data = encode(ObsMessage(Header(name, MAX_SEQ, t, MAX_EPOCH), obs))
+    assert len(data) <= 600
 
 
 def test_status_round_trip_and_json_view() -> None:
