@@ -22,6 +22,7 @@ import numpy.typing as npt
 
 from csfd.model.field import FieldGeometry
 from csfd.model.geometry import Point, Pose2D
+from csfd.sim._raycast import cast_kernel
 from csfd.sim.match_config import PhysicsConfig
 from csfd.sim.physics import BallTouch, Kick, Physics, PhysicsError
 
@@ -291,62 +292,21 @@ class World:
         inside (the sensor's own body).
         """
         angles = np.asarray(angles_rad, dtype=np.float64)
-        d = np.stack([np.cos(angles), np.sin(angles)], axis=1)  # (N, 2)
-        o = np.array([origin.x_m, origin.y_m])
-        best = np.full(len(angles), np.inf)
-        kind = np.zeros(len(angles), dtype=np.int8)
-        body = np.full(len(angles), -1, dtype=np.int16)
-
-        # Rays against segments: solve o + t d = s + u e for t >= 0, 0 <= u <= 1.
-        e = self._seg_dir  # (M, 2)
-        w = self._seg_start - o  # (M, 2)
-        denom = d[:, None, 0] * e[None, :, 1] - d[:, None, 1] * e[None, :, 0]  # (N, M)
-        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-            t = (w[None, :, 0] * e[None, :, 1] - w[None, :, 1] * e[None, :, 0]) / denom
-            u = (w[None, :, 0] * d[:, None, 1] - w[None, :, 1] * d[:, None, 0]) / denom
-        valid = (np.abs(denom) > 1e-12) & (t >= 0.0) & (u >= 0.0) & (u <= 1.0)
-        t = np.where(valid, t, np.inf)
-        seg_idx = np.argmin(t, axis=1)
-        seg_t = t[np.arange(len(angles)), seg_idx]
-        hit = seg_t < best
-        best[hit] = seg_t[hit]
-        kind[hit] = self._seg_kind[seg_idx[hit]]
-
-        discs: list[tuple[FloatArray, float, HitKind, int]] = [
-            (np.array([b.pose.x_m, b.pose.y_m]), b.radius_m, HitKind.ROBOT, i)
-            for i, b in enumerate(self._robots.values())
-            if b.name != ignore
-        ]
+        robots = [(i, b) for i, b in enumerate(self._robots.values()) if b.name != ignore]
+        discs = [(b.pose.x_m, b.pose.y_m, b.radius_m, HitKind.ROBOT, i) for i, b in robots]
         if include_ball:
-            ball = np.array([self.ball.x_m, self.ball.y_m])
-            discs.append((ball, self.geometry.ball_radius_m, HitKind.BALL, -1))
-        for centre, radius, disc_kind, index in discs:
-            t_disc = _ray_disc(o, d, centre, radius)
-            hit = t_disc < best
-            best[hit] = t_disc[hit]
-            kind[hit] = disc_kind
-            body[hit] = index
-
-        beyond = best > max_range_m
-        best[beyond] = np.inf
-        kind[beyond] = HitKind.NOTHING
-        body[beyond] = -1
+            ball = self.ball
+            discs.append((ball.x_m, ball.y_m, self.geometry.ball_radius_m, HitKind.BALL, -1))
+        # One compiled pass (csfd.sim._raycast): the laser simulators cast ~40 scans a second.
+        best, kind, body = cast_kernel(
+            origin.x_m, origin.y_m, angles, self._seg_start, self._seg_dir, self._seg_kind,
+            np.array([(x, y) for x, y, _, _, _ in discs], dtype=np.float64).reshape(-1, 2),
+            np.array([r for _, _, r, _, _ in discs], dtype=np.float64),
+            np.array([k for _, _, _, k, _ in discs], dtype=np.int8),
+            np.array([i for _, _, _, _, i in discs], dtype=np.int16),
+            max_range_m,
+        )  # fmt: skip
         return RayHits(best, kind, body)
-
-
-def _ray_disc(o: FloatArray, d: FloatArray, centre: FloatArray, radius: float) -> FloatArray:
-    """Distance along unit rays `d` from `o` to a disc's outline (inf where missed or behind)."""
-    oc = o - centre
-    b = d @ oc
-    c = float(oc @ oc) - radius * radius
-    disc = b * b - c
-    with np.errstate(invalid="ignore"):
-        root = np.sqrt(disc)
-    t_near = -b - root
-    t_far = -b + root
-    # A ray starting inside the disc sees its far side; that never happens for a sensor outside.
-    t = np.where(t_near >= 0.0, t_near, np.where(c < 0.0, t_far, np.inf))
-    return np.where((disc >= 0.0) & (t >= 0.0), t, np.inf)
 
 
 def heading_rays(pose: Pose2D, relative_angles_rad: FloatArray) -> FloatArray:
