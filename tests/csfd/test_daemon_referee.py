@@ -97,8 +97,8 @@ async def test_the_daemon_places_itself_waits_and_halts_on_the_referees_word(
             current = decision(GamePhase.STOPPED)
 
             def halted(c: dict[str, Any]) -> bool:
-                cmd = c["command"]
-                return bool(c["referee"]["order"] == "halt" and cmd["v_m_s"] == cmd["omega_rad_s"] == 0)
+                still = c["command"]["v_m_s"] == c["command"]["omega_rad_s"] == 0
+                return bool(c["referee"]["order"] == "halt" and still)
 
             stopped = await until(halted, STATUS_TIMEOUT_S)
             assert stopped["referee"]["note"] == "referee: stopped"
