@@ -106,6 +106,10 @@ def format_status(snap: dict[str, Any]) -> str:
         loc = control.get("localization")
         if isinstance(loc, dict):
             lines.append(_localization_line(loc))
+        ref = control.get("referee")
+        if isinstance(ref, dict):
+            heard = ref.get("phase") or "none heard (playing on its own)"
+            lines.append(f"referee: {heard}; {ref.get('order')}: {ref.get('note', '')}")
     if snap["devices"]:
         lines.append("devices:")
         lines += [_device_line(name, dev) for name, dev in snap["devices"].items()]
