@@ -246,6 +246,7 @@ class Robot:
         # loop runs, so that no early cycle overruns.
         self.planner = make_planner(config.field, config.planner)
         self.planner.warm_up()
+        pose_stage.warm_up()
         self.last = CycleOutcome(None, None, None, 0, (), None, 0.0, 0.0, STARTING)
         self.counters = {"cycles": 0, "planner_failures": 0, "refused_commands": 0,
                          "stale_odometry": 0, "odometry_resets": 0, "kicks": 0}  # fmt: skip

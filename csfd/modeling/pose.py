@@ -30,6 +30,7 @@ from csfd.model.localization import (
     LocalizationStatus,
 )
 from csfd.model.sensing import LaserScan, OdometryReading
+from csfd.modeling.localization import _kernels as kernels
 from csfd.modeling.localization.filter import (
     FilterParams,
     LocalizationSetup,
@@ -45,6 +46,12 @@ from csfd.modeling.odometry import ODOMETRY_RESET_JUMP_M, is_current
 # With no scan applied for this long, a tracking estimate is coasting on odometry (the laser
 # is away or its scans are dropped): three scan periods of the LMS200's 10 Hz in the cycle.
 SCAN_GAP_S = 0.3
+
+
+def warm_up() -> None:
+    """Load the line extraction's compiled code (compile it on a fresh install) before the
+    first scan, so that no early cycle overruns."""
+    kernels.warm_up()
 
 
 def setup_from_config(

@@ -536,10 +536,13 @@ def correct_scan(scan: LaserScan, state: Localizer, setup: LocalizationSetup) ->
     if sigma_xy > 0.0 or sigma_theta > 0.0:
         cov = _flat(_mat(cov) + np.diag([sigma_xy**2, sigma_xy**2, sigma_theta**2, 0.0]))
     sweep = Sweep(offsets - mean_offset, _velocity_at(history, k))
-    segments = extract_lines(scan.range_m, scan.angle_rad, setup.mount, setup.lines, sweep)
-    points, _, _ = scan_points_in_robot_frame(
+    returns = scan_points_in_robot_frame(
         scan.range_m, scan.angle_rad, setup.mount, setup.lines, sweep
     )
+    segments = extract_lines(
+        scan.range_m, scan.angle_rad, setup.mount, setup.lines, sweep, points=returns
+    )
+    points = returns[0]
     outcome = _correct_at(_AtScan(mean, cov, odo_ts, segments, points), state, setup)
     mean, cov = outcome.mean, outcome.cov
     replayed = [_Entry(ts, odo_ts, mean, cov)]

@@ -18,6 +18,7 @@ import numpy as np
 import numpy.typing as npt
 
 from csfd.model.geometry import Point, Pose2D
+from csfd.modeling.localization._kernels import line_fit, split_and_merge
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -122,68 +123,27 @@ def _runs(pts: FloatArray, r: FloatArray, beam: FloatArray, p: LineExtractionPar
     return [0, *cuts, len(pts)]
 
 
-def _split(pts: FloatArray, lo: int, hi: int, tol: float, out: list[tuple[int, int]]) -> None:
-    """Pieces [lo, hi) whose points all lie within `tol` of their end-to-end chord."""
-    stack = [(lo, hi)]
-    while stack:
-        a, b = stack.pop()
-        if b - a <= 2:
-            out.append((a, b))
-            continue
-        p0, p1 = pts[a], pts[b - 1]
-        d = p1 - p0
-        norm = math.hypot(d[0], d[1])
-        seg = pts[a:b] - p0
-        if norm < 1e-9:
-            dev = np.hypot(seg[:, 0], seg[:, 1])
-        else:
-            dev = np.abs(seg[:, 0] * d[1] - seg[:, 1] * d[0]) / norm
-        k = int(np.argmax(dev))
-        if dev[k] <= tol or k == 0 or k == b - a - 1:
-            out.append((a, b))
-        else:
-            # The far point starts the second piece; pushed in reverse to keep scan order.
-            stack.append((a + k, b))
-            stack.append((a, a + k))
-
-
-def _fit(pts: FloatArray) -> tuple[float, float, float]:
-    """Total least squares: the normal angle, the offset (>= 0) and the residuals' max."""
-    c = pts.mean(axis=0)
-    q = pts - c
-    sxx, syy, sxy = float(q[:, 0] @ q[:, 0]), float(q[:, 1] @ q[:, 1]), float(q[:, 0] @ q[:, 1])
-    alpha = 0.5 * math.atan2(2.0 * sxy, sxx - syy) + math.pi / 2.0
-    n = (math.cos(alpha), math.sin(alpha))
-    r = n[0] * c[0] + n[1] * c[1]
-    if r < 0.0:
-        alpha, r, n = alpha + math.pi, -r, (-n[0], -n[1])
-    dev = float(np.max(np.abs(q[:, 0] * n[0] + q[:, 1] * n[1])))
-    return math.atan2(math.sin(alpha), math.cos(alpha)), r, dev
-
-
-def _segment(pts: FloatArray, params: LineExtractionParams) -> LineSegment:
-    alpha, r, _ = _fit(pts)
-    n = np.array([math.cos(alpha), math.sin(alpha)])
-    d = np.array([-n[1], n[0]])
-    resid = pts @ n - r
-    along = pts @ d
-    count = len(pts)
-    var = max(float(resid @ resid) / max(count - 2, 1), params.range_sigma_m**2)
-    spread = float(np.sum((along - along.mean()) ** 2))
-    var_alpha = var / max(spread, 1e-12)
+def _segment(
+    x: FloatArray, y: FloatArray, a: int, b: int, params: LineExtractionParams
+) -> LineSegment:
+    """The segment fitted through points [a, b), with the fit's covariance of (alpha, r)."""
+    alpha, r, resid_ss, along_first, along_last, t_c, spread = line_fit(x, y, a, b)
+    count = b - a
+    var = max(float(resid_ss) / max(count - 2, 1), params.range_sigma_m**2)
+    var_alpha = var / max(float(spread), 1e-12)
     # r = n . centroid; turning n moves r by the centroid's along-line coordinate.
-    t_c = float(along.mean())
-    foot = r * n
+    n = (math.cos(alpha), math.sin(alpha))
+    d = (-n[1], n[0])
     return LineSegment(
-        alpha_rad=alpha,
-        r_m=r,
-        start=Point(*(foot + along[0] * d)),
-        end=Point(*(foot + along[-1] * d)),
+        alpha_rad=float(alpha),
+        r_m=float(r),
+        start=Point(r * n[0] + along_first * d[0], r * n[1] + along_first * d[1]),
+        end=Point(r * n[0] + along_last * d[0], r * n[1] + along_last * d[1]),
         n_points=count,
-        residual_m=float(np.sqrt(np.mean(resid**2))),
+        residual_m=math.sqrt(float(resid_ss) / count),
         var_alpha=var_alpha,
-        cov_alpha_r=t_c * var_alpha,
-        var_r=var / count + t_c * t_c * var_alpha,
+        cov_alpha_r=float(t_c) * var_alpha,
+        var_r=var / count + float(t_c) ** 2 * var_alpha,
     )
 
 
@@ -193,37 +153,27 @@ def extract_lines(
     mount: Pose2D,
     params: LineExtractionParams | None = None,
     sweep: Sweep | None = None,
+    points: tuple[FloatArray, FloatArray, FloatArray] | None = None,
 ) -> tuple[LineSegment, ...]:
     """The wall segments in one scan (ranges per beam, NaN for no return; beam angles in the
     laser frame), in the robot frame given the laser's `mount` pose on the robot (with a
-    `sweep`: the robot frame at its reference instant)."""
+    `sweep`: the robot frame at its reference instant). `points` is what
+    `scan_points_in_robot_frame` gave for the same arguments, when the caller has it."""
     p = params or LineExtractionParams()
-    pts, r, beam = scan_points_in_robot_frame(range_m, angle_rad, mount, p, sweep)
+    pts, r, beam = points or scan_points_in_robot_frame(range_m, angle_rad, mount, p, sweep)
     bounds = _runs(pts, r, beam, p)
+    x, y = np.ascontiguousarray(pts[:, 0]), np.ascontiguousarray(pts[:, 1])
     segments: list[LineSegment] = []
     for lo, hi in zip(bounds[:-1], bounds[1:], strict=True):
         if hi - lo < p.min_points:
             continue
-        pieces: list[tuple[int, int]] = []
-        _split(pts, lo, hi, p.split_tolerance_m, pieces)
-        for a, b in _merge(pts, pieces, p.split_tolerance_m):
+        # Split where a point lies farther than the tolerance from the chord, and join
+        # neighbouring pieces again where one line fits both (compiled: _kernels).
+        for a, b in split_and_merge(x, y, lo, hi, p.split_tolerance_m):
             chord = pts[b - 1] - pts[a]
             if b - a < p.min_points or math.hypot(chord[0], chord[1]) < p.min_length_m - 0.05:
                 continue  # too short to be a wall, whatever the fit (robots, the ball)
-            seg = _segment(pts[a:b], p)
+            seg = _segment(x, y, a, b, p)
             if seg.length_m >= p.min_length_m and seg.residual_m <= p.split_tolerance_m:
                 segments.append(seg)
     return tuple(segments)
-
-
-def _merge(pts: FloatArray, pieces: list[tuple[int, int]], tol: float) -> list[tuple[int, int]]:
-    """Neighbouring pieces joined again where one line fits both (the split's other half)."""
-    merged: list[tuple[int, int]] = []
-    for a, b in pieces:
-        if merged and merged[-1][1] == a and b - a > 2:
-            la, _ = merged[-1]
-            if merged[-1][1] - la > 2 and _fit(pts[la:b])[2] <= tol:
-                merged[-1] = (la, b)
-                continue
-        merged.append((a, b))
-    return merged
