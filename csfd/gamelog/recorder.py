@@ -214,10 +214,18 @@ class RobotRecorder:
 
     def status(self) -> dict[str, Any]:
         mcap = self.writer.mcap
+        c = self.writer.counters()
+        lost = c["dropped"] + c["lost"]
+        state = "recording" if mcap.path is not None else "starting"
+        if mcap.failing:
+            state = f"failing ({c['write_errors']} write errors, {lost} records lost)"
+        elif lost:
+            state = f"recording ({lost} records lost)"
         return {
+            "state": state,
             "directory": str(self.directory),
             "file": None if mcap.path is None else str(mcap.path),
-            **self.writer.counters(),
+            **c,
             "last_error": mcap.last_error,
         }
 

@@ -109,6 +109,11 @@ class RotatingMcap:
         self._retry_at = -float("inf")
         self._failing = False
 
+    @property
+    def failing(self) -> bool:
+        """Whether the last write (or open) failed and no file has been begun since."""
+        return self._failing
+
     # -- the file ----------------------------------------------------------------------------
 
     def _next_path(self) -> Path:
