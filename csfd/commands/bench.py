@@ -35,6 +35,7 @@ BENCHES: tuple[tuple[str, str, str], ...] = (
         "csfd.bench.render",
     ),
     ("cli", "command line start-up: --help and a config error", "csfd.bench.cli"),
+    ("gamelog", "game log: loop CPU per cycle recorded vs not, and size", "csfd.bench.gamelog"),
 )
 
 
