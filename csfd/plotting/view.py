@@ -47,9 +47,11 @@ def draw_entity(ax: Axes, e: Entity) -> None:
         ax.add_patch(FancyArrow(a.start[0], a.start[1], dx, dy, width=0.03, head_width=0.12,
                                 head_length=0.1, length_includes_head=True, color=a.colour,
                                 zorder=6))  # fmt: skip
+    above = e.id.startswith("truth/")  # the true pose's name above, the belief's below
     for t in e.labels:
-        ax.text(t.position[0], t.position[1] - 0.32, t.text, ha="center", va="top",
-                fontsize=7, zorder=7, clip_on=False, **READABLE_LABEL)  # fmt: skip
+        ax.text(t.position[0], t.position[1] + (0.3 if above else -0.32), t.text,
+                ha="center", va="bottom" if above else "top", fontsize=6 if above else 7,
+                zorder=7, clip_on=False, **READABLE_LABEL)  # fmt: skip
 
 
 def plot_scene(scene: Scene, fg: FieldGeometry, path: Path, title: str = "") -> None:

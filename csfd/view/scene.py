@@ -292,8 +292,8 @@ def fused_ball_entity(ball: Point, sigma_m: float | None, fg: FieldGeometry) -> 
 
 
 def truth_entities(truth: TruthRecord, fg: FieldGeometry) -> tuple[Entity, ...]:
-    """Where everything really is: our robots as white rings with a heading line, the other
-    team's as dark discs, the ball as a white ring."""
+    """Where everything really is: our robots as white rings with a heading line and
+    "<name> (true)", the other team's as dark discs, the ball as a white ring."""
     out = []
     for b in truth.robots:
         at = _xy(b.pose)
@@ -301,9 +301,9 @@ def truth_entities(truth: TruthRecord, fg: FieldGeometry) -> tuple[Entity, ...]:
                at[1] + b.radius_m * math.sin(b.pose.theta_rad))  # fmt: skip
         if b.team == "us":
             ring = Polyline(circle_points(at, b.radius_m), TRUTH, 0.02, closed=True)
-            out.append(
-                Entity(f"truth/robot/{b.name}", lines=(ring, Polyline((at, tip), TRUTH, 0.02)))
-            )
+            heading = Polyline((at, tip), TRUTH, 0.02)
+            label = Label(at, f"{b.name} (true)", TRUTH, 0.15, z_m=0.1)
+            out.append(Entity(f"truth/robot/{b.name}", lines=(ring, heading), labels=(label,)))
         else:
             out.append(
                 Entity(
