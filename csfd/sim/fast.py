@@ -143,6 +143,9 @@ class FastOptions:
     cameras: bool = True  # False: [vision] off for every robot (no percepts)
     # The game logs (docs/logs.md) of every daemon and of the world; None: none kept.
     mcap_dir: Path | None = None
+    # Every robot's configuration changed so (csfd bench roles --daemons: the ART-style
+    # coordination baseline); None: as configured.
+    configure: Callable[[Config], Config] | None = None
 
 
 @dataclass(slots=True)
@@ -291,6 +294,8 @@ class FastMatch:
         if o.mcap_dir is not None:
             log = dataclasses.replace(config.log, mcap_dir=str(o.mcap_dir))
             config = dataclasses.replace(config, log=log)
+        if o.configure is not None:
+            config = o.configure(config)
         return _with_behaviour_mode(config, o.behaviour_mode)
 
     # -- the match ---------------------------------------------------------------------------
