@@ -188,15 +188,23 @@ def undistorted_to_distorted(
     ru = np.hypot(xu, yu)
     rd = ru.copy()
     if kappa1 != 0.0:
-        for _ in range(60):
-            g = rd + kappa1 * rd**3 - ru
-            step = g / (1.0 + 3.0 * kappa1 * rd * rd)
-            rd = rd - step
-            if np.all(np.abs(step[np.isfinite(step)]) < 1e-15 * (1.0 + ru.max(initial=0.0))):
-                break
+        solvable = np.ones(ru.shape, dtype=np.bool_)
         if kappa1 < 0.0:
             rd_max = math.sqrt(-1.0 / (3.0 * kappa1))
-            rd[(ru > rd_max * (1.0 + kappa1 * rd_max * rd_max)) | ~np.isfinite(rd)] = np.nan
+            solvable = ru <= rd_max * (1.0 + kappa1 * rd_max * rd_max)
+        # Points beyond the limit end NaN whatever Newton does with them: left out of the
+        # iteration, they cannot keep it from converging (it ran all 60 rounds for them).
+        r = ru[solvable]
+        x = r.copy()
+        for _ in range(60):
+            g = x + kappa1 * x**3 - r
+            step = g / (1.0 + 3.0 * kappa1 * x * x)
+            x = x - step
+            if np.all(np.abs(step[np.isfinite(step)]) < 1e-15 * (1.0 + r.max(initial=0.0))):
+                break
+        rd[solvable] = x
+        if kappa1 < 0.0:
+            rd[~solvable | ~np.isfinite(rd)] = np.nan
     with np.errstate(divide="ignore", invalid="ignore"):
         scale = np.where(ru > 0.0, rd / ru, 1.0)
     return xu * scale, yu * scale
