@@ -1,7 +1,8 @@
 """The daemon keeps its pose against the truth where dead reckoning drifts: `csfd run --sim`
 (in this process, on in-process lines in virtual time) with the simulated Pioneer's odometry
 made to slip (4 % scale error, 2 % turn scale error, 0.02 rad of heading drift per metre),
-robots standing in the laser's view, driving across the field to a target."""
+robots standing in the laser's view, driving across the field to a target (no cameras, so
+no goal cues: continuity keeps the half)."""
 
 from __future__ import annotations
 
@@ -17,7 +18,14 @@ from csfd.model.geometry import Point, Pose2D
 from csfd.sim.pioneer import SimulatedPioneerDevice
 from tests.conftest import copy_etc
 
+# No cameras: the camera task compiles its kernels in a worker thread, and while it does
+# (a cold numba cache) the virtual clock runs ahead of the daemon's tasks (teamnet times
+# out; tests/motion/test_blind_daemon.py fails the same way on a cold cache). The goal cues
+# are tested on scripted inputs (test_localization_pose.py).
 SLIP = """
+[vision]
+enabled = false
+
 [robot.sim_odometry]
 scale_error = 0.04
 turn_scale_error = 0.02
@@ -92,6 +100,7 @@ async def test_the_daemon_keeps_its_pose_where_dead_reckoning_drifts(tmp_path: P
     # `csfd status` says so with the uncertainty.
     text = format_status(snapshot)
     assert "localization: tracking, pose +-" in text
+    assert "field half not certain" not in text
 
 
 def _error_m(loc: dict[str, float], truth: list[tuple[float, Pose2D]]) -> float:
