@@ -12,6 +12,7 @@ import importlib
 from functools import partial
 
 from csfd.cliargs import Command, add_commands
+from csfd.runinfo import with_run_info
 
 # name, one-line help, module
 BENCHES: tuple[tuple[str, str, str], ...] = (
@@ -29,6 +30,7 @@ BENCHES: tuple[tuple[str, str, str], ...] = (
         "csfd.bench.localization",
     ),
     ("match", "fast matches: speed-up, cost per robot-cycle by stage, results", "csfd.bench.match"),
+    ("worldmodel", "the ball: own filter and team fusion vs truth", "csfd.bench.worldmodel"),
     (
         "render",
         "synthetic camera: one frame, compiled against the numpy reference",
@@ -50,4 +52,5 @@ def _configure(module_name: str, parser: argparse.ArgumentParser) -> None:
     parser.formatter_class = argparse.RawDescriptionHelpFormatter
     module.add_arguments(parser)
     parser.add_argument("--json", action="store_true", help="print the figures as JSON")
-    parser.set_defaults(handler=module.run)
+    # The --json figures carry the run metadata (commit, seed, config digest, load).
+    parser.set_defaults(handler=with_run_info(module.run))

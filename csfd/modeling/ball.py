@@ -131,26 +131,41 @@ def measurement(
     return z, r_cam + jac @ pose_cov @ jac.T
 
 
+def roll(
+    x: float, y: float, vx: float, vy: float, dt_s: float, decel_m_s2: float
+) -> tuple[float, float, float, float]:
+    """A ball at (x, y) rolling at (vx, vy), `dt_s` later: slowed along its velocity by the
+    carpet until it stops."""
+    speed = math.hypot(vx, vy)
+    if speed <= 0.0 or dt_s <= 0.0:
+        return x, y, vx, vy
+    t_roll = min(dt_s, speed / decel_m_s2)
+    travel = speed * t_roll - 0.5 * decel_m_s2 * t_roll * t_roll
+    left = max(0.0, speed - decel_m_s2 * dt_s)
+    ux, uy = vx / speed, vy / speed
+    return x + ux * travel, y + uy * travel, ux * left, uy * left
+
+
+def constant_velocity(dt_s: float, accel_sigma_m_s2: float) -> tuple[FloatArray, FloatArray]:
+    """The transition and process noise of (x, y, vx, vy) over `dt_s` under white
+    acceleration of `accel_sigma_m_s2` per axis."""
+    fm = np.eye(4)
+    fm[0, 2] = fm[1, 3] = dt_s
+    g = np.array([[dt_s**4 / 4, dt_s**3 / 2], [dt_s**3 / 2, dt_s**2]]) * accel_sigma_m_s2**2
+    qm = np.zeros((4, 4))
+    qm[np.ix_([0, 2], [0, 2])] = g
+    qm[np.ix_([1, 3], [1, 3])] = g
+    return fm, qm
+
+
 def predict(f: Filter, t_s: float, params: BallTrackParams = DEFAULT_PARAMS) -> Filter:
     """The filter at `t_s` (no later than now): constant velocity, slowed by rolling."""
     dt = t_s - f.stamp_s
     if dt <= 0.0:
         return f
-    x, y, vx, vy = f.mean
-    speed = math.hypot(vx, vy)
-    # Rolling deceleration along the velocity, until the ball stops.
-    t_roll = min(dt, speed / params.rolling_decel_m_s2) if speed > 0.0 else 0.0
-    travel = speed * t_roll - 0.5 * params.rolling_decel_m_s2 * t_roll * t_roll
-    new_speed = max(0.0, speed - params.rolling_decel_m_s2 * dt)
-    ux, uy = (vx / speed, vy / speed) if speed > 0.0 else (0.0, 0.0)
-    mean = np.array([x + ux * travel, y + uy * travel, ux * new_speed, uy * new_speed])
-    fm = np.eye(4)
-    fm[0, 2] = fm[1, 3] = dt
-    q = params.accel_sigma_m_s2**2
-    g = np.array([[dt**4 / 4, dt**3 / 2], [dt**3 / 2, dt**2]]) * q
-    qm = np.zeros((4, 4))
-    qm[np.ix_([0, 2], [0, 2])] = g
-    qm[np.ix_([1, 3], [1, 3])] = g
+    x, y, vx, vy = (float(v) for v in f.mean)
+    mean = np.array(roll(x, y, vx, vy, dt, params.rolling_decel_m_s2))
+    fm, qm = constant_velocity(dt, params.accel_sigma_m_s2)
     return Filter(mean, fm @ f.cov @ fm.T + qm, t_s, f.hits)
 
 

@@ -35,6 +35,7 @@ import numpy.typing as npt
 
 from csfd.model.geometry import Point
 from csfd.model.world import BallEstimate
+from csfd.modeling.ball import roll
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -77,31 +78,25 @@ def vote(
     b: BallEstimate,
     now_s: float,
     *,
-    in_flight_s: float = 0.0,
+    ours: bool = False,
     params: FusionParams = DEFAULT_FUSION,
 ) -> Vote:
-    """`b` predicted to `now_s`; `in_flight_s` moves its stamp back by the message's flight
-    (a teammate's: the stated latency; ours: 0, and it is at `now_s` already: its stamp is
-    its last sighting's, csfd.modeling.ball.BallTrack.estimate)."""
-    seen = b.stamp_s - in_flight_s
-    age = max(0.0, now_s - seen) if in_flight_s > 0.0 else 0.0
-    speed = math.hypot(b.vx_m_s, b.vy_m_s)
-    t_roll = min(age, speed / params.rolling_decel_m_s2) if speed > 0.0 else 0.0
-    travel = speed * t_roll - 0.5 * params.rolling_decel_m_s2 * t_roll * t_roll
-    ux, uy = (b.vx_m_s / speed, b.vy_m_s / speed) if speed > 0.0 else (0.0, 0.0)
-    left = max(0.0, speed - params.rolling_decel_m_s2 * age)
+    """`b` as a vote at `now_s`. Ours is at `now_s` already (its stamp is its last
+    sighting's, csfd.modeling.ball.BallTrack.estimate); a teammate's is a sighting at its
+    stamp less the message's flight (`latency_s`), predicted to `now_s`."""
+    if ours:
+        seen, age, flight_sigma = b.stamp_s, 0.0, 0.0
+    else:
+        seen = b.stamp_s - params.latency_s
+        age, flight_sigma = max(0.0, now_s - seen), params.latency_sigma_s
+    x, y, vx, vy = roll(b.position.x_m, b.position.y_m, b.vx_m_s, b.vy_m_s, age,
+                        params.rolling_decel_m_s2)  # fmt: skip
     # The position's error grows with the velocity's over the age, and with the flight's
-    # spread times the speed (for a teammate's).
-    flight = params.latency_sigma_s * speed if in_flight_s > 0.0 else 0.0
-    grow = (params.velocity_sigma_m_s * age) ** 2 + flight**2
+    # spread times the speed.
+    speed = math.hypot(b.vx_m_s, b.vy_m_s)
+    grow = (params.velocity_sigma_m_s * age) ** 2 + (flight_sigma * speed) ** 2
     cxx, cxy, cyx, cyy = b.covariance_2x2
-    return Vote(
-        source,
-        (b.position.x_m + ux * travel, b.position.y_m + uy * travel),
-        (ux * left, uy * left),
-        (cxx + grow, cxy, cyx, cyy + grow),
-        seen,
-    )
+    return Vote(source, (x, y), (vx, vy), (cxx + grow, cxy, cyx, cyy + grow), seen)
 
 
 def _cov(v: Vote) -> FloatArray:
@@ -166,9 +161,9 @@ def step(
 ) -> FusedBall | None:
     """The team's ball at `now_s` from our own estimate (None: we do not know it) and the
     teammates' own sightings (stamped on our clock as received minus age)."""
-    votes = [] if own is None else [vote(me, own, now_s, params=params)]
+    votes = [] if own is None else [vote(me, own, now_s, ours=True, params=params)]
     for name, b in teammates_balls:
         if now_s - (b.stamp_s - params.latency_s) > params.max_age_s:
             continue
-        votes.append(vote(name, b, now_s, in_flight_s=params.latency_s, params=params))
+        votes.append(vote(name, b, now_s, params=params))
     return fuse(votes, me if own is not None else None, params)

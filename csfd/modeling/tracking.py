@@ -25,6 +25,7 @@ from scipy.optimize import linear_sum_assignment
 
 from csfd.model.geometry import Point
 from csfd.model.world import ObstacleEstimate, PoseEstimate
+from csfd.modeling.ball import constant_velocity
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -80,12 +81,7 @@ def _predict(t: Track, now_s: float, params: TrackingParams) -> Track:
     dt = now_s - t.stamp_s
     if dt <= 0.0:
         return t
-    fm = np.eye(4)
-    fm[0, 2] = fm[1, 3] = dt
-    g = np.array([[dt**4 / 4, dt**3 / 2], [dt**3 / 2, dt**2]]) * params.accel_sigma_m_s2**2
-    q = np.zeros((4, 4))
-    q[np.ix_([0, 2], [0, 2])] = g
-    q[np.ix_([1, 3], [1, 3])] = g
+    fm, q = constant_velocity(dt, params.accel_sigma_m_s2)
     return Track(t.ident, fm @ t.mean, fm @ t.cov @ fm.T + q, now_s, t.radius_m, t.hits,
                  t.born_s, t.last_hit_s)  # fmt: skip
 
