@@ -12,13 +12,17 @@ settings; the load says how busy the machine was (figures from a loaded machine 
 
 from __future__ import annotations
 
+import argparse
+import contextlib
 import functools
+import io
 import json
 import os
 import platform
 import subprocess
 import sys
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -101,3 +105,43 @@ def run_info(*, seed: int | None = None, config_digest: str | None = None) -> Ru
         python=platform.python_version() or sys.version.split()[0],
         cpus=os.cpu_count() or 0,
     )
+
+
+def with_run_info(handler: Callable[[argparse.Namespace], int]) -> Callable[[Any], int]:
+    """`handler` (a command's) whose `--json` output carries the run metadata: its last
+    line, a JSON object, gains `run` (`run_info()`, the seed of `--seed` if given) unless it
+    has one. The output is held until the handler returns (a `--json` output is one line at
+    the end); without `--json` nothing changes."""
+
+    def wrapped(args: argparse.Namespace) -> int:
+        if not getattr(args, "json", False):
+            return handler(args)
+        buffer = io.StringIO()
+        try:
+            with contextlib.redirect_stdout(buffer):
+                return handler(args)
+        finally:  # what it printed goes out however it ended
+            sys.stdout.write(_with_run(buffer.getvalue(), getattr(args, "seed", None)))
+            sys.stdout.flush()
+
+    return wrapped
+
+
+def _with_run(text: str, seed: object) -> str:
+    """`text` with `run` added to its JSON object: the last line, or the whole text when it
+    is one indented object."""
+    lines = text.splitlines()
+    if not lines:
+        return text
+    info = run_info(seed=seed if isinstance(seed, int) else None).as_dict()
+    for candidate, indent in ((lines[-1], None), (text, 2)):
+        try:
+            value = json.loads(candidate)
+        except json.JSONDecodeError:
+            continue
+        if not isinstance(value, dict) or "run" in value:
+            return text
+        if indent is None:
+            return "\n".join([*lines[:-1], json.dumps(value | {"run": info})]) + "\n"
+        return json.dumps(value | {"run": info}, indent=indent) + "\n"
+    return text
