@@ -53,6 +53,11 @@ _ANY_ADDRESS: Final = ("0.0.0.0", "[::]")
 # The view's login: its certificate's CN (and user name), one of the shipped
 # `teamnet.readers`, so every robot lets it subscribe and refuses its writes.
 OBSERVER_NAME: Final = "observer"
+# The observer takes bigger messages than a robot does: a daemon's status snapshot (its
+# devices, loop figures, `control`) is larger than the robots' shipped 4096-byte limit, so
+# teammates drop it (counted as `oversized`), but the view shows it. The bound of
+# teamnet.max_message_bytes.
+OBSERVER_MAX_MESSAGE_BYTES: Final = 65536
 
 
 @dataclass(frozen=True, slots=True)
@@ -94,6 +99,7 @@ def observer_config(options: LiveOptions) -> tuple[TeamnetConfig, str, tuple[str
         connect=connect,
         user=options.user,
         multicast_scouting=cfg.multicast_scouting and options.multicast,
+        max_message_bytes=max(cfg.max_message_bytes, OBSERVER_MAX_MESSAGE_BYTES),
     )
     return cfg, str(team.get("name", "")), tuple(str(m) for m in team.get("members", []))
 

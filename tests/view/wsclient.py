@@ -37,17 +37,17 @@ class FoxgloveClient:
             for ch in message["channels"]:
                 self.channels[ch["topic"]] = ch
 
-    async def wait_for_topic(self, topic: str) -> dict[str, Any]:
+    async def wait_for_topic(self, topic: str, bound_s: float = WAIT_S) -> dict[str, Any]:
         """The channel advertised for `topic` (reading control messages until it is)."""
-        async with asyncio.timeout(WAIT_S):
+        async with asyncio.timeout(bound_s):
             while topic not in self.channels:
                 raw = await self.ws.recv()
                 if isinstance(raw, str):
                     await self._control(json.loads(raw))
         return self.channels[topic]
 
-    async def subscribe(self, topic: str) -> None:
-        ch = await self.wait_for_topic(topic)
+    async def subscribe(self, topic: str, bound_s: float = WAIT_S) -> None:
+        ch = await self.wait_for_topic(topic, bound_s)
         sub_id = len(self._subscriptions) + 1
         self._subscriptions[sub_id] = topic
         request = {"op": "subscribe", "subscriptions": [{"id": sub_id, "channelId": ch["id"]}]}

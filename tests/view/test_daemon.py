@@ -1,0 +1,52 @@
+"""`csfd view` on a real daemon: `csfd run --sim --robot alpha` as a process on the shipped
+team configuration (mtls + acl, loopback), read by a Foxglove WebSocket client."""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import subprocess
+from pathlib import Path
+from typing import Any
+
+from csfd.view.server import status_topic
+from tests.conftest import copy_etc, csfd_spawned
+from tests.view import protowire as pw
+from tests.view.helpers import view_process
+from tests.view.wsclient import connected
+
+# A daemon's start (numpy, the simulated devices, the link) on a loaded 2-core machine has
+# taken over a minute; a bound against hangs, not a time limit.
+DAEMON_BOUND_S = 300.0
+
+
+async def test_the_view_shows_a_running_daemon_with_its_target_and_status(tmp_path: Path) -> None:
+    """The daemon's pose, role and target on /field/scene, and its status snapshot (larger
+    than the robots' 4096-byte message limit: the observer takes it) on
+    /robots/alpha/status with its loop figures."""
+    etc = copy_etc(tmp_path)
+    with (tmp_path / "alpha.log").open("wb") as log:
+        async with (
+            csfd_spawned("run", "--sim", "--robot", "alpha", "--config-dir", str(etc),
+                         stdout=log, stderr=subprocess.STDOUT),
+            view_process("--config-dir", str(etc), "--no-multicast") as port,
+            connected(port) as client,
+        ):  # fmt: skip
+            await client.subscribe("/field/scene")
+            await client.subscribe(status_topic("alpha"), DAEMON_BOUND_S)
+            seen: dict[str, pw.Fields] = {}
+            status: dict[str, Any] = {}
+            async with asyncio.timeout(DAEMON_BOUND_S):
+                async for topic, _, payload in client.messages():
+                    if topic == "/field/scene":
+                        seen.update(pw.entities(payload))
+                    else:
+                        status = json.loads(payload)
+                    if {"robot/alpha", "target/alpha"} <= set(seen) and status:
+                        break
+    (label,) = pw.texts(seen["robot/alpha"])
+    assert label.startswith("alpha\n")
+    assert status["robot"] == "alpha"
+    assert status["loop"]["cycles"] > 0
+    assert "target" in status["control"]
+    assert len(json.dumps(status)) > 4096  # what the robots' own limit drops
