@@ -188,7 +188,12 @@ def snapshot(node: TeamNode) -> dict[str, Any]:
             "loss_ratio": link["loss_ratio"],
             "last_rx_age_s": link["last_rx_age_s"],
             "pose": None,
+            "pose_sigma": None,
             "ball": None,
+            "ball_v": None,
+            "ball_sigma_m": None,
+            "ball_age_s": None,
+            "players": None,
             "obs_age_s": None,
             "role": None,
             "wants": None,
@@ -199,8 +204,15 @@ def snapshot(node: TeamNode) -> dict[str, Any]:
         if m is not None and m.observation is not None:
             p = m.observation.pose.pose
             row["pose"] = [_r(p.x_m), _r(p.y_m), _r(p.theta_rad)]
-            b = m.observation.ball
-            row["ball"] = None if b is None else [_r(b.position.x_m), _r(b.position.y_m)]
+            o = m.observation
+            row["pose_sigma"] = [_r(o.pose.sigma_xy_m, 3), _r(o.pose.sigma_theta_rad, 3)]
+            row["players"] = len(o.obstacles)
+            b = o.ball  # its own camera's: never a teammate's
+            if b is not None:
+                row["ball"] = [_r(b.position.x_m), _r(b.position.y_m)]
+                row["ball_v"] = [_r(b.vx_m_s), _r(b.vy_m_s)]
+                row["ball_sigma_m"] = _r(b.sigma_m, 3)
+                row["ball_age_s"] = _r(o.stamp_s - b.stamp_s, 3)
             row["obs_age_s"] = _r(m.obs_age_s, 3)
         if m is not None and m.util is not None:
             row["role"] = m.util.role_held
@@ -236,8 +248,9 @@ def _fmt(v: Any) -> str:
 
 
 def format_table(snap: dict[str, Any]) -> str:
-    head = ["robot", "up", "pose x,y,th", "ball", "role", "wants", "skill", "utilities",
-            "obs age", "util age", "rx", "loss", "last rx"]  # fmt: skip
+    head = ["robot", "up", "pose x,y,th", "+-xy,th", "ball", "ball v", "+-ball", "players",
+            "role", "wants", "skill", "utilities", "obs age", "util age", "rx", "loss",
+            "last rx"]  # fmt: skip
     rows = [head]
     for name, r in snap["robots"].items():
         util = r["utilities"]
@@ -246,7 +259,11 @@ def format_table(snap: dict[str, Any]) -> str:
                 name,
                 "yes" if r["present"] else "no",
                 _fmt(r["pose"]),
+                _fmt(r["pose_sigma"]),
                 _fmt(r["ball"]),
+                _fmt(r["ball_v"]),
+                _fmt(r["ball_sigma_m"]),
+                _fmt(r["players"]),
                 _fmt(r["role"]),
                 _fmt(r["wants"]),
                 _fmt(r["skill"]),

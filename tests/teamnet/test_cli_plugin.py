@@ -89,6 +89,10 @@ async def test_zenoh_subscribe_prints_live_team_messages_as_json() -> None:
     assert obs["src"] == "alpha"
     assert obs["pose"]["x_m"] == -0.5
     assert obs["obst"]["r_m"] == [0.25]
+    # The covariances (issue 14.4), float32 shown as the shortest decimal.
+    assert obs["pose"]["cxx"] == 0.0025
+    assert obs["ball"]["cyy"] == 0.01
+    assert obs["ball"]["vx_m_s"] == 0.5
     util = json.loads(util_line.split(" ", 1)[1])
     assert util["u"] == {"active": -1.0, "strategic": -2.0, "support": -3.0}
     assert util["held"] == "active"

@@ -8,6 +8,7 @@ import json
 from pathlib import Path
 
 from csfd.clock import MonotonicClock
+from csfd.commands.team import format_table
 from csfd.model.reports import UtilityReport
 from tests.conftest import CLI_STEP_S, csfd_spawned
 from tests.teamnet.helpers import (
@@ -57,6 +58,15 @@ async def test_team_watch_shows_pose_role_utilities_and_link(tmp_path: Path) -> 
     bravo = snap["robots"]["bravo"]
     assert bravo["present"] is True
     assert bravo["pose"] == [1.5, 1.0, 0.5]
+    # Its own ball with velocity and uncertainty, and the players it saw (issue 14.4).
+    assert bravo["pose_sigma"] == [0.05, 0.02]
+    assert bravo["ball"] == [2.0, -1.0]
+    assert bravo["ball_v"] == [0.5, 0.0]
+    assert bravo["ball_sigma_m"] == 0.1
+    assert bravo["players"] == 1
+    table = format_table(snap)
+    assert "+-ball" in table.splitlines()[0]
+    assert "(0.50, 0.00)" in table.splitlines()[2]  # bravo's row: alpha comes first
     assert bravo["role"] == "support"
     assert bravo["wants"] == "active"
     assert picture.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"  # the snapshot, drawn
