@@ -80,6 +80,26 @@ def _localization_line(loc: dict[str, Any]) -> str:
     return ", ".join(words)
 
 
+def _ball_text(b: dict[str, Any]) -> str:
+    return (f"({b['x_m']:+.2f}, {b['y_m']:+.2f}) v ({b['vx_m_s']:+.2f}, {b['vy_m_s']:+.2f}) m/s "
+            f"+-{100 * b['sigma_m']:.1f} cm, seen {b['age_s']:.2f} s ago")  # fmt: skip
+
+
+def _ball_line(bm: dict[str, Any]) -> str:
+    """Our own camera's ball and the team's, with velocity and 1-sigma, and who it came
+    from (docs/worldmodel.md)."""
+    own, fused = bm.get("own"), bm.get("fused")
+    words = [f"ball: own {_ball_text(own) if own else 'none'}"]
+    if fused:
+        words.append(f"team {_ball_text(fused)} from {', '.join(bm.get('used', []))}")
+        if bm.get("rejected"):
+            words.append(f"outvoted: {', '.join(bm['rejected'])}")
+    else:
+        words.append("team: none")
+    words.append(f"{bm.get('opponents_tracked', 0)} opponents tracked")
+    return "; ".join(words)
+
+
 def format_status(snap: dict[str, Any]) -> str:
     """The snapshot as a short summary for a person (`--json` gives every figure)."""
     loop = snap["loop"]
@@ -103,6 +123,9 @@ def format_status(snap: dict[str, Any]) -> str:
             f"{command.get('v_m_s', 0.0):.2f} m/s, "
             f"{math.degrees(command.get('omega_rad_s', 0.0)):.0f} deg/s"
         )
+        bm = control.get("ball_model")
+        if isinstance(bm, dict):
+            lines.append(_ball_line(bm))
         loc = control.get("localization")
         if isinstance(loc, dict):
             lines.append(_localization_line(loc))
