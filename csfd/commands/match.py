@@ -2,6 +2,7 @@
 
     csfd match [--config-dir DIR] [--opponents swarm|zonal|reactive|none] [--duration S]
                [--seed N] [--out DIR] [--no-cameras] [--view [PORT]] [--json]
+               [--take-off NAME@S] [--put-back NAME@S]
     csfd match --fast [--link-latency-ms MS] [--link-loss P] ...   (virtual time)
 
 The world host (csfd.sim.host: physics, referee, opponents, our robots' simulated Pioneers
@@ -47,6 +48,14 @@ def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--view", nargs="?", type=view_port, const=DEFAULT_PORT, default=None, metavar="PORT",
         help=f"serve csfd view beside the match on ws://127.0.0.1:PORT (default {DEFAULT_PORT})",
+    )  # fmt: skip
+    p.add_argument(
+        "--take-off", action="append", default=[], metavar="NAME@S",
+        help="carry robot NAME off the field at S seconds of play (its daemon stops); repeat",
+    )  # fmt: skip
+    p.add_argument(
+        "--put-back", action="append", default=[], metavar="NAME@S",
+        help="put robot NAME back at S seconds of play (its daemon starts again); repeat",
     )  # fmt: skip
     p.add_argument(
         "--fast", action="store_true",
@@ -104,11 +113,13 @@ def handle(args: argparse.Namespace) -> int:
     if args.link_latency_ms is not None or args.link_loss is not None:
         raise UsageError("--link-latency-ms and --link-loss are for --fast (in real time, the "
                          "team network is the loopback's)")  # fmt: skip
-    from csfd.sim.launcher import MatchError, MatchOptions, run_match_processes
+    from csfd.sim.launcher import MatchError, MatchOptions, RobotChange, run_match_processes
 
+    changes = (*(RobotChange.parse(s, put_back=False) for s in args.take_off),
+               *(RobotChange.parse(s, put_back=True) for s in args.put_back))  # fmt: skip
     options = MatchOptions(
         args.config_dir, args.opponents, args.duration, args.seed, args.out,
-        cameras=not args.no_cameras, view_port=args.view,
+        cameras=not args.no_cameras, view_port=args.view, changes=changes,
     )  # fmt: skip
     progress = sys.stderr if sys.stderr.isatty() else None
     try:
@@ -125,6 +136,9 @@ def _fast(args: argparse.Namespace) -> int:
 
     from csfd.sim.fast import DEFAULT_LINK, FastMatchError, FastOptions, run_fast
 
+    if args.take_off or args.put_back:
+        raise UsageError("--take-off and --put-back are for the real-time match (they stop and "
+                         "start daemon processes)")  # fmt: skip
     if args.view is not None:
         raise UsageError("--view is for the real-time match (the view reads the team's zenoh "
                          "traffic; a fast match's team talks in this process only)")  # fmt: skip

@@ -48,7 +48,7 @@ import numpy as np
 from csfd.config import Config, config_digest, load_config
 from csfd.errors import CsfdError
 from csfd.model.field import FieldGeometry
-from csfd.model.geometry import Point
+from csfd.model.geometry import Point, Pose2D
 from csfd.sim.lms200 import SimulatedLms200Device
 from csfd.sim.match import MatchResult, build_world, place_for_kickoff
 from csfd.sim.match_config import MatchConfig, Team, load_match_config
@@ -85,6 +85,10 @@ TRUTH_PERIOD_S = 1.0 / 30.0
 STATUS_PERIOD_S = 1.0
 # The command that starts the match, on stdin.
 START_LINE = "start"
+# `take-off NAME` / `put-back NAME` on stdin: a robot carried off the field (parked beside
+# it, this far beyond the side line) and put back at its configured start pose.
+TAKE_OFF, PUT_BACK = "take-off", "put-back"
+PARK_BEYOND_SIDE_M = 1.5
 
 
 class HostError(CsfdError):
@@ -268,6 +272,27 @@ class MatchPlay:
         self._mark_positions()  # placements (teleports) are not driven
         if self.on_control is not None:
             self.on_control(world.snapshot(), referee)
+
+    def take_off(self, robot: str) -> None:
+        """Carry `robot` off the field: parked beside it, out of the referee's count."""
+        names = [b.name for b in self.world.robots()]
+        g = self.geometry
+        x = -g.half_length_m + 1.0 + 0.8 * names.index(robot)
+        self.world.set_robot_pose(robot, Pose2D(x, -(g.half_width_m + PARK_BEYOND_SIDE_M), 0.0))
+        self.world.set_command(robot, 0.0, 0.0)
+        self._mark_positions()  # carried, not driven
+        _LOGGER.info("%s taken off the field", robot)
+
+    def put_back(self, robot: str, pose: Pose2D) -> None:
+        """Put `robot` back at `pose`, or beside it in y if a robot or the ball is there."""
+        r = self.world.robot(robot).radius_m
+        for dy in (0.0, 0.6, -0.6, 1.2, -1.2):
+            spot = Pose2D(pose.x_m, pose.y_m + dy, pose.theta_rad)
+            if self.world.disc_is_free(spot.point, r, ignore=robot):
+                break
+        self.world.set_robot_pose(robot, spot)
+        self._mark_positions()
+        _LOGGER.info("%s put back at (%+.2f, %+.2f)", robot, spot.x_m, spot.y_m)
 
     def _mark_positions(self) -> None:
         self._positions = {b.name: b.pose.point for b in self.world.robots()}
@@ -456,14 +481,25 @@ def _emit(record: dict[str, Any]) -> None:
     sys.stdout.flush()
 
 
-async def _watch_stdin(started: asyncio.Event, stop: asyncio.Event) -> None:
-    """`start` on stdin starts the match; end of stdin (the launcher gone) stops it."""
+async def _watch_stdin(host: MatchHost, started: asyncio.Event, stop: asyncio.Event) -> None:
+    """`start` on stdin starts the match, `take-off NAME` / `put-back NAME` carry one of our
+    robots off and back; end of stdin (the launcher gone) stops it."""
     loop = asyncio.get_running_loop()
     reader = asyncio.StreamReader()
     await loop.connect_read_pipe(lambda: asyncio.StreamReaderProtocol(reader), sys.stdin)
     while line := await reader.readline():
-        if line.strip().decode(errors="replace") == START_LINE:
+        command, _, robot = line.strip().decode(errors="replace").partition(" ")
+        if command == START_LINE:
             started.set()
+        elif command in (TAKE_OFF, PUT_BACK) and robot in host.configs:
+            if command == TAKE_OFF:
+                host.play_state.take_off(robot)
+            else:
+                s = host.configs[robot].robot.sim_start
+                host.play_state.put_back(robot, Pose2D(s.x_m, s.y_m, s.theta_rad))
+        else:
+            _LOGGER.warning("stdin: %r is not a command (start, take-off NAME, put-back NAME)",
+                            line.strip().decode(errors="replace"))  # fmt: skip
     stop.set()
 
 
@@ -474,7 +510,7 @@ async def serve(options: HostOptions) -> int:
     for sig in (signal.SIGINT, signal.SIGTERM):
         loop.add_signal_handler(sig, stop.set)
     match = asyncio.ensure_future(host.run(started, _emit))
-    watcher = asyncio.ensure_future(_watch_stdin(started, stop))
+    watcher = asyncio.ensure_future(_watch_stdin(host, started, stop))
     stopper = asyncio.ensure_future(stop.wait())
     try:
         await asyncio.wait({match, stopper}, return_when=asyncio.FIRST_COMPLETED)

@@ -20,6 +20,7 @@ import asyncio
 import contextlib
 import json
 import logging
+import math
 import os
 import re
 import shutil
@@ -29,6 +30,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, TextIO
@@ -36,7 +38,7 @@ from typing import Any, TextIO
 from csfd.config import DEFAULT_CONFIG_DIR, config_digest, load_team, robot_file
 from csfd.errors import CsfdError, UsageError
 from csfd.runinfo import SEED_ENV
-from csfd.sim.host import START_LINE
+from csfd.sim.host import PUT_BACK, START_LINE, TAKE_OFF
 from csfd.sim.match_config import load_match_config
 from csfd.status import request_status, socket_path
 
@@ -70,6 +72,29 @@ class MatchOptions:
     out_dir: Path | None = None  # logs, the private config; a temporary directory if None
     cameras: bool = True  # the cameras render the shared world's ground truth; False: off
     view_port: int | None = None  # `csfd view` beside the match on this port; None: none
+    # Robots taken off the field and put back mid-match (their daemons stopped, restarted).
+    changes: tuple[RobotChange, ...] = ()
+
+
+@dataclass(frozen=True, slots=True)
+class RobotChange:
+    """`csfd match --take-off NAME@T_S` / `--put-back NAME@T_S`: at playing time `t_s`."""
+
+    robot: str
+    t_s: float
+    put_back: bool  # False: taken off
+
+    @classmethod
+    def parse(cls, spec: str, *, put_back: bool) -> RobotChange:
+        """NAME@T_S, e.g. alpha@30; UsageError naming what is wrong."""
+        name, sep, t = spec.partition("@")
+        try:
+            t_s = float(t)
+        except ValueError:
+            t_s = math.nan
+        if not sep or not name or not (math.isfinite(t_s) and t_s >= 0.0):
+            raise UsageError(f"{spec!r}: expected NAME@SECONDS of play, e.g. alpha@30")
+        return cls(name, t_s, put_back)
 
 
 @dataclass(slots=True)
@@ -92,6 +117,21 @@ def free_tcp_ports(n: int) -> list[int]:
     finally:
         for s in socks:
             s.close()
+
+
+def check_changes(changes: Sequence[RobotChange], robots: Sequence[str]) -> list[RobotChange]:
+    """The changes in time order; UsageError for an unknown robot, or one put back that is
+    not off the field (or taken off twice)."""
+    ordered = sorted(changes, key=lambda c: c.t_s)
+    off: set[str] = set()
+    for c in ordered:
+        if c.robot not in robots:
+            raise UsageError(f"{c.robot!r} is not one of the team's robots {list(robots)}")
+        if c.put_back != (c.robot in off):
+            what = "put back while on the field" if c.put_back else "taken off twice"
+            raise UsageError(f"{c.robot} {what} (at {c.t_s:g} s)")
+        (off.discard if c.put_back else off.add)(c.robot)
+    return ordered
 
 
 def set_toml_key(text: str, section: str, key: str, value: object) -> str:
@@ -205,6 +245,10 @@ class MatchRun:
         self.progress = progress  # a terminal for the live status line, or None
         self.source_configs = load_team(options.config_dir)
         self.robots = tuple(self.source_configs)
+        self._pending = check_changes(options.changes, self.robots)
+        self.changes_done: list[dict[str, Any]] = []
+        # The roles held, each time they change (polled once a second): who covered for whom.
+        self.role_changes: list[dict[str, Any]] = []
         self.digest = config_digest(
             {"match": load_match_config(options.config_dir), "team": self.source_configs}
         )
@@ -299,14 +343,19 @@ class MatchRun:
 
     async def _start_daemons(self) -> None:
         for robot in self.robots:
-            log = (self.out / f"{robot}.log").open("wb")
-            self.daemons[robot] = await asyncio.create_subprocess_exec(
-                sys.executable, "-m", "csfd", "run", "--robot", robot,
-                "--config-dir", str(self.etc),
-                stdin=asyncio.subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT,
-                cwd=REPO, process_group=0, env=os.environ | {SEED_ENV: str(self.options.seed)},
-            )  # fmt: skip
-            log.close()
+            await self._start_daemon(robot)
+
+    async def _start_daemon(self, robot: str, append: bool = False) -> None:
+        """`csfd run` for `robot` in hardware mode on the world's devices (`append`: a
+        restart after the robot was put back, its log goes on)."""
+        log = (self.out / f"{robot}.log").open("ab" if append else "wb")
+        self.daemons[robot] = await asyncio.create_subprocess_exec(
+            sys.executable, "-m", "csfd", "run", "--robot", robot,
+            "--config-dir", str(self.etc),
+            stdin=asyncio.subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT,
+            cwd=REPO, process_group=0, env=os.environ | {SEED_ENV: str(self.options.seed)},
+        )  # fmt: skip
+        log.close()
 
     async def _start_view(self, truth: str) -> None:
         """`csfd view` on the match's team and ground truth (docs/view.md), if asked for."""
@@ -397,11 +446,42 @@ class MatchRun:
             now = time.monotonic()
             await self._poll_all(now - last)
             last = now
+            await self._apply_changes()
+            self._note_roles()
             self._show()
             with contextlib.suppress(TimeoutError):
                 async with asyncio.timeout(POLL_PERIOD_S):
                     await self.stop.wait()
         return False
+
+    def _note_roles(self) -> None:
+        roles = {r: self.watch[r].role for r in self.robots}
+        if not self.role_changes or self.role_changes[-1]["roles"] != roles:
+            played = float(self.world_status.get("played_s", 0.0))
+            self.role_changes.append({"t_s": played, "roles": roles})
+
+    async def _apply_changes(self) -> None:
+        """Take robots off and put them back when their playing time has come: a robot taken
+        off has its daemon stopped, then is carried off the field by the world; one put back
+        is placed by the world, then its daemon starts again (and listens to its team before
+        it claims a role, csfd.team)."""
+        assert self.world is not None
+        assert self.world.stdin is not None
+        played = float(self.world_status.get("played_s", 0.0))
+        while self._pending and self._pending[0].t_s <= played:
+            c = self._pending.pop(0)
+            if c.put_back:
+                self.world.stdin.write(f"{PUT_BACK} {c.robot}\n".encode())
+                await self.world.stdin.drain()
+                await self._start_daemon(c.robot, append=True)
+            else:
+                await _stop_group(self.daemons[c.robot], f"daemon {c.robot}")
+                self.world.stdin.write(f"{TAKE_OFF} {c.robot}\n".encode())
+                await self.world.stdin.drain()
+                self.watch[c.robot].role = None
+            event = "put_back" if c.put_back else "taken_off"
+            self.changes_done.append({"robot": c.robot, "event": event, "t_s": played})
+            _LOGGER.info("%s %s at %.1f s of play", c.robot, event.replace("_", " "), played)
 
     async def _end_world(self) -> None:
         """Close the world's stdin (it stops and prints its summary), then reap it."""
@@ -489,6 +569,8 @@ class MatchRun:
             "ball_distance_m": world.get("ball_distance_m", 0.0),
             "opponent_distance_m": {k: v for k, v in distance.items() if k not in self.watch},
             "kicks": world.get("kicks", {}),
+            "robot_changes": list(self.changes_done),
+            "role_changes": list(self.role_changes),
             "commit": commit_of(),
             "seed": self.options.seed,
             "config_digest": self.digest,

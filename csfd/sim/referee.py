@@ -282,20 +282,32 @@ def drop_spot(snap: WorldSnapshot, geometry: FieldGeometry, clearance_m: float) 
     return max(spots, key=room)
 
 
+def on_field(p: Point, geometry: FieldGeometry) -> bool:
+    """Whether a robot at `p` takes part: not taken off the field (parked beside it)."""
+    return abs(p.x_m) <= geometry.half_length_m + 1.0 and abs(p.y_m) <= geometry.half_width_m + 0.5
+
+
 def unplaced(
-    snap: WorldSnapshot, kickoff: KickoffConfig, state: RefereeState, config: RefereeConfig
+    snap: WorldSnapshot,
+    kickoff: KickoffConfig,
+    state: RefereeState,
+    config: RefereeConfig,
+    geometry: FieldGeometry,
 ) -> tuple[str, ...]:
     """The robots of the self-placing teams not yet at a kick-off pose of their own team
-    (each pose holds one robot) or still moving, by name; () when all are placed."""
+    (each pose holds one robot) or still moving, by name with how far the nearest free pose
+    is and how fast they go; () when all are placed. Robots taken off the field do not
+    count."""
     out: list[str] = []
     for team in sorted(state.self_placing):
         poses = kickoff_poses(kickoff, team, kicking=team is state.kickoff_team)
-        robots = snap.team(team.value)
+        robots = [b for b in snap.team(team.value) if on_field(b.pose.point, geometry)]
         free = list(poses)
         for body in sorted(robots, key=lambda b: b.name):
             near = [p for p in free if p.point.distance_to(body.pose.point) <= config.placed_m]
             if not near or abs(body.v_m_s) > config.placed_speed_m_s:
-                out.append(body.name)
+                gap = min((p.point.distance_to(body.pose.point) for p in free), default=math.inf)
+                out.append(f"{body.name} ({gap:.2f} m, {abs(body.v_m_s):.2f} m/s)")
                 continue
             free.remove(min(near, key=lambda p: p.point.distance_to(body.pose.point)))
     return tuple(out)
@@ -317,7 +329,7 @@ def referee_step(
     if s.phase is Phase.PREPARE:
         if kickoff is None:
             raise ValueError("a referee with self-placing teams needs the kick-off poses")
-        late = unplaced(snap, kickoff, s, config)
+        late = unplaced(snap, kickoff, s, config, geometry)
         if late and waited < config.prepare_max_s:
             return s
         detail = f"not placed: {', '.join(late)}" if late else ""

@@ -71,7 +71,7 @@ def test_the_kickoff_goes_on_after_the_longest_preparation_naming_who_was_late()
         s = step(s, t, late)
         assert t <= CFG.prepare_max_s + DT
     assert s.phase is Phase.KICKOFF
-    assert s.new_events[0].detail == "not placed: us-1"
+    assert s.new_events[0].detail.startswith("not placed: us-1 (")
     assert t >= CFG.prepare_max_s
 
 
