@@ -186,6 +186,7 @@ class CycleRecord:
     decision: Decision | None
     command: MotionCommand
     path: tuple[Point, ...]
+    skill: str | None = None  # the behaviour stage's skill, when it chose one
 
 
 # Takes each cycle's record at the end of the cycle (the game log's recorder: it must only
@@ -363,9 +364,10 @@ class Robot:
             _LOGGER.log(level, message)
         self.last = outcome
         if self.record is not None:
+            skill = None if self.choice is None else self.choice.skill.value
             self.record(CycleRecord(cycle.index, now, cycle.lateness_s, odo, scan,
                                     tuple(sightings), model, goal, request, decision, command,
-                                    motion.previous_path))  # fmt: skip
+                                    motion.previous_path, skill))  # fmt: skip
         laps.lap("other")
 
     def _localization_events(self, estimate: LocalizationEstimate | None) -> None:

@@ -208,7 +208,7 @@ class RobotMessages:
         body: dict[str, Any] = {
             "role": role, "wanted": None, "at_target": at_target, "target": target,
             "utilities": {}, "positions": {}, "assignment": {},
-            "skill": getattr(rec, "skill", None),
+            "skill": rec.skill,
         }  # fmt: skip
         if decision is not None:
             body |= {
