@@ -173,9 +173,12 @@ class TruthFeed:
 
 
 def team_table(
-    robots: Mapping[str, Any], status: Mapping[str, Mapping[str, Any] | None]
+    robots: Mapping[str, Any],
+    status: Mapping[str, Mapping[str, Any] | None],
+    dropped: Mapping[str, int] | None = None,
 ) -> dict[str, Any]:
-    """The `/team` record: one row per robot heard (for a Table panel)."""
+    """The `/team` record: one row per robot heard (for a Table panel), and what the
+    observer dropped, by reason."""
     rows = []
     for name in sorted(robots):
         m = robots[name]
@@ -199,7 +202,7 @@ def team_table(
                 "loop_lateness_p99_ms": None if p99 is None else round(1000.0 * p99, 2),
             }
         )  # fmt: skip
-    return {"robots": rows}
+    return {"robots": rows, "dropped": dict(dropped or {})}
 
 
 class LivePublisher:
@@ -238,7 +241,8 @@ class LivePublisher:
         entities = scene(frame, self.geometry, self.opponent_goal, with_field=with_field).entities
         self.server.publish_scene(Scene(entities, gone(self._shown, entities)), now_ns)
         self._shown = tuple(e.id for e in entities if not e.id.startswith("field/"))
-        self.server.publish_json(TEAM_TOPIC, team_table(mates, status), now_ns)
+        dropped = {str(k): n for k, n in sorted(self.node.table.dropped.items())}
+        self.server.publish_json(TEAM_TOPIC, team_table(mates, status, dropped), now_ns)
         for name, st in status.items():
             if st is not None and self._status_sent.get(name) is not st:
                 self._status_sent[name] = st

@@ -35,12 +35,14 @@ async def test_the_view_serves_the_team_as_a_scene_update(tmp_path: Path) -> Non
         await client.subscribe("/team")
         seen: dict[str, pw.Fields] = {}
         team: dict[str, dict[str, object]] = {}
+        record: dict[str, object] = {}
         async with asyncio.timeout(WAIT_S):
             async for topic, _, payload in client.messages():
                 if topic == "/field/scene":
                     seen.update(pw.entities(payload))
                 else:
-                    team = {r["robot"]: r for r in json.loads(payload)["robots"]}
+                    record = json.loads(payload)
+                    team = {r["robot"]: r for r in record["robots"]}
                 if {"robot/alpha", "robot/bravo", "field/lines"} <= set(seen) and len(team) == 2:
                     break
     assert pw.texts(seen["robot/alpha"]) == ["alpha\nactive / -"]
@@ -48,6 +50,7 @@ async def test_the_view_serves_the_team_as_a_scene_update(tmp_path: Path) -> Non
     assert {"field/walls", "field/goal/own", "field/goal/opponent", "ball/fused"} <= set(seen)
     assert team["alpha"]["role"] == "active"
     assert team["bravo"]["x_m"] == 1.0  # the test's bravo publishes x = 1
+    assert record["dropped"] == {}  # the observer dropped nothing
 
 
 async def test_the_view_shows_the_ground_truth_of_a_simulated_world(tmp_path: Path) -> None:

@@ -7,6 +7,8 @@ import asyncio
 from pathlib import Path
 
 import pytest
+from cryptography import x509
+from cryptography.x509.oid import NameOID
 
 from csfd.clock import MonotonicClock
 from csfd.config import load_team
@@ -16,7 +18,7 @@ from teamnet import keys
 from teamnet.messages import Header, UtilMessage, encode
 from teamnet.node import TeamNode
 from teamnet.zconfig import zenoh_config
-from tests.conftest import copy_etc
+from tests.conftest import copy_etc, run_csfd
 from tests.teamnet.helpers import (
     ROSTER,
     TEAM,
@@ -83,3 +85,14 @@ async def test_the_observer_reads_the_team_and_cannot_publish(tmp_path: Path, mo
     assert OBSERVER_NAME not in after["teammates"]
     assert after["dropped"] == before["dropped"]  # refused inside zenoh: not even a drop
     assert "bravo" not in present
+
+
+def test_team_certs_issues_the_observer_its_certificate(tmp_path: Path) -> None:
+    etc = copy_etc(tmp_path)
+    out = tmp_path / "pki"
+    done = run_csfd("team", "certs", "--config-dir", str(etc), "--out", str(out))
+    assert done.returncode == 0, done.stderr
+    cert = x509.load_pem_x509_certificate((out / f"{OBSERVER_NAME}.crt").read_bytes())
+    (cn,) = cert.subject.get_attributes_for_oid(NameOID.COMMON_NAME)
+    assert cn.value == OBSERVER_NAME
+    assert (out / f"{OBSERVER_NAME}.key").stat().st_mode & 0o077 == 0  # the key: owner only
