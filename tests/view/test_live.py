@@ -6,6 +6,7 @@ from __future__ import annotations
 import asyncio
 import json
 from pathlib import Path
+from typing import Any
 
 from csfd.config import load_config
 from csfd.model.geometry import Point, Pose2D
@@ -35,7 +36,7 @@ async def test_the_view_serves_the_team_as_a_scene_update(tmp_path: Path) -> Non
         await client.subscribe("/team")
         seen: dict[str, pw.Fields] = {}
         team: dict[str, dict[str, object]] = {}
-        record: dict[str, object] = {}
+        record: dict[str, Any] = {}
         async with asyncio.timeout(WAIT_S):
             async for topic, _, payload in client.messages():
                 if topic == "/field/scene":
