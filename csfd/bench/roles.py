@@ -6,6 +6,10 @@ coordination and once with the baseline of the paper's comparison, ART-style ass
 (the wanted role is taken at once, no hysteresis, no minimum role time). Prints both tables
 next to the paper's, the ratio of the not-unique shares, and the median compute time of
 one decide() call.
+
+`--daemons` measures the same on our own daemons instead, in fast matches of the one world
+read back from their game logs (csfd.bench.roles_daemons); the drop-a-robot runs (`--drop`)
+stay on the simulation.
 """
 
 from __future__ import annotations
@@ -14,10 +18,12 @@ import argparse
 import dataclasses
 import json
 import statistics
+import sys
 import time
+from pathlib import Path
 from typing import Any
 
-from csfd.cliargs import add_config_dir, positive_float
+from csfd.cliargs import add_config_dir, positive_float, positive_int
 from csfd.coordination.assignment import CoordinationState, decide
 from csfd.coordination.params import CoordinationConfig
 from csfd.coordination.simulation import SimResult, simulate
@@ -38,6 +44,14 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seconds", type=positive_float, default=600.0, help="simulated match time")
     add_sim_arguments(p)
     add_config_dir(p)
+    daemons = p.add_argument_group("--daemons: table 1 of our daemons in fast matches")
+    daemons.add_argument(
+        "--daemons", action="store_true",
+        help="measure on our daemons in fast matches (csfd.bench.roles_daemons)",
+    )  # fmt: skip
+    daemons.add_argument("--matches", type=positive_int, default=1, help="fast matches per run")
+    daemons.add_argument("--opponents", default="zonal", help="the other team of the matches")
+    daemons.add_argument("--keep", type=Path, metavar="DIR", help="keep the matches' logs here")
 
 
 def art_baseline(config: CoordinationConfig) -> CoordinationConfig:
@@ -77,6 +91,14 @@ def decide_time_ms(result: SimResult, config: CoordinationConfig, fg: FieldGeome
 
 
 def run(args: argparse.Namespace) -> int:
+    if args.daemons:
+        if args.drop:
+            print("csfd: error: --drop is for the simulation (a fast match cannot take a "
+                  "robot off yet)", file=sys.stderr)  # fmt: skip
+            return 2
+        from csfd.bench.roles_daemons import run as run_daemons
+
+        return run_daemons(args)
     config, fg, names, keeper = team_coordination(args.config_dir)
     params = sim_params(args, args.seconds, names, keeper)
     runs: dict[str, Any] = {}

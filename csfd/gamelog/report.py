@@ -23,7 +23,15 @@ from typing import Any
 
 import numpy as np
 
-from csfd.coordination.stats import RobotSample, TeamStats, Tick, team_stats
+from csfd.coordination.stats import (
+    PAPER_KEPT_S,
+    PAPER_NOT_UNIQUE_MEAN_S,
+    PAPER_NOT_UNIQUE_SHARE,
+    RobotSample,
+    TeamStats,
+    Tick,
+    team_stats,
+)
 from csfd.gamelog.reader import MatchLog
 from csfd.model.geometry import Point
 from csfd.model.roles import FIELD_ROLES, Role
@@ -276,3 +284,47 @@ def report(
         if on_match is not None:
             on_match(f)
     return pooled(figures), figures
+
+
+def _paper_row(role: str) -> str:
+    r = Role(role)
+    return (f"{PAPER_KEPT_S[r]:8.1f} s {100 * PAPER_NOT_UNIQUE_SHARE[r]:6.2f} % "
+            f"{PAPER_NOT_UNIQUE_MEAN_S[r]:6.3f} s")  # fmt: skip
+
+
+def format_report(result: Mapping[str, Any]) -> str:
+    """The pooled figures as text, next to the paper's (`per_match` lines if present)."""
+
+    def num(x: float | None, fmt: str, scale: float = 1.0) -> str:
+        return "n/a" if x is None else format(scale * x, fmt)
+
+    lines = [
+        f"{result['matches']} match(es), {result['duration_s']:.0f} s from kick-off to "
+        f"final whistle; score us {result['score']['us']} - {result['score']['them']} them",
+        "",
+        f"{'table 1':12}{'kept':>10}{'not unique':>12}{'episode':>10}   paper: kept, not "
+        "unique, episode",
+    ]
+    for role, row in result["table1"].items():
+        lines.append(
+            f"{role:12}{num(row['kept_mean_s'], '8.1f'):>8} s"
+            f"{num(row['not_unique_share'], '8.2f', 100.0):>10} %"
+            f"{num(row['not_unique_mean_s'], '8.3f'):>8} s   {_paper_row(role)}"
+        )
+    f = result["formation"]
+    dist = ", ".join(f"{r} {num(d, '.2f')} m" for r, d in f["distance_to_target_m"].items())
+    lines += [
+        "",
+        f"formation: target spread {num(f['target_spread_mean_m'], '.2f')} m (paper 2.05-3.66 "
+        f"m); distance to target: {dist} (paper 0.97, 0.89, 1.86 m)",
+        f"localization rms {num(result['localization_rms_m'], '.3f')} m, ball (fused) rms "
+        f"{num(result['ball_rms_m'], '.3f')} m",
+    ]
+    for m in result.get("per_match", ()):
+        lines.append(
+            f"  {m['directory']}: us {m['score']['us']} - {m['score']['them']} them, "
+            f"{m['duration_s']:.0f} s, possession {num(m['possession_share'], '.0%')}, shots "
+            f"{m['shots'] or 'n/a'}"
+            + (f"; unreadable: {m['unreadable']}" if m["unreadable"] else "")
+        )
+    return "\n".join(lines)

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import json
 import math
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -21,7 +22,8 @@ import pytest
 from csfd.gamelog.reader import find_matches, read_match
 from csfd.gamelog.report import match_figures, pooled
 from csfd.model.roles import Role
-from tests.conftest import run_csfd
+from tests import processes
+from tests.conftest import REPO, run_csfd
 from tests.gamelog.common import write_robot_log, write_world_log
 
 TARGETS = {"goalkeeper": (-4.5, 0.0), "active": (1.0, 0.0), "strategic": (-2.0, 0.0),
@@ -30,6 +32,8 @@ BALL = (1.0, 1.0)
 CYCLE_S, FIRST_S, LAST_S = 0.1, -0.07, 10.4  # the robots' records
 POSE_ERROR = (0.3, 0.4)  # 0.5 m
 BALL_ERROR = (0.0, 0.2)
+# Two fast matches of the four daemons on a loaded 2-core machine: a bound against hangs.
+BENCH_BOUND_S = 1800.0
 
 
 def _role(robot: str, t_s: float, switch_s: float) -> str:
@@ -149,3 +153,26 @@ def test_no_logs_is_one_line_and_exit_2(tmp_path: Path) -> None:
 def test_find_matches_takes_a_match_or_its_parent(two_matches: Path) -> None:
     assert find_matches(two_matches) == [two_matches / "m1", two_matches / "m2"]
     assert find_matches(two_matches / "m2") == [two_matches / "m2"]
+
+
+@pytest.mark.slow
+def test_bench_roles_daemons_reads_table_1_from_the_daemons_logs(tmp_path: Path) -> None:
+    keep = tmp_path / "kept"
+    done = processes.run(
+        [sys.executable, "-m", "csfd", "bench", "roles", "--daemons", "--seconds", "2",
+         "--matches", "1", "--keep", str(keep), "--json"],
+        timeout_s=BENCH_BOUND_S, cwd=REPO,
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    result = json.loads(done.stdout)
+    assert result["source"] == "daemons"
+    assert set(result["runs"]) == {"csfd", "art-baseline"}
+    for label, run in result["runs"].items():
+        assert run["matches"] == 1
+        assert set(run["table1"]) == {"goalkeeper", "active", "strategic", "support"}
+        assert run["table1"]["goalkeeper"]["runs"] >= 1
+        # The figures are those of the logs the matches left: csfd report agrees.
+        again = run_csfd("report", str(keep / label), "--json")
+        assert again.returncode == 0, again.stderr
+        assert json.loads(again.stdout.splitlines()[-1])["table1"] == run["table1"]
+    assert {"commit", "seed", "load_avg"} <= set(result["run"])
