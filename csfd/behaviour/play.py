@@ -14,7 +14,9 @@
 
 from __future__ import annotations
 
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
+from typing import Any
 
 from csfd.behaviour import positioning, selection
 from csfd.behaviour.params import BehaviourConfig
@@ -87,3 +89,15 @@ class SkillTally:
             name: {"starts": u.starts, "seconds": round(u.seconds, 3), "mean_s": round(u.mean_s, 3)}
             for name, u in sorted(self.use.items())
         }
+
+
+def team_skills(tallies: Iterable[Mapping[str, Mapping[str, Any]]]) -> dict[str, dict[str, Any]]:
+    """Several robots' `SkillTally.as_dict()` summed, as the match summary gives them:
+    {skill: {"starts", "mean_s"}} (robots without a tally, e.g. positioning, add nothing)."""
+    total: dict[str, SkillUse] = {}
+    for tally in tallies:
+        for name, use in tally.items():
+            t = total.setdefault(name, SkillUse())
+            t.starts += int(use.get("starts", 0))
+            t.seconds += float(use.get("seconds", 0.0))
+    return {n: {"starts": u.starts, "mean_s": round(u.mean_s, 3)} for n, u in sorted(total.items())}

@@ -51,6 +51,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from csfd.app import run_until_stopped
+from csfd.behaviour.play import team_skills
 from csfd.clock import VirtualClock
 from csfd.compose import MatchDaemon, build_match_daemon
 from csfd.config import DEFAULT_CONFIG_DIR, Config, config_digest, load_team
@@ -472,6 +473,10 @@ class FastMatch:
             "possession_share": world["possession_share"],
             "shots": world["shots"],
             "shots_on_target": world["shots_on_target"],
+            "saves_share": world["saves_share"],
+            "still_keeper_saves_share": world["still_keeper_saves_share"],
+            "far_shots_on_target": world["far_shots_on_target"],
+            "skills": team_skills(d.robot.skills.as_dict() for d in self.daemons.values()),
             "robots": {r: robot(r) for r in self.robots},
             # The share of the match's wall time spent stepping the world.
             "world_cpu_share": round(self.world_s_wall / match_wall_s, 3) if match_wall_s else None,

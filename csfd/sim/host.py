@@ -65,6 +65,7 @@ from csfd.sim.referee import (
     stop,
 )
 from csfd.sim.referee_link import RefereeBox, RefereeLinkError, referee_bus
+from csfd.sim.saves import keeper_saves
 from csfd.sim.stats import MatchStats, stats_step
 from csfd.sim.truth import TruthServer
 from csfd.sim.world import World, WorldSnapshot
@@ -331,7 +332,7 @@ class MatchPlay:
             "world_s": round(self.world.time_s, 2),
             "distance_m": {name: round(d, 2) for name, d in self.distance_m.items()},
             "ball_distance_m": round(self.ball_distance_m, 2),
-        }
+        } | keeper_saves(self.stats, self.geometry, self.match.physics).as_dict()
 
 
 class MatchHost:

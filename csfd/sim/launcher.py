@@ -35,6 +35,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, TextIO
 
+from csfd.behaviour.play import team_skills
 from csfd.config import DEFAULT_CONFIG_DIR, config_digest, load_team, robot_file
 from csfd.errors import CsfdError, UsageError
 from csfd.runinfo import SEED_ENV
@@ -105,6 +106,7 @@ class _RobotWatch:
     roles_s: dict[str, float] = field(default_factory=dict)
     loop: dict[str, Any] = field(default_factory=dict)
     answered: bool = False
+    skills: dict[str, Any] = field(default_factory=dict)  # its skills' starts and seconds
 
 
 def free_tcp_ports(n: int) -> list[int]:
@@ -384,6 +386,7 @@ class MatchRun:
         w.answered = True
         w.loop = dict(snap.get("loop", {}))
         w.role = (snap.get("control") or {}).get("role")
+        w.skills = dict((snap.get("control") or {}).get("skills") or {})
         if w.role is not None and dt_s > 0:
             w.roles_s[w.role] = w.roles_s.get(w.role, 0.0) + dt_s
 
@@ -564,6 +567,10 @@ class MatchRun:
             "possession_share": world.get("possession_share", 0.0),
             "shots": world.get("shots", {"us": 0, "them": 0}),
             "shots_on_target": world.get("shots_on_target", {"us": 0, "them": 0}),
+            "saves_share": world.get("saves_share"),
+            "still_keeper_saves_share": world.get("still_keeper_saves_share"),
+            "far_shots_on_target": world.get("far_shots_on_target", 0),
+            "skills": team_skills(w.skills for w in self.watch.values()),
             "robots": {r: robot(r) for r in self.robots},
             "world_cpu_share": self.world_cpu,
             "ball_distance_m": world.get("ball_distance_m", 0.0),

@@ -24,6 +24,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 from csfd.model.field import FieldGeometry
+from csfd.model.geometry import Point
 from csfd.sim.match_config import StatsConfig, Team
 from csfd.sim.physics import BallTouch, Kick
 from csfd.sim.referee import EventKind, Phase, RefereeState
@@ -60,6 +61,9 @@ class Shot:
     robot: str
     speed_m_s: float
     on_target: bool
+    # The ball when the shot was judged (free of the shooter): for replaying it.
+    origin: Point = Point(0.0, 0.0)
+    velocity: Point = Point(0.0, 0.0)
 
 
 @dataclass(frozen=True, slots=True)
@@ -98,7 +102,7 @@ def _judge(
     post = geometry.goal_width_m / 2.0
     if abs(crossing_y) > post + config.shot_mouth_margin_m:
         return judged
-    shot = Shot(snap.time_s, team, robot, speed, abs(crossing_y) < post)
+    shot = Shot(snap.time_s, team, robot, speed, abs(crossing_y) < post, snap.ball, v)
     return dataclasses.replace(judged, shots=(*judged.shots, shot))
 
 

@@ -2,12 +2,15 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import pytest
 
 from csfd.behaviour.params import BehaviourConfig, Ramp
-from csfd.config import build_section, read_toml
+from csfd.config import build_section, load_config, read_toml
 from csfd.errors import ConfigError
 from tests.behaviour.world_models import BEHAVIOUR_TOML, CONFIG
+from tests.conftest import copy_etc
 
 
 def test_the_shipped_file_loads_with_dorers_defaults() -> None:
@@ -37,3 +40,35 @@ def test_a_bad_value_names_the_key(section: str, key: str, value: object, messag
     data[section][key] = value
     with pytest.raises(ConfigError, match=message):
         build_section(BehaviourConfig, data, str(BEHAVIOUR_TOML))
+
+
+def test_the_daemon_s_config_carries_the_file_and_a_robot_may_override_the_mode(
+    tmp_path: Path,
+) -> None:
+    etc = copy_etc(tmp_path)
+    assert load_config(etc, "alpha").behaviour.mode == "skills"
+    robot = etc / "robots" / "alpha.toml"
+    robot.write_text(robot.read_text() + '\n[behaviour]\nmode = "positioning"\n')
+    assert load_config(etc, "alpha").behaviour.mode == "positioning"
+    assert load_config(etc, "bravo").behaviour == CONFIG
+
+
+@pytest.mark.parametrize(
+    ("line", "replacement", "message"),
+    [
+        ('mode = "skills"', 'mode = "kick"', r"behaviour\.mode: one of 'skills', 'positioning'"),
+        ("gamma = 0.8 ", "gamma = nan ", r"behaviour\.network\.gamma: a finite number"),
+        ("behind_m = 0.75 ", "behind_m = inf ", r"behaviour\.skills\.behind_m: a finite"),
+    ],
+)
+def test_a_bad_behaviour_file_is_one_error_naming_it(
+    tmp_path: Path, line: str, replacement: str, message: str
+) -> None:
+    etc = copy_etc(tmp_path)
+    path = etc / "behaviour.toml"
+    text = path.read_text()
+    assert line in text
+    path.write_text(text.replace(line, replacement, 1))
+    with pytest.raises(ConfigError, match=message) as info:
+        load_config(etc, "alpha")
+    assert info.value.file == str(path)

@@ -78,3 +78,14 @@ def test_the_tally_counts_starts_and_seconds() -> None:
     d = tally.as_dict()
     assert d["GoToBall"] == {"starts": 2, "seconds": pytest.approx(0.3), "mean_s": 0.15}
     assert d["GetBall"]["starts"] == 1
+
+
+def test_the_team_s_skills_sum_the_robots_tallies() -> None:
+    a, b = play.SkillTally(), play.SkillTally()
+    for skill in ["GoToBall", "GetBall", "GetBall"]:
+        a.count(skill, 0.1)
+    for skill in ["GoToBall", "GoToBall", "GoToBall"]:
+        b.count(skill, 0.1)
+    team = play.team_skills([a.as_dict(), b.as_dict(), {}])
+    assert team["GoToBall"] == {"starts": 2, "mean_s": 0.2}
+    assert team["GetBall"] == {"starts": 1, "mean_s": 0.2}
