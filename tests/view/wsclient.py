@@ -66,10 +66,25 @@ class FoxgloveClient:
             yield self._subscriptions[sub_id], log_time_ns, raw[13:]
 
 
+# Between tries to reach a server that is not up yet.
+RETRY_S: Final = 0.2
+
+
+async def _connect(url: str) -> ClientConnection:
+    while True:
+        try:
+            return await websockets.connect(url, subprotocols=[SUBPROTOCOL])
+        except OSError:  # not listening yet
+            await asyncio.sleep(RETRY_S)
+
+
 @asynccontextmanager
-async def connected(port: int, host: str = "127.0.0.1") -> AsyncIterator[FoxgloveClient]:
-    async with asyncio.timeout(WAIT_S):
-        ws = await websockets.connect(f"ws://{host}:{port}", subprotocols=[SUBPROTOCOL])
+async def connected(
+    port: int, host: str = "127.0.0.1", bound_s: float = WAIT_S
+) -> AsyncIterator[FoxgloveClient]:
+    """A client of the server on (host, port), waiting up to `bound_s` for it to listen."""
+    async with asyncio.timeout(bound_s):
+        ws = await _connect(f"ws://{host}:{port}")
     try:
         yield FoxgloveClient(ws)
     finally:
