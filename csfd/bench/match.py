@@ -94,27 +94,33 @@ def totals(summaries: Sequence[dict[str, Any]]) -> dict[str, Any]:
         "finished": all(s["finished"] for s in summaries),
     }
     for key in OPTIONAL_SHARES:
-        values = [s[key] for s in summaries if s.get(key) is not None]
-        if values:
-            out[key] = round(statistics.fmean(values), 4)
+        # Pooled over the matches' far shots (csfd.sim.saves), not a mean of the shares.
+        pairs = [
+            (s[key], s.get("far_shots_on_target", 1)) for s in summaries if s.get(key) is not None
+        ]
+        shots = sum(n for _, n in pairs)
+        if shots:
+            out[key] = round(sum(v * n for v, n in pairs) / shots, 4)
     skills = [s["skills"] for s in summaries if isinstance(s.get("skills"), dict)]
     if skills:
-        out["skills"] = _sum_counts(skills)
+        out["skills"] = _skill_totals(skills)
     return out
 
 
-def _sum_counts(items: Sequence[dict[str, Any]]) -> dict[str, Any]:
-    """Numbers summed key by key (nested dicts too); other values from the last item."""
-    out: dict[str, Any] = {}
+def _skill_totals(items: Sequence[dict[str, Any]]) -> dict[str, dict[str, Any]]:
+    """{skill: {"starts", "mean_s"}} over several matches: starts summed, the mean duration
+    weighted by them."""
+    starts: dict[str, int] = {}
+    seconds: dict[str, float] = {}
     for item in items:
-        for k, v in item.items():
-            if isinstance(v, bool) or not isinstance(v, int | float | dict):
-                out[k] = v
-            elif isinstance(v, dict):
-                out[k] = _sum_counts([out[k], v]) if isinstance(out.get(k), dict) else v
-            else:
-                out[k] = out.get(k, 0) + v
-    return out
+        for name, use in item.items():
+            n = int(use.get("starts", 0))
+            starts[name] = starts.get(name, 0) + n
+            seconds[name] = seconds.get(name, 0.0) + n * float(use.get("mean_s", 0.0))
+    return {
+        name: {"starts": n, "mean_s": round(seconds[name] / n, 3) if n else 0.0}
+        for name, n in sorted(starts.items())
+    }
 
 
 def play(
