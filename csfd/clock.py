@@ -13,8 +13,9 @@ import heapq
 import itertools
 import time
 from contextlib import AbstractAsyncContextManager
+from types import TracebackType
 
-from drivers.clock import Clock, SystemClock, timeout_by_sleeping
+from drivers.clock import Clock, SystemClock
 
 __all__ = ["Clock", "MonotonicClock", "VirtualClock"]
 
@@ -94,16 +95,58 @@ class VirtualClock:
         loop.call_soon(self._jump)
 
     def timeout_at(self, deadline_s: float) -> AbstractAsyncContextManager[object]:
-        return timeout_by_sleeping(self, deadline_s)
+        return _VirtualTimeout(self, deadline_s)
+
+    def _sleeper(self, deadline_s: float) -> asyncio.Future[None]:
+        """A future that the clock resolves once it reaches `deadline_s`."""
+        loop = asyncio.get_running_loop()
+        fut: asyncio.Future[None] = loop.create_future()
+        heapq.heappush(self._sleepers, (deadline_s, next(self._order), fut))
+        if self._autojump and not self._jump_scheduled:
+            # Let every other ready task run first; then jump to the earliest deadline.
+            self._jump_scheduled = True
+            loop.call_soon(self._jump)
+        return fut
 
     async def sleep_until(self, deadline_s: float) -> None:
         if deadline_s <= self._now_s:
             await asyncio.sleep(0)
             return
-        fut: asyncio.Future[None] = asyncio.get_running_loop().create_future()
-        heapq.heappush(self._sleepers, (deadline_s, next(self._order), fut))
-        if self._autojump and not self._jump_scheduled:
-            # Let every other ready task run first; then jump to the earliest deadline.
-            self._jump_scheduled = True
-            asyncio.get_running_loop().call_soon(self._jump)
-        await fut
+        await self._sleeper(deadline_s)
+
+
+class _VirtualTimeout:
+    """`VirtualClock.timeout_at`: an asyncio timeout that the clock expires when it reaches
+    the deadline, through a sleeper's done callback (no watcher task per timeout: the drivers
+    open one around every read, a dozen per robot and control cycle in a fast match)."""
+
+    __slots__ = ("_clock", "_deadline_s", "_timeout", "_sleeper")
+
+    def __init__(self, clock: VirtualClock, deadline_s: float) -> None:
+        self._clock = clock
+        self._deadline_s = deadline_s
+        self._timeout = asyncio.timeout(None)
+        self._sleeper: asyncio.Future[None] | None = None
+
+    async def __aenter__(self) -> asyncio.Timeout:
+        await self._timeout.__aenter__()
+        if self._deadline_s <= self._clock.now_s():
+            self._timeout.reschedule(asyncio.get_running_loop().time())
+        else:
+            self._sleeper = self._clock._sleeper(self._deadline_s)
+            self._sleeper.add_done_callback(self._expire)
+        return self._timeout
+
+    def _expire(self, sleeper: asyncio.Future[None]) -> None:
+        if not sleeper.cancelled():
+            self._timeout.reschedule(asyncio.get_running_loop().time())
+
+    async def __aexit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
+        if self._sleeper is not None:
+            self._sleeper.cancel()
+        await self._timeout.__aexit__(exc_type, exc, tb)
