@@ -125,7 +125,9 @@ class MatchPlay:
 
     `self_placing`: the teams that go to their kick-off positions themselves (daemons that
     hear the referee); the world places the others. `referee_box`: where the referee's
-    decisions are published (csfd.sim.referee_link); before the kick-off it says STOPPED."""
+    decisions are published (csfd.sim.referee_link); before the kick-off it says STOPPED.
+    `starts`: where our robots stand at first (the poses their daemons believe they start
+    at, `[robot] sim_start`); default the kick-off poses."""
 
     def __init__(
         self,
@@ -138,6 +140,7 @@ class MatchPlay:
         *,
         self_placing: frozenset[Team] = frozenset(),
         referee_box: RefereeBox | None = None,
+        starts: Sequence[Pose2D] | None = None,
     ) -> None:
         if not robots:
             raise HostError("no robots for the match")
@@ -149,7 +152,7 @@ class MatchPlay:
         poses = kickoff_poses(match.kickoff, Team.US, kicking=True)
         if len(robots) > len(poses):
             raise HostError(f"at most {len(poses)} robots (kick-off poses), got {robots}")
-        for robot, pose in zip(robots, poses, strict=False):
+        for robot, pose in zip(robots, poses if starts is None else starts, strict=False):
             self.world.add_robot(robot, pose, team=Team.US.value)
         rng = np.random.default_rng(seed)
         self.first_kickoff = Team.US if rng.integers(2) == 0 else Team.THEM
@@ -359,6 +362,7 @@ class MatchHost:
             self.match, self.geometry, options.robots, options.opponents, options.duration_s,
             options.seed, self_placing=frozenset({Team.US}),
             referee_box=RefereeBox(bus, {team: Team.US}, self.match.kickoff),
+            starts=[_start_pose(self.configs[r]) for r in options.robots],
         )  # fmt: skip
         self.world: World = self.play_state.world
         options.link_dir.mkdir(parents=True, exist_ok=True)
@@ -482,6 +486,12 @@ def _emit(record: dict[str, Any]) -> None:
     sys.stdout.flush()
 
 
+def _start_pose(config: Config) -> Pose2D:
+    """Where a daemon believes its robot starts (and where the world puts it back)."""
+    s = config.robot.sim_start
+    return Pose2D(s.x_m, s.y_m, s.theta_rad)
+
+
 async def _watch_stdin(host: MatchHost, started: asyncio.Event, stop: asyncio.Event) -> None:
     """`start` on stdin starts the match, `take-off NAME` / `put-back NAME` carry one of our
     robots off and back; end of stdin (the launcher gone) stops it."""
@@ -496,8 +506,7 @@ async def _watch_stdin(host: MatchHost, started: asyncio.Event, stop: asyncio.Ev
             if command == TAKE_OFF:
                 host.play_state.take_off(robot)
             else:
-                s = host.configs[robot].robot.sim_start
-                host.play_state.put_back(robot, Pose2D(s.x_m, s.y_m, s.theta_rad))
+                host.play_state.put_back(robot, _start_pose(host.configs[robot]))
         else:
             _LOGGER.warning("stdin: %r is not a command (start, take-off NAME, put-back NAME)",
                             line.strip().decode(errors="replace"))  # fmt: skip
