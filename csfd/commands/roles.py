@@ -26,6 +26,7 @@ from csfd.coordination.stats import team_stats
 from csfd.errors import UsageError
 from csfd.model.roles import FIELD_ROLES
 from csfd.progress import steps
+from csfd.runinfo import with_run_info
 from csfd.scenarios.match import (
     add_sim_arguments,
     format_stats,
@@ -43,7 +44,7 @@ def configure(p: argparse.ArgumentParser) -> None:
     add_config_dir(p)
     p.add_argument("--json", action="store_true", help="print the result as JSON")
     add_plot(p, "draw the result (the fields, or the roles over time)")
-    p.set_defaults(handler=handle)
+    p.set_defaults(handler=with_run_info(handle))  # --json carries the run metadata
 
 
 def load_scenario(path: Path) -> Scenario:
