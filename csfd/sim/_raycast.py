@@ -135,3 +135,13 @@ def cast_rays_numpy(
     kind[beyond] = 0
     body[beyond] = -1
     return best, kind, body
+
+
+def warm_up() -> None:
+    """Load (or on a cold cache, compile) the kernel now, not in the first scan: a simulator
+    in real time must not stall its first scan for seconds."""
+    empty = np.zeros((0, 2))
+    cast_kernel(
+        0.0, 0.0, np.zeros(1), empty, empty, np.zeros(0, dtype=np.int8), empty, np.zeros(0),
+        np.zeros(0, dtype=np.int8), np.zeros(0, dtype=np.int16), 1.0,
+    )  # fmt: skip

@@ -13,6 +13,7 @@ import asyncio
 from pathlib import Path
 
 from csfd.model.geometry import Pose2D
+from csfd.sim._raycast import warm_up as warm_up_ray_cast
 from csfd.sim.world import FloatArray, World
 from drivers.clock import SYSTEM_CLOCK, Clock, sleep, timeout
 from drivers.lms200.codec import POWER_ON_BAUD, Mode, Units
@@ -38,6 +39,7 @@ class WorldLaserView:
         self.mount = mount
         self.max_range_m = max_range_m
         self.include_ball = include_ball
+        warm_up_ray_cast()  # the compiled cast loads before the first scan is due
 
     def laser_pose(self) -> Pose2D:
         """The laser's pose in the field frame, from its robot's current pose."""

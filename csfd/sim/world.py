@@ -120,7 +120,7 @@ class World:
         self.geometry = geometry
         self.segments = field_segments(geometry)
         seg = np.array([[s.x0_m, s.y0_m, s.x1_m, s.y1_m] for s in self.segments])
-        self._seg_start = seg[:, 0:2]
+        self._seg_start = np.ascontiguousarray(seg[:, 0:2])  # the compiled cast's layout
         self._seg_dir = seg[:, 2:4] - seg[:, 0:2]
         self._seg_kind = np.array([s.kind for s in self.segments], dtype=np.int8)
         self._robots: dict[str, Body] = {}
@@ -291,7 +291,7 @@ class World:
         equator is assumed to be at the sensor's height). `ignore` names a robot the rays start
         inside (the sensor's own body).
         """
-        angles = np.asarray(angles_rad, dtype=np.float64)
+        angles = np.ascontiguousarray(angles_rad, dtype=np.float64)
         robots = [(i, b) for i, b in enumerate(self._robots.values()) if b.name != ignore]
         discs = [(b.pose.x_m, b.pose.y_m, b.radius_m, HitKind.ROBOT, i) for i, b in robots]
         if include_ball:
@@ -299,12 +299,13 @@ class World:
             discs.append((ball.x_m, ball.y_m, self.geometry.ball_radius_m, HitKind.BALL, -1))
         # One compiled pass (csfd.sim._raycast): the laser simulators cast ~40 scans a second.
         best, kind, body = cast_kernel(
-            origin.x_m, origin.y_m, angles, self._seg_start, self._seg_dir, self._seg_kind,
+            float(origin.x_m), float(origin.y_m), angles,
+            self._seg_start, self._seg_dir, self._seg_kind,
             np.array([(x, y) for x, y, _, _, _ in discs], dtype=np.float64).reshape(-1, 2),
             np.array([r for _, _, r, _, _ in discs], dtype=np.float64),
             np.array([k for _, _, _, k, _ in discs], dtype=np.int8),
             np.array([i for _, _, _, _, i in discs], dtype=np.int16),
-            max_range_m,
+            float(max_range_m),
         )  # fmt: skip
         return RayHits(best, kind, body)
 
