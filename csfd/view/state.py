@@ -10,7 +10,7 @@ What comes from where (docs/view.md):
 | its own ball | the robot's `obs` |
 | the fused ball | the inverse-variance mean of the robots' own balls (the view's own fusion) |
 | role | `util` (the role held), else the status' `control.role` |
-| skill | `util` or the status' `control.skill` when the daemon sends one, else "-" |
+| skill | `util` when it carries one, else the status' `control.skill.name`, else "-" |
 | target, path | the status' `control.target` and `control.path` (1 Hz; a path if sent) |
 | ground truth | the world host's truth socket (csfd.sim.truth) |
 """
@@ -69,6 +69,14 @@ def _text(value: Any) -> str | None:
     return value if isinstance(value, str) and value else None
 
 
+def _skill(value: Any) -> str | None:
+    """The skill's name in the status' `control.skill` ({"name": ..., "mode": ...}, or a
+    plain name)."""
+    if isinstance(value, Mapping):
+        return _text(value.get("name"))
+    return _text(value)
+
+
 def robot_record(
     name: str,
     observation: Observation,
@@ -79,7 +87,7 @@ def robot_record(
     control = status.get("control") if status is not None else None
     control = control if isinstance(control, Mapping) else {}
     role = util.role_held if util is not None and util.role_held else _text(control.get("role"))
-    skill = _text(getattr(util, "skill", None)) or _text(control.get("skill"))
+    skill = _text(getattr(util, "skill", None)) or _skill(control.get("skill"))
     raw_path = control.get("path")
     path = (
         tuple(p for p in map(_point, raw_path) if p is not None)

@@ -34,6 +34,9 @@ def test_role_from_the_utilities_else_the_status_and_target_path_skill_from_the_
     assert r.path == (Point(2.0, 1.0), Point(2.5, 0.5))  # the junk entry is left out
     bare = robot_record("alpha", obs(), None, status)
     assert bare.role == "support"
+    daemon_status = {"control": {"skill": {"name": "KeepGoal", "mode": "skills"}}}
+    named = robot_record("alpha", obs(), None, daemon_status)
+    assert named.skill == "KeepGoal"  # the daemon's status: {"name", "mode", ...}
     nothing = robot_record("alpha", obs(), None, None)
     assert (nothing.role, nothing.skill, nothing.target, nothing.path) == (None, None, None, ())
 
