@@ -125,11 +125,13 @@ class CameraModel:
         p = self.params.detection_probability
         return p >= 1.0 or bool(self._rng.random() < p)
 
-    def _percept(self, kind: str, local: Point, uv: FloatArray, area_px: int) -> Percept:
+    def _percept(
+        self, kind: str, local: Point, uv: FloatArray, area_px: int, team: str | None = None
+    ) -> Percept:
         seen = self._noisy(local)
         return Percept(
             kind, seen, math.hypot(seen.x_m, seen.y_m), math.atan2(seen.y_m, seen.x_m),
-            float(uv[0]), float(uv[1]), area_px,
+            float(uv[0]), float(uv[1]), area_px, team,
         )  # fmt: skip
 
     # -- objects ----------------------------------------------------------------------------
@@ -175,7 +177,9 @@ class CameraModel:
                 continue
             if self._hidden(me.pose, b.pose.point, b.name, others) or not self._detected():
                 continue
-            seen.append((d, self._percept("robot", local, point_uv, 0)))
+            # The marker tells the team, as the pipeline reads it: ours, theirs, or none.
+            team = None if not b.team else "us" if b.team == me.team else "them"
+            seen.append((d, self._percept("robot", local, point_uv, 0, team)))
         seen.sort(key=lambda x: x[0])
         return tuple(p for _, p in seen[:MAX_ROBOTS])
 

@@ -26,8 +26,10 @@ U8Array = npt.NDArray[np.uint8]
 
 # Columns of the object tables the kernel takes.
 SEG_X0, SEG_Y0, SEG_X1, SEG_Y1, SEG_HEIGHT, SEG_MATERIAL = range(6)
-# Materials: rows of the colour table.
-CARPET, LINE, WALL, YELLOW, BLUE, BALL, ROBOT, BACKGROUND = range(8)
+# Materials: rows of the colour table (the team markers last, so the others keep their rows).
+CARPET, LINE, WALL, YELLOW, BLUE, BALL, ROBOT, BACKGROUND, CYAN, MAGENTA = range(10)
+# Columns of the robot table.
+ROB_X, ROB_Y, ROB_RADIUS, ROB_MARKER = range(4)
 
 
 @njit(cache=True, nogil=True)
@@ -60,6 +62,7 @@ def render_yuv(
     segments: FloatArray,
     robots: FloatArray,
     robot_height_m: float,
+    marker_band_m: float,
     ball: FloatArray,
     field: FloatArray,
     colours: FloatArray,
@@ -78,7 +81,9 @@ def render_yuv(
     dirs (N, 3), t_floor (N), dh (N): the robot-frame rays, their floor distance (inf where
     they do not go down) and horizontal length, N = (height k) x (width k) in raster order;
     origin: the camera centre in the robot frame; pose: x, y, theta of the robot; segments
-    (S, 6), robots (R, 3: x, y, radius), ball (x, y, radius): the scene in the field frame;
+    (S, 6), robots (R, 4: x, y, radius, marker material), ball (x, y, radius): the scene in
+    the field frame; a robot wears its marker on its top and on the top `marker_band_m` of
+    its side (ROBOT: no marker);
     ball_light: ambient, diffuse, shadow factor; noise: a flat bank of N(0, 1) samples
     already scaled per channel (Y, U, V interleaved), read from noise_start on (wrapping).
     """
@@ -153,12 +158,14 @@ def render_yuv(
                             t = (-qb - math.sqrt(disc)) / (2 * qa)
                             z = oz + t * dz
                             if t > 0 and 0 <= z <= robot_height_m and t < best:
-                                best, mat, shade, hit_side = t, ROBOT, 1.0, True
+                                band = z >= robot_height_m - marker_band_m
+                                side = int(robots[j, ROB_MARKER]) if band else ROBOT
+                                best, mat, shade, hit_side = t, side, 1.0, True
                         if not hit_side and dz != 0.0:
                             t = (robot_height_m - oz) / dz
                             tx, ty = t * dx - cx, t * dy - cy
                             if t > 0 and tx * tx + ty * ty <= rr * rr and t < best:
-                                best, mat, shade = t, ROBOT, 1.0
+                                best, mat, shade = t, int(robots[j, ROB_MARKER]), 1.0
                         reach = best * dh[i]
                     if reach >= ball_min:
                         # The ball: a sphere resting on the floor; d is a unit vector.

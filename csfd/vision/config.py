@@ -75,6 +75,10 @@ class CameraConfig:
     mount: CameraMount
 
 
+# The team marker colours (colour classes of the same names).
+MARKER_COLOURS = ("cyan", "magenta")
+
+
 @dataclass(frozen=True, slots=True)
 class VisionConfig:
     enabled: bool
@@ -85,6 +89,8 @@ class VisionConfig:
     # Percepts older than this are stale: consumers treat them as missing.
     stale_after_s: float = field(metadata={"min": 0.01, "max": 10.0})
     opponent_goal: GoalColour
+    # Our robots' marker colour (a colour class); the opponents wear the other marker.
+    team_marker: str = field(metadata={"choices": MARKER_COLOURS})
     synthetic: SyntheticConfig
     # The cameras by name (etc/robots/<name>.toml may add a second one).
     cameras: dict[str, CameraConfig]

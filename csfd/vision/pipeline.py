@@ -18,6 +18,10 @@ from csfd.vision.segmentation import ColourTable, Region, Segmentation
 
 BALL_CLASS = "orange"
 ROBOT_CLASS = "black"
+# The team markers' colour classes (csfd.vision.config.MARKER_COLOURS); a robot's marker is
+# the marker region just above its body (this many pixels of gap allowed: mixed pixels).
+MARKER_CLASSES = ("cyan", "magenta")
+MARKER_GAP_PX = 3
 GOAL_CLASSES = ("yellow", "blue")
 MAX_ROBOTS = 6
 
@@ -35,6 +39,7 @@ class Percept:
     u_px: float
     v_px: float
     area_px: int
+    team: str | None = None  # robots: "us" or "them" by the marker seen; None: no marker
 
 
 @dataclass(frozen=True, slots=True)
@@ -62,6 +67,7 @@ class VisionPercepts:
                 "u_px": round(x.u_px, 2),
                 "v_px": round(x.v_px, 2),
                 "area_px": x.area_px,
+                **({"team": x.team} if x.kind == "robot" else {}),
             }
 
         return {
@@ -75,11 +81,28 @@ class VisionPercepts:
         }
 
 
-def _percept(kind: str, r: Region, u: float, v: float, xy: npt.NDArray[np.float64]) -> Percept:
+def _percept(
+    kind: str, r: Region, u: float, v: float, xy: npt.NDArray[np.float64], team: str | None = None
+) -> Percept:
     if not np.all(np.isfinite(xy)):
-        return Percept(kind, None, None, None, r.cx_px, r.cy_px, r.area_px)
+        return Percept(kind, None, None, None, r.cx_px, r.cy_px, r.area_px, team)
     x, y = float(xy[0]), float(xy[1])
-    return Percept(kind, Point(x, y), math.hypot(x, y), math.atan2(y, x), u, v, r.area_px)
+    return Percept(kind, Point(x, y), math.hypot(x, y), math.atan2(y, x), u, v, r.area_px, team)
+
+
+def marker_team(body: Region, seg: Segmentation, team_marker: str) -> str | None:
+    """The team of the robot whose body is `body`: the marker region above it that overlaps
+    it most in x; "us" if it is `team_marker`, else "them"; None if none is there."""
+    best, best_overlap = None, 0
+    for colour in MARKER_CLASSES:
+        for m in seg.regions.get(colour, ()):
+            overlap = min(m.x_max, body.x_max) - max(m.x_min, body.x_min) + 1
+            above = m.y_max >= body.y_min - MARKER_GAP_PX and m.y_min <= body.y_max
+            if above and overlap > best_overlap:
+                best, best_overlap = colour, overlap
+    if best is None:
+        return None
+    return "us" if best == team_marker else "them"
 
 
 class Pipeline:
@@ -93,12 +116,14 @@ class Pipeline:
         ball_radius_m: float,
         robot_radius_m: float,
         opponent_goal: str,
+        team_marker: str = "cyan",
     ) -> None:
         self.table = table
         self.mapper = mapper
         self.ball_radius_m = ball_radius_m
         self.robot_radius_m = robot_radius_m
         self.opponent_goal = opponent_goal
+        self.team_marker = team_marker
 
     def percepts(
         self, seg: Segmentation, *, camera: str, frame_index: int, stamp_s: float, cpu_s: float
@@ -124,7 +149,8 @@ class Pipeline:
                 d = float(np.hypot(*xy))
                 if d > 0.0:
                     xy = xy * (d + self.robot_radius_m) / d
-            robots.append(_percept("robot", b, u, v, xy))
+            team = marker_team(b, seg, self.team_marker)
+            robots.append(_percept("robot", b, u, v, xy, team))
         return VisionPercepts(
             camera, frame_index, stamp_s, ball, tuple(goals), tuple(robots), cpu_s
         )

@@ -43,14 +43,23 @@ YELLOW_RGB = (225 / 255, 200 / 255, 40 / 255)
 BLUE_RGB = (40 / 255, 70 / 255, 160 / 255)
 BALL_RGB = (230 / 255, 110 / 255, 30 / 255)
 ROBOT_RGB = (30 / 255, 30 / 255, 35 / 255)
+# Team markers (the 2001 rules' cyan and magenta): each robot wears its team's colour on its
+# top and the top MARKER_BAND_M of its side. In the simulated world team "us" is cyan and
+# "them" magenta; a daemon's `[vision] team_marker` says which one is its own.
+CYAN_RGB = (13 / 255, 180 / 255, 190 / 255)
+MAGENTA_RGB = (205 / 255, 40 / 255, 155 / 255)
+MARKER_BAND_M = 0.15
+TEAM_MARKER_RGB = {"us": CYAN_RGB, "them": MAGENTA_RGB}
 BACKGROUND_RGB = (0.45, 0.45, 0.45)  # the hall above the walls: grey, in no colour class
 BALL_AMBIENT = 0.75  # ball shading: ambient + diffuse from overhead lights
 BALL_DIFFUSE = 0.3
 SHADOW_FACTOR = 0.7  # floor darkening under the ball
 # The compiled renderer's tables, rows in the order of its material numbers.
 _COLOURS = np.array(
-    [CARPET_RGB, LINE_RGB, WALL_RGB, YELLOW_RGB, BLUE_RGB, BALL_RGB, ROBOT_RGB, BACKGROUND_RGB]
-)
+    [CARPET_RGB, LINE_RGB, WALL_RGB, YELLOW_RGB, BLUE_RGB, BALL_RGB, ROBOT_RGB, BACKGROUND_RGB,
+     CYAN_RGB, MAGENTA_RGB]
+)  # fmt: skip
+_MARKER_MATERIAL = {"us": _render.CYAN, "them": _render.MAGENTA}
 _BALL_LIGHT = np.array([BALL_AMBIENT, BALL_DIFFUSE, SHADOW_FACTOR])
 _RGB_TO_YUV = np.asarray(RGB_TO_YUV, dtype=np.float64)
 _YUV_OFFSET = np.asarray(YUV_OFFSET, dtype=np.float64)
@@ -149,13 +158,16 @@ class Renderer:
         One compiled pass (`_render.render_yuv`); `render_reference` is the same scene in
         numpy, the readable specification the tests compare this with."""
         robots = [b for b in world.robots() if b.name != ignore]
-        robot_table = np.array([[b.pose.x_m, b.pose.y_m, b.radius_m] for b in robots])
+        robot_table = np.array([
+            [b.pose.x_m, b.pose.y_m, b.radius_m, _MARKER_MATERIAL.get(b.team, _render.ROBOT)]
+            for b in robots
+        ])  # fmt: skip
         out = np.empty((self.height_px, self.width_px, 3), dtype=np.uint8)
         noise, start = self._noise(rng, noise_y, noise_uv)
         _render.render_yuv(
             self._dirs, self._t_floor, self._dh, self._origin,
             np.array([pose.x_m, pose.y_m, pose.theta_rad]), self._segment_table(world),
-            robot_table.reshape(-1, 3), self.robot_height_m,
+            robot_table.reshape(-1, 4), self.robot_height_m, MARKER_BAND_M,
             np.array([world.ball.x_m, world.ball.y_m, world.geometry.ball_radius_m]),
             self._field_table(world), _COLOURS, _BALL_LIGHT, _RGB_TO_YUV, _YUV_OFFSET,
             self.width_px, self.height_px, self.k, noise, start, out,
@@ -218,7 +230,7 @@ class Renderer:
         """`render` in numpy, one array operation per object (the specification)."""
         # The static scene (floor, walls, goals, robots) is cached per pose and robot layout:
         # a moving ball alone re-shades only the ball and its shadow.
-        key = (pose, ignore, tuple((b.name, b.pose, b.radius_m) for b in world.robots()))
+        key = (pose, ignore, tuple((b.name, b.pose, b.radius_m, b.team) for b in world.robots()))
         if self._cache is None or self._cache[0] != key:
             c, s = math.cos(pose.theta_rad), math.sin(pose.theta_rad)
             rot = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
@@ -320,9 +332,11 @@ def _shade_static(
             t_top = (robot_h - o[2]) / di[:, 2]
         tx, ty = t_top * di[:, 0] - cx, t_top * di[:, 1] - cy
         top = (t_top > 0) & (tx * tx + ty * ty <= r * r) & (t_top < best[idx]) & ~ok
-        for m, tt in ((ok, t), (top, t_top)):
+        marker = TEAM_MARKER_RGB.get(body.team, ROBOT_RGB)
+        band = ok & (z >= robot_h - MARKER_BAND_M)
+        for m, tt, colour in ((ok, t, ROBOT_RGB), (band, t, marker), (top, t_top, marker)):
             best[idx[m]] = tt[m]
-            rgb[idx[m]] = ROBOT_RGB
+            rgb[idx[m]] = colour
 
     floor_xy[best < t_floor] = np.nan  # something stands in front of the floor
     return best, rgb, floor_xy

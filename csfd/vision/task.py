@@ -284,6 +284,7 @@ def build_camera_tasks(
             ball_radius_m=ball_radius_m,
             robot_radius_m=robot_radius_m,
             opponent_goal=cfg.opponent_goal,
+            team_marker=cfg.team_marker,
         )
         tasks.append(
             CameraTask(
