@@ -37,7 +37,7 @@ from csfd.loop import Cycle
 from csfd.model.control import Goal, MotionCommand, MotionRequest
 from csfd.model.geometry import Point, Pose2D
 from csfd.model.localization import GoalCue, LocalizationEstimate, LocalizationStatus
-from csfd.model.referee import HeardReferee
+from csfd.model.referee import GamePhase, HeardReferee
 from csfd.model.reports import UtilityReport
 from csfd.model.roles import Role
 from csfd.model.sensing import BallSighting, LaserScan, OdometryReading
@@ -276,8 +276,9 @@ class Robot:
         # Modeling.
         cues = self.camera.goal_cues(now) if self.camera is not None else ()
         estimate, pose_memory = pose_stage.step(
-            odo, scan, cues, mem.pose, self._localization_setup, now
-        )
+            odo, scan, cues, mem.pose, self._localization_setup, now,
+            own_half=_placed_for_kickoff(self.team, now),
+        )  # fmt: skip
         self._localization_events(estimate)
         pose = None if estimate is None else estimate.as_pose_estimate()
         if pose is None:
@@ -483,6 +484,21 @@ def _outcome(model: WorldModel, goal: Goal, command: MotionCommand) -> CycleOutc
         None if model.ball is None else model.ball.position, command.v_m_s,
         command.omega_rad_s, command.note,
     )  # fmt: skip
+
+
+# A referee decision older than this says nothing about where the robot stands now.
+PLACED_HINT_MAX_AGE_S = 0.5
+
+
+def _placed_for_kickoff(team: TeamLink | None, now_s: float) -> bool:
+    """Whether the referee's kick-off whistle says the robot stands in its own half (every
+    robot is placed there for a kick-off): the localizer's cue for the field's half."""
+    heard = team.heard_referee(now_s) if team is not None else None
+    return (
+        heard is not None
+        and heard.age_s <= PLACED_HINT_MAX_AGE_S
+        and heard.decision.phase is GamePhase.READY
+    )
 
 
 def _localization_dict(

@@ -36,6 +36,7 @@ from csfd.modeling.localization.filter import (
     LocalizationSetup,
     Localizer,
     apply_goal_cue,
+    apply_own_half,
     correct_scan,
     predict_odometry,
 )
@@ -105,10 +106,13 @@ def step(
     memory: PoseMemory,
     setup: LocalizationSetup,
     now_s: float,
+    *,
+    own_half: bool = False,
 ) -> tuple[LocalizationEstimate | None, PoseMemory]:
     """This cycle's pose estimate; None (memory unchanged) while the odometry is missing or
     stale. `scan` is the newest scan (applied once, at its measuring time); `cues` the goal
-    sightings of the fresh camera frames (each applied once)."""
+    sightings of the fresh camera frames (each applied once); `own_half`: the team knows
+    the robot is in its own half now (the referee's kick-off: every robot placed there)."""
     if reading is None or not is_current(reading, now_s):
         return None, memory
     resets = memory.odometry_resets
@@ -131,8 +135,10 @@ def step(
     )
     for cue in new_cues:
         state = apply_goal_cue(cue, state, setup)
+    if own_half:
+        state = apply_own_half(reading.stamp_s, state, setup)
     last_cue_s = new_cues[-1].stamp_s if new_cues else memory.last_cue_s
-    if new_cues:
+    if new_cues or own_half:
         estimate = state.estimate()
     no_scans = now_s - state.last_scan_s > SCAN_GAP_S
     if no_scans and estimate.status is LocalizationStatus.TRACKING:

@@ -250,3 +250,47 @@ def test_a_scan_newer_than_the_odometry_waits_for_the_next_reading() -> None:
     expected = in_order.localizer.estimate().pose
     assert estimate.pose.point.distance_to(expected.point) < 1e-9
     assert estimate.pose.point.distance_to(start.compose(Pose2D(speed * 0.2, 0, 0)).point) < 0.02
+
+
+def test_scans_faster_than_the_sips_are_applied_every_cycle() -> None:
+    """The LMS200 streams a scan every 26.7 ms, the base a SIP every 100 ms: the newest scan
+    is nearly always younger than the newest SIP. The held scan must still be applied in the
+    next cycle (not be replaced by the next too-young scan for ever): the filter tracks."""
+    truth = Pose2D(-2.0, 0.5, 0.3)
+    w = world_with(truth, [])
+    memory = pose.PoseMemory.starting_at(truth, CONFIG)
+    estimate = None
+    applied = []
+    for k in range(1, 21):
+        sip_s = PERIOD_S * k
+        now = sip_s + 0.03  # the cycle runs 30 ms after the SIP came
+        newest_scan_s = sip_s + 0.027  # completed after the SIP
+        s = LaserScan(scan(w, truth, seed=k), ANGLES, newest_scan_s)
+        estimate, memory = pose.step(odometry_at(sip_s), s, [], memory, SETUP, now)
+        assert memory.localizer is not None
+        applied.append(memory.localizer.last_scan_s)
+    assert estimate is not None
+    assert estimate.status is LocalizationStatus.TRACKING
+    # One scan applied per cycle from the second on, each the one held from the cycle before.
+    assert len(set(applied[1:])) == len(applied) - 1
+
+
+def test_the_kickoff_whistle_puts_a_mirrored_estimate_into_the_own_half() -> None:
+    """Every robot stands in its own half at a kick-off: an estimate tracking the mirror pose
+    (deep in the opponent half: the laser fits it as well) is flipped, one in the own half
+    stays, and both are then certain of their half."""
+    truth = Pose2D(-2.0, 0.5, 0.3)
+    wrong = pose.PoseMemory.starting_at(mirror(truth), CONFIG)
+    right = pose.PoseMemory.starting_at(truth, CONFIG)
+    _, wrong = cycles(truth, wrong, 3)
+    _, right = cycles(truth, right, 3)
+    w = world_with(truth, [])
+    results = []
+    for memory in (wrong, right):
+        s = LaserScan(scan(w, truth, seed=9), ANGLES, 0.35)
+        estimate, _ = pose.step(odometry_at(0.4), s, [], memory, SETUP, 0.4, own_half=True)
+        assert estimate is not None
+        results.append(estimate)
+    for estimate in results:
+        assert estimate.pose.point.distance_to(truth.point) < 0.02
+        assert estimate.half_certain

@@ -119,6 +119,10 @@ class FilterParams:
     # `cue_fit_rad` (ours).
     cue_memory_s: float = 2.0
     cue_fit_rad: float = math.radians(30.0)
+    # The own-half hint (the kick-off whistle) flips an estimate at least this far into the
+    # opponent half, and picks relocalization candidates at most this far into it (ours:
+    # until the ball moves no robot's centre is past -0.36 m, the ball's and its radius).
+    own_half_margin_m: float = 0.3
 
 
 @dataclass(frozen=True, slots=True)
@@ -157,6 +161,8 @@ class Localizer:
     last_cue: tuple[GoalCue, Pose2D] | None = None
     last_scan_s: float = -math.inf
     dropped_scans: int = 0
+    # When the team last knew this robot to be in its own half (x < 0: placed for a kick-off).
+    own_half_s: float = -math.inf
 
     @staticmethod
     def starting_at(
@@ -413,7 +419,9 @@ def _relocalize(scan: _AtScan, state: Localizer, setup: LocalizationSetup) -> _S
     start = (pose.x_m, pose.y_m, pose.theta_rad, mean[SCALE])
     matches = associate(segments, pose, _mat(fresh)[:3, :3], setup.model, setup.matching)
     new_mean, new_cov = _update(start, fresh, matches) if matches else (start, fresh)
-    half_certain = _fits_cue(pose, odo, state, setup) is True
+    half_certain = _fits_cue(pose, odo, state, setup) is True or (
+        _own_half_known(state, setup) and pose.x_m < -p.own_half_margin_m
+    )
     new = replace(
         state, status=LocalizationStatus.TRACKING, half_certain=half_certain,
         matched_lines=len(matches), misses=0, pending=None, last_tracked=_pose(new_mean),
@@ -445,8 +453,35 @@ def _choose_candidate(
     """Of the candidates (a pose and its mirror among them), those that fit a recent goal
     cue, and of those the one nearest the last tracked pose (continuity)."""
     fitting = [c for c in cands if _fits_cue(c.pose, odo, state, setup) is not False]
+    if _own_half_known(state, setup):
+        ours = [c for c in fitting or cands if c.pose.x_m <= setup.filter.own_half_margin_m]
+        fitting = ours or fitting
     anchor = state.last_tracked or mean
     return min(fitting or cands, key=lambda c: _pose_distance(c.pose, anchor))
+
+
+def _own_half_known(state: Localizer, setup: LocalizationSetup) -> bool:
+    return state.latest.stamp_s - state.own_half_s <= setup.filter.cue_memory_s
+
+
+def apply_own_half(stamp_s: float, state: Localizer, setup: LocalizationSetup) -> Localizer:
+    """The team knows the robot is in its own half now (placed for a kick-off: the rules
+    put every robot of the kicking and the defending team in its own half). A tracked
+    estimate deep in the opponent half is its mirror: flipped; one in the own half is
+    certain of its half; a relocalization in the next `cue_memory_s` takes an own-half
+    candidate."""
+    state = replace(state, own_half_s=stamp_s)
+    if state.status is LocalizationStatus.LOST:
+        return state
+    x = state.latest.mean[0]
+    if x > setup.filter.own_half_margin_m:
+        tracked = None if state.last_tracked is None else mirror(state.last_tracked)
+        flipped = tuple(_mirrored(e) for e in state.history)
+        return replace(state, history=flipped, half_certain=True, cue_votes=(),
+                       last_tracked=tracked)  # fmt: skip
+    if x < -setup.filter.own_half_margin_m:
+        return replace(state, half_certain=True)
+    return state
 
 
 def _pose_distance(a: Pose2D, b: Pose2D) -> float:
