@@ -169,6 +169,7 @@ def run(args: argparse.Namespace) -> int:
     from csfd.runinfo import run_info
     from csfd.sim.fast import fast_loop
 
+    info = run_info(seed=args.seed)
     runs = []
     with tempfile.TemporaryDirectory(prefix="csfd-bench-gamelog-") as tmp:
         for mcap_dir in (None, Path(tmp) / "mcap"):
@@ -190,7 +191,7 @@ def run(args: argparse.Namespace) -> int:
         "loop_target_ms": LOOP_TARGET_MS,
         "bytes_per_10_min_match": round(per_match),
         "size_target_bytes": SIZE_TARGET_BYTES,
-        "run": run_info(seed=args.seed).as_dict(),
+        "run": info.as_dict(),
     }
     if args.json:
         print(json.dumps(result))

@@ -67,6 +67,7 @@ def run(args: argparse.Namespace) -> int:
     from csfd.gamelog.report import format_report
     from csfd.runinfo import run_info
 
+    info = run_info(seed=args.seed)
     runs: dict[str, Any] = {}
     with tempfile.TemporaryDirectory(prefix="csfd-bench-roles-") as tmp:
         root = args.keep if args.keep is not None else Path(tmp)
@@ -76,7 +77,7 @@ def run(args: argparse.Namespace) -> int:
     ratio = _not_unique(runs["csfd"]) / base if base else float("nan")
     if args.json:
         out = {"runs": runs, "not_unique_ratio_vs_baseline": ratio, "source": "daemons"}
-        print(json.dumps(out | {"run": run_info(seed=args.seed).as_dict()}))
+        print(json.dumps(out | {"run": info.as_dict()}))
         return 0
     for label in LABELS:
         print(f"== {label} (our daemons in {args.matches} fast match(es))")

@@ -255,15 +255,16 @@ class WorldRecorder:
                               clock_offset_s=repr(self.offset_s)),
             preamble=field_scene(field),
         )  # fmt: skip
-        self.writer: BackgroundWriter[Message] = BackgroundWriter(
-            mcap, _as_is, name="gamelog-world"
+        self.writer: BackgroundWriter[_Record] = BackgroundWriter(
+            mcap, _encoded, name="gamelog-world"
         )
 
     def start(self) -> None:
         self.writer.start()
 
     def _put(self, channel: str, t_s: float, body: Mapping[str, Any]) -> None:
-        self.writer.submit((world_topic(channel), ns(t_s, self.offset_s), encode(body)))
+        # Encoded on the writer thread: the body is a fresh value nobody changes.
+        self.writer.submit((world_topic(channel), ns(t_s, self.offset_s), body))
 
     def control(self, snapshot: WorldSnapshot, referee: RefereeState | None) -> None:
         """One control period: the ground truth, and the referee's new events."""
@@ -294,5 +295,10 @@ class WorldRecorder:
         return self.writer.stop()
 
 
-def _as_is(message: Message) -> Iterable[Message]:
-    return (message,)
+# (topic, log time in ns, JSON record)
+_Record = tuple[str, int, Mapping[str, Any]]
+
+
+def _encoded(record: _Record) -> Iterable[Message]:
+    topic, t_ns, body = record
+    return ((topic, t_ns, encode(body)),)
