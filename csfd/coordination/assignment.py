@@ -341,34 +341,6 @@ def claim(
     return held
 
 
-def _wish_stands(
-    state: CoordinationState,
-    assigned: Role | None,
-    roles: set[Role],
-    views: Mapping[str, TeammateView],
-    now_s: float,
-    config: CoordinationConfig,
-) -> bool:
-    """Whether this robot's published wish to change roles is kept although the assignment
-    now gives it its held role again: a wish stands until its swap is due, the moment both
-    sides compute from the later of the two wishes (`swap_due`), so that both act on the
-    same wishes."""
-    wish = state.wanted
-    if (
-        wish is None
-        or wish is state.role
-        or wish not in roles
-        or assigned is not state.role
-        or state.last_report is None
-        or parse_role(state.last_report.role_wanted) is not wish
-    ):
-        return False
-    partners = [
-        v.wanted_since_s for v in views.values() if v.role is wish and v.wanted is state.role
-    ]
-    return now_s <= max([state.wanted_since_s, *partners]) + config.swap_delay_s + 1e-9
-
-
 def decide(
     world: WorldModel,
     reports: Mapping[str, UtilityReport],
@@ -430,11 +402,6 @@ def decide(
         held[name] = their if _settled(r.stamp_s, views[name].role_since_s, config) else None
     assignment = optimal_assignment(table, held, config)
     wanted = assignment.get(world.me)
-    if _wish_stands(state, wanted, set(assignment.values()), views, now_s, config):
-        # Near a tie, noise can flip the assignment back for a cycle just as the swap falls
-        # due; the partner, which heard only the wish, would then move alone and the double
-        # role be resolved twice (a flicker). A published wish stands until its swap is due.
-        wanted = state.wanted
     wanted_since = state.wanted_since_s if wanted is state.wanted else now_s
     due = {r: swap_due(r, wanted_since, fresh, views, config, now_s) for r in FIELD_ROLES}
     role = claim(world.me, state.role, wanted, mine, fresh, state.last_report, config, settled, due)
