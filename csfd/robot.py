@@ -486,8 +486,9 @@ def _outcome(model: WorldModel, goal: Goal, command: MotionCommand) -> CycleOutc
     )  # fmt: skip
 
 
-# A referee decision older than this says nothing about where the robot stands now.
-PLACED_HINT_MAX_AGE_S = 0.5
+# A referee decision older than this says nothing about where the robot stands now (the
+# referee repeats its decision every 0.5 s: two periods).
+PLACED_HINT_MAX_AGE_S = 1.0
 
 
 def _placed_for_kickoff(team: TeamLink | None, now_s: float) -> bool:

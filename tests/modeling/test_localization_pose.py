@@ -294,3 +294,39 @@ def test_the_kickoff_whistle_puts_a_mirrored_estimate_into_the_own_half() -> Non
     for estimate in results:
         assert estimate.pose.point.distance_to(truth.point) < 0.02
         assert estimate.half_certain
+
+
+def test_the_kickoff_whistle_turns_a_waiting_candidate_into_the_own_half() -> None:
+    """Lost, with a global candidate in the opponent half waiting for its confirming scans:
+    the whistle replaces it by its mirror (the same scans fit it), which is confirmed."""
+    truth = Pose2D(-2.0, 0.5, 0.3)
+    memory = pose.PoseMemory.starting_at(Pose2D(-1.0, 0.5, 0.3 + math.pi / 2), CONFIG)
+    k = 0
+    while memory.localizer is None or memory.localizer.pending is None:
+        k += 1
+        assert k < 20
+        _, memory = cycles(truth, memory, 1, first=k)
+    assert memory.localizer is not None
+    assert memory.localizer.pending is not None
+    # Make the waiting candidate the mirror one, as the global search may.
+    wrong = replace_pending_with_mirror(memory)
+    w = world_with(truth, [])
+    estimate = None
+    for j in range(k + 1, k + 6):
+        t = PERIOD_S * j
+        s = LaserScan(scan(w, truth, seed=j), ANGLES, t - 0.05)
+        estimate, wrong = pose.step(odometry_at(t), s, [], wrong, SETUP, t, own_half=True)
+    assert estimate is not None
+    assert estimate.status is LocalizationStatus.TRACKING
+    assert estimate.pose.point.distance_to(truth.point) < 0.05
+
+
+def replace_pending_with_mirror(memory: pose.PoseMemory) -> pose.PoseMemory:
+    """The memory with its waiting candidate in the opponent half (x > 0)."""
+    state = memory.localizer
+    assert state is not None
+    assert state.pending is not None
+    pending = dataclasses.replace(state.pending, pose=mirror(state.pending.pose))
+    if pending.pose.x_m < 0.0:  # the search's own candidate was the opponent-half one
+        pending = state.pending
+    return dataclasses.replace(memory, localizer=dataclasses.replace(state, pending=pending))

@@ -471,15 +471,21 @@ def apply_own_half(stamp_s: float, state: Localizer, setup: LocalizationSetup) -
     certain of its half; a relocalization in the next `cue_memory_s` takes an own-half
     candidate."""
     state = replace(state, own_half_s=stamp_s)
+    margin = setup.filter.own_half_margin_m
     if state.status is LocalizationStatus.LOST:
+        pending = state.pending
+        if pending is not None and pending.pose.x_m > margin:
+            # A candidate waiting for confirmation in the opponent half: its mirror fits the
+            # same scans.
+            return replace(state, pending=replace(pending, pose=mirror(pending.pose)))
         return state
     x = state.latest.mean[0]
-    if x > setup.filter.own_half_margin_m:
+    if x > margin:
         tracked = None if state.last_tracked is None else mirror(state.last_tracked)
         flipped = tuple(_mirrored(e) for e in state.history)
         return replace(state, history=flipped, half_certain=True, cue_votes=(),
                        last_tracked=tracked)  # fmt: skip
-    if x < -setup.filter.own_half_margin_m:
+    if x < -margin:
         return replace(state, half_certain=True)
     return state
 
