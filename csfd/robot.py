@@ -152,6 +152,10 @@ class TeamLink(Protocol):
         None: never heard one."""
         ...
 
+    def present(self) -> frozenset[str]:
+        """Teammates on the team link now (presence tokens)."""
+        ...
+
 
 @dataclass(frozen=True, slots=True)
 class CycleOutcome:
@@ -329,7 +333,8 @@ class Robot:
         self.skills.count(None if choice is None else choice.skill.value, cfg.loop.period_s)
         # The referee's word: halt, go to the kick-off pose, keep out of the centre circle.
         heard = self.team.heard_referee(now) if self.team is not None else None
-        order = self.referee_order = referee_rules.step(heard, model, cfg.team.members)
+        present = sorted(self.team.present()) if self.team is not None else ()
+        order = self.referee_order = referee_rules.step(heard, model, cfg.team.members, present)
         ruled = referee_rules.override(order, goal, mem.hold, model, cfg.field)
         if ruled is not None:
             goal, request, hold = ruled

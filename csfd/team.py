@@ -94,6 +94,10 @@ class TeamComponent:
         referee = self.referee.status(self._clock.now_s())
         return {"state": "open", **counters, **self.node.status(), "referee": referee}
 
+    def present(self) -> frozenset[str]:
+        """Teammates whose presence token is alive (zenoh liveliness, within its lease)."""
+        return self.node.present() if self._open else frozenset()
+
     def heard_referee(self, now_s: float) -> HeardReferee | None:
         """The referee's latest decision for our team and its age (None: never heard)."""
         if self._referee_sub is not None:

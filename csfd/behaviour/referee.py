@@ -12,8 +12,9 @@ in, an order out; `override` turns the coordination's goal into the goal the rob
 - KICKOFF_PREPARE: go to this robot's kick-off pose (the referee sends the team's poses,
   goalkeeper first), avoiding the ball, and wait there facing the pose's heading. Which
   pose: the roster's first member (the goalkeeper, as etc/team.toml lists it) takes pose 0;
-  the others present (this robot and the teammates it hears) take poses 1, 2, ... in roster
-  order, so a robot taken off leaves the last pose empty, not the kicker's.
+  the others present (this robot, the teammates whose presence token it sees and those
+  it has fresh data of) take poses 1, 2, ... in roster order, so a robot taken off leaves
+  the last pose empty, not the kicker's.
 - READY, PLAYING: play; while the centre circle is closed to us (the opponent's kick-off
   until the ball has moved) a target inside it is moved out to its edge.
 """
@@ -76,8 +77,15 @@ def kickoff_slot(me: str, roster: Sequence[str], present: Sequence[str]) -> int:
     return 1 + field_players.index(me) if me in field_players else len(here)
 
 
-def step(heard: HeardReferee | None, world: WorldModel, roster: Sequence[str]) -> RefereeOrder:
-    """The order of this cycle from the referee decision heard (None: never heard one)."""
+def step(
+    heard: HeardReferee | None,
+    world: WorldModel,
+    roster: Sequence[str],
+    present: Sequence[str] = (),
+) -> RefereeOrder:
+    """The order of this cycle from the referee decision heard (None: never heard one).
+    `present`: teammates known to be on the team link (their presence tokens), besides the
+    world model's fresh ones (a loaded link can leave a teammate's data stale a moment)."""
     if heard is None:
         return NO_REFEREE
     d = heard.decision
@@ -86,7 +94,7 @@ def step(heard: HeardReferee | None, world: WorldModel, roster: Sequence[str]) -
     if d.phase in _HALTING:
         return RefereeOrder(Order.HALT, d.phase, note=f"referee: {d.phase.value}")
     if d.phase is GamePhase.KICKOFF_PREPARE:
-        slot = kickoff_slot(world.me, roster, [m.name for m in world.teammates])
+        slot = kickoff_slot(world.me, roster, [*present, *(m.name for m in world.teammates)])
         if slot < len(d.kickoff_poses):
             return RefereeOrder(Order.PLACE, d.phase, d.kickoff_poses[slot],
                                 d.keep_out_of_circle, f"referee: kick-off pose {slot}")  # fmt: skip

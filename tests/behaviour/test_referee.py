@@ -67,6 +67,13 @@ def test_kickoff_slots_go_by_roster_among_those_present() -> None:
     assert rules.kickoff_slot("charlie", ROSTER, ["goalie", "bravo"]) == 2
 
 
+def test_a_teammate_present_by_its_token_keeps_its_slot_while_its_data_are_stale() -> None:
+    """charlie hears bravo's presence token but no fresh data of it: still slot 3, not 2."""
+    m = model("charlie", Pose2D(-2.0, -1.0, 0.0), ("goalie", "alpha"))
+    assert rules.step(heard(PREPARE), m, ROSTER).target == POSES[2]
+    assert rules.step(heard(PREPARE), m, ROSTER, ["bravo"]).target == POSES[3]
+
+
 def test_prepare_drives_to_the_kickoff_pose_avoiding_the_ball_then_waits_there() -> None:
     far = model("bravo", Pose2D(2.0, -1.0, 0.0), ("goalie", "alpha", "charlie"))
     order = rules.step(heard(PREPARE), far, ROSTER)
