@@ -504,10 +504,14 @@ def fast_loop() -> TimingLoop:
 
 
 async def play_fast(
-    options: FastOptions, progress: Callable[[dict[str, Any]], None] | None = None
+    options: FastOptions,
+    progress: Callable[[dict[str, Any]], None] | None = None,
+    on_step: Callable[[MatchPlay], None] | None = None,
 ) -> dict[str, Any]:
-    """Play one fast match; its summary. SIGINT/SIGTERM end it early with its summary."""
+    """Play one fast match; its summary. SIGINT/SIGTERM end it early with its summary.
+    `on_step`: see `FastMatch.on_step`."""
     match = FastMatch(options, progress)
+    match.on_step = on_step
     loop = asyncio.get_running_loop()
     stops = (signal.SIGINT, signal.SIGTERM)
     for sig in stops:

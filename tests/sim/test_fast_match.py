@@ -11,12 +11,16 @@ from __future__ import annotations
 
 import asyncio
 import json
+import math
+import os
+import signal
 from pathlib import Path
 from typing import Any
 
 from csfd.model.geometry import Point
-from csfd.sim.fast import FastMatch, FastOptions
+from csfd.sim.fast import FastMatch, FastOptions, play_fast
 from csfd.sim.host import MatchPlay
+from csfd.sim.match_config import Team
 from csfd.sim.referee import EventKind, Phase
 from tests.conftest import ETC, csfd_spawned
 
@@ -24,9 +28,11 @@ ROBOTS = {"goalie", "alpha", "bravo", "charlie"}
 # Bounds against hangs, not time limits: a 60 s fast match takes ~30 s of wall time on an
 # idle 2-core machine, several times that on a loaded one.
 MATCH_BOUND_S = 1200.0
-# The scripted shot: from this far before their goal line, at this speed, straight in.
-SHOT_FROM_M = 0.6
-SHOT_SPEED_M_S = 2.0
+# The scripted shot: from this far before their goal line and this far beside the middle
+# (past their goalkeeper, who stands in front of the goal's middle), straight in.
+SHOT_FROM_M = 0.15
+SHOT_Y_M = 0.3
+SHOT_SPEED_M_S = 1.0
 
 
 class ScriptedGoal:
@@ -35,20 +41,24 @@ class ScriptedGoal:
 
     def __init__(self, after_s: float) -> None:
         self.after_s = after_s
-        self.shot = False
+        self.shot_at_s: float | None = None  # world time of the shot
         self.after_restart: list[Point] = []
+
+    @property
+    def shot_time(self) -> float:
+        return math.inf if self.shot_at_s is None else self.shot_at_s
 
     def __call__(self, play: MatchPlay) -> None:
         ref = play.referee
         if ref is None:
             return
-        if not self.shot and ref.phase is Phase.PLAYING and ref.played_s >= self.after_s:
-            self.shot = True
+        if self.shot_at_s is None and ref.phase is Phase.PLAYING and ref.played_s >= self.after_s:
             world, physics = play.world, play.world.physics
             assert physics is not None
-            world.ball = Point(play.geometry.half_length_m - SHOT_FROM_M, 0.0)
+            self.shot_at_s = world.time_s
+            world.ball = Point(play.geometry.half_length_m - SHOT_FROM_M, SHOT_Y_M)
             physics.ball.velocity = (SHOT_SPEED_M_S, 0.0)
-        goals = [e for e in ref.events if e.kind is EventKind.GOAL]
+        goals = [e for e in ref.events if e.kind is EventKind.GOAL and e.t_s >= self.shot_time]
         restarted = goals and any(
             e.kind is EventKind.KICKOFF and e.t_s > goals[0].t_s for e in ref.events
         )
@@ -65,13 +75,16 @@ async def test_the_daemons_play_and_the_referee_restarts_after_a_goal() -> None:
     assert summary["finished"]
     assert summary["duration_s"] >= 16.0
     events = match.play.referee.events if match.play.referee is not None else ()
-    goal = next(e for e in events if e.kind is EventKind.GOAL)
-    assert goal.team is not None and goal.team.value == "us"
+    assert script.shot_at_s is not None
+    # The first goal after the shot is ours (it went in at once: nobody stood in its way).
+    goal = next(e for e in events if e.kind is EventKind.GOAL and e.t_s >= script.shot_at_s)
+    assert goal.team is Team.US
+    assert goal.t_s - script.shot_at_s < 1.0
     assert summary["score"]["us"] >= 1
-    assert summary["goals"][0]["team"] == "us"
+    assert "us" in [g["team"] for g in summary["goals"]]
     after = [e for e in events if e.t_s > goal.t_s]
     assert after[0].kind is EventKind.KICKOFF_POSITIONS
-    assert after[0].team is not None and after[0].team.value == "them"  # who conceded
+    assert after[0].team is Team.THEM  # who conceded
     assert any(e.kind is EventKind.KICKOFF for e in after)
     # Play went on after the restart: the ball left the centre spot (their kick-off).
     assert script.after_restart
@@ -86,6 +99,24 @@ async def test_the_daemons_play_and_the_referee_restarts_after_a_goal() -> None:
     costs = summary["costs"]
     assert costs["robot_cycles"] == sum(r["cycles"] for r in robots.values())
     assert {"localization", "coordination", "planner", "teamnet"} <= set(costs["stages_ms"])
+
+
+async def test_sigint_ends_a_fast_match_early_with_its_summary() -> None:
+    """Ctrl-C: the process's SIGINT, sent once play has run 2 s of a 10-minute match."""
+    sent: list[float] = []
+
+    def ctrl_c(play: MatchPlay) -> None:
+        if not sent and play.referee is not None and play.referee.played_s >= 2.0:
+            sent.append(play.referee.played_s)
+            os.kill(os.getpid(), signal.SIGINT)
+
+    async with asyncio.timeout(MATCH_BOUND_S):
+        summary = await play_fast(FastOptions(ETC, duration_s=600.0, seed=3), on_step=ctrl_c)
+    assert sent
+    assert not summary["finished"]
+    assert 2.0 <= summary["duration_s"] < 10.0
+    assert all(r["exit_code"] == 0 for r in summary["robots"].values())
+    assert set(summary["robots"]) == ROBOTS
 
 
 def _same_match(summary: dict[str, Any]) -> dict[str, Any]:
