@@ -148,13 +148,12 @@ def roll(
 
 def constant_velocity(dt_s: float, accel_sigma_m_s2: float) -> tuple[FloatArray, FloatArray]:
     """The transition and process noise of (x, y, vx, vy) over `dt_s` under white
-    acceleration of `accel_sigma_m_s2` per axis."""
-    fm = np.eye(4)
-    fm[0, 2] = fm[1, 3] = dt_s
-    g = np.array([[dt_s**4 / 4, dt_s**3 / 2], [dt_s**3 / 2, dt_s**2]]) * accel_sigma_m_s2**2
-    qm = np.zeros((4, 4))
-    qm[np.ix_([0, 2], [0, 2])] = g
-    qm[np.ix_([1, 3], [1, 3])] = g
+    acceleration of `accel_sigma_m_s2` per axis (written out: this runs for every track
+    in every cycle)."""
+    q = accel_sigma_m_s2 * accel_sigma_m_s2
+    a, b, c = dt_s**4 / 4 * q, dt_s**3 / 2 * q, dt_s * dt_s * q
+    fm = np.array([[1.0, 0, dt_s, 0], [0, 1.0, 0, dt_s], [0, 0, 1.0, 0], [0, 0, 0, 1.0]])
+    qm = np.array([[a, 0, b, 0], [0, a, 0, b], [b, 0, c, 0], [0, b, 0, c]])
     return fm, qm
 
 

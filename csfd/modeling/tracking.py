@@ -40,6 +40,8 @@ class TrackingParams:
     max_speed_m_s: float = 5.0
     initial_speed_sigma_m_s: float = 1.0
     teammate_match_m: float = 0.5
+    # Two tracks closer than this are one player (robots are 0.5 m across).
+    same_player_m: float = 0.35
     # A detection's sigma is at least this (the laser sees a body's near face).
     min_sigma_m: float = 0.05
     # A report's age grows its sigma by this speed times the age (a player moves meanwhile).
@@ -61,6 +63,7 @@ class Track:
     hits: int
     born_s: float
     last_hit_s: float
+    sources: frozenset[str] = frozenset()  # the robots whose detections it took
 
     @property
     def position(self) -> Point:
@@ -83,41 +86,62 @@ def _predict(t: Track, now_s: float, params: TrackingParams) -> Track:
         return t
     fm, q = constant_velocity(dt, params.accel_sigma_m_s2)
     return Track(t.ident, fm @ t.mean, fm @ t.cov @ fm.T + q, now_s, t.radius_m, t.hits,
-                 t.born_s, t.last_hit_s)  # fmt: skip
+                 t.born_s, t.last_hit_s, t.sources)  # fmt: skip
 
 
 def _r(d: ObstacleEstimate, params: TrackingParams) -> FloatArray:
     return np.eye(2) * max(d.sigma_m, params.min_sigma_m) ** 2
 
 
-def _d2(t: Track, d: ObstacleEstimate, params: TrackingParams) -> float:
+def mahalanobis(
+    tracks: Sequence[Track], detections: Sequence[ObstacleEstimate], params: TrackingParams
+) -> FloatArray:
+    """The squared Mahalanobis distance of every detection from every track's position
+    (tracks x detections), on the sum of the track's and the detection's covariance; the
+    2 x 2 inverse written out, in one pass over the arrays."""
+    p = np.array([t.cov[:2, :2] for t in tracks])
+    m = np.array([t.mean[:2] for t in tracks])
+    z = np.array([[d.position.x_m, d.position.y_m] for d in detections])
+    r = np.array([max(d.sigma_m, params.min_sigma_m) ** 2 for d in detections])
+    a = p[:, 0, 0][:, None] + r[None, :]
+    b = p[:, 0, 1][:, None]
+    c = p[:, 1, 1][:, None] + r[None, :]
+    dx = z[None, :, 0] - m[:, None, 0]
+    dy = z[None, :, 1] - m[:, None, 1]
+    d2: FloatArray = (c * dx * dx - 2.0 * b * dx * dy + a * dy * dy) / (a * c - b * b)
+    return d2
+
+
+def _update(
+    t: Track, d: ObstacleEstimate, now_s: float, params: TrackingParams, source: str
+) -> Track:
+    """The track after one detection (Joseph form; the 2 x 2 inverse written out)."""
+    r2 = max(d.sigma_m, params.min_sigma_m) ** 2
+    p = t.cov
+    a, b, c = p[0, 0] + r2, p[0, 1], p[1, 1] + r2
+    det = a * c - b * b
+    s_inv = np.array([[c, -b], [-b, a]]) / det
+    k = p[:, :2] @ s_inv  # P H^T S^-1
     nu = np.array([d.position.x_m - t.mean[0], d.position.y_m - t.mean[1]])
-    s = t.cov[:2, :2] + _r(d, params)
-    return float(nu @ np.linalg.solve(s, nu))
-
-
-def _update(t: Track, d: ObstacleEstimate, now_s: float, params: TrackingParams) -> Track:
-    r = _r(d, params)
-    h = np.zeros((2, 4))
-    h[0, 0] = h[1, 1] = 1.0
-    s = t.cov[:2, :2] + r
-    k = np.linalg.solve(s, h @ t.cov).T
-    z = np.array([d.position.x_m, d.position.y_m])
-    mean = t.mean + k @ (z - t.mean[:2])
-    a = np.eye(4) - k @ h
-    cov = a @ t.cov @ a.T + k @ r @ k.T
+    mean = t.mean + k @ nu
+    a_m = np.eye(4)
+    a_m[:, :2] -= k
+    cov = a_m @ p @ a_m.T + r2 * (k @ k.T)
     speed = math.hypot(mean[2], mean[3])
     if speed > params.max_speed_m_s:
         mean[2:] *= params.max_speed_m_s / speed
-    return Track(t.ident, mean, cov, t.stamp_s, d.radius_m, t.hits + 1, t.born_s, now_s)
+    return Track(t.ident, mean, cov, t.stamp_s, d.radius_m, t.hits + 1, t.born_s, now_s,
+                 t.sources | {source})  # fmt: skip
 
 
-def _birth(ident: int, d: ObstacleEstimate, now_s: float, params: TrackingParams) -> Track:
+def _birth(
+    ident: int, d: ObstacleEstimate, now_s: float, params: TrackingParams, source: str
+) -> Track:
     cov = np.zeros((4, 4))
     cov[:2, :2] = _r(d, params)
     cov[2, 2] = cov[3, 3] = params.initial_speed_sigma_m_s**2
     mean = np.array([d.position.x_m, d.position.y_m, 0.0, 0.0])
-    return Track(ident, mean, cov, now_s, d.radius_m, 1, now_s, now_s)
+    return Track(ident, mean, cov, now_s, d.radius_m, 1, now_s, now_s, frozenset({source}))
 
 
 def associate(
@@ -127,7 +151,7 @@ def associate(
     distance, pairs beyond the gate left out."""
     if not tracks or not detections:
         return []
-    cost = np.array([[_d2(t, d, params) for d in detections] for t in tracks])
+    cost = mahalanobis(tracks, detections, params)
     # Pairs beyond the gate must never be chosen over leaving both apart.
     big = params.gate_d2 * 1e3
     rows, cols = linear_sum_assignment(np.where(cost <= params.gate_d2, cost, big))
@@ -141,31 +165,50 @@ def update(
     detections: Sequence[ObstacleEstimate],
     now_s: float,
     params: TrackingParams = DEFAULT_TRACKING,
+    source: str = "",
 ) -> Tracks:
-    """The tracks after one robot's batch of detections at `now_s`."""
+    """The tracks after one robot's (`source`'s) batch of detections at `now_s`."""
     tracks = [_predict(t, now_s, params) for t in state.tracks]
     pairs = associate(tracks, detections, params)
     taken = {j for _, j in pairs}
     for i, j in pairs:
-        tracks[i] = _update(tracks[i], detections[j], now_s, params)
+        tracks[i] = _update(tracks[i], detections[j], now_s, params, source)
     ident = state.next_ident
     for j, d in enumerate(detections):
         if j not in taken:
-            tracks.append(_birth(ident, d, now_s, params))
+            tracks.append(_birth(ident, d, now_s, params, source))
             ident += 1
     return Tracks(tuple(tracks), ident, state.taken)
 
 
 def prune(state: Tracks, now_s: float, params: TrackingParams = DEFAULT_TRACKING) -> Tracks:
-    """Drop tentative tracks not confirmed in their window and tracks without a hit for
-    `death_s`."""
-    kept = tuple(
+    """Drop tentative tracks not confirmed in their window, tracks without a hit for
+    `death_s`, and the younger of two tracks closer than `same_player_m` (two robots'
+    reports of one player that the gate kept apart: players cannot overlap)."""
+    alive = [
         t
         for t in state.tracks
         if now_s - t.last_hit_s <= params.death_s
         and (t.hits >= params.birth_hits or now_s - t.born_s <= params.birth_window_s)
-    )
-    return Tracks(kept, state.next_ident, state.taken)
+    ]
+    alive.sort(key=lambda t: (-t.hits, t.ident))  # the surest first
+    kept: list[Track] = []
+    at = np.empty((len(alive), 2))
+    for t in alive:
+        x, y = t.mean[0], t.mean[1]
+        n = len(kept)
+        if n and np.min(np.hypot(at[:n, 0] - x, at[:n, 1] - y)) < params.same_player_m:
+            continue
+        at[n] = (x, y)
+        kept.append(t)
+    kept.sort(key=lambda t: t.ident)
+    return Tracks(tuple(kept), state.next_ident, state.taken)
+
+
+def _sigma(cov: FloatArray) -> float:
+    """The larger axis of a 2 x 2 covariance's 1-sigma ellipse (closed form)."""
+    a, b, c = float(cov[0, 0]), float(cov[0, 1]), float(cov[1, 1])
+    return math.sqrt(max(0.5 * (a + c) + math.hypot(0.5 * (a - c), b), 0.0))
 
 
 def labelled(
@@ -173,29 +216,34 @@ def labelled(
     members: Sequence[tuple[str, PoseEstimate]],
     now_s: float,
     params: TrackingParams = DEFAULT_TRACKING,
+    min_sources: int = 1,
 ) -> tuple[ObstacleEstimate, ...]:
-    """The confirmed tracks at `now_s`, each near a team member's own pose tagged with that
+    """The confirmed tracks at `now_s` (seen by at least `min_sources` robots), each near a
+    team member's own pose (within the gate or `teammate_match_m`) tagged with that
     member's name (the nearest), the rest opponents (`teammate` None)."""
+    tracks = [
+        _predict(t, now_s, params)
+        for t in state.tracks
+        if t.hits >= params.birth_hits and len(t.sources) >= min_sources
+    ]
+    if not tracks:
+        return ()
+    names = [m for m, _ in members]
+    near = np.zeros((len(tracks), 0), dtype=bool)
+    dist = np.zeros((len(tracks), 0))
+    if members:
+        poses = [ObstacleEstimate(p.pose.point, 0.0, p.sigma_xy_m, now_s) for _, p in members]
+        d2 = mahalanobis(tracks, poses, params)
+        at = np.array([[t.mean[0], t.mean[1]] for t in tracks])
+        xy = np.array([[p.position.x_m, p.position.y_m] for p in poses])
+        dist = np.hypot(at[:, None, 0] - xy[None, :, 0], at[:, None, 1] - xy[None, :, 1])
+        near = (dist < params.teammate_match_m) | (d2 <= params.gate_d2)
     out = []
-    for t in state.tracks:
-        if t.hits < params.birth_hits:
-            continue
-        t = _predict(t, now_s, params)
-        p = t.position
+    for i, t in enumerate(tracks):
         name = None
-        best = math.inf
-        for member, pose in members:
-            dist = pose.pose.point.distance_to(p)
-            nu = np.array([pose.pose.x_m - p.x_m, pose.pose.y_m - p.y_m])
-            s = t.cov[:2, :2] + np.eye(2) * pose.sigma_xy_m**2
-            near = (
-                dist < params.teammate_match_m
-                or float(nu @ np.linalg.solve(s, nu)) <= params.gate_d2
-            )
-            if near and dist < best:
-                name, best = member, dist
-        sigma = math.sqrt(max(float(np.linalg.eigvalsh(t.cov[:2, :2])[-1]), 0.0))
-        out.append(ObstacleEstimate(p, t.radius_m, sigma, now_s, name))
+        if near.shape[1] and near[i].any():
+            name = names[int(np.argmin(np.where(near[i], dist[i], np.inf)))]
+        out.append(ObstacleEstimate(t.position, t.radius_m, _sigma(t.cov), now_s, name))
     return tuple(out)
 
 
@@ -225,7 +273,7 @@ def step(
         if newest is None or newest <= taken.get(source, -math.inf):
             continue
         taken[source] = newest
-        state = update(state, [aged(d, now_s, params) for d in batch], now_s, params)
+        state = update(state, [aged(d, now_s, params) for d in batch], now_s, params, source)
     state = Tracks(state.tracks, state.next_ident, tuple(sorted(taken.items())))
     state = prune(state, now_s, params)
     return state, labelled(state, members, now_s, params)

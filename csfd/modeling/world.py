@@ -31,6 +31,10 @@ from csfd.modeling.ball import BallTrack
 TEAMMATE_MATCH_M = 0.5
 # A team track this close to one of our own obstacles is that obstacle (ours is fresher).
 SAME_PLAYER_M = 0.5
+# A player only the team's tracks hold goes into our world model once this many robots saw it.
+CORROBORATING_ROBOTS = 2
+# Players seen by a robot whose pose is less certain than this (1-sigma) are not tracked.
+REPORT_POSE_SIGMA_M = 0.15
 # At most this many players go into our observation (the nearest): 4 v 4 leaves 7 others,
 # and it keeps the largest observation message under 600 bytes (tests/teamnet).
 PUBLISHED_PLAYERS = 10
@@ -126,14 +130,20 @@ def step(
     balls = [(r.robot, r.ball) for r in reports if r.ball is not None]
     fused = fusion.step(me, own_ball, balls, now_s)
     members = [(me, pose), *((t.name, t.pose) for t in teammates)]
-    batches = [(me, detections), *((r.robot, r.obstacles) for r in reports)]
+    # A robot unsure where it stands puts its laser's returns in the wrong places (walls
+    # become players): its detections are left out, ours too.
+    sources = [(me, pose, detections), *((r.robot, r.pose, r.obstacles) for r in reports)]
+    batches = [(name, dets) for name, p, dets in sources if p.sigma_xy_m <= REPORT_POSE_SIGMA_M]
     tracks, players = tracking.step(tracks or tracking.Tracks(), batches, members, now_s)
     ours = tag_teammates(obstacles, teammates)
-    # The team's tracks where our laser has nothing: players we cannot see ourselves. Our
-    # own body (a teammate's laser sees us) is never an obstacle to us.
+    # The team's tracks where our laser has nothing: players we cannot see ourselves, where
+    # two robots saw them (one robot that is wrong about its pose, and sure of it, sees
+    # everybody shifted: its ghosts must not block our paths). Our own body (a teammate's
+    # laser sees us) is never an obstacle to us.
+    seconded = tracking.labelled(tracks, members, now_s, min_sources=CORROBORATING_ROBOTS)
     extra = tuple(
         p
-        for p in players
+        for p in seconded
         if p.teammate != me
         and all(p.position.distance_to(o.position) >= SAME_PLAYER_M for o in ours)
     )

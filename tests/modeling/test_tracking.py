@@ -84,3 +84,14 @@ def test_a_report_is_taken_once_and_two_robots_sightings_make_one_track() -> Non
     state, out = step(state, [("me", [_det(1.03, 0.0, 0.2)])], [], 0.2)
     assert len(state.tracks) == 1
     assert len(out) == 1
+
+
+def test_two_robots_reports_of_one_player_the_gate_kept_apart_are_one_track() -> None:
+    state = Tracks()
+    for k in (1, 2, 3):
+        t = k * CYCLE_S
+        # Two sharp reports 0.25 m apart (each robot's laser and pose err differently).
+        batches = [("me", [_det(1.0, 0.0, t, sigma=0.02)]),
+                   ("bravo", [_det(1.25, 0.0, t, sigma=0.02)])]  # fmt: skip
+        state, out = step(state, batches, [], t)
+    assert len(out) == 1

@@ -15,7 +15,7 @@ from csfd.model.world import (
 )
 from csfd.modeling import ball
 from csfd.modeling.tracking import Tracks
-from csfd.modeling.world import TEAMMATE_MATCH_M, own_observation, step
+from csfd.modeling.world import REPORT_POSE_SIGMA_M, TEAMMATE_MATCH_M, own_observation, step
 
 ME = PoseEstimate(Pose2D(-2.0, 0.0, 0.0), 0.05, 0.05, 1.0)
 
@@ -49,19 +49,25 @@ def _report(name: str, t: float, ball_at: Point | None, players: tuple[Point, ..
     return Observation(name, pose, b, obst, t)
 
 
-def test_the_teams_ball_and_a_player_only_a_teammate_sees_are_in_our_model() -> None:
-    mates = [_mate("bravo", 1.0, 1.0)]
+def test_the_teams_ball_and_a_player_only_teammates_see_are_in_our_model() -> None:
+    mates = [_mate("bravo", 1.0, 1.0), _mate("charlie", 1.0, -1.0)]
     tracks = Tracks()
-    for t in (0.9, 1.0):  # two reports: the player's track is confirmed
-        report = _report("bravo", t, Point(2.0, -1.0), (Point(3.0, 2.0),))
-        model, view = step("alpha", ME, None, mates, [], t, tracks=tracks, reports=[report])
+    for t in (0.9, 1.0):  # two reports each: the tracks are confirmed
+        reports = [
+            _report("bravo", t, Point(2.0, -1.0), (Point(3.0, 2.0), Point(-1.0, -2.0))),
+            _report("charlie", t, None, (Point(3.02, 2.0),)),
+        ]
+        model, view = step("alpha", ME, None, mates, [], t, tracks=tracks, reports=reports)
         tracks = view.tracks
     assert model.ball is not None
     assert model.ball.position.distance_to(Point(2.0, -1.0)) < 0.01
     assert view.ball is not None
     assert view.ball.used == ("bravo",)
-    assert [o.position.distance_to(Point(3.0, 2.0)) < 0.05 for o in model.opponents] == [True]
+    # Seen by two teammates: in our model. Seen by bravo alone (it may be wrong about its
+    # pose, and then everything it sees is shifted): tracked, but not in our model.
+    assert [o.position.distance_to(Point(3.01, 2.0)) < 0.05 for o in model.opponents] == [True]
     assert model.opponents[0].teammate is None
+    assert len(view.players) == 2
     assert view.status()["fused"]["x_m"] == 2.0
 
 
@@ -78,3 +84,12 @@ def test_a_robot_that_does_not_see_the_ball_publishes_none_and_never_a_teammates
     published = own_observation("alpha", ME, track, [], later)
     assert published.ball is None  # ... but tell nobody: it is not ours
     assert published.obstacles == ()
+
+
+def test_players_seen_by_a_robot_unsure_of_its_pose_are_not_tracked() -> None:
+    unsure = Observation(
+        "bravo", PoseEstimate(Pose2D(1.0, 1.0, 0.0), REPORT_POSE_SIGMA_M + 0.1, 0.1, 1.0),
+        None, (ObstacleEstimate(Point(3.0, 2.0), 0.25, 0.05, 1.0),), 1.0,
+    )  # fmt: skip
+    _, view = step("alpha", ME, None, [_mate("bravo", 1.0, 1.0)], [], 1.0, reports=[unsure])
+    assert view.tracks.tracks == ()
