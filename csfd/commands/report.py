@@ -47,6 +47,11 @@ def handle(args: argparse.Namespace) -> int:
         return 2
     with steps(f"reading {len(directories)} match(es)", count_files(directories)) as advance:
         logs = [read_match(d, advance) for d in directories]
+    if not any(log.robots or log.truth for log in logs):
+        bad = "; ".join(u for log in logs for u in log.unreadable) or "no records"
+        print(f"csfd report: error: nothing readable in {args.directory} ({bad})",
+              file=sys.stderr)  # fmt: skip
+        return 1
     pooled, figures = report(logs)
     runs = [r for log in logs for r in log.run]
     pooled["per_match"] = [match_json(f) for f in figures]

@@ -8,6 +8,7 @@ channels the report needs are decoded (the index lets the reader skip the rest).
 
 from __future__ import annotations
 
+import contextlib
 import json
 import logging
 from collections.abc import Callable, Iterator, Mapping
@@ -16,7 +17,7 @@ from pathlib import Path
 from typing import Any
 
 from mcap.exceptions import McapError
-from mcap.reader import make_reader
+from mcap.reader import NonSeekingReader, make_reader
 
 from csfd.gamelog.channels import WORLD_PREFIX, robot_topic, topic_robot
 from csfd.gamelog.errors import GamelogError
@@ -95,16 +96,38 @@ def _point(d: Mapping[str, Any] | None) -> tuple[float, float] | None:
 
 
 def _messages(path: Path, topics: list[str] | None) -> Iterator[tuple[str, dict[str, Any]]]:
+    """The JSON messages of `topics`: by the index, or for a file without its summary (a
+    crash) from its start until it ends (EndOfFile or a torn record is raised there)."""
+    yielded = 0
+    try:
+        with path.open("rb") as f:
+            for _schema, channel, message in make_reader(f).iter_messages(topics=topics):
+                if channel.message_encoding == "json":
+                    yielded += 1
+                    yield channel.topic, json.loads(message.data)
+        return
+    except McapError:
+        if yielded:
+            raise
     with path.open("rb") as f:
-        reader = make_reader(f)
-        for _schema, channel, message in reader.iter_messages(topics=topics):
+        messages = NonSeekingReader(f).iter_messages(topics=topics, log_time_order=False)
+        for _schema, channel, message in messages:
             if channel.message_encoding == "json":
                 yield channel.topic, json.loads(message.data)
 
 
 def _metadata(path: Path) -> dict[str, dict[str, str]]:
     with path.open("rb") as f:
-        return {m.name: dict(m.metadata) for m in make_reader(f).iter_metadata()}
+        try:
+            return {m.name: dict(m.metadata) for m in make_reader(f).iter_metadata()}
+        except McapError:
+            pass
+    found: dict[str, dict[str, str]] = {}
+    # Without a summary: the records before the messages.
+    with path.open("rb") as f, contextlib.suppress(McapError, EOFError):
+        for m in NonSeekingReader(f).iter_metadata():
+            found[m.name] = dict(m.metadata)
+    return found
 
 
 def _add(log: MatchLog, topic: str, body: dict[str, Any]) -> None:
@@ -161,7 +184,7 @@ def read_match(directory: Path, advance: Callable[[int], None] | None = None) ->
             for topic, body in _messages(path, topics):
                 _add(log, topic, body)
         except (McapError, OSError, ValueError, KeyError, EOFError) as e:
-            _LOGGER.warning("%s: read as far as it goes (%s: %s)", path, type(e).__name__, e)
+            _LOGGER.info("%s: read as far as it goes (%s: %s)", path, type(e).__name__, e)
             log.unreadable.append(f"{path.name}: {type(e).__name__}: {e}")
         if advance is not None:
             advance(1)

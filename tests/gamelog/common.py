@@ -12,7 +12,7 @@ from mcap.reader import make_reader
 from csfd.gamelog.channels import robot_channels, robot_topic, world_channels
 from csfd.gamelog.recorder import WORLD_STEM
 from csfd.gamelog.records import encode
-from csfd.gamelog.writer import RotatingMcap
+from csfd.gamelog.writer import CHUNK_BYTES, RotatingMcap
 
 MAX_BYTES = 1 << 30
 # Log times in ns since an epoch well before the records (their t_s may be negative).
@@ -20,11 +20,15 @@ EPOCH_S = 1000.0
 
 
 def write_robot_log(
-    directory: Path, robot: str, records: Sequence[tuple[str, Mapping[str, Any]]]
+    directory: Path,
+    robot: str,
+    records: Sequence[tuple[str, Mapping[str, Any]]],
+    chunk_bytes: int = CHUNK_BYTES,
 ) -> None:
     """`records`: (channel, JSON record with its `t_s`) in time order."""
     mcap = RotatingMcap(directory, robot, robot_channels(robot), max_bytes=MAX_BYTES,
-                        metadata={"log": {"writer": "robot", "robot": robot}})  # fmt: skip
+                        metadata={"log": {"writer": "robot", "robot": robot}},
+                        chunk_bytes=chunk_bytes)  # fmt: skip
     for channel, body in records:
         mcap.write(robot_topic(robot, channel), round((body["t_s"] + EPOCH_S) * 1e9), encode(body))
     mcap.close()

@@ -176,3 +176,26 @@ def test_bench_roles_daemons_reads_table_1_from_the_daemons_logs(tmp_path: Path)
         assert again.returncode == 0, again.stderr
         assert json.loads(again.stdout.splitlines()[-1])["table1"] == run["table1"]
     assert {"commit", "seed", "load_avg"} <= set(result["run"])
+
+
+def test_a_directory_of_garbage_is_one_line_and_exit_1(tmp_path: Path) -> None:
+    (tmp_path / "alpha-000.mcap").write_bytes(b"not an mcap file")
+    done = run_csfd("report", str(tmp_path))
+    assert done.returncode == 1
+    (line,) = done.stderr.strip().splitlines()
+    assert line.startswith(f"csfd report: error: nothing readable in {tmp_path} (alpha-000.mcap")
+
+
+def test_a_torn_file_is_read_as_far_as_it_goes(tmp_path: Path) -> None:
+    records = [("role", {"t_s": k / 10, "cycle": k, "role": "active",
+                         "target": {"x_m": 0.0, "y_m": 0.0, "theta_rad": 0.0}})
+               for k in range(2000)]  # fmt: skip
+    write_robot_log(tmp_path, "bravo", records, chunk_bytes=4096)
+    path = tmp_path / "bravo-000.mcap"
+    data = path.read_bytes()
+    path.write_bytes(data[: len(data) // 2])  # a crash: no summary, the file cut short
+    log = read_match(tmp_path)
+    assert [u.split(":")[0] for u in log.unreadable] == ["bravo-000.mcap"]
+    cycles = [round(s.t_s * 10) for s in log.robots["bravo"].roles]
+    assert 0 < len(cycles) < 2000
+    assert cycles == list(range(len(cycles)))  # the first part, whole and in order
