@@ -21,6 +21,7 @@ from teamnet.messages import Header, RefereeMessage, decode, encode
 from teamnet.pki import TeamCA
 from teamnet.referee import RefereeReader, RefereeSender
 from teamnet.zconfig import SecurityConfigError, acl_rules, zenoh_config
+from tests.conftest import copy_etc, run_csfd
 from tests.teamnet.helpers import (
     ETC_DIR,
     ROSTER,
@@ -194,3 +195,13 @@ async def test_only_the_referees_certificate_puts_a_decision_a_robot_accepts(
             assert reader.dropped == {}  # dropped inside zenoh, before any Python saw it
         else:
             assert forged in accepted
+
+
+def test_team_certs_issues_the_referees_certificate(tmp_path: Path) -> None:
+    etc = copy_etc(tmp_path)
+    pki = tmp_path / "pki"
+    done = run_csfd("team", "certs", "--config-dir", str(etc), "--out", str(pki))
+    assert done.returncode == 0, done.stderr
+    assert "referee: " in done.stdout
+    assert (pki / "referee.key").stat().st_mode & 0o777 == 0o600
+    assert (pki / "referee.crt").is_file()
