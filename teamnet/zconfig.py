@@ -14,7 +14,8 @@ every mode (`acl_rules`, or `reader_rules` without acl). The settings:
   every link (verified both ways).
 * `acl` (needs mtls): zenoh's access control on every node allows the robot named by a
   certificate to write (put, liveliness token, queryable, reply) only below
-  `csf/<team>/<robot>/`, and everyone of the team (and the configured readers) to read.
+  `csf/<team>/<robot>/` (and the certificate named `referee` to put only on
+  `csf/<team>/referee`), and everyone of the team (and the configured readers) to read.
   Combined with the node's check that a payload's `src` equals the key's robot, a message is
   accepted only from the robot whose private key made the link: the sender is *bound to the
   authenticated identity*. We chose this over per-message signatures because it costs no
