@@ -54,6 +54,6 @@ async def test_match_view_serves_the_team_and_the_truth_and_its_logs_replay(tmp_
         connected(replay_port) as client,
     ):
         replayed = await scene_until(client, WANT | {"field/lines"})
-        channels = set(client.channels)
-    assert {"/world/truth", "/robot/alpha/world_model", "/robot/alpha/role"} <= channels
+        for topic in ("/world/truth", "/robot/alpha/world_model", "/robot/alpha/role"):
+            await client.wait_for_topic(topic)  # the logs' own channels, as they come
     assert all(pw.texts(replayed[f"robot/{r}"])[0].startswith(f"{r}\n") for r in ROBOTS)
