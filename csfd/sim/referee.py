@@ -282,9 +282,16 @@ def drop_spot(snap: WorldSnapshot, geometry: FieldGeometry, clearance_m: float) 
     return max(spots, key=room)
 
 
+# A robot farther than this beyond the side lines, or beyond the goals, is off the field.
+OFF_FIELD_MARGIN_M = 0.5
+
+
 def on_field(p: Point, geometry: FieldGeometry) -> bool:
     """Whether a robot at `p` takes part: not taken off the field (parked beside it)."""
-    return abs(p.x_m) <= geometry.half_length_m + 1.0 and abs(p.y_m) <= geometry.half_width_m + 0.5
+    g, margin = geometry, OFF_FIELD_MARGIN_M
+    return abs(p.x_m) <= g.half_length_m + g.goal_depth_m + margin and (
+        abs(p.y_m) <= g.half_width_m + margin
+    )
 
 
 def unplaced(

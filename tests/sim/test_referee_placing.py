@@ -115,3 +115,11 @@ def test_the_phases_robots_hear() -> None:
     ):
         d = referee_decision(dataclasses.replace(s, phase=phase), Team.US, KICKOFF)
         assert d.phase is heard
+
+
+def test_a_robot_taken_off_the_field_is_not_waited_for() -> None:
+    s = start_match(Team.US, 0.0, frozenset({Team.US}))
+    parked = Body("us-4", Pose2D(-3.0, -(FIELD.half_width_m + 1.5), 0.0), R, Team.US.value)
+    s = step(s, 0.1, (*ours(US_POSES[:3]), parked))
+    assert s.phase is Phase.KICKOFF
+    assert s.new_events[0].detail == ""
