@@ -4,8 +4,9 @@ from __future__ import annotations
 
 import asyncio
 import re
-from collections.abc import AsyncIterator, Sequence
+from collections.abc import AsyncIterator
 from contextlib import AsyncExitStack, asynccontextmanager
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from csfd.clock import MonotonicClock
@@ -36,10 +37,17 @@ async def view_process(*args: str) -> AsyncIterator[int]:
         yield int(match[1])
 
 
+@dataclass(slots=True)
+class Members:
+    nodes: dict[str, TeamNode]
+    silent: set[str] = field(default_factory=set)  # names that stop publishing
+
+
 @asynccontextmanager
-async def talking_members(etc: Path, roles: dict[str, str]) -> AsyncIterator[dict[str, TeamNode]]:
+async def talking_members(etc: Path, roles: dict[str, str]) -> AsyncIterator[Members]:
     """Members of the shipped team (etc/ `etc`) as teamnet nodes, each publishing an
-    observation (at x = its index) and its role `roles[name]` every PUBLISH_PERIOD_S."""
+    observation (at x = its index) and its role `roles[name]` every PUBLISH_PERIOD_S
+    (but those put in `silent`)."""
     team = load_team(etc)
     async with AsyncExitStack() as stack:
         nodes = {}
@@ -48,9 +56,13 @@ async def talking_members(etc: Path, roles: dict[str, str]) -> AsyncIterator[dic
                                         base_dir=etc, clock=MonotonicClock())  # fmt: skip
             nodes[name] = await stack.enter_async_context(running(node))
 
+        members = Members(nodes)
+
         async def publish() -> None:
             while True:
                 for i, (name, node) in enumerate(nodes.items()):
+                    if name in members.silent:
+                        continue
                     now = MonotonicClock().now_s()
                     node.publish_observation(observation(name, now, x_m=float(i)))
                     node.publish_utilities(UtilityReport(name, {}, roles[name], None, now))
@@ -58,11 +70,7 @@ async def talking_members(etc: Path, roles: dict[str, str]) -> AsyncIterator[dic
 
         task = asyncio.create_task(publish(), name="members-publish")
         try:
-            yield nodes
+            yield members
         finally:
             task.cancel()
             await asyncio.gather(task, return_exceptions=True)
-
-
-def members(names: Sequence[str]) -> dict[str, str]:
-    return dict.fromkeys(names, "support")

@@ -101,3 +101,28 @@ async def test_the_view_shows_the_ground_truth_of_a_simulated_world(tmp_path: Pa
     assert pw.ENTITY_CYLINDERS not in seen["truth/robot/alpha"]  # ours: a ring
     assert truth["ball"] == [0.5, -0.5]
     assert "robot/alpha" not in seen  # nobody of the team talks: truth only
+
+
+async def test_a_robot_that_falls_silent_leaves_the_scene(tmp_path: Path) -> None:
+    """Its entities are deleted by id once its data are stale; the other stays."""
+    etc = copy_etc(tmp_path)
+    async with (
+        talking_members(etc, {"alpha": "active", "bravo": "support"}) as members,
+        view_process("--config-dir", str(etc), "--no-multicast") as port,
+        connected(port) as client,
+    ):
+        await client.subscribe("/field/scene")
+        shown: set[str] = set()
+        deleted: list[str] = []
+        async with asyncio.timeout(WAIT_S):
+            async for _topic, _, payload in client.messages():
+                shown |= set(pw.entities(payload))
+                if {"robot/alpha", "robot/bravo"} <= shown and not members.silent:
+                    members.silent.add("bravo")
+                deleted += pw.deletions(payload)
+                if "robot/bravo" in deleted:
+                    last = set(pw.entities(payload))
+                    break
+    assert "robot/alpha" in last
+    assert "robot/alpha" not in deleted
+    assert "ball/bravo" in deleted  # its own ball estimate goes with it
