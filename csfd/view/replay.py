@@ -21,7 +21,7 @@ import heapq
 import json
 import logging
 import time
-from collections.abc import Callable, Iterator, Mapping
+from collections.abc import Awaitable, Callable, Iterator, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Final
@@ -211,8 +211,17 @@ class Player:
     """Forwards the logs' messages to the server and publishes the scene, paced by the
     wall clock at `rate` times the logs' time."""
 
-    def __init__(self, server: Any, field: tuple[FieldGeometry, str], rate: float) -> None:
+    def __init__(
+        self,
+        server: Any,
+        field: tuple[FieldGeometry, str],
+        rate: float,
+        clock: Callable[[], float] = time.monotonic,
+        sleep: Callable[[float], Awaitable[None]] = asyncio.sleep,
+    ) -> None:
+        """`clock` and `sleep` pace the replay (the wall clock unless a test gives its own)."""
         self.server = server
+        self._clock, self._sleep = clock, sleep
         self.geometry, self.goal = field
         self.rate = rate
         self.state = ReplayState(self.geometry.robot_radius_m)
@@ -254,15 +263,15 @@ class Player:
             self._next_scene_ns += SCENE_PERIOD_NS
 
     async def play(self, messages: Iterator[Logged]) -> None:
-        start_wall_s = time.monotonic()
+        start_wall_s = self._clock()
         start_ns: int | None = None
         for m in messages:
             if start_ns is None:
                 start_ns = m.log_time_ns
             due_s = start_wall_s + (m.log_time_ns - start_ns) / 1e9 / self.rate
-            delay_s = due_s - time.monotonic()
+            delay_s = due_s - self._clock()
             if delay_s > 0:
-                await asyncio.sleep(delay_s)
+                await self._sleep(delay_s)
             self._scenes_until(m.log_time_ns)
             self._forward(m)
             self.state.take(m)

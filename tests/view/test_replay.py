@@ -14,7 +14,8 @@ from csfd.gamelog.channels import robot_channels, robot_topic, world_channels
 from csfd.gamelog.records import encode, field_scene
 from csfd.gamelog.writer import RotatingMcap
 from csfd.view.errors import ViewError
-from csfd.view.replay import file_messages, log_files, merged
+from csfd.view.replay import Player, file_messages, log_files, merged, replay_field
+from csfd.view.server import ViewServer
 from tests.conftest import ETC
 from tests.view import protowire as pw
 from tests.view.helpers import view_process
@@ -135,3 +136,36 @@ async def test_the_replay_serves_the_scene_and_the_logged_channels(tmp_path: Pat
     assert {"truth/robot/alpha", "truth/robot/them-1", "ball/alpha", "ball/fused"} <= set(seen)
     assert logged[0]["pose"]["y_m"] == 0.5  # type: ignore[index]
     assert client.channels["/robot/alpha/world_model"]["schemaName"] == "csfd.WorldModel"
+
+
+class VirtualTime:
+    """The replay's clock and sleep on virtual time: a sleep moves the clock on."""
+
+    def __init__(self) -> None:
+        self.now_s = 0.0
+        self.slept_s = 0.0
+
+    def clock(self) -> float:
+        return self.now_s
+
+    async def sleep(self, delay_s: float) -> None:
+        self.now_s += delay_s
+        self.slept_s += delay_s
+
+
+@pytest.mark.parametrize("rate", [1.0, 4.0])
+async def test_the_replay_keeps_the_logs_pace_at_its_rate(tmp_path: Path, rate: float) -> None:
+    """Through a real server: the 2.9 s of logs take 2.9 s / rate, and a scene goes out
+    every 0.1 s of log time."""
+    write_match(tmp_path)
+    time = VirtualTime()
+    server = ViewServer("127.0.0.1", 0)
+    try:
+        player = Player(server, replay_field(tmp_path, ETC), rate, time.clock, time.sleep)
+        await player.play(merged(log_files(tmp_path)))
+    finally:
+        server.close()
+    span_s = ((CYCLES - 1) * PERIOD_NS + 1) / 1e9
+    assert time.slept_s == pytest.approx(span_s / rate)
+    assert player.scenes == CYCLES + 1  # one per 0.1 s, and the last records once more
+    assert player.forwarded == sum(1 for _ in merged(log_files(tmp_path)))
