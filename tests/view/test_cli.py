@@ -42,3 +42,16 @@ def test_a_view_of_a_fast_match_is_refused() -> None:
     done = run_csfd("match", "--fast", "--view", "--duration", "1")
     assert done.returncode == USAGE
     assert "--view is for the real-time match" in one_error_line(done.stderr)
+
+
+def test_a_missing_observer_certificate_is_one_line_that_says_how_to_make_it(
+    tmp_path: Path,
+) -> None:
+    etc = copy_etc(tmp_path)
+    for f in (etc / "zenoh" / "pki").glob("observer.*"):
+        f.unlink()
+    done = run_csfd("view", "--config-dir", str(etc), "--no-multicast", "--port", "0")
+    assert done.returncode == USAGE
+    line = one_error_line(done.stderr)
+    assert "observer.crt" in line
+    assert "csfd team certs" in line
