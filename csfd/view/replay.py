@@ -173,10 +173,16 @@ class ReplayState:
         path = tuple(p.point for p in map(_pose, waypoints) if p is not None) if isinstance(
             waypoints, list) else ()  # fmt: skip
         skill = role.get("skill")
+        seen = wm.get("opponents")
+        opponents = tuple(
+            p.point for o in (seen if isinstance(seen, list) else [])
+            if isinstance(o, Mapping) and not o.get("teammate") and (p := _pose(o)) is not None
+        )  # fmt: skip
         return RobotRecord(
             name, pose, covariance_of(pose_d), role=role.get("role") or None,
             skill=skill if isinstance(skill, str) and skill else None,
             ball=None if ball is None else ball.point, target=_pose(plan.get("target")), path=path,
+            opponents=opponents,
         )  # fmt: skip
 
     def _truth(self, now_ns: int) -> TruthRecord | None:

@@ -10,8 +10,8 @@ the frame `field` (`FIELD_FRAME`): metres, origin at the centre spot, +x towards
 opponent goal, z up.
 
 Entity ids are stable (`field/...`, `robot/<name>`, `ball/<name>`, `ball/fused`,
-`target/<name>`, `truth/...`), so each update replaces the entities of the same id; the
-publisher deletes the ids that are gone (`deletions`).
+`opponents/<name>`, `target/<name>`, `truth/...`), so each update replaces the entities of
+the same id; the publisher deletes the ids that are gone (`deletions`).
 """
 
 from __future__ import annotations
@@ -132,6 +132,7 @@ class RobotRecord:
     ball: Point | None = None  # its own ball estimate
     target: Pose2D | None = None
     path: tuple[Point, ...] = ()  # its planned path, when on teamnet
+    opponents: tuple[Point, ...] = ()  # what it takes for the other team (not teammates)
 
 
 @dataclass(frozen=True, slots=True)
@@ -252,8 +253,8 @@ def robot_label(r: RobotRecord) -> str:
 
 
 def robot_entities(r: RobotRecord, fg: FieldGeometry) -> tuple[Entity, ...]:
-    """The robot (disc, heading, uncertainty ellipse, label), its own ball estimate, and its
-    target and planned path."""
+    """The robot (disc, heading, uncertainty ellipse, label), its own ball estimate, the
+    opponents it sees (rings in its colour), and its target and planned path."""
     colour = role_colour(r.role)
     at = _xy(r.pose)
     robot = Entity(
@@ -274,6 +275,14 @@ def robot_entities(r: RobotRecord, fg: FieldGeometry) -> tuple[Entity, ...]:
                 discs=(Disc(ball, fg.ball_radius_m, 2 * fg.ball_radius_m, faint, sphere=True),),
             )
         )
+    if r.opponents:
+        rings = tuple(
+            Polyline(
+                circle_points(_xy(p), fg.robot_radius_m, 16), (*colour[:3], 0.7), 0.015, closed=True
+            )  # fmt: skip
+            for p in r.opponents
+        )
+        out.append(Entity(f"opponents/{r.name}", lines=rings))
     if r.target is not None or r.path:
         points = (at, *(_xy(p) for p in r.path))
         if r.target is not None:

@@ -7,7 +7,7 @@ What comes from where (docs/view.md):
 | shown | from |
 |---|---|
 | pose, uncertainty | the robot's `obs` (its covariance if sent, else a 1-sigma circle) |
-| its own ball | the robot's `obs` |
+| its own ball, the opponents it sees | the robot's `obs` (obstacles not tagged as a teammate) |
 | the fused ball | the inverse-variance mean of the robots' own balls (the view's own fusion) |
 | role | `util` (the role held), else the status' `control.role` |
 | skill | `util` when it carries one, else the status' `control.skill.name`, else "-" |
@@ -104,6 +104,7 @@ def robot_record(
         ball=None if ball is None else ball.position,
         target=_pose(control.get("target")),
         path=path,
+        opponents=tuple(o.position for o in observation.obstacles if o.teammate is None),
     )
 
 

@@ -41,7 +41,11 @@ def robot_records(cycle: int) -> dict[str, dict[str, object]]:
                      "sigma_theta_rad": 0.1, "covariance": cov, "stamp_s": t_s},
             "ball": {"x_m": 2.0, "y_m": -0.5, "vx_m_s": 0.0, "vy_m_s": 0.0, "sigma_m": 0.1,
                      "covariance": [0.01, 0.0, 0.0, 0.01], "stamp_s": t_s},
-            "teammates": [], "opponents": [],
+            "teammates": [],
+            "opponents": [{"x_m": 3.0, "y_m": 1.0, "radius_m": 0.25, "sigma_m": 0.1,
+                           "teammate": None},
+                          {"x_m": -2.0, "y_m": 0.0, "radius_m": 0.25, "sigma_m": 0.1,
+                           "teammate": "bravo"}],
         },
         "role": {"t_s": t_s, "cycle": cycle, "role": "active", "wanted": "active",
                  "at_target": False, "target": None, "utilities": {}, "positions": {},
@@ -133,7 +137,9 @@ async def test_the_replay_serves_the_scene_and_the_logged_channels(tmp_path: Pat
                 ) and logged:
                     break
     assert pw.texts(seen["robot/alpha"]) == ["alpha\nactive / dribble"]
-    assert {"truth/robot/alpha", "truth/robot/them-1", "ball/alpha", "ball/fused"} <= set(seen)
+    assert {"truth/robot/alpha", "truth/robot/them-1", "ball/alpha", "ball/fused",
+            "opponents/alpha"} <= set(seen)  # fmt: skip
+    assert len(seen["opponents/alpha"][pw.ENTITY_LINES]) == 1  # the teammate is not one
     assert logged[0]["pose"]["y_m"] == 0.5  # type: ignore[index]
     assert client.channels["/robot/alpha/world_model"]["schemaName"] == "csfd.WorldModel"
 

@@ -50,6 +50,7 @@ def frame() -> sc.TeamFrame:
     alpha = sc.RobotRecord(
         "alpha", Pose2D(1.0, 0.5, 0.3), (0.01, 0.0, 0.01), role="active", skill="dribble",
         ball=Point(2.0, 0.0), target=Pose2D(3.0, 0.0, 0.0),
+        opponents=(Point(2.5, 1.0), Point(3.5, -1.0)),
     )  # fmt: skip
     bravo = sc.RobotRecord("bravo", Pose2D(-1.0, 0.5, 0.0), (0.04, 0.0, 0.04))
     truth = sc.TruthRecord(
@@ -68,7 +69,8 @@ def test_a_scene_update_carries_every_entity_on_the_wire() -> None:
     got = pw.entities(sc.to_scene_update(s, 12_000_000_000).encode())
     assert set(got) == {e.id for e in s.entities}
     assert {"robot/alpha", "robot/bravo", "ball/alpha", "ball/fused", "target/alpha",
-            "truth/robot/alpha", "truth/robot/them-1", "truth/ball"} <= set(got)  # fmt: skip
+            "opponents/alpha", "truth/robot/alpha", "truth/robot/them-1",
+            "truth/ball"} <= set(got)  # fmt: skip
     assert not {"ball/bravo", "target/bravo"} & set(got)
     assert all(pw.text(e, pw.ENTITY_FRAME_ID) == "field" for e in got.values())
     assert pw.texts(got["robot/alpha"]) == ["alpha\nactive / dribble"]
@@ -77,6 +79,8 @@ def test_a_scene_update_carries_every_entity_on_the_wire() -> None:
     assert len(got["robot/alpha"][pw.ENTITY_ARROWS]) == 1  # its heading
     assert len(got["robot/alpha"][pw.ENTITY_LINES]) == 1  # its ellipse
     assert len(got["ball/fused"][pw.ENTITY_SPHERES]) == 1
+    assert len(got["opponents/alpha"][pw.ENTITY_LINES]) == 2  # a ring per opponent it sees
+    assert "opponents/bravo" not in got
 
 
 def test_deletions_name_what_is_gone_but_never_the_field() -> None:

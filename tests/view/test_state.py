@@ -6,16 +6,22 @@ import pytest
 
 from csfd.model.geometry import Point, Pose2D
 from csfd.model.reports import UtilityReport
-from csfd.model.world import BallEstimate, Observation, PoseEstimate
+from csfd.model.world import BallEstimate, Observation, ObstacleEstimate, PoseEstimate
 from csfd.view.errors import ViewError
 from csfd.view.state import fused_ball, position_covariance, robot_record, truth_record
 
 COV = (0.04, 0.01, 0.0, 0.01, 0.02, 0.0, 0.0, 0.0, 0.01)
 
 
+OBSTACLES = (
+    ObstacleEstimate(Point(3.0, 0.0), 0.25, 0.1, 0.0, None),
+    ObstacleEstimate(Point(-1.0, 0.0), 0.25, 0.1, 0.0, "bravo"),  # a teammate: not shown
+)
+
+
 def obs(cov: tuple[float, ...] = (), ball: BallEstimate | None = None) -> Observation:
     return Observation("alpha", PoseEstimate(Pose2D(1.0, 2.0, 0.5), 0.3, 0.1, 0.0, cov), ball,
-                       (), 0.0)  # fmt: skip
+                       OBSTACLES, 0.0)  # fmt: skip
 
 
 def test_the_ellipse_is_the_observations_covariance_or_a_circle_of_its_sigma() -> None:
@@ -32,6 +38,7 @@ def test_role_from_the_utilities_else_the_status_and_target_path_skill_from_the_
     assert (r.role, r.skill) == ("active", "dribble")
     assert r.target == Pose2D(3.0, 0.0, 0.0)
     assert r.path == (Point(2.0, 1.0), Point(2.5, 0.5))  # the junk entry is left out
+    assert r.opponents == (Point(3.0, 0.0),)
     bare = robot_record("alpha", obs(), None, status)
     assert bare.role == "support"
     daemon_status = {"control": {"skill": {"name": "KeepGoal", "mode": "skills"}}}
