@@ -79,6 +79,8 @@ def _plots(args: argparse.Namespace, logs: list[Any], ticks: list[Any]) -> None:
     fg = next(iter(team.values())).field
     goal = configured_opponent_goal(args.config_dir)
     for i, (log, t) in enumerate(zip(logs, ticks, strict=True)):
-        role_timelines(t, f"roles over the match: {log.directory}", out / f"roles-{i:02d}.png")
+        name = log.directory.relative_to(args.directory) if log.directory != args.directory else ""
+        title = f"roles over the match {name}".rstrip()
+        role_timelines(t, title, out / f"roles-{i:02d}.png")
     role_heat_maps([x for t in ticks for x in t], fg, goal, out / "role-heat-maps.png")
     goal_trajectories(logs, fg, goal, out / "goal-trajectories.png")

@@ -9,6 +9,7 @@ from pathlib import Path
 import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.axes import Axes
+from matplotlib.colors import PowerNorm
 
 from csfd.coordination.stats import Tick
 from csfd.gamelog.reader import MatchLog
@@ -63,8 +64,9 @@ def role_heat_maps(
                        if s.role is role]).reshape(-1, 2)  # fmt: skip
         counts, _, _ = np.histogram2d(xy[:, 0], xy[:, 1], bins=bins)
         share = counts / counts.sum() if counts.sum() else counts
+        # A power scale: the few cells where a holder stood still do not hide the rest.
         ax.imshow(share.T, origin="lower", extent=(-hx, hx, -hy, hy), cmap="magma",
-                  interpolation="nearest")  # fmt: skip
+                  norm=PowerNorm(0.4), interpolation="nearest")  # fmt: skip
         draw_field(ax, fg, opponent_goal)
         ax.set_title(f"{role.value} ({len(xy) / 10.0:.0f} robot-s)")
         ax.set_xlabel("x (m)")
