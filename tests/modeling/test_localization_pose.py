@@ -330,3 +330,22 @@ def replace_pending_with_mirror(memory: pose.PoseMemory) -> pose.PoseMemory:
     if pending.pose.x_m < 0.0:  # the search's own candidate was the opponent-half one
         pending = state.pending
     return dataclasses.replace(memory, localizer=dataclasses.replace(state, pending=pending))
+
+
+def test_a_held_scan_outlives_a_late_cycle() -> None:
+    """On a loaded machine the next cycle may come 0.6 s late: the scan held for it (measured
+    after the SIP of its cycle) is still applied, at its time."""
+    truth = Pose2D(-2.0, 0.5, 0.3)
+    w = world_with(truth, [])
+    memory = pose.PoseMemory.starting_at(truth, CONFIG)
+    _, memory = cycles(truth, memory, 2)
+    held = LaserScan(scan(w, truth, seed=5), ANGLES, 0.227)  # after the SIP of 0.2
+    _, memory = pose.step(odometry_at(0.2), held, [], memory, SETUP, 0.23)
+    assert memory.waiting_scan is held
+    assert memory.localizer is not None
+    dropped = memory.localizer.dropped_scans
+    _, memory = pose.step(odometry_at(0.8), None, [], memory, SETUP, 0.83)  # 0.6 s late
+    assert memory.localizer is not None
+    assert memory.localizer.last_scan_s == 0.227
+    assert memory.localizer.dropped_scans == dropped  # applied, not dropped as too old
+    assert memory.waiting_scan is None
