@@ -18,7 +18,7 @@ import asyncio
 import contextlib
 import signal
 import sys
-from collections.abc import Coroutine
+from collections.abc import Callable, Coroutine
 from pathlib import Path
 from typing import Any
 
@@ -61,9 +61,9 @@ def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("--rate", type=positive_float, default=1.0,
                    help="replay speed (1: real time, 2: twice as fast)")  # fmt: skip
     p.add_argument("--snapshot", type=writable_file, metavar="FILE.png",
-                   help="draw the scene after --seconds and stop (no server is kept)")  # fmt: skip
+                   help="draw the scene after --seconds (or a replay's end), and stop")  # fmt: skip
     p.add_argument("--seconds", type=non_negative_float, default=0.0,
-                   help="stop after this long (0: until Ctrl-C; with --snapshot: 2)")  # fmt: skip
+                   help="stop after this long (0: until Ctrl-C; a live --snapshot: 2)")  # fmt: skip
     p.set_defaults(handler=handle)
 
 
@@ -88,6 +88,35 @@ async def _until_stopped(main: Coroutine[Any, Any, None], seconds: float) -> Non
             await task  # its errors (ViewError: one line) go to the caller
 
 
+def _replay(args: argparse.Namespace, ready: Callable[[Any, str], None]) -> int:
+    from csfd.view.replay import Player, replay
+
+    players: list[Player] = []
+
+    def started(server: Any, files: int, player: Player) -> None:
+        players.append(player)
+        ready(server, f"replaying {files} files of {args.replay}")
+
+    def done(player: Player) -> None:
+        then = "drawing the scene" if args.snapshot else "serving until stopped"
+        print(f"csfd view: end of the logs ({player.forwarded} messages, {player.scenes} "
+              f"scenes); {then}", flush=True)  # fmt: skip
+
+    main = replay(args.replay, args.config_dir, args.host, args.port, args.rate, started, done,
+                  keep_serving=args.snapshot is None)  # fmt: skip
+    asyncio.run(_until_stopped(main, args.seconds))
+    if args.snapshot is None:
+        return 0
+    shown = players[0].snapshot() if players else None
+    if shown is None:
+        print("csfd view: no scene to draw (nothing was replayed)", file=sys.stderr)
+        return 1
+    from csfd.plotting.view import plot_scene
+
+    plot_scene(shown, players[0].geometry, args.snapshot)
+    return 0
+
+
 def handle(args: argparse.Namespace) -> int:
     from csfd.view.live import LiveOptions, field_of, serve_live
     from csfd.view.server import ViewServer
@@ -96,18 +125,7 @@ def handle(args: argparse.Namespace) -> int:
         print(f"csfd view: ws://{server.host}:{server.port} ({where})", flush=True)
 
     if args.replay is not None:
-        from csfd.view.replay import replay
-
-        def done(player: Any) -> None:
-            print(f"csfd view: end of the logs ({player.forwarded} messages, {player.scenes} "
-                  "scenes); serving until stopped", flush=True)  # fmt: skip
-
-        def started(server: ViewServer, files: int) -> None:
-            ready(server, f"replaying {files} files of {args.replay}")
-
-        main = replay(args.replay, args.config_dir, args.host, args.port, args.rate, started, done)
-        asyncio.run(_until_stopped(main, args.seconds))
-        return 0
+        return _replay(args, ready)
     options = LiveOptions(
         args.config_dir, tuple(args.connect), args.host, args.port, args.truth, args.rate_hz,
         multicast=not args.no_multicast,

@@ -238,6 +238,9 @@ class Player:
         self._shown: tuple[str, ...] = ()
         self._next_scene_ns: int | None = None
         self._field_due_ns = 0
+        # The log time of the last scene that showed a robot (at the logs' end the daemons
+        # have stopped: their last world models are stale).
+        self.last_team_ns: int | None = None
 
     def _forward(self, m: Logged) -> None:
         if m.topic not in self._made:
@@ -259,6 +262,15 @@ class Player:
         self.server.publish_scene(Scene(s.entities, gone(self._shown, s.entities)), t_ns)
         self._shown = tuple(e.id for e in s.entities if not e.id.startswith("field/"))
         self.scenes += 1
+        if any(e.id.startswith("robot/") for e in s.entities):
+            self.last_team_ns = t_ns
+
+    def snapshot(self) -> Scene | None:
+        """The whole scene (with the field) of the last one that showed a robot; None if
+        none did."""
+        if self.last_team_ns is None:
+            return None
+        return self.state.scene_at(self.last_team_ns, self.geometry, self.goal, with_field=True)
 
     def _scenes_until(self, t_ns: int) -> None:
         """The scenes due up to log time `t_ns` (at most one through a long gap)."""
@@ -291,23 +303,27 @@ async def replay(
     host: str,
     port: int,
     rate: float,
-    ready: Callable[[Any, int], None] | None = None,
+    ready: Callable[[Any, int, Player], None] | None = None,
     done: Callable[[Player], None] | None = None,
+    *,
+    keep_serving: bool = True,
 ) -> None:
-    """Serve the replay of `path` until cancelled (see the module doc); `ready` is told when
-    the server is up (with the number of files), `done` after the last message."""
+    """Serve the replay of `path` (see the module doc): until cancelled, or with
+    `keep_serving=False` until the last message. `ready` is told when the server is up
+    (with the number of files and the player), `done` after the last message."""
     from csfd.view.server import ViewServer
 
     files = log_files(path)
     field = replay_field(path, config_dir)
     server = ViewServer(host, port, name="csfd view (replay)")
     try:
-        if ready is not None:
-            ready(server, len(files))
         player = Player(server, field, rate)
+        if ready is not None:
+            ready(server, len(files), player)
         await player.play(merged(files))
         if done is not None:
             done(player)
-        await asyncio.Event().wait()
+        if keep_serving:
+            await asyncio.Event().wait()
     finally:
         server.close()

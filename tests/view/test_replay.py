@@ -16,7 +16,7 @@ from csfd.gamelog.writer import RotatingMcap
 from csfd.view.errors import ViewError
 from csfd.view.replay import Player, file_messages, log_files, merged, replay_field
 from csfd.view.server import ViewServer
-from tests.conftest import ETC
+from tests.conftest import ETC, run_csfd
 from tests.view import protowire as pw
 from tests.view.helpers import view_process
 from tests.view.wsclient import WAIT_S, connected
@@ -175,3 +175,16 @@ async def test_the_replay_keeps_the_logs_pace_at_its_rate(tmp_path: Path, rate: 
     assert time.slept_s == pytest.approx(span_s / rate)
     assert player.scenes == CYCLES + 1  # one per 0.1 s, and the last records once more
     assert player.forwarded == sum(1 for _ in merged(log_files(tmp_path)))
+    shown = player.snapshot()
+    assert shown is not None
+    assert {"field/lines", "robot/alpha", "truth/ball"} <= {e.id for e in shown.entities}
+
+
+def test_a_replay_snapshot_draws_the_last_scene_with_the_team(tmp_path: Path) -> None:
+    write_match(tmp_path / "logs")
+    png = tmp_path / "scene.png"
+    done = run_csfd("view", "--replay", str(tmp_path / "logs"), "--rate", "10", "--port", "0",
+                    "--snapshot", str(png))  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    assert "end of the logs" in done.stdout
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
