@@ -90,7 +90,8 @@ def _format(summary: dict[str, Any]) -> str:
     score = summary["score"]
     lines = [
         f"{'final whistle' if summary['finished'] else 'stopped'} after "
-        f"{summary['duration_s']:.1f} s of play ({summary['wall_s']:.1f} s wall): "
+        f"{summary['duration_s']:.1f} s of play ({summary['wall_s']:.1f} s wall, speed-up "
+        f"{summary.get('speedup') or 0.0:.2f}): "
         f"us {score['us']} - {score['them']} them, against {summary['opponents']}",
         f"possession {100.0 * summary['possession_share']:.0f} %, shots us "
         f"{summary['shots']['us']} ({summary['shots_on_target']['us']} on target), them "
