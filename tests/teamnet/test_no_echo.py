@@ -37,6 +37,7 @@ async def test_a_robot_blind_to_the_ball_knows_it_and_publishes_none() -> None:
         running(make_node("bravo", b_cfg, clock)) as b,
     ):
         alpha_track, bravo_track = ball.BallTrack(), ball.BallTrack()
+        published: list[tuple[float, ...]] = []
 
         def alpha_cycle() -> None:
             nonlocal alpha_track
@@ -44,7 +45,10 @@ async def test_a_robot_blind_to_the_ball_knows_it_and_publishes_none() -> None:
             pose = _stamped(ALPHA, t)  # alpha sees the ball 1.5 m ahead
             alpha_track, _ = ball.step(alpha_track, [BallSighting(Point(1.5, 0.2), 1.5, t)],
                                        pose, t)  # fmt: skip
-            a.publish_observation(world.own_observation("alpha", pose, alpha_track, [], t))
+            obs = world.own_observation("alpha", pose, alpha_track, [], t)
+            if obs.ball is not None:
+                published.append(obs.ball.covariance)
+            a.publish_observation(obs)
 
         def bravo_cycle() -> bool:
             nonlocal bravo_track
@@ -74,11 +78,15 @@ async def test_a_robot_blind_to_the_ball_knows_it_and_publishes_none() -> None:
         heard = a.teammates()["bravo"].observation
         assert heard is not None
         assert heard.ball is None
-        # Alpha's ball went over the wire with its covariance (float32).
-        alpha_ball = b.teammates()["alpha"].observation
-        assert alpha_ball is not None
-        assert alpha_ball.ball is not None
-        sent = alpha_track.own_sighting(clock.now_s())
-        assert sent is not None
-        assert alpha_ball.ball.covariance == pytest.approx(sent.covariance, rel=1e-5)
-        assert alpha_ball.pose.covariance_3x3 == pytest.approx(ALPHA.covariance_3x3, rel=1e-5)
+
+        # Alpha's ball went over the wire with its covariance (float32): one alpha sent.
+        def arrived_as_sent() -> bool:
+            alpha_cycle()
+            obs = b.teammates()["alpha"].observation
+            got = None if obs is None or obs.ball is None else obs.ball.covariance
+            return got is not None and any(got == pytest.approx(c, rel=1e-5) for c in published)
+
+        await wait_until(arrived_as_sent)
+        alpha_obs = b.teammates()["alpha"].observation
+        assert alpha_obs is not None
+        assert alpha_obs.pose.covariance_3x3 == pytest.approx(ALPHA.covariance_3x3, rel=1e-5)
