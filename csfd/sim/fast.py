@@ -303,7 +303,7 @@ class FastMatch:
 
     def _status(self) -> dict[str, Any]:
         roles = {r: d.robot.last.role for r, d in self.daemons.items()}
-        return self.play.status() | {"roles": roles, "wall_s": round(self.wall_s, 1)}
+        return self.play.status() | {"roles": roles, "wall_s": round(self.match_wall_s, 1)}
 
     async def _wait_ready(self, tasks: Mapping[str, asyncio.Task[int]]) -> None:
         deadline = self.clock.now_s() + START_TIMEOUT_S
