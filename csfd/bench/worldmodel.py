@@ -52,6 +52,7 @@ from csfd.sim.world import World
 from teamnet.messages import Header, ObsMessage, decode, encode
 
 WARM_UP_S = 2.0
+PLOT_WINDOW_S = 30.0
 KICK_EVERY_S = 5.0
 KICK_SPEED_M_S = (1.0, 3.0)
 NEAR_M = 3.0  # the own filter's RMS target holds within this of the robot
@@ -156,8 +157,14 @@ class _PoseError:
         return PoseEstimate(p, float(self.sigma[0]), float(self.sigma[2]), t)
 
 
-def measure(configs: dict[str, Config], bc: BenchConfig, config_dir: Path) -> dict[str, object]:
-    """Run the scenario and return the figures (module docstring)."""
+def measure(
+    configs: dict[str, Config],
+    bc: BenchConfig,
+    config_dir: Path,
+    trace: list[tuple[float, float, float, float, float, float, float]] | None = None,
+) -> dict[str, object]:
+    """Run the scenario and return the figures (module docstring). `trace` receives the
+    truth and the first robot's own and fused ball per cycle (for the plot)."""
     names = sorted(configs)[:4]
     first = configs[names[0]]
     fld, vision, period = first.field, first.vision, first.loop.period_s
@@ -283,6 +290,12 @@ def measure(configs: dict[str, Config], bc: BenchConfig, config_dir: Path) -> di
             seen_cycles += sees[name]
             for sums, est in ((own, own_est), (fused, fused_now[name]), (baseline, base)):
                 sums.add(est, truth_ball, truth_v, sees[name], near, rolling)
+        if trace is not None:
+            own_p, fused_p = (
+                (math.nan, math.nan) if b is None else (b.position.x_m, b.position.y_m)
+                for b in (own_now[names[0]], fused_now[names[0]])
+            )
+            trace.append((t, truth_ball.x_m, truth_ball.y_m, *own_p, *fused_p))
         if t < WARM_UP_S:
             _move(world, names, opp, wander, truth_ball, rng, v_max, commands)
             continue
@@ -338,6 +351,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--latency-ms", type=float, nargs=2, default=(5.0, 55.0), metavar=("LO", "HI"),
                    help="message latency, uniform (5 55)")  # fmt: skip
     p.add_argument("--loss", type=float, default=0.05, help="share of messages lost (0.05)")
+    p.add_argument("--plot", type=Path, metavar="FILE.png",
+                   help="draw the true ball path against the first robot's own and fused ball "
+                   "over the first 30 s after the warm-up")  # fmt: skip
     add_config_dir(p)
 
 
@@ -348,7 +364,17 @@ def run(args: argparse.Namespace) -> int:
         pose_sigma_xy_m=args.pose_sigma_cm / 100.0, latency_s=(lo / 1000.0, hi / 1000.0),
         loss=args.loss,
     )  # fmt: skip
-    figures = measure(load_team(args.config_dir), bc, args.config_dir)
+    configs = load_team(args.config_dir)
+    trace: list[tuple[float, float, float, float, float, float, float]] = []
+    figures = measure(configs, bc, args.config_dir, trace)
+    if args.plot is not None:
+        from csfd.plotting.roles import configured_opponent_goal
+        from csfd.plotting.worldmodel import ball_paths
+
+        window = [s for s in trace if WARM_UP_S <= s[0] <= WARM_UP_S + PLOT_WINDOW_S]
+        first = sorted(configs)[0]
+        ball_paths(window, configs[first].field, configured_opponent_goal(args.config_dir),
+                   first, args.plot)  # fmt: skip
     if args.json:
         print(json.dumps({"ball": figures}))
         return 0
