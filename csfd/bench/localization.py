@@ -196,6 +196,12 @@ def run(args: argparse.Namespace) -> int:
             title = f"{label}: truth, estimate, particle filter, odometry alone"
             plot_route(one, field, args.plot / f"localization-{name}.png", title=title)
     _print_table(result, plans, args, kidnaps)
+    for (label, _), one in zip(plans, runs, strict=True):
+        per = pool([one])
+        _emit(f"  {label}: RMS xy " + ", ".join(
+            f"{name.replace('_', ' ')} {100 * float(np.sqrt(np.mean(per[name].xy_m ** 2))):.2f} cm"
+            for name in ESTIMATORS
+        ))  # fmt: skip
     if args.json:
         result["setup"] = {
             "robots": args.robots, "duration_s": args.duration, "kidnaps": args.kidnaps,
