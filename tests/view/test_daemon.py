@@ -3,17 +3,15 @@ team configuration (mtls + acl, loopback), read by a Foxglove WebSocket client."
 
 from __future__ import annotations
 
-import asyncio
 import json
 import subprocess
 from pathlib import Path
-from typing import Any
 
 from csfd.view.server import status_topic
 from tests.conftest import copy_etc, csfd_spawned
 from tests.view import protowire as pw
 from tests.view.helpers import view_process
-from tests.view.wsclient import connected
+from tests.view.wsclient import connected, gather
 
 # A daemon's start (numpy, the simulated devices, the link) on a loaded 2-core machine has
 # taken over a minute; a bound against hangs, not a time limit.
@@ -34,16 +32,10 @@ async def test_the_view_shows_a_running_daemon_with_its_target_and_status(tmp_pa
         ):  # fmt: skip
             await client.subscribe("/field/scene")
             await client.subscribe(status_topic("alpha"), DAEMON_BOUND_S)
-            seen: dict[str, pw.Fields] = {}
-            status: dict[str, Any] = {}
-            async with asyncio.timeout(DAEMON_BOUND_S):
-                async for topic, _, payload in client.messages():
-                    if topic == "/field/scene":
-                        seen.update(pw.entities(payload))
-                    else:
-                        status = json.loads(payload)
-                    if {"robot/alpha", "target/alpha"} <= set(seen) and status:
-                        break
+            topics = frozenset({status_topic("alpha")})
+            got = await gather(client, lambda g: g.has({"robot/alpha", "target/alpha"}, topics),
+                               DAEMON_BOUND_S)  # fmt: skip
+    seen, status = got.entities, got.records[status_topic("alpha")]
     (label,) = pw.texts(seen["robot/alpha"])
     assert label.startswith("alpha\n")
     assert status["robot"] == "alpha"

@@ -4,9 +4,7 @@ acl, the observer's own certificate), read by a real Foxglove WebSocket client."
 from __future__ import annotations
 
 import asyncio
-import json
 from pathlib import Path
-from typing import Any
 
 from csfd.config import load_config
 from csfd.model.geometry import Point, Pose2D
@@ -15,7 +13,7 @@ from csfd.sim.world import World
 from tests.conftest import copy_etc
 from tests.view import protowire as pw
 from tests.view.helpers import talking_members, view_process
-from tests.view.wsclient import WAIT_S, connected
+from tests.view.wsclient import WAIT_S, Gathered, connected, gather
 
 TRUTH_PERIOD_S = 1.0 / 30.0  # the world host's cadence
 
@@ -34,18 +32,15 @@ async def test_the_view_serves_the_team_as_a_scene_update(tmp_path: Path) -> Non
         assert scene["schemaName"] == "foxglove.SceneUpdate"
         await client.subscribe("/field/scene")
         await client.subscribe("/team")
-        seen: dict[str, pw.Fields] = {}
-        team: dict[str, dict[str, object]] = {}
-        record: dict[str, Any] = {}
-        async with asyncio.timeout(WAIT_S):
-            async for topic, _, payload in client.messages():
-                if topic == "/field/scene":
-                    seen.update(pw.entities(payload))
-                else:
-                    record = json.loads(payload)
-                    team = {r["robot"]: r for r in record["robots"]}
-                if {"robot/alpha", "robot/bravo", "field/lines"} <= set(seen) and len(team) == 2:
-                    break
+
+        def both(got: Gathered) -> bool:
+            rows = got.records.get("/team", {}).get("robots", [])
+            return got.has({"robot/alpha", "robot/bravo", "field/lines"}) and len(rows) == 2
+
+        got = await gather(client, both)
+    seen = got.entities
+    record = got.records["/team"]
+    team = {r["robot"]: r for r in record["robots"]}
     assert pw.texts(seen["robot/alpha"]) == ["alpha\nactive / -"]
     assert pw.texts(seen["robot/bravo"]) == ["bravo\nstrategic / -"]
     assert {"field/walls", "field/goal/own", "field/goal/opponent", "ball/fused"} <= set(seen)
@@ -80,22 +75,13 @@ async def test_the_view_shows_the_ground_truth_of_a_simulated_world(tmp_path: Pa
         ):  # fmt: skip
             await client.subscribe("/field/scene")
             await client.subscribe("/truth")
-            seen: dict[str, pw.Fields] = {}
-            truth: dict[str, object] = {}
-            async with asyncio.timeout(WAIT_S):
-                async for topic, _, payload in client.messages():
-                    if topic == "/field/scene":
-                        seen.update(pw.entities(payload))
-                    else:
-                        truth = json.loads(payload)
-                    if {"truth/robot/alpha", "truth/robot/them-1", "truth/ball"} <= set(
-                        seen
-                    ) and truth:
-                        break
+            want = {"truth/robot/alpha", "truth/robot/them-1", "truth/ball"}
+            got = await gather(client, lambda g: g.has(want, frozenset({"/truth"})))
     finally:
         feeder.cancel()
         await asyncio.gather(feeder, return_exceptions=True)
         await server.close()
+    seen, truth = got.entities, got.records["/truth"]
     assert pw.texts(seen["truth/robot/them-1"]) == ["them-1"]
     assert pw.ENTITY_CYLINDERS in seen["truth/robot/them-1"]  # the other team: a disc
     assert pw.ENTITY_CYLINDERS not in seen["truth/robot/alpha"]  # ours: a ring

@@ -11,7 +11,7 @@ from csfd.sim.launcher import free_tcp_ports
 from tests.conftest import copy_etc, csfd_spawned
 from tests.view import protowire as pw
 from tests.view.helpers import view_process
-from tests.view.wsclient import FoxgloveClient, connected
+from tests.view.wsclient import FoxgloveClient, connected, gather
 
 # The world and four daemons start on a loaded 2-core machine in minutes at worst; a bound
 # against hangs, not a time limit.
@@ -23,13 +23,8 @@ WANT = {f"robot/{r}" for r in ROBOTS} | {f"truth/robot/{r}" for r in ROBOTS} | {
 async def scene_until(client: FoxgloveClient, want: set[str]) -> dict[str, pw.Fields]:
     """The scene's entities, gathered from /field/scene until `want` are all seen."""
     await client.subscribe("/field/scene")
-    seen: dict[str, pw.Fields] = {}
-    async with asyncio.timeout(MATCH_BOUND_S):
-        async for _topic, _, payload in client.messages():
-            seen.update(pw.entities(payload))
-            if want <= set(seen):
-                return seen
-    raise AssertionError("unreachable: the messages never end")
+    got = await gather(client, lambda g: g.has(want), MATCH_BOUND_S)
+    return got.entities
 
 
 async def test_match_view_serves_the_team_and_the_truth_and_its_logs_replay(tmp_path: Path) -> None:

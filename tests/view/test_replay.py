@@ -3,8 +3,6 @@ channel layout (docs/logs.md), merged by time and served as the live view's scen
 
 from __future__ import annotations
 
-import asyncio
-import json
 from pathlib import Path
 
 import pytest
@@ -19,7 +17,7 @@ from csfd.view.server import ViewServer
 from tests.conftest import ETC, run_csfd
 from tests.view import protowire as pw
 from tests.view.helpers import view_process
-from tests.view.wsclient import WAIT_S, connected
+from tests.view.wsclient import connected, gather
 
 FG = load_config(ETC, "alpha").field
 T0_NS = 1_800_000_000_000_000_000  # a match in 2027
@@ -123,24 +121,15 @@ async def test_the_replay_serves_the_scene_and_the_logged_channels(tmp_path: Pat
     ):
         await client.subscribe("/field/scene")
         await client.subscribe("/robot/alpha/world_model")
-        seen: dict[str, pw.Fields] = {}
-        logged: list[dict[str, object]] = []
-        async with asyncio.timeout(WAIT_S):
-            async for topic, log_time_ns, payload in client.messages():
-                if topic == "/field/scene":
-                    seen.update(pw.entities(payload))
-                else:
-                    assert log_time_ns >= T0_NS  # the logs' own times
-                    logged.append(json.loads(payload))
-                if {"robot/alpha", "target/alpha", "truth/ball", "field/lines"} <= set(
-                    seen
-                ) and logged:
-                    break
+        want = {"robot/alpha", "target/alpha", "truth/ball", "field/lines"}
+        got = await gather(client, lambda g: g.has(want, frozenset({"/robot/alpha/world_model"})))
+    seen = got.entities
     assert pw.texts(seen["robot/alpha"]) == ["alpha\nactive / dribble"]
     assert {"truth/robot/alpha", "truth/robot/them-1", "ball/alpha", "ball/fused",
             "opponents/alpha"} <= set(seen)  # fmt: skip
     assert len(seen["opponents/alpha"][pw.ENTITY_LINES]) == 1  # the teammate is not one
-    assert logged[0]["pose"]["y_m"] == 0.5  # type: ignore[index]
+    assert got.records["/robot/alpha/world_model"]["pose"]["y_m"] == 0.5
+    assert got.log_times_ns["/robot/alpha/world_model"] >= T0_NS  # the logs' own times
     assert client.channels["/robot/alpha/world_model"]["schemaName"] == "csfd.WorldModel"
 
 

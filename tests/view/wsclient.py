@@ -6,7 +6,7 @@ from __future__ import annotations
 import asyncio
 import json
 import struct
-from collections.abc import AsyncIterator
+from collections.abc import AsyncIterator, Callable
 from contextlib import asynccontextmanager
 from dataclasses import dataclass, field
 from typing import Any, Final
@@ -14,6 +14,9 @@ from typing import Any, Final
 import websockets
 from websockets.asyncio.client import ClientConnection
 from websockets.typing import Subprotocol
+
+from csfd.view.server import SCENE_TOPIC
+from tests.view.protowire import Fields, entities
 
 # The subprotocol foxglove-sdk 0.30's server speaks (it answers `foxglove.websocket.v1` with
 # HTTP 400).
@@ -89,3 +92,35 @@ async def connected(
         yield FoxgloveClient(ws)
     finally:
         await ws.close()
+
+
+@dataclass(slots=True)
+class Gathered:
+    """What a client gathered: the scene's entities by id, and each JSON topic's last record
+    with its log time."""
+
+    entities: dict[str, Fields] = field(default_factory=dict)
+    records: dict[str, Any] = field(default_factory=dict)
+    log_times_ns: dict[str, int] = field(default_factory=dict)
+
+    def has(self, ids: set[str], topics: frozenset[str] = frozenset()) -> bool:
+        """Whether every entity of `ids` and a record of every topic of `topics` came."""
+        return ids <= set(self.entities) and topics <= set(self.records)
+
+
+async def gather(
+    client: FoxgloveClient, until: Callable[[Gathered], bool], bound_s: float = WAIT_S
+) -> Gathered:
+    """Read the subscriptions (the scene's SceneUpdates, the other topics as JSON) until
+    `until` holds of what was gathered."""
+    got = Gathered()
+    async with asyncio.timeout(bound_s):
+        async for topic, log_time_ns, payload in client.messages():
+            if topic == SCENE_TOPIC:
+                got.entities.update(entities(payload))
+            else:
+                got.records[topic] = json.loads(payload)
+                got.log_times_ns[topic] = log_time_ns
+            if until(got):
+                return got
+    raise AssertionError("unreachable: the messages never end")
