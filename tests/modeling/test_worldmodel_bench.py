@@ -4,22 +4,12 @@ line, and the team's fusion knows the ball more often than a robot's own camera.
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 
-from tests.conftest import ETC
-
-# A run of 8 virtual seconds takes a few CPU seconds; a hung one is a failure, not a wait.
-PROCESS_TIMEOUT_S = 300.0
+from tests.conftest import ETC, run_csfd
 
 
 def test_a_short_run_prints_its_figures_and_fusion_helps() -> None:
-    done = subprocess.run(
-        [sys.executable, "-m", "csfd", "bench", "worldmodel", "--seconds", "8", "--json",
-         "--config-dir", str(ETC)],
-        capture_output=True, text=True, timeout=PROCESS_TIMEOUT_S, check=False,
-        start_new_session=True,
-    )  # fmt: skip
+    done = run_csfd("bench", "worldmodel", "--seconds", "8", "--json", "--config-dir", str(ETC))
     assert done.returncode == 0, done.stderr
     figures = json.loads(done.stdout.strip().splitlines()[-1])["ball"]
     for key in ("own", "fused"):
