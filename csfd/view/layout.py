@@ -45,7 +45,7 @@ def layout(robots: Sequence[str]) -> dict[str, Any]:
         "scene": {"enableStats": False, "labelScaleFactor": 1.0},
         "transforms": {},
         "topics": topics,
-        "layers": {"grid": {"visible": False, "layerId": "foxglove.Grid"}},
+        "layers": {"grid": {"visible": False, "layerId": "foxglove.Grid", "instanceId": "grid"}},
         "imageMode": {},
     }  # fmt: skip
     paths = []
