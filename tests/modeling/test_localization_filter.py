@@ -305,3 +305,22 @@ def test_the_odometry_scale_error_is_learnt() -> None:
         state = correct_scan(LaserScan(scan(w, here, seed=k), ANGLES, t), state, SETUP)
     assert state.latest.mean[3] == pytest.approx(1.0 / 1.03, abs=0.005)
     assert error_m(state, Pose2D(3.0, 0.5, 0.0)) < 0.01
+
+
+def test_walls_cut_into_pieces_by_robots_do_not_count_against_the_estimate() -> None:
+    """Facing along the field with robots in front of both side walls, each wall comes in
+    several pieces: one per wall is matched, the other pieces fit the same lines. They are
+    not walls seen from elsewhere: the filter keeps tracking (it was lost here, and so was
+    the goalkeeper of a fast match, standing still in its goal)."""
+    truth = Pose2D(-3.8, 0.0, 0.0)
+    w = world_with(
+        truth, [Point(-2.5, 1.8), Point(-1.0, 1.8), Point(-2.0, -1.8), Point(-0.5, -1.8)]
+    )
+    state = start(truth, 0.02)
+    for k in range(1, 9):
+        state = predict_odometry(OdometryReading(ORIGIN, 0.1 * k), state, SETUP)
+        state = correct_scan(
+            LaserScan(scan(w, truth, seed=k), ANGLES, 0.1 * k - 0.05), state, SETUP
+        )
+        assert state.status is LocalizationStatus.TRACKING
+    assert error_m(state, truth) < 0.01

@@ -44,6 +44,7 @@ from csfd.modeling.localization.matching import (
     MatchParams,
     PoseCandidate,
     associate,
+    associate_counting,
     global_candidates,
     mirror,
 )
@@ -366,8 +367,12 @@ def _correct_at(scan: _AtScan, state: Localizer, setup: LocalizationSetup) -> _S
     if state.status is LocalizationStatus.LOST:
         return _relocalize(scan, state, setup)
     mean, cov, segments = scan.mean, scan.cov, scan.segments
-    matches = associate(segments, _pose(mean), _mat(cov)[:3, :3], setup.model, setup.matching)
-    unexplained = len(segments) - len(matches)
+    matches, fitting = associate_counting(
+        segments, _pose(mean), _mat(cov)[:3, :3], setup.model, setup.matching
+    )
+    # Segments that fit no model line: walls seen from elsewhere (robots make no segments;
+    # the other pieces of a matched wall, cut by robots in front of it, fit its line).
+    unexplained = len(segments) - fitting
     if matches:
         mean, cov = _update(mean, cov, matches)
         status = LocalizationStatus.TRACKING

@@ -138,6 +138,18 @@ def associate(
 ) -> tuple[LineMatch, ...]:
     """The gated matches of the segments to model lines, seen from the predicted `pose` with
     its 3 x 3 `covariance`; at most one segment per model line (the closest)."""
+    return associate_counting(segments, pose, covariance, model, params)[0]
+
+
+def associate_counting(
+    segments: tuple[LineSegment, ...],
+    pose: Pose2D,
+    covariance: FloatArray,
+    model: FieldModel,
+    params: MatchParams | None = None,
+) -> tuple[tuple[LineMatch, ...], int]:
+    """`associate`, and how many segments fit some model line (the matched ones and the
+    other pieces of a matched wall, which a robot in front of it cuts into several)."""
     p = params or MatchParams()
     position = np.array([pose.x_m, pose.y_m])
     signed = model.offset_m - model.normal @ position  # (M,) robot-to-line along the normal
@@ -152,6 +164,7 @@ def associate(
     sigma_xy = math.sqrt(max(covariance[0, 0] + covariance[1, 1], 0.0))
     sigma_theta = math.sqrt(max(covariance[2, 2], 0.0))
     best: dict[int, LineMatch] = {}
+    fitting = 0
     for seg in segments:
         ends = _to_field(
             pose, np.array([[seg.start.x_m, seg.start.y_m], [seg.end.x_m, seg.end.y_m]])
@@ -172,6 +185,7 @@ def associate(
         ]
         if not gated:
             continue
+        fitting += 1
         # Collinear model segments (the end walls either side of a goal) tie in d2: the
         # one the segment lies on wins.
         j = min(
@@ -182,7 +196,7 @@ def associate(
         held = best.get(chosen.model_index)
         if held is None or chosen.mahalanobis2 < held.mahalanobis2:
             best[chosen.model_index] = chosen
-    return tuple(best[j] for j in sorted(best))
+    return tuple(best[j] for j in sorted(best)), fitting
 
 
 def score_poses(
