@@ -20,6 +20,7 @@ import sys
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -35,6 +36,12 @@ from csfd.sim.match_config import MatchConfig, Team, load_match_config
 from csfd.sim.skill_driver import Driver, SkillTeam, keeper_cycle, load_behaviour_config
 from csfd.sim.world import World
 from planners.registry import make_planner
+
+if TYPE_CHECKING:
+    from csfd.plotting.goal import Frame
+
+# The daemons' goal figure samples the world this often.
+FIGURE_FRAME_S = 0.1
 
 
 def _emit(record: object) -> None:
@@ -95,15 +102,20 @@ def measure(
     return records
 
 
+GOAL_WINDOW_S = 8.0  # the figure shows this long before a goal
+
+
+def _frames_before_goal(frames: Sequence[Frame], fg: FieldGeometry) -> list[Frame]:
+    """The frames of the GOAL_WINDOW_S before the ball first crossed the opponent goal line."""
+    t_goal = next(f.t_s for f in frames if f.ball.x_m > fg.half_length_m)
+    return [f for f in frames if t_goal - GOAL_WINDOW_S <= f.t_s <= t_goal + 0.1]
+
+
 def goal_figure(
     config_dir: Path, out: Path, preset: str, seed: int, seconds: float = 300.0
 ) -> float:
-    """Plot the last 8 s before our team's first goal of a match; its playing time."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    from matplotlib.patches import Circle, Rectangle
+    """Plot the last 8 s before our SkillTeam's first goal of a match; its playing time."""
+    from csfd.plotting.goal import Frame, plot_goal
 
     config = load_config(config_dir, "alpha")
     match: MatchConfig = load_match_config(config_dir)
@@ -113,41 +125,74 @@ def goal_figure(
     goals = [g for g in result.stats.goals if g.team is Team.US and not g.own_goal]
     if not goals:
         raise SystemExit(f"no goal of ours in {seconds:.0f} s against {preset}, seed {seed}")
-    hl, hw = f.half_length_m, f.half_width_m
-    t_goal = next(s.t_s for s in result.trace if s.ball.x_m > hl)
-    window = [s for s in result.trace if t_goal - 8.0 <= s.t_s <= t_goal + 0.1]
-    fig, ax = plt.subplots(figsize=(9, 5.4))
-    ax.add_patch(Rectangle((-hl, -hw), 2 * hl, 2 * hw, fill=False, lw=1.5))
-    gw, pa, pw = f.goal_width_m / 2, f.penalty_area_depth_m, f.penalty_area_width_m
-    for x in (hl, -hl - f.goal_depth_m):
-        ax.add_patch(Rectangle((x, -gw), f.goal_depth_m, 2 * gw, alpha=0.15, color="gold"))
-    for x in (hl - pa, -hl):
-        ax.add_patch(Rectangle((x, -pw / 2), pa, pw, fill=False, ls=":", lw=0.8))
-    ax.add_patch(Circle((0, 0), f.centre_circle_radius_m, fill=False, ls=":", lw=0.8))
     # The trace keeps build_world's order: our team_size robots first, then theirs.
-    for i in range(len(window[0].poses)):
-        xs = [s.poses[i].x_m for s in window]
-        ys = [s.poses[i].y_m for s in window]
-        colour = "tab:blue" if i < match.team_size else "tab:red"
-        ax.plot(xs, ys, color=colour, lw=1.2, alpha=0.8)
-        ax.plot(xs[0], ys[0], "o", color=colour, ms=3)
-        ax.add_patch(Circle((xs[-1], ys[-1]), f.robot_radius_m, color=colour, alpha=0.35))
-    ax.plot([s.ball.x_m for s in window], [s.ball.y_m for s in window], color="black", lw=2.0)
-    ax.plot(window[0].ball.x_m, window[0].ball.y_m, "ko", ms=4)
-    ax.set_aspect("equal")
-    ax.set_xlim(-hl - 0.7, hl + 0.7)
-    ax.set_ylim(-hw - 0.3, hw + 0.3)
-    ax.set_title(
+    frames = [
+        Frame(
+            s.t_s,
+            tuple(
+                (
+                    f"{'us' if i < match.team_size else 'them'}-{i}",
+                    "us" if i < match.team_size else "them",
+                    p,
+                )
+                for i, p in enumerate(s.poses)
+            ),  # fmt: skip
+            s.ball,
+        )
+        for s in result.trace
+    ]
+    title = (
         f"csfd skills vs {preset} (seed {seed}): the last 8 s before our goal at "
-        f"{goals[0].played_s:.0f} s played\nblue: us (us-1 keeps goal), red: {preset}, "
-        "black: the ball; dots 8 s before, discs at the goal"
+        f"{goals[0].played_s:.0f} s played\nblue: us, red: {preset}, black: the ball; "
+        "dots 8 s before, discs at the goal"
     )
-    ax.set_xlabel("x (m), we attack towards +x")
-    ax.set_ylabel("y (m)")
-    fig.tight_layout()
-    fig.savefig(out, dpi=110)
-    plt.close(fig)
+    plot_goal(_frames_before_goal(frames, f), f, title, out, config.vision.opponent_goal)
     return goals[0].played_s
+
+
+def daemons_goal_figure(
+    config_dir: Path, out: Path, preset: str, seed: int, seconds: float
+) -> dict[str, object]:
+    """A fast match of the four daemons (csfd match --fast: drivers, cameras, localization,
+    the skills) against `preset`; the last 8 s before our first goal plotted from the
+    world's ground truth. Its summary's score and our first goal's playing time."""
+
+    from csfd.plotting.goal import Frame, plot_goal
+    from csfd.sim.fast import FastMatch, FastOptions, fast_loop, match_logging
+    from csfd.sim.host import MatchPlay
+
+    config = load_config(config_dir, "alpha")
+    f = config.field
+    frames: list[Frame] = []
+
+    def record(play: MatchPlay) -> None:
+        snap = play.world.snapshot()
+        if frames and snap.time_s - frames[-1].t_s < FIGURE_FRAME_S:
+            return
+        robots = tuple((b.name, b.team, b.pose) for b in snap.robots)
+        frames.append(Frame(snap.time_s, robots, snap.ball))
+
+    async def play() -> dict[str, Any]:
+        match = FastMatch(FastOptions(config_dir, preset, seconds, seed))
+        match.on_step = record
+        with match_logging(match.clock):
+            return await match.run()
+
+    loop = fast_loop()
+    try:
+        summary = loop.run_until_complete(play())
+    finally:
+        loop.close()
+    goals = [g for g in summary["goals"] if g["team"] == "us"]
+    if not goals:
+        raise SystemExit(f"no goal of ours in {seconds:.0f} s against {preset}, seed {seed}")
+    title = (
+        f"csfd match --fast vs {preset} (seed {seed}), the daemons with their skills: the "
+        f"last 8 s before our goal at {goals[0]['t_s']:.0f} s played\nblue: us, red: "
+        f"{preset}, black: the ball; dots 8 s before, discs at the goal"
+    )
+    plot_goal(_frames_before_goal(frames, f), f, title, out, config.vision.opponent_goal)
+    return {"score": summary["score"], "goal_played_s": goals[0]["t_s"]}
 
 
 @dataclass(frozen=True, slots=True)
@@ -227,10 +272,21 @@ def main(argv: Sequence[str] | None = None) -> None:
     parser.add_argument("--figure-preset", default="swarm")
     parser.add_argument("--figure-seed", type=int, default=1)
     parser.add_argument("--keeper-shots", type=int, help="measure the goalkeeper instead")
+    parser.add_argument(
+        "--match-figure", type=Path, help="plot a goal of the daemons' fast match instead"
+    )
     args = parser.parse_args(argv)
     if args.keeper_shots is not None:
         seed = int(args.seeds.split(",")[0])
         _emit(dataclasses.asdict(keeper_shots(args.config_dir, args.keeper_shots, seed)))
+        return
+    if args.match_figure is not None:
+        seed, seconds = args.figure_seed, args.seconds
+        _emit(
+            daemons_goal_figure(
+                args.config_dir, args.match_figure, args.figure_preset, seed, seconds
+            )
+        )
         return
     if args.figure is not None:
         played = goal_figure(args.config_dir, args.figure, args.figure_preset, args.figure_seed)
