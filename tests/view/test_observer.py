@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import asyncio
+import subprocess
 from pathlib import Path
 
 import pytest
@@ -12,13 +13,15 @@ from cryptography.x509.oid import NameOID
 
 from csfd.clock import MonotonicClock
 from csfd.config import load_team
+from csfd.errors import CsfdError
 from csfd.model.reports import UtilityReport
+from csfd.status import request_status, socket_path
 from csfd.view.live import OBSERVER_NAME, LiveOptions, member_endpoints, observer_config
 from teamnet import keys
 from teamnet.messages import Header, UtilMessage, encode
 from teamnet.node import TeamNode
 from teamnet.zconfig import zenoh_config
-from tests.conftest import copy_etc, run_csfd
+from tests.conftest import copy_etc, csfd_spawned, run_csfd
 from tests.teamnet.helpers import (
     ROSTER,
     TEAM,
@@ -31,6 +34,8 @@ from tests.teamnet.helpers import (
 )
 
 T = 10.0
+# A daemon's start on a loaded 2-core machine; a bound against hangs.
+DAEMON_BOUND_S = 300.0
 
 
 def test_the_shipped_readers_include_the_observer() -> None:
@@ -96,3 +101,51 @@ def test_team_certs_issues_the_observer_its_certificate(tmp_path: Path) -> None:
     (cn,) = cert.subject.get_attributes_for_oid(NameOID.COMMON_NAME)
     assert cn.value == OBSERVER_NAME
     assert (out / f"{OBSERVER_NAME}.key").stat().st_mode & 0o077 == 0  # the key: owner only
+
+
+async def daemon_up(status_socket: Path) -> None:
+    """Until the daemon answers on its status socket."""
+    async with asyncio.timeout(DAEMON_BOUND_S):
+        while True:
+            try:
+                await request_status(status_socket, WAIT_S)
+                return
+            except CsfdError:
+                await asyncio.sleep(0.2)  # polling interval; the wait is bounded above
+
+
+async def test_a_running_daemon_accepts_nothing_the_observer_puts(tmp_path: Path) -> None:
+    """`csfd run --sim --robot alpha` as a process: the observer (the view's own zenoh
+    configuration) reads its observations, then puts bravo's messages and alpha's own and
+    declares bravo's token; the daemon's status (its socket) counts none of it."""
+    etc = copy_etc(tmp_path)
+    cfg, team, roster = observer_config(
+        LiveOptions(etc, connect=load_team(etc)["alpha"].teamnet.listen, multicast=False)
+    )
+    zc = zenoh_config(cfg, team=team, user=OBSERVER_NAME, roster=roster, base_dir=etc)
+    status_socket = socket_path(str(tmp_path / "run"), "alpha")
+    with (tmp_path / "alpha.log").open("wb") as log:
+        async with csfd_spawned("run", "--sim", "--robot", "alpha", "--config-dir", str(etc),
+                                stdout=log, stderr=subprocess.STDOUT):  # fmt: skip
+            await daemon_up(status_socket)  # the observer is a client: alpha must listen
+            async with session(zc) as observer:
+                heard: list[str] = []
+                obs_key = keys.topic_key(TEAM, "alpha", "obs")
+                sub = observer.declare_subscriber(obs_key, lambda s: heard.append(str(s.key_expr)))
+                await wait_until(lambda: bool(heard), DAEMON_BOUND_S)  # the observer reads
+                sub.undeclare()  # type: ignore[no-untyped-call]
+                before = (await request_status(status_socket, WAIT_S))["devices"]["teamnet"]
+                token = observer.liveliness().declare_token(keys.alive_key(TEAM, "bravo"))
+                for seq in range(1, 101):
+                    for robot in ("bravo", "alpha"):
+                        observer.put(keys.topic_key(TEAM, robot, "obs"), obs_bytes(robot, seq, 1.0))
+                status_key = keys.topic_key(TEAM, "alpha", "status")
+                replies = await asyncio.to_thread(
+                    lambda: [r.ok for r in observer.get(status_key, timeout=WAIT_S)]
+                )  # the barrier: answered after the daemon took in what came before
+                after = (await request_status(status_socket, WAIT_S))["devices"]["teamnet"]
+                token.undeclare()  # type: ignore[no-untyped-call]
+    assert len(replies) == 1
+    assert after["teammates"]["bravo"]["received"] == before["teammates"]["bravo"]["received"] == 0
+    assert after["dropped"] == before["dropped"]
+    assert "bravo" not in after["present"]
