@@ -31,12 +31,14 @@ from csfd.clock import MonotonicClock
 from csfd.config import build_section, load_layers, load_team
 from csfd.model.field import FieldGeometry
 from csfd.view.errors import ViewError
-from csfd.view.scene import Scene, TeamFrame, TruthRecord, gone, scene
+from csfd.view.scene import Scene, TeamFrame, TruthRecord, gone, match_line, scene
 from csfd.view.server import TEAM_TOPIC, TRUTH_TOPIC, ViewServer, status_topic
 from csfd.view.state import team_frame, truth_record
+from teamnet.bus import Subscription
 from teamnet.config import TeamnetConfig
 from teamnet.errors import TeamnetError
 from teamnet.node import TeamNode
+from teamnet.referee import RefereeReader
 from teamnet.zconfig import SecurityConfigError
 
 _LOGGER = logging.getLogger(__name__)
@@ -224,6 +226,23 @@ class LivePublisher:
         self._field_due_s = -float("inf")
         self._status_sent: dict[str, Mapping[str, Any]] = {}  # robot -> the last status sent
         self._truth_sent: TruthRecord | None = None
+        self.referee = RefereeReader(node.team, OBSERVER_MAX_MESSAGE_BYTES)
+        self._referee_sub: Subscription | None = None
+
+    def open(self) -> None:
+        """Subscribe to the referee's key (the node open)."""
+        self._referee_sub = self.node.subscribe(self.referee.key)
+
+    def _match(self) -> str | None:
+        """The referee's latest decision as the scoreboard's line (None: none heard)."""
+        if self._referee_sub is not None:
+            for key, payload, rx_s in self._referee_sub.take():
+                self.referee.receive(key, payload, rx_s)
+        heard = self.referee.latest(time.monotonic())
+        if heard is None:
+            return None
+        d = heard.decision
+        return match_line(d.phase.value, d.half, d.played_s, d.score_us, d.score_them)
 
     def update(self) -> None:
         now_ns, now_s = time.time_ns(), time.monotonic()
@@ -235,7 +254,7 @@ class LivePublisher:
         with_field = now_s >= self._field_due_s
         if with_field:
             self._field_due_s = now_s + FIELD_PERIOD_S
-        frame = team_frame(robots, truth)
+        frame = team_frame(robots, truth, self._match())
         if self.on_frame is not None:
             self.on_frame(frame)
         entities = scene(frame, self.geometry, self.opponent_goal, with_field=with_field).entities
@@ -276,6 +295,7 @@ async def serve_live(
             if truth is not None:
                 tg.create_task(truth.run(), name="view-truth")
             publisher = LivePublisher(server, node, truth, field, on_frame)
+            publisher.open()
             tg.create_task(publisher.run(options.rate_hz), name="view-publish")
             if ready is not None:
                 ready(server, node)

@@ -7,7 +7,8 @@ order, and the files are merged by log time. Every logged channel goes out as it
 topic, schema and encoding: `/robot/<r>/...`, `/world/...`, `/field`), and the view's own
 `/field/scene` is built from the records as the live view builds it from teamnet (the same
 csfd.view.scene): each robot's `world_model` (pose with covariance, its ball), `role`
-(role, skill), `plan` (target, planned path), and the world's `truth`. So the layout of the
+(role, skill), `plan` (target, planned path), and the world's `truth` and `status` (the
+scoreboard). So the layout of the
 live view shows a replay too.
 
 A file that ends early (a crash: no summary) is read as far as it goes; one line says so.
@@ -34,7 +35,15 @@ from csfd.config import build_section, load_layers
 from csfd.model.field import FieldGeometry
 from csfd.model.geometry import Pose2D
 from csfd.view.errors import ViewError
-from csfd.view.scene import RobotRecord, Scene, TruthBody, TruthRecord, gone, scene
+from csfd.view.scene import (
+    RobotRecord,
+    Scene,
+    TruthBody,
+    TruthRecord,
+    gone,
+    match_line,
+    scene,
+)
 from csfd.view.state import covariance_of, frame_of
 
 _LOGGER = logging.getLogger(__name__)
@@ -48,6 +57,9 @@ STALE_NS: Final = 1_000_000_000
 # A gap in the logs longer than this is skipped at once (no scene every 0.1 s through it).
 GAP_NS: Final = 1_000_000_000
 JSON_ENCODING: Final = "json"
+# The world's records the scene uses (docs/logs.md).
+TRUTH_TOPIC: Final = "/world/truth"
+MATCH_TOPIC: Final = "/world/status"
 
 
 @dataclass(frozen=True, slots=True)
@@ -136,19 +148,24 @@ class ReplayState:
         self.robots: dict[str, _Robot] = {}
         self.truth: dict[str, Any] | None = None
         self.truth_ns = 0
+        self.match: dict[str, Any] | None = None  # the world's last status line
         self._radius_m = radius_m
 
     def take(self, m: Logged) -> None:
         """Keep `m` if it is a record the scene is built from."""
         parts = m.topic.split("/")
         is_robot = len(parts) == 4 and parts[1] == "robot"
-        if m.message_encoding != JSON_ENCODING or not (is_robot or m.topic == "/world/truth"):
+        world = m.topic in (TRUTH_TOPIC, MATCH_TOPIC)
+        if m.message_encoding != JSON_ENCODING or not (is_robot or world):
             return
         try:
             record = json.loads(m.data)
         except ValueError:
             return
         if not isinstance(record, dict):
+            return
+        if m.topic == MATCH_TOPIC:
+            self.match = record
             return
         if not is_robot:
             self.truth, self.truth_ns = record, m.log_time_ns
@@ -197,6 +214,18 @@ class ReplayState:
         ball = _pose(t.get("ball"))
         return TruthRecord(float(t.get("t_s", 0.0)), bodies, None if ball is None else ball.point)
 
+    def _match_line(self) -> str | None:
+        m = self.match
+        if m is None or "phase" not in m:
+            return None
+        score = m.get("score") or {}
+        try:
+            return match_line(str(m["phase"]), int(m.get("half", 0)),
+                              float(m.get("played_s", 0.0)), int(score.get("us", 0)),
+                              int(score.get("them", 0)))  # fmt: skip
+        except (TypeError, ValueError, AttributeError):
+            return None
+
     def scene_at(self, now_ns: int, fg: FieldGeometry, goal: str, with_field: bool) -> Scene:
         records, balls = [], []
         for name, r in self.robots.items():
@@ -209,7 +238,7 @@ class ReplayState:
             b = (r.world_model or {}).get("ball")
             if record.ball is not None and isinstance(b, Mapping):
                 balls.append((record.ball, float(b.get("sigma_m", 0.0))))
-        frame = frame_of(records, balls, self._truth(now_ns))
+        frame = frame_of(records, balls, self._truth(now_ns), self._match_line())
         return scene(frame, fg, goal, with_field=with_field)
 
 

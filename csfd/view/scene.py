@@ -10,8 +10,8 @@ the frame `field` (`FIELD_FRAME`): metres, origin at the centre spot, +x towards
 opponent goal, z up.
 
 Entity ids are stable (`field/...`, `robot/<name>`, `ball/<name>`, `ball/fused`,
-`opponents/<name>`, `target/<name>`, `truth/...`), so each update replaces the entities of
-the same id; the publisher deletes the ids that are gone (`deletions`).
+`opponents/<name>`, `target/<name>`, `truth/...`, `match/state`), so each update replaces
+the entities of the same id; the publisher deletes the ids that are gone (`deletions`).
 """
 
 from __future__ import annotations
@@ -160,6 +160,7 @@ class TeamFrame:
     fused_ball: Point | None = None
     fused_ball_sigma_m: float | None = None
     truth: TruthRecord | None = None
+    match: str | None = None  # the referee's state as one line (`match_line`)
 
 
 # -- geometry helpers ------------------------------------------------------------------------
@@ -329,6 +330,18 @@ def truth_entities(truth: TruthRecord, fg: FieldGeometry) -> tuple[Entity, ...]:
     return tuple(out)
 
 
+def match_line(phase: str, half: int, played_s: float, score_us: int, score_them: int) -> str:
+    """The referee's state as the scene's scoreboard shows it."""
+    score = f"us {score_us} - {score_them} them"
+    return f"{phase.replace('_', ' ')}, half {half}, {played_s:.0f} s: {score}"
+
+
+def match_entity(text: str, fg: FieldGeometry) -> Entity:
+    """The scoreboard: `text` over the middle of the far side line."""
+    return Entity("match/state", labels=(Label((0.0, fg.half_width_m + 0.35), text, TEXT, 0.3,
+                                               z_m=0.2),))  # fmt: skip
+
+
 def team_entities(frame: TeamFrame, fg: FieldGeometry) -> tuple[Entity, ...]:
     """Everything of one update but the field."""
     out: list[Entity] = []
@@ -338,6 +351,8 @@ def team_entities(frame: TeamFrame, fg: FieldGeometry) -> tuple[Entity, ...]:
         out.extend(robot_entities(r, fg))
     if frame.fused_ball is not None:
         out.append(fused_ball_entity(frame.fused_ball, frame.fused_ball_sigma_m, fg))
+    if frame.match is not None:
+        out.append(match_entity(frame.match, fg))
     return tuple(out)
 
 

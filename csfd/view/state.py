@@ -13,6 +13,7 @@ What comes from where (docs/view.md):
 | skill | `util` when it carries one, else the status' `control.skill.name`, else "-" |
 | target, path | the status' `control.target` and `control.path` (1 Hz; a path if sent) |
 | ground truth | the world host's truth socket (csfd.sim.truth) |
+| the match's state | the referee's key `csf/<team>/referee` (teamnet.referee) |
 """
 
 from __future__ import annotations
@@ -121,7 +122,10 @@ def fused_ball(balls: Iterable[tuple[Point, float]]) -> tuple[Point, float] | No
 
 
 def frame_of(
-    records: Iterable[RobotRecord], balls: Iterable[tuple[Point, float]], truth: TruthRecord | None
+    records: Iterable[RobotRecord],
+    balls: Iterable[tuple[Point, float]],
+    truth: TruthRecord | None,
+    match: str | None = None,
 ) -> TeamFrame:
     """A frame of these robots (by name), with the fusion of `balls`."""
     fused = fused_ball(balls)
@@ -130,18 +134,20 @@ def frame_of(
         None if fused is None else fused[0],
         None if fused is None else fused[1],
         truth,
+        match,
     )
 
 
 def team_frame(
     robots: Mapping[str, tuple[Observation, UtilityReport | None, Mapping[str, Any] | None]],
     truth: TruthRecord | None = None,
+    match: str | None = None,
 ) -> TeamFrame:
     """The frame of the robots with a fresh observation (name -> its observation, its
     utilities, its last status)."""
     records = [robot_record(n, *v) for n, v in robots.items()]
     balls = [(o.ball.position, o.ball.sigma_m) for o, _, _ in robots.values() if o.ball is not None]
-    return frame_of(records, balls, truth)
+    return frame_of(records, balls, truth, match)
 
 
 def truth_record(line: Mapping[str, Any]) -> TruthRecord:

@@ -4,13 +4,21 @@ acl, the observer's own certificate), read by a real Foxglove WebSocket client."
 from __future__ import annotations
 
 import asyncio
+import dataclasses
 from pathlib import Path
 
-from csfd.config import load_config
+from csfd.config import load_config, load_team
 from csfd.model.geometry import Point, Pose2D
+from csfd.model.referee import GamePhase, RefereeDecision
 from csfd.sim.truth import TruthServer
 from csfd.sim.world import World
+from teamnet import keys
+from teamnet.keys import REFEREE_NAME
+from teamnet.messages import Header, RefereeMessage, encode
+from teamnet.referee import REFEREE_PERIOD_S
+from teamnet.zconfig import zenoh_config
 from tests.conftest import copy_etc
+from tests.teamnet.helpers import ROSTER, TEAM, free_port, session
 from tests.view import protowire as pw
 from tests.view.helpers import talking_members, view_process
 from tests.view.wsclient import WAIT_S, Gathered, connected, gather
@@ -112,3 +120,38 @@ async def test_a_robot_that_falls_silent_leaves_the_scene(tmp_path: Path) -> Non
     assert "robot/alpha" in last
     assert "robot/alpha" not in deleted
     assert "ball/bravo" in deleted  # its own ball estimate goes with it
+
+
+async def test_the_scoreboard_shows_the_referees_decision(tmp_path: Path) -> None:
+    """The referee (its own certificate, the shipped access control) puts its decision on
+    the team's referee key; the view's scene carries it as the scoreboard."""
+    etc = copy_etc(tmp_path)
+    endpoint = f"tls/127.0.0.1:{free_port()}"
+    shipped = load_team(etc)["alpha"].teamnet
+    referee_cfg = dataclasses.replace(shipped, listen=(endpoint,), connect=(), acl=False)
+    zc = zenoh_config(referee_cfg, team=TEAM, user=REFEREE_NAME, roster=ROSTER, base_dir=etc)
+    decision = RefereeDecision(GamePhase.PLAYING, None, 1, 2, 2, 100.0, 400.0, ())
+    async with session(zc) as referee:
+        seq = 0
+
+        async def put_decisions() -> None:
+            nonlocal seq
+            while True:
+                seq += 1
+                message = RefereeMessage(Header(REFEREE_NAME, seq, 1.0, 5), decision)
+                referee.put(keys.referee_key(TEAM), encode(message))
+                await asyncio.sleep(REFEREE_PERIOD_S)
+
+        feeder = asyncio.create_task(put_decisions())
+        try:
+            async with (
+                view_process("--config-dir", str(etc), "--no-multicast",
+                             "--connect", endpoint) as port,
+                connected(port) as client,
+            ):  # fmt: skip
+                await client.subscribe("/field/scene")
+                got = await gather(client, lambda g: g.has({"match/state"}))
+        finally:
+            feeder.cancel()
+            await asyncio.gather(feeder, return_exceptions=True)
+    assert pw.texts(got.entities["match/state"]) == ["playing, half 2, 400 s: us 1 - 2 them"]

@@ -74,6 +74,9 @@ def write_match(directory: Path) -> int:
         for channel, record in robot_records(cycle).items():
             alpha.write(robot_topic("alpha", channel), t_ns, encode(record))
         world.write("/world/truth", t_ns + 1, encode(truth(cycle)))
+        status = {"t_s": cycle * 0.1, "phase": "playing", "half": 1, "played_s": cycle * 0.1,
+                  "score": {"us": 0, "them": 1}}  # fmt: skip
+        world.write("/world/status", t_ns + 2, encode(status))
     alpha.close()
     world.close()
     assert alpha.counters.write_errors == world.counters.write_errors == 0
@@ -90,6 +93,7 @@ def test_the_files_of_a_match_merge_by_time(tmp_path: Path) -> None:
     # Every message written, plus the field each file begins with.
     assert len(messages) == written + len(files)
     assert sum(m.topic == "/world/truth" for m in messages) == CYCLES
+    assert sum(m.topic == "/world/status" for m in messages) == CYCLES
 
 
 def test_a_file_cut_short_is_read_as_far_as_it_goes(
@@ -121,13 +125,16 @@ async def test_the_replay_serves_the_scene_and_the_logged_channels(tmp_path: Pat
     ):
         await client.subscribe("/field/scene")
         await client.subscribe("/robot/alpha/world_model")
-        want = {"robot/alpha", "target/alpha", "truth/ball", "field/lines"}
+        want = {"robot/alpha", "target/alpha", "truth/ball", "field/lines", "match/state"}
         got = await gather(client, lambda g: g.has(want, frozenset({"/robot/alpha/world_model"})))
     seen = got.entities
     assert pw.texts(seen["robot/alpha"]) == ["alpha\nactive / dribble"]
     assert {"truth/robot/alpha", "truth/robot/them-1", "ball/alpha", "ball/fused",
             "opponents/alpha"} <= set(seen)  # fmt: skip
     assert len(seen["opponents/alpha"][pw.ENTITY_LINES]) == 1  # the teammate is not one
+    (scoreboard,) = pw.texts(seen["match/state"])
+    assert scoreboard.startswith("playing, half 1, ")
+    assert scoreboard.endswith(": us 0 - 1 them")
     assert got.records["/robot/alpha/world_model"]["pose"]["y_m"] == 0.5
     assert got.log_times_ns["/robot/alpha/world_model"] >= T0_NS  # the logs' own times
     assert client.channels["/robot/alpha/world_model"]["schemaName"] == "csfd.WorldModel"

@@ -91,3 +91,11 @@ def test_deletions_name_what_is_gone_but_never_the_field() -> None:
     assert not any(i.startswith("field/") for i in gone)
     update = sc.to_scene_update(sc.Scene(now, gone), 0).encode()
     assert pw.deletions(update) == list(gone)
+
+
+def test_the_scoreboard_says_the_phase_the_half_the_time_and_the_score() -> None:
+    line = sc.match_line("kickoff_prepare", 2, 312.4, 1, 3)
+    assert line == "kickoff prepare, half 2, 312 s: us 1 - 3 them"
+    got = pw.entities(sc.to_scene_update(sc.scene(sc.TeamFrame(match=line), FG), 0).encode())
+    assert pw.texts(got["match/state"]) == [line]
+    assert "match/state" not in {e.id for e in sc.scene(sc.TeamFrame(), FG).entities}
