@@ -99,6 +99,7 @@ async def test_the_daemon_keeps_its_pose_where_dead_reckoning_drifts(tmp_path: P
     assert reckoned.point.distance_to(here.point) > DEAD_RECKONING_OFF_M
     # `csfd status` says so with the uncertainty.
     text = format_status(snapshot)
+    print(next(line for line in text.splitlines() if line.startswith("localization:")))
     assert "localization: tracking, pose +-" in text
     assert "field half not certain" not in text
 
