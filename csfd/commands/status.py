@@ -100,6 +100,18 @@ def _ball_line(bm: dict[str, Any]) -> str:
     return "; ".join(words)
 
 
+def _skill_line(skill: dict[str, Any], kicks: Any) -> str:
+    """The behaviour stage: the skill, its activation and executability, haveBall."""
+    held = "ball held" if skill.get("have_ball") else "no ball"
+    if skill.get("name") is None:
+        return f"behaviour: {skill.get('mode')}; {held}; kicks {kicks}"
+    return (
+        f"behaviour: {skill.get('mode')}: {skill['name']} (activation "
+        f"{skill.get('activation', 0.0):.2f}, executability {skill.get('executability', 0.0):.2f}"
+        f", {skill.get('status')}); {held}; kicks {kicks}"
+    )
+
+
 def format_status(snap: dict[str, Any]) -> str:
     """The snapshot as a short summary for a person (`--json` gives every figure)."""
     loop = snap["loop"]
@@ -129,6 +141,9 @@ def format_status(snap: dict[str, Any]) -> str:
         loc = control.get("localization")
         if isinstance(loc, dict):
             lines.append(_localization_line(loc))
+        skill = control.get("skill")
+        if isinstance(skill, dict):
+            lines.append(_skill_line(skill, control.get("kicks")))
         ref = control.get("referee")
         if isinstance(ref, dict):
             heard = ref.get("phase") or "none heard (playing on its own)"
