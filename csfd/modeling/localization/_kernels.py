@@ -19,8 +19,8 @@ IntArray = npt.NDArray[np.int64]
 
 
 @njit(cache=True, nogil=True)
-def _fit_deviation(x: FloatArray, y: FloatArray, a: int, b: int) -> float:
-    """The largest distance of points [a, b) from their total-least-squares line."""
+def _centroid_and_normal(x: FloatArray, y: FloatArray, a: int, b: int) -> tuple[float, ...]:
+    """The centroid of points [a, b) and the normal angle of their total-least-squares line."""
     n = b - a
     cx = 0.0
     cy = 0.0
@@ -38,7 +38,13 @@ def _fit_deviation(x: FloatArray, y: FloatArray, a: int, b: int) -> float:
         sxx += dx * dx
         syy += dy * dy
         sxy += dx * dy
-    alpha = 0.5 * math.atan2(2.0 * sxy, sxx - syy) + math.pi / 2.0
+    return cx, cy, 0.5 * math.atan2(2.0 * sxy, sxx - syy) + math.pi / 2.0
+
+
+@njit(cache=True, nogil=True)
+def _fit_deviation(x: FloatArray, y: FloatArray, a: int, b: int) -> float:
+    """The largest distance of points [a, b) from their total-least-squares line."""
+    cx, cy, alpha = _centroid_and_normal(x, y, a, b)
     nx = math.cos(alpha)
     ny = math.sin(alpha)
     worst = 0.0
@@ -116,23 +122,7 @@ def line_fit(x: FloatArray, y: FloatArray, a: int, b: int) -> FloatArray:
     residuals' sum, the first and last points' and the centroid's coordinate along the line,
     the along-line spread (sum of squares about the centroid))."""
     n = b - a
-    cx = 0.0
-    cy = 0.0
-    for i in range(a, b):
-        cx += x[i]
-        cy += y[i]
-    cx /= n
-    cy /= n
-    sxx = 0.0
-    syy = 0.0
-    sxy = 0.0
-    for i in range(a, b):
-        dx = x[i] - cx
-        dy = y[i] - cy
-        sxx += dx * dx
-        syy += dy * dy
-        sxy += dx * dy
-    alpha = 0.5 * math.atan2(2.0 * sxy, sxx - syy) + math.pi / 2.0
+    cx, cy, alpha = _centroid_and_normal(x, y, a, b)
     nx = math.cos(alpha)
     ny = math.sin(alpha)
     r = nx * cx + ny * cy
