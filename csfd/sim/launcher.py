@@ -38,7 +38,7 @@ from typing import Any, TextIO
 from csfd.behaviour.play import team_skills
 from csfd.config import DEFAULT_CONFIG_DIR, config_digest, load_team, robot_file
 from csfd.errors import CsfdError, UsageError
-from csfd.runinfo import SEED_ENV
+from csfd.runinfo import SEED_ENV, commit
 from csfd.sim.host import PUT_BACK, START_LINE, TAKE_OFF
 from csfd.sim.match_config import load_match_config
 from csfd.status import request_status, socket_path
@@ -198,15 +198,9 @@ def set_endpoints(
 
 
 def commit_of() -> str:
-    """The checkout's commit (12 hex digits), or "unknown"."""
-    try:
-        out = subprocess.run(
-            ["git", "rev-parse", "--short=12", "HEAD"], cwd=REPO, capture_output=True,
-            text=True, timeout=10.0, check=False,
-        )  # fmt: skip
-    except (OSError, subprocess.TimeoutExpired):
-        return "unknown"
-    return out.stdout.strip() or "unknown"
+    """The checkout's commit (12 hex digits, "+dirty" with uncommitted changes), or
+    "unknown": csfd.runinfo's, the one every log and --json output quotes."""
+    return commit()
 
 
 def cpu_share(pid: int) -> float | None:
