@@ -55,6 +55,7 @@ class BallTrackParams:
     reacquire_hits: int = 2  # gated-out sightings in a row that move the track
     stale_s: float = 0.5  # no accepted sighting this long: the next one starts afresh
     lost_s: float = 2.0  # no accepted sighting this long: the ball is lost
+    unseen_decay_s: float = 0.5  # unseen, the reported velocity fades to 0 over this
     initial_speed_sigma_m_s: float = 1.5  # a new track's velocity is unknown
     still_speed_m_s: float = 0.2  # slower than this is reported as lying still
     max_speed_m_s: float = 10.0  # faster is a glitch: the velocity is clipped
@@ -89,11 +90,24 @@ class BallTrack:
     ) -> BallEstimate | None:
         """The ball predicted to `now_s`, or None when there is none or it is lost. Its
         stamp is the frame time of the last sighting taken (how old the knowledge is, for
-        behaviour); position and velocity are those at `now_s`."""
+        behaviour); position and velocity are those at `now_s`.
+
+        Unseen, the velocity fades to zero over `unseen_decay_s` (so the ball travels at
+        most half a decay time's worth of its speed): in a match an unseen ball has mostly
+        been touched, kicked or bounced, and a prediction along the old velocity for the
+        seconds until it is lost ran metres off (the covariance still grows as if not)."""
         f = self.filter
         if f is None or now_s - self.last_accepted_s > params.lost_s:
             return None
-        b = to_estimate(predict(f, max(now_s, f.stamp_s), params), params)
+        now_s = max(now_s, f.stamp_s)
+        unseen = now_s - f.stamp_s
+        tau = params.unseen_decay_s
+        travel_s = unseen - unseen * unseen / (2 * tau) if unseen < tau else tau / 2
+        moved = predict(f, f.stamp_s + travel_s, params)
+        spread = predict(f, now_s, params)
+        left = max(0.0, 1.0 - unseen / tau)
+        mean = np.array([moved.mean[0], moved.mean[1], left * moved.mean[2], left * moved.mean[3]])
+        b = to_estimate(Filter(mean, spread.cov, now_s, f.hits), params)
         return replace(b, stamp_s=self.last_accepted_s)
 
     def own_sighting(

@@ -13,9 +13,12 @@ robot fuses the same way (no central process, no single point of failure):
    own filter does), its covariance grown by the unknown velocity's error over its age.
 3. **Consistency.** Two estimates agree when their difference passes a chi-square gate on
    the sum of their covariances. The largest group that agrees with one member wins (ties:
-   the one with our own estimate, then the most certain); the rest are rejected. So one
-   robot's wrong ball is outvoted as soon as two others agree, and with only two that
-   disagree we keep our own (or the more certain one).
+   the one with our own sighting if it is fresh, 0.2 s, else the most certain); the rest
+   are rejected. So one robot's wrong ball is outvoted as soon as two others agree, and of
+   two that disagree our fresh sighting is kept. Our own estimate unseen for longer than
+   `max_age_s` is a prediction, and in a match an unseen ball has mostly been touched or
+   kicked: it gives way to any teammate's fresh sighting and counts only when nobody
+   sees the ball.
 4. **Combination.** The winners are combined by their inverse covariances (information
    weighting; their errors are independent sensors' and poses'); the velocity with the
    same weights.
@@ -48,6 +51,7 @@ class FusionParams:
     rolling_decel_m_s2: float = 0.4
     gate_d2: float = 9.21  # chi-square, 2 degrees of freedom, 99 %
     max_age_s: float = 0.5  # a teammate's ball older than this (after latency) is left out
+    own_fresh_s: float = 0.2  # our own sighting this young wins a tie (soccer.md 3.3)
 
 
 DEFAULT_FUSION = FusionParams()
@@ -136,7 +140,8 @@ def fuse(
     votes: Sequence[Vote], own: str | None, params: FusionParams = DEFAULT_FUSION
 ) -> FusedBall | None:
     """The largest group of votes that agree with one of them, combined (module docstring).
-    `own`: our own vote's source name (it wins ties)."""
+    `own`: our own vote's source name when it is a fresh sighting (it wins ties; else the
+    most certain does)."""
     if not votes:
         return None
 
@@ -161,9 +166,17 @@ def step(
 ) -> FusedBall | None:
     """The team's ball at `now_s` from our own estimate (None: we do not know it) and the
     teammates' own sightings (stamped on our clock as received minus age)."""
-    votes = [] if own is None else [vote(me, own, now_s, ours=True, params=params)]
-    for name, b in teammates_balls:
-        if now_s - (b.stamp_s - params.latency_s) > params.max_age_s:
-            continue
-        votes.append(vote(name, b, now_s, params=params))
-    return fuse(votes, me if own is not None else None, params)
+    theirs = [
+        vote(name, b, now_s, params=params)
+        for name, b in teammates_balls
+        if now_s - (b.stamp_s - params.latency_s) <= params.max_age_s
+    ]
+    if own is None:
+        return fuse(theirs, None, params)
+    # Our own, unseen for longer than a teammate's may be old, is a guess: it gives way to
+    # what teammates see now, and counts only when nobody sees the ball.
+    age = now_s - own.stamp_s
+    if age > params.max_age_s and theirs:
+        return fuse(theirs, None, params)
+    ours = vote(me, own, now_s, ours=True, params=params)
+    return fuse([ours, *theirs], me if age <= params.own_fresh_s else None, params)

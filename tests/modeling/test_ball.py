@@ -93,17 +93,27 @@ def test_out_of_view_the_ball_is_predicted_then_lost() -> None:
     def truth(t: float) -> tuple[Point, Point]:
         return _rolling(t, (-2.0, -1.0), (1.0, 0.0))
 
-    track, _ = _run(BallTrack(), 0.0, 1.0, truth, rng)
-    # Out of view: the prediction follows the rolling ball.
+    track, out = _run(BallTrack(), 0.0, 1.0, truth, rng)
+    last_seen = out[-1][1]
+    assert last_seen is not None
+    # Out of view: the estimate goes on along the velocity, which fades to zero over
+    # unseen_decay_s (an unseen ball in a match has mostly been touched), ...
     track, out = _run(track, 1.0, 1.5, truth, rng, seen=False)
     t, est = out[-1]
     assert est is not None
-    assert est.position.distance_to(truth(t)[0]) < 0.1
-    # Not seen for more than stale_s: nothing to tell teammates, but still an estimate ...
+    speed = math.hypot(last_seen.vx_m_s, last_seen.vy_m_s)
+    travel = est.position.x_m - last_seen.position.x_m
+    assert travel == pytest.approx(speed * DEFAULT_PARAMS.unseen_decay_s / 2, abs=0.03)
+    assert est.position.distance_to(truth(t)[0]) < 0.15
+    # ... then stands. Not seen for more than stale_s: nothing to tell teammates, but still
+    # an estimate ...
     track, out = _run(track, 1.5, 2.9, truth, rng, seen=False)
-    assert out[-1][1] is not None
+    later = out[-1][1]
+    assert later is not None
+    assert later.position.distance_to(est.position) < 0.01
+    assert (later.vx_m_s, later.vy_m_s) == (0.0, 0.0)
     assert track.own_sighting(out[-1][0]) is None
-    assert out[-1][1].sigma_m > est.sigma_m  # ... that grows more uncertain
+    assert later.sigma_m > est.sigma_m  # ... that grows more uncertain
     # ... until lost_s after the last sighting: no ball at all.
     track, out = _run(track, 2.9, 3.2, truth, rng, seen=False)
     assert out[-1][1] is None

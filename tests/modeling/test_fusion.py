@@ -81,3 +81,25 @@ def test_a_stale_teammate_ball_is_left_out() -> None:
     old = _ball(0.0, 0.0, age=DEFAULT_FUSION.max_age_s)  # plus the flight: too old
     assert step("alpha", None, [("bravo", old)], NOW) is None
     assert math.isfinite(DEFAULT_FUSION.max_age_s)
+
+
+def test_our_own_prediction_of_a_ball_long_unseen_gives_way_to_a_teammates_sighting() -> None:
+    guess = _ball(1.0, 0.0, sigma=0.05, age=DEFAULT_FUSION.max_age_s + 0.1)
+    fused = step("alpha", guess, [("bravo", _ball(1.1, 0.0, sigma=0.2))], NOW)
+    assert fused is not None
+    assert fused.used == ("bravo",)
+    # With nobody seeing the ball, our guess is all there is.
+    alone = step("alpha", guess, [], NOW)
+    assert alone is not None
+    assert alone.used == ("alpha",)
+
+
+def test_of_two_that_disagree_our_fresh_sighting_wins_else_the_more_certain() -> None:
+    mate = ("bravo", _ball(-1.0, 0.0, sigma=0.02))
+    fresh = step("alpha", _ball(1.0, 0.0, sigma=0.1), [mate], NOW)
+    assert fresh is not None
+    assert fresh.used == ("alpha",)
+    older = step("alpha", _ball(1.0, 0.0, sigma=0.1, age=DEFAULT_FUSION.own_fresh_s + 0.1),
+                 [mate], NOW)  # fmt: skip
+    assert older is not None
+    assert older.used == ("bravo",)
