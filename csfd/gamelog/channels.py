@@ -165,6 +165,7 @@ SCHEMAS: dict[str, dict[str, Any]] = {
             "loop": {"type": "object", "additionalProperties": _nullable(_NUM)},
             "tasks": {"type": "object", "additionalProperties": _STR},
             "devices": {"type": "object"},
+            "control": {"type": "object"},
             "recorder": {"type": "object", "additionalProperties": _INT},
         },
         required=False,

@@ -176,6 +176,8 @@ class RobotMessages:
             "loop": dict(snap.get("loop", {})),
             "tasks": dict(snap.get("tasks", {})),
             "devices": {k: v for k, v in snap.get("devices", {}).items() if k != "gamelog"},
+            # The control cycle's own part (localization state, referee, skill, counters).
+            "control": dict(snap.get("control", {})),
             "recorder": dict(h.recorder),
         }
         return self._topics["health"], ns(h.t_s, self.offset_s), encode(body)
