@@ -49,7 +49,10 @@ def _drive(world: World, slip: OdometrySlip, seconds: float) -> tuple[PioneerSim
 
 def _world(physics: bool) -> World:
     world = World(CONFIG.field, PHYSICS if physics else None)
-    world.add_robot("alpha", START, **({"team": "us"} if physics else {}))
+    if physics:
+        world.add_robot("alpha", START, team="us")
+    else:
+        world.add_robot("alpha", START)
     world.ball = Point(3.0, -2.0)
     return world
 
