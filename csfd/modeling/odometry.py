@@ -1,7 +1,9 @@
-"""Dead reckoning: the field pose from the base's odometry, anchored at a known start pose.
+"""Dead reckoning: the field pose from the base's odometry, anchored at a known start pose,
+its uncertainty growing with the distance driven; and the odometry's limits (its age, a
+reset jump) that the laser localizer's pose step (csfd.modeling.pose) shares.
 
-Self-localization by laser scan matching is not built yet, so the pose's uncertainty grows
-with the distance driven.
+The daemon's pose is the laser localizer's since issue 14; `step` here is the odometry-only
+estimate, kept for comparison (`csfd bench localization` has its own odometry baseline).
 """
 
 from __future__ import annotations
