@@ -230,7 +230,8 @@ def test_every_robot_of_etc_gets_a_zenoh_config() -> None:
         assert acl["enabled"] is True
         assert acl["default_permission"] == "deny"
         subjects = {s["id"]: s["cert_common_names"] for s in acl["subjects"]}
-        assert subjects["readers"] == ["watch"]
+        assert subjects["readers"] == ["watch", "observer"]  # the zenoh CLI and csfd view
+        assert subjects["referee"] == ["referee"]
         assert subjects[f"robot-{name}"] == [name]
         assert all(e.startswith("tls/") for e in (*cfg.teamnet.listen, *cfg.teamnet.connect))
         listens.update(cfg.teamnet.listen)
