@@ -19,7 +19,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from csfd.clock import Clock
+from csfd.clock import Clock, VirtualClock
 from csfd.errors import ConfigError, CsfdError
 from csfd.sim.world import World
 from csfd.vision.calibration import DelaunayMapper, TsaiMapper, load_mapper
@@ -117,8 +117,13 @@ class CameraTask:
     async def run(self, max_frames: int | None = None) -> None:
         """Process frames until cancelled (or the end of a replay, or `max_frames`)."""
         # The first segmentation loads the compiled code (compiles it on a fresh install, a few
-        # seconds): done here, so that it never counts as a stalled camera.
-        await asyncio.get_running_loop().run_in_executor(None, self._warm_up)
+        # seconds): done here, so that it never counts as a stalled camera. On a virtual clock
+        # in this thread: a worker thread does not hold virtual time, which would race ahead
+        # while it compiles and let the other components' timeouts (teamnet's) run out.
+        if isinstance(self.clock, VirtualClock):
+            self._warm_up()
+        else:
+            await asyncio.get_running_loop().run_in_executor(None, self._warm_up)
         self._state = "running"
         next_s = self.clock.now_s()
         retry_s = CAMERA_RETRY_S
