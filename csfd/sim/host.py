@@ -330,12 +330,16 @@ class MatchPlay:
             self.seed, self.opponents, ref.played_s, self.world.time_s, wall_s,
             ref.phase is Phase.FINISHED, ref, self.stats, (),
         )  # fmt: skip
-        return result.summary() | {
-            "finished": result.finished,
-            "world_s": round(self.world.time_s, 2),
-            "distance_m": {name: round(d, 2) for name, d in self.distance_m.items()},
-            "ball_distance_m": round(self.ball_distance_m, 2),
-        } | keeper_saves(self.stats, self.geometry, self.match.physics).as_dict()
+        return (
+            result.summary()
+            | {
+                "finished": result.finished,
+                "world_s": round(self.world.time_s, 2),
+                "distance_m": {name: round(d, 2) for name, d in self.distance_m.items()},
+                "ball_distance_m": round(self.ball_distance_m, 2),
+            }
+            | keeper_saves(self.stats, self.geometry, self.match.physics).as_dict()
+        )
 
 
 class MatchHost:
