@@ -14,7 +14,11 @@ to the earliest deadline. On it run
   Pioneer (a PhysicsBody in the shared world) and LMS200 over in-process byte streams
   (memory:// links, the same codecs and clients), its cameras are the percept model of the
   shared world (csfd.sim.percept_camera), and its team node runs on a `MemoryBus` of one
-  `MemoryNetwork` with the link's latency, jitter and loss.
+  `MemoryNetwork` with the link's latency, jitter and loss;
+- the referee's box (csfd.sim.referee_link.RefereeBox) on a bus of that network: the
+  daemons hear the referee's decisions as in real time (STOPPED before the start) and
+  drive to their kick-off poses themselves; the world places only the opponents and the
+  ball.
 
 Only the clock, the scheduling and the transports differ from real time. Compute time is not
 charged to virtual time: a control cycle takes no virtual time however long it computes, so
@@ -22,7 +26,7 @@ loop lateness and overruns are zero here, and the speed-up (virtual seconds of t
 wall second) is what the machine manages.
 
 Everything random comes from the seed: the kick-off toss and the opponents (as in real
-time), the team network's latencies, losses and session epochs, the camera model's noise
+time), the team network's latencies, losses and session epochs (the referee's too), the camera model's noise
 and the lasers' noise. Nothing reads the wall clock to decide (wall time is only measured,
 for the summary and the progress line).
 
@@ -56,9 +60,11 @@ from csfd.clock import VirtualClock
 from csfd.compose import MatchDaemon, build_match_daemon
 from csfd.config import DEFAULT_CONFIG_DIR, Config, config_digest, load_team
 from csfd.errors import CsfdError
+from csfd.model.geometry import Pose2D
 from csfd.sim.host import STEP_PERIOD_S, HostError, MatchPlay, kicks_of
 from csfd.sim.launcher import commit_of
-from csfd.sim.match_config import MatchConfig, load_match_config
+from csfd.sim.match_config import MatchConfig, Team, load_match_config
+from csfd.sim.referee_link import RefereeBox
 
 if TYPE_CHECKING:
     from csfd.gamelog.recorder import WorldRecorder
@@ -242,14 +248,25 @@ class FastMatch:
         self.digest = config_digest({"match": self.match, "team": source})
         self.robots = tuple(source)
         self.socket_dir = Path(tempfile.mkdtemp(prefix="csfd-fast-"))
+        self.network = MemoryNetwork(self.clock, _seeded(options.seed, 0, 0), options.link)
+        first = source[self.robots[0]]
+        # The referee's box on the team's network, before the robots' buses (the draws from
+        # the seed come in a fixed order): our daemons hear it and place themselves.
+        referee_bus = self.network.bus(first.teamnet.max_message_bytes)
         try:
             self.play = MatchPlay(
-                self.match, source[self.robots[0]].field, self.robots, options.opponents,
-                options.duration_s, options.seed,
+                self.match, first.field, self.robots, options.opponents, options.duration_s,
+                options.seed, self_placing=frozenset({Team.US}),
+                referee_box=RefereeBox(referee_bus, {first.team.name: Team.US},
+                                       self.match.kickoff),
+                # where each daemon's localizer believes it starts, as in real time
+                starts=[Pose2D(p.x_m, p.y_m, p.theta_rad)
+                        for p in (c.robot.sim_start for c in source.values())],
             )  # fmt: skip
         except HostError as e:
             shutil.rmtree(self.socket_dir, ignore_errors=True)
             raise FastMatchError(str(e)) from e
+        self.referee_bus = referee_bus
         self.recorder: WorldRecorder | None = None
         if options.mcap_dir is not None:
             from csfd.gamelog.recorder import WorldRecorder
@@ -261,7 +278,6 @@ class FastMatch:
             )  # fmt: skip
             self.play.on_control = self.recorder.control
             self.recorder.start()
-        self.network = MemoryNetwork(self.clock, _seeded(options.seed, 0, 0), options.link)
         self.daemons: dict[str, MatchDaemon] = {}
         for i, (name, config) in enumerate(source.items(), start=1):
             config = self._private(config, i)
@@ -314,6 +330,7 @@ class FastMatch:
                 if self.stop.is_set():
                     return
                 raise FastMatchError(f"the daemons did not start within {START_TIMEOUT_S} s")
+            self.play.publish_referee(self.clock.now_s())  # STOPPED until the start
             await self.clock.sleep_until(self.clock.now_s() + self.match.control_period_s)
 
     async def _referee(self, tasks: Mapping[str, asyncio.Task[int]]) -> None:
@@ -355,6 +372,7 @@ class FastMatch:
         t0 = time.perf_counter()
         tasks: dict[str, asyncio.Task[int]] = {}
         try:
+            await self.referee_bus.open()
             for r, d in self.daemons.items():
                 ctx = contextvars.copy_context()
                 ctx.run(_ROBOT.set, r)
@@ -372,6 +390,7 @@ class FastMatch:
             self.exit_codes = {
                 r: c if isinstance(c, int) else None for r, c in zip(tasks, codes, strict=True)
             }
+            await self.referee_bus.close()
             shutil.rmtree(self.socket_dir, ignore_errors=True)
             self.wall_s = time.perf_counter() - t0
             if self.recorder is not None:

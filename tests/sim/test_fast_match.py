@@ -2,14 +2,17 @@
 
 In-process: a short match against zonal in which our daemons drive, the ball moves, a goal is
 scripted (the ball put rolling into their goal once play is on) and the referee restarts
-after it. As processes: two `--fast --seed 5` matches at once (they must not collide) give
-the same score, goals and per-robot figures; `csfd bench match` prints its JSON.
+after it; and one in which the daemons hear the referee on the in-memory bus and drive to
+their kick-off poses themselves (the world never moves them by hand). As processes: two
+`--fast --seed 5` matches at once (they must not collide) give the same score, goals and
+per-robot figures; `csfd bench match` prints its JSON.
 Simulated durations are kept short: the suite runs on two busy cores.
 """
 
 from __future__ import annotations
 
 import asyncio
+import itertools
 import json
 import math
 import os
@@ -17,11 +20,11 @@ import signal
 from pathlib import Path
 from typing import Any
 
-from csfd.model.geometry import Point
+from csfd.model.geometry import Point, Pose2D
 from csfd.sim.fast import FastMatch, FastOptions, play_fast
 from csfd.sim.host import MatchPlay
 from csfd.sim.match_config import Team
-from csfd.sim.referee import EventKind, Phase
+from csfd.sim.referee import EventKind, Phase, kickoff_poses
 from tests.conftest import ETC, csfd_spawned
 
 ROBOTS = {"goalie", "alpha", "bravo", "charlie"}
@@ -33,6 +36,9 @@ MATCH_BOUND_S = 1200.0
 SHOT_FROM_M = 0.15
 SHOT_Y_M = 0.3
 SHOT_SPEED_M_S = 1.0
+# Farther than a robot drives in one 10 ms step of the world (about 1 m/s at most): a move by
+# the referee's hands, not by the robot's wheels.
+PLACED_BY_HAND_M = 0.1
 
 
 class ScriptedGoal:
@@ -185,3 +191,63 @@ async def test_bench_match_prints_its_figures_as_json(tmp_path: Path) -> None:
         assert set(zonal["shots_on_target"]) == {"us", "them"}
     for key in ("commit", "seed", "config_digest", "load_avg", "baseline_mode"):
         assert key in figures
+
+
+class KickoffWatch:
+    """Every step: what our daemons hear of the referee, how far each of our robots moved
+    since the last step (by the world's truth), and where they stand when the first
+    kick-off's play starts."""
+
+    def __init__(self, match: FastMatch) -> None:
+        self.match = match
+        self.heard: dict[str, set[str]] = {r: set() for r in match.robots}
+        self.last: dict[str, Pose2D] = {}
+        self.largest_step_m = 0.0
+        self.at_play: dict[str, Pose2D] | None = None
+
+    def __call__(self, play: MatchPlay) -> None:
+        for r, d in self.match.daemons.items():
+            phase = d.robot.status()["referee"]["phase"]
+            if phase is not None:
+                self.heard[r].add(phase)
+        ours = {b.name: b.pose for b in play.world.snapshot().team(Team.US.value)}
+        for name, pose in ours.items():
+            if (before := self.last.get(name)) is not None:
+                step = before.point.distance_to(pose.point)
+                self.largest_step_m = max(self.largest_step_m, step)
+        self.last = ours
+        ref = play.referee
+        if self.at_play is None and ref is not None and ref.phase is Phase.PLAYING:
+            self.at_play = ours
+
+
+async def test_the_daemons_hear_the_referee_and_place_themselves_for_the_kickoff() -> None:
+    match = FastMatch(FastOptions(ETC, opponents="zonal", duration_s=4.0, seed=4))
+    watch = KickoffWatch(match)
+    match.on_step = watch
+    async with asyncio.timeout(MATCH_BOUND_S):
+        summary = await match.run()
+    assert summary["finished"]
+    assert all(r["exit_code"] == 0 for r in summary["robots"].values())
+    # Every daemon heard the referee over its team link (its control status' referee phase):
+    # the kick-off's preparation, play, the half-time break.
+    for heard in watch.heard.values():
+        assert {"kickoff_prepare", "playing", "half_time"} <= heard, heard
+    # The world never carried one of ours: every move was its wheels'.
+    assert watch.largest_step_m < PLACED_BY_HAND_M
+    ref = match.play.referee
+    assert ref is not None
+    positions = next(e for e in ref.events if e.kind is EventKind.KICKOFF_POSITIONS)
+    whistle = next(e for e in ref.events if e.kind is EventKind.KICKOFF)
+    assert positions.team is not None
+    assert whistle.detail == ""  # not "not placed: ..." (the time limit)
+    # When play started, each kick-off pose of ours had one of our robots on it (a robot to
+    # a pose, as the referee counts), by the world's truth.
+    poses = kickoff_poses(match.match.kickoff, Team.US, kicking=positions.team is Team.US)
+    assert watch.at_play is not None
+    placed_m = match.match.referee.placed_m
+    standing = list(watch.at_play.values())
+    assert any(
+        all(p.point.distance_to(s.point) <= placed_m for p, s in zip(poses, order, strict=False))
+        for order in itertools.permutations(standing)
+    ), (poses, standing)
