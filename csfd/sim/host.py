@@ -105,6 +105,7 @@ class HostOptions:
     duration_s: float = 600.0  # playing time, both halves
     seed: int = 0
     mcap_dir: Path | None = None  # the world's game log (docs/logs.md); None: not kept
+    referee_listen: tuple[str, ...] = ()  # where the referee's session listens (the view)
 
 
 def kicks_of(pioneers: Mapping[str, SimulatedPioneerDevice]) -> dict[str, dict[str, int]]:
@@ -358,7 +359,8 @@ class MatchHost:
             raise HostError("no robots for the match")
         self.geometry = self.configs[options.robots[0]].field
         try:  # the referee box: our daemons hear the referee and place themselves
-            bus = referee_bus(self.configs, options.config_dir, SYSTEM_CLOCK)
+            bus = referee_bus(self.configs, options.config_dir, SYSTEM_CLOCK,
+                              options.referee_listen)  # fmt: skip
         except RefereeLinkError as e:
             raise HostError(str(e)) from e
         team = self.configs[options.robots[0]].team.name
@@ -550,6 +552,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--duration", type=float, default=600.0)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--mcap-dir", type=Path, help="keep the world's game log here")
+    p.add_argument("--referee-listen", action="append", default=[], metavar="ENDPOINT",
+                   help="where the referee's session listens (csfd match --view)")  # fmt: skip
     args = p.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="sim-world: %(levelname)s %(message)s")
     if not (args.duration > 0 and math.isfinite(args.duration)):
@@ -557,7 +561,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     options = HostOptions(
         args.config_dir, tuple(args.robots.split(",")), args.link_dir,
-        args.opponents, args.duration, args.seed, args.mcap_dir,
+        args.opponents, args.duration, args.seed, args.mcap_dir, tuple(args.referee_listen),
     )  # fmt: skip
     try:
         return asyncio.run(serve(options))

@@ -30,17 +30,18 @@ import subprocess
 import sys
 import tempfile
 import time
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, TextIO
 
 from csfd.behaviour.play import team_skills
-from csfd.config import DEFAULT_CONFIG_DIR, config_digest, load_team, robot_file
+from csfd.config import DEFAULT_CONFIG_DIR, Config, config_digest, load_team, robot_file
 from csfd.errors import CsfdError, UsageError
 from csfd.runinfo import SEED_ENV, commit
 from csfd.sim.host import PUT_BACK, START_LINE, TAKE_OFF
 from csfd.sim.match_config import load_match_config
+from csfd.sim.referee_link import robot_endpoints
 from csfd.status import request_status, socket_path
 
 _LOGGER = logging.getLogger(__name__)
@@ -119,6 +120,12 @@ def free_tcp_ports(n: int) -> list[int]:
     finally:
         for s in socks:
             s.close()
+
+
+def referee_endpoint(configs: Mapping[str, Config]) -> str:
+    """A free loopback endpoint for the referee's session, of the robots' protocol (tls/)."""
+    listen = next((e for c in configs.values() for e in c.teamnet.listen), "tcp/")
+    return f"{listen.split('/', 1)[0]}/127.0.0.1:{free_tcp_ports(1)[0]}"
 
 
 def check_changes(changes: Sequence[RobotChange], robots: Sequence[str]) -> list[RobotChange]:
@@ -275,6 +282,9 @@ class MatchRun:
         self.world: asyncio.subprocess.Process | None = None
         self.daemons: dict[str, asyncio.subprocess.Process] = {}
         self.view: asyncio.subprocess.Process | None = None
+        # The view hears the referee on a link of its own: zenoh peers do not forward.
+        self.referee_endpoint = None if options.view_port is None else referee_endpoint(
+            self.source_configs)  # fmt: skip
         self.watch = {r: _RobotWatch() for r in self.robots}
         self.world_status: dict[str, Any] = {}
         self.world_summary: dict[str, Any] | None = None
@@ -294,6 +304,7 @@ class MatchRun:
             "--robots", ",".join(self.robots), "--link-dir", str(self.run_dir / "dev"),
             "--opponents", o.opponents, "--duration", str(o.duration_s), "--seed", str(o.seed),
             *(() if self.mcap_dir is None else ("--mcap-dir", str(self.mcap_dir))),
+            *(() if self.referee_endpoint is None else ("--referee-listen", self.referee_endpoint)),
             stdin=asyncio.subprocess.PIPE, stdout=asyncio.subprocess.PIPE, stderr=log,
             cwd=REPO, process_group=0,
         )  # fmt: skip
@@ -359,9 +370,11 @@ class MatchRun:
         if port is None:
             return
         log = (self.out / "view.log").open("wb")
+        links = (*robot_endpoints(load_team(self.etc)), *filter(None, [self.referee_endpoint]))
         self.view = await asyncio.create_subprocess_exec(
             sys.executable, "-m", "csfd", "view", "--config-dir", str(self.etc),
             "--port", str(port), "--truth", truth, "--no-multicast",
+            *(a for ep in links for a in ("--connect", ep)),
             stdin=asyncio.subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT,
             cwd=REPO, process_group=0,
         )  # fmt: skip

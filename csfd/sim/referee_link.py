@@ -1,7 +1,8 @@
 """The world host's referee box: the referee's decisions on each team's referee key.
 
 The host opens one zenoh session with the referee's credential (certificate CN and user
-`referee`, teamnet.keys.REFEREE_NAME) as a peer linked to every robot's listen endpoint,
+`referee`, teamnet.keys.REFEREE_NAME) as a peer linked to every robot's listen endpoint
+(and listening where the launcher says, for `csfd match --view`),
 and puts each team's decision (csfd.sim.referee.referee_decision) with a RefereeSender:
 at once on a change, every 0.5 s otherwise. A fast match does the same on its in-memory
 bus: `RefereeBox(bus, {team name: Team}, kickoff).offer(state, now_s)`.
@@ -35,16 +36,23 @@ def _reachable(endpoint: str) -> str:
     return endpoint.replace("/0.0.0.0:", "/127.0.0.1:").replace("/[::]:", "/[::1]:")
 
 
-def referee_bus(configs: Mapping[str, Config], config_dir: Path, clock: Clock) -> Bus:
+def robot_endpoints(configs: Mapping[str, Config]) -> tuple[str, ...]:
+    """Every robot's listen endpoints, as a node on this machine connects to them."""
+    return tuple(dict.fromkeys(_reachable(e) for c in configs.values() for e in c.teamnet.listen))
+
+
+def referee_bus(
+    configs: Mapping[str, Config], config_dir: Path, clock: Clock, listen: tuple[str, ...] = ()
+) -> Bus:
     """The referee's zenoh bus: the team's `[teamnet]` as the robots have it, with the
-    referee's identity, listening nowhere, linked to every robot's listen endpoints."""
+    referee's identity, linked to every robot's listen endpoints, listening on `listen`
+    (the view of `csfd match --view` links there: peers do not forward for each other)."""
     from teamnet.zbus import ZenohBus  # zenoh only where the referee is on zenoh
     from teamnet.zconfig import zenoh_config
 
     first = next(iter(configs.values()))
-    endpoints = tuple(dict.fromkeys(_reachable(e) for c in configs.values()
-                                    for e in c.teamnet.listen))  # fmt: skip
-    cfg = dataclasses.replace(first.teamnet, listen=(), connect=endpoints, user="")
+    cfg = dataclasses.replace(first.teamnet, listen=listen, connect=robot_endpoints(configs),
+                              user="")  # fmt: skip
     try:
         zc = zenoh_config(cfg, team=first.team.name, user=REFEREE_NAME,
                           roster=first.team.members, base_dir=config_dir)  # fmt: skip
