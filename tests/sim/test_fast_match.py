@@ -238,9 +238,10 @@ async def test_the_daemons_hear_the_referee_and_place_themselves_for_the_kickoff
     ref = match.play.referee
     assert ref is not None
     positions = next(e for e in ref.events if e.kind is EventKind.KICKOFF_POSITIONS)
-    whistle = next(e for e in ref.events if e.kind is EventKind.KICKOFF)
+    placed = next(e for e in ref.events if e.kind is EventKind.PLACED)
     assert positions.team is not None
-    assert whistle.detail == ""  # not "not placed: ..." (the time limit)
+    assert "not placed" not in placed.detail  # placed, not the prepare time limit
+    assert placed.t_s - positions.t_s < match.match.referee.prepare_max_s
     # When play started, each kick-off pose of ours had one of our robots on it (a robot to
     # a pose, as the referee counts), by the world's truth.
     poses = kickoff_poses(match.match.kickoff, Team.US, kicking=positions.team is Team.US)
