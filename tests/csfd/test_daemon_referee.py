@@ -86,13 +86,16 @@ async def test_the_daemon_places_itself_waits_and_halts_on_the_referees_word(
             assert at["referee"] == {"phase": "kickoff_prepare", "order": "place",
                                      "note": "referee: kick-off pose 1"}  # fmt: skip
             assert at["target"]["x_m"] == round(target.x_m, 3)
-            # It waits there: turning to the pose's heading, not driving off.
-            waited = await until(
-                lambda c: abs(math.remainder(c["pose"]["theta_rad"] - target.theta_rad,
-                                             math.tau)) < 0.3, DRIVE_TIMEOUT_S,
-            )  # fmt: skip
-            p = waited["pose"]
-            assert math.hypot(p["x_m"] - target.x_m, p["y_m"] - target.y_m) < 0.3
+
+            # It waits there, facing the pose's heading. On a loaded machine late cycles can
+            # carry it past the pose while it arrives; it must come back and settle there.
+            def waiting(c: dict[str, Any]) -> bool:
+                p = c["pose"]
+                facing = abs(math.remainder(p["theta_rad"] - target.theta_rad, math.tau)) < 0.3
+                return facing and math.hypot(p["x_m"] - target.x_m, p["y_m"] - target.y_m) < 0.3
+
+            waited = await until(waiting, DRIVE_TIMEOUT_S)
+            assert waited["referee"]["order"] == "place"
 
             current = decision(GamePhase.STOPPED)
 
