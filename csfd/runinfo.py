@@ -116,24 +116,26 @@ def with_run_info(handler: Callable[[argparse.Namespace], int]) -> Callable[[Any
     def wrapped(args: argparse.Namespace) -> int:
         if not getattr(args, "json", False):
             return handler(args)
+        seed = getattr(args, "seed", None)
+        info = run_info(seed=seed if isinstance(seed, int) else None)  # as the run starts
         buffer = io.StringIO()
         try:
             with contextlib.redirect_stdout(buffer):
                 return handler(args)
         finally:  # what it printed goes out however it ended
-            sys.stdout.write(_with_run(buffer.getvalue(), getattr(args, "seed", None)))
+            sys.stdout.write(_with_run(buffer.getvalue(), info))
             sys.stdout.flush()
 
     return wrapped
 
 
-def _with_run(text: str, seed: object) -> str:
+def _with_run(text: str, run: RunInfo) -> str:
     """`text` with `run` added to its JSON object: the last line, or the whole text when it
     is one indented object."""
     lines = text.splitlines()
     if not lines:
         return text
-    info = run_info(seed=seed if isinstance(seed, int) else None).as_dict()
+    info = run.as_dict()
     for candidate, indent in ((lines[-1], None), (text, 2)):
         try:
             value = json.loads(candidate)
@@ -145,3 +147,22 @@ def _with_run(text: str, seed: object) -> str:
             return "\n".join([*lines[:-1], json.dumps(value | {"run": info})]) + "\n"
         return json.dumps(value | {"run": info}, indent=indent) + "\n"
     return text
+
+
+def run_line(seed: int | None = None) -> str:
+    """The first line of a JSON-lines stream: `{"run": {...}}`, the run metadata alone."""
+    return json.dumps({"run": run_info(seed=seed).as_dict()})
+
+
+def with_run_line(handler: Callable[[argparse.Namespace], int]) -> Callable[[Any], int]:
+    """`handler` (a command's that streams JSON lines with `--json`) whose stream starts with
+    one line `{"run": {...}}` (`run_line`); without `--json` nothing changes."""
+
+    def wrapped(args: argparse.Namespace) -> int:
+        if getattr(args, "json", False):
+            seed = getattr(args, "seed", None)
+            sys.stdout.write(run_line(seed if isinstance(seed, int) else None) + "\n")
+            sys.stdout.flush()
+        return handler(args)
+
+    return wrapped

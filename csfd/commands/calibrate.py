@@ -16,6 +16,7 @@ import numpy as np
 from csfd.cliargs import add_config_dir, add_plot, positive_int, writable_file
 from csfd.config import load_config
 from csfd.errors import UsageError
+from csfd.runinfo import with_run_info
 from csfd.vision import tsai
 from csfd.vision.calibration import write_delaunay, write_tsai
 from csfd.vision.delaunay import SampleError, read_samples
@@ -57,7 +58,7 @@ def configure(p: argparse.ArgumentParser) -> None:
     c.add_argument("--min-area-px", type=positive_int, default=20)
     c.add_argument("--coverage", type=float, default=0.99, help="share of marked pixels kept")
     c.add_argument("--json", action="store_true")
-    c.set_defaults(handler=_colours)
+    c.set_defaults(handler=with_run_info(_colours))  # --json: with the run metadata
     for q in (t, d):
         add_config_dir(q)
         q.add_argument("--robot", default="alpha", help="robot whose camera this is")
@@ -70,8 +71,8 @@ def configure(p: argparse.ArgumentParser) -> None:
         q.add_argument("--dry-run", action="store_true", help="do not write a file")
         q.add_argument("--json", action="store_true", help="print the result as JSON")
         add_plot(q, "draw the calibration")
-    t.set_defaults(handler=_tsai)
-    d.set_defaults(handler=_delaunay)
+    t.set_defaults(handler=with_run_info(_tsai))
+    d.set_defaults(handler=with_run_info(_delaunay))
 
 
 def _out(args: argparse.Namespace) -> Path:

@@ -49,7 +49,10 @@ def handle_show(args: argparse.Namespace) -> int:
     tree = to_dict(config)
     digest = config_digest(config)
     if args.json:
-        print(json.dumps({"digest": digest, "config": tree}))
+        from csfd.runinfo import run_info
+
+        run = run_info(config_digest=digest).as_dict()
+        print(json.dumps({"digest": digest, "config": tree, "run": run}))
     else:
         json.dump(tree, sys.stdout, indent=2)
         print(f"\ndigest {digest} (robot {args.robot}, {args.config_dir})")

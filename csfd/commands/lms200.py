@@ -39,6 +39,7 @@ from csfd.commands.device import (
 from csfd.config import load_config
 from csfd.errors import UsageError
 from csfd.progress import waiting
+from csfd.runinfo import with_run_line
 from drivers.lms200.client import Lms200Client
 from drivers.lms200.codec import BAUD_RATES, Variant
 from drivers.lms200.config import LaserConfig
@@ -66,7 +67,7 @@ def configure_device(p: argparse.ArgumentParser) -> None:
         metavar="S",
         help="give up bringing the laser up after S seconds (default %(default)s)",
     )
-    p.set_defaults(handler=_device)
+    p.set_defaults(handler=with_run_line(_device))  # --json: a first line {"run": ...}
 
 
 def _variant(text: str) -> Variant:

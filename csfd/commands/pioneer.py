@@ -36,6 +36,7 @@ from csfd.commands.device import (
 from csfd.config import load_config
 from csfd.errors import UsageError
 from csfd.progress import waiting
+from csfd.runinfo import with_run_line
 from drivers.errors import DeviceTimeout, DeviceUnavailable
 from drivers.p2os.client import Odometry, PioneerClient
 from drivers.p2os.config import PioneerConfig, PioneerSimConfig
@@ -68,7 +69,7 @@ def configure_device(p: argparse.ArgumentParser) -> None:
         metavar="S",
         help="give up connecting after S seconds (default %(default)s)",
     )
-    p.set_defaults(handler=_device)
+    p.set_defaults(handler=with_run_line(_device))  # --json: a first line {"run": ...}
 
 
 def _device(args: argparse.Namespace) -> int:

@@ -101,6 +101,10 @@ def handle(args: argparse.Namespace) -> int:
     items = _read_scenarios(args.scenario)
     single = len(items) == 1
     status = 0
+    from csfd.runinfo import run_info, run_line  # here: it costs a bad option's start-up
+
+    if args.json and not single:  # a JSON-lines stream: the run metadata first
+        print(run_line())
     for index, (where, raw) in enumerate(items):
         try:
             if isinstance(raw, json.JSONDecodeError):
@@ -122,6 +126,8 @@ def handle(args: argparse.Namespace) -> int:
                 doc.update(body[0])
             else:
                 doc["plans"] = body
+            if single:
+                doc["run"] = run_info().as_dict()
             print(json.dumps(doc))
         else:
             print(_human(sc.name, outcomes))

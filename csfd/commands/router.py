@@ -23,6 +23,7 @@ import zenoh
 from csfd.cliargs import add_config_dir
 from csfd.config import build_section, load_layers
 from csfd.errors import UsageError
+from csfd.runinfo import run_info
 from teamnet.config import TeamnetConfig
 from teamnet.zconfig import ROUTER_NAME, SecurityConfigError, zenoh_config
 
@@ -98,7 +99,7 @@ async def serve(zc: zenoh.Config, info: dict[str, Any], as_json: bool) -> None:
     try:
         info = {**info, "zid": str(session.zid())}
         if as_json:
-            print(json.dumps({"router": info}), flush=True)
+            print(json.dumps({"router": info, "run": run_info().as_dict()}), flush=True)
         else:
             print(
                 f"router {info['zid']} for team {info['team']} on {', '.join(info['listen'])}",

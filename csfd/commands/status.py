@@ -8,13 +8,14 @@ import math
 from typing import Any
 
 from csfd.cliargs import add_config_dir
+from csfd.runinfo import with_run_info
 
 
 def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("--robot", required=True)
     add_config_dir(p)
     p.add_argument("--json", action="store_true", help="print the snapshot as JSON")
-    p.set_defaults(handler=handle)
+    p.set_defaults(handler=with_run_info(handle))  # --json carries the run metadata
 
 
 def _ms(v: float | None) -> str:

@@ -29,6 +29,7 @@ from csfd.cliargs import (
 )
 from csfd.errors import UsageError
 from csfd.model.field import FieldGeometry
+from csfd.runinfo import with_run_line
 
 if TYPE_CHECKING:
     from teamnet.node import Teammate, TeamNode
@@ -62,7 +63,7 @@ def configure(p: argparse.ArgumentParser) -> None:
     w.add_argument("--no-multicast", action="store_true", help="no multicast scouting")
     w.add_argument("--json", action="store_true", help="print each snapshot as one JSON line")
     add_plot(w, "draw the last snapshot on the field")
-    w.set_defaults(handler=handle)
+    w.set_defaults(handler=with_run_line(handle))  # --json: a first line {"run": ...}
     r = team_sub.add_parser("run", help="run every robot of the team, one daemon process each")
     add_config_dir(r)
     r.add_argument("--sim", action="store_true", help="simulated devices under every daemon")

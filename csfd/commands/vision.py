@@ -13,6 +13,7 @@ from csfd.cliargs import add_config_dir, add_plot, numbers
 from csfd.config import load_config
 from csfd.errors import UsageError
 from csfd.model.geometry import Point, Pose2D
+from csfd.runinfo import with_run_info
 from csfd.sim.world import World
 from csfd.vision.pipeline import Pipeline
 from csfd.vision.segmentation import ColourTable
@@ -47,7 +48,7 @@ def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seed", type=int, default=1, help="synthetic: noise seed")
     p.add_argument("--json", action="store_true", help="print the detections as JSON")
     add_plot(p, "draw the frame and the regions found")
-    p.set_defaults(handler=_run)
+    p.set_defaults(handler=with_run_info(_run))  # --json carries the run metadata
 
 
 def _run(args: argparse.Namespace) -> int:

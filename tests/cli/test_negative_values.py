@@ -50,8 +50,11 @@ async def test_vision_pose_without_equals_is_the_same_as_with() -> None:
     joined = await csfd("vision", "--pose=-1,0,0", "--ball=-0.4,0.1", "--json")
     assert spaced.code == 0, spaced.err
     first, second = json.loads(spaced.out), json.loads(joined.out)
+    # The figures compared are the command's result: its timing and the run metadata (the
+    # machine load, the start time) differ between two runs.
     for doc in (first, second):
         doc.pop("processing_ms", None)
+        assert doc.pop("run")["seed"] == 1  # --seed's default
     assert first == second
     assert first["ball"] is not None  # the ball ahead of the robot at x = -1 is seen
 

@@ -55,6 +55,9 @@ async def test_watch_with_two_endpoints_hears_both_robots(tmp_path: Path) -> Non
                 with contextlib.suppress(asyncio.CancelledError):
                     await t
     assert proc.returncode == 0, err.decode()
-    robots = json.loads(out)["robots"]
+    run, snap = map(json.loads, out.splitlines())  # --once: the run metadata, one snapshot
+    assert set(run) == {"run"}
+    assert run["run"]["seed"] is None
+    robots = snap["robots"]
     assert robots["alpha"]["pose"] == [0.0, 1.0, 0.5]
     assert robots["bravo"]["pose"] == [1.0, 1.0, 0.5]

@@ -23,7 +23,8 @@ async def test_device_drives_the_simulator_and_leaves_it_closed(tmp_path: Path) 
             async with asyncio.timeout(CLI_STEP_S):
                 out, err = await dev.communicate()
         assert dev.returncode == 0, err.decode()
-        records = [json.loads(x) for x in out.decode().splitlines()]
+        first, *records = [json.loads(x) for x in out.decode().splitlines()]
+        assert set(first) == {"run"}  # the JSON-lines stream starts with the run metadata
         assert records[0]["identity"] == {"name": "alpha", "class": "Pioneer", "subclass": "p2dx"}
         odos = [r for r in records if "seq" in r]
         assert len(odos) >= 10

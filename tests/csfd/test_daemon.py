@@ -221,7 +221,9 @@ async def test_status_reports_loop_figures_and_tasks(daemon: DaemonProcess) -> N
     async with asyncio.timeout(START_TIMEOUT_S):
         out, err = await cli.communicate()
     assert cli.returncode == 0, err.decode()
-    assert json.loads(out)["robot"] == "alpha"
+    printed = json.loads(out)
+    assert printed["robot"] == "alpha"
+    assert printed["run"]["seed"] is None  # and the run metadata (docs/cli.md)
     assert await daemon.stop() == 0
 
 

@@ -95,7 +95,7 @@ async def test_the_team_links_and_is_watched_with_mutual_tls(tmp_path: Path) -> 
             async with asyncio.timeout(CLI_STEP_S + STATUS_TIMEOUT_S):
                 out, err = await watch.communicate()
             assert watch.returncode == 0, err.decode()
-            robots = json.loads(out)["robots"]
+            robots = json.loads(out.splitlines()[-1])["robots"]  # after the {"run": ...} line
             # The watcher linked to goalie only; goalie's own data is what it can read there.
             assert robots["goalie"]["present"] is True
             assert robots["goalie"]["received"] > 0

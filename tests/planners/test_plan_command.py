@@ -74,7 +74,8 @@ def test_json_lines_give_one_plan_per_line_and_survive_a_bad_line() -> None:
     lines.insert(1, "{not json")
     r = csfd("plan", "--scenario", "-", "--json", stdin="\n".join(lines) + "\n")
     assert r.returncode == 2
-    out = [json.loads(line) for line in r.stdout.splitlines()]
+    first, *out = [json.loads(line) for line in r.stdout.splitlines()]
+    assert set(first) == {"run"}  # the JSON-lines stream starts with the run metadata
     assert len(out) == 3
     assert out[0]["reached_target"]
     assert out[1]["error"]["type"] == "UsageError"

@@ -54,7 +54,7 @@ async def test_team_watch_shows_pose_role_utilities_and_link(tmp_path: Path) -> 
                 with contextlib.suppress(asyncio.CancelledError):
                     await t
     assert proc.returncode == 0, err.decode()
-    snap = json.loads(out)
+    snap = json.loads(out.splitlines()[-1])  # after the {"run": ...} line
     bravo = snap["robots"]["bravo"]
     assert bravo["present"] is True
     assert bravo["pose"] == [1.5, 1.0, 0.5]

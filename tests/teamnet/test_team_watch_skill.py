@@ -49,7 +49,7 @@ async def test_team_watch_shows_the_skill_and_its_activation(tmp_path: Path) -> 
                 with contextlib.suppress(asyncio.CancelledError):
                     await t
     assert proc.returncode == 0, err.decode()
-    snap = json.loads(out)
+    snap = json.loads(out.splitlines()[-1])  # after the {"run": ...} line
     assert snap["robots"]["bravo"]["skill"] == "GetBall 0.62 (ball)"
     assert snap["robots"]["alpha"]["skill"] is None
     table = format_table(snap)

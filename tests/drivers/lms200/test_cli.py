@@ -21,7 +21,8 @@ async def test_device_prints_type_status_and_scans_then_leaves_9600(tmp_path: Pa
             async with asyncio.timeout(CLI_STEP_S):
                 out, err = await dev.communicate()
         assert dev.returncode == 0, err.decode()
-        records = [json.loads(x) for x in out.decode().splitlines()]
+        first, *records = [json.loads(x) for x in out.decode().splitlines()]
+        assert set(first) == {"run"}  # the JSON-lines stream starts with the run metadata
         device = records[0]["device"]
         assert device["type"] == "LMS200;30106"
         assert device["found_baud"] == 19200
