@@ -26,9 +26,9 @@ loop lateness and overruns are zero here, and the speed-up (virtual seconds of t
 wall second) is what the machine manages.
 
 Everything random comes from the seed: the kick-off toss and the opponents (as in real
-time), the team network's latencies, losses and session epochs (the referee's too), the camera model's noise
-and the lasers' noise. Nothing reads the wall clock to decide (wall time is only measured,
-for the summary and the progress line).
+time), the team network's latencies, losses and session epochs (the referee's too), the
+camera model's noise and the lasers' noise. Nothing reads the wall clock to decide (wall
+time is only measured, for the summary and the progress line).
 
 The daemons' status sockets go into a private directory of the match (two fast matches at
 once do not collide).

@@ -230,9 +230,10 @@ async def test_the_daemons_hear_the_referee_and_place_themselves_for_the_kickoff
     assert summary["finished"]
     assert all(r["exit_code"] == 0 for r in summary["robots"].values())
     # Every daemon heard the referee over its team link (its control status' referee phase):
-    # the kick-off's preparation, play, the half-time break.
+    # the kick-off's preparation, the whistle (READY: the localizer's kick-off hint), play,
+    # the half-time break.
     for heard in watch.heard.values():
-        assert {"kickoff_prepare", "playing", "half_time"} <= heard, heard
+        assert {"kickoff_prepare", "ready", "playing", "half_time"} <= heard, heard
     # The world never carried one of ours: every move was its wheels'.
     assert watch.largest_step_m < PLACED_BY_HAND_M
     ref = match.play.referee
