@@ -39,6 +39,8 @@ _LOGGER = logging.getLogger(__name__)
 # A teammate "has the ball" when the ball it sees is this close to its front: its radius
 # plus the ball's radius plus a margin for their estimates.
 HAS_BALL_MARGIN_M = 0.15
+# What of each device's status goes to the team (the rest stays in `csfd status`).
+_DEVICE_SUMMARY = ("state", "connected", "last_error")
 
 
 class TeamComponent:
@@ -65,7 +67,8 @@ class TeamComponent:
             )  # fmt: skip
         except TeamnetError as e:
             raise ConfigError(str(config_dir / "team.toml"), "teamnet", str(e)) from None
-        self.node.set_status_provider(status)
+        self._full_status = status
+        self.node.set_status_provider(self.status_for_teammates)
         self._open = False
         self.skipped_publishes = 0
         self.withheld_claims = 0  # utility reports sent without a role while listening
@@ -75,6 +78,22 @@ class TeamComponent:
         # The referee's decisions on `csf/<team>/referee` (docs/match.md, the referee).
         self.referee = RefereeReader(config.team.name, config.teamnet.max_message_bytes)
         self._referee_sub: Subscription | None = None
+
+    def status_for_teammates(self) -> Mapping[str, Any]:
+        """The daemon's status as the team hears it (the periodic status message): every
+        part but the devices' details, of which only each device's state goes out. The whole
+        snapshot is larger than the robots' message limit (4.7 kB against 4096 bytes with
+        six devices), and every teammate dropped it as oversized; `csfd status` on the robot
+        still shows it all."""
+        snapshot = dict(self._full_status())
+        devices = snapshot.get("devices")
+        if isinstance(devices, Mapping):
+            snapshot["devices"] = {
+                name: {k: d[k] for k in _DEVICE_SUMMARY if k in d}
+                for name, d in devices.items()
+                if isinstance(d, Mapping)
+            }
+        return snapshot
 
     async def run(self) -> None:
         async with self.node:
