@@ -55,10 +55,9 @@ _ANY_ADDRESS: Final = ("0.0.0.0", "[::]")
 # The view's login: its certificate's CN (and user name), one of the shipped
 # `teamnet.readers`, so every robot lets it subscribe and refuses its writes.
 OBSERVER_NAME: Final = "observer"
-# The observer takes bigger messages than a robot does: a daemon's status snapshot (its
-# devices, loop figures, `control`) is larger than the robots' shipped 4096-byte limit, so
-# teammates drop it (counted as `oversized`), but the view shows it. The bound of
-# teamnet.max_message_bytes.
+# The observer takes bigger messages than a robot does (a daemon's status, trimmed for its
+# team by csfd.team, stays under the robots' 4096 bytes; a larger one would still be shown).
+# The bound of teamnet.max_message_bytes.
 OBSERVER_MAX_MESSAGE_BYTES: Final = 65536
 
 

@@ -3,7 +3,6 @@ team configuration (mtls + acl, loopback), read by a Foxglove WebSocket client."
 
 from __future__ import annotations
 
-import json
 import subprocess
 from pathlib import Path
 
@@ -19,9 +18,8 @@ DAEMON_BOUND_S = 300.0
 
 
 async def test_the_view_shows_a_running_daemon_with_its_target_and_status(tmp_path: Path) -> None:
-    """The daemon's pose, role and target on /field/scene, and its status snapshot (larger
-    than the robots' 4096-byte message limit: the observer takes it) on
-    /robots/alpha/status with its loop figures."""
+    """The daemon's pose, role and target on /field/scene, and the status it sends its team
+    on /robots/alpha/status with its loop figures and its devices' states."""
     etc = copy_etc(tmp_path)
     with (tmp_path / "alpha.log").open("wb") as log:
         async with (
@@ -41,4 +39,4 @@ async def test_the_view_shows_a_running_daemon_with_its_target_and_status(tmp_pa
     assert status["robot"] == "alpha"
     assert status["loop"]["cycles"] > 0
     assert "target" in status["control"]
-    assert len(json.dumps(status)) > 4096  # what the robots' own limit drops
+    assert status["devices"]["pioneer"]["state"]  # each device's state (csfd.team)
