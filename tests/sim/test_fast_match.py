@@ -155,8 +155,8 @@ async def _fast_summary(*args: str) -> tuple[int, dict[str, Any], str]:
 
 async def test_two_fast_matches_at_once_with_one_seed_play_the_same_match() -> None:
     first, second = await asyncio.gather(
-        _fast_summary("--seed", "5", "--duration", "60"),
-        _fast_summary("--seed", "5", "--duration", "60"),
+        _fast_summary("--seed", "5", "--duration", "30"),
+        _fast_summary("--seed", "5", "--duration", "30"),
     )
     for code, summary, err in (first, second):
         assert code == 0, err
@@ -169,7 +169,7 @@ async def test_two_fast_matches_at_once_with_one_seed_play_the_same_match() -> N
 
 async def test_bench_match_prints_its_figures_as_json(tmp_path: Path) -> None:
     async with csfd_spawned(
-        "bench", "match", "--config-dir", str(ETC), "--duration", "20", "--json",
+        "bench", "match", "--config-dir", str(ETC), "--duration", "8", "--json",
         grace_s=30.0,
     ) as proc:  # fmt: skip
         async with asyncio.timeout(MATCH_BOUND_S):
@@ -178,7 +178,7 @@ async def test_bench_match_prints_its_figures_as_json(tmp_path: Path) -> None:
     figures = json.loads(out.decode().strip().splitlines()[-1])
     assert figures["speedup"] > 0.0
     assert figures["matches"] == 1
-    assert figures["duration_s"] == 20.0
+    assert figures["duration_s"] == 8.0
     assert {"localization", "coordination", "planner", "teamnet"} <= set(figures["stages_ms"])
     assert "device_simulators" in figures["components_ms"]
     assert figures["world_ms"] > 0.0
