@@ -20,8 +20,9 @@ from csfd.bench import median_us
 from csfd.cliargs import add_config_dir, positive_int
 from csfd.config import load_config
 from csfd.model.geometry import Point, Pose2D
+from csfd.sim.render import Renderer
 from csfd.sim.world import World
-from csfd.vision.synthetic import Renderer, mount_camera
+from csfd.vision.mount import mount_camera
 
 PLAYERS = (
     ("mate1", Pose2D(0.5, 1.2, 0.0)), ("mate2", Pose2D(-2.0, -1.0, 0.0)),

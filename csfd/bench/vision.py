@@ -22,12 +22,13 @@ import numpy as np
 from csfd.cliargs import add_config_dir, add_plot, positive_int
 from csfd.config import load_config
 from csfd.model.geometry import Point, Pose2D
+from csfd.sim.render import Renderer
 from csfd.sim.world import World
 from csfd.vision import accuracy
 from csfd.vision.calibration import TsaiMapper
+from csfd.vision.mount import mount_camera
 from csfd.vision.pipeline import Pipeline
 from csfd.vision.segmentation import ColourTable, baseline_segment
-from csfd.vision.synthetic import Renderer, mount_camera
 
 # The accuracy study's extra centroid noise: the 1 px, and none (the method's own error).
 NOISE_LEVELS_PX = (1.0, 0.0)

@@ -20,7 +20,7 @@ from csfd.runinfo import with_run_info
 from csfd.vision import tsai
 from csfd.vision.calibration import write_delaunay, write_tsai
 from csfd.vision.delaunay import SampleError, read_samples
-from csfd.vision.synthetic import mount_camera
+from csfd.vision.mount import mount_camera
 
 
 def configure(p: argparse.ArgumentParser) -> None:

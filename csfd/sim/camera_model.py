@@ -30,8 +30,8 @@ from csfd.model.field import FieldGeometry
 from csfd.model.geometry import Point, Pose2D
 from csfd.sim.world import Body, WorldSnapshot
 from csfd.vision.config import CameraMount
+from csfd.vision.mount import mount_camera
 from csfd.vision.pipeline import MAX_ROBOTS, Percept, VisionPercepts
-from csfd.vision.synthetic import mount_camera
 
 FloatArray = npt.NDArray[np.float64]
 

@@ -28,9 +28,9 @@ from typing import Any
 
 from csfd.model.field import FieldGeometry
 from csfd.model.geometry import Point, Pose2D
+from csfd.sim.synthetic_camera import SyntheticCamera
 from csfd.sim.world import World
 from csfd.vision.config import CameraMount
-from csfd.vision.synthetic import SyntheticCamera
 from drivers.camera.source import CameraError, Frame
 
 _LOGGER = logging.getLogger(__name__)

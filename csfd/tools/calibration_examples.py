@@ -24,9 +24,10 @@ import numpy as np
 
 from csfd.config import load_config
 from csfd.model.geometry import Point, Pose2D
+from csfd.sim.render import Renderer
 from csfd.sim.world import World
 from csfd.vision.delaunay import write_samples
-from csfd.vision.synthetic import Renderer, mount_camera
+from csfd.vision.mount import mount_camera
 from drivers.camera.colour import yuv_to_bgr
 
 REPO = Path(__file__).resolve().parents[2]

@@ -28,20 +28,16 @@ import numpy.typing as npt
 from csfd.model.field import FieldGeometry
 from csfd.model.geometry import Point, Pose2D
 from csfd.progress import track
+from csfd.sim.render import Renderer
+from csfd.sim.target_image import render_dot_target, small_rotation
 from csfd.sim.world import World
 from csfd.vision import tsai
 from csfd.vision.calibration import DelaunayMapper, TsaiMapper
 from csfd.vision.config import CameraMount, ColourClass
 from csfd.vision.delaunay import DelaunayMap, write_samples
+from csfd.vision.dot_target import calibrate_from_target_image, find_dots
+from csfd.vision.mount import mount_camera
 from csfd.vision.segmentation import ColourTable
-from csfd.vision.synthetic import (
-    Renderer,
-    calibrate_from_target_image,
-    find_dots,
-    mount_camera,
-    render_dot_target,
-    small_rotation,
-)
 
 FloatArray = npt.NDArray[np.float64]
 

@@ -21,12 +21,13 @@ from typing import Any
 
 from csfd.clock import Clock, VirtualClock
 from csfd.errors import ConfigError, CsfdError
+from csfd.sim.synthetic_camera import SyntheticCamera
 from csfd.sim.world import World
 from csfd.vision.calibration import DelaunayMapper, TsaiMapper, load_mapper
 from csfd.vision.config import CameraConfig, VisionConfig
+from csfd.vision.mount import mount_camera
 from csfd.vision.pipeline import Pipeline, VisionPercepts
 from csfd.vision.segmentation import ColourTable
-from csfd.vision.synthetic import SyntheticCamera, mount_camera
 from drivers.camera.capture import CaptureSource
 from drivers.camera.replay import ReplaySource
 from drivers.camera.source import CameraError, EndOfStream, FrameSource

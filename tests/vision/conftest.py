@@ -9,9 +9,10 @@ import pytest
 
 from csfd.config import Config, load_config
 from csfd.model.geometry import Point, Pose2D
+from csfd.sim.render import Renderer
 from csfd.sim.world import World
 from csfd.vision.config import CameraMount, ColourClass
-from csfd.vision.synthetic import Renderer, mount_camera
+from csfd.vision.mount import mount_camera
 from tests.conftest import ETC
 
 BALL = Point(1.6, -0.25)  # robot frame = field frame here (robot at the origin, facing +x)

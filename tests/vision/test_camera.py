@@ -14,10 +14,11 @@ import pytest
 from csfd.clock import Clock, MonotonicClock
 from csfd.config import Config
 from csfd.model.geometry import Point, Pose2D
+from csfd.sim.synthetic_camera import SyntheticCamera
 from csfd.vision.calibration import TsaiMapper
+from csfd.vision.mount import mount_camera
 from csfd.vision.pipeline import Pipeline
 from csfd.vision.segmentation import ColourTable
-from csfd.vision.synthetic import SyntheticCamera, mount_camera
 from csfd.vision.task import CameraTask, build_camera_tasks
 from drivers.camera.colour import bgr_to_yuv, yuv_to_bgr, yuyv_to_yuv
 from drivers.camera.replay import ReplaySource

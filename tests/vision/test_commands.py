@@ -11,7 +11,7 @@ import pytest
 
 from csfd.cli import main
 from csfd.vision.calibration import DelaunayMapper, TsaiMapper, load_mapper
-from csfd.vision.synthetic import mount_camera
+from csfd.vision.mount import mount_camera
 from tests.conftest import ETC
 
 

@@ -22,7 +22,7 @@ from csfd.vision.calibration import (
 )
 from csfd.vision.config import CameraMount
 from csfd.vision.delaunay import DelaunayMap, SampleError, read_samples, write_samples
-from csfd.vision.synthetic import mount_camera
+from csfd.vision.mount import mount_camera
 
 
 def _noncoplanar_target(cam: tsai.TsaiCamera, rng: np.random.Generator) -> tsai.CalibrationData:
@@ -171,7 +171,8 @@ def test_sample_files_round_trip(tmp_path: Path) -> None:
 def test_extrinsics_from_a_rendered_dot_matrix_on_the_field(mount: CameraMount) -> None:
     """The paper's large dot matrix in front of the robot: rendered, dots found, matched
     through the nominal mount and recalibrated; the camera was bumped 1.1 degrees down."""
-    from csfd.vision.synthetic import calibrate_from_target_image, render_dot_target
+    from csfd.sim.target_image import render_dot_target
+    from csfd.vision.dot_target import calibrate_from_target_image
 
     nominal = mount_camera(mount)
     truth = mount_camera(dataclasses.replace(mount, tilt_rad=mount.tilt_rad + 0.02))

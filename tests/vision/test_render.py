@@ -11,9 +11,10 @@ from hypothesis import strategies as st
 
 from csfd.config import Config
 from csfd.model.geometry import Point, Pose2D
+from csfd.sim.render import Renderer
 from csfd.sim.world import World
 from csfd.vision.config import CameraMount
-from csfd.vision.synthetic import Renderer, mount_camera
+from csfd.vision.mount import mount_camera
 
 
 def crowded(config: Config) -> World:

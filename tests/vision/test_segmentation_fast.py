@@ -14,10 +14,11 @@ from hypothesis import strategies as st
 
 from csfd.config import Config
 from csfd.model.geometry import Point, Pose2D
+from csfd.sim.render import Renderer
 from csfd.sim.world import World
 from csfd.vision.config import CameraMount, ColourClass
+from csfd.vision.mount import mount_camera
 from csfd.vision.segmentation import MAX_REGIONS_PER_CLASS, ColourTable, Segmentation
-from csfd.vision.synthetic import Renderer, mount_camera
 
 
 def _assert_same(fast: Segmentation, ref: Segmentation) -> None:

@@ -12,11 +12,12 @@ import pytest
 from csfd.config import Config, load_config
 from csfd.model.geometry import Point, Pose2D
 from csfd.sim.camera_model import CameraModel
+from csfd.sim.render import Renderer
 from csfd.sim.world import World
 from csfd.vision.calibration import TsaiMapper
+from csfd.vision.mount import mount_camera
 from csfd.vision.pipeline import Pipeline, VisionPercepts
 from csfd.vision.segmentation import ColourTable
-from csfd.vision.synthetic import Renderer, mount_camera
 from tests.conftest import ETC
 
 CONFIG: Config = load_config(ETC, "alpha")

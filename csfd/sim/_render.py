@@ -1,6 +1,6 @@
 """The synthetic camera's frame in one compiled pass (numba): rays, shading, YUV, noise.
 
-The same scene and the same ray arithmetic as the numpy renderer in `synthetic.py` (kept as
+The same scene and the same ray arithmetic as the numpy renderer in `render.py` (kept as
 the readable reference the tests compare against), one pixel at a time instead of one array
 operation per object: a ray stops at its nearest hit, and an object is tested only by rays
 that travel far enough to reach it. What never changes for a camera is precomputed once:

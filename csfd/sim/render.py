@@ -1,11 +1,13 @@
-"""The synthetic camera: what a calibrated camera on a robot sees of the ground-truth World.
+"""The synthetic camera's renderer: what a calibrated camera on a robot sees of the World.
 
 Per-pixel ray casting through the camera's Tsai model (exact, distortion included; no cubic
 solve, because Tsai's distortion maps distorted to undistorted), with k x k supersampling for
 realistic partial-coverage edge pixels (docs/reference/vision.md section 6.1). The scene:
 green carpet with white lines, white walls, the yellow and blue goals as coloured boxes, the
 orange ball as a shaded sphere with a contact shadow, and the robots as black cylinders. The
-sensor: BT.601 studio YUV, chroma shared by pixel pairs (4:2:2), Gaussian noise, 8 bits.
+sensor: BT.601 studio YUV, chroma shared by pixel pairs (4:2:2), Gaussian noise, 8 bits. The
+frame is rendered in one compiled pass (csfd.sim._render); `render_reference` is the readable
+numpy version the tests compare it against.
 
 The robot frame is the world frame of the camera model (metres; x forward, y left, z up,
 origin on the floor under the robot's centre), so a calibration of the real camera against a
@@ -20,18 +22,10 @@ import numpy as np
 import numpy.typing as npt
 
 from csfd.model.geometry import Pose2D
+from csfd.sim import _render
 from csfd.sim.world import HitKind, World
-from csfd.vision import _render
-from csfd.vision.config import CameraMount
-from csfd.vision.tsai import CameraConstants, TsaiCamera, rpy_angles
-from drivers.camera.colour import (
-    RGB_TO_YUV,
-    YUV_OFFSET,
-    quantize,
-    rgb_float_to_yuv,
-    subsample_422,
-)
-from drivers.camera.source import Frame
+from csfd.vision.tsai import TsaiCamera
+from drivers.camera.colour import RGB_TO_YUV, YUV_OFFSET, quantize, rgb_float_to_yuv, subsample_422
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -66,34 +60,6 @@ _YUV_OFFSET = np.asarray(YUV_OFFSET, dtype=np.float64)
 _NO_NOISE = np.zeros(1, dtype=np.float32)
 # Sensor noise is read from a bank this many frames long, at a random offset per frame.
 NOISE_BANK_FRAMES = 4
-
-
-def mount_camera(m: CameraMount, *, sx: float = 1.0, dcx_px: float = 0.0) -> TsaiCamera:
-    """The Tsai model of a camera mounted as `m` (world = robot frame, metres)."""
-    k = CameraConstants(m.width_px, m.width_px, m.pixel_mm, m.pixel_mm, m.pixel_mm, m.pixel_mm)
-    f = (m.width_px / 2.0) * m.pixel_mm / math.tan(m.hfov_rad / 2.0)
-    ct, st = math.cos(m.tilt_rad), math.sin(m.tilt_rad)
-    cp, sp = math.cos(m.pan_rad), math.sin(m.pan_rad)
-    z_c = np.array([ct * cp, ct * sp, -st])  # optical axis
-    x_c = np.array([sp, -cp, 0.0])  # image right
-    y_c = np.cross(z_c, x_c)  # image down
-    r = np.array([x_c, y_c, z_c])
-    t = -r @ np.array([m.x_m, m.y_m, m.height_m])
-    rx, ry, rz = rpy_angles(r)
-    return TsaiCamera(
-        k,
-        (m.width_px - 1) / 2.0 + dcx_px,
-        (m.height_px - 1) / 2.0,
-        sx,
-        f,
-        m.kappa1_per_mm2,
-        float(t[0]),
-        float(t[1]),
-        float(t[2]),
-        rx,
-        ry,
-        rz,
-    )
 
 
 class Renderer:
@@ -387,189 +353,3 @@ def _on_line(px: FloatArray, py: FloatArray, g: object) -> npt.NDArray[np.bool_]
     pa_front = (np.abs(np.abs(px) - pa_x) <= hw_line) & (np.abs(py) <= pa_y)
     pa_side = (np.abs(np.abs(py) - pa_y) <= hw_line) & (np.abs(px) >= pa_x)
     return np.asarray(inside & (centre | circle | boundary | pa_front | pa_side))
-
-
-class SyntheticCamera:
-    """A FrameSource rendering the robot `robot` of a World (its pose read at each frame)."""
-
-    def __init__(
-        self,
-        world: World,
-        robot: str,
-        mount: CameraMount,
-        *,
-        camera: TsaiCamera | None = None,
-        supersample: int = 2,
-        noise_y: float = 2.0,
-        noise_uv: float = 2.0,
-        seed: int = 0,
-        kappa2_per_mm4: float = 0.0,
-        opponent_goal: str = "yellow",
-    ) -> None:
-        self.name = f"synthetic:{robot}"
-        self.world = world
-        self.robot = robot
-        self.camera = camera if camera is not None else mount_camera(mount)
-        self.renderer = Renderer(
-            self.camera,
-            mount.width_px,
-            mount.height_px,
-            robot_height_m=mount.robot_height_m,
-            supersample=supersample,
-            kappa2_per_mm4=kappa2_per_mm4,
-            opponent_goal=opponent_goal,
-        )
-        self.noise_y, self.noise_uv = noise_y, noise_uv
-        self._rng = np.random.default_rng(seed)
-        self._index = 0
-
-    def warm_up(self) -> None:
-        """Render one frame and drop it: loads (on a fresh install, compiles) the renderer."""
-        self.renderer.render(self.world, Pose2D(0.0, 0.0, 0.0))
-
-    def read(self) -> Frame:
-        pose = self.world.robot(self.robot).pose
-        yuv = self.renderer.render(
-            self.world,
-            pose,
-            ignore=self.robot,
-            rng=self._rng,
-            noise_y=self.noise_y,
-            noise_uv=self.noise_uv,
-        )
-        frame = Frame(yuv, self._index)
-        self._index += 1
-        return frame
-
-    def close(self) -> None:
-        pass
-
-
-# ---------------------------------------------------------------------------------------------
-# Dot-matrix calibration targets (docs/reference/vision.md 6.3)
-
-TARGET_WHITE_RGB = (0.9, 0.9, 0.9)
-TARGET_DOT_RGB = (0.05, 0.05, 0.05)
-DOT_Y_THRESHOLD = 100  # darker than this (of ~16 black, ~215 white) is a dot pixel
-
-
-def render_dot_target(
-    camera: TsaiCamera,
-    width_px: int,
-    height_px: int,
-    dots: FloatArray,
-    *,
-    dot_radius: float,
-    supersample: int = 4,
-    kappa2_per_mm4: float = 0.0,
-    rng: np.random.Generator | None = None,
-    noise_y: float = 0.0,
-    placement: tuple[FloatArray, FloatArray] | None = None,
-) -> npt.NDArray[np.uint8]:
-    """A flat board of black discs on white, filling the whole view; `dots` are its nominal
-    dot centres (one horizontal plane, the camera model's world frame = the robot frame).
-    `placement` (R, t) is how the real board lies off its nominal pose: rotated by R about
-    its centre and shifted by t (a board laid by hand on an uneven carpet)."""
-    from scipy.spatial import cKDTree
-
-    z0 = float(dots[0, 2])
-    if not np.all(dots[:, 2] == z0):
-        raise ValueError("a board's nominal dots lie in one horizontal plane")
-    rot, shift = placement if placement is not None else (np.eye(3), np.zeros(3))
-    centre = dots.mean(axis=0)
-    r = Renderer(
-        camera,
-        width_px,
-        height_px,
-        robot_height_m=0.1,
-        supersample=supersample,
-        kappa2_per_mm4=kappa2_per_mm4,
-    )
-    d, o = r._dirs, r._origin
-    normal = rot[:, 2]
-    on_plane = centre + shift
-    with np.errstate(divide="ignore", invalid="ignore"):
-        t = ((on_plane - o) @ normal) / (d @ normal)
-    hit = t > 0
-    p = o[None, :] + t[hit, None] * d[hit]
-    nominal = (p - on_plane) @ rot + centre  # R^T (p - c - t) + c, row-wise
-    dist, _ = cKDTree(dots[:, 0:2]).query(nominal[:, 0:2])
-    rgb = np.empty((len(d), 3))
-    rgb[:] = BACKGROUND_RGB
-    rgb[hit] = np.where((dist <= dot_radius)[:, None], TARGET_DOT_RGB, TARGET_WHITE_RGB)
-    k = supersample
-    img = rgb.reshape(height_px, k, width_px, k, 3).mean(axis=(1, 3))
-    yuv = rgb_float_to_yuv(img)
-    if rng is not None and noise_y > 0.0:
-        yuv[..., 0] += rng.normal(scale=noise_y, size=yuv.shape[:2])
-    return quantize(yuv)
-
-
-def small_rotation(rx: float, ry: float, rz: float) -> FloatArray:
-    """A rotation by small angles about x, y and z (radians)."""
-    from csfd.vision.tsai import rpy_matrix
-
-    return rpy_matrix(rx, ry, rz)
-
-
-def find_dots(
-    yuv: npt.NDArray[np.uint8],
-    dots: FloatArray,
-    guess: TsaiCamera,
-    *,
-    max_offset_px: float = 8.0,
-    min_area_px: int = 4,
-) -> tuple[FloatArray, FloatArray]:
-    """Dot centres in an image of a target: dark blobs' centroids, each matched to the dot
-    whose projection through `guess` (e.g. the nominal mount) is nearest. Returns the matched
-    world points (N, 3) and their measured pixels (N, 2); blobs touching the border are left
-    out (their centroid is cut)."""
-    import cv2
-    from scipy.spatial import cKDTree
-
-    dark = (yuv[..., 0] < DOT_Y_THRESHOLD).astype(np.uint8)
-    n, _, stats, cents = cv2.connectedComponentsWithStats(dark, connectivity=8)
-    h, w = dark.shape
-    keep = [
-        i
-        for i in range(1, n)
-        if stats[i, cv2.CC_STAT_AREA] >= min_area_px
-        and stats[i, 0] > 0
-        and stats[i, 1] > 0
-        and stats[i, 0] + stats[i, 2] < w
-        and stats[i, 1] + stats[i, 3] < h
-    ]
-    found = cents[keep]
-    expected = guess.world_to_image(dots)
-    ok = np.all(np.isfinite(expected), axis=1)
-    if len(found) == 0 or not np.any(ok):
-        return np.empty((0, 3)), np.empty((0, 2))
-    exp = expected[ok]
-    dist, j = cKDTree(found).query(exp)
-    _, back = cKDTree(exp).query(found)
-    # mutual nearest neighbours only: the blob nearest to a dot's projection must have that
-    # dot's projection as its own nearest
-    sel = (dist <= max_offset_px) & (back[j] == np.arange(len(exp)))
-    return dots[ok][sel], np.asarray(found[j[sel]], dtype=np.float64)
-
-
-def calibrate_from_target_image(
-    yuv: npt.NDArray[np.uint8], dots: FloatArray, guess: TsaiCamera, *, rounds: int = 3
-) -> tuple[TsaiCamera, int]:
-    """Extrinsic recalibration from one image of a dot target on the field (the paper's large
-    dot matrix): match dots through the current estimate, recalibrate, and repeat with a
-    tighter match. Returns the camera and the number of dots used."""
-    from csfd.vision import tsai
-
-    cam = guess
-    used = 0
-    h = yuv.shape[0]
-    for k in range(rounds):
-        subset = dots
-        if k == 0:  # first the near rows, where dots are far apart in the image
-            v = guess.world_to_image(dots)[:, 1]
-            subset = dots[np.nan_to_num(v, nan=-1.0) > 0.6 * h]
-        world, px = find_dots(yuv, subset, cam, max_offset_px=8.0 if k == 0 else 2.0)
-        used = len(world)
-        cam = tsai.calibrate_extrinsic(tsai.CalibrationData(world, px), guess)
-    return cam, used
