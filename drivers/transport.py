@@ -10,7 +10,7 @@ Every driver client talks to its device through a `ByteStream`, whatever the lin
 * `socket://host:port`: a TCP connection (a simulator's TCP port, or a serial-to-TCP server).
   A baud rate means nothing here: `set_baudrate` only records the value;
 * `memory://NAME`: an in-process link to a device simulator registered under NAME (a
-  drivers.simhost.MemoryHost): no kernel, no threads, so a virtual clock can drive both ends.
+  csfd.sim.device_hosts.MemoryHost): no kernel, no threads, so a virtual clock can drive both ends.
   It behaves as a serial line: the rate the client sets reaches the simulator.
 
 The stream is a small asyncio.Protocol with a byte buffer: `read()` returns whatever has

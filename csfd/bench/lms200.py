@@ -25,13 +25,13 @@ import numpy as np
 from csfd.bench import median_us
 from csfd.cliargs import positive_float, positive_int
 from csfd.config import DEFAULT_CONFIG_DIR, build_section
+from csfd.sim.device_hosts import PtyHost
 from drivers.lms200 import codec
 from drivers.lms200.client import Lms200Client
 from drivers.lms200.config import LaserConfig
 from drivers.lms200.framer import Framer
 from drivers.lms200.scan import decode_scan
 from drivers.lms200.sim import FixedRanges, SimulatedLms200
-from drivers.simhost import PtyHost
 
 # The end-to-end run waits at most this long beyond --seconds for the client to start.
 _START_TIMEOUT_S = 10.0

@@ -23,6 +23,7 @@ import tomllib
 from csfd.bench import median_us
 from csfd.cliargs import positive_int
 from csfd.config import DEFAULT_CONFIG_DIR, build_section
+from csfd.sim.device_hosts import PtyHost
 from drivers.p2os import codec
 from drivers.p2os.client import PioneerClient, odometry_from_sip
 from drivers.p2os.codec import Odometer, RawSip
@@ -30,7 +31,6 @@ from drivers.p2os.config import PioneerConfig
 from drivers.p2os.framer import Framer
 from drivers.p2os.models import params_for
 from drivers.p2os.sim import FreeBody, PioneerSim, PioneerSimSettings
-from drivers.simhost import PtyHost
 
 # One connect against the simulator takes well under a second; this bounds a broken run.
 _CONNECT_TIMEOUT_S = 10.0

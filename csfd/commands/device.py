@@ -10,7 +10,7 @@ to KINDS. What the kinds share is here: the session runner for `device` (`talk`)
 for `sim-device` (`serve`), and the simulator's common and fault-injection options.
 
 The simulated device stands at its robot's `[robot] sim_start` in a World built from the
-`[field]` config. Fault options wrap the simulator in drivers.simhost.FaultySim (bit flips,
+`[field]` config. Fault options wrap the simulator in csfd.sim.device_hosts.FaultySim (bit flips,
 loss, garbage, byte-at-a-time, delay) or make the device vanish and come back. Ctrl-C or
 SIGTERM stops either side: the device is left safe (stopped, closed) and the exit code is 0
 for SIGTERM, 130 for Ctrl-C.
@@ -44,8 +44,8 @@ from csfd.errors import UsageError
 
 if TYPE_CHECKING:
     from csfd.config import Config
+    from csfd.sim.device_hosts import Faults, MemoryHost, PtyHost, TcpHost
     from csfd.sim.world import World
-    from drivers.simhost import Faults, MemoryHost, PtyHost, TcpHost
 
 KINDS: tuple[tuple[str, str, str], ...] = (
     # name, help, module with configure_device and configure_sim
@@ -182,8 +182,8 @@ def sim_world(config: Config) -> World:
 
 
 def faults(args: argparse.Namespace, garbage_prefix: bytes = b"") -> Faults | None:
-    """The fault options as drivers.simhost.Faults; None when no fault is asked for."""
-    from drivers.simhost import Faults
+    """The fault options as csfd.sim.device_hosts.Faults; None when no fault is asked for."""
+    from csfd.sim.device_hosts import Faults
 
     f = Faults(
         loss_prob=args.loss_prob,

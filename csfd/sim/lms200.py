@@ -14,12 +14,12 @@ from pathlib import Path
 
 from csfd.model.geometry import Pose2D
 from csfd.sim._raycast import warm_up as warm_up_ray_cast
+from csfd.sim.device_hosts import Faults, ServedDevice, ServedSimDevice
 from csfd.sim.world import FloatArray, World
 from drivers.clock import SYSTEM_CLOCK, Clock, sleep, timeout
 from drivers.lms200.codec import POWER_ON_BAUD, Mode, Units
 from drivers.lms200.config import LaserConfig
 from drivers.lms200.sim import SimulatedLms200
-from drivers.simhost import Faults, ServedDevice, ServedSimDevice
 
 
 class WorldLaserView:
@@ -98,7 +98,7 @@ class SimulatedLms200Device(ServedSimDevice):
 
     `port_url` is known at once (a stable symlink, or socket://127.0.0.1:PORT once started
     for TCP, memory://NAME with `memory=True`); the client's reconnect loop waits until the
-    device appears. `faults` wraps the simulator in drivers.simhost.FaultySim. Give the client
+    device appears. `faults` wraps the simulator in csfd.sim.device_hosts.FaultySim. Give the client
     the same `clock`: the simulator's scans and the fault schedules are timed on it. The
     schedules are (every_s, for_s) pairs: `vanish` unplugs the device, `power_cycle` switches
     the laser off and on (it comes back at 9600 baud with its 90h telegram), `hang` makes it

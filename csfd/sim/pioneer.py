@@ -30,13 +30,13 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from csfd.model.geometry import Point, Pose2D
+from csfd.sim.device_hosts import Faults, ServedDevice, ServedSimDevice
 from csfd.sim.odometry_slip import NO_SLIP, OdometrySlip
 from csfd.sim.world import World
 from drivers.clock import SYSTEM_CLOCK, Clock
 from drivers.p2os.codec import Identity
 from drivers.p2os.config import PioneerConfig
 from drivers.p2os.sim import IDLE_DIGIN, PioneerSim, SimPose, settings_from_config
-from drivers.simhost import Faults, ServedDevice, ServedSimDevice
 
 
 class WorldBody:
@@ -82,10 +82,25 @@ class WorldBody:
         )
 
 
-# The wheels count as stalled while they are commanded at least this fast and the body follows
+# A wheel counts as stalled while it is commanded at least this fast and the body follows
 # at less than this share of it (the physics' drive slips against a wall or a robot).
 STALL_MIN_SPEED_M_S = 0.1
 STALL_FOLLOW_SHARE = 0.3
+
+
+def wheels_stalled(
+    command: tuple[float, float], actual: tuple[float, float], half_track_m: float
+) -> bool:
+    """Whether either wheel stalls: its speed commanded from (v, omega) `command` against the
+    one the body's motion `actual` gives it. A turn the body cannot make (its flippers
+    against a wall) stalls the wheels as a blocked drive does."""
+    (v, w), (v_body, w_body) = command, actual
+    for side in (-1.0, 1.0):
+        wheel = v + side * w * half_track_m
+        follows = v_body + side * w_body * half_track_m
+        if abs(wheel) >= STALL_MIN_SPEED_M_S and follows * wheel < STALL_FOLLOW_SHARE * wheel**2:
+            return True
+    return False
 
 
 @dataclass(frozen=True, slots=True)
@@ -116,10 +131,11 @@ class PhysicsBody(WorldBody):
         # The wheels' speeds are what the odometry counts; the body follows the slipped ones.
         v_m_s, omega_rad_s = self.slip.true_motion(v_m_s, omega_rad_s)
         self.world.set_command(self.robot, v_m_s, omega_rad_s)
-        if abs(v_m_s) < STALL_MIN_SPEED_M_S:
-            return False
-        actual_m_s = self.world.robot(self.robot).v_m_s
-        return actual_m_s * v_m_s < STALL_FOLLOW_SHARE * v_m_s * v_m_s
+        assert self.world.physics is not None  # checked when built
+        actual = self.world.physics.robot_velocity(self.robot)
+        # The wheels sit about the body's radius off its centre.
+        half_track_m = self.world.robot(self.robot).radius_m
+        return wheels_stalled((v_m_s, omega_rad_s), actual, half_track_m)
 
     def wire(self, wiring: DigitalWiring) -> None:
         """Connect the flippers and the ball sensor: from now on the flippers follow the
@@ -187,7 +203,7 @@ class SimulatedPioneerDevice(ServedSimDevice):
 
     `port_url` is known at once (a stable symlink, or socket://127.0.0.1:PORT once started
     for TCP, memory://NAME with `memory=True`); the client's reconnect loop simply waits until
-    the device appears. `faults` wraps the simulator in drivers.simhost.FaultySim. Give the
+    the device appears. `faults` wraps the simulator in csfd.sim.device_hosts.FaultySim. Give the
     client the same `clock`. `run()` serves until cancelled.
     """
 

@@ -1,6 +1,6 @@
 """A simulated SICK LMS200: the device's side of the same codec, byte for byte.
 
-It implements the simhost `DeviceSim` protocol (attach/feed/line_settings_changed), so a
+It implements the `DeviceSim` protocol (drivers.simlink) (attach/feed/line_settings_changed), so a
 `PtyHost` or `TcpHost` puts it behind a pseudo-terminal or a TCP port, and it runs its own
 `run()` task for the scan timing. Everything it does follows protocols.md section 8:
 
@@ -225,7 +225,7 @@ class SimulatedLms200:
         self._booted = False
         self._hung_until_s = -math.inf
 
-    # -- simhost DeviceSim ---------------------------------------------------------------------
+    # -- drivers.simlink DeviceSim ------------------------------------------------------------
 
     def attach(self, link: _Link) -> None:
         self._link = link

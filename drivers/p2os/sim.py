@@ -27,7 +27,7 @@ It implements the checklist of docs/reference/protocols.md section 8:
   garbage (7.1.4).
 
 Byte-level faults (bit flips, loss, garbage, byte-at-a-time) are applied by
-drivers.simhost.FaultySim around this simulator, and unplugging by the host.
+csfd.sim.device_hosts.FaultySim around this simulator, and unplugging by the host.
 
 Time: `clock` (injected, drivers.clock; the daemon's clock, real or virtual) stamps received
 packets for the watchdog; `tick(now)` integrates the motion up to `now` and sends the SIP when
@@ -50,7 +50,7 @@ from drivers.p2os.commands import Command
 from drivers.p2os.config import PioneerSimConfig
 from drivers.p2os.framer import Framer
 from drivers.p2os.models import RobotParams, params_for
-from drivers.simhost import SimLink
+from drivers.simlink import SimLink
 
 _LOGGER = logging.getLogger(__name__)
 
@@ -209,7 +209,7 @@ class SimCounters:
 
 
 class PioneerSim:
-    """The P2OS server side (see the module doc). A `DeviceSim` for drivers.simhost."""
+    """The P2OS server side (see the module doc). A `DeviceSim` (drivers.simlink)."""
 
     def __init__(
         self,

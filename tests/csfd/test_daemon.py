@@ -273,12 +273,15 @@ async def test_the_simulated_robot_drives_to_its_role_position(
         ("teamnet.", " closed"),
         ("drivers.lms200.", "back at 9600 baud"),
         ("drivers.p2os.client", "stopped, motors off, closed"),
-        ("drivers.simhost", f"{laser_pty} unplugged"),
-        ("drivers.simhost", f"{base_pty} unplugged"),
+        ("csfd.sim.device_hosts.", f"{laser_pty} unplugged"),
+        ("csfd.sim.device_hosts.", f"{base_pty} unplugged"),
     ]
     assert shutdown_order(log, chain) == sorted(shutdown_order(log, chain))
     # The simulated base got the CLOSE before its pty went away.
-    close_seen = [("drivers.p2os.sim", "closed"), ("drivers.simhost", f"{base_pty} unplugged")]
+    close_seen = [
+        ("drivers.p2os.sim", "closed"),
+        ("csfd.sim.device_hosts.", f"{base_pty} unplugged"),
+    ]
     assert shutdown_order(log, close_seen) == sorted(shutdown_order(log, close_seen))
 
 

@@ -9,13 +9,13 @@ import pytest
 
 from csfd.config import load_config
 from csfd.model.geometry import Pose2D
+from csfd.sim.device_hosts import PtyHost
 from csfd.sim.pioneer import WorldBody, simulated_pioneer
 from csfd.sim.world import World
 from drivers.p2os.client import PioneerClient
 from drivers.p2os.codec import encode_command
 from drivers.p2os.commands import Command
 from drivers.p2os.sim import SimPose, SimState
-from drivers.simhost import PtyHost
 from tests.conftest import ETC
 from tests.drivers.clocks import ManualClock
 

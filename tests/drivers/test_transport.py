@@ -1,4 +1,4 @@
-"""drivers.transport and drivers.simhost over real ptys and real TCP sockets."""
+"""drivers.transport and csfd.sim.device_hosts over real ptys and real TCP sockets."""
 
 from __future__ import annotations
 
@@ -7,8 +7,9 @@ import asyncio
 import pytest
 
 from csfd.clock import VirtualClock
+from csfd.sim.device_hosts import Faults, FaultySim, MemoryHost, PtyHost, TcpHost
 from drivers.errors import DeviceUnavailable
-from drivers.simhost import Faults, FaultySim, MemoryHost, PtyHost, SimLink, TcpHost
+from drivers.simlink import SimLink
 from drivers.transport import ByteStream, PortUrlError, arrival_ends, open_stream, parse_port_url
 
 STEP_S = 2.0  # bound on every single await in these tests

@@ -1,7 +1,7 @@
 """The drivers and their simulators on one virtual clock, over in-memory lines.
 
 The P2OS and LMS200 clients talk to their simulators through memory:// byte streams
-(drivers.simhost.MemoryHost) with the shipped timeouts; a VirtualClock with autojump moves
+(csfd.sim.device_hosts.MemoryHost) with the shipped timeouts; a VirtualClock with autojump moves
 time whenever the event loop is idle. So every figure here is exact (no wall clock is read),
 and the timeouts that must fire (a SIP timeout, a laser stall) fire in virtual time.
 Every wait is bounded in virtual time (BOUND_S): a hang fails instead of blocking.
@@ -20,6 +20,7 @@ from typing import Any, TypeVar
 import pytest
 
 from csfd.clock import VirtualClock
+from csfd.sim.device_hosts import Faults, FaultySim, MemoryHost
 from drivers.clock import sleep
 from drivers.lms200.client import LinkState, Lms200Client
 from drivers.lms200.codec import (
@@ -36,7 +37,7 @@ from drivers.p2os.client import (
     PioneerClient,
 )
 from drivers.p2os.sim import FreeBody, PioneerSim, PioneerSimSettings
-from drivers.simhost import DeviceSim, Faults, FaultySim, MemoryHost
+from drivers.simlink import DeviceSim
 from tests.drivers.lms200.test_client import shipped_laser_config
 from tests.drivers.p2os.test_client import config as pioneer_config
 

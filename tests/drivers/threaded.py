@@ -10,7 +10,8 @@ from collections.abc import Callable, Coroutine, Iterator
 from pathlib import Path
 from typing import Any, Protocol
 
-from drivers.simhost import DeviceSim, PtyHost
+from csfd.sim.device_hosts import PtyHost
+from drivers.simlink import DeviceSim
 
 # Bound on starting and joining the simulator's thread.
 THREAD_WAIT_S = 10.0

@@ -18,6 +18,7 @@ import numpy as np
 import pytest
 
 from csfd.config import build_section
+from csfd.sim.device_hosts import Faults, FaultySim, PtyHost, TcpHost
 from drivers.lms200.client import LinkState, Lms200Client
 from drivers.lms200.codec import (
     AVAILABILITY_REALTIME_INDICES,
@@ -30,7 +31,6 @@ from drivers.lms200.codec import (
 from drivers.lms200.config import LaserConfig
 from drivers.lms200.scan import Scan
 from drivers.lms200.sim import FixedRanges, SimulatedLms200
-from drivers.simhost import Faults, FaultySim, PtyHost, TcpHost
 from drivers.transport import PortUrlError
 from tests.conftest import ETC
 from tests.drivers.threaded import device_in_another_thread

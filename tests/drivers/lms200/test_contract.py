@@ -20,12 +20,12 @@ import numpy as np
 import pytest
 
 from csfd.config import build_section
+from csfd.sim.device_hosts import PtyHost
 from drivers.lms200.client import Lms200Client
 from drivers.lms200.codec import Variant
 from drivers.lms200.config import LaserConfig
 from drivers.lms200.scan import Scan
 from drivers.lms200.sim import FixedRanges, SimulatedLms200
-from drivers.simhost import PtyHost
 from tests.conftest import ETC
 
 HARDWARE = os.environ.get("CSFD_LMS200_HARDWARE", "")

@@ -15,13 +15,14 @@ from typing import Any
 
 import pytest
 
+from csfd.sim.device_hosts import Faults, FaultySim, PtyHost, TcpHost
 from drivers.errors import DeviceUnavailable
 from drivers.p2os.client import LinkState, Odometry, PioneerClient
 from drivers.p2os.codec import Identity
 from drivers.p2os.config import PioneerConfig, PioneerSimConfig
 from drivers.p2os.models import params_for
 from drivers.p2os.sim import FreeBody, PioneerSim, PioneerSimSettings, SimPose, SimState
-from drivers.simhost import DeviceSim, Faults, FaultySim, PtyHost, TcpHost
+from drivers.simlink import DeviceSim
 from tests.drivers.clocks import OffsetClock
 from tests.drivers.threaded import device_in_another_thread
 
