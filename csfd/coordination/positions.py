@@ -16,7 +16,9 @@ but no formulas; the shapes below are ours (docs/coordination.md):
 
 Every field gets a persistence bonus at the current position of the role's holder and at the
 role's previous target, so that
-the holder does not chase small changes. Pure numpy: situation in, grids and targets out.
+the holder does not chase small changes. Situation in, grids and targets out: the numpy
+functions here are the reference, csfd.coordination._fields the compiled kernels the match
+runs (`role_fields`).
 """
 
 from __future__ import annotations
@@ -27,6 +29,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import numpy.typing as npt
 
+from csfd.coordination import _fields
 from csfd.coordination.params import CoordinationConfig
 from csfd.model.field import FieldGeometry
 from csfd.model.geometry import Point, Pose2D, wrap_angle
@@ -165,6 +168,14 @@ def active_cost(
     return cost + _persistence(gx, gy, s, Role.ACTIVE, config)
 
 
+def _strategic_x_pref_m(s: Situation, active_target: Point, config: CoordinationConfig) -> float:
+    hindmost = min(s.ball.x_m, active_target.x_m)
+    return min(
+        config.strategic_max_x_m,
+        max(config.strategic_min_x_m, hindmost - config.strategic_behind_m),
+    )
+
+
 def strategic_cost(
     gx: FloatArray,
     gy: FloatArray,
@@ -176,11 +187,7 @@ def strategic_cost(
     # behind the robots themselves: that would make the position depend on who holds which
     # role, and a swap could make itself look bad (a limit cycle, found by the property
     # tests); the supporter's position depends on the active one, which is near the ball.
-    hindmost = min(s.ball.x_m, active_target.x_m)
-    x_pref = min(
-        config.strategic_max_x_m,
-        max(config.strategic_min_x_m, hindmost - config.strategic_behind_m),
-    )
+    x_pref = _strategic_x_pref_m(s, active_target, config)
     cost = config.strategic_x_gain * (gx - x_pref) ** 2 + config.strategic_y_gain * gy**2
     # The active player is taken to be at the active position (see support_points).
     cost += _repulsion(gx, gy, (active_target,), config.strategic_clearance_m, config)
@@ -243,16 +250,131 @@ def _argmin(xs: FloatArray, ys: FloatArray, cost: FloatArray) -> Point:
     return Point(float(xs[j]), float(ys[i]))
 
 
+def _xy(points: tuple[Point | None, ...]) -> FloatArray:
+    """Points as an (n, 2) array for the kernels (None left out)."""
+    out = np.array([(p.x_m, p.y_m) for p in points if p is not None], dtype=np.float64)
+    return out.reshape(-1, 2)
+
+
+def _persist_xy(s: Situation, role: Role) -> FloatArray:
+    return _xy((s.holders.get(role), s.previous.get(role)))
+
+
+@dataclass(frozen=True, slots=True)
+class _Players:
+    """The players the active and support fields repel from, for the kernels: all of them
+    (teammates, then opponents), their decays, and which of them each role's field uses
+    (as `_others`: all but that role's holder)."""
+
+    xy: FloatArray
+    decay: FloatArray
+    use: dict[Role, npt.NDArray[np.bool_]]
+
+    @staticmethod
+    def of(s: Situation, xs: FloatArray, ys: FloatArray, length_m: float) -> _Players:
+        xy = _xy(s.teammates + s.opponents)
+        use = {
+            role: np.array(
+                [p != s.holders.get(role) for p in s.teammates] + [True] * len(s.opponents),
+                dtype=np.bool_,
+            )
+            for role in (Role.ACTIVE, Role.SUPPORT)
+        }
+        return _Players(xy, _fields.decays(xs, ys, xy, length_m), use)
+
+
+def _shared_terms(
+    cost: FloatArray,
+    xs: FloatArray,
+    ys: FloatArray,
+    s: Situation,
+    role: Role,
+    players: _Players,
+    clearance_m: float,
+    config: CoordinationConfig,
+) -> FloatArray:
+    """A field's role terms plus the repulsion from its players and its persistence bonus."""
+    c = config
+    _fields.add_repulsion(
+        cost, xs, ys, players.xy, players.decay, players.use[role], clearance_m,
+        c.repulsion_gain, c.repulsion_length_m,
+    )  # fmt: skip
+    _fields.add_persistence(
+        cost, xs, ys, _persist_xy(s, role), c.persistence_gain, c.persistence_radius_m
+    )
+    return cost
+
+
+def _compiled_active(
+    xs: FloatArray,
+    ys: FloatArray,
+    s: Situation,
+    players: _Players,
+    config: CoordinationConfig,
+    field: FieldGeometry,
+) -> FloatArray:
+    c = config
+    cost = _fields.active_terms(
+        xs, ys, s.ball.x_m, s.ball.y_m, active_direction_rad(s.ball, c, field),
+        c.active_distance_gain, c.active_ball_distance_m, c.active_angle_gain,
+    )  # fmt: skip
+    return _shared_terms(cost, xs, ys, s, Role.ACTIVE, players, c.active_clearance_m, c)
+
+
+def _compiled_strategic(
+    xs: FloatArray, ys: FloatArray, s: Situation, active_target: Point, config: CoordinationConfig
+) -> FloatArray:
+    c = config
+    cost = _fields.strategic_terms(
+        xs, ys, _strategic_x_pref_m(s, active_target, c), c.strategic_x_gain,
+        c.strategic_y_gain,
+    )  # fmt: skip
+    # Repelled by the active player only, taken to be at the active position.
+    active = _xy((active_target,))
+    decay = _fields.decays(xs, ys, active, c.repulsion_length_m)
+    players = _Players(active, decay, {Role.STRATEGIC: np.ones(1, dtype=np.bool_)})
+    return _shared_terms(cost, xs, ys, s, Role.STRATEGIC, players, c.strategic_clearance_m, c)
+
+
+def _compiled_support(
+    xs: FloatArray,
+    ys: FloatArray,
+    s: Situation,
+    players: _Players,
+    active_target: Point,
+    config: CoordinationConfig,
+    field: FieldGeometry,
+) -> FloatArray:
+    c = config
+    defence, offence = support_points(s, active_target, c, field)
+    cost = _fields.support_terms(
+        xs, ys, offensiveness(s.ball.x_m, c), defence.x_m, defence.y_m, offence.x_m,
+        offence.y_m, c.support_formation_gain, s.ball.x_m, s.ball.y_m,
+        c.support_distance_gain, c.support_ball_distance_m,
+    )  # fmt: skip
+    return _shared_terms(cost, xs, ys, s, Role.SUPPORT, players, c.support_clearance_m, c)
+
+
 def role_fields(
-    s: Situation, config: CoordinationConfig, field: FieldGeometry
+    s: Situation, config: CoordinationConfig, field: FieldGeometry, reference: bool = False
 ) -> dict[Role, RoleField]:
-    """The potential fields and target positions of the three field roles."""
+    """The potential fields and target positions of the three field roles.
+
+    The costs come from the compiled kernels (csfd.coordination._fields); `reference`: from
+    the numpy functions above instead, which the kernels are held to."""
     xs, ys = grid_axes(config, field)
-    gx, gy = np.meshgrid(xs, ys)
-    a = active_cost(gx, gy, s, config, field)
-    active_target = _argmin(xs, ys, a)
-    st = strategic_cost(gx, gy, s, active_target, config)
-    su = support_cost(gx, gy, s, active_target, config, field)
+    if reference:
+        gx, gy = np.meshgrid(xs, ys)
+        a = active_cost(gx, gy, s, config, field)
+        active_target = _argmin(xs, ys, a)
+        st = strategic_cost(gx, gy, s, active_target, config)
+        su = support_cost(gx, gy, s, active_target, config, field)
+    else:
+        players = _Players.of(s, xs, ys, config.repulsion_length_m)
+        a = _compiled_active(xs, ys, s, players, config, field)
+        active_target = _argmin(xs, ys, a)
+        st = _compiled_strategic(xs, ys, s, active_target, config)
+        su = _compiled_support(xs, ys, s, players, active_target, config, field)
     out: dict[Role, RoleField] = {}
     for role, cost in zip(FIELD_ROLES, (a, st, su), strict=True):
         out[role] = RoleField(role, xs, ys, cost, _argmin(xs, ys, cost))
