@@ -397,7 +397,8 @@ class Robot:
         sip = self.pioneer.latest
         if sip is None:
             return None
-        return OdometryReading(Pose2D(sip.x_m, sip.y_m, sip.theta_rad), sip.stamp_s)
+        pose = Pose2D(sip.x_m, sip.y_m, sip.theta_rad)
+        return OdometryReading(pose, sip.stamp_s, stalled=sip.stalled)
 
     def _scan(self) -> LaserScan | None:
         scan = self.laser.latest if self.laser is not None else None

@@ -18,10 +18,13 @@ FloatArray = npt.NDArray[np.float64]
 
 @dataclass(frozen=True, slots=True)
 class OdometryReading:
-    """The base's own pose, in its odometry frame (its pose at power-up or reset)."""
+    """The base's own pose, in its odometry frame (its pose at power-up or reset); `stalled`:
+    the SIP said a wheel stalled (its motor could not turn it as commanded, so the wheels'
+    counts since the last reading may be motion that did not happen, or none that did)."""
 
     pose: Pose2D
     stamp_s: float
+    stalled: bool = False
 
 
 # Arrays have no useful equality; a scan is compared by identity.

@@ -97,6 +97,12 @@ class FilterParams:
     # The odometry pose between two readings is uncertain by this share of the change in
     # speed from the interval before (ours; see `_odometry_at`).
     interpolation_share: float = 0.5
+    # While the SIP says a wheel stalls, the odometry's increment is uncertain by this share
+    # of itself, and it teaches the scale nothing: the wheels may have turned with no motion
+    # at all (slipping against a wall or a robot) or the body moved while they were held
+    # (ours; soccer.md 1.5 proposes 4 times the normal noise, which at a 5 % share leaves a
+    # blocked 6 degree turn per SIP 5 sigma off, outside every line gate).
+    stall_share: float = 1.0
     # Scans in a row with walls in view and none fitting the estimate before it counts as
     # lost (soccer.md 1.2 step 5 says 10 at 10 Hz; ours: 4, for the 2 s kidnap target).
     lost_after_scans: int = 4
@@ -134,6 +140,8 @@ class _Entry:
     odo: Pose2D
     mean: Mean
     cov: tuple[float, ...]
+    # The odometry's increment ending here was counted while a wheel stalled.
+    stalled: bool = False
 
 
 @dataclass(frozen=True, slots=True)
@@ -263,18 +271,23 @@ def predict(
     delta: Pose2D,
     dt_s: float,
     p: FilterParams,
+    stalled: bool = False,
 ) -> tuple[Mean, tuple[float, ...]]:
     """The EKF prediction by one odometry increment `delta` (robot frame) taken over `dt_s`,
-    its translation corrected by the estimated scale."""
+    its translation corrected by the estimated scale; counted while a wheel `stalled`, the
+    increment is uncertain by `stall_share` of itself and does not touch the scale."""
     x, y, th, k = mean
     c, s = math.cos(th), math.sin(th)
     ox, oy = delta.x_m, delta.y_m
     dx, dy = k * ox, k * oy
     new = (x + c * dx - s * dy, y + s * dx + c * dy, wrap_angle(th + delta.theta_rad), k)
+    # The scale's column: how the pose depends on it through this increment (none while
+    # stalled: the wheels' counts are then not the body's motion times a scale).
+    kx, ky = (0.0, 0.0) if stalled else (c * ox - s * oy, s * ox + c * oy)
     f = np.array(
         [
-            [1.0, 0.0, -s * dx - c * dy, c * ox - s * oy],
-            [0.0, 1.0, c * dx - s * dy, s * ox + c * oy],
+            [1.0, 0.0, -s * dx - c * dy, kx],
+            [0.0, 1.0, c * dx - s * dy, ky],
             [0.0, 0.0, 1.0, 0.0],
             [0.0, 0.0, 0.0, 1.0],
         ]
@@ -282,12 +295,10 @@ def predict(
     g = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0], [0.0, 0.0, 0.0]])
     dist = math.hypot(dx, dy)
     time_share = math.sqrt(max(dt_s, 0.0) / p.floor_period_s)
-    sd = p.distance_share * dist + p.distance_floor_m * time_share
-    st = (
-        p.turn_share * abs(delta.theta_rad)
-        + p.turn_per_m_rad * dist
-        + p.turn_floor_rad * time_share
-    )
+    distance_share = p.stall_share if stalled else p.distance_share
+    turn_share = p.stall_share if stalled else p.turn_share
+    sd = distance_share * dist + p.distance_floor_m * time_share
+    st = turn_share * abs(delta.theta_rad) + p.turn_per_m_rad * dist + p.turn_floor_rad * time_share
     q = np.diag([sd * sd, sd * sd, st * st])
     pm = f @ _mat(cov) @ f.T + g @ q @ g.T
     pm[SCALE, SCALE] += p.scale_walk_per_sqrt_s**2 * max(dt_s, 0.0)
@@ -312,8 +323,8 @@ def predict_odometry(
         entry = _Entry(reading.stamp_s, reading.pose, last.mean, last.cov)
         return replace(state, history=(entry,))
     dt_s = reading.stamp_s - last.stamp_s
-    mean, cov = predict(last.mean, last.cov, delta, dt_s, setup.filter)
-    entry = _Entry(reading.stamp_s, reading.pose, mean, cov)
+    mean, cov = predict(last.mean, last.cov, delta, dt_s, setup.filter, reading.stalled)
+    entry = _Entry(reading.stamp_s, reading.pose, mean, cov, reading.stalled)
     horizon = reading.stamp_s - setup.filter.history_s
     kept = tuple(e for e in state.history if e.stamp_s >= horizon)
     return replace(state, history=(*kept, entry))
@@ -576,9 +587,12 @@ def correct_scan(scan: LaserScan, state: Localizer, setup: LocalizationSetup) ->
     k = max(i for i, e in enumerate(history) if e.stamp_s <= ts)
     base = history[k]
     odo_ts, sigma_xy, sigma_theta = _odometry_at(history, k, ts, setup.filter)
+    # The interval the scan lies in counts as stalled if its closing reading says so.
+    stalled = k + 1 < len(history) and history[k + 1].stalled
     mean, cov = predict(
-        base.mean, base.cov, relative(base.odo, odo_ts), ts - base.stamp_s, setup.filter
-    )
+        base.mean, base.cov, relative(base.odo, odo_ts), ts - base.stamp_s, setup.filter,
+        stalled,
+    )  # fmt: skip
     if sigma_xy > 0.0 or sigma_theta > 0.0:
         cov = _flat(_mat(cov) + np.diag([sigma_xy**2, sigma_xy**2, sigma_theta**2, 0.0]))
     sweep = Sweep(offsets - mean_offset, _velocity_at(history, k))
@@ -591,11 +605,13 @@ def correct_scan(scan: LaserScan, state: Localizer, setup: LocalizationSetup) ->
     points = returns[0]
     outcome = _correct_at(_AtScan(mean, cov, odo_ts, segments, points), state, setup)
     mean, cov = outcome.mean, outcome.cov
-    replayed = [_Entry(ts, odo_ts, mean, cov)]
+    replayed = [_Entry(ts, odo_ts, mean, cov, stalled)]
     prev_odo, prev_s = odo_ts, ts
     for e in history[k + 1 :]:
-        mean, cov = predict(mean, cov, relative(prev_odo, e.odo), e.stamp_s - prev_s, setup.filter)
-        replayed.append(_Entry(e.stamp_s, e.odo, mean, cov))
+        mean, cov = predict(
+            mean, cov, relative(prev_odo, e.odo), e.stamp_s - prev_s, setup.filter, e.stalled
+        )
+        replayed.append(_Entry(e.stamp_s, e.odo, mean, cov, e.stalled))
         prev_odo, prev_s = e.odo, e.stamp_s
     # A scan at an odometry reading's instant replaces that reading's entry.
     kept = history[:k] if base.stamp_s == ts else history[: k + 1]
