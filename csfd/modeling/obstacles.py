@@ -22,6 +22,7 @@ from csfd.model.field import FieldGeometry
 from csfd.model.geometry import Point, Pose2D
 from csfd.model.sensing import LaserScan
 from csfd.model.world import ObstacleEstimate, PoseEstimate
+from csfd.modeling._disc_fit import refine_disc
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -68,6 +69,22 @@ def _inside_boundary(
 DISC_FIT_ITERATIONS = 8
 
 
+def refine_disc_reference(
+    points: FloatArray, start: FloatArray, radius_m: float, iterations: int
+) -> FloatArray:
+    """Gauss-Newton on |p - c| - r from `start`: the readable version of the compiled
+    `_disc_fit.refine_disc` the match runs (the tests hold that one to this)."""
+    c = start.copy()
+    for _ in range(iterations):
+        d = points - c
+        norm = np.maximum(np.hypot(d[:, 0], d[:, 1]), 1e-9)
+        residual = norm - radius_m
+        jac = -d / norm[:, None]
+        step, *_ = np.linalg.lstsq(jac, -residual, rcond=None)
+        c = c + step
+    return c
+
+
 def _fit_disc(points: FloatArray, dist: FloatArray, laser: Point, radius_m: float) -> Point:
     """The centre of a disc of known radius through the points, on their far side.
 
@@ -77,21 +94,13 @@ def _fit_disc(points: FloatArray, dist: FloatArray, laser: Point, radius_m: floa
     """
     k = int(np.argmin(dist))
     bearing = math.atan2(points[k, 1] - laser.y_m, points[k, 0] - laser.x_m)
-    start = np.array([laser.x_m, laser.y_m]) + (dist[k] + radius_m) * np.array(
-        [math.cos(bearing), math.sin(bearing)]
-    )
-    c = start.copy()
-    for _ in range(DISC_FIT_ITERATIONS):
-        d = points - c
-        norm = np.maximum(np.hypot(d[:, 0], d[:, 1]), 1e-9)
-        residual = norm - radius_m
-        jac = -d / norm[:, None]
-        step, *_ = np.linalg.lstsq(jac, -residual, rcond=None)
-        c = c + step
+    reach = float(dist[k]) + radius_m
+    sx, sy = laser.x_m + reach * math.cos(bearing), laser.y_m + reach * math.sin(bearing)
+    cx, cy = refine_disc(points, sx, sy, radius_m, DISC_FIT_ITERATIONS)
     # A circle fits on either side of an arc; ours lies beyond the points, never before them.
-    beyond = math.hypot(c[0] - laser.x_m, c[1] - laser.y_m) > float(dist.min())
-    ok = beyond and np.all(np.isfinite(c)) and np.hypot(*(c - start)) < 2 * radius_m
-    return Point(float(c[0]), float(c[1])) if ok else Point(float(start[0]), float(start[1]))
+    beyond = math.hypot(cx - laser.x_m, cy - laser.y_m) > float(dist.min())
+    ok = beyond and math.isfinite(cx) and math.isfinite(cy)
+    return Point(cx, cy) if ok and math.hypot(cx - sx, cy - sy) < 2 * radius_m else Point(sx, sy)
 
 
 def _occluded(

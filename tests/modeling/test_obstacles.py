@@ -13,10 +13,13 @@ from csfd.config import load_config
 from csfd.model.geometry import Point, Pose2D
 from csfd.model.sensing import LaserScan
 from csfd.model.world import ObstacleEstimate, PoseEstimate
+from csfd.modeling._disc_fit import refine_disc
 from csfd.modeling.obstacles import (
+    DISC_FIT_ITERATIONS,
     SCAN_MAX_AGE_S,
     ObstacleMemory,
     detect_obstacles,
+    refine_disc_reference,
     remember,
     scan_age_s,
     step,
@@ -171,3 +174,41 @@ def test_a_stale_or_missing_scan_gives_no_obstacles_and_keeps_the_memory() -> No
     assert kept is memory
     assert scan_age_s(None, 1.0) == math.inf
     assert scan_age_s(fresh, 1.25) == pytest.approx(0.25)
+
+
+@settings(max_examples=80, deadline=None)
+@given(
+    cx=st.floats(-3.0, 3.0),
+    cy=st.floats(-2.0, 2.0),
+    first=st.floats(0.0, 2 * math.pi),
+    span=st.floats(0.05, math.pi),
+    n=st.integers(3, 30),
+    noise=st.floats(0.0, 0.03),
+    off=st.floats(-0.3, 0.3),
+    seed=st.integers(0, 2**16),
+)
+def test_the_compiled_disc_fit_matches_the_numpy_one(
+    cx: float, cy: float, first: float, span: float, n: int, noise: float, off: float, seed: int
+) -> None:
+    rng = np.random.default_rng(seed)
+    a = first + np.linspace(0.0, span, n)
+    r = 0.25 + rng.normal(0.0, noise, n)
+    points = np.stack([cx + r * np.cos(a), cy + r * np.sin(a)], axis=1)
+    start = np.array([cx + off, cy - off])
+    want = refine_disc_reference(points, start, 0.25, DISC_FIT_ITERATIONS)
+    got = refine_disc(points, float(start[0]), float(start[1]), 0.25, DISC_FIT_ITERATIONS)
+    assert np.allclose(got, want, rtol=0.0, atol=1e-9)
+
+
+@pytest.mark.parametrize("points", [
+    [(1.0, 0.0), (2.0, 0.0), (3.0, 0.0)],  # on one ray from the start: rank one
+    [(0.0, 1.0), (0.0, 1.5), (0.0, 2.5)],
+    [(1.0, 1.0), (2.0, 2.0), (3.0, 3.0)],
+    [(0.0, 0.0), (0.0, 0.0), (0.0, 0.0)],  # at the start itself: no direction
+])  # fmt: skip
+def test_the_compiled_disc_fit_solves_a_degenerate_step_as_lstsq(
+    points: list[tuple[float, float]],
+) -> None:
+    p = np.array(points)
+    want = refine_disc_reference(p, np.zeros(2), 0.25, 1)
+    assert np.allclose(refine_disc(p, 0.0, 0.0, 0.25, 1), want, rtol=0.0, atol=1e-12)
