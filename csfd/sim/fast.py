@@ -62,7 +62,7 @@ from csfd.config import DEFAULT_CONFIG_DIR, Config, config_digest, load_team
 from csfd.errors import CsfdError
 from csfd.model.geometry import Pose2D
 from csfd.sim.host import STEP_PERIOD_S, HostError, MatchPlay, kicks_of
-from csfd.sim.launcher import commit_of
+from csfd.sim.launcher import RobotChange, check_changes, commit_of
 from csfd.sim.match_config import MatchConfig, Team, load_match_config
 from csfd.sim.referee_link import RefereeBox
 
@@ -153,6 +153,9 @@ class FastOptions:
     # Every robot's configuration changed so (csfd bench roles --daemons: the ART-style
     # coordination baseline); None: as configured.
     configure: Callable[[Config], Config] | None = None
+    # Robots taken off the field and put back at these playing times (csfd bench roles
+    # --drop), as `csfd match --take-off/--put-back` does in real time.
+    changes: tuple[RobotChange, ...] = ()
 
 
 @dataclass(slots=True)
@@ -279,13 +282,12 @@ class FastMatch:
             self.play.on_control = self.recorder.control
             self.recorder.start()
         self.daemons: dict[str, MatchDaemon] = {}
-        for i, (name, config) in enumerate(source.items(), start=1):
-            config = self._private(config, i)
-            bus = self.network.bus(config.teamnet.max_message_bytes)
-            self.daemons[name] = build_match_daemon(
-                config, self.clock, world=self.play.world, config_dir=options.config_dir,
-                bus=bus, seed=_seeded(options.seed, i, 1),
-            )  # fmt: skip
+        self._configs = {n: (i, self._private(c, i)) for i, (n, c) in enumerate(source.items(), 1)}
+        for name in self.robots:
+            self.daemons[name] = self._build_daemon(name)
+        self._pending = check_changes(options.changes, self.robots)
+        self.robot_changes: list[dict[str, Any]] = []
+        self.retired_exit_codes: dict[str, list[int | None]] = {}  # daemons taken off
         self.watch = {r: _Watch() for r in self.robots}
         # Called after every step of the match (a test's scripted situation).
         self.on_step: Callable[[MatchPlay], None] | None = None
@@ -315,6 +317,48 @@ class FastMatch:
             config = o.configure(config)
         return _with_behaviour_mode(config, o.behaviour_mode)
 
+    def _build_daemon(self, name: str) -> MatchDaemon:
+        i, config = self._configs[name]
+        bus = self.network.bus(config.teamnet.max_message_bytes)
+        return build_match_daemon(
+            config, self.clock, world=self.play.world, config_dir=self.options.config_dir,
+            bus=bus, seed=_seeded(self.options.seed, i, 1),
+        )  # fmt: skip
+
+    async def _apply_changes(self, tasks: dict[str, asyncio.Task[int]]) -> None:
+        """Take robots off and put them back when their playing time has come, as the
+        real-time launcher does: one taken off has its daemon stopped, then is carried off
+        the field; one put back is placed at its start pose, then a fresh daemon of it starts
+        (its figures in the summary are that daemon's; its game log goes on in a new file)."""
+        ref = self.play.referee
+        played = 0.0 if ref is None else ref.played_s
+        while self._pending and self._pending[0].t_s <= played:
+            c = self._pending.pop(0)
+            if c.put_back:
+                s = self._configs[c.robot][1].robot.sim_start
+                self.play.put_back(c.robot, Pose2D(s.x_m, s.y_m, s.theta_rad))
+                self.daemons[c.robot] = self._build_daemon(c.robot)
+                self.watch[c.robot].cycles_at_kickoff = 0
+                self._stages_at_kickoff.pop(c.robot, None)
+                tasks[c.robot] = self._start_daemon(c.robot)
+            else:
+                self.daemons[c.robot].daemon.request_stop()
+                (code,) = await asyncio.gather(tasks.pop(c.robot), return_exceptions=True)
+                self.retired_exit_codes.setdefault(c.robot, []).append(
+                    code if isinstance(code, int) else None
+                )
+                self.play.take_off(c.robot)
+            event = "put_back" if c.put_back else "taken_off"
+            self.robot_changes.append({"robot": c.robot, "event": event, "t_s": round(played, 2),
+                                       "clock_s": self.clock.now_s()})  # fmt: skip
+
+    def _start_daemon(self, name: str) -> asyncio.Task[int]:
+        ctx = contextvars.copy_context()
+        ctx.run(_ROBOT.set, name)
+        return asyncio.get_running_loop().create_task(
+            run_until_stopped(self.daemons[name].daemon), name=f"daemon-{name}", context=ctx
+        )
+
     # -- the match ---------------------------------------------------------------------------
 
     def _status(self) -> dict[str, Any]:
@@ -333,7 +377,7 @@ class FastMatch:
             self.play.publish_referee(self.clock.now_s())  # STOPPED until the start
             await self.clock.sleep_until(self.clock.now_s() + self.match.control_period_s)
 
-    async def _referee(self, tasks: Mapping[str, asyncio.Task[int]]) -> None:
+    async def _referee(self, tasks: dict[str, asyncio.Task[int]]) -> None:
         """Advance the match every STEP_PERIOD_S until the final whistle or a stop."""
         clock, play, period = self.clock, self.play, self.match.control_period_s
         t0 = time.perf_counter()
@@ -350,11 +394,13 @@ class FastMatch:
             world_t0 = time.perf_counter()
             play.advance(now)
             self.world_s_wall += time.perf_counter() - world_t0
+            if self._pending:
+                await self._apply_changes(tasks)
             if self.on_step is not None:
                 self.on_step(play)
             if now >= next_sample:
                 for r, d in self.daemons.items():
-                    role = d.robot.last.role
+                    role = d.robot.last.role if r in tasks else None  # None: taken off
                     if role is not None:
                         w = self.watch[r].roles_s
                         w[role] = w.get(role, 0.0) + period
@@ -373,12 +419,8 @@ class FastMatch:
         tasks: dict[str, asyncio.Task[int]] = {}
         try:
             await self.referee_bus.open()
-            for r, d in self.daemons.items():
-                ctx = contextvars.copy_context()
-                ctx.run(_ROBOT.set, r)
-                tasks[r] = asyncio.get_running_loop().create_task(
-                    run_until_stopped(d.daemon), name=f"daemon-{r}", context=ctx
-                )
+            for r in self.daemons:
+                tasks[r] = self._start_daemon(r)
             await self._wait_ready(tasks)
             if not self.stop.is_set():
                 await self._referee(tasks)
@@ -503,6 +545,7 @@ class FastMatch:
             "opponent_distance_m": {k: v for k, v in distance.items() if k not in self.watch},
             "kicks": world["kicks"],
             "costs": self.costs(),
+            "robot_changes": self.robot_changes,
             "link": dataclasses.asdict(self.options.link),
             "behaviour_mode": self.options.behaviour_mode,
             "commit": commit_of(),

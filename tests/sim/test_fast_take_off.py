@@ -1,0 +1,62 @@
+"""A robot taken off and put back in a fast match (`FastOptions.changes`, `csfd bench roles
+--drop`): its daemon stops, the world carries it off the field, the others cover for it; put
+back, a fresh daemon of it starts where it was placed and takes a role again, and its game
+log goes on in a file of its own."""
+
+from __future__ import annotations
+
+import asyncio
+from pathlib import Path
+
+from csfd.gamelog.reader import read_match
+from csfd.sim.fast import FastMatch, FastOptions
+from csfd.sim.host import MatchPlay
+from csfd.sim.launcher import RobotChange
+from tests.conftest import ETC
+
+# A bound against hangs, not a time limit: a short fast match on a loaded 2-core machine.
+MATCH_BOUND_S = 1200.0
+OFF_S, BACK_S = 2.5, 6.0
+
+
+async def test_a_robot_taken_off_and_put_back_in_a_fast_match(tmp_path: Path) -> None:
+    changes = (RobotChange("alpha", OFF_S, False), RobotChange("alpha", BACK_S, True))
+    options = FastOptions(ETC, duration_s=10.0, seed=3, cameras=False,
+                          mcap_dir=tmp_path / "mcap", changes=changes)  # fmt: skip
+    match = FastMatch(options)
+    seen: list[tuple[float, bool, dict[str, str | None]]] = []  # (clock s, on field, roles)
+
+    def watch(play: MatchPlay) -> None:
+        on_field = abs(play.world.robot("alpha").pose.y_m) < play.geometry.half_width_m
+        roles = {r: d.robot.last.role for r, d in match.daemons.items()}
+        seen.append((match.clock.now_s(), on_field, roles))
+
+    match.on_step = watch
+    async with asyncio.timeout(MATCH_BOUND_S):
+        summary = await match.run()
+    assert summary["finished"]
+    off, back = summary["robot_changes"]
+    assert (off["robot"], off["event"], back["robot"], back["event"]) == (
+        "alpha", "taken_off", "alpha", "put_back",
+    )  # fmt: skip
+    assert OFF_S <= off["t_s"] < BACK_S <= back["t_s"]
+    # Both of alpha's daemons, and the others, ended cleanly.
+    assert summary["robots"]["alpha"]["exit_code"] == 0
+    assert match.retired_exit_codes == {"alpha": [0]}
+    while_off = [(on, roles) for t, on, roles in seen if off["clock_s"] < t < back["clock_s"]]
+    assert while_off
+    assert not any(on for on, _ in while_off)  # parked beside the field
+    # The others cover: a goalkeeper and an active player among them, no role twice.
+    held = [role for r, role in while_off[-1][1].items() if r != "alpha" and role is not None]
+    assert {"goalkeeper", "active"} <= set(held), while_off[-1]
+    assert len(held) == len(set(held)), while_off[-1]
+    after = [(on, roles["alpha"]) for t, on, roles in seen if t > back["clock_s"]]
+    assert all(on for on, _ in after)
+    assert any(role is not None for _, role in after)
+    # Two lives, two files; the reader takes them as one robot's log with a gap between.
+    assert sorted(p.name for p in (tmp_path / "mcap").glob("alpha-*.mcap")) == [
+        "alpha-000.mcap", "alpha-001.mcap",
+    ]  # fmt: skip
+    roles = read_match(tmp_path / "mcap").robots["alpha"].roles
+    assert not [s for s in roles if off["clock_s"] + 0.5 < s.t_s < back["clock_s"]]
+    assert any(s.t_s > back["clock_s"] for s in roles)
