@@ -26,6 +26,9 @@ from tests.conftest import REPO, SHIPPED_TEAM_PORTS, free_tcp_ports
 # Bound on building and installing (a loaded machine takes tens of seconds): against hangs.
 BUILD_TIMEOUT_S = 300.0
 STEP_TIMEOUT_S = 90.0
+# The installed daemon's first start compiles every numba kernel afresh (the cache is keyed
+# by the source's path, and the wheel's is new): minutes on a loaded machine, not a hang.
+FIRST_START_BOUND_S = 600.0
 
 
 def _ok(done: subprocess.CompletedProcess[str]) -> subprocess.CompletedProcess[str]:
@@ -149,13 +152,13 @@ async def test_the_daemon_and_status_run_from_the_wheel_on_a_laid_out_directory(
         for old, new in zip(SHIPPED_TEAM_PORTS, ports, strict=True):
             text = text.replace(f"127.0.0.1:{old}", f"127.0.0.1:{new}")
         robot_file.write_text(text)
-    args = ("run", "--sim", "--robot", "alpha", "--config-dir", str(target), "--duration", "120")
+    args = ("run", "--sim", "--robot", "alpha", "--config-dir", str(target), "--duration", "900")
     async with processes.spawned(
         str(installed / "csfd"), *args, cwd=tmp_path, env=_env(),
         stdout=asyncio.subprocess.DEVNULL, stderr=asyncio.subprocess.PIPE,
     ):  # fmt: skip
         status = None
-        async with asyncio.timeout(STEP_TIMEOUT_S):
+        async with asyncio.timeout(FIRST_START_BOUND_S):
             while status is None:
                 done = await asyncio.to_thread(
                     _run, installed, "status", "--robot", "alpha", "--config-dir", str(target),

@@ -66,25 +66,6 @@ async def _summary(proc: asyncio.subprocess.Process) -> tuple[int, dict[str, Any
     return proc.returncode, summary, err.decode()
 
 
-async def test_a_short_match_moves_the_ball_and_reaps_every_process(tmp_path: Path) -> None:
-    async with _match(tmp_path, "--duration", "20", "--opponents", "zonal") as proc:
-        code, summary, err = await _summary(proc)
-    assert code == 0, err
-    assert summary["finished"]
-    assert summary["duration_s"] >= 20.0
-    assert summary["ball_distance_m"] > 0.0
-    robots = summary["robots"]
-    assert set(robots) == {"goalie", "alpha", "bravo", "charlie"}
-    assert all(r["exit_code"] == 0 for r in robots.values())
-    assert all(r["roles_s"] for r in robots.values())  # every daemon took a role
-    assert sum(r["distance_m"] for r in robots.values()) > 0.0  # the daemons drove them
-    assert all(r["cpu_share"] > 0.0 for r in robots.values())
-    assert summary["world_cpu_share"] > 0.0
-    assert summary["commit"] != ""
-    assert len(summary["load_avg"]) == 3
-    assert _processes_naming(str(tmp_path / "out")) == []
-
-
 async def test_ctrl_c_ends_the_match_with_a_summary_and_reaps_everything(
     tmp_path: Path,
 ) -> None:
@@ -132,19 +113,39 @@ def _is_world_host(pid: int) -> bool:
         return False
 
 
-async def test_two_matches_at_once_do_not_collide(tmp_path: Path) -> None:
+def _check_played_to_the_whistle(summary: dict[str, Any], duration_s: float) -> None:
+    assert summary["finished"]
+    assert summary["duration_s"] >= duration_s
+    robots = summary["robots"]
+    assert set(robots) == {"goalie", "alpha", "bravo", "charlie"}
+    assert all(r["exit_code"] == 0 for r in robots.values())
+    assert all(r["roles_s"] for r in robots.values())  # every daemon took a role
+    assert sum(r["distance_m"] for r in robots.values()) > 0.0  # the daemons drove them
+    assert all(r["cpu_share"] > 0.0 for r in robots.values())
+    assert summary["world_cpu_share"] > 0.0
+    assert summary["commit"] != ""
+    assert len(summary["load_avg"]) == 3
+
+
+async def test_two_short_matches_at_once_move_the_ball_and_reap_every_process(
+    tmp_path: Path,
+) -> None:
     # Each match makes its own ports, status sockets and ptys: two on one machine (as
-    # parallel tests and benchmarks run them) both play to the final whistle.
-    async def play(where: Path, seed: str) -> tuple[int, dict[str, Any], str]:
-        async with _match(where, "--duration", "8", "--no-cameras", "--seed", seed) as proc:
+    # parallel tests and benchmarks run them) both play to the final whistle. The first has
+    # the cameras on and zonal opponents, so its ball moves; the second plays without cameras.
+    async def play(where: Path, *args: str) -> tuple[int, dict[str, Any], str]:
+        async with _match(where, *args) as proc:
             return await _summary(proc)
 
     for name in ("a", "b"):
         (tmp_path / name).mkdir()
-    results = await asyncio.gather(play(tmp_path / "a", "1"), play(tmp_path / "b", "2"))
-    for code, summary, err in results:
-        assert code == 0, err
-        assert summary["finished"]
-        assert all(r["exit_code"] == 0 for r in summary["robots"].values())
-        assert all(r["roles_s"] for r in summary["robots"].values())
+    (code_a, with_cameras, err_a), (code_b, without, err_b) = await asyncio.gather(
+        play(tmp_path / "a", "--duration", "20", "--opponents", "zonal", "--seed", "1"),
+        play(tmp_path / "b", "--duration", "8", "--no-cameras", "--seed", "2"),
+    )
+    assert code_a == 0, err_a
+    assert code_b == 0, err_b
+    _check_played_to_the_whistle(with_cameras, 20.0)
+    _check_played_to_the_whistle(without, 8.0)
+    assert with_cameras["ball_distance_m"] > 0.0
     assert not _processes_naming(str(tmp_path))
