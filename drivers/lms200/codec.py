@@ -18,6 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
+from numba import njit
 
 from drivers.errors import FrameError
 
@@ -64,38 +65,31 @@ def crc16_reference(data: bytes | bytearray | memoryview) -> int:
     return crc
 
 
-def _shift_powers(n: int) -> npt.NDArray[np.uint16]:
-    """P[k, j] = S^k(1 << j), S being the CRC's shift step (linear over GF(2))."""
-    table = np.zeros((n, 16), dtype=np.uint16)
-    for j in range(16):
-        c = 1 << j
-        for k in range(n):
-            table[k, j] = c
-            top = c & 0x8000
-            c = (c << 1) & 0xFFFF
-            if top:
-                c ^= CRC_POLY
-    return table
+@njit(cache=True, nogil=True)
+def _crc16_kernel(data: npt.NDArray[np.uint8]) -> int:  # pragma: no cover (compiled)
+    """crc16_reference's byte loop, compiled (the tests hold crc16 to the reference)."""
+    crc = 0
+    prev = 0
+    for i in range(data.shape[0]):
+        b = int(data[i])
+        top = crc & 0x8000
+        crc = (crc << 1) & 0xFFFF
+        if top:
+            crc ^= CRC_POLY
+        crc ^= (prev << 8) | b
+        prev = b
+    return crc
 
 
-# The CRC is linear: crc = XOR over i of S^(n-1-i)(w_i), w_i = prev byte << 8 | byte. With the
-# powers of S tabulated, a long telegram costs a few numpy passes instead of a Python loop.
-_SHIFT_POWERS = _shift_powers(MAX_TELEGRAM_BYTES)
-_BIT = np.arange(16, dtype=np.uint16)
-_VECTOR_CRC_MIN_BYTES = 64  # below this the plain loop is faster
+_COMPILED_CRC_MIN_BYTES = 16  # below this the plain loop costs less than the call
 
 
 def crc16(data: bytes | bytearray | memoryview) -> int:
-    """SICK's CRC16 (see crc16_reference); vectorised for long telegrams."""
-    n = len(data)
-    if n < _VECTOR_CRC_MIN_BYTES or n > MAX_TELEGRAM_BYTES:
+    """SICK's CRC16 (see crc16_reference); compiled for all but the shortest telegrams (every
+    scan's 700-odd bytes are checked twice, by the simulated LMS and by the driver)."""
+    if len(data) < _COMPILED_CRC_MIN_BYTES:
         return crc16_reference(data)
-    b = np.frombuffer(bytes(data), dtype=np.uint8).astype(np.uint16)
-    w = b.copy()
-    w[1:] |= b[:-1] << np.uint16(8)
-    # All ones where bit j of w_i is set, else zero; row i of the reversed table is S^(n-1-i).
-    mask = np.uint16(0) - ((w[:, None] >> _BIT) & np.uint16(1))
-    return int(np.bitwise_xor.reduce((_SHIFT_POWERS[n - 1 :: -1] & mask).ravel()))
+    return int(_crc16_kernel(np.frombuffer(data, dtype=np.uint8)))
 
 
 def line_time_s(n_bytes: int, baud: int) -> float:
