@@ -40,6 +40,11 @@ from csfd.model.world import WorldModel
 REFEREE_STALE_S: Final = 2.0
 # At the kick-off pose when this close to it (the referee counts 0.3 m as placed).
 KICKOFF_ARRIVED_M: Final = 0.1
+# Farther than this from the kick-off pose, a hold on it is dropped and the robot drives
+# there again: the hold may be left over from the kick-off before (the same pose), or the
+# robot pushed off it since. Within the referee's 0.3 m, beyond a stop's overshoot (a robot
+# arriving at speed stops up to ~0.2 m past the point where it counted as arrived).
+KICKOFF_REPLACE_M: Final = 0.25
 # Outside the centre circle: the robot's edge this far beyond the circle's line.
 CIRCLE_MARGIN_M: Final = 0.1
 
@@ -125,8 +130,10 @@ def override(
     """The goal, request and hold the robot pursues under `order` instead of the cycle's
     own; None when the order leaves them as they are (play, or halt: the caller halts)."""
     if order.order is Order.PLACE and order.target is not None:
-        at = world.pose.pose.point.distance_to(order.target.point) < KICKOFF_ARRIVED_M
-        placed = Goal(order.target, at, goal.role)
+        off_m = world.pose.pose.point.distance_to(order.target.point)
+        if off_m > KICKOFF_REPLACE_M:
+            hold = positioning.Hold()
+        placed = Goal(order.target, off_m < KICKOFF_ARRIVED_M, goal.role)
         request, hold = positioning.step(placed, hold)
         return placed, dataclasses.replace(request, avoid_ball=True), hold
     if order.order is Order.PLAY and order.keep_out_of_circle:

@@ -20,7 +20,7 @@ from dataclasses import dataclass, replace
 
 from csfd.model.control import Manoeuvre, MotionCommand, MotionRequest
 from csfd.model.field import FieldGeometry
-from csfd.model.geometry import Point, wrap_angle
+from csfd.model.geometry import Point, Pose2D, wrap_angle
 from csfd.model.world import WorldModel
 from csfd.motion import blind, kicker
 from planners.base import Planner
@@ -33,6 +33,9 @@ from planners.snapshot import snapshot_from_world
 # tolerance.
 FACE_GAIN_PER_S = 2.0
 FACE_TOLERANCE_RAD = 0.15
+# A robot beyond the field's rectangle (in a goal's mouth: the planner covers the field only)
+# plans from the nearest point this far inside it, and drives there first.
+FIELD_EDGE_INSET_M = 0.01
 
 
 @dataclass(frozen=True, slots=True)
@@ -106,6 +109,10 @@ def _drive(
     snapshot = snapshot_from_world(
         world, field, avoid_ball=request.avoid_ball, previous_path=state.previous_path
     )
+    start = world.pose.pose
+    inside = _inside_field(start.point, field)
+    if inside != start.point:
+        snapshot = replace(snapshot, robot=Pose2D(inside.x_m, inside.y_m, start.theta_rad))
     try:
         path = planner.plan(snapshot, request.target.point).waypoints
     except PlannerError as e:
@@ -115,6 +122,15 @@ def _drive(
     if follow.arrived:
         return replace(face(request, world), waypoints=len(path)), Motion(path)
     return MotionCommand(follow.v_m_s, follow.omega_rad_s, len(path), "driving"), Motion(path)
+
+
+def _inside_field(p: Point, field: FieldGeometry) -> Point:
+    """`p`, or the nearest point `FIELD_EDGE_INSET_M` inside the field if it is beyond."""
+    hl, hw = field.half_length_m, field.half_width_m
+    if abs(p.x_m) <= hl and abs(p.y_m) <= hw:
+        return p
+    mx, my = hl - FIELD_EDGE_INSET_M, hw - FIELD_EDGE_INSET_M
+    return Point(min(max(p.x_m, -mx), mx), min(max(p.y_m, -my), my))
 
 
 def step(

@@ -93,6 +93,25 @@ def test_prepare_drives_to_the_kickoff_pose_avoiding_the_ball_then_waits_there()
     assert request.manoeuvre is Manoeuvre.FACE  # waits, turning to the pose's heading
 
 
+def test_a_hold_left_from_the_kickoff_before_does_not_keep_the_robot_off_its_pose() -> None:
+    """The goalkeeper's pose is the same at every kick-off: its hold on it from the first
+    must not leave it standing 'at target' where play left it, 0.8 m away."""
+    hold = positioning.Hold(POSES[0].point)  # arrived there at the kick-off before
+    away = model("goalie", Pose2D(-4.3, 0.7, 1.0), ("alpha", "bravo", "charlie"))
+    ruled = rules.override(rules.step(heard(PREPARE), away, ROSTER), ATTACK, hold, away, FIELD)
+    assert ruled is not None
+    goal, request, hold = ruled
+    assert (goal.target, goal.at_target) == (POSES[0], False)
+    assert (request.manoeuvre, request.target) == (Manoeuvre.DRIVE, POSES[0])
+    assert hold.at is None
+    # Pushed a little off it after arriving (within KICKOFF_REPLACE_M, 0.25 m): it keeps waiting.
+    near = model("goalie", Pose2D(-3.9, 0.05, 0.0), ("alpha", "bravo", "charlie"))
+    kept = positioning.Hold(POSES[0].point)
+    ruled = rules.override(rules.step(heard(PREPARE), near, ROSTER), ATTACK, kept, near, FIELD)
+    assert ruled is not None
+    assert ruled[1].manoeuvre is Manoeuvre.FACE
+
+
 def test_at_the_opponents_kickoff_targets_stay_out_of_the_centre_circle() -> None:
     ready = dataclasses.replace(PREPARE, phase=GamePhase.READY, kickoff=Side.THEM)
     m = model("alpha", Pose2D(-1.5, 0.0, 0.0))

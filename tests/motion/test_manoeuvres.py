@@ -140,3 +140,16 @@ def test_no_kick_request_never_fires_and_the_flippers_follow_the_request() -> No
     assert (held.kick, held.flippers_closed) == (False, True)
     free = _run(MotionRequest(Manoeuvre.FACE, pose), _world(pose), have_ball=True)
     assert (free.kick, free.flippers_closed) == (False, False)
+
+
+def test_a_robot_in_its_goal_mouth_plans_back_into_the_field() -> None:
+    """Beyond the goal line (in the goal, off the field rectangle the planner covers) the
+    plan starts from the field's edge in front of the robot, which then drives out to it:
+    it does not stand in its goal for the rest of the match."""
+    hl = FIELD.half_length_m
+    in_goal = Pose2D(-hl - 0.05, 0.6, 0.0)
+    target = Pose2D(-hl + 0.35, 0.3, math.pi / 2)
+    command = _run(MotionRequest(Manoeuvre.DRIVE, target), _world(in_goal))
+    assert not command.plan_failed, command.note
+    assert command.v_m_s > 0.0  # out of the goal, forwards
+    assert command.waypoints >= 2
