@@ -324,3 +324,26 @@ def test_walls_cut_into_pieces_by_robots_do_not_count_against_the_estimate() -> 
         )
         assert state.status is LocalizationStatus.TRACKING
     assert error_m(state, truth) < 0.01
+
+
+def test_a_corner_seen_with_its_walls_swapped_is_lost_and_found() -> None:
+    """In a corner the two walls in view fit a pose turned by about a right angle too, one
+    wall matched and the other explained by nothing. Found in a fast match: a robot pressed
+    into the corner beside its own goal tracked such a pose (heading 1.7 rad off, 0.35 m)
+    for a minute, because one unexplained wall did not count against it."""
+    truth = Pose2D(-4.0644, -2.1324, -2.5195)
+    w = world_with(truth, [])
+    wrong = Pose2D(-3.7251, -2.0653, -0.8193)
+    # Its uncertainty then (the heading's grown by a turn the wheels counted while stalled).
+    state = Localizer.starting_at(wrong, 0.027, 0.125, 0.0, ORIGIN)
+    statuses = []
+    for k in range(1, 16):
+        state = predict_odometry(OdometryReading(ORIGIN, 0.1 * k), state, SETUP)
+        state = correct_scan(
+            LaserScan(scan(w, truth, seed=k), ANGLES, 0.1 * k - 0.05), state, SETUP
+        )
+        statuses.append(state.status)
+    assert LocalizationStatus.LOST in statuses
+    assert state.status is LocalizationStatus.TRACKING
+    assert error_m(state, truth) < 0.02
+    assert abs(state.estimate().pose.theta_rad - truth.theta_rad) < math.radians(2.0)

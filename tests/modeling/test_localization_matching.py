@@ -6,6 +6,8 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from csfd.model.geometry import Point, Pose2D
 from csfd.modeling.localization.lines import (
@@ -13,7 +15,13 @@ from csfd.modeling.localization.lines import (
     extract_lines,
     scan_points_in_robot_frame,
 )
-from csfd.modeling.localization.matching import associate, global_candidates, mirror
+from csfd.modeling.localization.matching import (
+    associate,
+    associate_counting,
+    associate_counting_reference,
+    global_candidates,
+    mirror,
+)
 from tests.modeling.test_localization_lines import ANGLES, FIELD, MODEL, MOUNT, scan, world_with
 
 PRIOR = np.diag([0.1**2, 0.1**2, math.radians(5.0) ** 2])
@@ -107,3 +115,30 @@ def test_a_scan_of_one_wall_gives_no_global_candidate() -> None:
     pts, _, _ = scan_points_in_robot_frame(r, ANGLES, MOUNT, LineExtractionParams())
     assert len(segs) == 1
     assert global_candidates(segs, pts, MODEL, FIELD.half_length_m, FIELD.half_width_m) == ()
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    x=st.floats(-4.2, 4.2), y=st.floats(-2.2, 2.2), theta=st.floats(-math.pi, math.pi),
+    dx=st.floats(-0.4, 0.4), dy=st.floats(-0.4, 0.4), dtheta=st.floats(-0.5, 0.5),
+    sigma=st.floats(0.005, 0.3),
+)  # fmt: skip
+def test_the_array_association_is_the_reference_loops(
+    x: float, y: float, theta: float, dx: float, dy: float, dtheta: float, sigma: float
+) -> None:
+    """Every segment against every model line in arrays gives what the loop over segments
+    gives: the same matches, innovations and counts, from right and wrong predictions."""
+    truth = Pose2D(x, y, theta)
+    others = [p for p in CROWD if p.distance_to(truth.point) > 0.6]
+    segs = extract_lines(scan(world_with(truth, others), truth), ANGLES, MOUNT)
+    guess = Pose2D(x + dx, y + dy, theta + dtheta)
+    cov = np.diag([sigma**2, sigma**2, (2.0 * sigma) ** 2])
+    fast, fast_fitting = associate_counting(segs, guess, cov, MODEL)
+    slow, slow_fitting = associate_counting_reference(segs, guess, cov, MODEL)
+    assert fast_fitting == slow_fitting
+    assert [(m.model_index, m.segment) for m in fast] == [(m.model_index, m.segment) for m in slow]
+    for a, b in zip(fast, slow, strict=True):
+        assert a.innovation == pytest.approx(b.innovation, abs=1e-12)
+        assert a.mahalanobis2 == pytest.approx(b.mahalanobis2, rel=1e-9)
+        assert a.jacobian == b.jacobian
+        assert a.noise == b.noise

@@ -106,10 +106,13 @@ class FilterParams:
     # Scans in a row with walls in view and none fitting the estimate before it counts as
     # lost (soccer.md 1.2 step 5 says 10 at 10 Hz; ours: 4, for the 2 s kidnap target).
     lost_after_scans: int = 4
-    # Segments in a scan that fit no model line near the estimate before the scan counts
-    # against the estimate (robots make no segments, so an unmatched segment is a wall seen
-    # from elsewhere).
-    unexplained_segments: int = 2
+    # A scan counts against the estimate when at least this many of its segments fit no
+    # model line near it and they are at least as many as the matched lines (robots make
+    # no segments, so an unmatched segment is a wall seen from elsewhere). One is enough:
+    # in a corner the two walls also fit a pose turned by a right angle, one matched, the
+    # other explained by nothing (a fast match's robot tracked such a pose for a minute
+    # when it took two, and more unexplained than matched).
+    unexplained_segments: int = 1
     # Consecutive scans that must agree on a relocalization candidate (soccer.md 1.3/1.5: 3).
     confirm_scans: int = 3
     confirm_xy_m: float = 0.15
@@ -389,7 +392,7 @@ def _correct_at(scan: _AtScan, state: Localizer, setup: LocalizationSetup) -> _S
         status = LocalizationStatus.TRACKING
     else:
         status = LocalizationStatus.COASTING
-    contradicts = unexplained >= p.unexplained_segments and unexplained > len(matches)
+    contradicts = unexplained >= p.unexplained_segments and unexplained >= len(matches)
     misses = state.misses + 1 if contradicts else 0
     if misses >= p.lost_after_scans:
         status = LocalizationStatus.LOST

@@ -13,6 +13,7 @@ the scan at that time.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 import numpy.typing as npt
@@ -32,10 +33,19 @@ class ScanTiming:
     field_of_view_share: float = 0.5
 
     def beam_offsets_s(self, angle_rad: FloatArray) -> FloatArray:
-        """Each beam's measuring time relative to the scan's stamp (<= 0)."""
-        a_deg = np.degrees(np.asarray(angle_rad, dtype=np.float64))
-        if self.revolution_s <= 0.0 or len(a_deg) < 2:
-            return np.zeros(len(a_deg))
+        """Each beam's measuring time relative to the scan's stamp (<= 0), read-only. Every
+        scan of a laser has the same angles: computed once for them (the pose step asks for
+        them twice a scan, which cost a tenth of its time)."""
+        a = np.ascontiguousarray(angle_rad, dtype=np.float64)
+        return _beam_offsets_s(self.revolution_s, self.field_of_view_share, a.tobytes())
+
+
+@lru_cache(maxsize=16)
+def _beam_offsets_s(revolution_s: float, field_of_view_share: float, angles: bytes) -> FloatArray:
+    a_deg = np.degrees(np.frombuffer(angles, dtype=np.float64))
+    if revolution_s <= 0.0 or len(a_deg) < 2:
+        offsets = np.zeros(len(a_deg))
+    else:
         steps = np.abs(np.diff(a_deg))
         step = float(np.min(steps[steps > 1e-6])) if np.any(steps > 1e-6) else 1.0
         revolutions = max(1, round(1.0 / step))
@@ -43,6 +53,8 @@ class ScanTiming:
         index = np.round((a_deg % 1.0) / step).astype(np.int64) % revolutions
         span = a_deg.max() - a_deg.min()
         # Within its revolution: the last angle is measured last.
-        within = (a_deg.max() - a_deg) / max(span, 1e-9) * self.field_of_view_share
-        offsets = -((revolutions - 1 - index) + within) * self.revolution_s
-        return np.asarray(offsets, dtype=np.float64)
+        within = (a_deg.max() - a_deg) / max(span, 1e-9) * field_of_view_share
+        offsets = -((revolutions - 1 - index) + within) * revolution_s
+    out = np.array(offsets, dtype=np.float64)
+    out.setflags(write=False)  # shared by every caller
+    return out
