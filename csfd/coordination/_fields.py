@@ -28,19 +28,26 @@ _MAX_EXPONENT = 30.0
 
 
 @njit(cache=True, nogil=True)
-def decays(
+def _scaled_distances(
     xs: FloatArray, ys: FloatArray, players: FloatArray, length_m: float
 ) -> FloatArray:  # pragma: no cover (compiled)
-    """exp(-d / length) for every player (first axis) and cell: the repulsion of every field
-    from that player, up to the field's own factor exp(clearance / length). The active and
-    the support field repel from nearly the same players: one exp per player and cell."""
     out = np.empty((players.shape[0], ys.shape[0], xs.shape[0]))
     for k in range(players.shape[0]):
         for i in range(ys.shape[0]):
             for j in range(xs.shape[0]):
                 dx, dy = xs[j] - players[k, 0], ys[i] - players[k, 1]
                 # sqrt, not hypot: hypot's care for overflow costs twice as much here.
-                out[k, i, j] = math.exp(-math.sqrt(dx * dx + dy * dy) / length_m)
+                out[k, i, j] = -math.sqrt(dx * dx + dy * dy) / length_m
+    return out
+
+
+def decays(xs: FloatArray, ys: FloatArray, players: FloatArray, length_m: float) -> FloatArray:
+    """exp(-d / length) for every player (first axis) and cell: the repulsion of every field
+    from that player, up to the field's own factor exp(clearance / length). The active and
+    the support field repel from nearly the same players: one exp per player and cell, in
+    numpy's vectorised exp (several times faster than a compiled loop's exp)."""
+    out = _scaled_distances(xs, ys, players, length_m)
+    np.exp(out, out=out)
     return out
 
 
