@@ -1,13 +1,11 @@
-"""`csfd roles`: team coordination on a scenario, or a simulated match with its statistics.
+"""`csfd roles`: team coordination on a scenario.
 
     csfd roles --scenario etc/scenarios/roles/defence.toml [--json] [--plot FILE.png]
-    csfd roles --simulate 600 [--latency-s 0.1] [--loss 0.1] [--drop bravo:60:70] [--json]
 
-The scenario mode prints every robot's role, wanted role, target and utilities after the
-team has exchanged reports for the scenario's cycles, and draws the view robot's three
-potential fields like the paper's figures 7-9. The simulate mode runs the multi-robot
-simulation (csfd.coordination.simulation) and prints the paper's table 1 and formation
-figures next to the measured ones (`csfd bench roles` is the same run).
+It prints every robot's role, wanted role, target and utilities after the team has exchanged
+reports for the scenario's cycles, and draws the view robot's three potential fields like the
+paper's figures 7-9. The paper's table 1 over whole matches is `csfd bench roles` (our
+daemons' fast matches), and `csfd report DIR --plot OUT` draws a match's role timelines.
 """
 
 from __future__ import annotations
@@ -18,32 +16,21 @@ import tomllib
 from pathlib import Path
 from typing import Any
 
-from csfd.cliargs import add_config_dir, add_plot, positive_float
+from csfd.cliargs import add_config_dir, add_plot
 from csfd.config import build_section
 from csfd.coordination.scenario import Scenario, ScenarioResult, run_scenario
-from csfd.coordination.simulation import simulate
-from csfd.coordination.stats import team_stats
 from csfd.errors import UsageError
-from csfd.model.roles import FIELD_ROLES
-from csfd.progress import steps
 from csfd.runinfo import with_run_info
-from csfd.scenarios.match import (
-    add_sim_arguments,
-    format_stats,
-    sim_params,
-    stats_json,
-    team_coordination,
-)
+from csfd.scenarios.match import team_coordination
 
 
 def configure(p: argparse.ArgumentParser) -> None:
-    mode = p.add_mutually_exclusive_group(required=True)
-    mode.add_argument("--scenario", type=Path, help="a situation (TOML, etc/scenarios/roles/)")
-    mode.add_argument("--simulate", type=positive_float, metavar="SECONDS", help="simulate a match")
-    add_sim_arguments(p)
+    p.add_argument(
+        "--scenario", type=Path, required=True, help="a situation (TOML, etc/scenarios/roles/)"
+    )
     add_config_dir(p)
     p.add_argument("--json", action="store_true", help="print the result as JSON")
-    add_plot(p, "draw the result (the fields, or the roles over time)")
+    add_plot(p, "draw the view robot's three potential fields")
     p.set_defaults(handler=with_run_info(handle))  # --json carries the run metadata
 
 
@@ -73,7 +60,7 @@ def scenario_json(res: ScenarioResult) -> dict[str, Any]:
     return {"robots": robots}
 
 
-def _handle_scenario(args: argparse.Namespace) -> int:
+def handle(args: argparse.Namespace) -> int:
     config, fg, _names, _keeper = team_coordination(args.config_dir)
     scn = load_scenario(args.scenario)
     res = run_scenario(scn, config, fg)
@@ -92,26 +79,3 @@ def _handle_scenario(args: argparse.Namespace) -> int:
             f"({d.target.x_m:5.2f}, {d.target.y_m:5.2f})  {utils}"
         )
     return 0
-
-
-def run_simulation(args: argparse.Namespace, seconds: float) -> int:
-    config, fg, names, keeper = team_coordination(args.config_dir)
-    params = sim_params(args, seconds, names, keeper)
-    with steps(f"simulating {seconds:g} s", round(params.duration_s / params.period_s)) as advance:
-        result = simulate(params, config, fg, advance)
-    stats = team_stats(result.ticks, result.period_s, len(FIELD_ROLES))
-    if getattr(args, "plot", None) is not None:
-        from csfd.plotting.roles import plot_timeline
-
-        plot_timeline(result, args.plot)
-    if args.json:
-        print(json.dumps(stats_json(stats, result, params), indent=2))
-    else:
-        print(format_stats(stats, result, params))
-    return 0
-
-
-def handle(args: argparse.Namespace) -> int:
-    if args.scenario is not None:
-        return _handle_scenario(args)
-    return run_simulation(args, args.simulate)

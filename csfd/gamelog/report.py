@@ -4,8 +4,8 @@ non-unique episode), the formation (the mean distance between the field players'
 each role's mean distance from its target), the localization and ball error against the
 world's ground truth, and the match statistics.
 
-Table 1 and the formation are csfd.coordination.stats.team_stats (the statistics `csfd
-bench roles` reports on its separate simulation) over each match's role history: every
+Table 1 and the formation are csfd.coordination.stats.team_stats (`csfd bench roles`
+reads its fast matches' logs through this module too) over each match's role history: every
 robot's role and target as its own `/robot/<r>/role` records say, sampled on a common grid
 of `GRID_PERIOD_S` from the kick-off to the final whistle (the whole log without a world
 log); a robot without a record younger than `ROLE_STALE_S` at a grid point is down. A

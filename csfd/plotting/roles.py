@@ -1,6 +1,6 @@
 """Pictures for `csfd roles`: the potential fields of the three field roles (like the
 paper's figures 7-9: dark cells undesirable, light cells desirable, the resulting position
-marked white) and, for a simulated match, each robot's role over time."""
+marked white); the role colours and the field drawing the other role pictures share."""
 
 from __future__ import annotations
 
@@ -15,7 +15,6 @@ from matplotlib.patches import Circle, Rectangle
 
 from csfd.config import load_layers
 from csfd.coordination.scenario import Scenario, ScenarioResult
-from csfd.coordination.simulation import SimResult
 from csfd.errors import ConfigError
 from csfd.model.field import FieldGeometry
 from csfd.model.roles import FIELD_ROLES, Role
@@ -116,35 +115,4 @@ def plot_fields(
         ax.set_xlabel("x (m)")
         ax.set_ylabel("y (m)")
     fig.suptitle(f"{scn.description} -- fields as {scn.view} sees them (light = desirable)")
-    save(fig, path, dpi=90, bbox_inches="tight")
-
-
-def plot_timeline(result: SimResult, path: Path) -> None:
-    """Each robot's role over the simulated time."""
-    names = sorted({s.robot for t in result.ticks for s in t.robots})
-    fig, ax = plt.subplots(figsize=(14, 1.0 + 0.6 * len(names)), constrained_layout=True)
-    for i, name in enumerate(names):
-        for role, colour in ROLE_COLOURS.items():
-            ts = [
-                t.t_s for t in result.ticks for s in t.robots if s.robot == name and s.role is role
-            ]
-            ax.scatter(
-                ts,
-                [i] * len(ts),
-                s=4,
-                marker="s",
-                color=colour,
-                label=role.value if i == 0 else None,
-            )
-    ax.set_yticks(range(len(names)), names)
-    ax.set_xlabel("simulated time (s)")
-    # Above the axes: inside, it hides a robot's row.
-    ax.legend(
-        loc="lower right",
-        bbox_to_anchor=(1.0, 1.0),
-        ncols=4,
-        fontsize=8,
-        frameon=False,
-        markerscale=3,
-    )
     save(fig, path, dpi=90, bbox_inches="tight")

@@ -150,7 +150,7 @@ class FastOptions:
     cameras: bool = True  # False: [vision] off for every robot (no percepts)
     # The game logs (docs/logs.md) of every daemon and of the world; None: none kept.
     mcap_dir: Path | None = None
-    # Every robot's configuration changed so (csfd bench roles --daemons: the ART-style
+    # Every robot's configuration changed so (csfd bench roles: the ART-style
     # coordination baseline); None: as configured.
     configure: Callable[[Config], Config] | None = None
     # Robots taken off the field and put back at these playing times (csfd bench roles

@@ -15,8 +15,6 @@ from tests.cli.helpers import REPO, STEP_S, Finished, csfd
 
 # What a command is waited on for, with the progress it draws.
 LONG_COMMANDS = [
-    (("roles", "--simulate", "20"), "simulating 20 s"),
-    (("bench", "roles", "--seconds", "20"), "art-baseline: simulating 20 s"),
     (("bench", "planner", "--cases", "40"), "planning the random cases"),
     (
         ("device", "pioneer", "--port", "/dev/ttyCSFD-NONE", "--connect-timeout", "2"),
@@ -27,7 +25,7 @@ LONG_COMMANDS = [
         "waiting for /dev/ttyCSFD-NONE (the LMS200 to stream, up to 2 s) ...",
     ),
 ]
-IDS = ["roles-simulate", "bench-roles", "bench-planner", "pioneer-wait", "lms200-wait"]
+IDS = ["bench-planner", "pioneer-wait", "lms200-wait"]
 # What rich draws a bar or a status line with: cursor movement/erase sequences, the bar and
 # the spinner's glyphs.
 CONTROL = ("\x1b[", "\r", "━", "⠋")

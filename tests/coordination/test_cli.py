@@ -1,4 +1,5 @@
-"""`csfd roles` and `csfd bench roles` on the command line."""
+"""`csfd roles` and `csfd bench roles`'s options on the command line (the bench's matches:
+tests/gamelog/test_report.py)."""
 
 from __future__ import annotations
 
@@ -89,38 +90,17 @@ def test_bad_scenarios_are_one_line_errors(
     assert "no such scenario" in capsys.readouterr().err
 
 
-def test_simulate_prints_the_paper_table(
-    tmp_path: Path, capsys: pytest.CaptureFixture[str]
-) -> None:
-    png = tmp_path / "timeline.png"
-    args = ["roles", "--simulate", "20", "--drop", "bravo:5:10", "--json", "--plot", str(png)]
-    assert main(args) == 0
-    data = json.loads(capsys.readouterr().out)
-    assert data["simulated_s"] == pytest.approx(20.0)
-    assert set(data["roles"]) == {"goalkeeper", "active", "strategic", "support"}
-    assert data["roles"]["active"]["paper"]["kept_s"] == 5.4
-    assert data["takeovers"][0]["robot"] == "bravo"
-    assert png.read_bytes()[:4] == b"\x89PNG"
-    assert main(["roles", "--simulate", "10"]) == 0
-    assert "not unique" in capsys.readouterr().out
-
-
-def test_bad_simulation_options(capsys: pytest.CaptureFixture[str]) -> None:
-    assert main(["roles", "--simulate", "10", "--drop", "zulu:1:2"]) == 2
-    assert "no robot 'zulu'" in capsys.readouterr().err
-    assert main(["roles", "--simulate", "10", "--drop", "bravo:5"]) == 2
-    assert "ROBOT:START:END" in capsys.readouterr().err
-    assert main(["roles", "--simulate", "10", "--loss", "1.5"]) == 2
-    assert "--loss" in capsys.readouterr().err
-    assert main(["roles", "--simulate", "0"]) == 2
-
-
-def test_bench_roles_compares_with_the_art_baseline(capsys: pytest.CaptureFixture[str]) -> None:
-    assert main(["bench", "roles", "--seconds", "15", "--json"]) == 0
-    data = json.loads(capsys.readouterr().out)
-    assert set(data["runs"]) == {"csfd", "art-baseline"}
-    assert data["runs"]["csfd"]["decide_median_ms"] > 0.0
-    # Without the claim rule and hysteresis roles change far more often.
-    ours = data["runs"]["csfd"]["roles"]["active"]["runs"]
-    art = data["runs"]["art-baseline"]["roles"]["active"]["runs"]
-    assert art > ours
+def test_bad_bench_roles_options_are_one_line_errors(capsys: pytest.CaptureFixture[str]) -> None:
+    for args, said in (
+        (["--drop", "zulu:1:2"], "no robot 'zulu'"),
+        (["--drop", "bravo:5"], "ROBOT:START:END"),
+        (["--drop", "bravo:5:4"], "0 <= START < END"),
+        (["--seconds", "10", "--drop", "bravo:12:14"], "START is after the match"),
+        (["--drop", "bravo:1:2", "--drop", "bravo:1.5:3"], "taken off twice"),
+        (["--loss", "1.5"], "--loss"),
+        (["--latency-s", "0.01", "--jitter-s", "0.02"], "--jitter-s"),
+    ):
+        assert main(["bench", "roles", *args]) == 2, args
+        err = capsys.readouterr().err.strip()
+        assert said in err, (args, err)
+        assert len(err.splitlines()) == 1, err

@@ -156,11 +156,11 @@ def test_find_matches_takes_a_match_or_its_parent(two_matches: Path) -> None:
 
 
 @pytest.mark.slow
-def test_bench_roles_daemons_reads_table_1_from_the_daemons_logs(tmp_path: Path) -> None:
+def test_bench_roles_reads_table_1_from_the_daemons_logs(tmp_path: Path) -> None:
     keep = tmp_path / "kept"
     done = processes.run(
-        [sys.executable, "-m", "csfd", "bench", "roles", "--daemons", "--seconds", "2",
-         "--matches", "1", "--keep", str(keep), "--json"],
+        [sys.executable, "-m", "csfd", "bench", "roles", "--seconds", "3", "--matches", "1",
+         "--drop", "alpha:1:2", "--keep", str(keep), "--json"],
         timeout_s=BENCH_BOUND_S, cwd=REPO,
     )  # fmt: skip
     assert done.returncode == 0, done.stderr
@@ -171,10 +171,16 @@ def test_bench_roles_daemons_reads_table_1_from_the_daemons_logs(tmp_path: Path)
         assert run["matches"] == 1
         assert set(run["table1"]) == {"goalkeeper", "active", "strategic", "support"}
         assert run["table1"]["goalkeeper"]["runs"] >= 1
-        # The figures are those of the logs the matches left: csfd report agrees.
         again = run_csfd("report", str(keep / label), "--json")
         assert again.returncode == 0, again.stderr
-        assert json.loads(again.stdout.splitlines()[-1])["table1"] == run["table1"]
+        # The figures are those of the logs the matches left (alpha left out while off).
+        plain = json.loads(again.stdout.splitlines()[-1])["table1"]
+        assert plain["goalkeeper"] == run["table1"]["goalkeeper"]
+        assert set(plain) == set(run["table1"])
+        (drop,) = run["takeovers"]
+        assert (drop["robot"], drop["match"]) == ("alpha", 0)
+        assert set(drop) == {"robot", "role", "needed", "after_s", "match"}
+        assert run["coordination_ms_per_cycle"][0] > 0.0
     assert {"commit", "seed", "load_avg"} <= set(result["run"])
 
 
