@@ -25,6 +25,7 @@ from scipy.optimize import linear_sum_assignment
 
 from csfd.model.geometry import Point
 from csfd.model.world import ObstacleEstimate, PoseEstimate
+from csfd.modeling._tracking_kernels import cv_predict, position_update
 from csfd.modeling.ball import constant_velocity
 
 FloatArray = npt.NDArray[np.float64]
@@ -80,13 +81,22 @@ class Tracks:
     taken: tuple[tuple[str, float], ...] = ()
 
 
+def cv_predict_reference(
+    mean: FloatArray, cov: FloatArray, dt_s: float, accel_sigma_m_s2: float
+) -> tuple[FloatArray, FloatArray]:
+    """The constant-velocity prediction in numpy: the readable version of the compiled
+    `_tracking_kernels.cv_predict` the tracker runs (the tests hold that one to this)."""
+    fm, q = constant_velocity(dt_s, accel_sigma_m_s2)
+    return fm @ mean, fm @ cov @ fm.T + q
+
+
 def _predict(t: Track, now_s: float, params: TrackingParams) -> Track:
     dt = now_s - t.stamp_s
     if dt <= 0.0:
         return t
-    fm, q = constant_velocity(dt, params.accel_sigma_m_s2)
-    return Track(t.ident, fm @ t.mean, fm @ t.cov @ fm.T + q, now_s, t.radius_m, t.hits,
-                 t.born_s, t.last_hit_s, t.sources)  # fmt: skip
+    mean, cov = cv_predict(t.mean, t.cov, dt, params.accel_sigma_m_s2)
+    return Track(t.ident, mean, cov, now_s, t.radius_m, t.hits, t.born_s, t.last_hit_s,
+                 t.sources)  # fmt: skip
 
 
 def _r(d: ObstacleEstimate, params: TrackingParams) -> FloatArray:
@@ -112,24 +122,34 @@ def mahalanobis(
     return d2
 
 
+def position_update_reference(
+    mean: FloatArray, cov: FloatArray, z_x: float, z_y: float, r2: float, max_speed_m_s: float
+) -> tuple[FloatArray, FloatArray]:
+    """One position measurement (Joseph form; the 2 x 2 inverse written out) in numpy: the
+    readable version of the compiled `_tracking_kernels.position_update` the tracker runs."""
+    a, b, c = cov[0, 0] + r2, cov[0, 1], cov[1, 1] + r2
+    det = a * c - b * b
+    s_inv = np.array([[c, -b], [-b, a]]) / det
+    k = cov[:, :2] @ s_inv  # P H^T S^-1
+    nu = np.array([z_x - mean[0], z_y - mean[1]])
+    new_mean = mean + k @ nu
+    a_m = np.eye(4)
+    a_m[:, :2] -= k
+    new_cov = a_m @ cov @ a_m.T + r2 * (k @ k.T)
+    speed = math.hypot(new_mean[2], new_mean[3])
+    if speed > max_speed_m_s:
+        new_mean[2:] *= max_speed_m_s / speed
+    return new_mean, new_cov
+
+
 def _update(
     t: Track, d: ObstacleEstimate, now_s: float, params: TrackingParams, source: str
 ) -> Track:
-    """The track after one detection (Joseph form; the 2 x 2 inverse written out)."""
+    """The track after one detection."""
     r2 = max(d.sigma_m, params.min_sigma_m) ** 2
-    p = t.cov
-    a, b, c = p[0, 0] + r2, p[0, 1], p[1, 1] + r2
-    det = a * c - b * b
-    s_inv = np.array([[c, -b], [-b, a]]) / det
-    k = p[:, :2] @ s_inv  # P H^T S^-1
-    nu = np.array([d.position.x_m - t.mean[0], d.position.y_m - t.mean[1]])
-    mean = t.mean + k @ nu
-    a_m = np.eye(4)
-    a_m[:, :2] -= k
-    cov = a_m @ p @ a_m.T + r2 * (k @ k.T)
-    speed = math.hypot(mean[2], mean[3])
-    if speed > params.max_speed_m_s:
-        mean[2:] *= params.max_speed_m_s / speed
+    mean, cov = position_update(
+        t.mean, t.cov, d.position.x_m, d.position.y_m, r2, params.max_speed_m_s
+    )
     return Track(t.ident, mean, cov, t.stamp_s, d.radius_m, t.hits + 1, t.born_s, now_s,
                  t.sources | {source})  # fmt: skip
 

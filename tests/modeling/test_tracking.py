@@ -3,9 +3,22 @@ identities, teammates told from opponents, a report taken once."""
 
 from __future__ import annotations
 
+import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
 from csfd.model.geometry import Point, Pose2D
 from csfd.model.world import ObstacleEstimate, PoseEstimate
-from csfd.modeling.tracking import DEFAULT_TRACKING, Tracks, associate, step, update
+from csfd.modeling._tracking_kernels import cv_predict, position_update
+from csfd.modeling.tracking import (
+    DEFAULT_TRACKING,
+    Tracks,
+    associate,
+    cv_predict_reference,
+    position_update_reference,
+    step,
+    update,
+)
 
 CYCLE_S = 0.1
 
@@ -95,3 +108,45 @@ def test_two_robots_reports_of_one_player_the_gate_kept_apart_are_one_track() ->
                    ("bravo", [_det(1.25, 0.0, t, sigma=0.02)])]  # fmt: skip
         state, out = step(state, batches, [], t)
     assert len(out) == 1
+
+
+_STATE = st.lists(st.floats(-5.0, 5.0), min_size=4, max_size=4)
+_ROOT = st.lists(st.floats(-1.0, 1.0), min_size=16, max_size=16)
+
+
+def _covariance(root: list[float]) -> np.ndarray:
+    a = np.array(root).reshape(4, 4)
+    return a @ a.T + 1e-4 * np.eye(4)
+
+
+@settings(max_examples=60, deadline=None)
+@given(mean=_STATE, root=_ROOT, dt=st.floats(1e-3, 2.0), sigma=st.floats(0.1, 3.0))
+def test_the_compiled_prediction_matches_numpy(
+    mean: list[float], root: list[float], dt: float, sigma: float
+) -> None:
+    m, p = np.array(mean), _covariance(root)
+    got, want = cv_predict(m, p, dt, sigma), cv_predict_reference(m, p, dt, sigma)
+    assert np.allclose(got[0], want[0], rtol=1e-12, atol=1e-12)
+    assert np.allclose(got[1], want[1], rtol=1e-12, atol=1e-12)
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    mean=_STATE,
+    root=_ROOT,
+    z=st.tuples(st.floats(-5.0, 5.0), st.floats(-5.0, 5.0)),
+    sigma=st.floats(0.01, 1.0),
+    max_speed=st.floats(0.5, 10.0),
+)
+def test_the_compiled_update_matches_numpy(
+    mean: list[float],
+    root: list[float],
+    z: tuple[float, float],
+    sigma: float,
+    max_speed: float,
+) -> None:
+    m, p = np.array(mean), _covariance(root)
+    got = position_update(m, p, z[0], z[1], sigma**2, max_speed)
+    want = position_update_reference(m, p, z[0], z[1], sigma**2, max_speed)
+    assert np.allclose(got[0], want[0], rtol=1e-9, atol=1e-9)
+    assert np.allclose(got[1], want[1], rtol=1e-9, atol=1e-9)
