@@ -4,6 +4,7 @@ identities, teammates told from opponents, a report taken once."""
 from __future__ import annotations
 
 import numpy as np
+import numpy.typing as npt
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -114,9 +115,10 @@ _STATE = st.lists(st.floats(-5.0, 5.0), min_size=4, max_size=4)
 _ROOT = st.lists(st.floats(-1.0, 1.0), min_size=16, max_size=16)
 
 
-def _covariance(root: list[float]) -> np.ndarray:
-    a = np.array(root).reshape(4, 4)
-    return a @ a.T + 1e-4 * np.eye(4)
+def _covariance(root: list[float]) -> npt.NDArray[np.float64]:
+    a = np.array(root, dtype=np.float64).reshape(4, 4)
+    cov: npt.NDArray[np.float64] = a @ a.T + 1e-4 * np.eye(4)
+    return cov
 
 
 @settings(max_examples=60, deadline=None)
