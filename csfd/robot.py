@@ -28,7 +28,7 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, replace
 from typing import Any, Protocol
 
-from csfd.behaviour import coordination, play, positioning
+from csfd.behaviour import coordination, play, positioning, unstick
 from csfd.behaviour import referee as referee_rules
 from csfd.behaviour.selection import SelectionState
 from csfd.config import Config
@@ -41,7 +41,7 @@ from csfd.model.referee import GamePhase, HeardReferee
 from csfd.model.reports import UtilityReport
 from csfd.model.roles import Role
 from csfd.model.sensing import BallSighting, LaserScan, OdometryReading
-from csfd.model.skill import Choice
+from csfd.model.skill import Choice, SkillName
 from csfd.model.world import Observation, TeammateState, WorldModel
 from csfd.modeling import ball, have_ball, obstacles, tracking, world
 from csfd.modeling import pose as pose_stage
@@ -326,9 +326,14 @@ class Robot:
         else:
             goal = coordination.goto(model, self.goto)
         laps.lap("coordination")
+        sip = self.pioneer.latest  # its stall flags: Unstick's cue
+        stall = unstick.reading(None if sip is None else sip.stalled,
+                                math.nan if sip is None else sip.stamp_s, now,
+                                self.last.v_m_s)  # fmt: skip
         request, choice, played = play.step(
-            goal, model, held, cfg.behaviour, cfg.field, play.Play(mem.hold, mem.selection), now
-        )
+            goal, model, held, cfg.behaviour, cfg.field, play.Play(mem.hold, mem.selection), now,
+            stall,
+        )  # fmt: skip
         hold, self.choice = played.hold, choice
         self.skills.count(None if choice is None else choice.skill.value, cfg.loop.period_s)
         # The referee's word: halt, go to the kick-off pose, keep out of the centre circle.
@@ -336,7 +341,7 @@ class Robot:
         present = sorted(self.team.present()) if self.team is not None else ()
         order = self.referee_order = referee_rules.step(heard, model, cfg.team.members, present)
         ruled = referee_rules.override(order, goal, mem.hold, model, cfg.field)
-        if ruled is not None:
+        if ruled is not None and (choice is None or choice.skill is not SkillName.UNSTICK):
             goal, request, hold = ruled
         laps.lap("behaviour")
         # Motion.

@@ -132,6 +132,19 @@ class NetworkParams:
 
 
 @dataclass(frozen=True, slots=True)
+class UnstickParams:
+    """Unstick (csfd.behaviour.unstick): when the stall flags say stuck, and the escape."""
+
+    window_s: float = field(metadata={"min": 0.2, "max": 10.0})  # judged over this long ...
+    stuck_share: float = field(metadata={"min": 0.1, "max": 1.0})  # ... stalled this share
+    back_m_s: float = field(metadata={"min": 0.05, "max": 0.5})  # backing off this fast ...
+    back_s: float = field(metadata={"min": 0.1, "max": 5.0})  # ... this long,
+    turn_rad_s: float = field(metadata={"min": 0.1, "max": 5.0})  # then turning this fast ...
+    turn_s: float = field(metadata={"min": 0.0, "max": 5.0})  # ... this long;
+    cool_down_s: float = field(metadata={"min": 0.0, "max": 10.0})  # no new stall counts
+
+
+@dataclass(frozen=True, slots=True)
 class BehaviourConfig:
     mode: BehaviourMode
     skills: SkillParams
@@ -139,3 +152,4 @@ class BehaviourConfig:
     perception: PerceptionParams
     goals: GoalImportance
     network: NetworkParams
+    unstick: UnstickParams

@@ -7,7 +7,7 @@
   motion request (the flippers closing on a held ball). Under `--goto` (no role) the robot
   positions.
 
-    request, choice, state = step(goal, world, have_ball, config, field, state, now_s)
+    request, choice, state = step(goal, world, have_ball, config, field, state, now_s, stall)
 
 `SkillTally` counts each skill's starts and seconds over a run (the match statistics).
 """
@@ -22,6 +22,7 @@ from csfd.behaviour import positioning, selection
 from csfd.behaviour.params import BehaviourConfig
 from csfd.behaviour.selection import SelectionState
 from csfd.behaviour.skills import SkillContext
+from csfd.behaviour.unstick import StallReading
 from csfd.model.control import Goal, MotionRequest
 from csfd.model.field import FieldGeometry
 from csfd.model.skill import Choice
@@ -45,14 +46,16 @@ def step(
     field_geometry: FieldGeometry,
     state: Play,
     now_s: float,
+    stall: StallReading | None = None,
 ) -> tuple[MotionRequest, Choice | None, Play]:
-    """This cycle's motion request, the selection's choice (None when positioning)."""
+    """This cycle's motion request, the selection's choice (None when positioning). `stall`:
+    the base's stall flags for Unstick (None: not known)."""
     if config.mode == "positioning" or goal.role is None:
         request, hold = positioning.step(goal, state.hold)
         return request, None, Play(hold, state.selection)
     ctx = SkillContext(field_geometry, config.skills, have_ball=have_ball)
     choice, chosen = selection.step(
-        world, goal.role, goal.target, ctx, config, state.selection, now_s
+        world, goal.role, goal.target, ctx, config, state.selection, now_s, stall
     )
     request = choice.output.command.motion_request(have_ball=have_ball)
     return request, choice, Play(state.hold, chosen)

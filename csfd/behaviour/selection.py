@@ -12,9 +12,9 @@ activation (for the status) and the skill's output (motion command, kick).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
-from csfd.behaviour import goalkeeper, skills
+from csfd.behaviour import goalkeeper, skills, unstick
 from csfd.behaviour.goalkeeper import KeeperState
 from csfd.behaviour.network import (
     Activations,
@@ -31,6 +31,7 @@ from csfd.behaviour.network import (
 )
 from csfd.behaviour.params import BehaviourConfig, GoalImportance
 from csfd.behaviour.skills import SkillContext
+from csfd.behaviour.unstick import StallReading, StuckWatch
 from csfd.model.geometry import Point, Pose2D
 from csfd.model.roles import Role
 from csfd.model.skill import Choice, SkillName, SkillOutput
@@ -276,6 +277,7 @@ class SelectionState:
     have_ball_cycles: int = 0
     keeper: KeeperState = field(default_factory=KeeperState)
     given_up: tuple[tuple[SkillName, float], ...] = ()  # (skill, until when)
+    stuck: StuckWatch = field(default_factory=StuckWatch)  # Unstick's stall watch
 
 
 # Skills that hold or fight for the ball in place: the ones that can get stuck.
@@ -316,13 +318,22 @@ def step(
     config: BehaviourConfig,
     state: SelectionState,
     now_s: float,
+    stall: StallReading | None = None,
 ) -> tuple[Choice, SelectionState]:
-    """One cycle of action selection and the chosen skill."""
+    """One cycle of action selection and the chosen skill. `stall`: the base's stall flags
+    (None: unknown, no Unstick); a stuck robot of any role runs Unstick first."""
     held = state.have_ball_cycles + 1 if skills.has_ball(world, ctx) else 0
+    trusted = config.perception.loc_confident_rad(world.pose.sigma_theta_rad) > 0.0
+    stuck = unstick.observe(state.stuck, stall, world, trusted, now_s, config.unstick)
+    if unstick.escaping(stuck, config.unstick, now_s):
+        out = unstick.step(world, stuck, config.unstick, now_s)
+        since = state.since_s if state.current is S.UNSTICK else now_s
+        new = replace(state, current=S.UNSTICK, since_s=since, have_ball_cycles=held, stuck=stuck)
+        return Choice(S.UNSTICK, 1.0, 1.0, ((S.UNSTICK, 1.0),), out), new
     if role is Role.GOALKEEPER:
         out, keeper = goalkeeper.step(world, ctx, config.keeper, state.keeper, now_s)
         since = state.since_s if state.current is out.skill else now_s
-        new = SelectionState(role, (), out.skill, since, held, keeper)
+        new = SelectionState(role, (), out.skill, since, held, keeper, stuck=stuck)
         return Choice(out.skill, 1.0, 1.0, ((out.skill, 1.0),), out), new
     net = network_for(role, config.goals)
     if net is None:
@@ -352,5 +363,5 @@ def step(
     activation = decision.activation[index] if index is not None else 0.0
     executability = decision.executability[index] if index is not None else 0.0
     activations = tuple(zip(names, decision.activation, strict=True))
-    new = SelectionState(role, decision.state, chosen, since, held, state.keeper, given_up)
+    new = SelectionState(role, decision.state, chosen, since, held, state.keeper, given_up, stuck)
     return Choice(chosen, activation, executability, activations, output), new

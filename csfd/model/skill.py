@@ -34,6 +34,7 @@ class SkillName(enum.StrEnum):
     OBSERVE_BALL = "ObserveBall"
     KEEP_GOAL = "KeepGoal"
     CLEAR_BALL = "ClearBall"
+    UNSTICK = "Unstick"  # any role: pinned, back off and turn free (csfd.behaviour.unstick)
 
 
 class MotionKind(enum.Enum):

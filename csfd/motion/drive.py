@@ -67,10 +67,12 @@ def within_limits(
     return v_m_s * scale, omega_rad_s * scale
 
 
-def clearance_ahead_m(world: WorldModel, field: FieldGeometry) -> float:
+def clearance_ahead_m(world: WorldModel, field: FieldGeometry, *, backwards: bool = False) -> float:
     """Distance from the robot's outline to the nearest player in its way (a robot-wide
-    corridor ahead); inf when none."""
+    corridor ahead, or behind with `backwards`); inf when none."""
     pose = world.pose.pose
+    if backwards:
+        pose = Pose2D(pose.x_m, pose.y_m, pose.theta_rad + math.pi)
     nearest = math.inf
     others = [(o.position, o.radius_m) for o in world.opponents if o.teammate != world.me]
     others += [(t.pose.pose.point, field.robot_radius_m) for t in world.teammates]
@@ -79,6 +81,18 @@ def clearance_ahead_m(world: WorldModel, field: FieldGeometry) -> float:
         if local.x_m > 0.0 and abs(local.y_m) < radius + field.robot_radius_m:
             nearest = min(nearest, local.x_m - radius - field.robot_radius_m)
     return max(nearest, 0.0)
+
+
+def wall_behind_m(world: WorldModel, field: FieldGeometry) -> float:
+    """Distance from the robot's outline straight back to the field's walls (the laser does
+    not see behind; the walls are known)."""
+    pose = world.pose.pose
+    c, s = -math.cos(pose.theta_rad), -math.sin(pose.theta_rad)
+    hits = [math.inf]
+    for d, x, half in ((c, pose.x_m, field.half_length_m), (s, pose.y_m, field.half_width_m)):
+        if abs(d) > 1e-9:
+            hits.append((math.copysign(half, d) - x) / d)
+    return max(min(hits) - field.robot_radius_m, 0.0)
 
 
 def clearance_speed_m_s(clearance_m: float, params: MotionModelParams) -> float:
@@ -95,6 +109,9 @@ def _direct(
     v = request.v_m_s
     if v > 0.0:
         v = min(v, clearance_speed_m_s(clearance_ahead_m(world, field), params))
+    elif v < 0.0:  # backing off (Unstick): the players behind and the walls
+        behind = min(clearance_ahead_m(world, field, backwards=True), wall_behind_m(world, field))
+        v = max(v, -clearance_speed_m_s(behind, params))
     return MotionCommand(v, request.omega_rad_s, 0, "direct")
 
 

@@ -153,3 +153,17 @@ def test_a_robot_in_its_goal_mouth_plans_back_into_the_field() -> None:
     assert not command.plan_failed, command.note
     assert command.v_m_s > 0.0  # out of the goal, forwards
     assert command.waypoints >= 2
+
+
+def test_backing_off_slows_for_a_wall_or_a_player_behind() -> None:
+    """DIRECT backwards (Unstick's back-off): the laser does not see behind, so the speed
+    falls by the follower's clearance ramp with the known walls and players behind."""
+    open_field = _run(_direct(-0.3, 0.0), _world(Pose2D(0.0, 0.0, 0.0)))
+    assert open_field.v_m_s == pytest.approx(-0.3)
+    gap = 0.05
+    back_to_wall = Pose2D(-FIELD.half_length_m + FIELD.robot_radius_m + gap, 0.0, 0.0)
+    near_wall = _run(_direct(-0.3, 0.0), _world(back_to_wall))
+    assert near_wall.v_m_s == pytest.approx(-clearance_speed_m_s(gap, MOTION))
+    behind = Point(-2.0 - 2 * FIELD.robot_radius_m - gap, 0.0)
+    near_player = _run(_direct(-0.3, 0.0), _world(Pose2D(-2.0, 0.0, 0.0), behind))
+    assert near_player.v_m_s == pytest.approx(-clearance_speed_m_s(gap, MOTION))
