@@ -22,7 +22,7 @@ from teamnet import keys
 from teamnet.config import TeamnetConfig
 from teamnet.messages import Header, ObsMessage, encode
 from teamnet.node import Clock, TeamNode
-from tests.conftest import ETC
+from tests.conftest import CLI_STEP_S, ETC, csfd_spawned
 
 TEAM = "csf"
 ROSTER = ("goalie", "alpha", "bravo", "charlie")
@@ -162,3 +162,39 @@ def pose_x_arrived(nodes: Sequence[TeamNode], sender: str, x_m: float) -> Callab
         )
 
     return arrived
+
+
+# How often the test robots of the `csfd team watch` tests publish (the watch's window: 1 s).
+PUBLISH_PERIOD_S = 0.1
+
+
+async def publish_forever(
+    node: TeamNode, clock: Clock, x_m: float, also: Callable[[], None] | None = None
+) -> None:
+    """The node's observation at `x_m` (and `also()`) every PUBLISH_PERIOD_S, until cancelled."""
+    while True:
+        node.publish_observation(observation(node.robot, clock.now_s(), x_m=x_m))
+        if also is not None:
+            also()
+        await asyncio.sleep(PUBLISH_PERIOD_S)
+
+
+async def team_watch_once(
+    tmp_path: Path, endpoints: Sequence[str], tasks: Sequence[asyncio.Task[Any]], *extra: str
+) -> tuple[int | None, bytes, bytes]:
+    """`csfd team watch --once --seconds 1 --json` linked to `endpoints` (multicast off, the
+    plain-tcp etc/) while `tasks` run; they are cancelled after it. Its exit code, stdout and
+    stderr."""
+    connect = [arg for e in endpoints for arg in ("--connect", e)]
+    try:
+        async with csfd_spawned(
+            "team", "watch", "--config-dir", str(plain_etc(tmp_path)), *connect,
+            "--no-multicast", "--once", "--seconds", "1.0", "--json", *extra,
+        ) as proc:  # fmt: skip
+            async with asyncio.timeout(CLI_STEP_S):
+                out, err = await proc.communicate()
+    finally:
+        for t in tasks:
+            t.cancel()
+        await asyncio.gather(*tasks, return_exceptions=True)
+    return proc.returncode, out, err

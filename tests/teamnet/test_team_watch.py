@@ -3,21 +3,19 @@
 from __future__ import annotations
 
 import asyncio
-import contextlib
 import json
 from pathlib import Path
 
 from csfd.clock import MonotonicClock
 from csfd.commands.team import format_table
 from csfd.model.reports import UtilityReport
-from tests.conftest import CLI_STEP_S, csfd_spawned
 from tests.teamnet.helpers import (
     free_port,
     loopback,
     make_node,
     net_config,
-    observation,
-    plain_etc,
+    publish_forever,
+    team_watch_once,
 )
 
 
@@ -29,31 +27,18 @@ async def test_team_watch_shows_pose_role_utilities_and_link(tmp_path: Path) -> 
     scores = {"active": -1.25, "strategic": -2.5, "support": -0.75}
     util = UtilityReport("bravo", scores, "support", "active", 0.0)
 
-    async def publish() -> None:
-        while True:
-            node.publish_observation(observation("bravo", clock.now_s(), x_m=1.5))
-            node.publish_utilities(util)
-            await asyncio.sleep(0.1)
-
     async with node:
         tasks = [
             asyncio.create_task(node.run(), name="teamnet-bravo"),
-            asyncio.create_task(publish(), name="publish"),
+            asyncio.create_task(
+                publish_forever(node, clock, 1.5, lambda: node.publish_utilities(util)),
+                name="publish",
+            ),
         ]
-        try:
-            async with csfd_spawned(
-                "team", "watch", "--config-dir", str(plain_etc(tmp_path)),
-                "--connect", loopback(port), "--no-multicast", "--once", "--seconds", "1.0",
-                "--json", "--plot", str(picture),
-            ) as proc:  # fmt: skip
-                async with asyncio.timeout(CLI_STEP_S):
-                    out, err = await proc.communicate()
-        finally:
-            for t in tasks:
-                t.cancel()
-                with contextlib.suppress(asyncio.CancelledError):
-                    await t
-    assert proc.returncode == 0, err.decode()
+        code, out, err = await team_watch_once(
+            tmp_path, [loopback(port)], tasks, "--plot", str(picture)
+        )
+    assert code == 0, err.decode()
     snap = json.loads(out.splitlines()[-1])  # after the {"run": ...} line
     bravo = snap["robots"]["bravo"]
     assert bravo["present"] is True
