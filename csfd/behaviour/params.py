@@ -100,6 +100,10 @@ class PerceptionParams:
     # this much farther from it.
     clear_ball_within_m: float = field(metadata={"min": 0.0, "max": 5.0})
     clear_active_farther_m: float = field(metadata={"min": 0.0, "max": 5.0})
+    # While GetBall runs, nearBall and behindBall are judged this much more leniently (the
+    # distance less this, the angle less this): hysteresis against handing back to GoToBall.
+    grasp_hold_m: float = field(metadata={"min": 0.0, "max": 2.0})
+    grasp_hold_rad: float = field(metadata={"min": 0.0, "max": 1.5})
 
 
 @dataclass(frozen=True, slots=True)

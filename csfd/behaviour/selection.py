@@ -186,8 +186,11 @@ def perceive(
     config: BehaviourConfig,
     have_ball_cycles: int,
     now_s: float,
+    running: SkillName | None = None,
 ) -> tuple[dict[str, float], Aims]:
-    """The propositions of the networks (soccer reference 5.3) and the skills' aims."""
+    """The propositions of the networks (soccer reference 5.3) and the skills' aims.
+    `running`: the skill running (GetBall keeps readyToGrasp over a wider angle and reach:
+    hysteresis, or it hands back to GoToBall at the slightest drift)."""
     pc = config.perception
     pose = world.pose.pose
     goal = skills.opponent_goal(ctx.field)
@@ -226,8 +229,12 @@ def perceive(
     kick = receiver if receiver is not None else goal
     if props["clearChance"] > 0.0 and world.pose.pose.point.x_m < 0.0:
         grasp = kick = clearance_point(ball, ctx)
+    behind_rad = skills.behind_angle_rad(pose, ball, grasp)
+    if running is S.GET_BALL:
+        distance = max(distance - pc.grasp_hold_m, 0.0)
+        behind_rad = max(behind_rad - pc.grasp_hold_rad, 0.0)
     props["nearBall"] = pc.near_ball_m(distance)
-    props["behindBall"] = pc.behind_ball_rad(skills.behind_angle_rad(pose, ball, grasp))
+    props["behindBall"] = pc.behind_ball_rad(behind_rad)
     props["readyToGrasp"] = props["nearBall"] * props["behindBall"]
     props["inShootRange"] = pc.in_shoot_range_m(goal.distance_to(ball))
     props["freeGoalView"] = pc.free_goal_view_m(gap)
@@ -339,7 +346,8 @@ def step(
     if net is None:
         raise ValueError(f"no behaviour network for the role {role}")
     previous = state.activations if state.role is role else zero_activations(net)
-    props, aims = perceive(world, role_target, ctx, config, held, now_s)
+    running = state.current if state.role is role else None
+    props, aims = perceive(world, role_target, ctx, config, held, now_s, running)
     given_up = _given_up(state, config, now_s) if state.role is role else ()
     excluded = frozenset(s for s, _ in given_up)
     decision = decide(net, props, previous, config.network, excluded)

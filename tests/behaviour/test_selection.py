@@ -195,3 +195,22 @@ def test_a_stuck_ball_skill_is_given_up_for_the_cool_down() -> None:
     assert first_other == pytest.approx(n.give_up_s + 0.1, abs=0.11)
     back = next(t for t, s in skills if t > first_other and s is S.GET_BALL)
     assert back == pytest.approx(first_other + n.cool_down_s, abs=0.11)
+
+
+def test_get_ball_keeps_at_a_ball_that_drifted_off_the_line_hysteresis() -> None:
+    """At the pre-grasp point GetBall starts; closing in, the robot is 45 degrees off the
+    line aim -> ball (the ball rolled a little): GoToBall would take over at once, so GetBall
+    keeps going (measured in the daemons: runs of 0.2-0.9 s ended so, GoToBall backing off
+    to the pre-grasp point each time). Coming to that place fresh, GoToBall is chosen."""
+    ball = Point(1.0, 0.0)
+    start = Pose2D(ball.x_m - CONFIG.skills.behind_m, 0.0, 0.0)
+    state = SelectionState()
+    choice, state = step(world(start, ball), Role.ACTIVE, NOWHERE, CTX, CONFIG, state, NOW_S)
+    assert choice.skill is S.GET_BALL
+    off = math.radians(45.0)
+    d = 0.55
+    drifted = Pose2D(ball.x_m - d * math.cos(off), -d * math.sin(off), off)
+    t = NOW_S + CONFIG.network.min_run_s + 0.1  # past the hold of a started skill
+    choice, state = step(world(drifted, ball), Role.ACTIVE, NOWHERE, CTX, CONFIG, state, t)
+    assert choice.skill is S.GET_BALL
+    assert choose(world(drifted, ball)) is S.GO_TO_BALL
