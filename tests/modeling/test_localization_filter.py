@@ -8,7 +8,7 @@ import statistics
 import numpy as np
 import pytest
 
-from csfd.model.geometry import Point, Pose2D
+from csfd.model.geometry import Point, Pose2D, wrap_angle
 from csfd.model.localization import GoalCue, LocalizationStatus
 from csfd.model.sensing import LaserScan, OdometryReading
 from csfd.modeling.localization.filter import (
@@ -347,3 +347,51 @@ def test_a_corner_seen_with_its_walls_swapped_is_lost_and_found() -> None:
     assert state.status is LocalizationStatus.TRACKING
     assert error_m(state, truth) < 0.02
     assert abs(state.estimate().pose.theta_rad - truth.theta_rad) < math.radians(2.0)
+
+
+@pytest.mark.parametrize(
+    "truth",
+    [Pose2D(-4.40, 0.55, 1.2), Pose2D(0.5, -1.0, 0.3), Pose2D(-3.9, -2.0, 2.4)],
+)
+def test_wheels_slipping_through_a_turn_without_a_stall_flag_keep_the_pose(truth: Pose2D) -> None:
+    """The body turns at half the rate the wheels count, and the SIP says nothing (the
+    wheels were not held, they slipped: a real base on carpet, or the goalkeeper's flippers
+    dragging along its goal post in a fast match, where its heading ran 25 degrees off and
+    it relocalized onto a wrong pose). The walls are the better witness: the filter keeps
+    the pose the scans show, never lost."""
+    w = world_with(truth, [])
+    state = start(truth, 0.01)
+    rate_rad_s = math.radians(60.0)  # what the odometry counts; the body turns half of it
+    errors, headings, statuses = [], [], []
+    for k in range(1, 41):
+        t = 0.1 * k
+        odo = Pose2D(0.0, 0.0, wrap_angle(rate_rad_s * t))
+        state = predict_odometry(OdometryReading(odo, t), state, SETUP)
+        here = Pose2D(truth.x_m, truth.y_m, wrap_angle(truth.theta_rad + 0.5 * rate_rad_s * t))
+        w.set_robot_pose("me", here)
+        state = correct_scan(LaserScan(scan(w, here, seed=k), ANGLES, t), state, SETUP)
+        est = state.estimate().pose
+        errors.append(est.point.distance_to(here.point))
+        headings.append(abs(wrap_angle(est.theta_rad - here.theta_rad)))
+        statuses.append(state.status)
+    assert max(errors) < 0.05, max(errors)
+    assert max(headings) < math.radians(5.0), math.degrees(max(headings))
+    assert LocalizationStatus.LOST not in statuses
+
+
+def test_a_robot_pushed_by_another_stays_tracking() -> None:
+    """Pushed 25 cm and turned 6 degrees between two scans with no odometry at all (an
+    opponent's push in a fast match; the walls then fit nothing near the prediction and the
+    robot went lost and relocalized, once onto a wrong pose)."""
+    before = Pose2D(-3.35, -0.44, -0.04)
+    after = Pose2D(-3.45, -0.67, 0.06)
+    w = world_with(before, [])
+    state = start(before, 0.01)
+    for k in range(1, 21):
+        truth = before if k < 5 else after
+        w.set_robot_pose("me", truth)
+        state = predict_odometry(OdometryReading(ORIGIN, 0.1 * k), state, SETUP)
+        state = correct_scan(LaserScan(scan(w, truth, seed=k), ANGLES, 0.1 * k), state, SETUP)
+        assert state.status is LocalizationStatus.TRACKING
+    assert error_m(state, after) < 0.01
+    assert abs(state.estimate().pose.theta_rad - after.theta_rad) < math.radians(0.5)

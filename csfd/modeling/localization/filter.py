@@ -103,6 +103,15 @@ class FilterParams:
     # (ours; soccer.md 1.5 proposes 4 times the normal noise, which at a 5 % share leaves a
     # blocked 6 degree turn per SIP 5 sigma off, outside every line gate).
     stall_share: float = 1.0
+    # Wheels slip without a stall flag too (on carpet; flippers dragging along a post), and
+    # a robot pushed by another moves without any odometry. When a scan's walls do not all
+    # fit near the prediction, they are matched again with the odometry since the last
+    # matched scan (at most `slip_regate_s` old) uncertain by `stall_share` of itself and a
+    # push of `push_sigma_xy_m`, `push_sigma_theta_rad` on top; taken when more lines match
+    # and the corrected pose explains every wall in view at the normal gate (ours).
+    slip_regate_s: float = 1.0
+    push_sigma_xy_m: float = 0.15
+    push_sigma_theta_rad: float = math.radians(8.0)
     # Scans in a row with walls in view and none fitting the estimate before it counts as
     # lost (soccer.md 1.2 step 5 says 10 at 10 Hz; ours: 4, for the 2 s kidnap target).
     lost_after_scans: int = 4
@@ -173,6 +182,9 @@ class Localizer:
     last_cue: tuple[GoalCue, Pose2D] | None = None
     last_scan_s: float = -math.inf
     dropped_scans: int = 0
+    # The odometry pose and measuring time of the last scan whose walls matched.
+    matched_odo: Pose2D | None = None
+    matched_s: float = -math.inf
     # When the team last knew this robot to be in its own half (x < 0: placed for a kick-off).
     own_half_s: float = -math.inf
 
@@ -373,6 +385,7 @@ class _AtScan:
     odo: Pose2D
     segments: tuple[LineSegment, ...]
     points: FloatArray  # valid returns, robot frame
+    stamp_s: float  # the measuring time
 
 
 def _correct_at(scan: _AtScan, state: Localizer, setup: LocalizationSetup) -> _ScanOutcome:
@@ -384,12 +397,20 @@ def _correct_at(scan: _AtScan, state: Localizer, setup: LocalizationSetup) -> _S
     matches, fitting = associate_counting(
         segments, _pose(mean), _mat(cov)[:3, :3], setup.model, setup.matching
     )
+    corrected = None
+    if fitting < len(segments):
+        corrected = _regate_for_slip(scan, state, setup, len(matches))
+    if corrected is not None:
+        mean, cov, matches, fitting = corrected
     # Segments that fit no model line: walls seen from elsewhere (robots make no segments;
     # the other pieces of a matched wall, cut by robots in front of it, fit its line).
     unexplained = len(segments) - fitting
+    matched = state.matched_odo, state.matched_s
     if matches:
-        mean, cov = _update(mean, cov, matches)
+        if corrected is None:
+            mean, cov = _update(mean, cov, matches)
         status = LocalizationStatus.TRACKING
+        matched = scan.odo, scan.stamp_s
     else:
         status = LocalizationStatus.COASTING
     contradicts = unexplained >= p.unexplained_segments and unexplained >= len(matches)
@@ -403,9 +424,38 @@ def _correct_at(scan: _AtScan, state: Localizer, setup: LocalizationSetup) -> _S
     )
     new = replace(
         state, status=status, matched_lines=len(matches), misses=misses, last_tracked=tracked,
-        pending=None,
+        pending=None, matched_odo=matched[0], matched_s=matched[1],
     )  # fmt: skip
     return _ScanOutcome(mean, cov, new)
+
+
+def _regate_for_slip(
+    scan: _AtScan, state: Localizer, setup: LocalizationSetup, matched_lines: int
+) -> tuple[Mean, tuple[float, ...], tuple[LineMatch, ...], int] | None:
+    """When some walls fit nothing near the prediction: the correction (mean, covariance,
+    matches, fitting count) with the odometry since the last matched scan taken as possibly
+    slipped and the robot as possibly pushed, if more than `matched_lines` lines match so
+    and the corrected pose explains every wall at the normal gate; else None."""
+    p = setup.filter
+    recent = scan.stamp_s - state.matched_s <= p.slip_regate_s
+    if state.matched_odo is None or not recent:
+        return None
+    moved = relative(state.matched_odo, scan.odo)
+    sd = p.stall_share * math.hypot(moved.x_m, moved.y_m) + p.push_sigma_xy_m
+    st = p.stall_share * abs(moved.theta_rad) + p.push_sigma_theta_rad
+    wide = _flat(_mat(scan.cov) + np.diag([sd * sd, sd * sd, st * st, 0.0]))
+    matches, _ = associate_counting(
+        scan.segments, _pose(scan.mean), _mat(wide)[:3, :3], setup.model, setup.matching
+    )
+    if len(matches) <= matched_lines:
+        return None
+    mean, cov = _update(scan.mean, wide, matches)
+    again, fitting = associate_counting(
+        scan.segments, _pose(mean), _mat(cov)[:3, :3], setup.model, setup.matching
+    )
+    if fitting < len(scan.segments):
+        return None
+    return mean, cov, again, fitting
 
 
 def _relocalize(scan: _AtScan, state: Localizer, setup: LocalizationSetup) -> _ScanOutcome:
@@ -444,6 +494,7 @@ def _relocalize(scan: _AtScan, state: Localizer, setup: LocalizationSetup) -> _S
     new = replace(
         state, status=LocalizationStatus.TRACKING, half_certain=half_certain,
         matched_lines=len(matches), misses=0, pending=None, last_tracked=_pose(new_mean),
+        matched_odo=odo, matched_s=scan.stamp_s,
         cue_votes=(),
     )  # fmt: skip
     return _ScanOutcome(new_mean, new_cov, new)
@@ -606,7 +657,7 @@ def correct_scan(scan: LaserScan, state: Localizer, setup: LocalizationSetup) ->
         scan.range_m, scan.angle_rad, setup.mount, setup.lines, sweep, points=returns
     )
     points = returns[0]
-    outcome = _correct_at(_AtScan(mean, cov, odo_ts, segments, points), state, setup)
+    outcome = _correct_at(_AtScan(mean, cov, odo_ts, segments, points, ts), state, setup)
     mean, cov = outcome.mean, outcome.cov
     replayed = [_Entry(ts, odo_ts, mean, cov, stalled)]
     prev_odo, prev_s = odo_ts, ts
