@@ -17,7 +17,7 @@ from csfd.cliargs import add_config_dir, add_plot, positive_int, writable_file
 from csfd.config import load_config
 from csfd.errors import UsageError
 from csfd.runinfo import with_run_info
-from csfd.vision import tsai
+from csfd.vision import tsai, tsai_calibration
 from csfd.vision.calibration import write_delaunay, write_tsai
 from csfd.vision.delaunay import SampleError, read_samples
 from csfd.vision.mount import mount_camera
@@ -106,7 +106,7 @@ def _tsai(args: argparse.Namespace) -> int:
             known = load_mapper(args.intrinsics)
             if not isinstance(known, TsaiMapper):
                 raise UsageError(f"{args.intrinsics}: not a Tsai calibration")
-            cam = tsai.calibrate_extrinsic(data, known.camera)
+            cam = tsai_calibration.calibrate_extrinsic(data, known.camera)
             kind = "extrinsic only"
         else:
             if args.constants == "photometrics":
@@ -116,7 +116,11 @@ def _tsai(args: argparse.Namespace) -> int:
                 cx, cy = (m.width_px - 1) / 2, (m.height_px - 1) / 2
             cx = cx if args.cx is None else args.cx
             cy = cy if args.cy is None else args.cy
-            fn = tsai.calibrate_coplanar if data.coplanar else tsai.calibrate_noncoplanar
+            fn = (
+                tsai_calibration.calibrate_coplanar
+                if data.coplanar
+                else tsai_calibration.calibrate_noncoplanar
+            )
             cam = fn(data, k, cx_px=cx, cy_px=cy, full=args.full)
             kind = ("coplanar" if data.coplanar else "non-coplanar") + (
                 " full optimization" if args.full else " basic"

@@ -31,7 +31,7 @@ from csfd.progress import track
 from csfd.sim.render import Renderer
 from csfd.sim.target_image import render_dot_target, small_rotation
 from csfd.sim.world import World
-from csfd.vision import tsai
+from csfd.vision import tsai, tsai_calibration
 from csfd.vision.calibration import DelaunayMapper, TsaiMapper
 from csfd.vision.config import CameraMount, ColourClass
 from csfd.vision.delaunay import DelaunayMap, write_samples
@@ -102,7 +102,7 @@ def calibrate_tsai(
         worlds.append(wd)
         pixels.append(px)
     small = tsai.CalibrationData(np.concatenate(worlds), np.concatenate(pixels))
-    intrinsic = tsai.calibrate_noncoplanar(
+    intrinsic = tsai_calibration.calibrate_noncoplanar(
         small, truth.constants, cx_px=(w - 1) / 2, cy_px=(h - 1) / 2, full=True
     )
     large = board(np.linspace(0.6, 1.6, 11), np.linspace(-0.5, 0.5, 11), 0.0)

@@ -63,7 +63,7 @@ def calibrate_from_target_image(
     """Extrinsic recalibration from one image of a dot target on the field (the paper's large
     dot matrix): match dots through the current estimate, recalibrate, and repeat with a
     tighter match. Returns the camera and the number of dots used."""
-    from csfd.vision import tsai
+    from csfd.vision import tsai, tsai_calibration
 
     cam = guess
     used = 0
@@ -75,5 +75,5 @@ def calibrate_from_target_image(
             subset = dots[np.nan_to_num(v, nan=-1.0) > 0.6 * h]
         world, px = find_dots(yuv, subset, cam, max_offset_px=8.0 if k == 0 else 2.0)
         used = len(world)
-        cam = tsai.calibrate_extrinsic(tsai.CalibrationData(world, px), guess)
+        cam = tsai_calibration.calibrate_extrinsic(tsai.CalibrationData(world, px), guess)
     return cam, used

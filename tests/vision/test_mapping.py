@@ -12,7 +12,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from csfd.errors import ConfigError
-from csfd.vision import tsai
+from csfd.vision import tsai, tsai_calibration
 from csfd.vision.calibration import (
     DelaunayMapper,
     TsaiMapper,
@@ -41,7 +41,7 @@ def test_noncoplanar_full_calibration_recovers_a_known_camera(mount: CameraMount
     truth = mount_camera(mount, sx=1.01, dcx_px=3.0)
     data = _noncoplanar_target(truth, np.random.default_rng(5))
     k = truth.constants
-    cam = tsai.calibrate_noncoplanar(
+    cam = tsai_calibration.calibrate_noncoplanar(
         data, k, cx_px=(mount.width_px - 1) / 2, cy_px=(mount.height_px - 1) / 2, full=True
     )
     assert cam.f_mm == pytest.approx(truth.f_mm, rel=0.01)
@@ -60,7 +60,7 @@ def test_extrinsic_recalibration_on_a_field_target(mount: CameraMount) -> None:
     img = moved.world_to_image(world)
     ok = np.all(np.isfinite(img), axis=1)
     data = tsai.CalibrationData(world[ok], img[ok])
-    cam = tsai.calibrate_extrinsic(data, truth)
+    cam = tsai_calibration.calibrate_extrinsic(data, truth)
     np.testing.assert_allclose(cam.rotation, moved.rotation, atol=1e-7)
     np.testing.assert_allclose(cam.centre, moved.centre, atol=1e-7)
 
@@ -78,9 +78,9 @@ def test_calibration_needs_enough_good_points(mount: CameraMount) -> None:
     k = mount_camera(mount).constants
     few = tsai.CalibrationData(np.zeros((4, 3)), np.zeros((4, 2)))
     with pytest.raises(tsai.CalibrationError, match="at least 5"):
-        tsai.calibrate_coplanar(few, k, cx_px=160, cy_px=120)
+        tsai_calibration.calibrate_coplanar(few, k, cx_px=160, cy_px=120)
     with pytest.raises(tsai.CalibrationError, match="several heights"):
-        tsai.calibrate_noncoplanar(few, k, cx_px=160, cy_px=120)
+        tsai_calibration.calibrate_noncoplanar(few, k, cx_px=160, cy_px=120)
     with pytest.raises(tsai.CalibrationError, match="N, 2"):
         tsai.CalibrationData(np.zeros((4, 3)), np.zeros((3, 2)))
 

@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 import pytest
 
-from csfd.vision import tsai
+from csfd.vision import tsai, tsai_calibration
 from tests.conftest import REPO
 
 TSAI_DATA = REPO.parent / "shared" / "tsai_data"
@@ -79,7 +79,9 @@ def _check_stats(errs: tsai.CalibrationErrors, e: dict[str, Any], tol_px: float)
 
 def test_coplanar_basic_matches_ccal(data_dir: Path, expected: dict[str, Any]) -> None:
     data = tsai.read_points(data_dir / "cc_cd.dat")
-    cam = tsai.calibrate_coplanar(data, tsai.PHOTOMETRICS_STAR_I, cx_px=258.0, cy_px=204.0)
+    cam = tsai_calibration.calibrate_coplanar(
+        data, tsai.PHOTOMETRICS_STAR_I, cx_px=258.0, cy_px=204.0
+    )
     e = expected["coplanar"]["ccal_basic_3param"]
     _check_all(cam, e, rel=1e-5)
     np.testing.assert_allclose(cam.rotation, np.array(e["R"]), atol=5e-7)
@@ -90,7 +92,7 @@ def test_coplanar_full_optimization_matches_ccal_fo(
     data_dir: Path, expected: dict[str, Any]
 ) -> None:
     data = tsai.read_points(data_dir / "cc_cd.dat")
-    cam = tsai.calibrate_coplanar(
+    cam = tsai_calibration.calibrate_coplanar(
         data, tsai.PHOTOMETRICS_STAR_I, cx_px=258.0, cy_px=204.0, full=True
     )
     e = expected["coplanar"]["ccal_full_optimization"]
@@ -121,7 +123,7 @@ def test_noncoplanar_matches_nccal(
 ) -> None:
     """Willson's `nccal` (basic) and `nccal_fo` (full optimization), to the same tolerances."""
     data = tsai.read_points(data_dir / "ncc_cd.dat")
-    cam = tsai.calibrate_noncoplanar(
+    cam = tsai_calibration.calibrate_noncoplanar(
         data, tsai.PHOTOMETRICS_STAR_I, cx_px=258.0, cy_px=204.0, full=full
     )
     e = expected["noncoplanar"][run]
@@ -141,7 +143,7 @@ def test_extrinsic_only_matches_ecal(
 ) -> None:
     data = tsai.read_points(data_dir / points)
     intrinsic = tsai.read_cpcc(data_dir / model)
-    cam = tsai.calibrate_extrinsic(data, intrinsic)
+    cam = tsai_calibration.calibrate_extrinsic(data, intrinsic)
     e = expected[block]["ecal_extrinsic_only"]
     _check_all(cam, e, rel=1e-6)
     # the intrinsics are untouched
