@@ -253,17 +253,36 @@ def _decode_scalar(f: Scalar, v: Any, what: str, roles: frozenset[str]) -> Any:
     return _check_role(v, what, roles)
 
 
+def _json_like(v: Any, depth: int) -> bool:
+    """Whether check_json_like passes, without naming anything (the path strings cost most
+    of the walk over a daemon's status, once a second per robot)."""
+    if depth > MAX_JSON_DEPTH:
+        return False
+    if isinstance(v, Mapping):
+        return all(isinstance(k, str) and _json_like(x, depth + 1) for k, x in v.items())
+    if isinstance(v, list | tuple):
+        return all(_json_like(x, depth + 1) for x in v)
+    if isinstance(v, float):
+        return math.isfinite(v)
+    return v is None or isinstance(v, bool | int | str)
+
+
 def check_json_like(v: Any, where: str, depth: int) -> None:
+    if not _json_like(v, depth):
+        _name_what_is_not_json_like(v, where, depth)
+
+
+def _name_what_is_not_json_like(v: Any, where: str, depth: int) -> None:
     if depth > MAX_JSON_DEPTH:
         raise _bad(f"{where} nests deeper than {MAX_JSON_DEPTH}")
     if isinstance(v, Mapping):
         for k, x in v.items():
             if not isinstance(k, str):
                 raise MessageError(DropReason.BAD_TYPE, f"{where} has a non-string key")
-            check_json_like(x, f"{where}.{k}", depth + 1)
+            _name_what_is_not_json_like(x, f"{where}.{k}", depth + 1)
     elif isinstance(v, list | tuple):
         for i, x in enumerate(v):
-            check_json_like(x, f"{where}[{i}]", depth + 1)
+            _name_what_is_not_json_like(x, f"{where}[{i}]", depth + 1)
     elif isinstance(v, float):
         if not math.isfinite(v):
             raise _bad(f"{where} is not finite")
