@@ -16,7 +16,7 @@ import math
 import random
 import time
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, replace
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any, TypeVar
 
@@ -100,68 +100,79 @@ def _cases(
     return out
 
 
-def _figures(
-    name: str,
-    times: list[float],
-    failures: int,
-    not_reached: int,
-    collisions: int,
-    escapes: int,
-    minima: int,
-    ratio: float | None,
-) -> Figures:
-    t = np.array(times) * 1e3 if times else np.zeros(1)
-    return Figures(
-        name,
-        len(times),
-        float(t.mean()),
-        float(np.percentile(t, 50)),
-        float(np.percentile(t, 99)),
-        float(t.max()),
-        int((t > SLOW_MS).sum()),
-        failures,
-        not_reached,
-        collisions,
-        escapes,
-        minima / max(len(times), 1),
-        ratio,
-    )
+@dataclass(slots=True)
+class _Tally:
+    """One planner's counts over the cases, gathered while they run."""
+
+    times_s: list[float] = field(default_factory=list)
+    failures: int = 0
+    not_reached: int = 0
+    collisions: int = 0
+    escapes: int = 0
+    minima: int = 0
+
+    def figures(self, name: str, ratio: float | None) -> Figures:
+        t = np.array(self.times_s) * 1e3 if self.times_s else np.zeros(1)
+        return Figures(
+            name,
+            len(self.times_s),
+            float(t.mean()),
+            float(np.percentile(t, 50)),
+            float(np.percentile(t, 99)),
+            float(t.max()),
+            int((t > SLOW_MS).sum()),
+            self.failures,
+            self.not_reached,
+            self.collisions,
+            self.escapes,
+            self.minima / max(len(self.times_s), 1),
+            ratio,
+        )
 
 
-def run(args: argparse.Namespace) -> int:
-    merged, _ = load_layers(args.config_dir, None)
-    config: PlannerConfig = build_section(PlannerConfig, merged["planner"], "planner")
-    field9: FieldGeometry = build_section(FieldGeometry, merged["field"], "field")
-    field = replace(field9, length_m=8.1, width_m=5.0)
-    cases = _cases(field, args.cases, args.players, args.seed)
-    pf = PotentialFieldPlanner(field, config.potential)
-    pf.warm_up()
-    vg = VisibilityGraphPlanner(field, config.visibility)
-    perf = time.perf_counter
-    pf_t: list[float] = []
-    dj_t: list[float] = []
-    vg_t: list[float] = []
-    pf_fail = pf_unreached = pf_coll = pf_esc = pf_min = 0
-    dj_fail = vg_fail = vg_coll = pf_missed = 0
-    pf_errors: dict[str, int] = {}
-    answered = 0
-    ratios: list[float] = []
-    repeat = max(1, args.repeat)
+@dataclass(slots=True)
+class _Run:
+    """Everything the random cases give: the three planners' tallies and the comparison of
+    the potential field with the grid's shortest path."""
 
+    pf: _Tally = field(default_factory=_Tally)
+    grid: _Tally = field(default_factory=_Tally)
+    visibility: _Tally = field(default_factory=_Tally)
+    pf_errors: dict[str, int] = field(default_factory=dict)
+    answered: int = 0  # the target reached, or no path where the grid has none either
+    missed: int = 0  # unreached although the 8-connected grid has a path
+    length_ratios: list[float] = field(default_factory=list)
+
+
+def _timer(repeat: int) -> Callable[[Callable[[], T]], tuple[T | PlannerError, float]]:
     def timed(fn: Callable[[], T]) -> tuple[T | PlannerError, float]:
         """The result and the smallest wall time of `repeat` runs (the runs are identical;
         the minimum filters out the other processes on the shared machine)."""
         best = math.inf
         out: T | PlannerError
         for _ in range(repeat):
-            t0 = perf()
+            t0 = time.perf_counter()
             try:
                 out = fn()
             except PlannerError as e:
                 out = e
-            best = min(best, perf() - t0)
+            best = min(best, time.perf_counter() - t0)
         return out, best
 
+    return timed
+
+
+def _measure(
+    cases: list[tuple[PlanningSnapshot, Point]],
+    pf: PotentialFieldPlanner,
+    vg: VisibilityGraphPlanner | None,
+    field_: FieldGeometry,
+    repeat: int,
+) -> _Run:
+    """Every case planned by the potential field, the grid baseline to the same target on
+    the same grid, and the visibility graph (unless None)."""
+    timed = _timer(repeat)
+    run = _Run()
     # Warm up (not timed): load the compiled search, scipy's code paths, the caches.
     for snap, target in cases[:20]:
         for fn in (pf.plan, lambda s, t: grid_dijkstra(pf, s, t)):
@@ -170,84 +181,97 @@ def run(args: argparse.Namespace) -> int:
             except PlannerError:
                 pass
     for snap, target in track(cases, "planning the random cases"):
-        res, dt = timed(lambda: pf.plan(snap, target))  # noqa: B023 - called at once
-        pf_t.append(dt)
-        p = None
-        if isinstance(res, PlannerError):
-            pf_fail += 1
-            pf_errors[type(res).__name__] = pf_errors.get(type(res).__name__, 0) + 1
+        _case(run, timed, pf, vg, field_, snap, target)
+    return run
+
+
+def _case(
+    run: _Run,
+    timed: Callable[[Callable[[], Any]], tuple[Any, float]],
+    pf: PotentialFieldPlanner,
+    vg: VisibilityGraphPlanner | None,
+    field_: FieldGeometry,
+    snap: PlanningSnapshot,
+    target: Point,
+) -> None:
+    """One case by the three planners, into `run`."""
+    res, dt = timed(lambda: pf.plan(snap, target))
+    run.pf.times_s.append(dt)
+    p = None
+    if isinstance(res, PlannerError):
+        run.pf.failures += 1
+        run.pf_errors[type(res).__name__] = run.pf_errors.get(type(res).__name__, 0) + 1
+    else:
+        p = res
+    # The baseline plans to the same (possibly adjusted) target on the same grid.
+    goal = search_of(p).free_target if p is not None else pf.free_target(snap, target)
+    gres, dt = timed(lambda: grid_dijkstra(pf, snap, goal))
+    run.grid.times_s.append(dt)
+    grid = None if isinstance(gres, PlannerError) else gres
+    run.grid.failures += grid is None
+    run.answered += (p is not None and p.reached_target) or grid is None
+    discs = discs_array(snap.obstacles, field_.robot_radius_m)
+    if p is not None:
+        run.pf.not_reached += not p.reached_target
+        run.missed += (not p.reached_target) and grid is not None
+        seg = polyline_clearance(points_array(p.waypoints), discs, field_)
+        run.pf.collisions += bool(seg.size and seg.min() < -1e-9 and not p.start_in_collision)
+        minima = search_of(p).local_minima
+        run.pf.escapes += minima > 0
+        run.pf.minima += minima
+        comparable = grid is not None and p.reached_target and not p.target_adjusted
+        if comparable and grid is not None and grid.length_m > 1e-9:
+            run.length_ratios.append(p.length_m / grid.length_m)
+    if vg is not None:
+        vres, dt = timed(lambda: vg.plan(snap, target))
+        run.visibility.times_s.append(dt)
+        if isinstance(vres, PlannerError):
+            run.visibility.failures += 1
         else:
-            p = res
-        # The baseline plans to the same (possibly adjusted) target on the same grid.
-        goal = search_of(p).free_target if p is not None else pf.free_target(snap, target)
-        gres, dt = timed(lambda: grid_dijkstra(pf, snap, goal))  # noqa: B023
-        dj_t.append(dt)
-        grid = None if isinstance(gres, PlannerError) else gres
-        dj_fail += grid is None
-        # A correct answer: the target reached, or no path where the grid has none either.
-        answered += (p is not None and p.reached_target) or grid is None
-        discs = discs_array(snap.obstacles, field.robot_radius_m)
-        if p is not None:
-            pf_unreached += not p.reached_target
-            # Unreached although the 8-connected grid has a path: a miss of the planner.
-            pf_missed += (not p.reached_target) and grid is not None
-            seg = polyline_clearance(points_array(p.waypoints), discs, field)
-            pf_coll += bool(seg.size and seg.min() < -1e-9 and not p.start_in_collision)
-            minima = search_of(p).local_minima
-            pf_esc += minima > 0
-            pf_min += minima
-            if (
-                grid is not None
-                and p.reached_target
-                and not p.target_adjusted
-                and grid.length_m > 1e-9
-            ):
-                ratios.append(p.length_m / grid.length_m)
-        if not args.no_visibility:
-            vres, dt = timed(lambda: vg.plan(snap, target))  # noqa: B023
-            vg_t.append(dt)
-            if isinstance(vres, PlannerError):
-                vg_fail += 1
-            else:
-                seg = polyline_clearance(points_array(vres.waypoints), discs, field)
-                vg_coll += bool(seg.size and seg.min() < -1e-6)
+            seg = polyline_clearance(points_array(vres.waypoints), discs, field_)
+            run.visibility.collisions += bool(seg.size and seg.min() < -1e-6)
+
+
+def run(args: argparse.Namespace) -> int:
+    merged, _ = load_layers(args.config_dir, None)
+    config: PlannerConfig = build_section(PlannerConfig, merged["planner"], "planner")
+    field9: FieldGeometry = build_section(FieldGeometry, merged["field"], "field")
+    field_ = replace(field9, length_m=8.1, width_m=5.0)
+    cases = _cases(field_, args.cases, args.players, args.seed)
+    pf = PotentialFieldPlanner(field_, config.potential)
+    pf.warm_up()
+    vg = None if args.no_visibility else VisibilityGraphPlanner(field_, config.visibility)
+    repeat = max(1, args.repeat)
+    m = _measure(cases, pf, vg, field_, repeat)
+    ratio = float(np.mean(m.length_ratios)) if m.length_ratios else None
     rows = [
-        _figures(
-            "potential field (CS Freiburg 2001)",
-            pf_t,
-            pf_fail,
-            pf_unreached,
-            pf_coll,
-            pf_esc,
-            pf_min,
-            float(np.mean(ratios)) if ratios else None,
-        ),
-        _figures("grid Dijkstra, scipy csgraph (baseline)", dj_t, dj_fail, 0, 0, 0, 0, 1.0),
+        m.pf.figures("potential field (CS Freiburg 2001)", ratio),
+        m.grid.figures("grid Dijkstra, scipy csgraph (baseline)", 1.0),
     ]
-    if not args.no_visibility:
-        rows.append(_figures("extended visibility graph", vg_t, vg_fail, 0, vg_coll, 0, 0, None))
+    if vg is not None:
+        rows.append(m.visibility.figures("extended visibility graph", None))
     base = rows[1]
     speedup = {
         "mean": base.mean_ms / rows[0].mean_ms,
         "p50": base.p50_ms / rows[0].p50_ms,
     }
     fig6b = _fig6b(args.config_dir, merged)
-    flips = _flip_trials(field, config, args.flip_trials, args.seed)
-    reached = 1.0 - (pf_fail + pf_unreached) / max(len(cases), 1)
-    solved = answered / max(len(cases), 1)
+    flips = _flip_trials(field_, config, args.flip_trials, args.seed)
+    reached = 1.0 - (m.pf.failures + m.pf.not_reached) / max(len(cases), 1)
+    solved = m.answered / max(len(cases), 1)
     if args.json:
         doc: dict[str, Any] = {
             "cases": len(cases),
             "players": args.players,
             "seed": args.seed,
             "repeat": repeat,
-            "field_m": [field.length_m, field.width_m],
+            "field_m": [field_.length_m, field_.width_m],
             "planners": [asdict(r) for r in rows],
             "baseline_over_potential_field": speedup,
             "solved_share": solved,
             "reached_share": reached,
-            "unreached_but_grid_reachable": pf_missed,
-            "potential_field_errors": pf_errors,
+            "unreached_but_grid_reachable": m.missed,
+            "potential_field_errors": m.pf_errors,
             "paper": {
                 "mean_ms": PAPER_MEAN_MS,
                 "over_15_ms": PAPER_OVER_15_MS,
@@ -259,26 +283,16 @@ def run(args: argparse.Namespace) -> int:
         print(json.dumps(doc))
         return 0
     print(
-        f"{len(cases)} random cases, {args.players} players, {field.length_m} x {field.width_m} m, "
-        f"{config.potential.cell_m * 100:g} cm cells, seed {args.seed}, "
+        f"{len(cases)} random cases, {args.players} players, {field_.length_m} x "
+        f"{field_.width_m} m, {config.potential.cell_m * 100:g} cm cells, seed {args.seed}, "
         f"fastest of {repeat} runs per case"
     )
-    print(
-        f"{'planner':<40}{'mean':>8}{'p50':>8}{'p99':>8}{'max':>8}{'>15ms':>7}{'fail':>6}"
-        f"{'unreach':>8}{'coll':>6}{'escapes':>8}{'min/plan':>9}{'len/grid':>9}"
-    )
-    for r in rows:
-        lr = f"{r.length_vs_grid_shortest:.3f}" if r.length_vs_grid_shortest else "-"
-        print(
-            f"{r.planner:<40}{r.mean_ms:>6.3f}ms{r.p50_ms:>6.3f}ms{r.p99_ms:>6.3f}ms"
-            f"{r.max_ms:>6.2f}ms{r.over_15_ms:>7}{r.failures:>6}{r.not_reached:>8}"
-            f"{r.collisions:>6}{r.cases_with_escapes:>8}{r.local_minima_per_plan:>9.2f}{lr:>9}"
-        )
+    _print_rows(rows)
     print(
         f"baseline / potential field: {speedup['mean']:.1f}x (mean), {speedup['p50']:.1f}x (p50); "
         f"solved {solved * 100:.2f} % (target reached, or no path where the grid has none "
         f"either); reached {reached * 100:.2f} %; unreached although the grid has a path: "
-        f"{pf_missed}; errors: {pf_errors or 'none'}"
+        f"{m.missed}; errors: {m.pf_errors or 'none'}"
     )
     print(
         f"paper (Pentium MMX 233 MHz): mean < {PAPER_MEAN_MS} ms, {PAPER_OVER_15_MS} of 5000 "
@@ -298,6 +312,20 @@ def run(args: argparse.Namespace) -> int:
             )
         )
     return 0
+
+
+def _print_rows(rows: list[Figures]) -> None:
+    print(
+        f"{'planner':<40}{'mean':>8}{'p50':>8}{'p99':>8}{'max':>8}{'>15ms':>7}{'fail':>6}"
+        f"{'unreach':>8}{'coll':>6}{'escapes':>8}{'min/plan':>9}{'len/grid':>9}"
+    )
+    for r in rows:
+        lr = f"{r.length_vs_grid_shortest:.3f}" if r.length_vs_grid_shortest else "-"
+        print(
+            f"{r.planner:<40}{r.mean_ms:>6.3f}ms{r.p50_ms:>6.3f}ms{r.p99_ms:>6.3f}ms"
+            f"{r.max_ms:>6.2f}ms{r.over_15_ms:>7}{r.failures:>6}{r.not_reached:>8}"
+            f"{r.collisions:>6}{r.cases_with_escapes:>8}{r.local_minima_per_plan:>9.2f}{lr:>9}"
+        )
 
 
 def _flip_trials(
