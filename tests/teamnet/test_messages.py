@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import re
 from typing import Any
 
 import msgpack
@@ -258,6 +259,21 @@ def test_values_that_cannot_go_on_the_wire() -> None:
         encode(StatusMessage(Header("alpha", 0, T), {"x": object()}))
     with pytest.raises(InvalidName):
         encode(UtilMessage(Header("Alpha", 0, T), UTIL))
+
+
+@pytest.mark.parametrize(
+    ("status", "named"),
+    [
+        ({"devices": {"laser": {"range_m": [1.0, math.nan]}}}, "st.devices.laser.range_m[1]"),
+        ({"a": [{"b": object()}]}, "st.a[0].b is a object"),
+        ({"a": {1: 2}}, "st.a has a non-string key"),
+    ],
+)
+def test_a_status_that_cannot_go_on_the_wire_is_named_to_the_value(
+    status: dict[object, object], named: str
+) -> None:
+    with pytest.raises(MessageError, match=re.escape(named)):
+        encode(StatusMessage(Header("alpha", 0, T), status))  # type: ignore[arg-type]
 
 
 @settings(max_examples=300, deadline=None)
