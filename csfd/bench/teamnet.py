@@ -14,6 +14,7 @@ Memory bus: the same four nodes on teamnet.membus in virtual time (as a fast mat
 them), each cycle publishing obs + util and reading the team: CPU per robot-cycle.
 With --mtls every node's links use mutual TLS and zenoh's access control, as a secured team
 runs (throw-away certificates in a temporary directory); the bare baselines stay plain tcp.
+The child processes and what they share with this one: csfd.bench.teamnet_child.
 """
 
 from __future__ import annotations
@@ -21,37 +22,37 @@ from __future__ import annotations
 import argparse
 import asyncio
 import contextlib
-import dataclasses
 import json
 import os
 import signal
 import statistics
-import sys
 import tempfile
 import time
-from collections.abc import AsyncIterator
-from contextlib import asynccontextmanager
 from pathlib import Path
 from typing import Any
 
 import zenoh
 
+from csfd.bench.teamnet_child import (
+    PERIOD_S,
+    ROBOTS,
+    WAIT_S,
+    child,
+    endpoint,
+    observation,
+    raw_zenoh_config,
+    team_config,
+)
 from csfd.cliargs import add_config_dir, port_number, positive_float, positive_int
 from csfd.clock import MonotonicClock, VirtualClock
 from csfd.config import load_config
-from csfd.model.geometry import Point, Pose2D
 from csfd.model.reports import UtilityReport
-from csfd.model.world import BallEstimate, Observation, ObstacleEstimate, PoseEstimate
 from teamnet.config import TeamnetConfig
 from teamnet.membus import LinkModel, MemoryNetwork
 from teamnet.messages import Header, Message, ObsMessage, UtilMessage, encode
 from teamnet.node import PresenceEvent, TeamNode
-from teamnet.pki import CA_CERTIFICATE, TeamCA
+from teamnet.pki import TeamCA
 
-# Every wait on a child process or a reply: generous for a loaded 2-core machine.
-WAIT_S = 10.0
-PERIOD_S = 0.1  # the robots' control cycle
-ROBOTS = ("goalie", "alpha", "bravo", "charlie")
 _PORT_BASE = 27400
 
 
@@ -67,170 +68,6 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         action="store_true",
         help="the nodes' links with mutual TLS and access control (throw-away certificates)",
     )
-
-
-def observation(robot: str, t: float) -> Observation:
-    """A typical observation: pose, ball, three obstacles (one a teammate)."""
-    return Observation(
-        robot,
-        PoseEstimate(Pose2D(-2.13, 1.234, 0.77), 0.05, 0.02, t),
-        BallEstimate(Point(1.5, -0.3), 0.4, -0.2, 0.03, t),
-        tuple(
-            ObstacleEstimate(Point(1.0 + i, 2.0), 0.25, 0.1, t, "alpha" if i == 0 else None)
-            for i in range(3)
-        ),
-        t,
-    )
-
-
-def _cfg(
-    config_dir: Path, robot: str, listen: list[str], connect: list[str], pki: str | None
-) -> TeamnetConfig:
-    """The robot's [teamnet] on the given loopback endpoints; with `pki` (a directory made
-    by teamnet.pki): mtls + acl over tls/ endpoints, as a secured team runs."""
-    base: TeamnetConfig = load_config(config_dir, robot).teamnet
-    if pki is None:  # plain tcp + usrpwd (the bench's baseline)
-        return dataclasses.replace(
-            base,
-            listen=tuple(listen),
-            connect=tuple(connect),
-            multicast_scouting=False,
-            tls="off",
-            acl=False,
-        )
-
-    def tls(endpoints: list[str]) -> tuple[str, ...]:
-        return tuple(e.replace("tcp/", "tls/", 1) for e in endpoints)
-
-    return dataclasses.replace(
-        base,
-        listen=tls(listen),
-        connect=tls(connect),
-        multicast_scouting=False,
-        tls="mtls",
-        acl=True,
-        tls_root_ca=f"{pki}/{CA_CERTIFICATE}",
-        tls_certificate=f"{pki}/{{name}}.crt",
-        tls_private_key=f"{pki}/{{name}}.key",
-    )
-
-
-def _ep(port: int) -> str:
-    return f"tcp/127.0.0.1:{port}"
-
-
-# ---------------------------------------------------------------------------------------------
-# Child processes
-
-
-async def _child(spec: dict[str, Any]) -> None:
-    config_dir = Path(spec["config_dir"])
-    role = spec["mode"]
-    loop = asyncio.get_running_loop()
-    reader = asyncio.StreamReader()
-    await loop.connect_read_pipe(lambda: asyncio.StreamReaderProtocol(reader), sys.stdin)
-    if role == "raw_echo":
-        zc = zenoh.Config()
-        zc.insert_json5("mode", '"peer"')
-        zc.insert_json5("scouting/multicast/enabled", "false")
-        zc.insert_json5("listen/endpoints", json.dumps(spec["listen"]))
-        zc.insert_json5("connect/endpoints", json.dumps(spec["connect"]))
-        with zenoh.open(zc) as s:
-            pong = s.declare_publisher("bench/pong")
-            # A benchmark echo: replying from the callback is the fastest path (stack.md 1.10).
-            s.declare_subscriber("bench/ping", lambda smp: pong.put(smp.payload))
-            print(json.dumps({"ready": True}), flush=True)
-            await reader.read()
-        return
-    if role == "raw_team":
-        # The same traffic on bare zenoh: two puts per cycle, a counting callback.
-        zc = zenoh.Config()
-        zc.insert_json5("mode", '"peer"')
-        zc.insert_json5("scouting/multicast/enabled", "false")
-        zc.insert_json5("listen/endpoints", json.dumps(spec["listen"]))
-        zc.insert_json5("connect/endpoints", json.dumps(spec["connect"]))
-        payload = encode(ObsMessage(Header("alpha", 0, 1.0), observation("alpha", 1.0)))
-        got = [0]
-        with zenoh.open(zc) as s:
-            s.declare_subscriber("raw/**", lambda smp: got.append(len(smp.payload.to_bytes())))
-            pubs = [s.declare_publisher(f"raw/{spec['robot']}/{k}") for k in ("obs", "util")]
-            print(json.dumps({"ready": True}), flush=True)
-
-            async def traffic() -> None:
-                while True:
-                    pubs[0].put(payload)
-                    pubs[1].put(payload[:100])
-                    del got[1:]
-                    await asyncio.sleep(PERIOD_S)
-
-            task = asyncio.create_task(traffic(), name="raw-traffic")
-            await reader.read()
-            task.cancel()
-            with contextlib.suppress(asyncio.CancelledError):
-                await task
-        return
-    robot = spec["robot"]
-    clock = MonotonicClock()
-    cfg = _cfg(config_dir, robot, spec["listen"], spec["connect"], spec.get("pki"))
-    node = TeamNode.from_config(
-        cfg, team=spec["team"], robot=robot, roster=ROBOTS, base_dir=config_dir, clock=clock
-    )
-    scores = {"active": 0.0, "strategic": -2.0, "support": -3.0}
-    util = UtilityReport(robot, scores, "support", None, 0.0)
-
-    def echo(sender: str, msg: Message) -> None:
-        if isinstance(msg, ObsMessage):
-            u = {**util.utilities, "active": float(msg.header.seq)}
-            node.publish_utilities(dataclasses.replace(util, utilities=u))
-
-    async def publish() -> None:  # what the daemon's control cycle does with the node
-        while True:
-            node.teammates()
-            node.publish_observation(observation(robot, clock.now_s()))
-            node.publish_utilities(util)
-            await asyncio.sleep(PERIOD_S)
-
-    if role == "echo":
-        node.add_listener(echo)  # before entering: the node then subscribes with a callback
-    async with node, asyncio.TaskGroup() as tg:
-        tasks = [tg.create_task(node.run(), name="teamnet")]
-        if role == "team":
-            tasks.append(tg.create_task(publish(), name="publish"))
-        print(json.dumps({"ready": True}), flush=True)
-        await reader.read()
-        for t in tasks:
-            t.cancel()
-
-
-@asynccontextmanager
-async def child(spec: dict[str, Any]) -> AsyncIterator[asyncio.subprocess.Process]:
-    proc = await asyncio.create_subprocess_exec(
-        sys.executable,
-        "-m",
-        "csfd.bench.teamnet",
-        json.dumps(spec),
-        stdin=asyncio.subprocess.PIPE,
-        stdout=asyncio.subprocess.PIPE,
-    )
-    try:
-        assert proc.stdout is not None
-        async with asyncio.timeout(WAIT_S):
-            line = await proc.stdout.readline()
-        if not line:
-            raise RuntimeError(f"bench child {spec} did not start")
-        yield proc
-    finally:
-        if proc.returncode is None:
-            with contextlib.suppress(ProcessLookupError):
-                os.kill(proc.pid, signal.SIGCONT)
-            assert proc.stdin is not None
-            proc.stdin.close()
-            try:
-                async with asyncio.timeout(WAIT_S):
-                    await proc.wait()
-            except TimeoutError:
-                proc.kill()
-                await proc.wait()
 
 
 # ---------------------------------------------------------------------------------------------
@@ -253,7 +90,7 @@ def _summary_ms(rtts_s: list[float]) -> dict[str, float]:
 
 async def latency_teamnet(args: argparse.Namespace, team: str, port: int) -> dict[str, float]:
     clock = MonotonicClock()
-    cfg = _cfg(args.config_dir, "alpha", [_ep(port)], [], args.pki)
+    cfg = team_config(args.config_dir, "alpha", [endpoint(port)], [], args.pki)
     node = TeamNode.from_config(
         cfg, team=team, robot="alpha", roster=ROBOTS, base_dir=args.config_dir, clock=clock
     )
@@ -266,7 +103,13 @@ async def latency_teamnet(args: argparse.Namespace, team: str, port: int) -> dic
                 fut.set_result(time.perf_counter())
 
     node.add_listener(on_util)
-    spec = {"mode": "echo", "robot": "bravo", "team": team, "listen": [], "connect": [_ep(port)]}
+    spec = {
+        "mode": "echo",
+        "robot": "bravo",
+        "team": team,
+        "listen": [],
+        "connect": [endpoint(port)],
+    }
     async with node, child({**spec, "config_dir": str(args.config_dir), "pki": args.pki}):
         run = asyncio.create_task(node.run(), name="teamnet")
         rtts: list[float] = []
@@ -299,10 +142,7 @@ async def latency_teamnet(args: argparse.Namespace, team: str, port: int) -> dic
 
 async def latency_raw(args: argparse.Namespace, port: int) -> dict[str, float]:
     payload = encode(ObsMessage(Header("alpha", 0, 1.0), observation("alpha", 1.0)))
-    zc = zenoh.Config()
-    zc.insert_json5("mode", '"peer"')
-    zc.insert_json5("scouting/multicast/enabled", "false")
-    zc.insert_json5("listen/endpoints", json.dumps([_ep(port)]))
+    zc = raw_zenoh_config([endpoint(port)], [])
     loop = asyncio.get_running_loop()
     box: list[asyncio.Future[float]] = []
 
@@ -318,7 +158,7 @@ async def latency_raw(args: argparse.Namespace, port: int) -> dict[str, float]:
     try:
         sub = session.declare_subscriber("bench/pong", on_pong)
         ping = session.declare_publisher("bench/ping")
-        spec = {"mode": "raw_echo", "listen": [], "connect": [_ep(port)]}
+        spec = {"mode": "raw_echo", "listen": [], "connect": [endpoint(port)]}
         async with child({**spec, "config_dir": str(args.config_dir)}):
             n = 0
             while len(rtts) < args.pings:
@@ -348,7 +188,7 @@ def _cpu_s(pid: int) -> float:
 
 
 async def cpu(args: argparse.Namespace, team: str, port0: int, mode: str) -> list[float]:
-    eps = [_ep(port0 + i) for i in range(len(ROBOTS))]
+    eps = [endpoint(port0 + i) for i in range(len(ROBOTS))]
     async with contextlib.AsyncExitStack() as stack:
         procs = []
         for i, robot in enumerate(ROBOTS):
@@ -372,7 +212,7 @@ async def cpu(args: argparse.Namespace, team: str, port0: int, mode: str) -> lis
 
 
 async def detection(args: argparse.Namespace, team: str, port: int, sig: int) -> list[float]:
-    cfg = _cfg(args.config_dir, "goalie", [_ep(port)], [], args.pki)
+    cfg = team_config(args.config_dir, "goalie", [endpoint(port)], [], args.pki)
     node = TeamNode.from_config(
         cfg,
         team=team,
@@ -392,7 +232,7 @@ async def detection(args: argparse.Namespace, team: str, port: int, sig: int) ->
                     "robot": "alpha",
                     "team": team,
                     "listen": [],
-                    "connect": [_ep(port)],
+                    "connect": [endpoint(port)],
                     "config_dir": str(args.config_dir),
                     "pki": args.pki,
                 }
@@ -528,10 +368,3 @@ def run(args: argparse.Namespace) -> int:
     print(f"memory bus (virtual time, 4 robots): {mem['us_per_robot_cycle']} us of CPU per "
           "robot-cycle (publish obs + util, read the team)")  # fmt: skip
     return 0
-
-
-if __name__ == "__main__":
-    # A child lives as long as the parent keeps its stdin open; Ctrl-C in the terminal reaches
-    # the whole process group, and only the parent acts on it (it ends the children).
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    asyncio.run(_child(json.loads(sys.argv[1])))
