@@ -10,8 +10,17 @@ from hypothesis import strategies as st
 
 from csfd.config import load_config
 from csfd.model.geometry import Point, Pose2D
+from csfd.modeling.localization._kernels import run_bounds
 from csfd.modeling.localization.field_model import field_model
-from csfd.modeling.localization.lines import LineSegment, extract_lines
+from csfd.modeling.localization.lines import (
+    LineExtractionParams,
+    LineSegment,
+    Sweep,
+    _runs,
+    extract_lines,
+    extract_lines_reference,
+    scan_points_in_robot_frame,
+)
 from csfd.sim.world import World, field_segments
 from tests.conftest import ETC
 
@@ -130,3 +139,34 @@ def test_a_181_beam_scan_gives_the_same_walls_but_the_shortest() -> None:
         assert any(
             abs(a.r_m - b.r_m) < 1e-3 and abs(a.alpha_rad - b.alpha_rad) < 1e-3 for a in full
         )
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    x=st.floats(-4.2, 4.2), y=st.floats(-2.2, 2.2), heading=st.floats(-math.pi, math.pi),
+    seed=st.integers(0, 1000), noise=st.sampled_from([0.0, 0.005, 0.03]),
+    turning=st.floats(-3.0, 3.0),
+)  # fmt: skip
+def test_the_compiled_extraction_is_the_reference_steps(
+    x: float, y: float, heading: float, seed: int, noise: float, turning: float
+) -> None:
+    """The runs, split, merge and fits in one compiled pass give the reference's segments
+    exactly, among robots and the ball, with holes in the scan, swept while turning."""
+    pose = Pose2D(x, y, heading)
+    rng = np.random.default_rng(seed)
+    others = [p for p in (Point(rng.uniform(-4, 4), rng.uniform(-2, 2)) for _ in range(6))
+              if p.distance_to(pose.point) > 0.6]  # fmt: skip
+    ranges = scan(world_with(pose, others, Point(x + 1.0, y)), pose, noise_m=noise, seed=seed)
+    ranges[rng.random(len(ranges)) < 0.05] = np.nan  # dropped returns
+    sweep = Sweep(np.linspace(-0.02, 0.0, len(ANGLES)), (0.5, 0.0, turning))
+    params = LineExtractionParams()
+    pts, r, beam = scan_points_in_robot_frame(ranges, ANGLES, MOUNT, params, sweep)
+    bounds = run_bounds(
+        np.ascontiguousarray(pts[:, 0]), np.ascontiguousarray(pts[:, 1]), r, beam,
+        params.break_gap_m, params.break_incidence_rad, params.range_sigma_m,
+        params.max_missing_beams,
+    )  # fmt: skip
+    assert bounds.tolist() == _runs(pts, r, beam, params)
+    fast = extract_lines(ranges, ANGLES, MOUNT, params, sweep)
+    slow = extract_lines_reference(ranges, ANGLES, MOUNT, params, sweep)
+    assert fast == slow

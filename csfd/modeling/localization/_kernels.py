@@ -154,8 +154,78 @@ def line_fit(x: FloatArray, y: FloatArray, a: int, b: int) -> FloatArray:
     return out
 
 
+@njit(cache=True, nogil=True)
+def run_bounds(
+    x: FloatArray, y: FloatArray, r: FloatArray, beam: FloatArray, break_gap: float,
+    break_incidence: float, range_sigma: float, max_missing_beams: int,
+) -> IntArray:  # fmt: skip
+    """Where a new run of points starts (0 first, len last): `lines._runs` compiled (the
+    tests hold this one to that)."""
+    n = len(x)
+    if n == 0:
+        out0 = np.zeros(1, dtype=np.int64)
+        return out0
+    nominal = math.inf
+    for i in range(n - 1):
+        d = abs(beam[i + 1] - beam[i])
+        if 0.0 < d < nominal:
+            nominal = d
+    if not nominal < math.inf:
+        nominal = 0.0
+    cuts = np.empty(n + 1, dtype=np.int64)
+    cuts[0] = 0
+    m = 1
+    for i in range(n - 1):
+        step = math.hypot(x[i + 1] - x[i], y[i + 1] - y[i])
+        dphi = abs(beam[i + 1] - beam[i])
+        adaptive = (
+            min(r[i], r[i + 1]) * math.sin(dphi) / math.sin(max(break_incidence - dphi, 1e-3))
+        )
+        limit = max(break_gap, adaptive + 3.0 * range_sigma)
+        if step > limit or dphi > (max_missing_beams + 0.5) * nominal:
+            cuts[m] = i + 1
+            m += 1
+    cuts[m] = n
+    return cuts[: m + 1]
+
+
+@njit(cache=True, nogil=True)
+def extract_pieces(
+    x: FloatArray, y: FloatArray, r: FloatArray, beam: FloatArray, break_gap: float,
+    break_incidence: float, range_sigma: float, max_missing_beams: int, split_tolerance: float,
+    min_points: int, min_chord: float,
+) -> FloatArray:  # fmt: skip
+    """The wall candidates of one scan's points (robot frame, scan order): runs, split and
+    merge, and each piece with at least `min_points` points and a chord of `min_chord`
+    fitted. One row per piece: start, end, then `line_fit`'s seven values. The steps of
+    `lines.extract_lines_reference` in one compiled pass (the tests hold the two equal)."""
+    bounds = run_bounds(x, y, r, beam, break_gap, break_incidence, range_sigma, max_missing_beams)
+    out = np.empty((len(x) // max(min_points, 1) + 1, 9))
+    k = 0
+    for j in range(len(bounds) - 1):
+        lo = bounds[j]
+        hi = bounds[j + 1]
+        if hi - lo < min_points:
+            continue
+        pieces = split_and_merge(x, y, lo, hi, split_tolerance)
+        for q in range(len(pieces)):
+            a = pieces[q, 0]
+            b = pieces[q, 1]
+            if b - a < min_points:
+                continue
+            if math.hypot(x[b - 1] - x[a], y[b - 1] - y[a]) < min_chord:
+                continue
+            fit = line_fit(x, y, a, b)
+            out[k, 0] = a
+            out[k, 1] = b
+            out[k, 2:] = fit
+            k += 1
+    return out[:k]
+
+
 def warm_up() -> None:
     """Compile (or load the cached compiled code) before a cycle needs it."""
     t = np.linspace(0.0, 1.0, 12)
     split_and_merge(t, np.abs(t - 0.5), 0, len(t), 0.01)
     line_fit(t, np.abs(t - 0.5), 0, len(t))
+    extract_pieces(t, np.abs(t - 0.5), t + 1.0, t, 0.15, 0.17, 0.005, 2, 0.01, 3, 0.1)

@@ -18,7 +18,7 @@ import numpy as np
 import numpy.typing as npt
 
 from csfd.model.geometry import Point, Pose2D
-from csfd.modeling.localization._kernels import line_fit, split_and_merge
+from csfd.modeling.localization._kernels import extract_pieces, line_fit, split_and_merge
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -127,8 +127,12 @@ def _segment(
     x: FloatArray, y: FloatArray, a: int, b: int, params: LineExtractionParams
 ) -> LineSegment:
     """The segment fitted through points [a, b), with the fit's covariance of (alpha, r)."""
-    alpha, r, resid_ss, along_first, along_last, t_c, spread = line_fit(x, y, a, b)
-    count = b - a
+    return _segment_of_fit(line_fit(x, y, a, b), b - a, params)
+
+
+def _segment_of_fit(fit: FloatArray, count: int, params: LineExtractionParams) -> LineSegment:
+    """The segment of `line_fit`'s values for `count` points."""
+    alpha, r, resid_ss, along_first, along_last, t_c, spread = fit
     var = max(float(resid_ss) / max(count - 2, 1), params.range_sigma_m**2)
     var_alpha = var / max(float(spread), 1e-12)
     # r = n . centroid; turning n moves r by the centroid's along-line coordinate.
@@ -158,7 +162,36 @@ def extract_lines(
     """The wall segments in one scan (ranges per beam, NaN for no return; beam angles in the
     laser frame), in the robot frame given the laser's `mount` pose on the robot (with a
     `sweep`: the robot frame at its reference instant). `points` is what
-    `scan_points_in_robot_frame` gave for the same arguments, when the caller has it."""
+    `scan_points_in_robot_frame` gave for the same arguments, when the caller has it.
+
+    The runs, the split and merge and the fits in one compiled pass (`_kernels`); the steps
+    are `extract_lines_reference`'s, which the tests hold this one to."""
+    p = params or LineExtractionParams()
+    pts, r, beam = points or scan_points_in_robot_frame(range_m, angle_rad, mount, p, sweep)
+    x, y = np.ascontiguousarray(pts[:, 0]), np.ascontiguousarray(pts[:, 1])
+    pieces = extract_pieces(
+        x, y, np.ascontiguousarray(r), np.ascontiguousarray(beam), p.break_gap_m,
+        p.break_incidence_rad, p.range_sigma_m, p.max_missing_beams, p.split_tolerance_m,
+        p.min_points, p.min_length_m - 0.05,
+    )  # fmt: skip
+    segments: list[LineSegment] = []
+    for row in pieces:
+        seg = _segment_of_fit(row[2:], int(row[1] - row[0]), p)
+        if seg.length_m >= p.min_length_m and seg.residual_m <= p.split_tolerance_m:
+            segments.append(seg)
+    return tuple(segments)
+
+
+def extract_lines_reference(
+    range_m: FloatArray,
+    angle_rad: FloatArray,
+    mount: Pose2D,
+    params: LineExtractionParams | None = None,
+    sweep: Sweep | None = None,
+    points: tuple[FloatArray, FloatArray, FloatArray] | None = None,
+) -> tuple[LineSegment, ...]:
+    """`extract_lines` step by step: the runs in numpy, each run split and merged and each
+    piece fitted by its own call (the readable version)."""
     p = params or LineExtractionParams()
     pts, r, beam = points or scan_points_in_robot_frame(range_m, angle_rad, mount, p, sweep)
     bounds = _runs(pts, r, beam, p)
