@@ -39,16 +39,23 @@ class MotionCommand:
     clearance_m: float  # the clearance that set the speed
 
 
-def _point_along(pts: np.ndarray, start: float, dist: float) -> tuple[float, float]:
-    """The point `dist` metres along the polyline from arc length `start`."""
+def _points_along(pts: np.ndarray, dists: np.ndarray) -> np.ndarray:
+    """The points `dists` metres along the polyline from its start (n x 2; beyond its end,
+    its end), the polyline's lengths computed once for all of them."""
     seg = np.diff(pts, axis=0)
     lengths = np.hypot(seg[:, 0], seg[:, 1])
     cum = np.concatenate([[0.0], np.cumsum(lengths)])
-    s = min(start + dist, float(cum[-1]))
-    k = int(np.searchsorted(cum, s, side="right") - 1)
-    k = min(max(k, 0), len(lengths) - 1)
-    t = 0.0 if lengths[k] <= 0.0 else (s - cum[k]) / lengths[k]
-    x, y = pts[k] + t * seg[k]
+    s = np.minimum(dists, cum[-1])
+    k = np.clip(np.searchsorted(cum, s, side="right") - 1, 0, len(lengths) - 1)
+    safe = np.where(lengths[k] > 0.0, lengths[k], 1.0)
+    t = np.where(lengths[k] > 0.0, (s - cum[k]) / safe, 0.0)
+    out: np.ndarray = pts[k] + t[:, None] * seg[k]
+    return out
+
+
+def _point_along(pts: np.ndarray, dist: float) -> tuple[float, float]:
+    """The point `dist` metres along the polyline from its start."""
+    x, y = _points_along(pts, np.array([dist]))[0]
     return float(x), float(y)
 
 
@@ -73,7 +80,7 @@ def follow_path(
     )
     # Samples along the next `lookahead_m` of path for the clearance that sets the speed.
     n = max(2, math.ceil(params.lookahead_m / params.step_m) + 1)
-    ahead = np.array([_point_along(pts, 0.0, d) for d in np.linspace(0.0, params.lookahead_m, n)])
+    ahead = _points_along(pts, np.linspace(0.0, params.lookahead_m, n))
     discs = discs_array(obstacles, field.robot_radius_m)
     clear = math.inf
     if discs.shape[0]:
@@ -86,7 +93,7 @@ def follow_path(
     v = params.v_min_m_s + (params.v_max_m_s - params.v_min_m_s) * frac
     # Stop at the target: v^2 <= 2 * decel * distance.
     v = min(v, math.sqrt(2.0 * params.decel_m_s2 * to_goal))
-    px, py = _point_along(pts, 0.0, min(PURSUIT_M, to_goal))
+    px, py = _point_along(pts, min(PURSUIT_M, to_goal))
     alpha = wrap_angle(math.atan2(py - pose.y_m, px - pose.x_m) - pose.theta_rad)
     if abs(alpha) > params.turn_in_place_rad:
         omega = math.copysign(min(params.omega_max_rad_s, TURN_GAIN_PER_S * abs(alpha)), alpha)

@@ -5,9 +5,11 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from csfd.model.geometry import Point, Pose2D, wrap_angle
-from planners.follow import follow_path
+from planners.follow import _points_along, follow_path
 from planners.potential_field.planner import PotentialFieldPlanner
 from planners.snapshot import Obstacle, PlanningSnapshot
 from tests.planners.helpers import FIELD, PLANNER
@@ -76,3 +78,33 @@ def test_commands_respect_the_speed_by_clearance() -> None:
     behind = follow_path(Pose2D(-2.0, 0.0, math.pi), path, (), FIELD, m)
     assert behind.v_m_s == 0.0
     assert abs(behind.omega_rad_s) == m.omega_max_rad_s
+
+
+def _point_along_one_at_a_time(pts: np.ndarray, dist: float) -> tuple[float, float]:
+    """The follower's point along a polyline as it was computed before it took all its
+    samples in one call: one at a time."""
+    seg = np.diff(pts, axis=0)
+    lengths = np.hypot(seg[:, 0], seg[:, 1])
+    cum = np.concatenate([[0.0], np.cumsum(lengths)])
+    s = min(dist, float(cum[-1]))
+    k = int(np.searchsorted(cum, s, side="right") - 1)
+    k = min(max(k, 0), len(lengths) - 1)
+    t = 0.0 if lengths[k] <= 0.0 else (s - cum[k]) / lengths[k]
+    x, y = pts[k] + t * seg[k]
+    return float(x), float(y)
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    pts=st.lists(st.tuples(st.floats(-4.0, 4.0), st.floats(-2.0, 2.0)), min_size=2, max_size=8),
+    repeat=st.booleans(),
+)
+def test_the_samples_along_the_path_are_those_taken_one_at_a_time(
+    pts: list[tuple[float, float]], repeat: bool
+) -> None:
+    if repeat:
+        pts = [pts[0], *pts]  # a zero-length segment
+    a = np.array(pts)
+    dists = np.linspace(0.0, 3.0, 31)
+    want = np.array([_point_along_one_at_a_time(a, d) for d in dists])
+    assert np.array_equal(_points_along(a, dists), want)
