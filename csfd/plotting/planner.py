@@ -12,6 +12,7 @@ from typing import TYPE_CHECKING
 
 import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib.axes import Axes
 from matplotlib.patches import Circle, Rectangle
 
 from csfd.plotting import save
@@ -20,6 +21,7 @@ from planners.registry import PLANNER_NAMES, PLANNERS
 
 if TYPE_CHECKING:
     from csfd.scenarios.planner import Outcome, Scenario
+    from planners.snapshot import PlanningSnapshot
 
 # Colour and line style of each planner, in the registry's order.
 _STYLE = dict(zip(PLANNER_NAMES, itertools.cycle((("tab:red", "-"), ("tab:blue", "--")))))
@@ -39,6 +41,26 @@ def draw_scenario(sc: Scenario, outcomes: list[Outcome], path: Path) -> None:
         gridspec_kw={"height_ratios": [3, 1.3][:rows]},
     )
     ax = axes[0][0]
+    _draw_potential(ax, sc, outcomes)
+    _draw_scene(ax, snap)
+    _draw_paths(ax, outcomes)
+    _draw_robot_and_target(ax, sc)
+    ax.set_xlim(-f.half_length_m - 0.1, f.half_length_m + 0.1)
+    ax.set_ylim(-f.half_width_m - 0.1, f.half_width_m + 0.1)
+    ax.set_aspect("equal")
+    ax.set_title(
+        f"{sc.name}\nlight cells: steepest descent; dark cells: best-first search", fontsize=9
+    )
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.08), fontsize=8, ncol=1, frameon=False)
+    if drives:
+        _draw_speeds(axes[1][0], drives)
+    fig.tight_layout()
+    save(fig, path, dpi=110)
+
+
+def _draw_potential(ax: Axes, sc: Scenario, outcomes: list[Outcome]) -> None:
+    """The potential in grey levels and the cells the potential field's search visited."""
+    snap = sc.snapshot
     grid, u, lethal = potential_grid(snap, sc.target, sc.config.potential)
     free = u[lethal == 0]
     hi = float(np.percentile(free, 97)) if free.size else float(u.max())
@@ -68,6 +90,11 @@ def draw_scenario(sc: Scenario, outcomes: list[Outcome], path: Path) -> None:
                 idx = np.array(cells)
                 overlay[idx // grid.nx, idx % grid.nx] = rgba
         ax.imshow(overlay, origin="lower", extent=extent, interpolation="nearest")
+
+
+def _draw_scene(ax: Axes, snap: PlanningSnapshot) -> None:
+    """The field, the obstacles with their robot-radius margins, the ball."""
+    f = snap.field
     ax.add_patch(
         Rectangle((-f.half_length_m, -f.half_width_m), f.length_m, f.width_m, fill=False, lw=1.5)
     )
@@ -88,6 +115,11 @@ def draw_scenario(sc: Scenario, outcomes: list[Outcome], path: Path) -> None:
         ax.add_patch(
             Circle((snap.ball.x_m, snap.ball.y_m), f.ball_radius_m, color="orange", zorder=4)
         )
+
+
+def _draw_paths(ax: Axes, outcomes: list[Outcome]) -> None:
+    """Each planner's path (or its error, in the legend), its raw search path and its
+    adjusted target."""
     for o in outcomes:
         colour, ls = _STYLE[o.algorithm]
         if o.error is not None:
@@ -118,7 +150,12 @@ def draw_scenario(sc: Scenario, outcomes: list[Outcome], path: Path) -> None:
                 ms=9,
                 zorder=6,
             )
-    r = snap.robot
+
+
+def _draw_robot_and_target(ax: Axes, sc: Scenario) -> None:
+    """The robot with its heading, the target, the previous path."""
+    snap = sc.snapshot
+    r, f = snap.robot, snap.field
     ax.add_patch(
         Circle((r.x_m, r.y_m), f.robot_radius_m, fill=False, color="tab:green", lw=1.5, zorder=6)
     )
@@ -136,28 +173,21 @@ def draw_scenario(sc: Scenario, outcomes: list[Outcome], path: Path) -> None:
         prev = np.array([(p.x_m, p.y_m) for p in snap.previous_path])
         # Magenta: visible on the grey levels and in the legend (white was neither).
         ax.plot(prev[:, 0], prev[:, 1], color="m", ls="-.", lw=1.3, label="previous path", zorder=4)
-    ax.set_xlim(-f.half_length_m - 0.1, f.half_length_m + 0.1)
-    ax.set_ylim(-f.half_width_m - 0.1, f.half_width_m + 0.1)
-    ax.set_aspect("equal")
-    ax.set_title(
-        f"{sc.name}\nlight cells: steepest descent; dark cells: best-first search", fontsize=9
-    )
-    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.08), fontsize=8, ncol=1, frameon=False)
-    if drives:
-        sp = axes[1][0]
-        for o in drives:
-            assert o.drive is not None
-            colour, ls = _STYLE[o.algorithm]
-            sp.plot(
-                o.drive.arc_length_m,
-                o.drive.speed_m_s,
-                color=colour,
-                ls=ls,
-                label=f"{_LABEL[o.algorithm]} ({o.drive.time_s:.1f} s)",
-            )
-        sp.set_xlabel("distance along the path (m)")
-        sp.set_ylabel("speed (m/s)")
-        sp.legend(fontsize=8, loc="lower center", bbox_to_anchor=(0.5, 1.0), ncol=2, frameon=False)
-        sp.grid(alpha=0.3)
-    fig.tight_layout()
-    save(fig, path, dpi=110)
+
+
+def _draw_speeds(sp: Axes, drives: list[Outcome]) -> None:
+    """The motion model's speed along each path."""
+    for o in drives:
+        assert o.drive is not None
+        colour, ls = _STYLE[o.algorithm]
+        sp.plot(
+            o.drive.arc_length_m,
+            o.drive.speed_m_s,
+            color=colour,
+            ls=ls,
+            label=f"{_LABEL[o.algorithm]} ({o.drive.time_s:.1f} s)",
+        )
+    sp.set_xlabel("distance along the path (m)")
+    sp.set_ylabel("speed (m/s)")
+    sp.legend(fontsize=8, loc="lower center", bbox_to_anchor=(0.5, 1.0), ncol=2, frameon=False)
+    sp.grid(alpha=0.3)
