@@ -7,16 +7,20 @@ import statistics
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from csfd.model.geometry import Point, Pose2D, wrap_angle
 from csfd.model.localization import GoalCue, LocalizationStatus
 from csfd.model.sensing import LaserScan, OdometryReading
+from csfd.modeling.localization._kernels import propagate_covariance
 from csfd.modeling.localization.filter import (
     LocalizationSetup,
     Localizer,
     apply_goal_cue,
     correct_scan,
     expected_goal_bearing,
+    predict_covariance_reference,
     predict_odometry,
     step,
 )
@@ -395,3 +399,24 @@ def test_a_robot_pushed_by_another_stays_tracking() -> None:
         assert state.status is LocalizationStatus.TRACKING
     assert error_m(state, after) < 0.01
     assert abs(state.estimate().pose.theta_rad - after.theta_rad) < math.radians(0.5)
+
+
+@settings(max_examples=80, deadline=None)
+@given(
+    sigmas=st.lists(st.floats(1e-4, 1.0), min_size=4, max_size=4),
+    corr=st.floats(-0.9, 0.9), theta=st.floats(-math.pi, math.pi),
+    jac=st.lists(st.floats(-2.0, 2.0), min_size=4, max_size=4),
+    qd=st.floats(0.0, 0.01), qt=st.floats(0.0, 0.01), walk=st.floats(0.0, 1e-5),
+)  # fmt: skip
+def test_the_compiled_covariance_step_is_the_matrix_products(
+    sigmas: list[float], corr: float, theta: float, jac: list[float], qd: float, qt: float,
+    walk: float,
+) -> None:  # fmt: skip
+    d = np.diag(sigmas)
+    r = np.eye(4)
+    r[0, 2] = r[2, 0] = r[1, 3] = r[3, 1] = corr
+    cov = tuple((d @ r @ d).ravel().tolist())
+    args = ((jac[0], jac[1]), (jac[2], jac[3]), (math.cos(theta), math.sin(theta)), (qd, qt, walk))
+    fast = propagate_covariance(np.array(cov), *args)
+    slow = predict_covariance_reference(cov, *args)
+    assert fast.tolist() == pytest.approx(list(slow), rel=1e-12, abs=1e-15)

@@ -223,9 +223,51 @@ def extract_pieces(
     return out[:k]
 
 
+@njit(cache=True, nogil=True)
+def propagate_covariance(
+    cov: FloatArray, theta_row: tuple[float, float], scale_col: tuple[float, float],
+    heading: tuple[float, float], noise: tuple[float, float, float],
+) -> FloatArray:  # fmt: skip
+    """F P F' + G Q G' of the pose filter's prediction (4 x 4, flat, row-major), with
+    F = I but for F[0:2, 2] = `theta_row` and F[0:2, 3] = `scale_col`, G the rotation by
+    the heading (cos, sin) = `heading` in x, y and 1 in theta, Q = diag(qd, qd, qt), and
+    `walk` added to the scale's variance; noise = (qd, qt, walk). The matrix products of
+    `filter.predict_covariance_reference` without building the matrices (the tests hold
+    the two equal)."""
+    f = np.eye(4)
+    f[0, 2] = theta_row[0]
+    f[1, 2] = theta_row[1]
+    f[0, 3] = scale_col[0]
+    f[1, 3] = scale_col[1]
+    p = cov.reshape(4, 4)
+    fp = np.zeros((4, 4))
+    for i in range(4):
+        for j in range(4):
+            acc = 0.0
+            for m in range(4):
+                acc += f[i, m] * p[m, j]
+            fp[i, j] = acc
+    out = np.zeros((4, 4))
+    for i in range(4):
+        for j in range(4):
+            acc = 0.0
+            for m in range(4):
+                acc += fp[i, m] * f[j, m]
+            out[i, j] = acc
+    c, s = heading
+    qd, qt, walk = noise
+    # G Q G' = diag(qd, qd) rotated (still qd * I) in x, y and qt in theta.
+    out[0, 0] += qd * (c * c + s * s)
+    out[1, 1] += qd * (s * s + c * c)
+    out[2, 2] += qt
+    out[3, 3] += walk
+    return out.ravel()
+
+
 def warm_up() -> None:
     """Compile (or load the cached compiled code) before a cycle needs it."""
     t = np.linspace(0.0, 1.0, 12)
     split_and_merge(t, np.abs(t - 0.5), 0, len(t), 0.01)
     line_fit(t, np.abs(t - 0.5), 0, len(t))
     extract_pieces(t, np.abs(t - 0.5), t + 1.0, t, 0.15, 0.17, 0.005, 2, 0.01, 3, 0.1)
+    propagate_covariance(np.eye(4).ravel(), (0.1, 0.2), (0.3, 0.4), (1.0, 0.0), (1e-4, 1e-4, 0.0))

@@ -31,6 +31,7 @@ from csfd.model.field import FieldGeometry
 from csfd.model.geometry import Pose2D, wrap_angle
 from csfd.model.localization import GoalCue, LocalizationEstimate, LocalizationStatus
 from csfd.model.sensing import LaserScan, OdometryReading
+from csfd.modeling.localization import _kernels as kernels
 from csfd.modeling.localization.field_model import FieldModel, field_model
 from csfd.modeling.localization.lines import (
     LineExtractionParams,
@@ -255,7 +256,7 @@ class LocalizationSetup:
 
 
 def _flat(m: FloatArray) -> tuple[float, ...]:
-    return tuple(float(v) for v in m.ravel())
+    return tuple(m.ravel().tolist())
 
 
 def _mat(c: tuple[float, ...]) -> FloatArray:
@@ -299,25 +300,35 @@ def predict(
     # The scale's column: how the pose depends on it through this increment (none while
     # stalled: the wheels' counts are then not the body's motion times a scale).
     kx, ky = (0.0, 0.0) if stalled else (c * ox - s * oy, s * ox + c * oy)
-    f = np.array(
-        [
-            [1.0, 0.0, -s * dx - c * dy, kx],
-            [0.0, 1.0, c * dx - s * dy, ky],
-            [0.0, 0.0, 1.0, 0.0],
-            [0.0, 0.0, 0.0, 1.0],
-        ]
-    )
-    g = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0], [0.0, 0.0, 0.0]])
     dist = math.hypot(dx, dy)
     time_share = math.sqrt(max(dt_s, 0.0) / p.floor_period_s)
     distance_share = p.stall_share if stalled else p.distance_share
     turn_share = p.stall_share if stalled else p.turn_share
     sd = distance_share * dist + p.distance_floor_m * time_share
     st = turn_share * abs(delta.theta_rad) + p.turn_per_m_rad * dist + p.turn_floor_rad * time_share
-    q = np.diag([sd * sd, sd * sd, st * st])
-    pm = f @ _mat(cov) @ f.T + g @ q @ g.T
-    pm[SCALE, SCALE] += p.scale_walk_per_sqrt_s**2 * max(dt_s, 0.0)
-    return new, _flat(pm)
+    walk = p.scale_walk_per_sqrt_s**2 * max(dt_s, 0.0)
+    pm = kernels.propagate_covariance(
+        np.array(cov), (-s * dx - c * dy, c * dx - s * dy), (kx, ky), (c, s),
+        (sd * sd, st * st, walk),
+    )  # fmt: skip
+    return new, tuple(pm.tolist())
+
+
+def predict_covariance_reference(
+    cov: tuple[float, ...],
+    theta_row: tuple[float, float],
+    scale_col: tuple[float, float],
+    heading: tuple[float, float],
+    noise: tuple[float, float, float],
+) -> tuple[float, ...]:
+    """`_kernels.propagate_covariance` as matrices: F P F' + G Q G', the scale's walk on
+    its variance (the readable version)."""
+    (a, b), (kx, ky), (c, s), (qd, qt, walk) = theta_row, scale_col, heading, noise
+    f = np.array([[1.0, 0.0, a, kx], [0.0, 1.0, b, ky], [0.0, 0.0, 1.0, 0.0], [0.0, 0.0, 0.0, 1.0]])
+    g = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0], [0.0, 0.0, 0.0]])
+    pm = f @ _mat(cov) @ f.T + g @ np.diag([qd, qd, qt]) @ g.T
+    pm[SCALE, SCALE] += walk
+    return _flat(pm)
 
 
 def predict_odometry(
