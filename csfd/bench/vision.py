@@ -20,12 +20,13 @@ from pathlib import Path
 import numpy as np
 
 from csfd.cliargs import add_config_dir, add_plot, positive_int
-from csfd.config import load_config
+from csfd.config import Config, load_config
 from csfd.model.geometry import Point, Pose2D
 from csfd.sim.render import Renderer
 from csfd.sim.world import World
 from csfd.vision import accuracy
 from csfd.vision.calibration import TsaiMapper
+from csfd.vision.config import CameraMount
 from csfd.vision.mount import mount_camera
 from csfd.vision.pipeline import Pipeline
 from csfd.vision.segmentation import ColourTable, baseline_segment
@@ -61,69 +62,87 @@ def _median_ms(fn: object, frames: list[np.ndarray], n: int) -> float:
 
 def run(args: argparse.Namespace) -> int:
     cfg = load_config(args.config_dir, "alpha")  # any robot: only shared sections are used
-    colours = dict(cfg.vision.colours)
-    if args.accuracy:
-        mount = next(iter(cfg.vision.cameras.values())).mount
-        by_noise, info = accuracy.evaluate_noise_levels(
-            cfg.field,
-            mount,
-            colours,
-            NOISE_LEVELS_PX,
-            distances_m=tuple(float(d) for d in np.arange(0.5, 5.01, 0.25)),
-            bearings_deg=(-25.0, -15.0, -5.0, 5.0, 15.0, 25.0),
-            supersample=2,
-            seed=7,
-            samples_out=args.samples_out,
-        )
-        if args.plot:
-            from csfd.plotting.vision import accuracy_curves
+    return _accuracy(args, cfg) if args.accuracy else _timing(args, cfg)
 
-            accuracy_curves(args.plot, by_noise[NOISE_LEVELS_PX[0]])
-        if args.json:
-            _emit(
-                json.dumps(
-                    {
-                        "setup": info,
-                        "by_centroid_noise_px": {
-                            str(k): [dataclasses.asdict(r) for r in v] for k, v in by_noise.items()
-                        },
-                    }
-                )
+
+def _accuracy(args: argparse.Namespace, cfg: Config) -> int:
+    """The paper's figure 3: bearing and distance errors of both mapping methods."""
+    colours = dict(cfg.vision.colours)
+    mount = next(iter(cfg.vision.cameras.values())).mount
+    by_noise, info = accuracy.evaluate_noise_levels(
+        cfg.field,
+        mount,
+        colours,
+        NOISE_LEVELS_PX,
+        distances_m=tuple(float(d) for d in np.arange(0.5, 5.01, 0.25)),
+        bearings_deg=(-25.0, -15.0, -5.0, 5.0, 15.0, 25.0),
+        supersample=2,
+        seed=7,
+        samples_out=args.samples_out,
+    )
+    if args.plot:
+        from csfd.plotting.vision import accuracy_curves
+
+        accuracy_curves(args.plot, by_noise[NOISE_LEVELS_PX[0]])
+    if args.json:
+        _emit(
+            json.dumps(
+                {
+                    "setup": info,
+                    "by_centroid_noise_px": {
+                        str(k): [dataclasses.asdict(r) for r in v] for k, v in by_noise.items()
+                    },
+                }
             )
-            return 0
-        _emit(f"set-up: {json.dumps(info)}")
-        for noise, rows in by_noise.items():
-            _emit(f"\nball centroid with {noise:g} px Gaussian noise (mean absolute errors):")
-            _emit(
-                "distance_m  n  tsai_bearing_deg tsai_distance_%"
-                "  interp_bearing_deg interp_distance_%  interp_outside"
-            )
-            for r in rows:
-                _emit(
-                    f"{r.distance_m:10.2f} {r.n:2d} {r.tsai_bearing_deg:16.3f}"
-                    f" {r.tsai_distance_pct:15.2f} {r.delaunay_bearing_deg:19.3f}"
-                    f" {r.delaunay_distance_pct:17.2f} {r.delaunay_outside:15d}"
-                )
+        )
         return 0
+    _emit(f"set-up: {json.dumps(info)}")
+    for noise, rows in by_noise.items():
+        _emit(f"\nball centroid with {noise:g} px Gaussian noise (mean absolute errors):")
+        _emit(
+            "distance_m  n  tsai_bearing_deg tsai_distance_%"
+            "  interp_bearing_deg interp_distance_%  interp_outside"
+        )
+        for r in rows:
+            _emit(
+                f"{r.distance_m:10.2f} {r.n:2d} {r.tsai_bearing_deg:16.3f}"
+                f" {r.tsai_distance_pct:15.2f} {r.delaunay_bearing_deg:19.3f}"
+                f" {r.delaunay_distance_pct:17.2f} {r.delaunay_outside:15d}"
+            )
+    return 0
+
+
+def _frames(cfg: Config, mount: CameraMount) -> list[np.ndarray]:
+    """Eight rendered frames of a two-robot scene with the ball moving, for the timing."""
+    world = World(cfg.field)
+    world.add_robot("me", Pose2D(-1.0, 0.0, 0.0))
+    world.add_robot("other", Pose2D(1.5, 0.8, 0.0))
+    renderer = Renderer(
+        mount_camera(mount), mount.width_px, mount.height_px,
+        robot_height_m=mount.robot_height_m, supersample=1,
+    )  # fmt: skip
+    rng = np.random.default_rng(0)
+    frames = []
+    for k in range(8):
+        world.ball = Point(0.5 + 0.3 * k, 0.4 * math.sin(k))
+        frames.append(
+            renderer.render(
+                world, Pose2D(-1.0, 0.0, 0.0), ignore="me", rng=rng, noise_y=2, noise_uv=2
+            )
+        )
+    return frames
+
+
+def _timing(args: argparse.Namespace, cfg: Config) -> int:
+    """The pipeline's thread CPU per frame against the OpenCV baseline, at two sizes."""
+    colours = dict(cfg.vision.colours)
     out = {}
     for w, h in ((320, 240), (640, 480)):
         mount = dataclasses.replace(
             next(iter(cfg.vision.cameras.values())).mount, width_px=w, height_px=h
         )
         cam = mount_camera(mount)
-        world = World(cfg.field)
-        world.add_robot("me", Pose2D(-1.0, 0.0, 0.0))
-        world.add_robot("other", Pose2D(1.5, 0.8, 0.0))
-        renderer = Renderer(cam, w, h, robot_height_m=mount.robot_height_m, supersample=1)
-        rng = np.random.default_rng(0)
-        frames = []
-        for k in range(8):
-            world.ball = Point(0.5 + 0.3 * k, 0.4 * math.sin(k))
-            frames.append(
-                renderer.render(
-                    world, Pose2D(-1.0, 0.0, 0.0), ignore="me", rng=rng, noise_y=2, noise_uv=2
-                )
-            )
+        frames = _frames(cfg, mount)
         pipe = Pipeline(
             ColourTable(colours),
             TsaiMapper(cam),
