@@ -288,6 +288,19 @@ def run(args: argparse.Namespace) -> int:
         f"fastest of {repeat} runs per case"
     )
     _print_rows(rows)
+    _print_figures(m, speedup, solved, reached, args.flip_trials, flips, fig6b)
+    return 0
+
+
+def _print_figures(
+    m: _Run,
+    speedup: dict[str, float],
+    solved: float,
+    reached: float,
+    flip_trials: int,
+    flips: dict[str, int],
+    fig6b: dict[str, dict[str, dict[str, float]]],
+) -> None:
     print(
         f"baseline / potential field: {speedup['mean']:.1f}x (mean), {speedup['p50']:.1f}x (p50); "
         f"solved {solved * 100:.2f} % (target reached, or no path where the grid has none "
@@ -299,7 +312,7 @@ def run(args: argparse.Namespace) -> int:
         f"over 15 ms, max ~ {PAPER_MAX_MS:g} ms"
     )
     print(
-        f"hysteresis: left/right flips in {args.flip_trials} x 20 replans approaching a noisy "
+        f"hysteresis: left/right flips in {flip_trials} x 20 replans approaching a noisy "
         f"obstacle: {flips['with shift']} with the shift, {flips['without']} without"
     )
     for name, f in fig6b.items():
@@ -311,7 +324,6 @@ def run(args: argparse.Namespace) -> int:
                 for k, v in f.items()
             )
         )
-    return 0
 
 
 def _print_rows(rows: list[Figures]) -> None:
