@@ -201,43 +201,10 @@ def evaluate_noise_levels(
     dmap = DelaunayMapper(DelaunayMap(np.array(img), np.array(fld)))
     if samples_out is not None:  # for `csfd calibrate delaunay --samples` (the paper's fig. 2)
         write_samples(samples_out, np.array(img), np.array(fld))
-
-    seen: dict[float, list[tuple[float, tuple[float, float]]]] = {}
-    for d in track(distances_m, "rendering the test balls"):
-        seen[d] = []
-        for b_deg in bearings_deg:
-            b = math.radians(b_deg)
-            c = _ball_centroid(renderer, world, table, Point(d * math.cos(b), d * math.sin(b)), rng)
-            if c is not None:
-                seen[d].append((b, c))
-
-    out: dict[float, list[AccuracyRow]] = {}
-    for noise in noise_levels_px:
-        rows = []
-        for d, balls in seen.items():
-            errs: dict[str, list[float]] = {"tb": [], "td": [], "db": [], "dd": []}
-            outside = 0
-            for b, c in balls:
-                px = np.array([c]) + rng.normal(scale=noise, size=(1, 2))
-                for key, mapper in (("t", tsai_map), ("d", dmap)):
-                    xy = mapper.ball(px, r_ball)[0]
-                    if not np.all(np.isfinite(xy)):
-                        outside += key == "d"
-                        continue
-                    errs[key + "b"].append(abs(math.degrees(math.atan2(xy[1], xy[0]) - b)))
-                    errs[key + "d"].append(abs(math.hypot(xy[0], xy[1]) - d) / d * 100.0)
-            rows.append(
-                AccuracyRow(
-                    float(d),
-                    len(balls),
-                    _mean(errs["tb"]),
-                    _mean(errs["td"]),
-                    _mean(errs["db"]),
-                    _mean(errs["dd"]),
-                    outside,
-                )
-            )
-        out[noise] = rows
+    seen = _test_balls(renderer, world, table, distances_m, bearings_deg, rng)
+    out = {
+        noise: _error_rows(seen, tsai_map, dmap, r_ball, noise, rng) for noise in noise_levels_px
+    }
     info: dict[str, object] = {
         "samples": len(img),
         "tsai_f_mm": cam.f_mm,
@@ -253,6 +220,66 @@ def evaluate_noise_levels(
         "extrinsic_dots": n_large,
     }
     return out, info
+
+
+# The test balls seen at each distance: (bearing in rad, the ball's centroid in pixels).
+Seen = dict[float, list[tuple[float, tuple[float, float]]]]
+
+
+def _test_balls(
+    renderer: Renderer,
+    world: World,
+    table: ColourTable,
+    distances_m: tuple[float, ...],
+    bearings_deg: tuple[float, ...],
+    rng: np.random.Generator,
+) -> Seen:
+    """The rendered test balls' centroids at each distance and bearing (those seen)."""
+    seen: Seen = {}
+    for d in track(distances_m, "rendering the test balls"):
+        seen[d] = []
+        for b_deg in bearings_deg:
+            b = math.radians(b_deg)
+            c = _ball_centroid(renderer, world, table, Point(d * math.cos(b), d * math.sin(b)), rng)
+            if c is not None:
+                seen[d].append((b, c))
+    return seen
+
+
+def _error_rows(
+    seen: Seen,
+    tsai_map: TsaiMapper,
+    dmap: DelaunayMapper,
+    r_ball: float,
+    noise_px: float,
+    rng: np.random.Generator,
+) -> list[AccuracyRow]:
+    """Both methods' mean errors per distance, with `noise_px` added to every centroid."""
+    rows = []
+    for d, balls in seen.items():
+        errs: dict[str, list[float]] = {"tb": [], "td": [], "db": [], "dd": []}
+        outside = 0
+        for b, c in balls:
+            px = np.array([c]) + rng.normal(scale=noise_px, size=(1, 2))
+            for key, mapper in (("t", tsai_map), ("d", dmap)):
+                xy = mapper.ball(px, r_ball)[0]
+                if not np.all(np.isfinite(xy)):
+                    outside += key == "d"
+                    continue
+                errs[key + "b"].append(abs(math.degrees(math.atan2(xy[1], xy[0]) - b)))
+                errs[key + "d"].append(abs(math.hypot(xy[0], xy[1]) - d) / d * 100.0)
+        rows.append(
+            AccuracyRow(
+                float(d),
+                len(balls),
+                _mean(errs["tb"]),
+                _mean(errs["td"]),
+                _mean(errs["db"]),
+                _mean(errs["dd"]),
+                outside,
+            )
+        )
+    return rows
 
 
 def _mean(v: list[float]) -> float:
