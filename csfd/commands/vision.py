@@ -10,15 +10,16 @@ from pathlib import Path
 import numpy as np
 
 from csfd.cliargs import add_config_dir, add_plot, numbers
-from csfd.config import load_config
+from csfd.config import Config, load_config
 from csfd.errors import UsageError
 from csfd.model.geometry import Point, Pose2D
 from csfd.runinfo import with_run_info
 from csfd.sim.world import World
-from csfd.vision.pipeline import Pipeline
+from csfd.vision.config import CameraConfig
+from csfd.vision.pipeline import Pipeline, VisionPercepts
 from csfd.vision.segmentation import ColourTable
 from csfd.vision.task import load_camera_mapper, open_source
-from drivers.camera.source import CameraError
+from drivers.camera.source import CameraError, Frame
 
 
 def configure(p: argparse.ArgumentParser) -> None:
@@ -63,29 +64,7 @@ def _run(args: argparse.Namespace) -> int:
     cam = dataclasses.replace(cam, source=src)
     if args.calibration is not None:
         cam = dataclasses.replace(cam, calibration=str(args.calibration.resolve()))
-    world = None
-    if src == "synthetic":
-        x, y, th = args.pose
-        bx, by = args.ball
-        world = World(cfg.field)
-        world.add_robot(args.robot, Pose2D(x, y, th))
-        world.ball = Point(bx, by)
-    try:
-        source = open_source(
-            vc,
-            cam,
-            config_dir=args.config_dir,
-            name=args.camera,
-            world=world,
-            robot=args.robot,
-            seed=args.seed,
-        )
-        try:
-            frame = source.read()
-        finally:
-            source.close()
-    except CameraError as e:
-        raise UsageError(str(e)) from None
+    source_name, frame = _one_frame(args, cfg, cam)
     pipeline = Pipeline(
         ColourTable(vc.colours),
         load_camera_mapper(cam, args.config_dir),
@@ -94,7 +73,7 @@ def _run(args: argparse.Namespace) -> int:
         opponent_goal=vc.opponent_goal,
     )
     seg, percepts = pipeline.process(
-        frame.yuv, camera=source.name, frame_index=frame.index, stamp_s=0.0
+        frame.yuv, camera=source_name, frame_index=frame.index, stamp_s=0.0
     )
     if args.plot:
         from csfd.plotting.vision import frame_regions
@@ -117,18 +96,50 @@ def _run(args: argparse.Namespace) -> int:
         print(json.dumps(out))
     else:
         print(
-            f"{source.name}: {frame.width_px}x{frame.height_px}, mapping {pipeline.mapper.method}"
+            f"{source_name}: {frame.width_px}x{frame.height_px}, mapping {pipeline.mapper.method}"
         )
-        for p in [percepts.ball, *percepts.goals, *percepts.robots]:
-            if p is None:
-                continue
-            where = (
-                "no mapping for its pixel"
-                if p.position is None or p.distance_m is None or p.bearing_rad is None
-                else f"at ({p.position.x_m:.3f}, {p.position.y_m:.3f}) m, distance "
-                f"{p.distance_m:.3f} m, bearing {np.degrees(p.bearing_rad):.2f} deg"
-            )
-            print(f"{p.kind}: pixel ({p.u_px:.1f}, {p.v_px:.1f}), {p.area_px} px, {where}")
-        if percepts.ball is None:
-            print("ball: not seen")
+        _print_percepts(percepts)
     return 0
+
+
+def _one_frame(args: argparse.Namespace, cfg: Config, cam: CameraConfig) -> tuple[str, Frame]:
+    """The source's name and one frame of it (the synthetic camera: of a World with the
+    robot at --pose and the ball at --ball)."""
+    world = None
+    if cam.source == "synthetic":
+        x, y, th = args.pose
+        bx, by = args.ball
+        world = World(cfg.field)
+        world.add_robot(args.robot, Pose2D(x, y, th))
+        world.ball = Point(bx, by)
+    try:
+        source = open_source(
+            cfg.vision,
+            cam,
+            config_dir=args.config_dir,
+            name=args.camera,
+            world=world,
+            robot=args.robot,
+            seed=args.seed,
+        )
+        try:
+            return source.name, source.read()
+        finally:
+            source.close()
+    except CameraError as e:
+        raise UsageError(str(e)) from None
+
+
+def _print_percepts(percepts: VisionPercepts) -> None:
+    for p in [percepts.ball, *percepts.goals, *percepts.robots]:
+        if p is None:
+            continue
+        where = (
+            "no mapping for its pixel"
+            if p.position is None or p.distance_m is None or p.bearing_rad is None
+            else f"at ({p.position.x_m:.3f}, {p.position.y_m:.3f}) m, distance "
+            f"{p.distance_m:.3f} m, bearing {np.degrees(p.bearing_rad):.2f} deg"
+        )
+        print(f"{p.kind}: pixel ({p.u_px:.1f}, {p.v_px:.1f}), {p.area_px} px, {where}")
+    if percepts.ball is None:
+        print("ball: not seen")
