@@ -117,36 +117,8 @@ def parse_scenario(raw: Any, defaults: dict[str, Any], where: str) -> Scenario:
         raise UsageError(str(e)) from None
     robot = _obj(d.get("robot"), f"{where}.robot")
     target = _obj(d.get("target"), f"{where}.target")
-    obstacles = []
-    raw_obs = d.get("obstacles", [])
-    if not isinstance(raw_obs, list):
-        raise UsageError(f"{where}.obstacles: expected a list")
-    for i, o in enumerate(raw_obs):
-        w = f"{where}.obstacles[{i}]"
-        o = _obj(o, w)
-        mate = o.get("teammate")
-        if mate is not None and not isinstance(mate, str):
-            raise UsageError(f"{w}.teammate: expected a robot name")
-        theta = _num(o, "theta_rad", w) if "theta_rad" in o else None
-        radius = _num(o, "radius_m", w, field.robot_radius_m)
-        if radius < 0.0:
-            raise UsageError(f"{w}.radius_m: expected >= 0, got {radius}")
-        obstacles.append(Obstacle(_num(o, "x_m", w), _num(o, "y_m", w), radius, mate, theta))
-    ball = None
-    avoid = False
-    owner = None
-    if d.get("ball") is not None:
-        b = _obj(d["ball"], f"{where}.ball")
-        ball = Point(_num(b, "x_m", f"{where}.ball"), _num(b, "y_m", f"{where}.ball"))
-        avoid = bool(b.get("avoid", False))
-        name = b.get("owner")
-        if name is not None:
-            mates = [o for o in obstacles if o.teammate == name]
-            if not mates:
-                raise UsageError(f"{where}.ball.owner: no obstacle is teammate {name!r}")
-            if mates[0].theta_rad is None:
-                raise UsageError(f"{where}.ball.owner: teammate {name!r} needs theta_rad")
-            owner = Pose2D(mates[0].x_m, mates[0].y_m, mates[0].theta_rad)
+    obstacles = _obstacles(d.get("obstacles", []), field, where)
+    ball, avoid, owner = _ball(d.get("ball"), obstacles, where)
     previous = []
     for i, q in enumerate(d.get("previous_path", [])):
         if not (isinstance(q, list) and len(q) == 2):
@@ -177,6 +149,45 @@ def parse_scenario(raw: Any, defaults: dict[str, Any], where: str) -> Scenario:
         algorithm=algorithm,
         config=config,
     )
+
+
+def _obstacles(raw: Any, field: FieldGeometry, where: str) -> list[Obstacle]:
+    if not isinstance(raw, list):
+        raise UsageError(f"{where}.obstacles: expected a list")
+    obstacles = []
+    for i, o in enumerate(raw):
+        w = f"{where}.obstacles[{i}]"
+        o = _obj(o, w)
+        mate = o.get("teammate")
+        if mate is not None and not isinstance(mate, str):
+            raise UsageError(f"{w}.teammate: expected a robot name")
+        theta = _num(o, "theta_rad", w) if "theta_rad" in o else None
+        radius = _num(o, "radius_m", w, field.robot_radius_m)
+        if radius < 0.0:
+            raise UsageError(f"{w}.radius_m: expected >= 0, got {radius}")
+        obstacles.append(Obstacle(_num(o, "x_m", w), _num(o, "y_m", w), radius, mate, theta))
+    return obstacles
+
+
+def _ball(
+    raw: Any, obstacles: list[Obstacle], where: str
+) -> tuple[Point | None, bool, Pose2D | None]:
+    """The ball, whether to avoid it, and the pose of the teammate who owns it."""
+    if raw is None:
+        return None, False, None
+    b = _obj(raw, f"{where}.ball")
+    ball = Point(_num(b, "x_m", f"{where}.ball"), _num(b, "y_m", f"{where}.ball"))
+    avoid = bool(b.get("avoid", False))
+    name = b.get("owner")
+    owner = None
+    if name is not None:
+        mates = [o for o in obstacles if o.teammate == name]
+        if not mates:
+            raise UsageError(f"{where}.ball.owner: no obstacle is teammate {name!r}")
+        if mates[0].theta_rad is None:
+            raise UsageError(f"{where}.ball.owner: teammate {name!r} needs theta_rad")
+        owner = Pose2D(mates[0].x_m, mates[0].y_m, mates[0].theta_rad)
+    return ball, avoid, owner
 
 
 def run_scenario(sc: Scenario) -> list[Outcome]:
