@@ -104,6 +104,10 @@ class PerceptionParams:
     # distance less this, the angle less this): hysteresis against handing back to GoToBall.
     grasp_hold_m: float = field(metadata={"min": 0.0, "max": 2.0})
     grasp_hold_rad: float = field(metadata={"min": 0.0, "max": 1.5})
+    # wallAhead's hysteresis: while Dribble runs the free distance ahead counts this much
+    # longer, while TurnAwayBall runs this much shorter.
+    dribble_wall_hold_m: float = field(metadata={"min": 0.0, "max": 1.0})
+    turn_away_hold_m: float = field(metadata={"min": 0.0, "max": 1.0})
 
 
 @dataclass(frozen=True, slots=True)

@@ -189,8 +189,10 @@ def perceive(
     running: SkillName | None = None,
 ) -> tuple[dict[str, float], Aims]:
     """The propositions of the networks (soccer reference 5.3) and the skills' aims.
-    `running`: the skill running (GetBall keeps readyToGrasp over a wider angle and reach:
-    hysteresis, or it hands back to GoToBall at the slightest drift)."""
+    `running`: the skill running, for hysteresis: GetBall keeps readyToGrasp over a wider
+    angle and reach (or it hands back to GoToBall at the slightest drift); Dribble sees a
+    wall or player ahead only nearer, TurnAwayBall until farther (or the two take turns as
+    the dribble's path sweeps the heading across a player it goes round)."""
     pc = config.perception
     pose = world.pose.pose
     goal = skills.opponent_goal(ctx.field)
@@ -198,7 +200,12 @@ def perceive(
     props["haveBall"] = 1.0 if have_ball_cycles >= 2 else 0.0
     props["locConfident"] = pc.loc_confident_rad(world.pose.sigma_theta_rad)
     props["atTarget"] = pc.at_target_m(pose.point.distance_to(role_target.point))
-    props["wallAhead"] = pc.wall_ahead_m(skills.free_ahead_m(world, ctx))
+    free_m = skills.free_ahead_m(world, ctx)
+    if running is S.DRIBBLE:  # its plan goes round the players: only what is very near
+        free_m += pc.dribble_wall_hold_m
+    elif running is S.TURN_AWAY_BALL:  # turning away: on until well clear
+        free_m = max(free_m - pc.turn_away_hold_m, 0.0)
+    props["wallAhead"] = pc.wall_ahead_m(free_m)
     opp = min((o.position.distance_to(pose.point) for o in world.opponents), default=math.inf)
     props["oppClose"] = pc.opp_close_m(opp)
     aims = Aims(goal, goal, role_target)

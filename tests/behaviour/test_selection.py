@@ -12,7 +12,7 @@ from csfd.model.geometry import Point, Pose2D
 from csfd.model.roles import Role
 from csfd.model.skill import MotionKind, SkillName
 from csfd.model.world import WorldModel
-from tests.behaviour.world_models import CONFIG, CTX, FIELD, NOW_S, held, world
+from tests.behaviour.world_models import BR, CONFIG, CTX, FIELD, NOW_S, R, held, world
 
 S = SkillName
 HL, HW = FIELD.half_length_m, FIELD.half_width_m
@@ -214,3 +214,19 @@ def test_get_ball_keeps_at_a_ball_that_drifted_off_the_line_hysteresis() -> None
     choice, state = step(world(drifted, ball), Role.ACTIVE, NOWHERE, CTX, CONFIG, state, t)
     assert choice.skill is S.GET_BALL
     assert choose(world(drifted, ball)) is S.GO_TO_BALL
+
+
+def test_dribble_goes_on_past_a_player_ahead_that_would_turn_a_fresh_decision_away() -> None:
+    """wallAhead's hysteresis: a player 0.32 m ahead of the held ball makes a fresh decision
+    TurnAwayBall; a running Dribble (whose plan goes round the player) keeps dribbling."""
+    pose = Pose2D(-2.0, 0.0, 0.0)
+    player = Point(pose.x_m + 0.32 + 2 * R + 3 * BR, 0.0)
+    free = world(pose, held(pose))
+    pressed = world(pose, held(pose), opponents=(player,))
+    assert choose(pressed) is S.TURN_AWAY_BALL
+    state = SelectionState()
+    t = NOW_S
+    for wm in (free, free, free, pressed, pressed):
+        choice, state = step(wm, Role.ACTIVE, NOWHERE, CTX, CONFIG, state, t)
+        t += CONFIG.network.min_run_s  # past the hold of a started skill each time
+    assert choice.skill is S.DRIBBLE
