@@ -17,6 +17,7 @@ target laid out around the robot is used unchanged here.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 import numpy as np
 import numpy.typing as npt
@@ -231,22 +232,7 @@ def _shade_static(
     best = np.full(n, np.inf)
     rgb = np.empty((n, 3))
     rgb[:] = BACKGROUND_RGB
-    g = world.geometry
-
-    # Floor.
-    with np.errstate(divide="ignore", invalid="ignore"):
-        t_floor = np.where(d[:, 2] < -1e-9, -o[2] / d[:, 2], np.inf)
-    hit = np.isfinite(t_floor)
-    best[hit] = t_floor[hit]
-    px = o[0] + t_floor[hit] * d[hit, 0]
-    py = o[1] + t_floor[hit] * d[hit, 1]
-    floor = np.empty((len(px), 3))
-    floor[:] = CARPET_RGB
-    floor[_on_line(px, py, g)] = LINE_RGB
-    rgb[hit] = floor
-    floor_xy = np.full((n, 2), np.nan)
-    floor_xy[hit, 0], floor_xy[hit, 1] = px, py
-
+    t_floor, floor_xy = _shade_floor(world, o, d, best, rgb)
     # A ray can reach an object only if it travels at least the object's horizontal distance
     # before its current nearest hit: most rays hit the floor first and are skipped.
     dh = np.hypot(d[:, 0], d[:, 1])
@@ -255,7 +241,43 @@ def _shade_static(
         with np.errstate(invalid="ignore"):
             return np.nonzero(best * dh >= dist_min)[0]
 
-    # Walls and goal boxes: vertical rectangles from the floor.
+    _shade_walls(world, o, d, best, rgb, candidates, opponent_yellow)
+    _shade_robots(world, o, d, best, rgb, candidates, ignore, robot_h)
+    floor_xy[best < t_floor] = np.nan  # something stands in front of the floor
+    return best, rgb, floor_xy
+
+
+def _shade_floor(
+    world: World, o: FloatArray, d: FloatArray, best: FloatArray, rgb: FloatArray
+) -> tuple[FloatArray, FloatArray]:
+    """The carpet and its lines into `best` and `rgb`; each ray's floor distance and point."""
+    n = len(d)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t_floor = np.where(d[:, 2] < -1e-9, -o[2] / d[:, 2], np.inf)
+    hit = np.isfinite(t_floor)
+    best[hit] = t_floor[hit]
+    px = o[0] + t_floor[hit] * d[hit, 0]
+    py = o[1] + t_floor[hit] * d[hit, 1]
+    floor = np.empty((len(px), 3))
+    floor[:] = CARPET_RGB
+    floor[_on_line(px, py, world.geometry)] = LINE_RGB
+    rgb[hit] = floor
+    floor_xy = np.full((n, 2), np.nan)
+    floor_xy[hit, 0], floor_xy[hit, 1] = px, py
+    return t_floor, floor_xy
+
+
+def _shade_walls(
+    world: World,
+    o: FloatArray,
+    d: FloatArray,
+    best: FloatArray,
+    rgb: FloatArray,
+    candidates: Callable[[float], npt.NDArray[np.intp]],
+    opponent_yellow: bool,
+) -> None:
+    """Walls and goal boxes: vertical rectangles from the floor."""
+    g = world.geometry
     for seg in world.segments:
         height = g.goal_height_m if seg.kind != HitKind.WALL else g.wall_height_m
         colour = WALL_RGB
@@ -278,7 +300,18 @@ def _shade_static(
         best[idx[ok]] = t[ok]
         rgb[idx[ok]] = colour
 
-    # Robots: vertical cylinders.
+
+def _shade_robots(
+    world: World,
+    o: FloatArray,
+    d: FloatArray,
+    best: FloatArray,
+    rgb: FloatArray,
+    candidates: Callable[[float], npt.NDArray[np.intp]],
+    ignore: str | None,
+    robot_h: float,
+) -> None:
+    """Robots: vertical cylinders with their team's marker on the top and the top band."""
     for body in world.robots():
         if body.name == ignore:
             continue
@@ -303,9 +336,6 @@ def _shade_static(
         for m, tt, colour in ((ok, t, ROBOT_RGB), (band, t, marker), (top, t_top, marker)):
             best[idx[m]] = tt[m]
             rgb[idx[m]] = colour
-
-    floor_xy[best < t_floor] = np.nan  # something stands in front of the floor
-    return best, rgb, floor_xy
 
 
 def _add_ball(
