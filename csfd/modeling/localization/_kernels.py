@@ -264,6 +264,82 @@ def propagate_covariance(
     return out.ravel()
 
 
+@njit(cache=True, nogil=True)
+def association_table(
+    seg: FloatArray, pose: FloatArray, cov: FloatArray, start: FloatArray,
+    direction: FloatArray, length: FloatArray, normal: FloatArray, offset: FloatArray,
+    limits: FloatArray,
+) -> tuple[FloatArray, FloatArray]:  # fmt: skip
+    """Every segment against every model line: (S, M, 4) of the Mahalanobis distance, the
+    choice score (infinite where gated out or off the model segment), and the innovation
+    (alpha, r); and the distance's Jacobian rows in x, y per model line (M, 2).
+
+    `seg` rows: alpha, r, start x, y, end x, y, var_alpha, cov_alpha_r, var_r (robot frame);
+    `pose` x, y, theta; `cov` its 3 x 3; the model's arrays as in `FieldModel`; `limits`:
+    model sigma alpha and r, overlap margin, length excess, gate, outside scale. The steps
+    of `matching.associate_counting_reference` per pair (the tests hold the two equal)."""
+    sig_a, sig_r, overlap, excess, gate, outside_scale = (
+        limits[0],
+        limits[1],
+        limits[2],
+        limits[3],
+        limits[4],
+        limits[5],
+    )
+    x, y, th = pose[0], pose[1], pose[2]
+    c, s = math.cos(th), math.sin(th)
+    n_seg, n_mod = seg.shape[0], start.shape[0]
+    sigma_xy = math.sqrt(max(cov[0, 0] + cov[1, 1], 0.0))
+    sigma_th = math.sqrt(max(cov[2, 2], 0.0))
+    hr = np.empty((n_mod, 2))
+    r_pred = np.empty(n_mod)
+    a_pred = np.empty(n_mod)
+    hph_rr = np.empty(n_mod)
+    hph_ar = np.empty(n_mod)
+    for j in range(n_mod):
+        signed = offset[j] - (normal[j, 0] * x + normal[j, 1] * y)
+        side = 1.0 if signed >= 0.0 else -1.0
+        r_pred[j] = abs(signed)
+        a_pred[j] = math.atan2(side * normal[j, 1], side * normal[j, 0]) - th
+        h0, h1 = -side * normal[j, 0], -side * normal[j, 1]
+        hr[j, 0], hr[j, 1] = h0, h1
+        hph_rr[j] = h0 * (cov[0, 0] * h0 + cov[0, 1] * h1) + h1 * (cov[1, 0] * h0 + cov[1, 1] * h1)
+        hph_ar[j] = -(h0 * cov[2, 0] + h1 * cov[2, 1])
+    out = np.empty((n_seg, n_mod, 4))
+    for i in range(n_seg):
+        va = seg[i, 6] + sig_a * sig_a
+        car = seg[i, 7]
+        vr = seg[i, 8] + sig_r * sig_r
+        sx, sy, ex, ey = seg[i, 2], seg[i, 3], seg[i, 4], seg[i, 5]
+        seg_len = math.hypot(ex - sx, ey - sy)
+        reach = max(math.hypot(sx, sy), math.hypot(ex, ey))
+        margin = overlap + 3.0 * (sigma_xy + sigma_th * reach)
+        fsx, fsy = x + c * sx - s * sy, y + s * sx + c * sy
+        fex, fey = x + c * ex - s * ey, y + s * ex + c * ey
+        for j in range(n_mod):
+            d = seg[i, 0] - a_pred[j]
+            nu_a = math.atan2(math.sin(d), math.cos(d))
+            nu_r = seg[i, 1] - r_pred[j]
+            s_aa = cov[2, 2] + va
+            s_ar = hph_ar[j] + car
+            s_rr = hph_rr[j] + vr
+            det = s_aa * s_rr - s_ar * s_ar
+            d2 = (s_rr * nu_a * nu_a - 2.0 * s_ar * nu_a * nu_r + s_aa * nu_r * nu_r) / det
+            t0 = (fsx - start[j, 0]) * direction[j, 0] + (fsy - start[j, 1]) * direction[j, 1]
+            t1 = (fex - start[j, 0]) * direction[j, 0] + (fey - start[j, 1]) * direction[j, 1]
+            lo, hi = min(t0, t1), max(t0, t1)
+            on_model = seg_len <= length[j] + excess and lo >= -margin and hi <= length[j] + margin
+            choice = math.inf
+            if d2 <= gate and on_model:
+                outside = max(0.0, -lo) + max(0.0, hi - length[j])
+                choice = d2 + (outside / outside_scale) ** 2
+            out[i, j, 0] = d2
+            out[i, j, 1] = choice
+            out[i, j, 2] = nu_a
+            out[i, j, 3] = nu_r
+    return out, hr
+
+
 def warm_up() -> None:
     """Compile (or load the cached compiled code) before a cycle needs it."""
     t = np.linspace(0.0, 1.0, 12)
@@ -271,3 +347,8 @@ def warm_up() -> None:
     line_fit(t, np.abs(t - 0.5), 0, len(t))
     extract_pieces(t, np.abs(t - 0.5), t + 1.0, t, 0.15, 0.17, 0.005, 2, 0.01, 3, 0.1)
     propagate_covariance(np.eye(4).ravel(), (0.1, 0.2), (0.3, 0.4), (1.0, 0.0), (1e-4, 1e-4, 0.0))
+    one = np.ones((1, 2))
+    association_table(
+        np.ones((1, 9)), np.zeros(3), np.eye(3), one, one, np.ones(1), one, np.ones(1),
+        np.ones(6),
+    )  # fmt: skip

@@ -23,6 +23,7 @@ import numpy as np
 import numpy.typing as npt
 
 from csfd.model.geometry import Pose2D, wrap_angle
+from csfd.modeling.localization._kernels import association_table
 from csfd.modeling.localization.field_model import FieldModel
 from csfd.modeling.localization.lines import LineSegment
 
@@ -171,15 +172,12 @@ def associate_counting(
     """`associate`, and how many segments fit some model line (the matched ones and the
     other pieces of a matched wall, which a robot in front of it cuts into several).
 
-    All segments against all model lines at once (arrays of segments x lines): the same
-    steps as `associate_counting_reference`, which the tests hold this one to; the loop
-    over segments there took a third of a tracking scan's time."""
+    All segments against all model lines in one compiled pass (`_kernels.association_table`):
+    the same steps as `associate_counting_reference`, which the tests hold this one to; its
+    loop over segments took a third of a tracking scan's time."""
     p = params or MatchParams()
     if not segments:
         return (), 0
-    r_pred, alpha_pred, hr, hph_rr, hph_ar, sigma_xy, sigma_theta = _predicted_lines(
-        pose, covariance, model
-    )
     seg = np.array(
         [
             (g.alpha_rad, g.r_m, g.start.x_m, g.start.y_m, g.end.x_m, g.end.y_m,
@@ -187,42 +185,20 @@ def associate_counting(
             for g in segments
         ]
     )  # fmt: skip
+    limits = np.array(
+        [p.model_sigma_alpha_rad, p.model_sigma_r_m, p.overlap_margin_m, p.length_excess_m,
+         p.gate_chi2, OUTSIDE_SCALE_M]
+    )  # fmt: skip
+    table, hr = association_table(
+        seg, np.array([pose.x_m, pose.y_m, pose.theta_rad]),
+        np.ascontiguousarray(covariance, dtype=np.float64), model.start, model.direction,
+        model.length_m, model.normal, model.offset_m, limits,
+    )  # fmt: skip
+    choice = table[:, :, 1]
+    gated = np.isfinite(choice)
     va = seg[:, 6] + p.model_sigma_alpha_rad**2
     car = seg[:, 7]
     vr = seg[:, 8] + p.model_sigma_r_m**2
-    ends = seg[:, 2:6].reshape(-1, 2, 2)  # (S, 2 ends, xy), robot frame
-    length = np.hypot(ends[:, 1, 0] - ends[:, 0, 0], ends[:, 1, 1] - ends[:, 0, 1])
-    reach = np.hypot(ends[..., 0], ends[..., 1]).max(axis=1)
-    slack = 3.0 * (sigma_xy + sigma_theta * reach)  # (S,)
-    c, s_ = math.cos(pose.theta_rad), math.sin(pose.theta_rad)
-    field = np.stack(
-        [pose.x_m + c * ends[..., 0] - s_ * ends[..., 1],
-         pose.y_m + s_ * ends[..., 0] + c * ends[..., 1]],
-        axis=-1,
-    )  # fmt: skip
-    nu_a = np.angle(np.exp(1j * (seg[:, 0, None] - alpha_pred[None, :])))  # (S, M)
-    nu_r = seg[:, 1, None] - r_pred[None, :]
-    s_aa = covariance[2, 2] + va[:, None]
-    s_ar = hph_ar[None, :] + car[:, None]
-    s_rr = hph_rr[None, :] + vr[:, None]
-    det = s_aa * s_rr - s_ar * s_ar
-    d2 = (s_rr * nu_a * nu_a - 2.0 * s_ar * nu_a * nu_r + s_aa * nu_r * nu_r) / det
-    # Each end's coordinate along each model segment: (S, M, 2 ends).
-    t = (
-        np.einsum("sek,mk->sme", field, model.direction)
-        - np.einsum("mk,mk->m", model.start, model.direction)[None, :, None]
-    )
-    margin = (p.overlap_margin_m + slack)[:, None]
-    on_model = (
-        (length[:, None] <= model.length_m[None, :] + p.length_excess_m)
-        & (t.min(axis=2) >= -margin)
-        & (t.max(axis=2) <= model.length_m[None, :] + margin)
-    )
-    gated = (d2 <= p.gate_chi2) & on_model
-    outside = np.maximum(0.0, -t.min(axis=2)) + np.maximum(0.0, t.max(axis=2) - model.length_m)
-    # Collinear model segments (the end walls either side of a goal) tie in d2: the one the
-    # segment lies on wins.
-    choice = np.where(gated, d2 + (outside / OUTSIDE_SCALE_M) ** 2, np.inf)
     best: dict[int, LineMatch] = {}
     fitting = 0
     for i in np.flatnonzero(gated.any(axis=1)):
@@ -230,9 +206,8 @@ def associate_counting(
         j = int(np.argmin(choice[i]))
         rows = ((0.0, 0.0, -1.0), (float(hr[j, 0]), float(hr[j, 1]), 0.0))
         noise = (float(va[i]), float(car[i]), float(vr[i]))
-        chosen = LineMatch(
-            segments[i], j, (float(nu_a[i, j]), float(nu_r[i, j])), rows, noise, float(d2[i, j])
-        )
+        innovation = (float(table[i, j, 2]), float(table[i, j, 3]))
+        chosen = LineMatch(segments[i], j, innovation, rows, noise, float(table[i, j, 0]))
         held = best.get(j)
         if held is None or chosen.mahalanobis2 < held.mahalanobis2:
             best[j] = chosen
