@@ -19,6 +19,7 @@ from csfd.errors import UsageError
 from csfd.runinfo import with_run_info
 from csfd.vision import tsai, tsai_calibration
 from csfd.vision.calibration import write_delaunay, write_tsai
+from csfd.vision.config import CameraMount
 from csfd.vision.delaunay import SampleError, read_samples
 from csfd.vision.mount import mount_camera
 
@@ -97,34 +98,9 @@ def _tsai(args: argparse.Namespace) -> int:
     cfg = load_config(args.config_dir, args.robot)
     if args.camera not in cfg.vision.cameras:
         raise UsageError(f"no camera {args.camera!r}; configured: {', '.join(cfg.vision.cameras)}")
-    m = cfg.vision.cameras[args.camera].mount
     try:
         data = tsai.read_points(args.points)
-        if args.intrinsics is not None:
-            from csfd.vision.calibration import TsaiMapper, load_mapper
-
-            known = load_mapper(args.intrinsics)
-            if not isinstance(known, TsaiMapper):
-                raise UsageError(f"{args.intrinsics}: not a Tsai calibration")
-            cam = tsai_calibration.calibrate_extrinsic(data, known.camera)
-            kind = "extrinsic only"
-        else:
-            if args.constants == "photometrics":
-                k, cx, cy = tsai.PHOTOMETRICS_STAR_I, 258.0, 204.0
-            else:
-                k = mount_camera(m).constants
-                cx, cy = (m.width_px - 1) / 2, (m.height_px - 1) / 2
-            cx = cx if args.cx is None else args.cx
-            cy = cy if args.cy is None else args.cy
-            fn = (
-                tsai_calibration.calibrate_coplanar
-                if data.coplanar
-                else tsai_calibration.calibrate_noncoplanar
-            )
-            cam = fn(data, k, cx_px=cx, cy_px=cy, full=args.full)
-            kind = ("coplanar" if data.coplanar else "non-coplanar") + (
-                " full optimization" if args.full else " basic"
-            )
+        cam, kind = _tsai_camera(args, data, cfg.vision.cameras[args.camera].mount)
     except tsai.CalibrationError as e:
         raise UsageError(str(e)) from None
     errs = tsai.calibration_errors(cam, data)
@@ -154,6 +130,36 @@ def _tsai(args: argparse.Namespace) -> int:
     }
     _report(args, result)
     return 0
+
+
+def _tsai_camera(
+    args: argparse.Namespace, data: tsai.CalibrationData, m: CameraMount
+) -> tuple[tsai.TsaiCamera, str]:
+    """The calibrated camera and what kind of calibration gave it: extrinsic only on
+    --intrinsics, else coplanar or not as the points are, basic or --full."""
+    if args.intrinsics is not None:
+        from csfd.vision.calibration import TsaiMapper, load_mapper
+
+        known = load_mapper(args.intrinsics)
+        if not isinstance(known, TsaiMapper):
+            raise UsageError(f"{args.intrinsics}: not a Tsai calibration")
+        return tsai_calibration.calibrate_extrinsic(data, known.camera), "extrinsic only"
+    if args.constants == "photometrics":
+        k, cx, cy = tsai.PHOTOMETRICS_STAR_I, 258.0, 204.0
+    else:
+        k = mount_camera(m).constants
+        cx, cy = (m.width_px - 1) / 2, (m.height_px - 1) / 2
+    cx = cx if args.cx is None else args.cx
+    cy = cy if args.cy is None else args.cy
+    fn = (
+        tsai_calibration.calibrate_coplanar
+        if data.coplanar
+        else tsai_calibration.calibrate_noncoplanar
+    )
+    kind = ("coplanar" if data.coplanar else "non-coplanar") + (
+        " full optimization" if args.full else " basic"
+    )
+    return fn(data, k, cx_px=cx, cy_px=cy, full=args.full), kind
 
 
 def _delaunay(args: argparse.Namespace) -> int:
