@@ -21,6 +21,7 @@ import numpy.typing as npt
 from numba import njit
 
 from drivers.errors import FrameError
+from drivers.lms200._kernels import decode_words, encode_words
 
 # Re-exported: the settings are the codec's vocabulary too (kept apart for a light config).
 from drivers.lms200.settings import BAUD_RATES as BAUD_RATES
@@ -704,6 +705,24 @@ def decode_ranges(
     """Split value words by the measuring mode (6.4); error codes become NaN, never a distance.
 
     In mode 3Fh the words carry reflectivity, not range: every range is NaN and the
+    reflectivity is returned as the flags. Compiled (drivers.lms200._kernels); the same as
+    decode_ranges_reference.
+    """
+    w = np.ascontiguousarray(words, dtype=np.uint16)
+    if mode == MeasuringMode.REFLECTIVITY:
+        return decode_ranges_reference(w, units, mode)
+    rng, flags, error_code = decode_words(
+        w, mode.distance_bits, mode.first_error_code, units.metres
+    )
+    return DecodedRanges(rng, flags, error_code)
+
+
+def decode_ranges_reference(
+    words: npt.NDArray[np.uint16] | tuple[int, ...], units: Units, mode: MeasuringMode
+) -> DecodedRanges:
+    """decode_ranges in numpy, the readable version (the tests hold the compiled one to it).
+
+    In mode 3Fh the words carry reflectivity, not range: every range is NaN and the
     reflectivity is returned as the flags.
     """
     w = np.asarray(words, dtype=np.uint16)
@@ -727,6 +746,28 @@ def encode_ranges(
     flags: npt.NDArray[np.uint16] | None = None,
 ) -> npt.NDArray[np.uint16]:
     """The inverse for a simulated LMS: metres to value words, rounded to the unit.
+
+    NaN or inf becomes NO_ECHO (0x1FFF-style); a finite range the distance bits cannot hold
+    becomes ABOVE_MAXIMUM (0x1FF7-style). Compiled (drivers.lms200._kernels); the same as
+    encode_ranges_reference.
+    """
+    if mode == MeasuringMode.REFLECTIVITY:
+        raise ValueError("mode 3Fh carries reflectivity, not ranges")
+    bits = mode.distance_bits
+    r = np.ascontiguousarray(range_m, dtype=np.float64).ravel()
+    words = encode_words(r, units.metres, mode.first_error_code, (1 << bits) - 1)
+    if flags is not None and bits < 16:
+        words = words | (np.asarray(flags, dtype=np.int64).ravel() << bits)
+    return words.astype(np.uint16).reshape(np.shape(range_m))
+
+
+def encode_ranges_reference(
+    range_m: FloatArray,
+    units: Units,
+    mode: MeasuringMode,
+    flags: npt.NDArray[np.uint16] | None = None,
+) -> npt.NDArray[np.uint16]:
+    """encode_ranges in numpy, the readable version (the tests hold the compiled one to it).
 
     NaN or inf becomes NO_ECHO (0x1FFF-style); a finite range the distance bits cannot hold
     becomes ABOVE_MAXIMUM (0x1FF7-style).

@@ -56,7 +56,8 @@ class Scan:
 
 
 @functools.cache
-def _angles(variant: Variant) -> FloatArray:
+def scan_angles(variant: Variant) -> FloatArray:
+    """The variant's ray directions (Variant.angles_rad), computed once, read-only."""
     a = variant.angles_rad()
     a.setflags(write=False)
     return a
@@ -70,14 +71,16 @@ def decode_scan(telegram: Telegram, mode: MeasuringMode, stamp_s: float, scan_co
     variant = _VARIANT_BY_COUNT.get(len(values.values))
     if variant is None:
         raise FrameError(f"B0h with {len(values.values)} values matches no variant")
-    decoded = decode_ranges(values.values, values.units, mode)
+    # The words straight from the telegram (the same as values.values, without the tuple).
+    words = np.frombuffer(telegram.data, dtype="<u2", count=len(values.values), offset=2)
+    decoded = decode_ranges(words, values.units, mode)
     for arr in (decoded.range_m, decoded.flags, decoded.error_code):
         arr.setflags(write=False)
     return Scan(
         stamp_s=stamp_s,
         scan_counter=scan_counter,
         range_m=decoded.range_m,
-        angle_rad=_angles(variant),
+        angle_rad=scan_angles(variant),
         flags=decoded.flags,
         error_code=decoded.error_code,
         variant=variant,

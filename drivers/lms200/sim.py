@@ -75,6 +75,7 @@ from drivers.lms200.codec import (
     reply,
 )
 from drivers.lms200.framer import CrcFault, Framer, Signal
+from drivers.lms200.scan import scan_angles
 
 _LOGGER = logging.getLogger(__name__)
 
@@ -597,7 +598,7 @@ class SimulatedLms200:
         return Response.MEAN_VALUES, MeanValues(self._mean_scans, values).to_data()
 
     def _true_noisy_ranges(self) -> FloatArray:
-        angles = self.variant.angles_rad()
+        angles = scan_angles(self.variant)
         truth = np.asarray(self.source.ranges_m(angles), dtype=np.float64)
         noisy = truth + self._rng.normal(0.0, self.range_noise_m, truth.shape)
         if self.dropout_prob > 0:

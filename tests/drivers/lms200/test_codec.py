@@ -385,3 +385,44 @@ def test_units_metres() -> None:
     assert Units.MM.metres == 0.001
     assert Units.CM.metres == 0.01
     assert Path(__file__).name == "test_codec.py"
+
+
+_MODES = [m for m in MeasuringMode if m != MeasuringMode.REFLECTIVITY]
+
+
+@given(
+    st.lists(st.integers(0, 0xFFFF), max_size=401),
+    st.sampled_from(list(MeasuringMode)),
+    st.sampled_from(list(Units)),
+)
+def test_compiled_decode_equals_the_numpy_one(
+    words: list[int], mode: MeasuringMode, units: Units
+) -> None:
+    w = np.array(words, dtype=np.uint16)
+    got = codec.decode_ranges(w, units, mode)
+    want = codec.decode_ranges_reference(w, units, mode)
+    assert np.array_equal(got.range_m, want.range_m, equal_nan=True)
+    assert np.array_equal(got.flags, want.flags)
+    assert np.array_equal(got.error_code, want.error_code)
+    assert got.flags.dtype == want.flags.dtype
+    assert got.error_code.dtype == np.uint16
+
+
+@given(
+    st.lists(
+        st.floats(-1.0, 100.0) | st.sampled_from([math.nan, math.inf, -math.inf, 0.0005, 0.0015]),
+        max_size=401,
+    ),
+    st.sampled_from(_MODES),
+    st.sampled_from(list(Units)),
+    st.booleans(),
+)
+def test_compiled_encode_equals_the_numpy_one(
+    ranges: list[float], mode: MeasuringMode, units: Units, with_flags: bool
+) -> None:
+    r = np.array(ranges, dtype=np.float64)
+    flags = np.arange(len(ranges), dtype=np.uint16) % 4 if with_flags else None
+    got = codec.encode_ranges(r, units, mode, flags)
+    want = codec.encode_ranges_reference(r, units, mode, flags)
+    assert got.dtype == np.uint16
+    assert np.array_equal(got, want)
