@@ -16,12 +16,12 @@ from tests.conftest import ETC
 
 # A bound against hangs, not a time limit: a short fast match on a loaded 2-core machine.
 MATCH_BOUND_S = 1200.0
-OFF_S, BACK_S = 2.5, 6.0
+OFF_S, BACK_S = 1.5, 3.5
 
 
 async def test_a_robot_taken_off_and_put_back_in_a_fast_match(tmp_path: Path) -> None:
     changes = (RobotChange("alpha", OFF_S, False), RobotChange("alpha", BACK_S, True))
-    options = FastOptions(ETC, duration_s=10.0, seed=3, cameras=False,
+    options = FastOptions(ETC, duration_s=6.0, seed=3, cameras=False,
                           mcap_dir=tmp_path / "mcap", changes=changes)  # fmt: skip
     match = FastMatch(options)
     seen: list[tuple[float, bool, dict[str, str | None]]] = []  # (clock s, on field, roles)
