@@ -17,11 +17,7 @@ from csfd.runinfo import with_run_info
 # name, one-line help, module
 BENCHES: tuple[tuple[str, str, str], ...] = (
     ("loop", "control loop lateness: the deadline loop against a naive one", "csfd.bench.loop"),
-    (
-        "roles",
-        "role assignment: table 1 from our daemons' fast matches, against an ART-style baseline",
-        "csfd.bench.roles",
-    ),
+    ("roles", "role assignment: table 1 on our daemons, against ART-style", "csfd.bench.roles"),
     ("planner", "path planning: the paper's 5000 random cases", "csfd.bench.planner"),
     ("vision", "vision pipeline time per frame against plain OpenCV", "csfd.bench.vision"),
     ("lms200", "LMS200 scan decoding and end-to-end scan rate", "csfd.bench.lms200"),
