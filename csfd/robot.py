@@ -329,7 +329,7 @@ class Robot:
         sip = self.pioneer.latest  # its stall flags: Unstick's cue
         stall = unstick.reading(None if sip is None else sip.stalled,
                                 math.nan if sip is None else sip.stamp_s, now,
-                                self.last.v_m_s)  # fmt: skip
+                                self.last.v_m_s, self.last.omega_rad_s)  # fmt: skip
         request, choice, played = play.step(
             goal, model, held, cfg.behaviour, cfg.field, play.Play(mem.hold, mem.selection), now,
             stall,

@@ -3,7 +3,8 @@ against a wall, a goal post or another robot) backs off and turns free.
 
 Detection: the P2OS stall flags (each SIP says whether a drive wheel stalls: commanded, but
 the body does not follow). Stalled in at least `stuck_share` of the cycles of the last
-`window_s`, with the base commanded to move, the robot is stuck. The flags are the wheels'
+`window_s`, with the base commanded to move (forwards, backwards or turning: a robot pinned
+with the ball against an opponent cannot turn either), the robot is stuck. The flags are the wheels'
 own word and need no pose, so a robot whose localization has gone wrong (the case that
 pinned one at the end wall for a whole match) is freed as well.
 
@@ -29,24 +30,34 @@ from csfd.model.skill import MotionKind, SkillCommand, SkillName, SkillOutput, S
 from csfd.model.world import WorldModel
 
 # Slower than this a command does not count as pushing (the simulated and the real Pioneer
-# flag no stall below ~0.1 m/s either).
+# flag no stall below ~0.1 m/s either); a turn slower than this does not count as moving.
 PUSHING_M_S = 0.05
+TURNING_RAD_S = 0.2
 # Stuck only once the samples span this share of the window (not on the first stall).
 FULL_WINDOW_SHARE = 0.9
 
 
 @dataclass(frozen=True, slots=True)
 class StallReading:
-    """One cycle's word of the base: the stall flags and the forward speed last commanded."""
+    """One cycle's word of the base: the stall flags and the velocities last commanded."""
 
     stalled: bool
     commanded_v_m_s: float
+    commanded_omega_rad_s: float = 0.0
+
+    @property
+    def commanded(self) -> bool:
+        return (
+            abs(self.commanded_v_m_s) >= PUSHING_M_S
+            or abs(self.commanded_omega_rad_s) >= TURNING_RAD_S
+        )
 
 
 @dataclass(frozen=True, slots=True)
 class StuckWatch:
-    """The recent stall samples (time, stalled, commanded forward speed), and the escape
-    under way: since when, which way it backs off (+1 forwards, -1 backwards) and turns."""
+    """The recent stall samples (time, stalled under a command, commanded forward speed),
+    and the escape under way: since when, which way it backs off (+1 forwards, -1
+    backwards) and turns."""
 
     samples: tuple[tuple[float, bool, float], ...] = ()
     escape_since_s: float = -math.inf
@@ -78,17 +89,17 @@ def observe(
     if reading is None or now_s - watch.escape_since_s < _escape_s(params) + params.cool_down_s:
         return replace(watch, samples=())
     kept = tuple(s for s in watch.samples if now_s - s[0] <= params.window_s)
-    samples = (*kept, (now_s, reading.stalled, reading.commanded_v_m_s))
+    stalled_now = reading.stalled and reading.commanded
+    samples = (*kept, (now_s, stalled_now, reading.commanded_v_m_s))
     stalled = [v for _, flag, v in samples if flag]
-    pushing_m_s = sum(stalled) / max(len(stalled), 1)
-    stuck = (
-        now_s - samples[0][0] >= FULL_WINDOW_SHARE * params.window_s
-        and len(stalled) >= params.stuck_share * len(samples)
-        and abs(pushing_m_s) >= PUSHING_M_S
-    )
+    stuck = now_s - samples[0][0] >= FULL_WINDOW_SHARE * params.window_s and len(
+        stalled
+    ) >= params.stuck_share * len(samples)
     if not stuck:
         return replace(watch, samples=samples)
-    back = -math.copysign(1.0, pushing_m_s)
+    # Off against the push; pinned while turning (no push either way): backwards.
+    pushing_m_s = sum(stalled) / len(stalled)
+    back = 1.0 if pushing_m_s <= -PUSHING_M_S else -1.0
     turn = turn_sign(world, watch.attempts, trusted)
     return StuckWatch((), now_s, back, turn, watch.attempts + 1)
 
@@ -126,10 +137,14 @@ STALL_MAX_AGE_S = 0.3
 
 
 def reading(
-    stalled: bool | None, stamp_s: float, now_s: float, commanded_v_m_s: float
+    stalled: bool | None,
+    stamp_s: float,
+    now_s: float,
+    commanded_v_m_s: float,
+    commanded_omega_rad_s: float = 0.0,
 ) -> StallReading | None:
     """The base's word for `observe` from its newest SIP's stall flags (None: no SIP) and
     their time; None when there is none or it is older than STALL_MAX_AGE_S."""
     if stalled is None or not now_s - stamp_s <= STALL_MAX_AGE_S:
         return None
-    return StallReading(stalled, commanded_v_m_s)
+    return StallReading(stalled, commanded_v_m_s, commanded_omega_rad_s)

@@ -48,6 +48,14 @@ def test_pushing_backwards_into_something_escapes_forwards() -> None:
     assert w.back_sign == 1.0
 
 
+def test_pinned_while_turning_on_the_spot_escapes_backwards() -> None:
+    """With the ball against an opponent the robot cannot turn either (a fast match: bravo's
+    TurnAwayBall stalled 10 s at 1.3 rad/s until the referee dropped the ball)."""
+    w = run([StallReading(True, 0.0, 1.3)] * (cycles(P.window_s) + 1))[-1]
+    assert w.escape_since_s > -math.inf
+    assert w.back_sign == -1.0
+
+
 @pytest.mark.parametrize(
     "readings",
     [
@@ -98,7 +106,7 @@ def test_an_old_or_missing_sip_gives_no_reading() -> None:
     assert unstick.reading(None, NOW_S, NOW_S, 0.5) is None
     assert unstick.reading(True, NOW_S - unstick.STALL_MAX_AGE_S - 0.01, NOW_S, 0.5) is None
     assert unstick.reading(True, math.nan, NOW_S, 0.5) is None
-    assert unstick.reading(True, NOW_S - 0.05, NOW_S, 0.5) == StallReading(True, 0.5)
+    assert unstick.reading(True, NOW_S - 0.05, NOW_S, 0.5, 0.1) == StallReading(True, 0.5, 0.1)
 
 
 @pytest.mark.parametrize("role", [Role.GOALKEEPER, Role.ACTIVE, Role.STRATEGIC, Role.SUPPORT])
