@@ -241,11 +241,21 @@ def labelled(
     """The confirmed tracks at `now_s` (seen by at least `min_sources` robots), each near a
     team member's own pose (within the gate or `teammate_match_m`) tagged with that
     member's name (the nearest), the rest opponents (`teammate` None)."""
-    tracks = [
-        _predict(t, now_s, params)
-        for t in state.tracks
-        if t.hits >= params.birth_hits and len(t.sources) >= min_sources
-    ]
+    return tuple(
+        o for o, n in labelled_with_sources(state, members, now_s, params) if n >= min_sources
+    )
+
+
+def labelled_with_sources(
+    state: Tracks,
+    members: Sequence[tuple[str, PoseEstimate]],
+    now_s: float,
+    params: TrackingParams = DEFAULT_TRACKING,
+) -> tuple[tuple[ObstacleEstimate, int], ...]:
+    """Every confirmed track labelled as `labelled` does, with the number of robots that saw
+    it: a track's label depends on it and the members alone, so one call serves every
+    `min_sources` (the world model asks for 1 and 2 each cycle)."""
+    tracks = [_predict(t, now_s, params) for t in state.tracks if t.hits >= params.birth_hits]
     if not tracks:
         return ()
     names = [m for m, _ in members]
@@ -263,7 +273,8 @@ def labelled(
         name = None
         if near.shape[1] and near[i].any():
             name = names[int(np.argmin(np.where(near[i], dist[i], np.inf)))]
-        out.append(ObstacleEstimate(t.position, t.radius_m, _sigma(t.cov), now_s, name))
+        seen = ObstacleEstimate(t.position, t.radius_m, _sigma(t.cov), now_s, name)
+        out.append((seen, len(t.sources)))
     return tuple(out)
 
 
@@ -277,16 +288,14 @@ def aged(
     return ObstacleEstimate(d.position, d.radius_m, sigma, d.stamp_s, d.teammate)
 
 
-def step(
+def track(
     state: Tracks,
     batches: Sequence[tuple[str, Sequence[ObstacleEstimate]]],
-    members: Sequence[tuple[str, PoseEstimate]],
     now_s: float,
     params: TrackingParams = DEFAULT_TRACKING,
-) -> tuple[Tracks, tuple[ObstacleEstimate, ...]]:
-    """One cycle: each source's batch (our scan's detections, each teammate's report; a
-    batch already taken is skipped) in turn, then pruning; returns the new tracks and the
-    labelled players at `now_s`."""
+) -> Tracks:
+    """The tracks after one cycle: each source's batch (our scan's detections, each
+    teammate's report; a batch already taken is skipped) in turn, then pruning."""
     taken = dict(state.taken)
     for source, batch in batches:
         newest = max((d.stamp_s for d in batch), default=None)
@@ -295,5 +304,16 @@ def step(
         taken[source] = newest
         state = update(state, [aged(d, now_s, params) for d in batch], now_s, params, source)
     state = Tracks(state.tracks, state.next_ident, tuple(sorted(taken.items())))
-    state = prune(state, now_s, params)
+    return prune(state, now_s, params)
+
+
+def step(
+    state: Tracks,
+    batches: Sequence[tuple[str, Sequence[ObstacleEstimate]]],
+    members: Sequence[tuple[str, PoseEstimate]],
+    now_s: float,
+    params: TrackingParams = DEFAULT_TRACKING,
+) -> tuple[Tracks, tuple[ObstacleEstimate, ...]]:
+    """One cycle (`track`); returns the new tracks and the labelled players at `now_s`."""
+    state = track(state, batches, now_s, params)
     return state, labelled(state, members, now_s, params)

@@ -134,13 +134,15 @@ def step(
     # become players): its detections are left out, ours too.
     sources = [(me, pose, detections), *((r.robot, r.pose, r.obstacles) for r in reports)]
     batches = [(name, dets) for name, p, dets in sources if p.sigma_xy_m <= REPORT_POSE_SIGMA_M]
-    tracks, players = tracking.step(tracks or tracking.Tracks(), batches, members, now_s)
+    tracks = tracking.track(tracks or tracking.Tracks(), batches, now_s)
+    labelled = tracking.labelled_with_sources(tracks, members, now_s)
+    players = tuple(p for p, _ in labelled)
     ours = tag_teammates(obstacles, teammates)
     # The team's tracks where our laser has nothing: players we cannot see ourselves, where
     # two robots saw them (one robot that is wrong about its pose, and sure of it, sees
     # everybody shifted: its ghosts must not block our paths). Our own body (a teammate's
     # laser sees us) is never an obstacle to us.
-    seconded = tracking.labelled(tracks, members, now_s, min_sources=CORROBORATING_ROBOTS)
+    seconded = [p for p, sources in labelled if sources >= CORROBORATING_ROBOTS]
     extra = tuple(
         p
         for p in seconded

@@ -16,6 +16,8 @@ from csfd.modeling.tracking import (
     Tracks,
     associate,
     cv_predict_reference,
+    labelled,
+    labelled_with_sources,
     position_update_reference,
     step,
     update,
@@ -109,6 +111,24 @@ def test_two_robots_reports_of_one_player_the_gate_kept_apart_are_one_track() ->
                    ("bravo", [_det(1.25, 0.0, t, sigma=0.02)])]  # fmt: skip
         state, out = step(state, batches, [], t)
     assert len(out) == 1
+
+
+def test_the_players_seen_by_two_robots_are_those_with_two_sources() -> None:
+    mates = [("bravo", PoseEstimate(Pose2D(1.0, 1.0, 0.0), 0.03, 0.02, 0.2))]
+    state = Tracks()
+    for k in (1, 2):
+        t = k * CYCLE_S
+        ours = [_det(1.1, 0.95, t), _det(0.0, -1.5, t)]
+        theirs = [_det(0.02, -1.5, t - 0.02), _det(-2.0, 1.0, t - 0.02)]
+        state, players = step(state, [("me", ours), ("bravo", theirs)], mates, t)
+    with_sources = labelled_with_sources(state, mates, t)
+    assert tuple(p for p, _ in with_sources) == players
+    seconded = labelled(state, mates, t, min_sources=2)
+    assert seconded == tuple(p for p, n in with_sources if n >= 2)
+    # Only the player both saw, at (0, -1.5): the others came from one robot each.
+    assert len(seconded) == 1
+    assert seconded[0].position.distance_to(Point(0.0, -1.5)) < 0.05
+    assert {p.teammate for p in players} == {None, "bravo"}
 
 
 _STATE = st.lists(st.floats(-5.0, 5.0), min_size=4, max_size=4)
