@@ -106,7 +106,6 @@ def _human(o: Odometry) -> str:
 
 
 async def _session(client: PioneerClient, args: argparse.Namespace, path: list[Odometry]) -> int:
-    loop = asyncio.get_running_loop()
     async with asyncio.TaskGroup() as tg:
         run = tg.create_task(client.run(), name="pioneer")
         try:
@@ -125,33 +124,9 @@ async def _session(client: PioneerClient, args: argparse.Namespace, path: list[O
             f"connected to {ident.name!r} ({ident.robot_class} {ident.subclass}) on {client.port}",
         )
         kicks_before = client.counters["kicks"]
-        kick_told = not args.kick
         if args.kick:
             client.kick()
-        kicker_mask = 1 << client.config.kicker_bit
-        kicker_seen = False
-        deadline = None if args.for_s is None else loop.time() + args.for_s
-        try:
-            async with asyncio.timeout_at(deadline):
-                async for odo in client.odometry():
-                    path.append(odo)
-                    if not kick_told and client.counters["kicks"] > kicks_before:
-                        kick_told = True
-                        _tell_kick(args, client.config.kicker_bit, client.config.kick_pulse_s)
-                    print(json.dumps(odo.to_dict()) if args.json else _human(odo), flush=True)
-                    if odo.digout & kicker_mask and not kicker_seen:
-                        kicker_seen = True
-                        emit(args, {"kicker": "on", "digout": odo.digout},
-                             f"kicker on: the Pioneer reports dout={odo.digout:02X}")  # fmt: skip
-                    if args.drive is not None:
-                        try:
-                            client.set_velocity(*args.drive)
-                        except DeviceUnavailable:
-                            pass  # reconnecting: refused, not queued
-                    if args.count is not None and len(path) >= args.count:
-                        break
-        except TimeoutError:
-            pass
+        kick_told = await _stream_odometry(client, args, path, kicks_before)
         await client.stop()
         if not kick_told and client.counters["kicks"] > kicks_before:
             _tell_kick(args, client.config.kicker_bit, client.config.kick_pulse_s)
@@ -166,6 +141,41 @@ async def _session(client: PioneerClient, args: argparse.Namespace, path: list[O
         )
         run.cancel()
     return 0
+
+
+async def _stream_odometry(
+    client: PioneerClient, args: argparse.Namespace, path: list[Odometry], kicks_before: int
+) -> bool:
+    """Print every odometry reading (and --drive the base) until --count readings, --for
+    seconds or the end; say when the kick went out and the kicker's output came on. Whether
+    the kick was told (True when none was asked for)."""
+    kick_told = not args.kick
+    kicker_mask = 1 << client.config.kicker_bit
+    kicker_seen = False
+    loop = asyncio.get_running_loop()
+    deadline = None if args.for_s is None else loop.time() + args.for_s
+    try:
+        async with asyncio.timeout_at(deadline):
+            async for odo in client.odometry():
+                path.append(odo)
+                if not kick_told and client.counters["kicks"] > kicks_before:
+                    kick_told = True
+                    _tell_kick(args, client.config.kicker_bit, client.config.kick_pulse_s)
+                print(json.dumps(odo.to_dict()) if args.json else _human(odo), flush=True)
+                if odo.digout & kicker_mask and not kicker_seen:
+                    kicker_seen = True
+                    emit(args, {"kicker": "on", "digout": odo.digout},
+                         f"kicker on: the Pioneer reports dout={odo.digout:02X}")  # fmt: skip
+                if args.drive is not None:
+                    try:
+                        client.set_velocity(*args.drive)
+                    except DeviceUnavailable:
+                        pass  # reconnecting: refused, not queued
+                if args.count is not None and len(path) >= args.count:
+                    break
+    except TimeoutError:
+        pass
+    return kick_told
 
 
 def _tell_kick(args: argparse.Namespace, bit: int, pulse_s: float) -> None:
