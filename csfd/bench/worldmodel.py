@@ -7,11 +7,16 @@ walls and the robots. Our robots move after it, each to its own spot between its
 and the ball, turning to face it; the opponents wander. Each robot's cameras are the
 synthetic camera model (csfd.sim.camera_model: field of view, occlusion, noise growing with
 distance) at the configured rate; each control cycle takes the newest percept of each
-camera, as the daemon's CameraBall does. A robot's pose is the truth plus a
-localization-like error (a slowly varying offset, 1-sigma `--pose-sigma-cm` and 1 degree,
-reported as its covariance). Observations travel through teamnet's codec (float32, ms ages)
-with a latency drawn uniformly from `--latency-ms` and `--loss` of them lost; a receiver
-stamps each on arrival, as the node does.
+camera, as the daemon's CameraBall does. A robot's pose is the daemon's localizer's
+(`--pose localizer`, the default): its odometry counts the body's motion with the slip of
+`csfd bench localization` (3 % scale, 2 % turn scale, 0.01 rad/m heading drift), its LMS200
+scans the world every cycle, and the control cycle's pose step (csfd.modeling.pose) makes
+the estimate and its covariance; no goal cues (continuity keeps the half). With
+`--pose modelled` it is the truth plus a localization-like error instead (a slowly varying
+offset, 1-sigma `--pose-sigma-cm` and 1 degree, reported as its covariance).
+Observations travel through teamnet's codec (float32, ms ages) with a latency drawn
+uniformly from `--latency-ms` and `--loss` of them lost; a receiver stamps each on
+arrival, as the node does.
 
 Figures, pooled over the robots and the cycles (after `WARM_UP_S`):
 
@@ -25,12 +30,15 @@ Figures, pooled over the robots and the cycles (after `WARM_UP_S`):
   ball, where every robot's fused estimate is within 0.5 m of it.
 - `latest_sighting`: the former ball (the robot's newest sighting, no velocity) as the
   baseline, and `seen_share`, the share of robot-cycles in which the robot itself sees it.
+- `pose`: the poses the robots used against the truth (`rms_xy_m`, `max_xy_m`,
+  `over_0_3_share`), and which (`source`).
 """
 
 from __future__ import annotations
 
 import argparse
 import collections
+import dataclasses
 import heapq
 import json
 import math
@@ -42,11 +50,15 @@ import numpy as np
 from csfd.cliargs import add_config_dir, positive_int
 from csfd.config import Config, load_team
 from csfd.model.geometry import Point, Pose2D, wrap_angle
-from csfd.model.sensing import BallSighting
+from csfd.model.sensing import BallSighting, LaserScan, OdometryReading
 from csfd.model.world import BallEstimate, Observation, PoseEstimate
 from csfd.modeling import ball as ball_filter
 from csfd.modeling import fusion
+from csfd.modeling import pose as pose_step
+from csfd.modeling.localization.filter import relative
+from csfd.modeling.localization.timing import ScanTiming
 from csfd.sim.camera_model import CameraModel
+from csfd.sim.lms200 import WorldLaserView, mount_pose
 from csfd.sim.match_config import load_match_config
 from csfd.sim.world import World
 from teamnet.messages import Header, ObsMessage, decode, encode
@@ -76,6 +88,9 @@ class BenchConfig:
     pose_sigma_theta_rad: float = math.radians(1.0)
     latency_s: tuple[float, float] = (0.005, 0.055)
     loss: float = 0.05
+    # "localizer": the daemon's pose step on odometry with slip and the world's scans;
+    # "modelled": the truth plus `_PoseError`.
+    pose: str = "localizer"
 
 
 @dataclass(slots=True)
@@ -157,6 +172,48 @@ class _PoseError:
         return PoseEstimate(p, float(self.sigma[0]), float(self.sigma[2]), t)
 
 
+# The localized robots' odometry error (the values of `csfd bench localization`).
+ODOMETRY_SCALE_ERROR = 0.03
+ODOMETRY_TURN_SCALE_ERROR = 0.02
+HEADING_DRIFT_RAD_PER_M = 0.01
+BEAMS_RAD = np.radians(np.arange(-90.0, 90.25, 0.5))  # the LMS200's 180 deg at 0.5 deg
+
+
+class _Localized:
+    """A robot's pose from the daemon's pose step: odometry counting the body's motion with
+    slip, and the world's LMS200 scan each cycle (taken at once: the scan is cast at one
+    instant, so the filter's sweep model is off)."""
+
+    def __init__(self, world: World, name: str, config: Config, seed: int) -> None:
+        mount = mount_pose(config.laser)
+        self.view = WorldLaserView(world, name, mount, config.laser.sim.max_range_m)
+        self.noise_m = config.laser.sim.range_noise_m
+        self.rng = np.random.default_rng(seed)
+        setup = pose_step.setup_from_config(config.localization, config.field, mount)
+        self.setup = dataclasses.replace(setup, timing=ScanTiming(0.0))
+        self.last_truth = world.robot(name).pose
+        self.memory = pose_step.PoseMemory.starting_at(self.last_truth, config.localization)
+        self.odo = Pose2D(0.0, 0.0, 0.0)
+
+    def estimate(self, truth: Pose2D, t: float) -> PoseEstimate:
+        inc = relative(self.last_truth, truth)
+        moved = math.hypot(inc.x_m, inc.y_m)
+        counted = Pose2D(
+            inc.x_m * (1.0 + ODOMETRY_SCALE_ERROR),
+            inc.y_m * (1.0 + ODOMETRY_SCALE_ERROR),
+            inc.theta_rad * (1.0 + ODOMETRY_TURN_SCALE_ERROR) + HEADING_DRIFT_RAD_PER_M * moved,
+        )
+        self.odo, self.last_truth = self.odo.compose(counted), truth
+        ranges = self.view.ranges_m(BEAMS_RAD)
+        ranges = ranges + self.rng.normal(0.0, self.noise_m, ranges.shape)
+        scan = LaserScan(ranges, BEAMS_RAD, t)
+        est, self.memory = pose_step.step(
+            OdometryReading(self.odo, t), scan, (), self.memory, self.setup, t
+        )
+        assert est is not None  # the reading is always current
+        return est.as_pose_estimate()
+
+
 def measure(
     configs: dict[str, Config],
     bc: BenchConfig,
@@ -192,7 +249,15 @@ def measure(
         ]
         for k, name in enumerate(names)
     }
-    errors = {name: _PoseError(rng, bc.pose_sigma_xy_m, bc.pose_sigma_theta_rad) for name in names}
+    errors: dict[str, _PoseError | _Localized] = {
+        # Each its own random numbers: the scenario (kicks, wanderers, losses) is the same
+        # whichever the pose source.
+        name: _Localized(world, name, configs[name], bc.seed * 100 + k) if bc.pose == "localizer"
+        else _PoseError(np.random.default_rng(bc.seed * 100 + k), bc.pose_sigma_xy_m,
+                        bc.pose_sigma_theta_rad)
+        for k, name in enumerate(names)
+    }  # fmt: skip
+    pose_sq: list[float] = []
     tracks = {name: ball_filter.BallTrack() for name in names}
     latest_percept: dict[tuple[str, str], BallSighting] = {}
     reports: dict[str, dict[str, Observation]] = {name: {} for name in names}
@@ -249,9 +314,11 @@ def measure(
         fused_now: dict[str, BallEstimate | None] = {}
         own_now: dict[str, BallEstimate | None] = {}
         for name in names:
-            errors[name].step(period)
+            source = errors[name]
+            if isinstance(source, _PoseError):
+                source.step(period)
             body = snap.robot(name)
-            pose = errors[name].estimate(body.pose, t)
+            pose = source.estimate(body.pose, t)
             sightings = [
                 s for (who, _), s in latest_percept.items()
                 if who == name and t - s.stamp_s <= vision.stale_after_s
@@ -286,6 +353,7 @@ def measure(
             if t < WARM_UP_S:
                 continue
             near = body.pose.point.distance_to(truth_ball) <= NEAR_M
+            pose_sq.append(pose.pose.point.distance_to(body.pose.point) ** 2)
             robot_cycles += 1
             seen_cycles += sees[name]
             for sums, est in ((own, own_est), (fused, fused_now[name]), (baseline, base)):
@@ -323,6 +391,14 @@ def measure(
         "duration_s": bc.duration_s,
         "latency_ms": [round(1000 * x) for x in bc.latency_s],
         "loss": bc.loss,
+        "pose": {
+            "source": bc.pose,
+            "rms_xy_m": _rms(pose_sq),
+            "max_xy_m": None if not pose_sq else round(math.sqrt(max(pose_sq)), 4),
+            "over_0_3_share": None
+            if not pose_sq
+            else round(sum(e > 0.09 for e in pose_sq) / len(pose_sq), 4),
+        },
     }
 
 
@@ -347,7 +423,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seconds", type=positive_int, default=120, help="virtual seconds (120)")
     p.add_argument("--seed", type=int, default=1, help="the scenario's random seed")
     p.add_argument("--opponents", type=int, default=2, help="other robots on the field (2)")
-    p.add_argument("--pose-sigma-cm", type=float, default=2.0, help="pose error, 1-sigma (2)")
+    p.add_argument("--pose", choices=("localizer", "modelled"), default="localizer",
+                   help="the robots' poses: the daemon's localizer on slipping odometry and "
+                   "the world's scans (default), or the truth plus a modelled error")  # fmt: skip
+    p.add_argument("--pose-sigma-cm", type=float, default=2.0,
+                   help="with --pose modelled: the pose error, 1-sigma (2)")  # fmt: skip
     p.add_argument("--latency-ms", type=float, nargs=2, default=(5.0, 55.0), metavar=("LO", "HI"),
                    help="message latency, uniform (5 55)")  # fmt: skip
     p.add_argument("--loss", type=float, default=0.05, help="share of messages lost (0.05)")
@@ -362,7 +442,7 @@ def run(args: argparse.Namespace) -> int:
     bc = BenchConfig(
         duration_s=float(args.seconds), seed=args.seed, opponents=args.opponents,
         pose_sigma_xy_m=args.pose_sigma_cm / 100.0, latency_s=(lo / 1000.0, hi / 1000.0),
-        loss=args.loss,
+        loss=args.loss, pose=args.pose,
     )  # fmt: skip
     configs = load_team(args.config_dir)
     trace: list[tuple[float, float, float, float, float, float, float]] = []

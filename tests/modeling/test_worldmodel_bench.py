@@ -17,3 +17,6 @@ def test_a_short_run_prints_its_figures_and_fusion_helps() -> None:
         assert figures[key]["samples"] > 0
     assert figures["fused"]["known_share"] > figures["own"]["known_share"]
     assert 0.0 <= figures["all_know_share"] <= 1.0
+    # The robots' poses are the daemon's localizer's, on slipping odometry: it keeps track.
+    assert figures["pose"]["source"] == "localizer"
+    assert figures["pose"]["rms_xy_m"] < 0.05
