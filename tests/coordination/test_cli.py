@@ -104,3 +104,14 @@ def test_bad_bench_roles_options_are_one_line_errors(capsys: pytest.CaptureFixtu
         err = capsys.readouterr().err.strip()
         assert said in err, (args, err)
         assert len(err.splitlines()) == 1, err
+
+
+def test_the_bench_link_defaults_are_the_fast_match_s() -> None:
+    # Written out in csfd.scenarios.match so that `--help` needs no match code: kept equal.
+    from csfd.scenarios.match import DEFAULT_JITTER_S, DEFAULT_LATENCY_S, DEFAULT_LOSS
+    from csfd.sim.fast import DEFAULT_LINK
+
+    link = DEFAULT_LINK
+    assert (link.latency_s, link.jitter_s, link.loss) == (
+        DEFAULT_LATENCY_S, DEFAULT_JITTER_S, DEFAULT_LOSS,
+    )  # fmt: skip
