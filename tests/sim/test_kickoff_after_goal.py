@@ -1,6 +1,6 @@
 """The kick-offs after the first, in the fast match: our daemons place themselves again.
 
-A goal is scripted (the ball put rolling into their goal once play has run 1 s); after it,
+A goal is scripted (the ball put rolling into their goal once play has run 0.5 s); after it,
 and after the half-time break, every one of our daemons must drive to its kick-off pose
 again and stand there, well before the referee's prepare limit. (A placement's hold left
 over from the kick-off before once kept a robot "at target" wherever it stood.)
@@ -40,9 +40,9 @@ class PlayStarts:
 
 
 async def test_after_a_goal_and_at_half_time_our_daemons_place_themselves_again() -> None:
-    # Halves of 4 s: the goal after 1 s, their kick-off after it, ours after half time.
-    match = FastMatch(FastOptions(ETC, opponents="zonal", duration_s=8.0, seed=2))
-    watch = PlayStarts(ScriptedGoal(after_s=1.0))
+    # Halves of 2 s: the goal after 0.5 s, their kick-off after it, ours after half time.
+    match = FastMatch(FastOptions(ETC, opponents="zonal", duration_s=4.0, seed=2))
+    watch = PlayStarts(ScriptedGoal(after_s=0.5))
     match.on_step = watch
     async with asyncio.timeout(MATCH_BOUND_S):
         summary = await match.run()
