@@ -35,6 +35,8 @@ PUSHING_M_S = 0.05
 TURNING_RAD_S = 0.2
 # Stuck only once the samples span this share of the window (not on the first stall).
 FULL_WINDOW_SHARE = 0.9
+# A SIP older than this says nothing of the wheels now (P2OS sends one every 100 ms).
+STALL_MAX_AGE_S = 0.3
 
 
 @dataclass(frozen=True, slots=True)
@@ -92,9 +94,8 @@ def observe(
     stalled_now = reading.stalled and reading.commanded
     samples = (*kept, (now_s, stalled_now, reading.commanded_v_m_s))
     stalled = [v for _, flag, v in samples if flag]
-    stuck = now_s - samples[0][0] >= FULL_WINDOW_SHARE * params.window_s and len(
-        stalled
-    ) >= params.stuck_share * len(samples)
+    full = now_s - samples[0][0] >= FULL_WINDOW_SHARE * params.window_s
+    stuck = full and len(stalled) >= params.stuck_share * len(samples)
     if not stuck:
         return replace(watch, samples=samples)
     # Off against the push; pinned while turning (no push either way): backwards.
@@ -130,10 +131,6 @@ def step(world: WorldModel, watch: StuckWatch, params: UnstickParams, now_s: flo
     omega = watch.turn_sign * params.turn_rad_s
     cmd = SkillCommand(MotionKind.DIRECT, pose, 0.0, omega_rad_s=omega)
     return SkillOutput(SkillName.UNSTICK, cmd, SkillStatus.RUNNING, "stuck: turning free")
-
-
-# A SIP older than this says nothing of the wheels now (P2OS sends one every 100 ms).
-STALL_MAX_AGE_S = 0.3
 
 
 def reading(
