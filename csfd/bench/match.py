@@ -91,6 +91,7 @@ def totals(summaries: Sequence[dict[str, Any]]) -> dict[str, Any]:
             t: sum(s["shots_on_target"][t] for s in summaries) for t in ("us", "them")
         },
         "speedup": statistics.median(s["speedup"] for s in summaries),
+        "cpu_speedup": _median_of(summaries, "cpu_speedup"),
         "finished": all(s["finished"] for s in summaries),
     }
     for key in OPTIONAL_SHARES:
@@ -105,6 +106,12 @@ def totals(summaries: Sequence[dict[str, Any]]) -> dict[str, Any]:
     if skills:
         out["skills"] = _skill_totals(skills)
     return out
+
+
+def _median_of(summaries: Sequence[dict[str, Any]], key: str) -> float | None:
+    """The median of a figure the summaries carry (None where none does)."""
+    values = [s[key] for s in summaries if s.get(key) is not None]
+    return statistics.median(values) if values else None
 
 
 def _skill_totals(items: Sequence[dict[str, Any]]) -> dict[str, dict[str, Any]]:
@@ -159,6 +166,7 @@ def run(args: argparse.Namespace) -> int:
     every_baseline = [s for matches in baseline.values() for s in matches]
     figures: dict[str, Any] = {
         "speedup": statistics.median(s["speedup"] for s in every),
+        "cpu_speedup": _median_of(every, "cpu_speedup"),
         "stages_ms": _weighted(every, "stages_ms"),
         "components_ms": _weighted(every, "components_ms"),
         "world_ms": _per_cycle(every, "world_ms"),
@@ -166,6 +174,7 @@ def run(args: argparse.Namespace) -> int:
         "presets": {p: totals(m) for p, m in ours.items()},
         "baseline": {p: totals(m) for p, m in baseline.items()},
         "baseline_speedup": statistics.median(s["speedup"] for s in every_baseline),
+        "baseline_cpu_speedup": _median_of(every_baseline, "cpu_speedup"),
         "baseline_stages_ms": _weighted(every_baseline, "stages_ms"),
         "baseline_mode": baseline_mode,
         # False: this build has no [behaviour] mode, so both runs are the same team.
@@ -189,6 +198,8 @@ def _format(f: dict[str, Any]) -> str:
     lines = [
         f"{f['matches']} x {f['duration_s']:.0f} s per preset: speed-up {f['speedup']:.2f}x "
         f"(baseline {f['baseline_speedup']:.2f}x), {f['total_ms']:.2f} ms per robot-cycle",
+        f"per CPU second of the process (a core of its own): speed-up {f['cpu_speedup']}x "
+        f"(baseline {f['baseline_cpu_speedup']}x)",
         "per robot-cycle, control cycle stages (ms): "
         + ", ".join(f"{k} {v:.3f}" for k, v in f["stages_ms"].items()),
         "per robot-cycle, components (ms): "

@@ -294,6 +294,9 @@ class FastMatch:
         self.world_s_wall = 0.0  # in the world's steps (physics, referee, opponents, stats)
         self.wall_s = 0.0
         self.match_wall_s = 0.0
+        # This process's CPU time over the same span: what the match cost, however busy the
+        # machine (wall time includes the waits for a core).
+        self.match_cpu_s = 0.0
         self.world_s_at_kickoff = 0.0
         self.exit_codes: dict[str, int | None] = {}
         self._stages_at_kickoff: dict[str, dict[str, float]] = {}
@@ -380,7 +383,7 @@ class FastMatch:
     async def _referee(self, tasks: dict[str, asyncio.Task[int]]) -> None:
         """Advance the match every STEP_PERIOD_S until the final whistle or a stop."""
         clock, play, period = self.clock, self.play, self.match.control_period_s
-        t0 = time.perf_counter()
+        t0, cpu0 = time.perf_counter(), time.process_time()
         next_sample = next_progress_wall = 0.0
         self.world_s_at_kickoff = play.world.time_s
         for r, d in self.daemons.items():
@@ -412,6 +415,7 @@ class FastMatch:
                 next_progress_wall = wall + PROGRESS_PERIOD_S
             await clock.sleep_until(now + STEP_PERIOD_S)
         self.match_wall_s = time.perf_counter() - t0
+        self.match_cpu_s = time.process_time() - cpu0
 
     async def run(self) -> dict[str, Any]:
         """Play the match to the final whistle (or `stop`); its summary."""
@@ -527,6 +531,9 @@ class FastMatch:
             "wall_s": round(self.wall_s, 2),
             "match_wall_s": round(match_wall_s, 2),
             "speedup": round(world_s / match_wall_s, 2) if match_wall_s > 0 else None,
+            "match_cpu_s": round(self.match_cpu_s, 2),
+            # World seconds per CPU second of this process: the speed-up on a core of its own.
+            "cpu_speedup": round(world_s / self.match_cpu_s, 2) if self.match_cpu_s > 0 else None,
             "finished": self.play.finished,
             "opponents": self.options.opponents,
             "score": world["score"],

@@ -102,6 +102,8 @@ async def test_the_daemons_play_and_the_referee_restarts_after_a_goal() -> None:
     assert sum(r["distance_m"] for r in robots.values()) > 1.0  # their Pioneers drove them
     assert all(r["cycles"] > 100 for r in robots.values())  # 10 Hz over the match
     assert summary["speedup"] > 0.0
+    assert summary["match_cpu_s"] > 0.0
+    assert summary["cpu_speedup"] > 0.0
     costs = summary["costs"]
     assert costs["robot_cycles"] == sum(r["cycles"] for r in robots.values())
     assert {"localization", "coordination", "planner", "teamnet"} <= set(costs["stages_ms"])
@@ -177,6 +179,8 @@ async def test_bench_match_prints_its_figures_as_json(tmp_path: Path) -> None:
     assert proc.returncode == 0, err.decode()
     figures = json.loads(out.decode().strip().splitlines()[-1])
     assert figures["speedup"] > 0.0
+    assert figures["cpu_speedup"] > 0.0
+    assert figures["baseline_cpu_speedup"] > 0.0
     assert figures["matches"] == 1
     assert figures["duration_s"] == 8.0
     assert {"localization", "coordination", "planner", "teamnet"} <= set(figures["stages_ms"])
