@@ -32,6 +32,7 @@ from csfd.behaviour import coordination, play, positioning, unstick
 from csfd.behaviour import referee as referee_rules
 from csfd.behaviour.selection import SelectionState
 from csfd.config import Config
+from csfd.coordination import positions as role_positions
 from csfd.coordination.assignment import CoordinationState, Decision
 from csfd.loop import Cycle
 from csfd.model.control import Goal, MotionCommand, MotionRequest
@@ -252,6 +253,8 @@ class Robot:
         self.planner = make_planner(config.field, config.planner)
         self.planner.warm_up()
         pose_stage.warm_up()
+        world.warm_up()
+        role_positions.warm_up()
         self.last = CycleOutcome(None, None, None, 0, (), None, 0.0, 0.0, STARTING)
         self.counters = {"cycles": 0, "planner_failures": 0, "refused_commands": 0,
                          "stale_odometry": 0, "odometry_resets": 0, "kicks": 0}  # fmt: skip

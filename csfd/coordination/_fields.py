@@ -182,3 +182,16 @@ def support_terms(
             c += distance_gain * (r - ball_distance_m) ** 2
             cost[i, j] = c
     return cost
+
+
+def warm_up() -> None:
+    """Load (or on a cold cache, compile) the kernels now, not in the first cycle that
+    coordinates: a daemon in real time must not stall a cycle for seconds."""
+    axis = np.linspace(-1.0, 1.0, 3)
+    one = np.zeros((1, 2))
+    cost = active_terms(axis, axis, 0.0, 0.0, 0.0, 1.0, 1.0, 1.0)
+    strategic_terms(axis, axis, 0.0, 1.0, 1.0)
+    support_terms(axis, axis, 0.5, 0.0, 0.0, 1.0, 1.0, 1.0, 0.0, 0.0, 1.0, 1.0)
+    add_repulsion(cost, axis, axis, one, decays(axis, axis, one, 0.3), np.ones(1, np.bool_),
+                  0.5, 1.0, 0.3)  # fmt: skip
+    add_persistence(cost, axis, axis, one, 1.0, 0.5)

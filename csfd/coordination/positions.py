@@ -381,6 +381,11 @@ def role_fields(
     return out
 
 
+def warm_up() -> None:
+    """Load (or on a cold cache, compile) the role fields' kernels before the first cycle."""
+    _fields.warm_up()
+
+
 def goalkeeper_target(ball: Point, config: CoordinationConfig, field: FieldGeometry) -> Pose2D:
     """On our goal line, between the posts, moved with the ball's y, facing the ball."""
     x = -field.half_length_m + config.goalkeeper_line_offset_m

@@ -67,3 +67,8 @@ def refine_disc(
         cx += sx
         cy += sy
     return cx, cy
+
+
+def warm_up() -> None:
+    """Load (or on a cold cache, compile) the kernel before a cycle needs it."""
+    refine_disc(np.array([[1.0, 0.0], [0.0, 1.0], [-1.0, 0.0]]), 0.1, 0.1, 1.0, 1)

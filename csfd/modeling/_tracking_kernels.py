@@ -89,3 +89,10 @@ def position_update(
         m[2] *= max_speed_m_s / speed
         m[3] *= max_speed_m_s / speed
     return m, out
+
+
+def warm_up() -> None:
+    """Load (or on a cold cache, compile) the kernels before a cycle needs them."""
+    mean, cov = np.zeros(4), np.eye(4)
+    cv_predict(mean, cov, 0.1, 1.0)
+    position_update(mean, cov, 0.0, 0.0, 0.01, 5.0)

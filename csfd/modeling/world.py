@@ -24,7 +24,7 @@ from csfd.model.world import (
     TeammateState,
     WorldModel,
 )
-from csfd.modeling import fusion, tracking
+from csfd.modeling import _disc_fit, _tracking_kernels, fusion, tracking
 from csfd.modeling.ball import BallTrack
 
 # A laser obstacle this close to a teammate's reported pose is that teammate.
@@ -38,6 +38,13 @@ REPORT_POSE_SIGMA_M = 0.15
 # At most this many players go into our observation (the nearest): 4 v 4 leaves 7 others,
 # and it keeps the largest observation message under 600 bytes (tests/teamnet).
 PUBLISHED_PLAYERS = 10
+
+
+def warm_up() -> None:
+    """Load (or on a cold cache, compile) the world model's kernels (the tracker's Kalman
+    steps, the obstacle disc fit) before the first cycle needs them."""
+    _disc_fit.warm_up()
+    _tracking_kernels.warm_up()
 
 
 def tag_teammates(

@@ -58,3 +58,13 @@ def encode_words(
         c = np.rint(max(r, 0.0) / metres)
         out[i] = first_error_code if c >= first_error_code else int(c)
     return out
+
+
+def warm_up() -> None:
+    """Load (or on a cold cache, compile) the kernels before the first scan: a driver or a
+    simulator in real time must not stall its first scan for seconds. Both the read-only
+    arrays (over received bytes) and writable ones."""
+    words = np.zeros(2, dtype=np.uint16)
+    decode_words(words, 13, 8183, 0.001)
+    decode_words(np.frombuffer(words.tobytes(), dtype=np.uint16), 13, 8183, 0.001)
+    encode_words(np.zeros(2), 0.001, 8183, 8191)

@@ -62,6 +62,7 @@ from drivers.lms200.codec import (
     set_variant,
     write_config,
 )
+from drivers.lms200.codec import warm_up as warm_up_codec
 from drivers.lms200.config import LaserConfig
 from drivers.lms200.framer import Event, Framer, Signal
 from drivers.lms200.scan import Scan, decode_scan
@@ -148,6 +149,7 @@ class Lms200Client:
         self.config = config
         self.url = url or config.port
         parse_port_url(self.url)  # a bad URL is a configuration error, raised here, not later
+        warm_up_codec()  # the compiled CRC and value decoding load now, not in the first scan
         self._clock = clock
         self._variant = config.variant
         self._stream: ByteStream | None = None

@@ -22,6 +22,7 @@ from numba import njit
 
 from drivers.errors import FrameError
 from drivers.lms200._kernels import decode_words, encode_words
+from drivers.lms200._kernels import warm_up as kernels_warm_up
 
 # Re-exported: the settings are the codec's vocabulary too (kept apart for a light config).
 from drivers.lms200.settings import BAUD_RATES as BAUD_RATES
@@ -91,6 +92,15 @@ def crc16(data: bytes | bytearray | memoryview) -> int:
     if len(data) < _COMPILED_CRC_MIN_BYTES:
         return crc16_reference(data)
     return int(_crc16_kernel(np.frombuffer(data, dtype=np.uint8)))
+
+
+def warm_up() -> None:
+    """Load (or on a cold cache, compile) the codec's kernels before the first telegram (the
+    client and the simulator call this when they are made)."""
+    data = bytes(_COMPILED_CRC_MIN_BYTES)
+    crc16(data)
+    crc16(bytearray(data))
+    kernels_warm_up()
 
 
 def line_time_s(n_bytes: int, baud: int) -> float:

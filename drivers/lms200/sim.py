@@ -74,6 +74,7 @@ from drivers.lms200.codec import (
     line_time_s,
     reply,
 )
+from drivers.lms200.codec import warm_up as warm_up_codec
 from drivers.lms200.framer import CrcFault, Framer, Signal
 from drivers.lms200.scan import scan_angles
 
@@ -182,6 +183,7 @@ class SimulatedLms200:
         seed: int = 0,
         clock: Clock = SYSTEM_CLOCK,
     ) -> None:
+        warm_up_codec()  # the compiled CRC and value encoding load now, not in the first scan
         self.source = source
         self.address = address
         self.type_string = type_string
