@@ -14,7 +14,8 @@ it passes a chi-square gate on the innovation. A sighting that fails it starts (
 candidate, the candidate replaces the track (the ball was kicked, or the track was wrong).
 One stray sighting is rejected and costs nothing; a real jump costs a few frames. A track
 with no accepted sighting for `stale_s` takes the next sighting as a fresh start (the ball
-may be anywhere by then), and after `lost_s` the ball is lost: no estimate at all.
+may be anywhere by then), its velocity starting from the old track's (as broad as a new
+track's: it may have bounced), and after `lost_s` the ball is lost: no estimate at all.
 
 The step is pure: the track goes in and the new one comes out (docs/architecture.md).
 """
@@ -208,13 +209,18 @@ def update(
 
 
 def start(
-    z: FloatArray, r: FloatArray, t_s: float, params: BallTrackParams = DEFAULT_PARAMS
+    z: FloatArray,
+    r: FloatArray,
+    t_s: float,
+    params: BallTrackParams = DEFAULT_PARAMS,
+    velocity: tuple[float, float] = (0.0, 0.0),
 ) -> Filter:
-    """A new filter at a sighting: its position, velocity unknown (zero, wide)."""
+    """A new filter at a sighting: its position; its velocity unknown (`velocity`, zero
+    unless an older track suggests one, within `initial_speed_sigma_m_s`)."""
     cov = np.zeros((4, 4))
     cov[:2, :2] = r
     cov[2, 2] = cov[3, 3] = params.initial_speed_sigma_m_s**2
-    return Filter(np.array([z[0], z[1], 0.0, 0.0]), cov, t_s)
+    return Filter(np.array([z[0], z[1], velocity[0], velocity[1]]), cov, t_s)
 
 
 def to_estimate(f: Filter, params: BallTrackParams = DEFAULT_PARAMS) -> BallEstimate:
@@ -235,8 +241,15 @@ def _take(
 ) -> BallTrack:
     """The track after one sighting (field frame) at frame time `t_s`."""
     f = track.filter
-    if f is None or t_s - track.last_accepted_s > params.stale_s:
+    if f is None:
         return BallTrack(start(z, r, t_s, params), None, t_s, t_s, track.rejected)
+    if t_s - track.last_accepted_s > params.stale_s:
+        # Afresh at the sighting, the old track's velocity as the prior: a ball seen again
+        # mostly rolls on (restarting at zero, the own filter's velocity was most wrong
+        # right then, in csfd bench worldmodel).
+        v = predict(f, t_s, params).mean
+        fresh = start(z, r, t_s, params, (float(v[2]), float(v[3])))
+        return BallTrack(fresh, None, t_s, t_s, track.rejected)
     predicted = predict(f, t_s, params)
     if innovation_d2(predicted, z, r) <= params.gate_d2:
         return BallTrack(update(predicted, z, r, params), None, t_s, t_s, track.rejected)

@@ -192,3 +192,40 @@ def test_measurement_noise_grows_with_distance_and_the_pose_uncertainty() -> Non
     blurred = measurement(BallSighting(Point(3.0, 0.0), 3.0, 0.0), turned)[1]
     assert blurred[1, 1] - far[1, 1] == pytest.approx(0.05**2 + (3 * 0.02) ** 2)
     assert blurred[0, 0] - far[0, 0] == pytest.approx(0.05**2)
+
+
+def test_a_ball_seen_again_after_a_spell_unseen_keeps_its_velocity_as_a_prior() -> None:
+    """Unseen for longer than stale_s the track starts afresh at the next sighting; its
+    velocity starts from the old track's (broad), not from zero: in csfd bench worldmodel
+    the tracks restarted at zero velocity while the ball rolled on carried most of the own
+    filter's velocity error. A ball that turned while unseen is followed all the same."""
+    rng = np.random.default_rng(7)
+
+    def straight(t: float) -> tuple[Point, Point]:
+        return _rolling(t, (-2.5, -1.2), (1.2, 0.4))
+
+    track, _ = _run(BallTrack(), 0.0, 1.0, straight, rng)
+    track, _ = _run(track, 1.0, 1.8, straight, rng, seen=False)  # past stale_s
+    t = 1.9  # one sighting, the first again
+    pose = _pose(t)
+    track, est = step(track, [_sighting(pose, straight(t)[0], t, rng)], pose, t)
+    assert est is not None
+    v = straight(t)[1]
+    assert math.hypot(v.x_m, v.y_m) > 0.4
+    assert math.hypot(est.vx_m_s - v.x_m, est.vy_m_s - v.y_m) < 0.15
+
+    def turned(t: float) -> tuple[Point, Point]:
+        # Bounced while unseen: from 1.4 s on the same speed the other way along y.
+        if t < 1.4:
+            return straight(t)
+        p, v = straight(1.4)
+        q, w = _rolling(t - 1.4, (p.x_m, p.y_m), (v.x_m, -v.y_m))
+        return q, w
+
+    track, _ = _run(BallTrack(), 0.0, 1.0, turned, rng)
+    track, _ = _run(track, 1.0, 1.8, turned, rng, seen=False)
+    track, out = _run(track, 1.8, 2.4, turned, rng)
+    t, est = out[-1]
+    assert est is not None
+    v = turned(t)[1]
+    assert math.hypot(est.vx_m_s - v.x_m, est.vy_m_s - v.y_m) < 0.25
