@@ -180,5 +180,4 @@ def _measured_at_s(scan: LaserScan, setup: LocalizationSetup) -> float:
     angles = np.asarray(scan.angle_rad)
     if np.shape(scan.range_m) != angles.shape or not np.all(np.isfinite(angles)):
         return -math.inf
-    offsets = setup.timing.beam_offsets_s(angles)
-    return scan.stamp_s + (float(offsets.mean()) if len(offsets) else 0.0)
+    return scan.stamp_s + setup.timing.beam_timing(angles)[1]

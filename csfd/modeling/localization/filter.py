@@ -638,8 +638,7 @@ def correct_scan(scan: LaserScan, state: Localizer, setup: LocalizationSetup) ->
             np.count_nonzero(~np.isfinite(scan.angle_rad)), scan.stamp_s,
         )  # fmt: skip
         return replace(state, dropped_scans=state.dropped_scans + 1)
-    offsets = setup.timing.beam_offsets_s(scan.angle_rad)
-    mean_offset = float(offsets.mean()) if len(offsets) else 0.0
+    offsets, mean_offset = setup.timing.beam_timing(scan.angle_rad)
     ts = scan.stamp_s + mean_offset
     if scan.stamp_s <= state.last_scan_s:
         return replace(state, dropped_scans=state.dropped_scans + 1)

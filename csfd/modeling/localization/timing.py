@@ -36,12 +36,18 @@ class ScanTiming:
         """Each beam's measuring time relative to the scan's stamp (<= 0), read-only. Every
         scan of a laser has the same angles: computed once for them (the pose step asks for
         them twice a scan, which cost a tenth of its time)."""
+        return self.beam_timing(angle_rad)[0]
+
+    def beam_timing(self, angle_rad: FloatArray) -> tuple[FloatArray, float]:
+        """`beam_offsets_s` and their mean (the scan's measuring time before its stamp)."""
         a = np.ascontiguousarray(angle_rad, dtype=np.float64)
-        return _beam_offsets_s(self.revolution_s, self.field_of_view_share, a.tobytes())
+        return _beam_timing(self.revolution_s, self.field_of_view_share, a.tobytes())
 
 
 @lru_cache(maxsize=16)
-def _beam_offsets_s(revolution_s: float, field_of_view_share: float, angles: bytes) -> FloatArray:
+def _beam_timing(
+    revolution_s: float, field_of_view_share: float, angles: bytes
+) -> tuple[FloatArray, float]:
     a_deg = np.degrees(np.frombuffer(angles, dtype=np.float64))
     if revolution_s <= 0.0 or len(a_deg) < 2:
         offsets = np.zeros(len(a_deg))
@@ -57,4 +63,4 @@ def _beam_offsets_s(revolution_s: float, field_of_view_share: float, angles: byt
         offsets = -((revolutions - 1 - index) + within) * revolution_s
     out = np.array(offsets, dtype=np.float64)
     out.setflags(write=False)  # shared by every caller
-    return out
+    return out, float(out.mean()) if len(out) else 0.0
