@@ -52,6 +52,105 @@ def _on_line(px: float, py: float, field: FloatArray) -> bool:
     return bool(abs(ay - pa_hw) <= half and ax >= pa_x)
 
 
+# The per-ray helpers are inlined into the pixel loop: called, they cost ~12 % of a frame.
+@njit(cache=True, nogil=True, inline="always")
+def _hit_walls(
+    dx: float, dy: float, dz: float, oz: float, dh_i: float,
+    best: float, mat: int, shade: float, segments: FloatArray, seg: FloatArray,
+) -> tuple[float, int, float]:  # fmt: skip
+    """The nearest of the walls and goal boxes in front of `best` (vertical rectangles from
+    the floor; `seg`: each one's least distance, direction and start from the camera)."""
+    reach = best * dh_i
+    for j in range(seg.shape[0]):
+        if reach < seg[j, 0]:
+            continue
+        ex, ey, wx, wy = seg[j, 1], seg[j, 2], seg[j, 3], seg[j, 4]
+        denom = dx * ey - dy * ex
+        if abs(denom) <= 1e-12:
+            continue
+        t = (wx * ey - wy * ex) / denom
+        w_ = (wx * dy - wy * dx) / denom
+        z = oz + t * dz
+        height = segments[j, SEG_HEIGHT]
+        if 0 < t < best and 0 <= w_ <= 1 and 0 <= z <= height:
+            best, mat, shade = t, int(segments[j, SEG_MATERIAL]), 1.0
+            reach = best * dh_i
+    return best, mat, shade
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _hit_robots(
+    dx: float, dy: float, dz: float, ox: float, oy: float, oz: float, dh_i: float,
+    best: float, mat: int, shade: float, robots: FloatArray, rob_min: FloatArray,
+    robot_height_m: float, marker_band_m: float,
+) -> tuple[float, int, float]:  # fmt: skip
+    """The nearest robot in front of `best`: its side (the marker on the top band) or its
+    top (the marker)."""
+    reach = best * dh_i
+    for j in range(robots.shape[0]):
+        if reach < rob_min[j]:
+            continue
+        cx, cy, rr = robots[j, 0] - ox, robots[j, 1] - oy, robots[j, 2]
+        qa = dx * dx + dy * dy
+        qb = -2.0 * (dx * cx + dy * cy)
+        qc = cx * cx + cy * cy - rr * rr
+        disc = qb * qb - 4 * qa * qc
+        hit_side = False
+        if disc >= 0 and qa > 0:
+            t = (-qb - math.sqrt(disc)) / (2 * qa)
+            z = oz + t * dz
+            if t > 0 and 0 <= z <= robot_height_m and t < best:
+                band = z >= robot_height_m - marker_band_m
+                side = int(robots[j, ROB_MARKER]) if band else ROBOT
+                best, mat, shade, hit_side = t, side, 1.0, True
+        if not hit_side and dz != 0.0:
+            t = (robot_height_m - oz) / dz
+            tx, ty = t * dx - cx, t * dy - cy
+            if t > 0 and tx * tx + ty * ty <= rr * rr and t < best:
+                best, mat, shade = t, int(robots[j, ROB_MARKER]), 1.0
+        reach = best * dh_i
+    return best, mat, shade
+
+
+@njit(cache=True, nogil=True)
+def _emit_row(
+    row: FloatArray, v: int, noise: F32Array, pos: int, out: U8Array
+) -> int:  # fmt: skip
+    """One row of YUV into `out`: 4:2:2 (horizontal pixel pairs share their chroma), then the
+    noise from the bank at `pos` (wrapping) and 8 bits. The bank's next position."""
+    width_px = row.shape[0]
+    n_noise = noise.shape[0]
+    for u in range(0, width_px - 1, 2):
+        for ch in (1, 2):
+            pair = 0.5 * (row[u, ch] + row[u + 1, ch])
+            row[u, ch] = pair
+            row[u + 1, ch] = pair
+    for u in range(width_px):
+        for ch in range(3):
+            val = row[u, ch] + noise[pos]
+            pos += 1
+            if pos == n_noise:
+                pos = 0
+            out[v, u, ch] = min(max(np.rint(val), 0.0), 255.0)
+    return pos
+
+
+@njit(cache=True, nogil=True)
+def _segment_table(segments: FloatArray, ox: float, oy: float) -> FloatArray:
+    """Per segment: its least horizontal distance from the camera, its direction e and its
+    start w relative to the camera."""
+    n_seg = segments.shape[0]
+    seg = np.empty((n_seg, 5))
+    for j in range(n_seg):
+        ex = segments[j, SEG_X1] - segments[j, SEG_X0]
+        ey = segments[j, SEG_Y1] - segments[j, SEG_Y0]
+        wx, wy = segments[j, SEG_X0] - ox, segments[j, SEG_Y0] - oy
+        along = min(max(-(wx * ex + wy * ey) / (ex * ex + ey * ey), 0.0), 1.0)
+        seg[j, 0] = math.hypot(wx + along * ex, wy + along * ey)
+        seg[j, 1], seg[j, 2], seg[j, 3], seg[j, 4] = ex, ey, wx, wy
+    return seg
+
+
 @njit(cache=True, nogil=True)
 def render_yuv(
     dirs: FloatArray,
@@ -91,17 +190,9 @@ def render_yuv(
     ox = c * origin[0] - s * origin[1] + pose[0]
     oy = s * origin[0] + c * origin[1] + pose[1]
     oz = origin[2]
-    n_seg, n_rob = segments.shape[0], robots.shape[0]
     # Per frame: how far (horizontally) each object is from the camera at the least.
-    # Per segment: its least distance, direction e and start w relative to the camera.
-    seg = np.empty((n_seg, 5))
-    for j in range(n_seg):
-        ex = segments[j, SEG_X1] - segments[j, SEG_X0]
-        ey = segments[j, SEG_Y1] - segments[j, SEG_Y0]
-        wx, wy = segments[j, SEG_X0] - ox, segments[j, SEG_Y0] - oy
-        along = min(max(-(wx * ex + wy * ey) / (ex * ex + ey * ey), 0.0), 1.0)
-        seg[j, 0] = math.hypot(wx + along * ex, wy + along * ey)
-        seg[j, 1], seg[j, 2], seg[j, 3], seg[j, 4] = ex, ey, wx, wy
+    seg = _segment_table(segments, ox, oy)
+    n_rob = robots.shape[0]
     rob_min = np.empty(n_rob)
     for j in range(n_rob):
         rob_min[j] = max(math.hypot(robots[j, 0] - ox, robots[j, 1] - oy) - robots[j, 2], 0.0)
@@ -111,8 +202,7 @@ def render_yuv(
     shadow_r2 = (0.8 * br) ** 2
     wk = width_px * k
     inv_kk = 1.0 / (k * k)
-    n_noise = noise.shape[0]
-    pos = noise_start % n_noise
+    pos = noise_start % noise.shape[0]
     row = np.empty((width_px, 3))
     for v in range(height_px):
         for u in range(width_px):
@@ -130,44 +220,14 @@ def render_yuv(
                         mat = LINE if _on_line(fx, fy, field) else CARPET
                         if (fx - ball[0]) ** 2 + (fy - ball[1]) ** 2 < shadow_r2:
                             shade = ball_light[2]
-                    reach = best * dh[i]
-                    for j in range(n_seg):
-                        if reach < seg[j, 0]:
-                            continue
-                        ex, ey, wx, wy = seg[j, 1], seg[j, 2], seg[j, 3], seg[j, 4]
-                        denom = dx * ey - dy * ex
-                        if abs(denom) <= 1e-12:
-                            continue
-                        t = (wx * ey - wy * ex) / denom
-                        w_ = (wx * dy - wy * dx) / denom
-                        z = oz + t * dz
-                        height = segments[j, SEG_HEIGHT]
-                        if 0 < t < best and 0 <= w_ <= 1 and 0 <= z <= height:
-                            best, mat, shade = t, int(segments[j, SEG_MATERIAL]), 1.0
-                            reach = best * dh[i]
-                    for j in range(n_rob):
-                        if reach < rob_min[j]:
-                            continue
-                        cx, cy, rr = robots[j, 0] - ox, robots[j, 1] - oy, robots[j, 2]
-                        qa = dx * dx + dy * dy
-                        qb = -2.0 * (dx * cx + dy * cy)
-                        qc = cx * cx + cy * cy - rr * rr
-                        disc = qb * qb - 4 * qa * qc
-                        hit_side = False
-                        if disc >= 0 and qa > 0:
-                            t = (-qb - math.sqrt(disc)) / (2 * qa)
-                            z = oz + t * dz
-                            if t > 0 and 0 <= z <= robot_height_m and t < best:
-                                band = z >= robot_height_m - marker_band_m
-                                side = int(robots[j, ROB_MARKER]) if band else ROBOT
-                                best, mat, shade, hit_side = t, side, 1.0, True
-                        if not hit_side and dz != 0.0:
-                            t = (robot_height_m - oz) / dz
-                            tx, ty = t * dx - cx, t * dy - cy
-                            if t > 0 and tx * tx + ty * ty <= rr * rr and t < best:
-                                best, mat, shade = t, int(robots[j, ROB_MARKER]), 1.0
-                        reach = best * dh[i]
-                    if reach >= ball_min:
+                    best, mat, shade = _hit_walls(
+                        dx, dy, dz, oz, dh[i], best, mat, shade, segments, seg
+                    )
+                    best, mat, shade = _hit_robots(
+                        dx, dy, dz, ox, oy, oz, dh[i], best, mat, shade, robots, rob_min,
+                        robot_height_m, marker_band_m,
+                    )  # fmt: skip
+                    if best * dh[i] >= ball_min:
                         # The ball: a sphere resting on the floor; d is a unit vector.
                         qb = dx * bx + dy * by + dz * (br - oz)
                         disc = qb * qb - bcc
@@ -190,16 +250,4 @@ def render_yuv(
                     + rgb_to_yuv[ch, 2] * b_acc
                     + yuv_offset[ch]
                 )
-        # 4:2:2: horizontal pixel pairs share their chroma; then noise and 8 bits.
-        for u in range(0, width_px - 1, 2):
-            for ch in (1, 2):
-                pair = 0.5 * (row[u, ch] + row[u + 1, ch])
-                row[u, ch] = pair
-                row[u + 1, ch] = pair
-        for u in range(width_px):
-            for ch in range(3):
-                val = row[u, ch] + noise[pos]
-                pos += 1
-                if pos == n_noise:
-                    pos = 0
-                out[v, u, ch] = min(max(np.rint(val), 0.0), 255.0)
+        pos = _emit_row(row, v, noise, pos, out)
