@@ -7,7 +7,7 @@ import statistics
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from csfd.model.geometry import Point, Pose2D, wrap_angle
@@ -17,14 +17,17 @@ from csfd.modeling.localization._kernels import propagate_covariance
 from csfd.modeling.localization.filter import (
     LocalizationSetup,
     Localizer,
+    _update,
     apply_goal_cue,
     correct_scan,
     expected_goal_bearing,
     predict_covariance_reference,
     predict_odometry,
     step,
+    update_reference,
 )
-from csfd.modeling.localization.matching import mirror
+from csfd.modeling.localization.lines import extract_lines
+from csfd.modeling.localization.matching import associate, mirror
 from csfd.modeling.localization.timing import ScanTiming
 from csfd.sim.localization_route import (
     FigureEight,
@@ -420,3 +423,27 @@ def test_the_compiled_covariance_step_is_the_matrix_products(
     fast = propagate_covariance(np.array(cov), *args)
     slow = predict_covariance_reference(cov, *args)
     assert fast.tolist() == pytest.approx(list(slow), rel=1e-12, abs=1e-15)
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    x=st.floats(-4.0, 4.0), y=st.floats(-2.0, 2.0), theta=st.floats(-math.pi, math.pi),
+    dx=st.floats(-0.1, 0.1), dy=st.floats(-0.1, 0.1), dtheta=st.floats(-0.05, 0.05),
+    scale_sigma=st.floats(0.001, 0.1),
+)  # fmt: skip
+def test_the_compiled_update_is_the_matrix_one(
+    x: float, y: float, theta: float, dx: float, dy: float, dtheta: float, scale_sigma: float
+) -> None:
+    truth = Pose2D(x, y, theta)
+    segs = extract_lines(scan(world_with(truth, []), truth), ANGLES, MOUNT)
+    guess = Pose2D(x + dx, y + dy, theta + dtheta)
+    cov3 = np.diag([0.1**2, 0.1**2, 0.1**2])
+    matches = associate(segs, guess, cov3, SETUP.model)
+    assume(matches)
+    cov = np.diag([0.1**2, 0.1**2, 0.1**2, scale_sigma**2])
+    cov[0, 3] = cov[3, 0] = 0.3 * 0.1 * scale_sigma
+    mean = (guess.x_m, guess.y_m, guess.theta_rad, 1.0)
+    fast = _update(mean, tuple(cov.ravel().tolist()), matches)
+    slow = update_reference(mean, tuple(cov.ravel().tolist()), matches)
+    assert fast[0] == pytest.approx(slow[0], rel=1e-9, abs=1e-12)
+    assert fast[1] == pytest.approx(slow[1], rel=1e-7, abs=1e-15)

@@ -340,6 +340,39 @@ def association_table(
     return out, hr
 
 
+@njit(cache=True, nogil=True)
+def ekf_update(
+    mean: FloatArray, cov: FloatArray, lines: FloatArray
+) -> tuple[FloatArray, FloatArray]:
+    """The pose filter's EKF update (state x, y, theta, scale; `cov` 4 x 4 flat) with k
+    stacked line measurements, `lines` (k, 11): the Jacobian rows of alpha and r in
+    (x, y, theta), the innovation (alpha, r), the noise (var alpha, cov alpha r, var r).
+    The Joseph form, symmetrised; `filter.update_reference`'s matrices in one compiled
+    pass (the tests hold the two equal)."""
+    k = lines.shape[0]
+    h = np.zeros((2 * k, 4))
+    nu = np.zeros(2 * k)
+    r = np.zeros((2 * k, 2 * k))
+    for n in range(k):
+        for c in range(3):
+            h[2 * n, c] = lines[n, c]
+            h[2 * n + 1, c] = lines[n, 3 + c]
+        nu[2 * n] = lines[n, 6]
+        nu[2 * n + 1] = lines[n, 7]
+        r[2 * n, 2 * n] = lines[n, 8]
+        r[2 * n, 2 * n + 1] = lines[n, 9]
+        r[2 * n + 1, 2 * n] = lines[n, 9]
+        r[2 * n + 1, 2 * n + 1] = lines[n, 10]
+    pm = cov.reshape(4, 4).copy()
+    hp = h @ pm
+    s = hp @ h.T + r
+    gain = np.linalg.solve(s, hp).T
+    x = mean + gain @ nu
+    ikh = np.eye(4) - gain @ h
+    pn = ikh @ pm @ ikh.T + gain @ r @ gain.T
+    return x, (0.5 * (pn + pn.T)).ravel()
+
+
 def warm_up() -> None:
     """Compile (or load the cached compiled code) before a cycle needs it."""
     t = np.linspace(0.0, 1.0, 12)
@@ -347,6 +380,7 @@ def warm_up() -> None:
     line_fit(t, np.abs(t - 0.5), 0, len(t))
     extract_pieces(t, np.abs(t - 0.5), t + 1.0, t, 0.15, 0.17, 0.005, 2, 0.01, 3, 0.1)
     propagate_covariance(np.eye(4).ravel(), (0.1, 0.2), (0.3, 0.4), (1.0, 0.0), (1e-4, 1e-4, 0.0))
+    ekf_update(np.zeros(4), np.eye(4).ravel(), np.array([[0, 0, -1, 1, 0, 0, 0.1, 0.1, 1, 0, 1.0]]))
     one = np.ones((1, 2))
     association_table(
         np.ones((1, 9)), np.zeros(3), np.eye(3), one, one, np.ones(1), one, np.ones(1),

@@ -359,7 +359,18 @@ def predict_odometry(
 def _update(
     mean: Mean, cov: tuple[float, ...], matches: tuple[LineMatch, ...]
 ) -> tuple[Mean, tuple[float, ...]]:
-    """The EKF update with the stacked line measurements."""
+    """The EKF update with the stacked line measurements (compiled:
+    `_kernels.ekf_update`)."""
+    lines = np.array([(*m.jacobian[0], *m.jacobian[1], *m.innovation, *m.noise) for m in matches])
+    x, pn = kernels.ekf_update(np.array(mean), np.array(cov), lines)
+    return (float(x[0]), float(x[1]), wrap_angle(float(x[2])), float(x[3])), tuple(pn.tolist())
+
+
+def update_reference(
+    mean: Mean, cov: tuple[float, ...], matches: tuple[LineMatch, ...]
+) -> tuple[Mean, tuple[float, ...]]:
+    """`_update` as matrices: the stacked line measurements, the gain, the Joseph form (the
+    readable version)."""
     k = len(matches)
     h = np.zeros((2 * k, STATE_SIZE))
     nu = np.zeros(2 * k)
