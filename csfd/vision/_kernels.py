@@ -56,7 +56,26 @@ def segment_image(
     least its class's `min_area`. x_max and y_max are inclusive.
     """
     h, w = yuv.shape[0], yuv.shape[1]
-    n_classes = min_area.shape[0]
+    n = _encode_runs(yuv, ylut, ulut, vlut, run_x0, run_x1, run_cls, row_first)
+    _merge_runs(h, n, run_x0, run_x1, run_cls, parent, row_first)
+    stats, n_regions = _region_stats(h, n, run_x0, run_x1, run_cls, parent, row_first)
+    return _select(stats, n_regions, min_area, max_per_class, h * w + 1)
+
+
+@njit(cache=True, nogil=True)
+def _encode_runs(
+    yuv: npt.NDArray[np.uint8],
+    ylut: npt.NDArray[np.uint32],
+    ulut: npt.NDArray[np.uint32],
+    vlut: npt.NDArray[np.uint32],
+    run_x0: I32Array,
+    run_x1: I32Array,
+    run_cls: I32Array,
+    row_first: I32Array,
+) -> int:
+    """Every pixel's class and each row's runs of one class (runs of no class are not
+    stored); the number of runs."""
+    h, w = yuv.shape[0], yuv.shape[1]
     # lowest set bit -> class index, one table per mask byte (-1: no class)
     low = np.full(256, -1, dtype=np.int32)
     for m in range(1, 256):
@@ -64,8 +83,6 @@ def segment_image(
         while not (m >> b) & 1:
             b += 1
         low[m] = b
-
-    # classification and run-length encoding (runs of class -1 are not stored)
     n = 0
     for y in range(h):
         row_first[y] = n
@@ -94,8 +111,21 @@ def segment_image(
             run_x1[n] = w
             n += 1
     row_first[h] = n
+    return n
 
-    # union-find on runs of equal class sharing a column in adjacent rows (4-connectivity)
+
+@njit(cache=True, nogil=True)
+def _merge_runs(
+    h: int,
+    n: int,
+    run_x0: I32Array,
+    run_x1: I32Array,
+    run_cls: I32Array,
+    parent: I32Array,
+    row_first: I32Array,
+) -> None:
+    """Union-find on runs of equal class sharing a column in adjacent rows (4-connectivity);
+    the smaller run index becomes the root."""
     for k in range(n):
         parent[k] = k
     for y in range(1, h):
@@ -117,9 +147,22 @@ def segment_image(
                 i += 1
                 j += 1
 
-    # statistics: regions numbered in the order of their roots (raster order of first pixel).
-    # parent[] is overwritten in index order with each run's region: a run's parent has a
-    # smaller index, so it already holds its region when the run is reached.
+
+@njit(cache=True, nogil=True)
+def _region_stats(
+    h: int,
+    n: int,
+    run_x0: I32Array,
+    run_x1: I32Array,
+    run_cls: I32Array,
+    parent: I32Array,
+    row_first: I32Array,
+) -> tuple[I64Array, int]:
+    """Area, bounding box and coordinate sums of every region, numbered in the order of
+    their roots (raster order of the first pixel); the table and the number of regions.
+
+    parent[] is overwritten in index order with each run's region: a run's parent has a
+    smaller index, so it already holds its region when the run is reached."""
     stats = np.empty((max(n, 1), N_COLUMNS), dtype=np.int64)
     n_regions = 0
     for y in range(h):
@@ -149,11 +192,17 @@ def segment_image(
             stats[r, Y_MAX] = y
             stats[r, SUM_X] += length * (2 * x0 + length - 1) // 2
             stats[r, SUM_Y] += length * y
+    return stats, n_regions
 
-    # minimum area, then stable order by class and descending area, capped per class
+
+@njit(cache=True, nogil=True)
+def _select(
+    stats: I64Array, n_regions: int, min_area: I64Array, max_per_class: int, big: int
+) -> I64Array:
+    """The regions of at least their class's minimum area, in a stable order by class and
+    descending area (`big`: more than any area), at most `max_per_class` of each class."""
     keep = np.empty(n_regions, dtype=np.int64)
     n_keep = 0
-    big = h * w + 1
     for r in range(n_regions):
         if stats[r, AREA] >= min_area[stats[r, CLASS]]:
             keep[n_keep] = r
@@ -164,7 +213,7 @@ def segment_image(
         key[i] = stats[keep[i], CLASS] * big + (big - stats[keep[i], AREA])
     order = np.argsort(key, kind="mergesort")
     out = np.empty((n_keep, N_COLUMNS), dtype=np.int64)
-    count = np.zeros(n_classes, dtype=np.int64)
+    count = np.zeros(min_area.shape[0], dtype=np.int64)
     n_out = 0
     for i in range(n_keep):
         r = keep[order[i]]
