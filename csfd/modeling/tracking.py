@@ -213,13 +213,12 @@ def prune(state: Tracks, now_s: float, params: TrackingParams = DEFAULT_TRACKING
     ]
     alive.sort(key=lambda t: (-t.hits, t.ident))  # the surest first
     kept: list[Track] = []
-    at = np.empty((len(alive), 2))
+    at: list[tuple[float, float]] = []  # the kept tracks' positions (a dozen: plain floats)
     for t in alive:
-        x, y = t.mean[0], t.mean[1]
-        n = len(kept)
-        if n and np.min(np.hypot(at[:n, 0] - x, at[:n, 1] - y)) < params.same_player_m:
+        x, y = float(t.mean[0]), float(t.mean[1])
+        if any(math.hypot(kx - x, ky - y) < params.same_player_m for kx, ky in at):
             continue
-        at[n] = (x, y)
+        at.append((x, y))
         kept.append(t)
     kept.sort(key=lambda t: t.ident)
     return Tracks(tuple(kept), state.next_ident, state.taken)
