@@ -108,10 +108,14 @@ def _cov(v: Vote) -> FloatArray:
 
 
 def agree(a: Vote, b: Vote, gate_d2: float) -> bool:
-    """Whether two votes are the same ball (chi-square on the sum of their covariances)."""
-    d = np.array(a.mean) - np.array(b.mean)
-    s = _cov(a) + _cov(b)
-    return float(d @ np.linalg.solve(s, d)) <= gate_d2
+    """Whether two votes are the same ball (chi-square on the sum of their covariances;
+    the 2 x 2 solve written out: every pair of votes is checked every cycle)."""
+    dx, dy = a.mean[0] - b.mean[0], a.mean[1] - b.mean[1]
+    s00, s01 = a.cov[0] + b.cov[0], a.cov[1] + b.cov[1]
+    s10, s11 = a.cov[2] + b.cov[2], a.cov[3] + b.cov[3]
+    det = s00 * s11 - s01 * s10
+    d2 = (dx * (s11 * dx - s01 * dy) + dy * (s00 * dy - s10 * dx)) / det
+    return d2 <= gate_d2
 
 
 def combine(votes: Sequence[Vote]) -> BallEstimate:
@@ -145,13 +149,14 @@ def fuse(
     if not votes:
         return None
 
+    agreeing = [[agree(v, w, params.gate_d2) for w in votes] for v in votes]
+
     def rank(i: int) -> tuple[int, int, float]:
-        support = sum(agree(votes[i], w, params.gate_d2) for w in votes)
         c = votes[i].cov
-        return (support, votes[i].source == own, -(c[0] + c[3]))
+        return (sum(agreeing[i]), votes[i].source == own, -(c[0] + c[3]))
 
     best = max(range(len(votes)), key=rank)
-    chosen = [w for w in votes if agree(votes[best], w, params.gate_d2)]
+    chosen = [w for w, same in zip(votes, agreeing[best], strict=True) if same]
     used = tuple(sorted((w.source for w in chosen), key=lambda s: (s != own, s)))
     rejected = tuple(sorted(w.source for w in votes if w not in chosen))
     return FusedBall(combine(chosen), used, rejected)

@@ -5,11 +5,14 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from csfd.model.geometry import Point
 from csfd.model.world import BallEstimate
-from csfd.modeling.fusion import DEFAULT_FUSION, step
+from csfd.modeling.fusion import DEFAULT_FUSION, Vote, agree, step
 
 NOW = 50.0
 
@@ -103,3 +106,31 @@ def test_of_two_that_disagree_our_fresh_sighting_wins_else_the_more_certain() ->
                  [mate], NOW)  # fmt: skip
     assert older is not None
     assert older.used == ("bravo",)
+
+
+def _agree_by_solve(a: Vote, b: Vote, gate_d2: float) -> bool:
+    """The gate as it was computed before the 2 x 2 solve was written out."""
+    d = np.array(a.mean) - np.array(b.mean)
+    s = np.array(a.cov).reshape(2, 2) + np.array(b.cov).reshape(2, 2)
+    return float(d @ np.linalg.solve(s, d)) <= gate_d2
+
+
+_XY = st.tuples(st.floats(-5.0, 5.0), st.floats(-3.0, 3.0))
+
+
+@st.composite
+def _votes(draw: st.DrawFn) -> Vote:
+    sx, sy = draw(st.floats(0.01, 1.0)), draw(st.floats(0.01, 1.0))
+    rho = draw(st.floats(-0.9, 0.9))
+    c = rho * sx * sy
+    return Vote("x", draw(_XY), (0.0, 0.0), (sx * sx, c, c, sy * sy), 0.0)
+
+
+@settings(max_examples=200, deadline=None)
+@given(a=_votes(), b=_votes(), gate=st.floats(0.5, 20.0))
+def test_the_written_out_gate_agrees_with_the_solve(a: Vote, b: Vote, gate: float) -> None:
+    d = np.array(a.mean) - np.array(b.mean)
+    s = np.array(a.cov).reshape(2, 2) + np.array(b.cov).reshape(2, 2)
+    d2 = float(d @ np.linalg.solve(s, d))
+    if abs(d2 - gate) > 1e-9 * max(1.0, gate):  # not on the gate's edge, up to rounding
+        assert agree(a, b, gate) == _agree_by_solve(a, b, gate)
