@@ -347,7 +347,8 @@ def predict_odometry(
         # restarts in the new frame (a scan from before the reset is then dropped).
         log.warning("odometry jumped %.2f m between two readings: taken as a reset", jump_m)
         entry = _Entry(reading.stamp_s, reading.pose, last.mean, last.cov)
-        return replace(state, history=(entry,))
+        # The last matched scan's odometry pose is of the old frame: no slip re-gate on it.
+        return replace(state, history=(entry,), matched_odo=None)
     dt_s = reading.stamp_s - last.stamp_s
     mean, cov = predict(last.mean, last.cov, delta, dt_s, setup.filter, reading.stalled)
     entry = _Entry(reading.stamp_s, reading.pose, mean, cov, reading.stalled)
