@@ -18,8 +18,11 @@ The epoch is drawn from the seed in a fast match; a new epoch is a restarted sen
 
 Clocks of different robots are unrelated, so every stamp inside a message travels as an age
 relative to `t_ms` (`age_ms` = t - stamp, an integer >= 0): a receiver puts the data on its
-own clock as "received now, minus the age"; the flight itself is not in the age, and the
-fusion accounts for it (csfd.modeling.fusion: the bus's stated latency).
+own clock as "received now, minus the age"; the flight itself is not in the age. It is
+measured NTP-style from round trips: `obs` and `util` carry an `echo` per teammate heard
+(its last `t_ms`, and how long this robot held it before this message's `t_ms`), so the
+original sender gets the round trip as (received now - its own t then) - held, on its own
+clock alone (teamnet.policy.LatencyEstimate; csfd.modeling.fusion moves stamps back by it).
 
 Floats in `obs` and `util` are sent as float32 (msgpack `use_single_float`): 1e-6 m
 resolution within a 10 m field, and half the bytes; an `obs` with pose and ball (with their
@@ -84,6 +87,8 @@ MAX_GOALS: Final = 999
 MAX_HALVES: Final = 9
 MAX_GAME_S: Final = 86400.0
 MAX_KICKOFF_POSES: Final = 8
+# One echo per teammate heard: a roster is a handful of robots.
+MAX_ECHOES: Final = 8
 
 _C, _TAU, _V = MAX_COORD_M, 2 * math.pi, MAX_SPEED_M_S
 _C2, _CT = MAX_COORD_M**2, MAX_COORD_M * 2 * math.pi  # bounds of the covariances' entries
@@ -95,6 +100,21 @@ HEADER: Final = (
     Int("ep", 0, MAX_EPOCH, doc="the sender's session epoch"),
     Int("seq", 0, MAX_SEQ, doc="per-kind sequence number within the epoch"),
     Int("t_ms", 0, MAX_T_MS, doc="the sender's clock at sending, ms"),
+)
+# The round-trip echo, in obs and util (absent when nobody was heard). Its integers are
+# bounded only by the wire's here: an absurd echo (negative, held too long, a stamp never
+# sent) costs only itself, dropped and counted by the receiver's latency estimate, never
+# the message it came with.
+ECHO: Final = Columns(
+    "echo",
+    (
+        Name("to", doc="the teammate echoed"),
+        Int("t_ms", -MAX_T_MS, MAX_T_MS, doc="its last `t_ms` heard (its clock)"),
+        Int("held_ms", -MAX_T_MS, MAX_T_MS, doc="how long before our `t_ms` it arrived, ms"),
+    ),
+    MAX_ECHOES,
+    doc="round-trip echoes, one per teammate heard",
+    optional=True,
 )
 OBS_SCHEMA: Final = Schema(
     "obs",
@@ -146,6 +166,7 @@ OBS_SCHEMA: Final = Schema(
             MAX_OBSTACLES,
             doc="obstacles, one list per column",
         ),
+        ECHO,
     ),
     single_float=True,
 )
@@ -155,6 +176,7 @@ UTIL_SCHEMA: Final = Schema(
         RoleScores("u", -MAX_UTILITY, MAX_UTILITY, "utility per role it can play (unitless)"),
         RoleName("held", "the role it plays now, or nil"),
         RoleName("want", "the role it wants to switch to, or nil (keep the one held)"),
+        ECHO,
     ),
     single_float=True,
 )
@@ -191,6 +213,17 @@ SCHEMAS: Final[Mapping[str, Schema]] = {
     s.kind: s for s in (OBS_SCHEMA, UTIL_SCHEMA, STATUS_SCHEMA, REFEREE_SCHEMA)
 }
 _ROLE_SET: Final = frozenset(ROLES)
+_ECHOED: Final = frozenset(kind for kind, s in SCHEMAS.items() if ECHO in s.parts)
+
+
+@dataclass(frozen=True, slots=True)
+class Echo:
+    """A teammate's stamp sent back: `t_ms` on its clock, `held_ms` from its arrival here
+    to the `t_ms` of the message carrying the echo (ours)."""
+
+    to: str
+    t_ms: int
+    held_ms: int
 
 
 @dataclass(frozen=True, slots=True)
@@ -199,6 +232,7 @@ class Header:
     seq: int
     stamp_s: float  # the sender's clock (only ms resolution travels)
     epoch: int = 0  # the sender's session epoch
+    echoes: tuple[Echo, ...] = ()  # obs and util only
 
 
 @dataclass(frozen=True, slots=True)
@@ -243,7 +277,11 @@ Message = ObsMessage | UtilMessage | StatusMessage | RefereeMessage
 # Records <-> the tables' values
 
 
-def _obs_values(t_s: float, o: Observation) -> tuple[Any, ...]:
+def _echo_rows(echoes: tuple[Echo, ...]) -> tuple[tuple[str, int, int], ...]:
+    return tuple((e.to, e.t_ms, e.held_ms) for e in echoes)
+
+
+def _obs_values(t_s: float, o: Observation, echoes: tuple[Echo, ...] = ()) -> tuple[Any, ...]:
     p, b = o.pose, o.ball
     # A variance a hair below zero (rounding in a filter) must not make the obs unsendable.
     c = p.covariance_3x3
@@ -254,7 +292,7 @@ def _obs_values(t_s: float, o: Observation) -> tuple[Any, ...]:
                                    b.sigma_m, t_s - b.stamp_s, *_ball_cov(b))  # fmt: skip
     rows = tuple((ob.position.x_m, ob.position.y_m, ob.radius_m, ob.sigma_m, t_s - ob.stamp_s,
                   ob.teammate) for ob in o.obstacles)  # fmt: skip
-    return pose, ball, rows
+    return pose, ball, rows, _echo_rows(echoes)
 
 
 def _ball_cov(b: BallEstimate) -> tuple[float, float, float]:
@@ -331,12 +369,12 @@ def encode(msg: Message) -> bytes:
     if isinstance(msg, ObsMessage):
         if msg.observation.robot != h.sender:
             raise MessageError(DropReason.FORGED, "observation.robot differs from the sender")
-        body: tuple[Any, ...] = _obs_values(h.stamp_s, msg.observation)
+        body: tuple[Any, ...] = _obs_values(h.stamp_s, msg.observation, h.echoes)
     elif isinstance(msg, UtilMessage):
         r = msg.report
         if r.robot != h.sender:
             raise MessageError(DropReason.FORGED, "report.robot differs from the sender")
-        body = (r.utilities, r.role_held, r.role_wanted)
+        body = (r.utilities, r.role_held, r.role_wanted, _echo_rows(h.echoes))
     elif isinstance(msg, RefereeMessage):
         body = _referee_values(msg.decision)
     else:
@@ -367,8 +405,14 @@ _FAST: Final = {
 
 def _message(kind: str, v: tuple[Any, ...], now_s: float | None) -> Message:
     src, ep, seq, t_ms = v[:4]
-    header = Header(src, seq, t_ms / 1000.0, ep)
-    return _BUILD[kind](header, v[4:], header.stamp_s if now_s is None else now_s)
+    body = v[4:]
+    if kind in _ECHOED:
+        *rest, rows = body
+        body = tuple(rest)
+        header = Header(src, seq, t_ms / 1000.0, ep, tuple(Echo(*row) for row in rows))
+    else:
+        header = Header(src, seq, t_ms / 1000.0, ep)
+    return _BUILD[kind](header, body, header.stamp_s if now_s is None else now_s)
 
 
 def _fast(raw: dict[Any, Any], now_s: float | None) -> Message | None:

@@ -8,8 +8,9 @@ A schema is a tuple of parts, one per top-level field of the msgpack map, in wir
 - `Name(key, nullable)`: a key-space name (teamnet.keys.NAME_PATTERN);
 - `RoleName(key)`: one of the role names, or nil;
 - `Group(key, fields, nullable)`: a map of the scalar fields above (nil when nullable);
-- `Columns(key, fields, max_rows)`: a map of equal-length lists, one per scalar field (the
-  unit names travel once per message, not once per row);
+- `Columns(key, fields, max_rows, optional)`: a map of equal-length lists, one per scalar
+  field (the unit names travel once per message, not once per row); an optional one is left
+  out of the map when it has no rows, and a map without it has none;
 - `RoleScores(key, lo, hi)`: {role name: number};
 - `JsonMap(key)`: a map of JSON-like values (strings as keys, finite floats, bounded depth).
 
@@ -89,6 +90,11 @@ class Columns:
     fields: tuple[Scalar, ...]
     max_rows: int
     doc: str = ""
+    optional: bool = False  # absent when empty (added fields keep older messages' bytes)
+
+    def empty_map(self) -> dict[str, list[Any]]:
+        """What an absent optional part reads as: no rows."""
+        return {f.key: [] for f in self.fields}
 
 
 @dataclass(frozen=True, slots=True)
@@ -174,6 +180,8 @@ def encode_body(
             rows = tuple(value)
             if len(rows) > part.max_rows:
                 raise _bad(f"{len(rows)} {key} > {part.max_rows}")
+            if part.optional and not rows:
+                continue
             w = f"{key}."
             out[key] = {
                 f.key: [_encode_scalar(f, row[i], w, roles) for row in rows]
@@ -292,7 +300,10 @@ def _name_what_is_not_json_like(v: Any, where: str, depth: int) -> None:
 
 def _decode_part(part: Part, m: Mapping[str, Any], roles: frozenset[str]) -> Any:
     key = part.key
-    v = get(m, key, "")
+    if isinstance(part, Columns) and part.optional and key not in m:
+        v: Any = part.empty_map()
+    else:
+        v = get(m, key, "")
     if isinstance(part, Group):
         if v is None and part.nullable:
             return None
@@ -386,7 +397,10 @@ def _emit_part(src: _Source, part: Part, m: str) -> str | None:
     """Code that checks one part; the name holding its value (None: not compilable)."""
     out = src.name()
     v = src.name()
-    src.add(1, f"{v} = {m}[{part.key!r}]")
+    if isinstance(part, Columns) and part.optional:
+        src.add(1, f"{v} = {m}.get({part.key!r}, {part.empty_map()!r})")
+    else:
+        src.add(1, f"{v} = {m}[{part.key!r}]")
     if isinstance(part, Group):
         indent = 1
         if part.nullable:
@@ -561,7 +575,12 @@ def compile_encoder(parts: Sequence[Part], roles: frozenset[str]) -> FastEncoder
             return None
         outs.append(out)
     pairs = ", ".join(f"{p.key!r}: {o}" for p, o in zip(parts, outs, strict=True))
-    body.add(1, f"return {{{pairs}}}")
+    body.add(1, f"out = {{{pairs}}}")
+    for part, value in zip(parts, values, strict=True):
+        if isinstance(part, Columns) and part.optional:
+            body.add(1, f"if not {value}:")
+            body.add(2, f"del out[{part.key!r}]")
+    body.add(1, "return out")
     fast: FastEncoder = _define("v", body, roles, "encoder")
     return fast
 
@@ -589,7 +608,8 @@ def table_rows(schema: Schema) -> list[tuple[str, str, str, str]]:
         if isinstance(part, Group | Columns):
             kind = "map" + (" or nil" if isinstance(part, Group) and part.nullable else "")
             if isinstance(part, Columns):
-                kind = f"columns (<= {part.max_rows} rows)"
+                absent = ", absent when empty" if part.optional else ""
+                kind = f"columns (<= {part.max_rows} rows{absent})"
             rows.append((part.key, kind, "", part.doc))
             for f in part.fields:
                 t, r = _scalar_doc(f)
