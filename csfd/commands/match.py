@@ -22,11 +22,14 @@ import asyncio
 import json
 import sys
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from csfd.cliargs import add_config_dir, positive_float
 from csfd.commands.view import DEFAULT_PORT, view_port
 from csfd.errors import UsageError
+
+if TYPE_CHECKING:
+    from csfd.sim.launcher import RobotChange
 
 OPPONENTS = ("swarm", "zonal", "reactive", "none")
 
@@ -114,10 +117,9 @@ def handle(args: argparse.Namespace) -> int:
     if args.link_latency_ms is not None or args.link_loss is not None:
         raise UsageError("--link-latency-ms and --link-loss are for --fast (in real time, the "
                          "team network is the loopback's)")  # fmt: skip
-    from csfd.sim.launcher import MatchError, MatchOptions, RobotChange, run_match_processes
+    from csfd.sim.launcher import MatchError, MatchOptions, run_match_processes
 
-    changes = (*(RobotChange.parse(s, put_back=False) for s in args.take_off),
-               *(RobotChange.parse(s, put_back=True) for s in args.put_back))  # fmt: skip
+    changes = _changes(args)
     options = MatchOptions(
         args.config_dir, args.opponents, args.duration, args.seed, args.out,
         cameras=not args.no_cameras, view_port=args.view, changes=changes,
@@ -132,14 +134,19 @@ def handle(args: argparse.Namespace) -> int:
     return 0
 
 
+def _changes(args: argparse.Namespace) -> tuple[RobotChange, ...]:
+    """--take-off and --put-back, as the match takes them (checked against the team there)."""
+    from csfd.sim.launcher import RobotChange
+
+    return (*(RobotChange.parse(s, put_back=False) for s in args.take_off),
+            *(RobotChange.parse(s, put_back=True) for s in args.put_back))  # fmt: skip
+
+
 def _fast(args: argparse.Namespace) -> int:
     import dataclasses
 
     from csfd.sim.fast import DEFAULT_LINK, FastMatchError, FastOptions, run_fast
 
-    if args.take_off or args.put_back:
-        raise UsageError("--take-off and --put-back are for the real-time match (they stop and "
-                         "start daemon processes)")  # fmt: skip
     if args.view is not None:
         raise UsageError("--view is for the real-time match (the view reads the team's zenoh "
                          "traffic; a fast match's team talks in this process only)")  # fmt: skip
@@ -154,6 +161,7 @@ def _fast(args: argparse.Namespace) -> int:
     options = FastOptions(
         args.config_dir, args.opponents, args.duration, args.seed, link,
         cameras=not args.no_cameras, mcap_dir=None if args.out is None else args.out / "mcap",
+        changes=_changes(args),
     )  # fmt: skip
     line = StatusLine(sys.stderr) if sys.stderr.isatty() else None
     try:

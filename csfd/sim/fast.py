@@ -250,6 +250,7 @@ class FastMatch:
             raise FastMatchError(f"no team members in {options.config_dir}/team.toml")
         self.digest = config_digest({"match": self.match, "team": source})
         self.robots = tuple(source)
+        self._pending = check_changes(options.changes, self.robots)  # UsageError before any work
         self.socket_dir = Path(tempfile.mkdtemp(prefix="csfd-fast-"))
         self.network = MemoryNetwork(self.clock, _seeded(options.seed, 0, 0), options.link)
         first = source[self.robots[0]]
@@ -285,7 +286,6 @@ class FastMatch:
         self._configs = {n: (i, self._private(c, i)) for i, (n, c) in enumerate(source.items(), 1)}
         for name in self.robots:
             self.daemons[name] = self._build_daemon(name)
-        self._pending = check_changes(options.changes, self.robots)
         self.robot_changes: list[dict[str, Any]] = []
         self.retired_exit_codes: dict[str, list[int | None]] = {}  # daemons taken off
         self.watch = {r: _Watch() for r in self.robots}

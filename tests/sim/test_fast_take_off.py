@@ -12,7 +12,7 @@ from csfd.gamelog.reader import read_match
 from csfd.sim.fast import FastMatch, FastOptions
 from csfd.sim.host import MatchPlay
 from csfd.sim.launcher import RobotChange
-from tests.conftest import ETC
+from tests.conftest import ETC, run_csfd
 
 # A bound against hangs, not a time limit: a short fast match on a loaded 2-core machine.
 MATCH_BOUND_S = 1200.0
@@ -60,3 +60,11 @@ async def test_a_robot_taken_off_and_put_back_in_a_fast_match(tmp_path: Path) ->
     roles = read_match(tmp_path / "mcap").robots["alpha"].roles
     assert not [s for s in roles if off["clock_s"] + 0.5 < s.t_s < back["clock_s"]]
     assert any(s.t_s > back["clock_s"] for s in roles)
+
+
+def test_csfd_match_fast_takes_the_changes_and_checks_them() -> None:
+    # An unknown robot is one line and exit 2, before the match builds anything.
+    done = run_csfd("match", "--fast", "--duration", "5", "--take-off", "zulu@1")
+    assert done.returncode == 2
+    (line,) = done.stderr.strip().splitlines()
+    assert "'zulu' is not one of the team's robots" in line
