@@ -1,12 +1,17 @@
-"""The game log's cost: the same fast match (csfd.sim.fast: our four daemons and the world on
-one virtual clock, so both runs play the same cycles) unrecorded and recorded, same seed.
+"""The game log's cost: the same fast match (csfd.sim.fast: our daemons and the world on one
+virtual clock, so every run plays the same cycles) unrecorded and recorded, same seed,
+interleaved (A B A B ..., `--repeats N`) so that a change of the machine's load hits both
+alike; `--robots N` plays with the first N members of the team only (N = 1: one daemon, its
+writer thread competing with that daemon alone, as on a robot).
 
 Per control cycle, on the loop thread (thread CPU time, time.thread_time): the robot's step
-in both runs (medians and their ratio), and the recording's own share in the recorded run:
-the record sink (CycleRecord built, one queue put), and the 1 Hz health sample (the status
-snapshot) spread over its ten cycles. Off the loop: the writer threads' CPU per cycle. And
-the size: the compressed bytes written, scaled to a 10-minute match of four robots and the
-world. The targets (issue 16): <= 0.3 ms per cycle on the loop thread, <= 50 MB.
+(median and mean), the loop thread's whole CPU over the match per robot cycle, and the
+garbage collector's share of it (gc.callbacks), in every run; the recorded run's own calls:
+the record sink (one queue put) and the 1 Hz health sample (the status snapshot) spread
+over its ten cycles. The A/B figures are the differences recorded - unrecorded of each pair,
+their median over the repeats and their range. Off the loop: the writer threads' CPU per
+cycle and the deepest the queue got. And the size: the compressed bytes written, scaled to
+a 10-minute match. The targets (issue 16): <= 0.3 ms per cycle on the loop thread, <= 50 MB.
 """
 
 from __future__ import annotations
@@ -14,37 +19,57 @@ from __future__ import annotations
 import argparse
 import asyncio
 import dataclasses
+import gc
 import json
+import math
+import re
+import shutil
 import statistics
 import tempfile
 import threading
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Iterator, Mapping, Sequence
+from contextlib import contextmanager
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
-from csfd.cliargs import add_config_dir, positive_float
+from csfd.cliargs import add_config_dir, positive_float, positive_int
 from csfd.loop import Cycle
 
 MATCH_S = 600.0  # the size target's match: 10 minutes of playing time
 LOOP_TARGET_MS = 0.3
 SIZE_TARGET_BYTES = 50_000_000
+# The A/B differences reported (Run fields, recorded - unrecorded).
+COMPARED = (
+    "step_median_ms", "step_mean_ms", "step_wall_median_ms", "loop_cpu_ms_per_cycle",
+    "gc_loop_ms_per_cycle",
+)  # fmt: skip
+# A run's step CPU times by (robot, cycle index).
+StepTimes = Mapping[tuple[str, int], float]
 
 
 @dataclass(frozen=True, slots=True)
 class Run:
     recorded: bool
+    repeat: int
     cycles: int  # robot cycles measured (all robots)
     world_s: float
     wall_s: float
     step_median_ms: float  # the robot's step, loop-thread CPU
+    step_mean_ms: float
     step_p99_ms: float
+    step_wall_median_ms: float  # the step's wall time (the CPU and any wait for the GIL)
+    loop_cpu_ms_per_cycle: float  # the loop thread's CPU over the whole match, per robot cycle
+    gc_loop_ms_per_cycle: float  # the collector's time on the loop thread, per robot cycle
+    gc_loop_collections: tuple[int, int, int]  # on the loop thread, by generation
+    gc_other_ms_per_cycle: float  # the collector's time on other threads (the writers)
     sink_median_ms: float  # recorded: the record sink's call
     health_ms_per_cycle: float  # recorded: the health samples' CPU over the cycles
     writer_ms_per_cycle: float  # recorded: the writer threads' CPU over the cycles
-    bytes_written: int
-    files: int
+    queue_max: int  # recorded: the most records a robot's queue held after a put
+    bytes_written: int = 0
+    files: int = 0
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -52,30 +77,85 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "--seconds", type=positive_float, default=30.0, help="playing time of each match"
     )
     p.add_argument("--seed", type=int, default=1, help="the matches' seed")
+    p.add_argument(
+        "--repeats", type=positive_int, default=3,
+        help="pairs of matches, unrecorded and recorded, interleaved (default 3)",
+    )  # fmt: skip
+    p.add_argument(
+        "--robots", type=positive_int, default=None, metavar="N",
+        help="play with the first N members of the team only (1: one daemon and its writer)",
+    )  # fmt: skip
     add_config_dir(p)
 
 
-class _Probe:
-    """Thread-CPU stopwatches around a daemon's step, its record sink and its health sample
-    (wrappers around the real calls: nothing of the daemon is replaced)."""
+class _GcTimes:
+    """The collector's thread CPU time (gc.callbacks), on the loop thread and elsewhere."""
 
     def __init__(self) -> None:
-        self.step_s: list[float] = []
+        self.loop_thread = threading.get_ident()
+        self.loop_s = 0.0
+        self.other_s = 0.0
+        self.loop_collections = [0, 0, 0]
+        self._started: dict[int, float] = {}
+
+    def __call__(self, phase: str, info: Mapping[str, Any]) -> None:
+        ident = threading.get_ident()
+        now = time.thread_time()
+        if phase == "start":
+            self._started[ident] = now
+            return
+        spent = now - self._started.pop(ident, now)
+        if ident == self.loop_thread:
+            self.loop_s += spent
+            self.loop_collections[int(info["generation"])] += 1
+        else:
+            self.other_s += spent
+
+
+@contextmanager
+def _gc_timed() -> Iterator[_GcTimes]:
+    times = _GcTimes()
+    gc.callbacks.append(times)
+    try:
+        yield times
+    finally:
+        gc.callbacks.remove(times)
+
+
+class _Probe:
+    """Thread-CPU stopwatches around the daemons' steps, their record sinks and their health
+    samples (wrappers around the real calls: nothing of the daemon is replaced). Steps are
+    kept by (robot, cycle): the fast match is deterministic, so the runs pair cycle by
+    cycle."""
+
+    def __init__(self) -> None:
+        self.step_s: dict[tuple[str, int], float] = {}
+        self.step_wall_s: list[float] = []
         self.sink_s: list[float] = []
         self.health_s = 0.0
-        self._t0 = 0.0
+        self.queue_max = 0
 
-    async def tic(self, _cycle: Cycle) -> None:
-        self._t0 = time.thread_time()
+    def stopwatch(self, robot: str) -> tuple[Callable[[Cycle], Any], Callable[[Cycle], Any]]:
+        """The first and the last step of `robot`'s cycle."""
+        started = [0.0, 0.0]
 
-    async def toc(self, _cycle: Cycle) -> None:
-        self.step_s.append(time.thread_time() - self._t0)
+        async def tic(_cycle: Cycle) -> None:
+            started[:] = time.thread_time(), time.perf_counter()
 
-    def timed_sink(self, sink: Callable[[Any], None]) -> Callable[[Any], None]:
+        async def toc(cycle: Cycle) -> None:
+            self.step_s[robot, cycle.index] = time.thread_time() - started[0]
+            self.step_wall_s.append(time.perf_counter() - started[1])
+
+        return tic, toc
+
+    def timed_sink(
+        self, sink: Callable[[Any], None], queued: Callable[[], int]
+    ) -> Callable[[Any], None]:
         def timed(record: Any) -> None:
             t0 = time.thread_time()
             sink(record)
             self.sink_s.append(time.thread_time() - t0)
+            self.queue_max = max(self.queue_max, queued())
 
         return timed
 
@@ -104,24 +184,26 @@ def _writer_cpu_s() -> float:
     return total
 
 
-async def _play(args: argparse.Namespace, mcap_dir: Path | None) -> Run:
+async def _play(
+    config_dir: Path, args: argparse.Namespace, mcap_dir: Path | None, repeat: int
+) -> tuple[Run, StepTimes]:
     from csfd.gamelog.recorder import RobotRecorder
     from csfd.sim.fast import FastMatch, FastOptions, match_logging
 
-    options = FastOptions(args.config_dir, duration_s=args.seconds, seed=args.seed,
+    options = FastOptions(config_dir, duration_s=args.seconds, seed=args.seed,
                           mcap_dir=mcap_dir)  # fmt: skip
     match = FastMatch(options)
     probe = _Probe()
     writer_s = 0.0
-    for d in match.daemons.values():
-        step = d.daemon.steps
-        step.insert(0, probe.tic)
-        step.append(probe.toc)
+    for name, d in match.daemons.items():
+        tic, toc = probe.stopwatch(name)
+        d.daemon.steps.insert(0, tic)
+        d.daemon.steps.append(toc)
         for c in d.daemon.components:
             if isinstance(c, RobotRecorder):
                 c.snapshot = probe.timed_snapshot(c.snapshot)
                 assert d.robot.record is not None
-                d.robot.record = probe.timed_sink(d.robot.record)
+                d.robot.record = probe.timed_sink(d.robot.record, c.writer.queued)
     # The writer threads end with the match: sample their CPU while they live.
     stop = asyncio.Event()
 
@@ -132,30 +214,44 @@ async def _play(args: argparse.Namespace, mcap_dir: Path | None) -> Run:
             await asyncio.sleep(0)
             await match.clock.sleep_until(match.clock.now_s() + 1.0)
 
-    t0 = time.perf_counter()
+    # Both runs start from a collected heap: what one run left does not burden the next.
+    gc.collect()
+    t0, cpu0 = time.perf_counter(), time.thread_time()
     sampler = asyncio.ensure_future(sample_writers())
     try:
-        with match_logging(match.clock):
+        with match_logging(match.clock), _gc_timed() as gc_times:
             summary = await match.run()
     finally:
         stop.set()
         sampler.cancel()
+    loop_cpu_s = time.thread_time() - cpu0
     wall = time.perf_counter() - t0
-    steps = probe.step_s
-    cycles = len(steps)
+    steps = list(probe.step_s.values())
+    per_cycle_ms = 1e3 / max(len(steps), 1)
+    walls = probe.step_wall_s
     return Run(
         recorded=mcap_dir is not None,
-        cycles=cycles,
+        repeat=repeat,
+        cycles=len(steps),
         world_s=float(summary["world_s"]),
         wall_s=wall,
-        step_median_ms=statistics.median(steps) * 1e3 if steps else float("nan"),
-        step_p99_ms=sorted(steps)[int(0.99 * (cycles - 1))] * 1e3 if steps else float("nan"),
+        step_median_ms=statistics.median(steps) * 1e3 if steps else math.nan,
+        step_mean_ms=statistics.fmean(steps) * 1e3 if steps else math.nan,
+        step_p99_ms=sorted(steps)[int(0.99 * (len(steps) - 1))] * 1e3 if steps else math.nan,
+        step_wall_median_ms=statistics.median(walls) * 1e3 if walls else math.nan,
+        loop_cpu_ms_per_cycle=loop_cpu_s * per_cycle_ms,
+        gc_loop_ms_per_cycle=gc_times.loop_s * per_cycle_ms,
+        gc_loop_collections=(
+            gc_times.loop_collections[0],
+            gc_times.loop_collections[1],
+            gc_times.loop_collections[2],
+        ),  # fmt: skip
+        gc_other_ms_per_cycle=gc_times.other_s * per_cycle_ms,
         sink_median_ms=statistics.median(probe.sink_s) * 1e3 if probe.sink_s else 0.0,
-        health_ms_per_cycle=probe.health_s / max(cycles, 1) * 1e3,
-        writer_ms_per_cycle=writer_s / max(cycles, 1) * 1e3,
-        bytes_written=0,
-        files=0,
-    )
+        health_ms_per_cycle=probe.health_s * per_cycle_ms,
+        writer_ms_per_cycle=writer_s * per_cycle_ms,
+        queue_max=probe.queue_max,
+    ), probe.step_s
 
 
 def _written(run: Run, mcap_dir: Path | None) -> Run:
@@ -165,57 +261,136 @@ def _written(run: Run, mcap_dir: Path | None) -> Run:
     )
 
 
+_MEMBERS = re.compile(r"^members\s*=\s*\[[^\]]*\]", re.MULTILINE)
+
+
+def team_of_first(config_dir: Path, robots: int, into: Path) -> Path:
+    """A copy of `config_dir` in `into` whose team is the first `robots` members."""
+    from csfd.config import load_team
+    from csfd.errors import CsfdError
+
+    members = list(load_team(config_dir))
+    if robots > len(members):
+        raise CsfdError(f"--robots {robots}: the team has {len(members)} members")
+    copy = into / "etc"
+    shutil.copytree(config_dir, copy)
+    team = copy / "team.toml"
+    text, found = _MEMBERS.subn(f"members = {json.dumps(members[:robots])}", team.read_text())
+    if found != 1:
+        raise CsfdError(f"{config_dir / 'team.toml'}: no one `members = [...]` line to narrow")
+    team.write_text(text)
+    return copy
+
+
+def _spread(values: Sequence[float]) -> dict[str, float]:
+    return {"median": statistics.median(values), "min": min(values), "max": max(values)}
+
+
+def paired_median_ms(plain: StepTimes, recorded: StepTimes) -> float:
+    """The median over the cycles both runs played of recorded - unrecorded step time: the
+    same cycle's work in both, so the cycles' own spread drops out."""
+    both = plain.keys() & recorded.keys()
+    return statistics.median(recorded[k] - plain[k] for k in both) * 1e3 if both else math.nan
+
+
+def compare(runs: Sequence[Run], steps: Mapping[tuple[bool, int], StepTimes]) -> dict[str, Any]:
+    """The A/B figures of interleaved runs: per pair, recorded - unrecorded, and their
+    median and range over the pairs. `steps`: each run's step times by (recorded, repeat)."""
+    plain = {r.repeat: r for r in runs if not r.recorded}
+    recorded = {r.repeat: r for r in runs if r.recorded}
+    pairs = [
+        {name: getattr(recorded[k], name) - getattr(plain[k], name) for name in COMPARED}
+        | {"step_paired_median_ms": paired_median_ms(steps[False, k], steps[True, k])}
+        for k in sorted(plain.keys() & recorded.keys())
+    ]
+    own = [r.sink_median_ms + r.health_ms_per_cycle for r in recorded.values()]
+    return {
+        "differences": pairs,
+        "difference_ms": {name: _spread([p[name] for p in pairs]) for name in pairs[0]},
+        "recording_loop_ms_per_cycle": _spread(own),
+        "step_median_ratio": statistics.median(
+            recorded[k].step_median_ms / plain[k].step_median_ms
+            for k in plain.keys() & recorded.keys()
+        ),
+    }
+
+
 def run(args: argparse.Namespace) -> int:
     from csfd.runinfo import run_info
     from csfd.sim.fast import fast_loop
 
     info = run_info(seed=args.seed)
-    runs = []
+    runs: list[Run] = []
+    steps: dict[tuple[bool, int], StepTimes] = {}
     with tempfile.TemporaryDirectory(prefix="csfd-bench-gamelog-") as tmp:
-        for mcap_dir in (None, Path(tmp) / "mcap"):
-            loop = fast_loop()
-            try:
-                runs.append(_written(loop.run_until_complete(_play(args, mcap_dir)), mcap_dir))
-            finally:
-                loop.run_until_complete(loop.shutdown_asyncgens())
-                loop.close()
-    plain, recorded = runs
-    loop_ms = recorded.sink_median_ms + recorded.health_ms_per_cycle
-    # Everything the recorded run wrote (four robots and the world), per second of its world.
-    per_match = recorded.bytes_written / recorded.world_s * MATCH_S if recorded.world_s else 0.0
+        config_dir = args.config_dir
+        if args.robots is not None:
+            config_dir = team_of_first(config_dir, args.robots, Path(tmp))
+        for repeat in range(args.repeats):
+            for mcap_dir in (None, Path(tmp) / f"mcap-{repeat}"):
+                loop = fast_loop()
+                try:
+                    played, steps[mcap_dir is not None, repeat] = loop.run_until_complete(
+                        _play(config_dir, args, mcap_dir, repeat)
+                    )
+                    runs.append(_written(played, mcap_dir))
+                finally:
+                    loop.run_until_complete(loop.shutdown_asyncgens())
+                    loop.close()
+    recorded = [r for r in runs if r.recorded]
+    # Everything a recorded run wrote (its robots and the world), per second of its world.
+    per_match = statistics.median(
+        r.bytes_written / r.world_s * MATCH_S for r in recorded if r.world_s
+    ) if any(r.world_s for r in recorded) else 0.0  # fmt: skip
     result = {
         "runs": [asdict(r) for r in runs],
-        "step_median_ratio": recorded.step_median_ms / plain.step_median_ms,
-        "step_median_difference_ms": recorded.step_median_ms - plain.step_median_ms,
-        "recording_loop_ms_per_cycle": loop_ms,
+        **compare(runs, steps),
         "loop_target_ms": LOOP_TARGET_MS,
         "bytes_per_10_min_match": round(per_match),
         "size_target_bytes": SIZE_TARGET_BYTES,
+        "robots": args.robots,
         "run": info.as_dict(),
     }
     if args.json:
         print(json.dumps(result))
         return 0
-    print(f"the same fast match ({args.seconds:g} s of play, seed {args.seed}) twice")
+    _print(args, runs, result, per_match)
+    return 0
+
+
+def _print(
+    args: argparse.Namespace, runs: Sequence[Run], result: Mapping[str, Any], per_match: float
+) -> None:
+    team = "the team" if args.robots is None else f"the first {args.robots} robot(s)"
+    print(
+        f"the same fast match ({args.seconds:g} s of play, seed {args.seed}, {team}), "
+        f"unrecorded and recorded, {args.repeats} pair(s) interleaved"
+    )
     for r in runs:
         print(
-            f"  {'recorded' if r.recorded else 'unrecorded':10} {r.cycles} robot cycles in "
-            f"{r.wall_s:.0f} s: step median {r.step_median_ms:.3f} ms, p99 "
-            f"{r.step_p99_ms:.3f} ms (loop-thread CPU)"
+            f"  {r.repeat} {'recorded' if r.recorded else 'unrecorded':10} {r.cycles} robot "
+            f"cycles in {r.wall_s:.0f} s: step median {r.step_median_ms:.3f} ms, mean "
+            f"{r.step_mean_ms:.3f}, p99 {r.step_p99_ms:.3f}; loop thread "
+            f"{r.loop_cpu_ms_per_cycle:.3f} ms per cycle, gc {r.gc_loop_ms_per_cycle:.3f} ms "
+            f"({'/'.join(map(str, r.gc_loop_collections))} collections)"
         )
+    for name, s in result["difference_ms"].items():
+        print(
+            f"recorded - unrecorded, {name}: median {s['median']:+.3f} ms "
+            f"(range {s['min']:+.3f} .. {s['max']:+.3f})"
+        )
+    own = result["recording_loop_ms_per_cycle"]
     print(
-        f"step median ratio recorded / unrecorded: {result['step_median_ratio']:.3f} "
-        f"({result['step_median_difference_ms']:+.3f} ms)"
+        f"recording's own calls on the loop thread: {own['median']:.4f} ms per cycle "
+        f"(range {own['min']:.4f} .. {own['max']:.4f}); target {LOOP_TARGET_MS} ms"
+    )
+    writers = statistics.median(r.writer_ms_per_cycle for r in runs if r.recorded)
+    queue_max = max(r.queue_max for r in runs if r.recorded)
+    print(
+        f"writer threads: {writers:.3f} ms CPU per cycle (off the loop); queue at most "
+        f"{queue_max} record(s)"
     )
     print(
-        f"recording on the loop thread: {loop_ms:.4f} ms per cycle (sink median "
-        f"{recorded.sink_median_ms:.4f} ms, health {recorded.health_ms_per_cycle:.4f} ms); "
-        f"target {LOOP_TARGET_MS} ms"
-    )
-    print(f"writer threads: {recorded.writer_ms_per_cycle:.3f} ms CPU per cycle (off the loop)")
-    print(
-        f"written: {recorded.bytes_written / 1e6:.2f} MB in {recorded.files} files for "
-        f"{recorded.world_s:.0f} s of world; a 10-minute match: {per_match / 1e6:.1f} MB "
+        f"written: a 10-minute match: {per_match / 1e6:.1f} MB "
         f"(target {SIZE_TARGET_BYTES / 1e6:.0f} MB)"
     )
-    return 0

@@ -132,9 +132,13 @@ class BackgroundWriter(Generic[T]):
             return False
         return True
 
+    def queued(self) -> int:
+        """Records waiting for the writer thread now."""
+        return self._queue.qsize()
+
     def counters(self) -> dict[str, int]:
         return {
-            "queued": self._queue.qsize(),
+            "queued": self.queued(),
             "submitted": self.submitted,
             "dropped": self.dropped,
             "encode_errors": self.encode_errors,
