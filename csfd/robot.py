@@ -46,6 +46,7 @@ from csfd.model.skill import Choice, SkillName
 from csfd.model.world import Observation, TeammateState, WorldModel
 from csfd.modeling import ball, have_ball, obstacles, tracking, world
 from csfd.modeling import pose as pose_stage
+from csfd.modeling.fusion import Flight
 from csfd.motion import drive
 from csfd.vision.pipeline import VisionPercepts
 from drivers.errors import DeviceUnavailable
@@ -138,6 +139,10 @@ class TeamLink(Protocol):
         ...
 
     def utility_reports(self, now_s: float) -> Mapping[str, UtilityReport]: ...
+
+    def flights(self, now_s: float) -> Mapping[str, Flight]:
+        """Each fresh teammate's measured message latency (absent: not measured yet)."""
+        ...
 
     def may_claim(self, now_s: float) -> bool:
         """Whether this robot has heard its team long enough to act on a role (a robot that
@@ -314,6 +319,7 @@ class Robot:
         model, self.team_view = world.step(
             cfg.robot.name, pose, own_ball, teammates, seen, now,
             reports=[obs for _, obs in mates], detections=detections, tracks=mem.players,
+            flights=self.team.flights(now) if self.team is not None else None,
         )  # fmt: skip
         held = self.have_ball = self._ball_sensed(now)
         if held:  # the camera cannot see it there: the sensor places it

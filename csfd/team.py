@@ -29,6 +29,7 @@ from csfd.errors import ConfigError
 from csfd.model.referee import HeardReferee
 from csfd.model.reports import UtilityReport
 from csfd.model.world import Observation, TeammateState
+from csfd.modeling.fusion import Flight
 from teamnet.bus import Subscription
 from teamnet.errors import TeamnetError
 from teamnet.node import Teammate, TeamNode
@@ -160,6 +161,15 @@ class TeamComponent:
             has_ball = ball is not None and obs.pose.pose.point.distance_to(ball.position) < reach
             out.append((TeammateState(mate.name, obs.pose, role, has_ball, obs.stamp_s), obs))
         return out
+
+    def flights(self, now_s: float) -> Mapping[str, Flight]:
+        if not self._open:
+            return {}
+        return {
+            m.name: Flight(m.link.latency.one_way_s, m.link.latency.sigma_s)
+            for m in self._mates(now_s).values()
+            if m.link.latency is not None
+        }
 
     def utility_reports(self, now_s: float) -> Mapping[str, UtilityReport]:
         if not self._open:

@@ -19,7 +19,7 @@ The epoch is drawn from the seed in a fast match; a new epoch is a restarted sen
 Clocks of different robots are unrelated, so every stamp inside a message travels as an age
 relative to `t_ms` (`age_ms` = t - stamp, an integer >= 0): a receiver puts the data on its
 own clock as "received now, minus the age"; the flight itself is not in the age. It is
-measured NTP-style from round trips: `obs` and `util` carry an `echo` per teammate heard
+measured NTP-style from round trips: `util` carries an `echo` per teammate heard
 (its last `t_ms`, and how long this robot held it before this message's `t_ms`), so the
 original sender gets the round trip as (received now - its own t then) - held, on its own
 clock alone (teamnet.policy.LatencyEstimate; csfd.modeling.fusion moves stamps back by it).
@@ -87,8 +87,8 @@ MAX_GOALS: Final = 999
 MAX_HALVES: Final = 9
 MAX_GAME_S: Final = 86400.0
 MAX_KICKOFF_POSES: Final = 8
-# One echo per teammate heard: a roster is a handful of robots.
-MAX_ECHOES: Final = 8
+# One echo per teammate heard (a roster of up to eight; the widest util stays within 600 bytes).
+MAX_ECHOES: Final = 7
 
 _C, _TAU, _V = MAX_COORD_M, 2 * math.pi, MAX_SPEED_M_S
 _C2, _CT = MAX_COORD_M**2, MAX_COORD_M * 2 * math.pi  # bounds of the covariances' entries
@@ -101,7 +101,8 @@ HEADER: Final = (
     Int("seq", 0, MAX_SEQ, doc="per-kind sequence number within the epoch"),
     Int("t_ms", 0, MAX_T_MS, doc="the sender's clock at sending, ms"),
 )
-# The round-trip echo, in obs and util (absent when nobody was heard). Its integers are
+# The round-trip echo, in util (absent when nobody was heard; not in obs, whose largest is
+# near its 600 bytes already; util goes out every cycle beside it). Its integers are
 # bounded only by the wire's here: an absurd echo (negative, held too long, a stamp never
 # sent) costs only itself, dropped and counted by the receiver's latency estimate, never
 # the message it came with.
@@ -166,7 +167,6 @@ OBS_SCHEMA: Final = Schema(
             MAX_OBSTACLES,
             doc="obstacles, one list per column",
         ),
-        ECHO,
     ),
     single_float=True,
 )
@@ -232,7 +232,7 @@ class Header:
     seq: int
     stamp_s: float  # the sender's clock (only ms resolution travels)
     epoch: int = 0  # the sender's session epoch
-    echoes: tuple[Echo, ...] = ()  # obs and util only
+    echoes: tuple[Echo, ...] = ()  # util only
 
 
 @dataclass(frozen=True, slots=True)
@@ -281,7 +281,7 @@ def _echo_rows(echoes: tuple[Echo, ...]) -> tuple[tuple[str, int, int], ...]:
     return tuple((e.to, e.t_ms, e.held_ms) for e in echoes)
 
 
-def _obs_values(t_s: float, o: Observation, echoes: tuple[Echo, ...] = ()) -> tuple[Any, ...]:
+def _obs_values(t_s: float, o: Observation) -> tuple[Any, ...]:
     p, b = o.pose, o.ball
     # A variance a hair below zero (rounding in a filter) must not make the obs unsendable.
     c = p.covariance_3x3
@@ -292,7 +292,7 @@ def _obs_values(t_s: float, o: Observation, echoes: tuple[Echo, ...] = ()) -> tu
                                    b.sigma_m, t_s - b.stamp_s, *_ball_cov(b))  # fmt: skip
     rows = tuple((ob.position.x_m, ob.position.y_m, ob.radius_m, ob.sigma_m, t_s - ob.stamp_s,
                   ob.teammate) for ob in o.obstacles)  # fmt: skip
-    return pose, ball, rows, _echo_rows(echoes)
+    return pose, ball, rows
 
 
 def _ball_cov(b: BallEstimate) -> tuple[float, float, float]:
@@ -369,7 +369,7 @@ def encode(msg: Message) -> bytes:
     if isinstance(msg, ObsMessage):
         if msg.observation.robot != h.sender:
             raise MessageError(DropReason.FORGED, "observation.robot differs from the sender")
-        body: tuple[Any, ...] = _obs_values(h.stamp_s, msg.observation, h.echoes)
+        body: tuple[Any, ...] = _obs_values(h.stamp_s, msg.observation)
     elif isinstance(msg, UtilMessage):
         r = msg.report
         if r.robot != h.sender:
@@ -379,6 +379,8 @@ def encode(msg: Message) -> bytes:
         body = _referee_values(msg.decision)
     else:
         body = (msg.status,)
+    if h.echoes and msg.kind not in _ECHOED:
+        raise MessageError(DropReason.BAD_VALUE, f"a {msg.kind} message carries no echoes")
     table = SCHEMAS[msg.kind]
     values = (h.sender, h.epoch, h.seq, schema.ms(h.stamp_s), *body)
     fast = _FAST_ENCODE.get(msg.kind)

@@ -43,7 +43,15 @@ from teamnet import keys
 from teamnet.bus import Bus, Clock, Subscription
 from teamnet.config import TeamnetConfig
 from teamnet.errors import DropReason, MessageError, TeamnetError
-from teamnet.messages import Kind, Message, ObsMessage, StatusMessage, UtilMessage, encode
+from teamnet.messages import (
+    MAX_ECHOES,
+    Kind,
+    Message,
+    ObsMessage,
+    StatusMessage,
+    UtilMessage,
+    encode,
+)
 from teamnet.policy import (
     LinkHealth,
     PresenceEvent,
@@ -237,9 +245,13 @@ class TeamNode:
         than its leave). `foreign=False` leaves the catch-all queue (only counted, never
         read by the control loop) for run()'s next round or the next status()."""
         table, listeners = self.table, self._listeners
+        taken_s = self._clock.now_s()
         for sub in self._subs:
+            # Round trips need an arrival no earlier than the true one (queueing only adds
+            # delay): a stamp that is a lower bound gives way to the take.
+            exact = getattr(sub, "exact_stamps", True)
             for key, payload, rx_s in sub.take():
-                got = table.receive(key, payload, rx_s)
+                got = table.receive(key, payload, rx_s, rx_s if exact else taken_s)
                 if got is not None and listeners:
                     self._tell(*got)
         if foreign and self._catch_all is not None:
@@ -277,6 +289,7 @@ class TeamNode:
         self._sent[kind] += 1
         if kind == "status":
             return
+        self.table.sent(msg.header.stamp_s)
         now = self._clock.now_s()
         self._last_publish_s = now
         if now >= self._status_due_s:
@@ -298,7 +311,10 @@ class TeamNode:
         wanted). Never blocks."""
         if report.robot != self.robot:
             raise TeamnetError(f"report of {report.robot!r}, this is {self.robot!r}")
-        self._put("util", UtilMessage(self._sequencer().next("util", self._clock.now_s()), report))
+        now = self._clock.now_s()
+        # The teammates' stamps go back with it (round trips: teamnet.policy).
+        header = self._sequencer().next("util", now, self.table.echoes(now, MAX_ECHOES))
+        self._put("util", UtilMessage(header, report))
 
     def add_listener(self, listener: Listener) -> None:
         """Call `listener(robot, message)` on the event loop for every accepted message

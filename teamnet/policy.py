@@ -17,6 +17,16 @@ must be news in that sender's sequence:
 A teammate's observation and utilities older than `stale_after_s` are absent: a teammate
 whose data are lost (a flood, a dead link) drops out of `teammates()` and so out of the
 coordination, which then stays a permutation of roles over the robots it does hear.
+
+Each teammate's one-way latency is measured from round trips, NTP-style, because clocks are
+never compared: our `util` echoes each teammate's last `t_ms` with how long we held it
+(`echoes()`), and a teammate's echo of our stamp gives the round trip on our clock alone,
+(received now - our t then) - held. Half a low quantile of the last `LATENCY_WINDOW` round
+trips is the estimate (queueing only adds delay, so the low end is the flight; a quantile
+rather than NTP's minimum, so a few forged or lucky echoes cannot pull it), with its spread
+from their interquartile range. An echo that cannot be a round trip of ours (held < 0 or
+too long, a stamp we never sent, a round trip < 0 or too long) is dropped and counted by
+reason (`echo_dropped`); the message it came with is kept.
 """
 
 from __future__ import annotations
@@ -24,15 +34,17 @@ from __future__ import annotations
 import collections
 import dataclasses
 import logging
+import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Final
 
 from csfd.model.reports import UtilityReport
 from csfd.model.world import Observation
 from teamnet import keys
 from teamnet.errors import DropReason, MessageError, TeamnetError
 from teamnet.messages import (
+    Echo,
     Header,
     Kind,
     Message,
@@ -41,10 +53,49 @@ from teamnet.messages import (
     UtilMessage,
     decode,
 )
+from teamnet.schema import ms
 
 _LOGGER = logging.getLogger(__name__)
 
 RxFilter = Callable[[str, bytes], bool]
+
+# Round trips kept per teammate (a util a cycle at 10 Hz: about 3 s), how many make a first
+# estimate, and the quantile of them whose half is the one-way latency.
+LATENCY_WINDOW: Final = 32
+LATENCY_MIN_SAMPLES: Final = 8
+LATENCY_QUANTILE: Final = 0.25
+# An echo held longer than this, or a round trip longer, is not a live link's (a teammate's
+# data are stale after about a second).
+MAX_HELD_MS: Final = 5000
+MAX_ROUND_TRIP_S: Final = 5.0
+# ms rounding of t_ms and held_ms on either side can make a short round trip a hair negative.
+ROUND_TRIP_ROUNDING_S: Final = 0.002
+# Our own stamps an echo may name (obs + util at 10 Hz: 6 s).
+SENT_STAMPS_KEPT: Final = 128
+# The spread of a normal distribution from its interquartile range.
+IQR_PER_SIGMA: Final = 1.349
+
+
+@dataclass(frozen=True, slots=True)
+class LatencyEstimate:
+    """A teammate's one-way message latency (its `t_ms` to our receipt), from round trips."""
+
+    one_way_s: float
+    sigma_s: float  # the flight's spread about it (symmetric legs assumed)
+    samples: int  # round trips in the window
+
+
+def latency_from_round_trips(round_trips_s: Sequence[float]) -> LatencyEstimate | None:
+    """Half the `LATENCY_QUANTILE` of the round trips, and the one-way spread from their
+    interquartile range (a round trip's spread is sqrt(2) one leg's); None for too few."""
+    n = len(round_trips_s)
+    if n < LATENCY_MIN_SAMPLES:
+        return None
+    s = sorted(round_trips_s)
+    low, q3 = s[int(LATENCY_QUANTILE * (n - 1))], s[int(0.75 * (n - 1))]
+    q1 = s[int(0.25 * (n - 1))]
+    sigma = max((q3 - q1) / IQR_PER_SIGMA / math.sqrt(2.0), ROUND_TRIP_ROUNDING_S / 2)
+    return LatencyEstimate(low / 2.0, sigma, n)
 
 
 @dataclass(frozen=True, slots=True)
@@ -54,6 +105,15 @@ class PresenceEvent:
     stamp_s: float  # our clock
 
 
+def _latency_fields(latency: LatencyEstimate | None) -> dict[str, float | None]:
+    if latency is None:
+        return {"latency_ms": None, "latency_sigma_ms": None}
+    return {
+        "latency_ms": round(1000 * latency.one_way_s, 1),
+        "latency_sigma_ms": round(1000 * latency.sigma_s, 1),
+    }
+
+
 @dataclass(frozen=True, slots=True)
 class LinkHealth:
     present: bool  # its liveliness token is alive
@@ -61,6 +121,7 @@ class LinkHealth:
     lost: int  # messages missing from its sequence numbers
     loss_ratio: float  # lost / (lost + received), 0 when nothing arrived
     last_rx_age_s: float | None  # since its last accepted message
+    latency: LatencyEstimate | None = None  # None until enough round trips
 
 
 @dataclass(frozen=True, slots=True)
@@ -104,6 +165,15 @@ class _Peer:
     restarts: int = 0  # new epochs seen
     resyncs: int = 0  # streams followed below a jump ahead
     last_rx_s: float | None = None
+    # Its last two stamps heard (t_ms, our receipt), to echo back; the round trips measured.
+    heard: collections.deque[tuple[int, float]] = dataclasses.field(
+        default_factory=lambda: collections.deque(maxlen=2)
+    )
+    round_trips: collections.deque[float] = dataclasses.field(
+        default_factory=lambda: collections.deque(maxlen=LATENCY_WINDOW)
+    )
+    latency: LatencyEstimate | None = None
+    echoed_ms: int | None = None  # our stamp its last echo named (a cycle may repeat it)
 
     def admit(self, kind: str, epoch: int, seq: int) -> str | None:
         """None if the message is news (and the stream follows it), else why not."""
@@ -135,10 +205,10 @@ class Sequencer:
         self.epoch = epoch
         self._seq: dict[str, int] = collections.defaultdict(int)
 
-    def next(self, kind: Kind, stamp_s: float) -> Header:
+    def next(self, kind: Kind, stamp_s: float, echoes: tuple[Echo, ...] = ()) -> Header:
         seq = self._seq[kind]
         self._seq[kind] = (seq + 1) & 0xFFFFFFFF  # wraps within the wire's 32 bits
-        return Header(self.sender, seq, stamp_s, self.epoch)
+        return Header(self.sender, seq, stamp_s, self.epoch, echoes)
 
 
 class TeamTable:
@@ -166,6 +236,54 @@ class TeamTable:
             for topic in keys.TOPICS
         }
         self.first_rx_s: float | None = None  # the first message accepted from any teammate
+        self.echo_dropped: collections.Counter[str] = collections.Counter()
+        self._sent_ms: collections.OrderedDict[int, None] = collections.OrderedDict()
+
+    # -- round trips -----------------------------------------------------------------------
+
+    def sent(self, stamp_s: float) -> None:
+        """Our obs or util with this header stamp went out: an echo may name it."""
+        t_ms = ms(stamp_s)
+        self._sent_ms[t_ms] = None
+        self._sent_ms.move_to_end(t_ms)
+        if len(self._sent_ms) > SENT_STAMPS_KEPT:
+            self._sent_ms.popitem(last=False)
+
+    def echoes(self, stamp_s: float, limit: int) -> tuple[Echo, ...]:
+        """What a message of ours stamped `stamp_s` echoes: per teammate heard lately, its
+        newest stamp that arrived before `stamp_s` and how long before."""
+        out = []
+        for name, p in self.peers.items():
+            for t_ms, rx_s in reversed(p.heard):
+                held_s = stamp_s - rx_s
+                if 0.0 <= held_s <= self.stale_after_s:
+                    out.append(Echo(name, t_ms, ms(held_s)))
+                    break
+            if len(out) == limit:
+                break
+        return tuple(out)
+
+    def _round_trip(self, peer: _Peer, e: Echo, now_s: float) -> None:
+        rtt_s = now_s - e.t_ms / 1000.0 - e.held_ms / 1000.0
+        if e.held_ms < 0:
+            why = "negative_held"
+        elif e.held_ms > MAX_HELD_MS:
+            why = "held_too_long"
+        elif e.t_ms not in self._sent_ms:
+            why = "not_our_stamp"
+        elif rtt_s < -ROUND_TRIP_ROUNDING_S:
+            why = "negative_round_trip"
+        elif rtt_s > MAX_ROUND_TRIP_S:
+            why = "round_trip_too_long"
+        elif e.t_ms == peer.echoed_ms:
+            return  # the same stamp again: one round trip, counted once
+        else:
+            peer.echoed_ms = e.t_ms
+            peer.round_trips.append(max(rtt_s, 0.0))
+            peer.latency = latency_from_round_trips(peer.round_trips)
+            return
+        self.echo_dropped[why] += 1
+        _LOGGER.debug("teamnet: echo dropped (%s): %s", why, e)
 
     def _drop(self, reason: DropReason, key: str, detail: str) -> None:
         self.dropped[reason.value] += 1
@@ -206,8 +324,12 @@ class TeamTable:
         else:
             self._drop(DropReason.INTRUDER, key, "not in the roster")
 
-    def receive(self, key: str, payload: bytes | int, now_s: float) -> tuple[str, Message] | None:
-        """A sample on a teammate's key: (robot, message) if accepted, else None (counted)."""
+    def receive(
+        self, key: str, payload: bytes | int, now_s: float, arrived_s: float | None = None
+    ) -> tuple[str, Message] | None:
+        """A sample on a teammate's key: (robot, message) if accepted, else None (counted).
+        `now_s` stamps its data; `arrived_s` (default `now_s`), never before its true
+        arrival, times its round trips."""
         known = self.teammate_keys.get(key)
         if known is None:
             self.foreign(key, payload, now_s)
@@ -240,6 +362,11 @@ class TeamTable:
         peer.last_rx_s = now_s
         if self.first_rx_s is None:
             self.first_rx_s = now_s
+        arrived = now_s if arrived_s is None else arrived_s
+        peer.heard.append((ms(h.stamp_s), arrived))
+        for echo in h.echoes:
+            if echo.to == self.robot:
+                self._round_trip(peer, echo, arrived)
         if isinstance(msg, ObsMessage):
             peer.obs, peer.obs_rx_s = msg.observation, now_s
         elif isinstance(msg, UtilMessage):
@@ -279,6 +406,7 @@ class TeamTable:
             p.lost,
             p.lost / total if total else 0.0,
             None if p.last_rx_s is None else now_s - p.last_rx_s,
+            p.latency,
         )
 
     def present(self) -> frozenset[str]:
@@ -288,6 +416,7 @@ class TeamTable:
         return {
             "present": sorted(self.present()),
             "dropped": dict(sorted(self.dropped.items())),
+            "echo_dropped": dict(sorted(self.echo_dropped.items())),
             "teammates": {
                 name: {
                     "present": h.present,
@@ -299,6 +428,7 @@ class TeamTable:
                     "restarts": p.restarts,
                     "resyncs": p.resyncs,
                     "last_rx_age_s": None if h.last_rx_age_s is None else round(h.last_rx_age_s, 3),
+                    **_latency_fields(p.latency),
                 }
                 for name, p in self.peers.items()
                 for h in (self.health(p, now_s),)

@@ -93,6 +93,8 @@ class _Inbox(Generic[T]):
 class _RingSubscription:
     """Samples wait in zenoh's ring; stamped with the take before the one that takes them."""
 
+    exact_stamps = False  # a stamp is a lower bound on the arrival (round trips: teamnet.policy)
+
     def __init__(self, ring: zenoh.Subscriber[zenoh.Handler[zenoh.Sample]], clock: Clock,
                  max_bytes: int) -> None:  # fmt: skip
         self._ring = ring

@@ -5,10 +5,11 @@ what arrives here are independent estimates, each stamped with its capture time.
 robot fuses the same way (no central process, no single point of failure):
 
 1. **Time.** A teammate's stamp is on our clock as "received minus its age" (teamnet); the
-   message's flight is not in that age, so the stamp is moved back by the bus's stated
-   latency (`latency_s`, the value docs/reference/soccer.md 3.3 gives for an unsynchronised
-   WLAN), and the latency's spread is added to the uncertainty below. Robots' clocks are
-   never compared.
+   message's flight is not in that age, so the stamp is moved back by that teammate's
+   measured one-way latency (teamnet's round-trip estimate, `Flight`), and the flight's
+   spread is added to the uncertainty below; until a teammate has an estimate, by the
+   stated latency (`latency_s`, an unsynchronised WLAN's). Robots' clocks are never
+   compared.
 2. **Prediction.** Every estimate is predicted to now along its velocity (rolling, as the
    own filter does), its covariance grown by the unknown velocity's error over its age.
 3. **Consistency.** Two estimates agree when their difference passes a chi-square gate on
@@ -30,7 +31,7 @@ close by hardly moves from its own estimate (its covariance is small).
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -55,6 +56,14 @@ class FusionParams:
 
 
 DEFAULT_FUSION = FusionParams()
+
+
+@dataclass(frozen=True, slots=True)
+class Flight:
+    """A teammate's message latency: its stamps are this much older than they arrive."""
+
+    latency_s: float
+    sigma_s: float
 
 
 @dataclass(frozen=True, slots=True)
@@ -84,15 +93,18 @@ def vote(
     *,
     ours: bool = False,
     params: FusionParams = DEFAULT_FUSION,
+    flight: Flight | None = None,
 ) -> Vote:
     """`b` as a vote at `now_s`. Ours is at `now_s` already (its stamp is its last
     sighting's, csfd.modeling.ball.BallTrack.estimate); a teammate's is a sighting at its
-    stamp less the message's flight (`latency_s`), predicted to `now_s`."""
+    stamp less the message's flight (`flight`, else the stated latency), predicted to
+    `now_s`."""
     if ours:
         seen, age, flight_sigma = b.stamp_s, 0.0, 0.0
     else:
-        seen = b.stamp_s - params.latency_s
-        age, flight_sigma = max(0.0, now_s - seen), params.latency_sigma_s
+        f = flight or Flight(params.latency_s, params.latency_sigma_s)
+        seen = b.stamp_s - f.latency_s
+        age, flight_sigma = max(0.0, now_s - seen), f.sigma_s
     x, y, vx, vy = roll(b.position.x_m, b.position.y_m, b.vx_m_s, b.vy_m_s, age,
                         params.rolling_decel_m_s2)  # fmt: skip
     # The position's error grows with the velocity's over the age, and with the flight's
@@ -168,14 +180,16 @@ def step(
     teammates_balls: Sequence[tuple[str, BallEstimate]],
     now_s: float,
     params: FusionParams = DEFAULT_FUSION,
+    flights: Mapping[str, Flight] | None = None,
 ) -> FusedBall | None:
     """The team's ball at `now_s` from our own estimate (None: we do not know it) and the
-    teammates' own sightings (stamped on our clock as received minus age)."""
-    theirs = [
-        vote(name, b, now_s, params=params)
-        for name, b in teammates_balls
-        if now_s - (b.stamp_s - params.latency_s) <= params.max_age_s
-    ]
+    teammates' own sightings (stamped on our clock as received minus age), each moved back
+    by its teammate's measured flight (`flights`, by name; the stated latency without)."""
+    flights = flights or {}
+    votes = (
+        vote(name, b, now_s, params=params, flight=flights.get(name)) for name, b in teammates_balls
+    )
+    theirs = [v for v in votes if now_s - v.seen_s <= params.max_age_s]
     if own is None:
         return fuse(theirs, None, params)
     # Our own, unseen for longer than a teammate's may be old, is a guess: it gives way to

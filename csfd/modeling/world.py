@@ -12,7 +12,7 @@ the teammate's self-report up to its staleness limit old).
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -128,14 +128,16 @@ def step(
     reports: Sequence[Observation] = (),
     detections: Sequence[ObstacleEstimate] = (),
     tracks: tracking.Tracks | None = None,
+    flights: Mapping[str, fusion.Flight] | None = None,
 ) -> tuple[WorldModel, TeamView]:
     """Assemble the world model; the inputs are already filtered by their age limits.
 
     `own_ball`: our own filter's estimate at now; `obstacles`: our laser's (with memory);
     `reports`: the teammates' fresh observations (stamps on our clock); `detections`: our
-    laser's obstacles of this cycle's scan; `tracks`: the player tracker's memory."""
+    laser's obstacles of this cycle's scan; `tracks`: the player tracker's memory;
+    `flights`: each teammate's measured message latency (the stated one without)."""
     balls = [(r.robot, r.ball) for r in reports if r.ball is not None]
-    fused = fusion.step(me, own_ball, balls, now_s)
+    fused = fusion.step(me, own_ball, balls, now_s, flights=flights)
     members = [(me, pose), *((t.name, t.pose) for t in teammates)]
     # A robot unsure where it stands puts its laser's returns in the wrong places (walls
     # become players): its detections are left out, ours too.
