@@ -43,7 +43,7 @@ SIZE_TARGET_BYTES = 50_000_000
 # The A/B differences reported (Run fields, recorded - unrecorded).
 COMPARED = (
     "step_median_ms", "step_mean_ms", "step_wall_median_ms", "loop_cpu_ms_per_cycle",
-    "gc_loop_ms_per_cycle",
+    "daemons_loop_cpu_ms_per_cycle", "gc_loop_ms_per_cycle",
 )  # fmt: skip
 # A run's step CPU times by (robot, cycle index).
 StepTimes = Mapping[tuple[str, int], float]
@@ -67,9 +67,17 @@ class Run:
     sink_median_ms: float  # recorded: the record sink's call
     health_ms_per_cycle: float  # recorded: the health samples' CPU over the cycles
     writer_ms_per_cycle: float  # recorded: the writer threads' CPU over the cycles
+    # recorded: the world host's recorder on the same loop thread (the ground truth each
+    # control period; a real match's world host is a process of its own), per robot cycle
+    world_recording_ms_per_cycle: float
     queue_max: int  # recorded: the most records a robot's queue held after a put
     bytes_written: int = 0
     files: int = 0
+
+    @property
+    def daemons_loop_cpu_ms_per_cycle(self) -> float:
+        """The loop thread's CPU per cycle without the world host's recorder: the daemons'."""
+        return self.loop_cpu_ms_per_cycle - self.world_recording_ms_per_cycle
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -133,6 +141,7 @@ class _Probe:
         self.step_wall_s: list[float] = []
         self.sink_s: list[float] = []
         self.health_s = 0.0
+        self.world_s = 0.0
         self.queue_max = 0
 
     def stopwatch(self, robot: str) -> tuple[Callable[[Cycle], Any], Callable[[Cycle], Any]]:
@@ -156,6 +165,14 @@ class _Probe:
             sink(record)
             self.sink_s.append(time.thread_time() - t0)
             self.queue_max = max(self.queue_max, queued())
+
+        return timed
+
+    def timed_world(self, control: Callable[..., None]) -> Callable[..., None]:
+        def timed(*args: Any) -> None:
+            t0 = time.thread_time()
+            control(*args)
+            self.world_s += time.thread_time() - t0
 
         return timed
 
@@ -204,6 +221,8 @@ async def _play(
                 c.snapshot = probe.timed_snapshot(c.snapshot)
                 assert d.robot.record is not None
                 d.robot.record = probe.timed_sink(d.robot.record, c.writer.queued)
+    if match.play.on_control is not None:
+        match.play.on_control = probe.timed_world(match.play.on_control)
     # The writer threads end with the match: sample their CPU while they live.
     stop = asyncio.Event()
 
@@ -250,6 +269,7 @@ async def _play(
         sink_median_ms=statistics.median(probe.sink_s) * 1e3 if probe.sink_s else 0.0,
         health_ms_per_cycle=probe.health_s * per_cycle_ms,
         writer_ms_per_cycle=writer_s * per_cycle_ms,
+        world_recording_ms_per_cycle=probe.world_s * per_cycle_ms,
         queue_max=probe.queue_max,
     ), probe.step_s
 
@@ -384,6 +404,8 @@ def _print(
         f"recording's own calls on the loop thread: {own['median']:.4f} ms per cycle "
         f"(range {own['min']:.4f} .. {own['max']:.4f}); target {LOOP_TARGET_MS} ms"
     )
+    world = statistics.median(r.world_recording_ms_per_cycle for r in runs if r.recorded)
+    print(f"the world host's recorder on the same thread: {world:.4f} ms per robot cycle")
     writers = statistics.median(r.writer_ms_per_cycle for r in runs if r.recorded)
     queue_max = max(r.queue_max for r in runs if r.recorded)
     print(
