@@ -166,7 +166,7 @@ class TeamComponent:
         if not self._open:
             return {}
         return {
-            m.name: Flight(m.link.latency.one_way_s, m.link.latency.sigma_s)
+            m.name: Flight(m.link.latency.data_delay_s, m.link.latency.sigma_s)
             for m in self._mates(now_s).values()
             if m.link.latency is not None
         }

@@ -72,6 +72,8 @@ MAX_ROUND_TRIP_S: Final = 5.0
 ROUND_TRIP_ROUNDING_S: Final = 0.002
 # Our own stamps an echo may name (obs + util at 10 Hz: 6 s).
 SENT_STAMPS_KEPT: Final = 128
+# The gain of the running mean of the stamps' lead on the arrival (a few dozen messages).
+STAMP_LEAD_GAIN: Final = 0.05
 # The spread of a normal distribution from its interquartile range.
 IQR_PER_SIGMA: Final = 1.349
 
@@ -83,6 +85,16 @@ class LatencyEstimate:
     one_way_s: float
     sigma_s: float  # the flight's spread about it (symmetric legs assumed)
     samples: int  # round trips in the window
+    # How much earlier than their arrival its data are stamped, on the mean: 0 with exact
+    # arrival stamps; with the zenoh ring's "the take before", half the interval between
+    # takes (an arrival falls anywhere in it).
+    stamp_lead_s: float = 0.0
+
+    @property
+    def data_delay_s(self) -> float:
+        """How much older a teammate's data are than their stamps on our clock say (the
+        flight, less what the stamping took off already): what the fusion moves them back."""
+        return self.one_way_s - self.stamp_lead_s
 
 
 def latency_from_round_trips(round_trips_s: Sequence[float]) -> LatencyEstimate | None:
@@ -107,10 +119,11 @@ class PresenceEvent:
 
 def _latency_fields(latency: LatencyEstimate | None) -> dict[str, float | None]:
     if latency is None:
-        return {"latency_ms": None, "latency_sigma_ms": None}
+        return {"latency_ms": None, "latency_sigma_ms": None, "data_delay_ms": None}
     return {
         "latency_ms": round(1000 * latency.one_way_s, 1),
         "latency_sigma_ms": round(1000 * latency.sigma_s, 1),
+        "data_delay_ms": round(1000 * latency.data_delay_s, 1),
     }
 
 
@@ -174,6 +187,7 @@ class _Peer:
     )
     latency: LatencyEstimate | None = None
     echoed_ms: int | None = None  # our stamp its last echo named (a cycle may repeat it)
+    stamp_lead_s: float = 0.0  # a running mean of (take - stamp) / 2 (LatencyEstimate)
 
     def admit(self, kind: str, epoch: int, seq: int) -> str | None:
         """None if the message is news (and the stream follows it), else why not."""
@@ -280,7 +294,10 @@ class TeamTable:
         else:
             peer.echoed_ms = e.t_ms
             peer.round_trips.append(max(rtt_s, 0.0))
-            peer.latency = latency_from_round_trips(peer.round_trips)
+            est = latency_from_round_trips(peer.round_trips)
+            peer.latency = (
+                None if est is None else dataclasses.replace(est, stamp_lead_s=peer.stamp_lead_s)
+            )
             return
         self.echo_dropped[why] += 1
         _LOGGER.debug("teamnet: echo dropped (%s): %s", why, e)
@@ -363,6 +380,8 @@ class TeamTable:
         if self.first_rx_s is None:
             self.first_rx_s = now_s
         arrived = now_s if arrived_s is None else arrived_s
+        lead = (arrived - now_s) / 2.0
+        peer.stamp_lead_s += STAMP_LEAD_GAIN * (lead - peer.stamp_lead_s)
         peer.heard.append((ms(h.stamp_s), arrived))
         for echo in h.echoes:
             if echo.to == self.robot:

@@ -15,6 +15,7 @@ import asyncio
 import contextlib
 import dataclasses
 import json
+import statistics
 import sys
 from collections.abc import Mapping
 from pathlib import Path
@@ -201,6 +202,7 @@ def snapshot(node: TeamNode) -> dict[str, Any]:
             "utilities": None,
             "util_age_s": None,
             "skill": _skill(node.teammate_status(name)),
+            "latency_ms": _latency_to(name, node),
         }
         if m is not None and m.observation is not None:
             p = m.observation.pose.pose
@@ -222,6 +224,22 @@ def snapshot(node: TeamNode) -> dict[str, Any]:
             row["util_age_s"] = _r(m.util_age_s, 3)
         out[name] = row
     return {"team": node.team, "robots": out, "dropped": st["dropped"]}
+
+
+def _latency_to(robot: str, node: TeamNode) -> float | None:
+    """The one-way latency of `robot`'s messages as its teammates measure it (round trips,
+    teamnet.policy; from their periodic status), the median of theirs; None before any."""
+    found = []
+    for other in node.roster - {robot}:
+        status = node.teammate_status(other)
+        devices = status.get("devices") if isinstance(status, Mapping) else None
+        teamnet = devices.get("teamnet") if isinstance(devices, Mapping) else None
+        mates = teamnet.get("teammates") if isinstance(teamnet, Mapping) else None
+        link = mates.get(robot) if isinstance(mates, Mapping) else None
+        ms = link.get("latency_ms") if isinstance(link, Mapping) else None
+        if isinstance(ms, int | float) and not isinstance(ms, bool):
+            found.append(float(ms))
+    return None if not found else round(statistics.median(found), 1)
 
 
 def _skill(status: Mapping[str, Any] | None) -> str | None:
@@ -251,7 +269,7 @@ def _fmt(v: Any) -> str:
 def format_table(snap: dict[str, Any]) -> str:
     head = ["robot", "up", "pose x,y,th", "+-xy,th", "ball", "ball v", "+-ball", "players",
             "role", "wants", "skill", "utilities", "obs age", "util age", "rx", "loss",
-            "last rx"]  # fmt: skip
+            "last rx", "lat ms"]  # fmt: skip
     rows = [head]
     for name, r in snap["robots"].items():
         util = r["utilities"]
@@ -274,6 +292,7 @@ def format_table(snap: dict[str, Any]) -> str:
                 str(r["received"]),
                 f"{r['loss_ratio'] * 100:.0f}%",
                 _fmt(r["last_rx_age_s"]),
+                _fmt(r["latency_ms"]),
             ]
         )
     widths = [max(len(row[i]) for row in rows) for i in range(len(head))]

@@ -3,14 +3,18 @@ ball moved back by it: on the in-memory bus in virtual time, and over zenoh on l
 
 from __future__ import annotations
 
+import asyncio
+import json
 import math
-from collections.abc import AsyncIterator, Sequence
+from collections.abc import AsyncIterator, Callable, Sequence
 from contextlib import AsyncExitStack, asynccontextmanager
+from pathlib import Path
 
 import msgpack
 import pytest
 
 from csfd.clock import MonotonicClock, VirtualClock
+from csfd.commands.team import format_table
 from csfd.model.geometry import Point, Pose2D
 from csfd.model.reports import UtilityReport
 from csfd.model.world import BallEstimate, Observation, PoseEstimate
@@ -42,7 +46,9 @@ from tests.teamnet.helpers import (
     make_node,
     net_config,
     observation,
+    publish_forever,
     running,
+    team_watch_once,
     wait_until,
 )
 
@@ -247,3 +253,40 @@ async def test_two_zenoh_nodes_on_loopback_estimate_a_small_latency() -> None:
             # Loopback: well under a WLAN's, never negative.
             assert 0.0 <= latency.one_way_s <= 0.05
             assert node.status()["echo_dropped"] == {}
+
+
+async def test_team_watch_shows_each_robots_latency_as_its_teammates_measure_it(
+    tmp_path: Path,
+) -> None:
+    port = free_port()
+    clock = MonotonicClock()
+    a = make_node("alpha", net_config([loopback(free_port())], [loopback(port)],
+                                      status_period_s=0.1), clock)  # fmt: skip
+    b = make_node("bravo", net_config([loopback(port)], status_period_s=0.1), clock)
+    # alpha's periodic status carries its link table, as the daemon's does.
+    a.set_status_provider(lambda: {"devices": {"teamnet": a.status()}})
+
+    def utils(node: TeamNode) -> Callable[[], None]:
+        return lambda: node.publish_utilities(util(node.robot, clock.now_s()))
+
+    async with a, b:
+        tasks = [asyncio.create_task(n.run(), name=f"teamnet-{n.robot}") for n in (a, b)] + [
+            asyncio.create_task(publish_forever(n, clock, 1.0, utils(n)), name="publish")
+            for n in (a, b)
+        ]
+        try:
+            await wait_until(lambda: "bravo" in a.teammates()
+                             and a.teammates()["bravo"].link.latency is not None)  # fmt: skip
+        except BaseException:
+            for t in tasks:
+                t.cancel()
+            await asyncio.gather(*tasks, return_exceptions=True)
+            raise
+        code, out, err = await team_watch_once(tmp_path, [loopback(port)], tasks)
+    assert code == 0, err.decode()
+    snap = json.loads(out.splitlines()[-1])
+    latency = snap["robots"]["bravo"]["latency_ms"]
+    assert isinstance(latency, float)
+    assert 0.0 <= latency <= 50.0  # loopback
+    assert snap["robots"]["alpha"]["latency_ms"] is None  # bravo's status does not say
+    assert "lat ms" in format_table(snap).splitlines()[0]
