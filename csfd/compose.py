@@ -135,14 +135,17 @@ class MatchDaemon:
 
 
 def build_match_daemon(
-    config: Config, clock: Clock, *, world: World, config_dir: Path, bus: Bus, seed: int
+    config: Config, clock: Clock, *, world: World, config_dir: Path, bus: Bus, seed: int,
+    opponent_goal_at_positive_x: bool = True,
 ) -> MatchDaemon:
     """The daemon of one robot standing in a shared match World (`csfd match --fast`): the
     same components and control step as `build_daemon`'s, with its simulated Pioneer (a
     PhysicsBody in `world`) and LMS200 on in-process lines, each camera replaced by the
     percept model of the shared world (csfd.sim.percept_camera), and its team node on `bus`
     (a MemoryBus of the match's network). Only the transports differ: give it a
-    VirtualClock. `seed` draws the camera model's noise. `world` must hold the robot."""
+    VirtualClock. `seed` draws the camera model's noise. `world` must hold the robot.
+    `opponent_goal_at_positive_x`: False for the other side of csfd vs csfd (its goal
+    colours are ours swapped, csfd.sim.versus)."""
     name = config.robot.name
     daemon = Daemon(config, clock, sim=True, handle_signals=False)
     sim_pioneer = SimulatedPioneerDevice(world, name, config.pioneer, clock=clock, memory=True)
@@ -155,7 +158,8 @@ def build_match_daemon(
         ball_min_area_px = vision.colours["orange"].min_area_px
         for i, (camera, cfg) in enumerate(vision.cameras.items()):
             model = CameraModel(
-                cfg.mount, config.field, ball_min_area_px=ball_min_area_px, seed=seed + i
+                cfg.mount, config.field, ball_min_area_px=ball_min_area_px, seed=seed + i,
+                opponent_goal_at_positive_x=opponent_goal_at_positive_x,
             )
             cameras.append(
                 PerceptCamera(

@@ -4,6 +4,7 @@
                [--seed N] [--out DIR] [--no-cameras] [--view [PORT]] [--json]
                [--take-off NAME@S] [--put-back NAME@S]
     csfd match --fast [--link-latency-ms MS] [--link-loss P] ...   (virtual time)
+    csfd match --fast --opponents csfd ...   (our team against itself: fast only)
 
 The world host (csfd.sim.host: physics, referee, opponents, our robots' simulated Pioneers
 and lasers on ptys) and one `csfd run` daemon per robot in hardware mode, each in its own
@@ -31,7 +32,8 @@ from csfd.errors import UsageError
 if TYPE_CHECKING:
     from csfd.sim.launcher import RobotChange
 
-OPPONENTS = ("swarm", "zonal", "reactive", "none")
+# "csfd": our team against itself, fast only (csfd.sim.versus).
+OPPONENTS = ("swarm", "zonal", "reactive", "none", "csfd")
 
 
 def configure(p: argparse.ArgumentParser) -> None:
@@ -114,6 +116,9 @@ def _format(summary: dict[str, Any]) -> str:
 def handle(args: argparse.Namespace) -> int:
     if args.fast:
         return _fast(args)
+    if args.opponents == "csfd":
+        raise UsageError("--opponents csfd is for --fast only (eight daemons in real time do "
+                         "not fit on two cores)")  # fmt: skip
     if args.link_latency_ms is not None or args.link_loss is not None:
         raise UsageError("--link-latency-ms and --link-loss are for --fast (in real time, the "
                          "team network is the loopback's)")  # fmt: skip

@@ -65,6 +65,13 @@ from csfd.sim.host import STEP_PERIOD_S, HostError, MatchPlay, kicks_of
 from csfd.sim.launcher import RobotChange, check_changes, commit_of
 from csfd.sim.match_config import MatchConfig, Team, load_match_config
 from csfd.sim.referee_link import RefereeBox
+from csfd.sim.versus import (
+    VERSUS_PRESET,
+    VersusError,
+    mirror_team,
+    opponent_goal_at_positive_x,
+    world_start,
+)
 
 if TYPE_CHECKING:
     from csfd.gamelog.recorder import WorldRecorder
@@ -251,21 +258,38 @@ class FastMatch:
         self.digest = config_digest({"match": self.match, "team": source})
         self.robots = tuple(source)
         self._pending = check_changes(options.changes, self.robots)  # UsageError before any work
+        # csfd vs csfd: the other side's daemons, configured from ours (csfd.sim.versus).
+        try:
+            theirs = mirror_team(source) if options.opponents == VERSUS_PRESET else {}
+        except VersusError as e:
+            raise FastMatchError(str(e)) from e
+        self.their_robots = tuple(theirs)
         self.socket_dir = Path(tempfile.mkdtemp(prefix="csfd-fast-"))
         self.network = MemoryNetwork(self.clock, _seeded(options.seed, 0, 0), options.link)
         first = source[self.robots[0]]
         # The referee's box on the team's network, before the robots' buses (the draws from
         # the seed come in a fixed order): our daemons hear it and place themselves.
         referee_bus = self.network.bus(first.teamnet.max_message_bytes)
+        self.referee_buses = [referee_bus]
+        teams, buses, self_placing = {first.team.name: Team.US}, {}, {Team.US}
+        self._networks = dict.fromkeys(self.robots, self.network)
+        if theirs:  # the other team on a network of its own, its seed drawn apart from ours
+            other = next(iter(theirs.values()))
+            network = MemoryNetwork(self.clock, _seeded(options.seed, 0, 1), options.link)
+            buses[other.team.name] = network.bus(other.teamnet.max_message_bytes)
+            self.referee_buses.append(buses[other.team.name])
+            teams[other.team.name] = Team.THEM
+            self_placing.add(Team.THEM)
+            self._networks |= dict.fromkeys(theirs, network)
         try:
             self.play = MatchPlay(
                 self.match, first.field, self.robots, options.opponents, options.duration_s,
-                options.seed, self_placing=frozenset({Team.US}),
-                referee_box=RefereeBox(referee_bus, {first.team.name: Team.US},
-                                       self.match.kickoff),
+                options.seed, self_placing=frozenset(self_placing),
+                referee_box=RefereeBox(referee_bus, teams, self.match.kickoff, buses=buses,
+                                       mirrored=tuple(buses)),
                 # where each daemon's localizer believes it starts, as in real time
-                starts=[Pose2D(p.x_m, p.y_m, p.theta_rad)
-                        for p in (c.robot.sim_start for c in source.values())],
+                starts=[world_start(c, mirrored=False) for c in source.values()],
+                their_robots={n: world_start(c, mirrored=True) for n, c in theirs.items()},
             )  # fmt: skip
         except HostError as e:
             shutil.rmtree(self.socket_dir, ignore_errors=True)
@@ -283,12 +307,17 @@ class FastMatch:
             self.play.on_control = self.recorder.control
             self.recorder.start()
         self.daemons: dict[str, MatchDaemon] = {}
-        self._configs = {n: (i, self._private(c, i)) for i, (n, c) in enumerate(source.items(), 1)}
-        for name in self.robots:
+        everyone = source | theirs  # the other team's indices (seeds) after ours
+        self._configs = {
+            n: (i, self._private(c, i)) for i, (n, c) in enumerate(everyone.items(), 1)
+        }
+        # The colour of the world's +x goal: the one our team attacks.
+        self._positive_x_goal = first.vision.opponent_goal
+        for name in everyone:
             self.daemons[name] = self._build_daemon(name)
         self.robot_changes: list[dict[str, Any]] = []
         self.retired_exit_codes: dict[str, list[int | None]] = {}  # daemons taken off
-        self.watch = {r: _Watch() for r in self.robots}
+        self.watch = {r: _Watch() for r in everyone}
         # Called after every step of the match (a test's scripted situation).
         self.on_step: Callable[[MatchPlay], None] | None = None
         self.world_s_wall = 0.0  # in the world's steps (physics, referee, opponents, stats)
@@ -322,10 +351,12 @@ class FastMatch:
 
     def _build_daemon(self, name: str) -> MatchDaemon:
         i, config = self._configs[name]
-        bus = self.network.bus(config.teamnet.max_message_bytes)
+        bus = self._networks[name].bus(config.teamnet.max_message_bytes)
         return build_match_daemon(
             config, self.clock, world=self.play.world, config_dir=self.options.config_dir,
             bus=bus, seed=_seeded(self.options.seed, i, 1),
+            opponent_goal_at_positive_x=opponent_goal_at_positive_x(config,
+                                                                    self._positive_x_goal),
         )  # fmt: skip
 
     async def _apply_changes(self, tasks: dict[str, asyncio.Task[int]]) -> None:
@@ -422,7 +453,8 @@ class FastMatch:
         t0 = time.perf_counter()
         tasks: dict[str, asyncio.Task[int]] = {}
         try:
-            await self.referee_bus.open()
+            for bus in self.referee_buses:
+                await bus.open()
             for r in self.daemons:
                 tasks[r] = self._start_daemon(r)
             await self._wait_ready(tasks)
@@ -436,7 +468,8 @@ class FastMatch:
             self.exit_codes = {
                 r: c if isinstance(c, int) else None for r, c in zip(tasks, codes, strict=True)
             }
-            await self.referee_bus.close()
+            for bus in self.referee_buses:
+                await bus.close()
             shutil.rmtree(self.socket_dir, ignore_errors=True)
             self.wall_s = time.perf_counter() - t0
             if self.recorder is not None:
@@ -544,12 +577,14 @@ class FastMatch:
             "saves_share": world["saves_share"],
             "still_keeper_saves_share": world["still_keeper_saves_share"],
             "far_shots_on_target": world["far_shots_on_target"],
-            "skills": team_skills(d.robot.skills.as_dict() for d in self.daemons.values()),
+            "skills": team_skills(self.daemons[r].robot.skills.as_dict() for r in self.robots),
             "robots": {r: robot(r) for r in self.robots},
+            **({"opponent_robots": {r: robot(r) for r in self.their_robots}}
+               if self.their_robots else {}),  # fmt: skip
             # The share of the match's wall time spent stepping the world.
             "world_cpu_share": round(self.world_s_wall / match_wall_s, 3) if match_wall_s else None,
             "ball_distance_m": world["ball_distance_m"],
-            "opponent_distance_m": {k: v for k, v in distance.items() if k not in self.watch},
+            "opponent_distance_m": {k: v for k, v in distance.items() if k not in self.robots},
             "kicks": world["kicks"],
             "costs": self.costs(),
             "robot_changes": self.robot_changes,

@@ -128,7 +128,8 @@ class MatchPlay:
     hear the referee); the world places the others. `referee_box`: where the referee's
     decisions are published (csfd.sim.referee_link); before the kick-off it says STOPPED.
     `starts`: where our robots stand at first (the poses their daemons believe they start
-    at, `[robot] sim_start`); default the kick-off poses."""
+    at, `[robot] sim_start`); default the kick-off poses. `their_robots`: the other side's
+    bodies (name -> world pose) when daemons drive them (csfd vs csfd, csfd.sim.versus)."""
 
     def __init__(
         self,
@@ -142,6 +143,7 @@ class MatchPlay:
         self_placing: frozenset[Team] = frozenset(),
         referee_box: RefereeBox | None = None,
         starts: Sequence[Pose2D] | None = None,
+        their_robots: Mapping[str, Pose2D] | None = None,
     ) -> None:
         if not robots:
             raise HostError("no robots for the match")
@@ -155,6 +157,10 @@ class MatchPlay:
             raise HostError(f"at most {len(poses)} robots (kick-off poses), got {robots}")
         for robot, pose in zip(robots, poses if starts is None else starts, strict=False):
             self.world.add_robot(robot, pose, team=Team.US.value)
+        # The other side's bodies where its daemons drive them (csfd vs csfd), at their
+        # starts; the preset (`csfd`) then drives nothing.
+        for robot, pose in ({} if their_robots is None else their_robots).items():
+            self.world.add_robot(robot, pose, team=Team.THEM.value)
         rng = np.random.default_rng(seed)
         self.first_kickoff = Team.US if rng.integers(2) == 0 else Team.THEM
         self.them = OpponentTeam(

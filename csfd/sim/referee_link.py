@@ -12,13 +12,14 @@ from __future__ import annotations
 
 import dataclasses
 import logging
-from collections.abc import Mapping
+from collections.abc import Collection, Mapping
 from pathlib import Path
 
 from csfd.config import Config
 from csfd.errors import CsfdError
 from csfd.sim.match_config import KickoffConfig, Team
 from csfd.sim.referee import RefereeState, referee_decision
+from csfd.sim.versus import mirrored_decision
 from teamnet.bus import Bus, Clock
 from teamnet.errors import TeamnetError
 from teamnet.keys import REFEREE_NAME
@@ -65,16 +66,27 @@ def referee_bus(
 class RefereeBox:
     """Each team's decision on its referee key, from the referee's state."""
 
-    def __init__(self, bus: Bus, teams: Mapping[str, Team], kickoff: KickoffConfig) -> None:
-        """`teams`: team name (the key's) -> which side of the world it plays."""
+    def __init__(
+        self, bus: Bus, teams: Mapping[str, Team], kickoff: KickoffConfig, *,
+        buses: Mapping[str, Bus] | None = None, mirrored: Collection[str] = (),
+    ) -> None:  # fmt: skip
+        """`teams`: team name (the key's) -> which side of the world it plays. `buses`: a
+        team's own bus where it is not `bus` (csfd vs csfd: each team its own network);
+        `mirrored`: the teams whose field frame is the world's turned by 180° (csfd.sim.versus),
+        told their kick-off poses in it."""
         self.bus = bus
         self._kickoff = kickoff
-        self._senders = {RefereeSender(bus, name): side for name, side in teams.items()}
+        others = {} if buses is None else buses
+        self._senders = {
+            RefereeSender(others.get(name, bus), name): (side, name in mirrored)
+            for name, side in teams.items()
+        }
 
     def offer(self, state: RefereeState, now_s: float) -> None:
         """Put the decision for every team if it changed or is due again (bus open)."""
-        for sender, side in self._senders.items():
-            sender.offer(referee_decision(state, side, self._kickoff), now_s)
+        for sender, (side, mirrored) in self._senders.items():
+            decision = referee_decision(state, side, self._kickoff)
+            sender.offer(mirrored_decision(decision) if mirrored else decision, now_s)
 
     def status(self) -> dict[str, int]:
         return {
