@@ -22,6 +22,7 @@ from csfd.robot import CycleRecord, RecordSink
 from csfd.sim.fast import FastMatch, FastOptions
 from csfd.sim.host import MatchPlay
 from csfd.sim.match_config import Team, load_match_config
+from csfd.sim.percept_camera import PerceptCamera
 from csfd.sim.referee import EventKind, Phase, kickoff_poses, referee_decision, start_match
 from csfd.sim.versus import mirror_pose, mirror_team, mirrored_decision
 from tests.conftest import ETC, csfd_spawned
@@ -75,7 +76,8 @@ class VersusScript:
     """Once play has run `first_after_s`, the ball is put rolling into their goal (+x); once
     play has run `second_after_s`, into ours (−x). Every step while play is on: each team's
     roles (from its daemons), and how the other team's last world models place their
-    teammates and opponents against the bodies."""
+    teammates and opponents against the bodies. Once the kick-off after the second goal is
+    taken, the match is stopped (what follows would only cost time)."""
 
     def __init__(self, match: FastMatch, first_after_s: float, second_after_s: float) -> None:
         self.match = match
@@ -105,6 +107,14 @@ class VersusScript:
         ref = play.referee
         if ref is None or ref.phase is not Phase.PLAYING:
             return
+        if len(self.shots) == 2:
+            goals = [
+                e for e in ref.events if e.kind is EventKind.GOAL and e.t_s >= self.shots[1][1]
+            ]
+            if goals and any(
+                e.kind is EventKind.KICKOFF and e.t_s > goals[0].t_s for e in ref.events
+            ):
+                self.match.stop.set()
         if len(self.shots) < 2 and ref.played_s >= self.after[len(self.shots)]:
             if not self.shots:
                 self._shoot(play, 1.0, Team.US)
@@ -132,11 +142,11 @@ class VersusScript:
 
 async def test_csfd_against_csfd_both_teams_play_and_each_goal_counts_for_its_side() -> None:
     match = FastMatch(FastOptions(ETC, opponents="csfd", duration_s=6.0, seed=3))
-    script = VersusScript(match, first_after_s=1.0, second_after_s=4.0)
+    script = VersusScript(match, first_after_s=1.0, second_after_s=2.0)
     match.on_step = script
     async with asyncio.timeout(MATCH_BOUND_S):
         summary = await match.run()
-    assert summary["finished"]
+    assert match.stop.is_set()  # by the script, after the last kick-off
     assert summary["opponents"] == "csfd"
     # Both teams' daemons ran, took roles and drove their bodies.
     assert set(summary["robots"]) == set(OURS)
@@ -169,9 +179,39 @@ async def test_csfd_against_csfd_both_teams_play_and_each_goal_counts_for_its_si
         assert after[0].kind is EventKind.KICKOFF_POSITIONS
         assert after[0].team is team.other
         assert any(e.kind is EventKind.KICKOFF and e.team is team.other for e in after)
+    # Each side placed itself in time for every kick-off (the referee did not go on
+    # without it): the other side drove to the poses it heard, in its own frame.
+    placed = [e for e in ref.events if e.kind is EventKind.PLACED]
+    assert len(placed) >= 3
+    assert all("not placed" not in e.detail for e in placed), placed
     assert summary["score"]["us"] >= 1
     assert summary["score"]["them"] >= 1
     assert {"us", "them"} <= {g["team"] for g in summary["goals"]}
+    _their_camera_sees_our_goal_to_attack_and_our_robots_as_opponents(match)
+
+
+def _their_camera_sees_our_goal_to_attack_and_our_robots_as_opponents(match: FastMatch) -> None:
+    """After the match, in its world: one of the other side's robots facing our goal (−x),
+    one of ours and one of its teammates before it. Its camera (the daemon's own, as built)
+    reports the goal it attacks, our robot as "them" and its teammate as "us"."""
+    world = match.play.world
+    me = Pose2D(-0.5, 0.0, math.pi)
+    world.set_robot_pose("alpha-b", me)
+    world.set_robot_pose("alpha", Pose2D(-1.5, 0.45, 0.0))
+    world.set_robot_pose("bravo-b", Pose2D(-1.5, -0.45, 0.0))
+    components = match.daemons["alpha-b"].daemon.components
+    camera = next(c for c in components if isinstance(c, PerceptCamera))
+    snap = world.snapshot()
+    seen = camera.model.percepts(snap, "alpha-b", camera=camera.camera, frame_index=0, stamp_s=0.0)
+    assert [g.kind for g in seen.goals] == ["opponent_goal"]
+    marked: dict[str, str | None] = {}
+    for robot in seen.robots:
+        assert robot.position is not None
+        at = me.to_field(robot.position)
+        nearest = min(snap.robots, key=lambda b: b.pose.point.distance_to(at))
+        marked[nearest.name] = robot.team
+    assert marked.get("alpha") == "them", marked
+    assert marked.get("bravo-b") == "us", marked
 
 
 async def test_a_real_time_match_against_csfd_is_refused_with_one_line(tmp_path: Path) -> None:
