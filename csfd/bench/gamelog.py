@@ -1,8 +1,9 @@
 """The game log's cost: the same fast match (csfd.sim.fast: our daemons and the world on one
 virtual clock, so every run plays the same cycles) unrecorded and recorded, same seed,
-interleaved (A B A B ..., `--repeats N`) so that a change of the machine's load hits both
-alike; `--robots N` plays with the first N members of the team only (N = 1: one daemon, its
-writer thread competing with that daemon alone, as on a robot).
+interleaved and in turns first and second (A B, B A, A B, ..., `--repeats N` pairs) so that
+a change of the machine's load, or running after the other, hits both alike; `--robots N`
+plays with the first N members of the team only (N = 1: one daemon, its writer thread
+competing with that daemon alone, as on a robot).
 
 Per control cycle, on the loop thread (thread CPU time, time.thread_time): the robot's step
 (median and mean), the loop thread's whole CPU over the match per robot cycle, and the
@@ -87,7 +88,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seed", type=int, default=1, help="the matches' seed")
     p.add_argument(
         "--repeats", type=positive_int, default=3,
-        help="pairs of matches, unrecorded and recorded, interleaved (default 3)",
+        help="pairs of matches, unrecorded and recorded, interleaved A B, B A, ... (default 3)",
     )  # fmt: skip
     p.add_argument(
         "--robots", type=positive_int, default=None, metavar="N",
@@ -347,7 +348,9 @@ def run(args: argparse.Namespace) -> int:
         if args.robots is not None:
             config_dir = team_of_first(config_dir, args.robots, Path(tmp))
         for repeat in range(args.repeats):
-            for mcap_dir in (None, Path(tmp) / f"mcap-{repeat}"):
+            pair: tuple[Path | None, Path | None] = (None, Path(tmp) / f"mcap-{repeat}")
+            # A B, B A, A B, ...: whatever running first or second does cancels out.
+            for mcap_dir in pair if repeat % 2 == 0 else pair[::-1]:
                 loop = fast_loop()
                 try:
                     played, steps[mcap_dir is not None, repeat] = loop.run_until_complete(
@@ -384,7 +387,7 @@ def _print(
     team = "the team" if args.robots is None else f"the first {args.robots} robot(s)"
     print(
         f"the same fast match ({args.seconds:g} s of play, seed {args.seed}, {team}), "
-        f"unrecorded and recorded, {args.repeats} pair(s) interleaved"
+        f"unrecorded and recorded, {args.repeats} pair(s) interleaved (A B, B A, ...)"
     )
     for r in runs:
         print(
