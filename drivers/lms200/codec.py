@@ -14,7 +14,9 @@ from __future__ import annotations
 import enum
 import math
 import struct
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import cast
 
 import numpy as np
 import numpy.typing as npt
@@ -67,20 +69,11 @@ def crc16_reference(data: bytes | bytearray | memoryview) -> int:
     return crc
 
 
-@njit(cache=True, nogil=True)
-def _crc16_kernel(data: npt.NDArray[np.uint8]) -> int:  # pragma: no cover (compiled)
-    """crc16_reference's byte loop, compiled (the tests hold crc16 to the reference)."""
-    crc = 0
-    prev = 0
-    for i in range(data.shape[0]):
-        b = int(data[i])
-        top = crc & 0x8000
-        crc = (crc << 1) & 0xFFFF
-        if top:
-            crc ^= CRC_POLY
-        crc ^= (prev << 8) | b
-        prev = b
-    return crc
+# The listing's byte loop itself, compiled (over a uint8 array; the tests hold it to the
+# interpreted loop).
+_crc16_kernel = cast(
+    "Callable[[npt.NDArray[np.uint8]], int]", njit(cache=True, nogil=True)(crc16_reference)
+)
 
 
 _COMPILED_CRC_MIN_BYTES = 16  # below this the plain loop costs less than the call
