@@ -14,8 +14,10 @@ it passes a chi-square gate on the innovation. A sighting that fails it starts (
 candidate, the candidate replaces the track (the ball was kicked, or the track was wrong).
 One stray sighting is rejected and costs nothing; a real jump costs a few frames. A track
 with no accepted sighting for `stale_s` takes the next sighting as a fresh start (the ball
-may be anywhere by then), its velocity starting from the old track's (as broad as a new
-track's: it may have bounced), and after `lost_s` the ball is lost: no estimate at all.
+may be anywhere by then), its velocity starting from the one that rolls the ball from the
+old track's last position to that sighting (a two-point start over the long baseline; as
+broad as a new track's: it may have bounced), and after `lost_s` the ball is lost: no
+estimate at all.
 
 The step is pure: the track goes in and the new one comes out (docs/architecture.md).
 """
@@ -223,6 +225,22 @@ def start(
     return Filter(np.array([z[0], z[1], velocity[0], velocity[1]]), cov, t_s)
 
 
+def baseline_velocity(
+    f: Filter, z: FloatArray, t_s: float, params: BallTrackParams = DEFAULT_PARAMS
+) -> tuple[float, float]:
+    """The velocity at `t_s` of a ball that rolled freely (slowed by the carpet) from the
+    filter's position at its stamp to `z`: its mean speed over the interval less half the
+    deceleration's loss, along the line between them (0 if it would have stopped)."""
+    dt = t_s - f.stamp_s
+    dx, dy = float(z[0] - f.mean[0]), float(z[1] - f.mean[1])
+    travel = math.hypot(dx, dy)
+    if dt <= 0.0 or travel <= 0.0:
+        return 0.0, 0.0
+    speed = travel / dt - 0.5 * params.rolling_decel_m_s2 * dt
+    speed = min(max(speed, 0.0), params.max_speed_m_s)
+    return speed * dx / travel, speed * dy / travel
+
+
 def to_estimate(f: Filter, params: BallTrackParams = DEFAULT_PARAMS) -> BallEstimate:
     """The filter as the world model's value: position, velocity (zero below
     `still_speed_m_s`: a lying ball does not creep), the larger axis of its 1-sigma ellipse
@@ -244,11 +262,12 @@ def _take(
     if f is None:
         return BallTrack(start(z, r, t_s, params), None, t_s, t_s, track.rejected)
     if t_s - track.last_accepted_s > params.stale_s:
-        # Afresh at the sighting, the old track's velocity as the prior: a ball seen again
-        # mostly rolls on (restarting at zero, the own filter's velocity was most wrong
-        # right then, in csfd bench worldmodel).
-        v = predict(f, t_s, params).mean
-        fresh = start(z, r, t_s, params, (float(v[2]), float(v[3])))
+        # Afresh at the sighting, with a two-point start over the long baseline: the
+        # velocity that rolls the ball from the old track's last position to this sighting
+        # as the prior. A ball seen again mostly rolled on; restarting at zero (or at the
+        # old track's velocity, which fades unseen) a one-sighting track's velocity was
+        # the own filter's largest error in csfd bench worldmodel.
+        fresh = start(z, r, t_s, params, baseline_velocity(f, z, t_s, params))
         return BallTrack(fresh, None, t_s, t_s, track.rejected)
     predicted = predict(f, t_s, params)
     if innovation_d2(predicted, z, r) <= params.gate_d2:
