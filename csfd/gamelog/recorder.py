@@ -1,9 +1,10 @@
 """The recorders: what the control loop (or the world host) hands over is queued, and one
 writer thread encodes it and writes it into rotating MCAP files (csfd.gamelog.writer).
 
-The loop's share is one `queue.put_nowait` of a record that references the cycle's own
-frozen values; a full queue (a writer that cannot keep up, a disk that hangs) drops the
-record and counts it, it never blocks the loop. Encoding errors are counted and logged once,
+The loop's share is one deque append of a record that references the cycle's own frozen
+values (the writer thread takes what is queued every DRAIN_PERIOD_S); a full queue (a writer
+that cannot keep up, a disk that hangs) drops the record and counts it, it never blocks the
+loop. Encoding errors are counted and logged once,
 they never end the thread. `csfd status` shows the counters under the `gamelog` device.
 
     recorder = RobotRecorder(config, clock, daemon.board.snapshot)   # a daemon component
@@ -15,9 +16,9 @@ from __future__ import annotations
 import asyncio
 import logging
 import os
-import queue
 import threading
 import time
+from collections import deque
 from collections.abc import Callable, Iterable, Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Generic, TypeVar
@@ -51,6 +52,13 @@ T = TypeVar("T")
 
 # Records waiting for the writer thread: 100 s of a robot's cycles at 10 Hz.
 QUEUE_RECORDS = 1000
+# The writer thread takes what is queued this often, all of it at once. Waking it per record
+# cost the loop thread more than the records themselves: each put woke the thread (a futex
+# wake), and each wake-up took the GIL from the busy loop thread (a forced switch: futex
+# waits and wakes; in a VM, interrupts between processors), about 0.3-0.5 ms per cycle of
+# loop-thread CPU for one robot (docs/logs.md). Once per period is a few hand-overs per
+# period, and the put is a deque's append that wakes nobody.
+DRAIN_PERIOD_S = 0.5
 # At shutdown the writer thread gets this long to write what is queued and finish the file
 # (its summary and index); past it the thread is left behind (it is a daemon thread).
 FINISH_TIMEOUT_S = 3.0
@@ -65,13 +73,9 @@ def clock_offset_s(clock: Clock) -> float:
     return time.time() - clock.now_s()
 
 
-class _Stop:
-    """The end-of-queue marker."""
-
-
 class BackgroundWriter(Generic[T]):
-    """A bounded queue of records to one writer thread, which turns each into messages
-    (`expand`) and writes them (`mcap`)."""
+    """A bounded queue of records to one writer thread, which every `drain_period_s` turns
+    all that is queued into messages (`expand`) and writes them (`mcap`)."""
 
     def __init__(
         self,
@@ -80,11 +84,16 @@ class BackgroundWriter(Generic[T]):
         *,
         name: str,
         queue_records: int = QUEUE_RECORDS,
+        drain_period_s: float = DRAIN_PERIOD_S,
     ) -> None:
         self.mcap = mcap
         self.expand = expand
         self.name = name
-        self._queue: queue.Queue[T | _Stop] = queue.Queue(maxsize=queue_records)
+        self.capacity = queue_records
+        self.drain_period_s = drain_period_s
+        # Appended by the loop, taken by the writer: a deque's append and popleft are atomic.
+        self._pending: deque[T] = deque()
+        self._stopping = threading.Event()
         self._thread: threading.Thread | None = None
         self.submitted = 0
         self.dropped = 0
@@ -95,46 +104,52 @@ class BackgroundWriter(Generic[T]):
         self._thread.start()
 
     def submit(self, record: T) -> None:
-        """Queue `record` (any thread; never blocks): dropped and counted when full."""
-        try:
-            self._queue.put_nowait(record)
-            self.submitted += 1
-        except queue.Full:
+        """Queue `record` (never blocks, wakes nobody): dropped and counted when full. One
+        thread submits (the loop's), so the length only shrinks between check and append."""
+        if len(self._pending) >= self.capacity:
             self.dropped += 1
+            return
+        self._pending.append(record)
+        self.submitted += 1
 
     def _run(self) -> None:
-        while not isinstance(item := self._queue.get(), _Stop):
-            try:
-                messages = list(self.expand(item))
-            except Exception:  # noqa: BLE001 (one bad record must not end the log)
-                self.encode_errors += 1
-                if self.encode_errors == 1:
-                    _LOGGER.exception("game log: a record could not be encoded (counted)")
-                continue
-            for topic, t_ns, data in messages:
-                self.mcap.write(topic, t_ns, data)
+        while True:
+            stopping = self._stopping.wait(self.drain_period_s)
+            while self._pending:
+                self._write(self._pending.popleft())
+            if stopping:
+                break
         self.mcap.close()
+
+    def _write(self, item: T) -> None:
+        try:
+            messages = list(self.expand(item))
+        except Exception:  # noqa: BLE001 (one bad record must not end the log)
+            self.encode_errors += 1
+            if self.encode_errors == 1:
+                _LOGGER.exception("game log: a record could not be encoded (counted)")
+            return
+        for topic, t_ns, data in messages:
+            self.mcap.write(topic, t_ns, data)
 
     def stop(self, timeout_s: float = FINISH_TIMEOUT_S) -> bool:
         """Write what is queued, finish the file; False if the thread did not end in time."""
         thread = self._thread
         if thread is None:
             return True
-        deadline = time.monotonic() + timeout_s
-        try:
-            self._queue.put(_Stop(), timeout=timeout_s)
-        except queue.Full:
-            _LOGGER.warning("game log: the writer is stuck; its last records are lost")
-            return False
-        thread.join(max(0.0, deadline - time.monotonic()))
+        self._stopping.set()
+        thread.join(timeout_s)
         if thread.is_alive():
-            _LOGGER.warning("game log: the writer did not finish within %.1f s", timeout_s)
+            _LOGGER.warning(
+                "game log: the writer did not finish within %.1f s; its last records are lost",
+                timeout_s,
+            )
             return False
         return True
 
     def queued(self) -> int:
         """Records waiting for the writer thread now."""
-        return self._queue.qsize()
+        return len(self._pending)
 
     def counters(self) -> dict[str, int]:
         return {
