@@ -187,7 +187,7 @@ class _Peer:
     )
     latency: LatencyEstimate | None = None
     echoed_ms: int | None = None  # our stamp its last echo named (a cycle may repeat it)
-    stamp_lead_s: float = 0.0  # a running mean of (take - stamp) / 2 (LatencyEstimate)
+    stamp_lead_s: float | None = None  # a running mean of (take - stamp) / 2 (LatencyEstimate)
 
     def admit(self, kind: str, epoch: int, seq: int) -> str | None:
         """None if the message is news (and the stream follows it), else why not."""
@@ -296,7 +296,9 @@ class TeamTable:
             peer.round_trips.append(max(rtt_s, 0.0))
             est = latency_from_round_trips(peer.round_trips)
             peer.latency = (
-                None if est is None else dataclasses.replace(est, stamp_lead_s=peer.stamp_lead_s)
+                None
+                if est is None
+                else dataclasses.replace(est, stamp_lead_s=peer.stamp_lead_s or 0.0)
             )
             return
         self.echo_dropped[why] += 1
@@ -381,7 +383,8 @@ class TeamTable:
             self.first_rx_s = now_s
         arrived = now_s if arrived_s is None else arrived_s
         lead = (arrived - now_s) / 2.0
-        peer.stamp_lead_s += STAMP_LEAD_GAIN * (lead - peer.stamp_lead_s)
+        mean = peer.stamp_lead_s
+        peer.stamp_lead_s = lead if mean is None else mean + STAMP_LEAD_GAIN * (lead - mean)
         peer.heard.append((ms(h.stamp_s), arrived))
         for echo in h.echoes:
             if echo.to == self.robot:

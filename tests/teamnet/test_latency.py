@@ -36,7 +36,7 @@ from teamnet.messages import (
     encode,
 )
 from teamnet.node import TeamNode
-from teamnet.policy import MAX_HELD_MS, latency_from_round_trips
+from teamnet.policy import MAX_HELD_MS, TeamTable, latency_from_round_trips
 from tests.teamnet.helpers import (
     ROSTER,
     TEAM,
@@ -290,3 +290,28 @@ async def test_team_watch_shows_each_robots_latency_as_its_teammates_measure_it(
     assert 0.0 <= latency <= 50.0  # loopback
     assert snap["robots"]["alpha"]["latency_ms"] is None  # bravo's status does not say
     assert "lat ms" in format_table(snap).splitlines()[0]
+
+
+def test_ring_stamps_time_round_trips_by_the_take_and_lead_the_data_delay() -> None:
+    # The zenoh ring stamps a sample with the take before (a lower bound on its arrival):
+    # round trips are timed by the take itself (never below the flight), and the data's
+    # delay is the latency less the stamps' mean lead (half the interval between takes).
+    table = TeamTable(team=TEAM, robot="alpha", roster=ROSTER, max_bytes=4096,
+                      stale_after_s=1.0)  # fmt: skip
+    key = keys.topic_key(TEAM, "bravo", "util")
+    flight_s, take_every_s = 0.040, 0.100
+    t = 100.0
+    for seq in range(40):
+        table.sent(t)  # ours at t, at bravo at t + flight, echoed by its next util at once
+        bravo_t = 7.0 + seq * take_every_s  # bravo's clock: unrelated to ours
+        echo = Echo("alpha", int(round(1000 * t)), 0)
+        payload = encode(UtilMessage(Header("bravo", seq, bravo_t, 1, (echo,)), util("bravo", 0)))
+        taken = t + 2 * flight_s + 0.03  # in the ring 30 ms before our take
+        assert table.receive(key, payload, taken - take_every_s, taken) is not None
+        t += take_every_s
+    latency = table.peers["bravo"].latency
+    assert latency is not None
+    assert abs(latency.one_way_s - (flight_s + 0.015)) <= 0.001  # the take's wait, halved
+    assert abs(latency.stamp_lead_s - take_every_s / 2) <= 1e-6
+    assert abs(latency.data_delay_s - (flight_s + 0.015 - take_every_s / 2)) <= 0.001
+    assert table.echo_dropped == {}
