@@ -102,10 +102,11 @@ def _format(summary: dict[str, Any]) -> str:
         f"{summary['shots']['us']} ({summary['shots_on_target']['us']} on target), them "
         f"{summary['shots']['them']} ({summary['shots_on_target']['them']} on target)",
     ]
-    for name, r in summary["robots"].items():
+    # csfd vs csfd: the other side's daemons after ours
+    for name, r in (summary["robots"] | summary.get("opponent_robots", {})).items():
         roles = ", ".join(f"{k} {v:.0f} s" for k, v in r["roles_s"].items()) or "no role"
         lines.append(
-            f"  {name:8} loop p99 {r['loop_p99_ms']} ms, overruns {r['overruns']}, skipped "
+            f"  {name:9} loop p99 {r['loop_p99_ms']} ms, overruns {r['overruns']}, skipped "
             f"{r['skipped_ticks']}, {r['distance_m']} m driven; {roles}"
         )
     lines.append(f"commit {summary['commit']}, seed {summary['seed']}, "
