@@ -18,6 +18,7 @@ from collections.abc import Awaitable, Callable, Mapping
 from typing import Any, Protocol
 
 from csfd.clock import Clock
+from csfd.collector import CycleCollector
 from csfd.config import Config
 from csfd.loop import ControlLoop, Cycle, LoopStats
 from csfd.notify import Notifier
@@ -81,6 +82,12 @@ class Daemon:
         self.notifier = notifier if notifier is not None else Notifier()
         self.stats = LoopStats()
         self.board = StatusBoard(config.robot.name, clock, self.stats)
+        # A daemon that owns its process (and its signals) owns the garbage collector too:
+        # full collections right after a cycle (csfd.collector). Several daemons in one
+        # process (a fast match, virtual time) leave it as it is.
+        self.collector = CycleCollector() if handle_signals else None
+        if self.collector is not None:
+            self.board.add_part("collector", self.collector.status)
         self.loop = ControlLoop(
             clock,
             config.loop.period_s,
@@ -135,6 +142,14 @@ class Daemon:
         return all(name in self._tasks and not self._tasks[name].done() for name in self.critical)
 
     def _cycle_done(self, cycle: Cycle, compute_s: float, overrun: bool) -> None:
+        self._supervise_cycle(cycle, overrun)
+        if self.collector is not None:
+            # Heavy but not urgent: after the cycle, never across the next deadline.
+            now_s = self.clock.now_s()
+            self.collector.start(now_s)
+            self.collector.after_cycle(now_s, cycle.deadline_s + self.loop.period_s)
+
+    def _supervise_cycle(self, cycle: Cycle, overrun: bool) -> None:
         if not self._ready_sent:
             # READY once the first cycle ran with every task started.
             self._ready_sent = True
@@ -224,6 +239,8 @@ class Daemon:
                     self._tasks[name] = tg.create_task(self._tracked(name, coro), name=name)
                 tg.create_task(self._watch_stop(self._tasks), name="shutdown")
         finally:
+            if self.collector is not None:
+                self.collector.stop()
             loop = asyncio.get_running_loop()
             for sig in installed:
                 loop.remove_signal_handler(sig)
