@@ -5,26 +5,41 @@ One short in-process match carries the match's checks (the suite runs on two bus
 both teams' daemons take roles and drive, the other team's daemons know their teammates where
 their bodies are and see our robots as opponents (both through their own frame), and a
 scripted goal for each side is scored for that side and restarted with the conceding side's
-kick-off. The derivation of the other team's configuration and the referee's word in its
-frame are checked without a match; the real-time `--opponents csfd` is one line and exit 2.
+kick-off. The derivation of the other team's configuration, the referee's word in its frame
+and the referee box on two networks (each team its own key, its own side) are checked
+without a match; the real-time `--opponents csfd` is one line and exit 2.
 """
 
 from __future__ import annotations
 
 import asyncio
+import dataclasses
 import math
 from collections import Counter
 from pathlib import Path
 
+from csfd.clock import VirtualClock
 from csfd.config import load_team
 from csfd.model.geometry import Point, Pose2D
+from csfd.model.referee import Side
 from csfd.robot import CycleRecord, RecordSink
 from csfd.sim.fast import FastMatch, FastOptions
 from csfd.sim.host import MatchPlay
 from csfd.sim.match_config import Team, load_match_config
 from csfd.sim.percept_camera import PerceptCamera
-from csfd.sim.referee import EventKind, Phase, kickoff_poses, referee_decision, start_match
+from csfd.sim.referee import (
+    EventKind,
+    Phase,
+    Score,
+    kickoff_poses,
+    referee_decision,
+    start_match,
+)
+from csfd.sim.referee_link import RefereeBox
 from csfd.sim.versus import mirror_pose, mirror_team, mirrored_decision
+from teamnet.keys import referee_key
+from teamnet.membus import MemoryNetwork
+from teamnet.referee import RefereeReader
 from tests.conftest import ETC, csfd_spawned
 
 # The scripted shots and the bound against hangs as the fast match's tests have them.
@@ -70,6 +85,44 @@ def test_the_other_team_hears_its_kickoff_poses_in_its_own_frame() -> None:
         ours = kickoff_poses(kickoff, Team.US, kicking=kicking is Team.THEM)
         assert len(heard.kickoff_poses) == len(ours)
         assert all(_pose_close(a, b) for a, b in zip(heard.kickoff_poses, ours, strict=True))
+
+
+async def test_the_referee_box_tells_each_team_from_its_side_on_its_own_network() -> None:
+    """Two teams, each on a network of its own (as in csfd vs csfd): each hears only its
+    referee key, whose kick-off it is from its side, its own score first, and its kick-off
+    poses in its own frame."""
+    kickoff = load_match_config(ETC).kickoff
+    clock = VirtualClock(autojump=True)
+    ours, theirs = MemoryNetwork(clock, 1), MemoryNetwork(clock, 2)
+    box_bus, their_box_bus = ours.bus(4096), theirs.bus(4096)
+    listeners = {"csf": ours.bus(4096), "csf-b": theirs.bus(4096)}
+    for bus in (box_bus, their_box_bus, *listeners.values()):
+        await bus.open()
+    queues = {team: bus.subscribe("csf/**", 16, True) for team, bus in listeners.items()}
+    box = RefereeBox(box_bus, {"csf": Team.US, "csf-b": Team.THEM}, kickoff,
+                     buses={"csf-b": their_box_bus}, mirrored=("csf-b",))  # fmt: skip
+    state = dataclasses.replace(start_match(Team.US, 0.0, frozenset(Team)), score=Score(2, 1))
+    box.offer(state, clock.now_s())
+    await clock.sleep_until(clock.now_s() + 1.0)  # past the link's latency
+    heard = {}
+    for team, queue in queues.items():
+        reader = RefereeReader(team)
+        items = queue.take()
+        assert [key for key, _, _ in items] == [referee_key(team)]
+        assert all(reader.receive(*item) is not None for item in items)
+        latest = reader.latest(clock.now_s())
+        assert latest is not None
+        heard[team] = latest.decision
+    assert heard["csf"].kickoff is Side.US
+    assert heard["csf-b"].kickoff is Side.THEM
+    assert (heard["csf"].score_us, heard["csf"].score_them) == (2, 1)
+    assert (heard["csf-b"].score_us, heard["csf-b"].score_them) == (1, 2)
+    ours_poses = kickoff_poses(kickoff, Team.US, kicking=True)
+    their_poses = kickoff_poses(kickoff, Team.US, kicking=False)  # in its frame as ours in ours
+    assert heard["csf"].kickoff_poses == ours_poses
+    assert all(
+        _pose_close(a, b) for a, b in zip(heard["csf-b"].kickoff_poses, their_poses, strict=True)
+    )
 
 
 class VersusScript:
