@@ -13,7 +13,11 @@ Per cycle:
 5. Clear: a ball inside the penalty area, slower than `clear_ball_speed_m_s`, which the
    keeper is `clear_lead_m` nearer than every opponent: get behind it, take it and kick it
    towards the nearer side line (only facing the field).
-6. The keeper faces along the goal line (a differential drive moves sideways by driving).
+6. The keeper faces along the goal line, always towards +y (`KEEPER_HEADING_RAD`), and
+   drives forward or backward: a differential drive moves sideways by driving, and the
+   keeper's field camera (etc/robots/goalie.toml, panned 90 degrees to its right) then looks
+   at the field. Facing either way (whichever was nearer) left the ball to the front camera,
+   which looks along the line: in a fast match it saw the ball in 1 % of the cycles.
 7. A reversal of its lateral motion waits `reversal_s` after the last (against jitter).
 """
 
@@ -29,6 +33,9 @@ from csfd.model.control import KickRequest
 from csfd.model.geometry import Point, Pose2D, wrap_angle
 from csfd.model.skill import MotionKind, SkillCommand, SkillName, SkillOutput, SkillStatus
 from csfd.model.world import WorldModel
+
+# On the line the keeper faces +y, so its field camera (panned -90 degrees) sees the field.
+KEEPER_HEADING_RAD = math.pi / 2.0
 
 
 @dataclass(frozen=True, slots=True)
@@ -146,14 +153,13 @@ def step(
         return _clear(world, ctx, params), state
     y, intercept = target_y_m(world, ctx, params)
     line_x = line_x_m(ctx, params)
-    up = abs(wrap_angle(math.pi / 2.0 - pose.theta_rad)) <= math.pi / 2.0
-    heading = math.pi / 2.0 if up else -math.pi / 2.0
+    heading = KEEPER_HEADING_RAD
     if abs(pose.x_m - line_x) > params.off_line_m or not in_penalty_area(pose.point, ctx):
         target = Pose2D(line_x, y, heading)
         cmd = SkillCommand(MotionKind.PLAN, target, ctx.params.v_max_m_s)
         return SkillOutput(SkillName.KEEP_GOAL, cmd, SkillStatus.RUNNING, "back to the line"), state
     error = wrap_angle(heading - pose.theta_rad)
-    forward = (y - pose.y_m) * (1.0 if up else -1.0)
+    forward = (y - pose.y_m) * math.sin(heading)
     direction = 0.0 if abs(forward) < params.deadband_m else math.copysign(1.0, forward)
     reversing = direction != 0.0 and state.direction != 0.0 and direction != state.direction
     if reversing and not intercept and now_s - state.reversed_s < params.reversal_s:
