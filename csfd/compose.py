@@ -135,7 +135,13 @@ class MatchDaemon:
 
 
 def build_match_daemon(
-    config: Config, clock: Clock, *, world: World, config_dir: Path, bus: Bus, seed: int,
+    config: Config,
+    clock: Clock,
+    *,
+    world: World,
+    config_dir: Path,
+    bus: Bus,
+    seed: int,
     opponent_goal_at_positive_x: bool = True,
 ) -> MatchDaemon:
     """The daemon of one robot standing in a shared match World (`csfd match --fast`): the
@@ -158,7 +164,10 @@ def build_match_daemon(
         ball_min_area_px = vision.colours["orange"].min_area_px
         for i, (camera, cfg) in enumerate(vision.cameras.items()):
             model = CameraModel(
-                cfg.mount, config.field, ball_min_area_px=ball_min_area_px, seed=seed + i,
+                cfg.mount,
+                config.field,
+                ball_min_area_px=ball_min_area_px,
+                seed=seed + i,
                 opponent_goal_at_positive_x=opponent_goal_at_positive_x,
             )
             cameras.append(

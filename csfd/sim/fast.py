@@ -579,8 +579,11 @@ class FastMatch:
             "far_shots_on_target": world["far_shots_on_target"],
             "skills": team_skills(self.daemons[r].robot.skills.as_dict() for r in self.robots),
             "robots": {r: robot(r) for r in self.robots},
-            **({"opponent_robots": {r: robot(r) for r in self.their_robots}}
-               if self.their_robots else {}),  # fmt: skip
+            **(
+                {"opponent_robots": {r: robot(r) for r in self.their_robots}}
+                if self.their_robots
+                else {}
+            ),  # fmt: skip
             # The share of the match's wall time spent stepping the world.
             "world_cpu_share": round(self.world_s_wall / match_wall_s, 3) if match_wall_s else None,
             "ball_distance_m": world["ball_distance_m"],
