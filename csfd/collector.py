@@ -71,6 +71,8 @@ class CycleCollector:
     def start(self, now_s: float) -> None:
         if self.active:
             return
+        if gc.get_threshold()[2] == _NEVER:
+            return  # another daemon in this process owns the collector (tests)
         # No collection first: that would take the first cycle's slack and more (start-up
         # garbage in cycles stays frozen, a bounded one-off).
         gc.freeze()

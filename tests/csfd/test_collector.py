@@ -62,6 +62,21 @@ def test_the_collector_frees_cyclic_garbage_only_when_due_and_restores_itself() 
     assert gc.get_freeze_count() == 0
 
 
+def test_a_second_collector_in_the_process_leaves_the_first_one_in_charge() -> None:
+    before = gc.get_threshold()
+    first, second = CycleCollector(RULE), CycleCollector(RULE)
+    first.start(now_s=0.0)
+    try:
+        second.start(now_s=0.0)
+        assert not second.active
+        second.stop()
+        assert gc.get_threshold()[2] > 10**9  # still the first one's
+        assert gc.get_freeze_count() > 0
+    finally:
+        first.stop()
+    assert gc.get_threshold() == before
+
+
 async def test_the_daemon_hands_the_collector_back_when_it_stops(etc_copy: Path) -> None:
     before = gc.get_threshold()
     config = load_config(etc_copy, "alpha")
