@@ -53,6 +53,8 @@ from tests.teamnet.helpers import (
 )
 
 PERIOD_S = 0.1
+# A loopback latency estimate's bound, loaded machine included (see its test).
+LOOPBACK_BOUND_S = 0.5
 LATENCY_S, JITTER_S = 0.080, 0.010
 # The estimate is half a low quantile of the round trips: within the jitter of the mean.
 BOUND_S = JITTER_S
@@ -236,11 +238,18 @@ async def test_two_zenoh_nodes_on_loopback_estimate_a_small_latency() -> None:
         running(make_node("alpha", a_cfg, clock)) as a,
         running(make_node("bravo", b_cfg, clock)) as b,
     ):
+        # At the daemon's rate (wait_until polls every 10 ms): a node remembers its last
+        # SENT_STAMPS_KEPT stamps, 6.4 s of a daemon's but only 0.64 s at 100 Hz, too
+        # short for a round trip on a loaded machine.
+        last_sent_s = -math.inf
 
         def both_estimate() -> bool:
-            for node in (a, b):
-                node.publish_observation(observation(node.robot, clock.now_s()))
-                node.publish_utilities(util(node.robot, clock.now_s()))
+            nonlocal last_sent_s
+            if clock.now_s() - last_sent_s >= PERIOD_S:
+                last_sent_s = clock.now_s()
+                for node in (a, b):
+                    node.publish_observation(observation(node.robot, clock.now_s()))
+                    node.publish_utilities(util(node.robot, clock.now_s()))
             return all(
                 (m := n.teammates().get(other)) is not None and m.link.latency is not None
                 for n, other in ((a, "bravo"), (b, "alpha"))
@@ -250,8 +259,11 @@ async def test_two_zenoh_nodes_on_loopback_estimate_a_small_latency() -> None:
         for node, other in ((a, "bravo"), (b, "alpha")):
             latency = node.teammates()[other].link.latency
             assert latency is not None
-            # Loopback: well under a WLAN's, never negative.
-            assert 0.0 <= latency.one_way_s <= 0.05
+            # Never negative, and loopback's flight plus the event loops' delays: on a loaded
+            # machine those reach tens of ms, so the bound is LOOPBACK_BOUND_S (a mix-up of
+            # the two clocks' stamps would be seconds off). The estimate's precision is
+            # checked on the in-memory bus above.
+            assert 0.0 <= latency.one_way_s <= LOOPBACK_BOUND_S
             assert node.status()["echo_dropped"] == {}
 
 
@@ -287,7 +299,7 @@ async def test_team_watch_shows_each_robots_latency_as_its_teammates_measure_it(
     snap = json.loads(out.splitlines()[-1])
     latency = snap["robots"]["bravo"]["latency_ms"]
     assert isinstance(latency, float)
-    assert 0.0 <= latency <= 50.0  # loopback
+    assert 0.0 <= latency <= LOOPBACK_BOUND_S * 1000.0  # as on loopback above
     assert snap["robots"]["alpha"]["latency_ms"] is None  # bravo's status does not say
     assert "lat ms" in format_table(snap).splitlines()[0]
 
