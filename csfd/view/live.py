@@ -22,7 +22,7 @@ import dataclasses
 import json
 import logging
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Final
@@ -32,7 +32,7 @@ from csfd.config import build_section, load_layers, load_team
 from csfd.model.field import FieldGeometry
 from csfd.view.errors import ViewError
 from csfd.view.scene import Scene, TeamFrame, TruthRecord, gone, match_line, scene
-from csfd.view.server import TEAM_TOPIC, TRUTH_TOPIC, ViewServer, status_topic
+from csfd.view.server import TEAM_TOPIC, TRUTH_TOPIC, ChannelSpec, ViewServer, status_topic
 from csfd.view.state import team_frame, truth_record
 from teamnet.bus import Subscription
 from teamnet.config import TeamnetConfig
@@ -277,6 +277,15 @@ class LivePublisher:
             await asyncio.sleep(period)
 
 
+def live_channels(roster: Iterable[str], truth: Path | None) -> tuple[ChannelSpec, ...]:
+    """Every channel the live view publishes on (besides the scene), declared before it
+    serves (csfd.view.server.ViewServer says why)."""
+    topics = [TEAM_TOPIC, *(status_topic(name) for name in roster)]
+    if truth is not None:
+        topics.append(TRUTH_TOPIC)
+    return tuple(ChannelSpec(t) for t in topics)
+
+
 async def serve_live(
     options: LiveOptions,
     ready: Callable[[ViewServer, TeamNode], None] | None = None,
@@ -286,7 +295,9 @@ async def serve_live(
     `on_frame` every update's frame."""
     field = field_of(options.config_dir)
     node = observer_node(options)
-    server = ViewServer(options.host, options.port)
+    server = ViewServer(
+        options.host, options.port, channels=live_channels(node.roster, options.truth)
+    )
     truth = None if options.truth is None else TruthFeed(options.truth)
     try:
         async with node, asyncio.TaskGroup() as tg:

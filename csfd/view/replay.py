@@ -30,6 +30,7 @@ from typing import Any, Final
 import foxglove
 from mcap.exceptions import McapError
 from mcap.reader import make_reader
+from mcap.records import Schema as McapSchema
 
 from csfd.config import build_section, load_layers
 from csfd.model.field import FieldGeometry
@@ -44,6 +45,7 @@ from csfd.view.scene import (
     match_line,
     scene,
 )
+from csfd.view.server import ChannelSpec
 from csfd.view.state import covariance_of, frame_of
 
 _LOGGER = logging.getLogger(__name__)
@@ -85,6 +87,12 @@ def log_files(path: Path) -> list[Path]:
     return files
 
 
+def _foxglove_schema(schema: McapSchema | None) -> foxglove.Schema | None:
+    if schema is None:
+        return None
+    return foxglove.Schema(name=schema.name, encoding=schema.encoding, data=bytes(schema.data))
+
+
 def file_messages(path: Path) -> Iterator[Logged]:
     """The messages of one file in log-time order; a damaged file as far as it reads."""
     schemas: dict[int, foxglove.Schema | None] = {}
@@ -94,16 +102,37 @@ def file_messages(path: Path) -> Iterator[Logged]:
                 if schema is None:
                     fg_schema = None
                 elif schema.id not in schemas:
-                    fg_schema = foxglove.Schema(
-                        name=schema.name, encoding=schema.encoding, data=bytes(schema.data)
-                    )
-                    schemas[schema.id] = fg_schema
+                    fg_schema = schemas[schema.id] = _foxglove_schema(schema)
                 else:
                     fg_schema = schemas[schema.id]
                 yield Logged(message.log_time, channel.topic, fg_schema,
                              channel.message_encoding, bytes(message.data))  # fmt: skip
     except (McapError, OSError, ValueError, EOFError, KeyError, AssertionError) as e:
         _LOGGER.warning("replay: %s read as far as it goes (%s: %s)", path, type(e).__name__, e)
+
+
+def declared_channels(files: list[Path]) -> tuple[ChannelSpec, ...]:
+    """The channels in the summaries of `files` (the first declaration of a topic), to be
+    made before the server serves (csfd.view.server.ViewServer says why). A file without a
+    summary (cut short) declares none: its channels are made as the replay meets them."""
+    specs: dict[str, ChannelSpec] = {}
+    for path in files:
+        try:
+            with path.open("rb") as f:
+                summary = make_reader(f).get_summary()
+        except (McapError, OSError, ValueError, EOFError, KeyError, AssertionError):
+            continue  # read as far as it goes when played
+        if summary is None:
+            continue
+        for channel in summary.channels.values():
+            schema = summary.schemas.get(channel.schema_id)
+            unsendable = schema is None and channel.message_encoding != JSON_ENCODING
+            if channel.topic in specs or unsendable:
+                continue
+            specs[channel.topic] = ChannelSpec(
+                channel.topic, _foxglove_schema(schema), channel.message_encoding
+            )
+    return tuple(specs.values())
 
 
 def merged(files: list[Path]) -> Iterator[Logged]:
@@ -344,7 +373,7 @@ async def replay(
 
     files = log_files(path)
     field = replay_field(path, config_dir)
-    server = ViewServer(host, port, name="csfd view (replay)")
+    server = ViewServer(host, port, name="csfd view (replay)", channels=declared_channels(files))
     try:
         player = Player(server, field, rate)
         if ready is not None:

@@ -17,7 +17,8 @@ from __future__ import annotations
 
 import json
 import logging
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass
 from typing import Any, Final
 
 import foxglove
@@ -40,22 +41,43 @@ def status_topic(robot: str) -> str:
     return f"/robots/{robot}/status"
 
 
+@dataclass(frozen=True, slots=True)
+class ChannelSpec:
+    """A channel the server declares before it serves: its topic, and a schema and encoding
+    (none: a JSON object channel)."""
+
+    topic: str
+    schema: foxglove.Schema | None = None
+    encoding: str = "json"
+
+
 class ViewServer:
     """A foxglove-sdk WebSocket server on (host, port) with the view's channels. `port=0`
-    takes a free one (`port` says which)."""
+    takes a free one (`port` says which).
 
-    def __init__(self, host: str, port: int, name: str = "csfd view") -> None:
+    Every channel in `channels` (and the scene's) is made before the server starts, so a
+    client is told of all of them when it connects. A channel made later is advertised to
+    connected clients before the sdk (0.30) records it for them: a client that subscribes
+    at once, as the Foxglove app does, is answered "Unknown channel ID" and gets nothing on
+    it (the view's test of a real daemon hung on this about once in ten runs)."""
+
+    def __init__(
+        self, host: str, port: int, name: str = "csfd view", channels: Iterable[ChannelSpec] = ()
+    ) -> None:
         self.context = foxglove.Context()
+        self._scene = SceneUpdateChannel(SCENE_TOPIC, context=self.context)
+        self._channels: dict[str, foxglove.Channel] = {}
+        for spec in channels:
+            self.channel(spec.topic, spec.schema, spec.encoding)
         try:
             self._server = foxglove.start_server(
                 name=name, host=host, port=port, context=self.context
             )
         except Exception as e:  # noqa: BLE001 - the sdk raises its own RuntimeError kinds
+            self._close_channels()
             raise ViewError(f"cannot serve on {host}:{port}: {e}") from None
         self.port: int = self._server.port
         self.host = host
-        self._scene = SceneUpdateChannel(SCENE_TOPIC, context=self.context)
-        self._channels: dict[str, foxglove.Channel] = {}
         self.unsendable: dict[str, int] = {}
         _LOGGER.info("view: serving on ws://%s:%d", host, self.port)
 
@@ -90,7 +112,11 @@ class ViewServer:
         """Bytes on a channel made before with `channel` (a replay's)."""
         self._channels[topic].log(data, log_time=stamp_ns)
 
-    def close(self) -> None:
+    def _close_channels(self) -> None:
+        self._scene.close()
         for ch in self._channels.values():
             ch.close()
+
+    def close(self) -> None:
+        self._close_channels()
         self._server.stop()

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import asyncio
 import re
+from collections import deque
 from collections.abc import AsyncIterator
 from contextlib import AsyncExitStack, asynccontextmanager
 from dataclasses import dataclass, field
@@ -17,24 +18,46 @@ from tests.conftest import csfd_spawned
 from tests.teamnet.helpers import ROSTER, TEAM, observation, running
 from tests.view.wsclient import WAIT_S
 
+# How many of the view's last output lines a failing test shows.
+TAIL_LINES = 40
 SERVING = re.compile(rb"csfd view: ws://127\.0\.0\.1:(\d+) ")
 # How often the test's members publish (the daemons' 10 Hz).
 PUBLISH_PERIOD_S = 0.1
 
 
+async def _drain(stream: asyncio.StreamReader, tail: deque[bytes]) -> None:
+    """Read `stream` to its end, keeping its last lines in `tail`."""
+    while line := await stream.readline():
+        tail.append(line)
+
+
 @asynccontextmanager
 async def view_process(*args: str) -> AsyncIterator[int]:
-    """`csfd view ARGS --port 0`, stopped on exit; yields the port it serves on."""
+    """`csfd view ARGS --port 0`, stopped on exit; yields the port it serves on.
+
+    Its stdout and stderr are read all along: a pipe nobody reads fills up, and the view
+    would block in a write (a log line) and stop updating. A failure of the body gets the
+    view's last output lines as a note."""
     async with csfd_spawned("view", *args, "--port", "0") as proc:
         assert proc.stdout is not None
+        assert proc.stderr is not None
         async with asyncio.timeout(WAIT_S):
             line = await proc.stdout.readline()
         match = SERVING.match(line)
         if match is None:
-            assert proc.stderr is not None
             err = await proc.stderr.read()
             raise AssertionError(f"csfd view said {line!r}; stderr: {err.decode()[-2000:]}")
-        yield int(match[1])
+        tail: deque[bytes] = deque(maxlen=TAIL_LINES)
+        drains = [asyncio.create_task(_drain(s, tail)) for s in (proc.stdout, proc.stderr)]
+        try:
+            yield int(match[1])
+        except BaseException as e:
+            e.add_note("csfd view's last output: " + b"".join(tail).decode(errors="replace"))
+            raise
+        finally:
+            for task in drains:
+                task.cancel()
+            await asyncio.gather(*drains, return_exceptions=True)
 
 
 @dataclass(slots=True)

@@ -12,6 +12,7 @@ from csfd.model.geometry import Point, Pose2D
 from csfd.model.referee import GamePhase, RefereeDecision
 from csfd.sim.truth import TruthServer
 from csfd.sim.world import World
+from csfd.view.server import status_topic
 from teamnet import keys
 from teamnet.keys import REFEREE_NAME
 from teamnet.messages import Header, RefereeMessage, encode
@@ -55,6 +56,21 @@ async def test_the_view_serves_the_team_as_a_scene_update(tmp_path: Path) -> Non
     assert team["alpha"]["role"] == "active"
     assert team["bravo"]["x_m"] == 1.0  # the test's bravo publishes x = 1
     assert record["dropped"] == {}  # the observer dropped nothing
+
+
+async def test_a_client_that_connects_first_is_told_of_every_channel(tmp_path: Path) -> None:
+    """Before anyone talks, a client is told of the scene, /team and every member's status
+    channel at once: the view makes them before it serves (one made later is advertised
+    before the sdk has recorded it for the client, and a subscription sent at once is
+    refused as an unknown channel)."""
+    etc = copy_etc(tmp_path)
+    async with (
+        view_process("--config-dir", str(etc), "--no-multicast") as port,
+        connected(port) as client,
+    ):
+        advertised = await client.first_advertised()
+    statuses = {status_topic(name) for name in load_team(etc)}
+    assert {"/field/scene", "/team", *statuses} <= advertised
 
 
 async def test_the_view_shows_the_ground_truth_of_a_simulated_world(tmp_path: Path) -> None:

@@ -12,7 +12,14 @@ from csfd.gamelog.channels import robot_channels, robot_topic, world_channels
 from csfd.gamelog.records import encode, field_scene
 from csfd.gamelog.writer import RotatingMcap
 from csfd.view.errors import ViewError
-from csfd.view.replay import Player, file_messages, log_files, merged, replay_field
+from csfd.view.replay import (
+    Player,
+    declared_channels,
+    file_messages,
+    log_files,
+    merged,
+    replay_field,
+)
 from csfd.view.server import ViewServer
 from tests.conftest import ETC, run_csfd
 from tests.view import protowire as pw
@@ -106,6 +113,21 @@ def test_a_file_cut_short_is_read_as_far_as_it_goes(
     got = list(file_messages(cut))  # no exception
     assert "read as far as it goes" in caplog.text
     assert len(got) < CYCLES + 1
+
+
+async def test_a_client_is_told_of_every_logged_channel_when_it_connects(tmp_path: Path) -> None:
+    """The logs' channels are made before the replay serves, so a client that connects
+    first is told of all of them at once (see the live view's test of the same)."""
+    write_match(tmp_path)
+    files = log_files(tmp_path)
+    logged = {m.topic for m in merged(files)}
+    server = ViewServer("127.0.0.1", 0, channels=declared_channels(files))
+    try:
+        async with connected(server.port) as client:
+            advertised = await client.first_advertised()
+    finally:
+        server.close()
+    assert logged | {"/field/scene"} <= advertised
 
 
 def test_nothing_to_replay_is_one_clear_error(tmp_path: Path) -> None:

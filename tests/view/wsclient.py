@@ -6,6 +6,7 @@ from __future__ import annotations
 import asyncio
 import json
 import struct
+from collections import Counter
 from collections.abc import AsyncIterator, Callable
 from contextlib import asynccontextmanager
 from dataclasses import dataclass, field
@@ -21,6 +22,7 @@ from tests.view.protowire import Fields, entities
 # The subprotocol foxglove-sdk 0.30's server speaks (it answers `foxglove.websocket.v1` with
 # HTTP 400).
 SUBPROTOCOL: Final = Subprotocol("foxglove.sdk.v1")
+STATUS_ERROR: Final = 2  # a status message's level: 0 info, 1 warning, 2 error
 MESSAGE_DATA: Final = 0x01  # binary opcode: subscription id u32, log time u64 (ns), payload
 # Every wait on the view in these tests is bounded by this (a loaded 2-core machine).
 WAIT_S: Final = 60.0
@@ -32,21 +34,55 @@ class FoxgloveClient:
     channels: dict[str, dict[str, Any]] = field(default_factory=dict)  # topic -> advertised
     server_info: dict[str, Any] = field(default_factory=dict)
     _subscriptions: dict[int, str] = field(default_factory=dict)  # subscription id -> topic
+    # What came, for a failing test's message: control ops in order, data messages by topic.
+    control_seen: list[str] = field(default_factory=list)
+    data_seen: Counter[str] = field(default_factory=Counter)
 
     async def _control(self, message: dict[str, Any]) -> None:
-        if message.get("op") == "serverInfo":
+        op = message.get("op")
+        topics = [ch.get("topic") for ch in message.get("channels", [])]
+        self.control_seen.append(
+            f"{op} {topics}" if topics else f"{op} {message.get('channelIds', '')}"
+        )
+        if op == "serverInfo":
             self.server_info = message
-        elif message.get("op") == "advertise":
+        elif op == "advertise":
             for ch in message["channels"]:
                 self.channels[ch["topic"]] = ch
+        elif op == "status" and message.get("level") == STATUS_ERROR:
+            # E.g. "Unknown channel ID": a subscription the server refused; fail now.
+            raise AssertionError(f"the view answered: {message.get('message')!r}")
+
+    async def first_advertised(self, bound_s: float = WAIT_S) -> frozenset[str]:
+        """The topics of the server's first advertisement (the channels there are when a
+        client connects)."""
+        async with asyncio.timeout(bound_s):
+            while True:
+                raw = await self.ws.recv()
+                if isinstance(raw, str):
+                    message = json.loads(raw)
+                    await self._control(message)
+                    if message.get("op") == "advertise":
+                        return frozenset(ch["topic"] for ch in message["channels"])
+
+    def describe(self) -> str:
+        """What this client was told and received (for a test's failure message)."""
+        subscribed = sorted(self._subscriptions.values())
+        return (f"control messages {self.control_seen[-20:]}; subscribed {subscribed}; "
+                f"data messages by topic {dict(self.data_seen)}")  # fmt: skip
 
     async def wait_for_topic(self, topic: str, bound_s: float = WAIT_S) -> dict[str, Any]:
         """The channel advertised for `topic` (reading control messages until it is)."""
-        async with asyncio.timeout(bound_s):
-            while topic not in self.channels:
-                raw = await self.ws.recv()
-                if isinstance(raw, str):
-                    await self._control(json.loads(raw))
+        try:
+            async with asyncio.timeout(bound_s):
+                while topic not in self.channels:
+                    raw = await self.ws.recv()
+                    if isinstance(raw, str):
+                        await self._control(json.loads(raw))
+        except TimeoutError:
+            raise AssertionError(
+                f"{topic} not advertised in {bound_s:.0f} s: {self.describe()}"
+            ) from None
         return self.channels[topic]
 
     async def subscribe(self, topic: str, bound_s: float = WAIT_S) -> None:
@@ -66,7 +102,9 @@ class FoxgloveClient:
             if raw[0] != MESSAGE_DATA:
                 continue
             sub_id, log_time_ns = struct.unpack_from("<IQ", raw, 1)
-            yield self._subscriptions[sub_id], log_time_ns, raw[13:]
+            topic = self._subscriptions[sub_id]
+            self.data_seen[topic] += 1
+            yield topic, log_time_ns, raw[13:]
 
 
 # Between tries to reach a server that is not up yet.
@@ -114,13 +152,19 @@ async def gather(
     """Read the subscriptions (the scene's SceneUpdates, the other topics as JSON) until
     `until` holds of what was gathered."""
     got = Gathered()
-    async with asyncio.timeout(bound_s):
-        async for topic, log_time_ns, payload in client.messages():
-            if topic == SCENE_TOPIC:
-                got.entities.update(entities(payload))
-            else:
-                got.records[topic] = json.loads(payload)
-                got.log_times_ns[topic] = log_time_ns
-            if until(got):
-                return got
+    try:
+        async with asyncio.timeout(bound_s):
+            async for topic, log_time_ns, payload in client.messages():
+                if topic == SCENE_TOPIC:
+                    got.entities.update(entities(payload))
+                else:
+                    got.records[topic] = json.loads(payload)
+                    got.log_times_ns[topic] = log_time_ns
+                if until(got):
+                    return got
+    except TimeoutError:
+        raise AssertionError(
+            f"not gathered in {bound_s:.0f} s: entities {sorted(got.entities)}, records of "
+            f"{sorted(got.records)}; {client.describe()}"
+        ) from None
     raise AssertionError("unreachable: the messages never end")
