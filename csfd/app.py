@@ -50,6 +50,16 @@ class Component(Protocol):
     def status(self) -> Mapping[str, Any]: ...
 
 
+class KernelWatch(Protocol):
+    """The compiled kernels, warmed before the loop (csfd.warmup.KernelWarmUp)."""
+
+    def report(self) -> None:
+        """Log which kernels compiled after the warm-up (the daemon's last word on them)."""
+        ...
+
+    def status(self) -> Mapping[str, Any]: ...
+
+
 class MotionStopper(Protocol):
     async def stop(self) -> None:
         """Command zero velocity and wait for the base to accept it."""
@@ -100,6 +110,7 @@ class Daemon:
         self.steps: list[Step] = []
         self.critical: set[str] = set()
         self.motion: MotionStopper | None = None
+        self.kernels: KernelWatch | None = None
         self._tasks: dict[str, asyncio.Task[None]] = {}
         self._stop = asyncio.Event()
         self._failures: list[Exception] = []  # tasks that failed: run() raises them at the end
@@ -116,6 +127,12 @@ class Daemon:
         self.board.add_device(component.name, component.status)
         if critical:
             self.critical.add(component.name)
+
+    def watch_kernels(self, kernels: KernelWatch) -> None:
+        """Report (status part `kernels`, and when the daemon stops) which compiled kernels
+        the loop compiled after their warm-up: each is a cycle that stalled for seconds."""
+        self.kernels = kernels
+        self.board.add_part("kernels", kernels.status)
 
     def add_step(self, step: Step) -> None:
         """Run `step` in every control cycle, in the order added."""
@@ -241,6 +258,8 @@ class Daemon:
         finally:
             if self.collector is not None:
                 self.collector.stop()
+            if self.kernels is not None:
+                self.kernels.report()
             loop = asyncio.get_running_loop()
             for sig in installed:
                 loop.remove_signal_handler(sig)

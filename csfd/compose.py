@@ -29,6 +29,7 @@ from csfd.sim.pioneer import SimulatedPioneerDevice
 from csfd.sim.world import World
 from csfd.team import TeamComponent
 from csfd.vision.task import build_camera_tasks
+from csfd.warmup import KernelWarmUp
 from drivers.lms200.client import Lms200Client
 from drivers.p2os.client import PioneerClient
 from teamnet.bus import Bus
@@ -52,6 +53,12 @@ def build_daemon(
     of no team of ours) into the simulated world. `memory_links` serves the simulated devices
     on in-process lines instead of ptys, so that a VirtualClock runs them too (tests)."""
     daemon = Daemon(config, clock, sim=sim, duration_s=duration_s)
+    if devices:
+        # Every compiled kernel loads (on a cold cache: compiles) now, before the first
+        # deadline, rather than in a cycle or a camera thread (csfd.warmup).
+        kernels = KernelWarmUp()
+        kernels.run()
+        daemon.watch_kernels(kernels)
     pioneer_port, laser_port = config.pioneer.port, config.laser.port
     # The ground truth of `--sim` belongs to the composition, not to the supervisor: the
     # simulated devices and cameras stand in it.

@@ -251,3 +251,17 @@ def render_yuv(
                     + yuv_offset[ch]
                 )
         pos = _emit_row(row, v, noise, pos, out)
+
+
+def warm_up() -> None:
+    """Load (or on a cold cache, compile) the renderer before the first frame is due: one
+    pixel of one robot, a wall and the ball, in the types `Renderer.render` passes. A camera
+    thread that compiles while the loop runs holds numba's compiler lock for seconds."""
+    one = np.ones(1)
+    render_yuv(
+        np.array([[0.0, 0.6, -0.8]]), one, one, np.array([0.0, 0.0, 0.5]), np.zeros(3),
+        np.array([[1.0, -1.0, 1.0, 1.0, 0.5, WALL]]), np.array([[0.5, 0.5, 0.2, CYAN]]), 0.4,
+        0.1, np.array([0.0, 0.5, 0.1]), np.ones(6), np.ones((MAGENTA + 1, 3)), np.ones(3),
+        np.eye(3), np.zeros(3), 1, 1, 1, np.zeros(1, dtype=np.float32), 0,
+        np.empty((1, 1, 3), dtype=np.uint8),
+    )  # fmt: skip

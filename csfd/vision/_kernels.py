@@ -223,3 +223,14 @@ def _select(
             out[n_out, :] = stats[r, :]
             n_out += 1
     return out[:n_out]
+
+
+def warm_up() -> None:
+    """Load (or on a cold cache, compile) the segmentation before the first frame is due: a
+    one-pixel image in the types `ColourTable.segment` passes."""
+    lut = np.zeros(256, dtype=np.uint32)
+    run = np.empty(1, dtype=np.int32)
+    segment_image(
+        np.zeros((1, 1, 3), dtype=np.uint8), lut, lut, lut, np.ones(1, dtype=np.int64), 1,
+        run, run.copy(), run.copy(), run.copy(), np.empty(2, dtype=np.int32),
+    )  # fmt: skip

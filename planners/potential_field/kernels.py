@@ -376,3 +376,20 @@ def smooth(raw: FloatArray, discs: FloatArray, margin: float, keep: IntArray) ->
         count += 1
         i = nxt
     return count
+
+
+def warm_up() -> None:
+    """Load (or on a cold cache, compile) the search, the object pasting and the smoothing
+    before the first plan: a one-cell grid whose target is the goal, one object, a two-point
+    path, in the types the planner passes (planners.potential_field.search and .fields)."""
+    one, cell = np.zeros(1), np.zeros(1, dtype=np.int64)
+    search(
+        one, one, one, np.zeros(1, dtype=np.uint8), 1, 1, 0.1, 0.0, 0.0, 0.05, 0.05, 1.0, 0.0,
+        1.0, 0.0, 1.0, 0.0, 3, 10, 8, 0.05, 0.05, 0, 0, cell.copy(), one.copy(), one.copy(),
+        cell.copy(), np.zeros(1, dtype=np.uint8),
+    )  # fmt: skip
+    paste_objects(
+        np.zeros((3, 1, 1)), np.ones((1, 1)), np.zeros((1, 1, 3, 1, 1)), np.zeros((1, 1, 1, 1)),
+        0, 0, 0.0, 0.0, 0.1, 1, np.array([[0.05, 0.05, 0.05, 0.05]]),
+    )  # fmt: skip
+    smooth(np.array([[0.0, 0.0], [1.0, 0.0]]), np.array([[0.5, 1.0, 0.2]]), 0.1, cell.repeat(2))

@@ -381,8 +381,11 @@ def warm_up() -> None:
     extract_pieces(t, np.abs(t - 0.5), t + 1.0, t, 0.15, 0.17, 0.005, 2, 0.01, 3, 0.1)
     propagate_covariance(np.eye(4).ravel(), (0.1, 0.2), (0.3, 0.4), (1.0, 0.0), (1e-4, 1e-4, 0.0))
     ekf_update(np.zeros(4), np.eye(4).ravel(), np.array([[0, 0, -1, 1, 0, 0, 0.1, 0.1, 1, 0, 1.0]]))
-    one = np.ones((1, 2))
+    # The model's start points are a column slice of its segment table (field_model.py): a
+    # non-contiguous array, another specialisation than a contiguous one (compiled in the
+    # loop's first matched scan, 7.5-8.8 s on a cold cache, when this passed `one`).
+    two = np.ones((2, 2))  # two model lines: a slice of one row would count as contiguous
     association_table(
-        np.ones((1, 9)), np.zeros(3), np.eye(3), one, one, np.ones(1), one, np.ones(1),
-        np.ones(6),
+        np.ones((1, 9)), np.zeros(3), np.eye(3), np.ones((2, 4))[:, 0:2], two, np.ones(2), two,
+        np.ones(2), np.ones(6),
     )  # fmt: skip

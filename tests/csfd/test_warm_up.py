@@ -1,0 +1,85 @@
+"""The daemon loads its compiled kernels before its loop starts (csfd.warmup).
+
+After the warm-up, real cycles of a `csfd run --sim` daemon on the virtual clock (the laser's
+codec both ways, the simulator's ray cast, localization, obstacle discs, the ball's tracking,
+coordination's fields, the planner, the camera's renderer and segmentation) compile no new
+specialisation of any kernel: a new one would be a cycle seconds past its deadline on a cold
+cache. It runs as a process of its own: in this one another test may already have compiled
+the very specialisation a warm-up misses.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from types import ModuleType
+from typing import Any
+
+import numpy as np
+from numba import njit
+
+from csfd.warmup import KERNEL_MODULES, KernelWarmUp, kernels
+from tests.conftest import run_csfd
+
+
+def _events(stderr: str) -> list[dict[str, Any]]:
+    return [json.loads(line) for line in stderr.splitlines() if line.startswith("{")]
+
+
+def test_the_daemon_compiles_no_kernel_in_its_loop(etc_copy: Path) -> None:
+    done = run_csfd(
+        "run", "--sim", "--robot", "alpha", "--config-dir", str(etc_copy), "--clock", "virtual",
+        "--duration", "20", "--goto", "1.5,1.0", "--sim-obstacle", "0.5,0.3",
+        "--log-format", "json",
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    events = _events(done.stderr)
+    messages = [e["msg"] for e in events]
+    warm = [e for e in events if e["msg"].startswith("compiled kernels in")]
+    assert len(warm) == 1, messages
+    verdicts = [e for e in events if "compiled_in_loop" in e]
+    assert len(verdicts) == 1, messages
+    assert verdicts[0]["compiled_in_loop"] == [], verdicts[0]["msg"]
+    # The cycles did run the stages: the planner drove the robot there around the obstacle.
+    assert "arrived at target (+1.50, +1.00)" in messages
+
+
+def _module_with_a_kernel() -> ModuleType:
+    module = ModuleType("tests.csfd.kernel_example")
+
+    def double(x: Any) -> Any:
+        return 2 * x
+
+    double.__module__ = module.__name__
+    kernel = njit(double)  # no cache: nothing lands in the repository's __pycache__
+    module.double = kernel  # type: ignore[attr-defined]
+    module.warm_up = lambda: kernel(np.zeros(2))  # type: ignore[attr-defined]
+    return module
+
+
+def test_a_kernel_compiled_after_the_warm_up_is_named() -> None:
+    module = _module_with_a_kernel()
+    watch = KernelWarmUp((module,))
+    figures = watch.run()
+    assert (figures.kernels, figures.specialisations) == (1, 1)
+    module.double(np.ones(3))  # the warmed type: nothing new
+    assert watch.compiled_since_warm_up() == ()
+    module.double(np.ones(3, dtype=np.float32))  # a type the warm-up missed
+    assert watch.compiled_since_warm_up() == ("tests.csfd.kernel_example.double",)
+    assert watch.status()["compiled_after_warm_up"] == ["tests.csfd.kernel_example.double"]
+
+
+def test_every_kernel_module_is_warmed() -> None:
+    # A module with kernels beside the listed ones would compile them in the loop unseen.
+    listed = {m.__name__ for m in KERNEL_MODULES}
+    assert all(callable(getattr(m, "warm_up", None)) for m in KERNEL_MODULES)
+    found = {name.rsplit(".", 1)[0] for name in kernels()}
+    assert found == listed
+    root = Path(__file__).resolve().parents[2]
+    with_cache = {
+        ".".join(p.relative_to(root).with_suffix("").parts)
+        for package in ("csfd", "drivers", "planners")
+        for p in (root / package).rglob("*.py")
+        if "cache=True" in p.read_text()
+    }
+    assert with_cache - {"csfd.warmup"} == listed
