@@ -7,21 +7,18 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 from pathlib import Path
-from typing import Any
-
-import numpy as np
+from typing import TYPE_CHECKING, Any
 
 from csfd.cliargs import add_config_dir, add_plot, positive_int, writable_file
-from csfd.config import load_config
 from csfd.errors import UsageError
 from csfd.runinfo import with_run_info
-from csfd.vision import tsai, tsai_calibration
-from csfd.vision.calibration import write_delaunay, write_tsai
-from csfd.vision.config import CameraMount
-from csfd.vision.delaunay import SampleError, read_samples
-from csfd.vision.mount import mount_camera
+
+if TYPE_CHECKING:
+    from csfd.vision import tsai
+    from csfd.vision.config import CameraMount
 
 
 def configure(p: argparse.ArgumentParser) -> None:
@@ -95,6 +92,11 @@ def _tell_destination(args: argparse.Namespace, out: Path) -> None:
 
 
 def _tsai(args: argparse.Namespace) -> int:
+    # The calibration's numerics (numpy, scipy) only once the work starts.
+    from csfd.config import load_config
+    from csfd.vision import tsai
+    from csfd.vision.calibration import write_tsai
+
     cfg = load_config(args.config_dir, args.robot)
     if args.camera not in cfg.vision.cameras:
         raise UsageError(f"no camera {args.camera!r}; configured: {', '.join(cfg.vision.cameras)}")
@@ -122,7 +124,7 @@ def _tsai(args: argparse.Namespace) -> int:
         "cy_px": cam.cy_px,
         "sx": cam.sx,
         "t": [cam.tx, cam.ty, cam.tz],
-        "r_deg": [float(np.degrees(a)) for a in (cam.rx_rad, cam.ry_rad, cam.rz_rad)],
+        "r_deg": [math.degrees(a) for a in (cam.rx_rad, cam.ry_rad, cam.rz_rad)],
         "distorted_error_mean_px": errs.distorted_image_px.mean,
         "distorted_error_max_px": errs.distorted_image_px.max,
         "normalized_calibration_error": errs.normalized,
@@ -137,6 +139,9 @@ def _tsai_camera(
 ) -> tuple[tsai.TsaiCamera, str]:
     """The calibrated camera and what kind of calibration gave it: extrinsic only on
     --intrinsics, else coplanar or not as the points are, basic or --full."""
+    from csfd.vision import tsai, tsai_calibration
+    from csfd.vision.mount import mount_camera
+
     if args.intrinsics is not None:
         from csfd.vision.calibration import TsaiMapper, load_mapper
 
@@ -163,6 +168,9 @@ def _tsai_camera(
 
 
 def _delaunay(args: argparse.Namespace) -> int:
+    from csfd.vision.calibration import write_delaunay
+    from csfd.vision.delaunay import SampleError, read_samples
+
     try:
         m = read_samples(args.samples)
     except SampleError as e:
@@ -198,6 +206,7 @@ def _report(args: argparse.Namespace, result: dict[str, Any]) -> None:
 
 def _colours(args: argparse.Namespace) -> int:
     import cv2
+    import numpy as np
 
     from csfd.vision.segmentation import learn_class
     from drivers.camera.replay import load_image

@@ -20,9 +20,7 @@ import asyncio
 import dataclasses
 import math
 import sys
-from typing import Any
-
-import numpy as np
+from typing import TYPE_CHECKING, Any
 
 from csfd.cliargs import EXIT_FAILURE, add_plot, non_negative_float, positive_float, positive_int
 from csfd.commands.device import (
@@ -40,10 +38,12 @@ from csfd.config import load_config
 from csfd.errors import UsageError
 from csfd.progress import waiting
 from csfd.runinfo import with_run_line
-from drivers.lms200.client import Lms200Client
-from drivers.lms200.codec import BAUD_RATES, Variant
-from drivers.lms200.config import LaserConfig
-from drivers.lms200.scan import Scan
+from drivers.lms200.settings import BAUD_RATES, Variant
+
+if TYPE_CHECKING:
+    from drivers.lms200.client import Lms200Client
+    from drivers.lms200.config import LaserConfig
+    from drivers.lms200.scan import Scan
 
 # Bringing the laser up takes a fraction of a second against the simulator; a real LMS200 may
 # need a probe round at each of four rates (up to 3 s per mode change) and, just powered, up to
@@ -86,6 +86,9 @@ def _variant(text: str) -> Variant:
 
 
 def _device(args: argparse.Namespace) -> int:
+    # The client and its codec (numpy, numba) only once the work starts: --help stays light.
+    from drivers.lms200.client import Lms200Client
+
     config = load_config(args.config_dir, args.robot)
     laser = config.laser
     changes: dict[str, Any] = {}
@@ -127,6 +130,8 @@ def scan_record(scan: Scan) -> dict[str, Any]:
 
 
 def _human(scan: Scan) -> str:
+    import numpy as np
+
     r = scan.range_m
     valid = ~np.isnan(r)
     if valid.any():

@@ -17,12 +17,13 @@ import argparse
 import json
 import sys
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from csfd.cliargs import add_config_dir, add_plot
-from csfd.config import load_layers
 from csfd.errors import UsageError
-from csfd.scenarios.planner import Outcome, outcome_json, parse_scenario, run_scenario
+
+if TYPE_CHECKING:
+    from csfd.scenarios.planner import Outcome
 
 
 def configure(p: argparse.ArgumentParser) -> None:
@@ -36,6 +37,8 @@ def configure(p: argparse.ArgumentParser) -> None:
 
 
 def _human(name: str, outcomes: list[Outcome]) -> str:
+    from csfd.scenarios.planner import outcome_json
+
     lines = [f"{name}:"]
     for o in outcomes:
         if o.error is not None:
@@ -96,6 +99,10 @@ def _read_scenarios(spec: str) -> list[tuple[str, Any]]:
 
 
 def handle(args: argparse.Namespace) -> int:
+    # The planners (numpy, numba) only once the work starts: --help stays light.
+    from csfd.config import load_layers
+    from csfd.scenarios.planner import outcome_json, parse_scenario, run_scenario
+
     merged, _ = load_layers(args.config_dir, None)
     defaults = {"field": merged.get("field", {}), "planner": merged.get("planner", {})}
     items = _read_scenarios(args.scenario)

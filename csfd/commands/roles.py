@@ -14,14 +14,14 @@ import argparse
 import json
 import tomllib
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from csfd.cliargs import add_config_dir, add_plot
-from csfd.config import build_section
-from csfd.coordination.scenario import Scenario, ScenarioResult, run_scenario
 from csfd.errors import UsageError
 from csfd.runinfo import with_run_info
-from csfd.scenarios.match import team_coordination
+
+if TYPE_CHECKING:
+    from csfd.coordination.scenario import Scenario, ScenarioResult
 
 
 def configure(p: argparse.ArgumentParser) -> None:
@@ -35,6 +35,9 @@ def configure(p: argparse.ArgumentParser) -> None:
 
 
 def load_scenario(path: Path) -> Scenario:
+    from csfd.config import build_section
+    from csfd.coordination.scenario import Scenario
+
     try:
         with path.open("rb") as f:
             data = tomllib.load(f)
@@ -61,6 +64,10 @@ def scenario_json(res: ScenarioResult) -> dict[str, Any]:
 
 
 def handle(args: argparse.Namespace) -> int:
+    # The coordination (numpy, numba) only once the work starts: --help stays light.
+    from csfd.coordination.scenario import run_scenario
+    from csfd.scenarios.match import team_coordination
+
     config, fg, _names, _keeper = team_coordination(args.config_dir)
     scn = load_scenario(args.scenario)
     res = run_scenario(scn, config, fg)

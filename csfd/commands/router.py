@@ -16,16 +16,13 @@ import dataclasses
 import json
 import logging
 import signal
-from typing import Any
-
-import zenoh
+from typing import TYPE_CHECKING, Any
 
 from csfd.cliargs import add_config_dir
-from csfd.config import build_section, load_layers
 from csfd.errors import UsageError
-from csfd.runinfo import run_info
-from teamnet.config import TeamnetConfig
-from teamnet.zconfig import ROUTER_NAME, SecurityConfigError, zenoh_config
+
+if TYPE_CHECKING:
+    import zenoh
 
 _LOGGER = logging.getLogger(__name__)
 
@@ -56,6 +53,11 @@ def configure(p: argparse.ArgumentParser) -> None:
 
 
 def router_config(args: argparse.Namespace) -> tuple[zenoh.Config, dict[str, Any]]:
+    # zenoh and the team's settings only once the work starts: --help stays light.
+    from csfd.config import build_section, load_layers
+    from teamnet.config import TeamnetConfig
+    from teamnet.zconfig import ROUTER_NAME, SecurityConfigError, zenoh_config
+
     merged, origin = load_layers(args.config_dir, None)
     file = origin.get("teamnet.mode", str(args.config_dir / "defaults.toml"))
     cfg: TeamnetConfig = build_section(TeamnetConfig, merged.get("teamnet", {}), file)
@@ -87,6 +89,10 @@ def router_config(args: argparse.Namespace) -> tuple[zenoh.Config, dict[str, Any
 
 
 async def serve(zc: zenoh.Config, info: dict[str, Any], as_json: bool) -> None:
+    import zenoh
+
+    from csfd.runinfo import run_info
+
     loop = asyncio.get_running_loop()
     stop = asyncio.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):

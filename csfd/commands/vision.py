@@ -5,21 +5,19 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import math
 from pathlib import Path
-
-import numpy as np
+from typing import TYPE_CHECKING
 
 from csfd.cliargs import add_config_dir, add_plot, numbers
-from csfd.config import Config, load_config
 from csfd.errors import UsageError
-from csfd.model.geometry import Point, Pose2D
 from csfd.runinfo import with_run_info
-from csfd.sim.world import World
-from csfd.vision.config import CameraConfig
-from csfd.vision.pipeline import Pipeline, VisionPercepts
-from csfd.vision.segmentation import ColourTable
-from csfd.vision.task import load_camera_mapper, open_source
-from drivers.camera.source import CameraError, Frame
+
+if TYPE_CHECKING:
+    from csfd.config import Config
+    from csfd.vision.config import CameraConfig
+    from csfd.vision.pipeline import VisionPercepts
+    from drivers.camera.source import Frame
 
 
 def configure(p: argparse.ArgumentParser) -> None:
@@ -53,6 +51,12 @@ def configure(p: argparse.ArgumentParser) -> None:
 
 
 def _run(args: argparse.Namespace) -> int:
+    # The pipeline and the synthetic camera (numpy, OpenCV, numba) only once the work starts.
+    from csfd.config import load_config
+    from csfd.vision.pipeline import Pipeline
+    from csfd.vision.segmentation import ColourTable
+    from csfd.vision.task import load_camera_mapper
+
     cfg = load_config(args.config_dir, args.robot)
     vc = cfg.vision
     if args.camera not in vc.cameras:
@@ -105,6 +109,11 @@ def _run(args: argparse.Namespace) -> int:
 def _one_frame(args: argparse.Namespace, cfg: Config, cam: CameraConfig) -> tuple[str, Frame]:
     """The source's name and one frame of it (the synthetic camera: of a World with the
     robot at --pose and the ball at --ball)."""
+    from csfd.model.geometry import Point, Pose2D
+    from csfd.sim.world import World
+    from csfd.vision.task import open_source
+    from drivers.camera.source import CameraError
+
     world = None
     if cam.source == "synthetic":
         x, y, th = args.pose
@@ -138,7 +147,7 @@ def _print_percepts(percepts: VisionPercepts) -> None:
             "no mapping for its pixel"
             if p.position is None or p.distance_m is None or p.bearing_rad is None
             else f"at ({p.position.x_m:.3f}, {p.position.y_m:.3f}) m, distance "
-            f"{p.distance_m:.3f} m, bearing {np.degrees(p.bearing_rad):.2f} deg"
+            f"{p.distance_m:.3f} m, bearing {math.degrees(p.bearing_rad):.2f} deg"
         )
         print(f"{p.kind}: pixel ({p.u_px:.1f}, {p.v_px:.1f}), {p.area_px} px, {where}")
     if percepts.ball is None:

@@ -9,9 +9,10 @@ import sys
 import pytest
 
 from csfd.commands import COMMANDS
+from csfd.commands.device import KINDS
 from tests.cli.helpers import REPO, STEP_S, csfd
 
-HEAVY = ("numpy", "scipy", "numba", "zenoh", "matplotlib", "cv2")
+HEAVY = ("numpy", "scipy", "numba", "zenoh", "matplotlib", "cv2", "pymunk")
 
 # Run in a fresh interpreter: which packages `main(argv)` imported, as a JSON list.
 _PROBE = """
@@ -63,15 +64,27 @@ def test_help_needs_no_heavy_package(argv: tuple[str, ...]) -> None:
     assert _probe(*argv) == {"code": 0, "heavy": []}
 
 
+# Every command's own --help, and each device kind's: a command module defers its work's
+# imports to its handler, so its options are told (and checked) at once.
+_COMMAND_HELPS = [
+    *((c.name, "--help") for c in COMMANDS),
+    *((side, kind, "--help") for side in ("device", "sim-device") for kind, _, _ in KINDS),
+]
+
+
+@pytest.mark.parametrize("argv", _COMMAND_HELPS, ids=" ".join)
+def test_a_commands_help_needs_no_heavy_package(argv: tuple[str, ...]) -> None:
+    assert _probe(*argv) == {"code": 0, "heavy": []}
+
+
 def test_a_config_error_comes_before_the_daemon_is_imported() -> None:
-    # The configuration itself needs numpy (its sections' types); the daemon's packages wait.
     result = _probe("run", "--robot", "nosuch")
-    assert result["code"] == 2
-    assert set(result["heavy"]) <= {"numpy"}  # type: ignore[arg-type]
+    assert result == {"code": 2, "heavy": []}
 
 
 def test_a_bad_option_stops_before_its_benchmark_runs() -> None:
     # bench loop imports numpy for its figures, but nothing of the daemon or the network.
     result = _probe("bench", "loop", "--seconds", "-1")
     assert result["code"] == 2
-    assert set(result["heavy"]) <= {"numpy"}  # type: ignore[arg-type]
+    heavy = result["heavy"]
+    assert isinstance(heavy, list) and set(heavy) <= {"numpy"}
