@@ -25,7 +25,7 @@ import sys
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from csfd.cliargs import add_config_dir, positive_float
+from csfd.cliargs import add_config_dir, non_negative_float, positive_float, probability
 from csfd.commands.view import DEFAULT_PORT, view_port
 from csfd.errors import UsageError
 
@@ -67,28 +67,14 @@ def configure(p: argparse.ArgumentParser) -> None:
         help="virtual time, in this process: as fast as the machine computes, repeatable by seed",
     )  # fmt: skip
     p.add_argument(
-        "--link-latency-ms", type=_non_negative, default=None, metavar="MS",
+        "--link-latency-ms", type=non_negative_float, default=None, metavar="MS",
         help="--fast: the team network's one-way latency (default 5 ms, jitter 2 ms)",
     )  # fmt: skip
     p.add_argument(
-        "--link-loss", type=_probability, default=None, metavar="P",
+        "--link-loss", type=probability, default=None, metavar="P",
         help="--fast: the share of team messages lost (default 0.01)",
     )  # fmt: skip
     p.set_defaults(handler=handle)
-
-
-def _non_negative(text: str) -> float:
-    value = float(text)
-    if not value >= 0.0 or value == float("inf"):
-        raise argparse.ArgumentTypeError(f"must be a finite number >= 0, got {text}")
-    return value
-
-
-def _probability(text: str) -> float:
-    value = float(text)
-    if not 0.0 <= value <= 1.0:
-        raise argparse.ArgumentTypeError(f"must be in [0, 1], got {text}")
-    return value
 
 
 def _format(summary: dict[str, Any]) -> str:
