@@ -114,6 +114,11 @@ class FieldModel:
             np.minimum(np.minimum(hl - gx, hl + gx), np.minimum(hw - gy, hw + gy)) - r
         )
 
+    @property
+    def tables_built(self) -> int:
+        """How many contact distances have their tables (each is built once, in ~10-50 ms)."""
+        return len(self._tables)
+
     def tables_for(self, contact_m: float) -> ObjectTables:
         """The potential, gradient and clearance of an object of this contact distance whose
         centre lies at each sub-cell offset (qy, qx) of its cell, at the centres of the

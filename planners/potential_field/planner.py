@@ -105,6 +105,8 @@ class PotentialFieldPlanner:
         process takes a few hundred ms), so that no control cycle pays for it."""
         f = self.field
         self.prepare(2.0 * f.robot_radius_m)
+        # The ball is an obstacle too: its tables took a daemon's first plan past a period.
+        self.prepare(f.robot_radius_m + f.ball_radius_m)
         mate = Obstacle(0.0, 0.1, f.robot_radius_m)
         self.plan(PlanningSnapshot(f, Pose2D(-1.0, 0.0, 0.0), (mate,)), Point(1.0, 0.0))
 

@@ -18,7 +18,12 @@ from typing import Any
 import numpy as np
 from numba import njit
 
+from csfd.config import load_config
+from csfd.model.geometry import Point, Pose2D
+from csfd.modeling.obstacles import ObstacleDetectionParams
 from csfd.warmup import KERNEL_MODULES, KernelWarmUp, kernels
+from planners.potential_field.planner import PotentialFieldPlanner
+from planners.snapshot import Obstacle, PlanningSnapshot
 from tests.conftest import run_csfd
 
 
@@ -42,6 +47,23 @@ def test_the_daemon_compiles_no_kernel_in_its_loop(etc_copy: Path) -> None:
     assert verdicts[0]["compiled_in_loop"] == [], verdicts[0]["msg"]
     # The cycles did run the stages: the planner drove the robot there around the obstacle.
     assert "arrived at target (+1.50, +1.00)" in messages
+
+
+def test_the_planners_first_plan_builds_no_tables_after_its_warm_up(etc_copy: Path) -> None:
+    # Each contact distance's tables take 10-50 ms to build: the ball's, built in the first
+    # plan that went around it, took a daemon's cycle 3 to 129 ms (one tick skipped).
+    config = load_config(etc_copy, "alpha")
+    field = config.field
+    planner = PotentialFieldPlanner(field, config.planner.potential)  # not the shared one
+    planner.warm_up()
+    built = planner.model.tables_built
+    mate = Obstacle(1.0, 1.0, field.robot_radius_m, "bravo")
+    seen = Obstacle(0.0, -1.0, ObstacleDetectionParams().radius_m)  # a laser's obstacle disc
+    snapshot = PlanningSnapshot(
+        field, Pose2D(-2.0, 0.0, 0.0), (mate, seen), ball=Point(0.5, 0.2), avoid_ball=True
+    )
+    planner.plan(snapshot, Point(2.0, 0.5))
+    assert planner.model.tables_built == built
 
 
 def _module_with_a_kernel() -> ModuleType:
