@@ -40,6 +40,7 @@ import asyncio
 import contextlib
 import contextvars
 import dataclasses
+import gc
 import logging
 import math
 import os
@@ -60,7 +61,6 @@ from csfd.clock import VirtualClock
 from csfd.compose import MatchDaemon, build_match_daemon
 from csfd.config import DEFAULT_CONFIG_DIR, Config, config_digest, load_team
 from csfd.errors import CsfdError
-from csfd.model.geometry import Pose2D
 from csfd.sim.host import STEP_PERIOD_S, HostError, MatchPlay, kicks_of
 from csfd.sim.launcher import RobotChange, check_changes, commit_of
 from csfd.sim.match_config import MatchConfig, Team, load_match_config
@@ -257,13 +257,14 @@ class FastMatch:
             raise FastMatchError(f"no team members in {options.config_dir}/team.toml")
         self.digest = config_digest({"match": self.match, "team": source})
         self.robots = tuple(source)
-        self._pending = check_changes(options.changes, self.robots)  # UsageError before any work
         # csfd vs csfd: the other side's daemons, configured from ours (csfd.sim.versus).
         try:
             theirs = mirror_team(source) if options.opponents == VERSUS_PRESET else {}
         except VersusError as e:
             raise FastMatchError(str(e)) from e
         self.their_robots = tuple(theirs)
+        # Either side's daemons can be taken off (UsageError before any work).
+        self._pending = check_changes(options.changes, self.robots + self.their_robots)
         self.socket_dir = Path(tempfile.mkdtemp(prefix="csfd-fast-"))
         self.network = MemoryNetwork(self.clock, _seeded(options.seed, 0, 0), options.link)
         first = source[self.robots[0]]
@@ -330,6 +331,7 @@ class FastMatch:
         self.exit_codes: dict[str, int | None] = {}
         self._stages_at_kickoff: dict[str, dict[str, float]] = {}
         self._tasks_at_kickoff: dict[tuple[str, str], float] = {}
+        self._frozen = False  # the start-up heap frozen (gc.freeze) while the match plays
 
     def _private(self, config: Config, index: int) -> Config:
         """The robot's configuration in this match: status socket in the match's directory,
@@ -368,9 +370,9 @@ class FastMatch:
         played = 0.0 if ref is None else ref.played_s
         while self._pending and self._pending[0].t_s <= played:
             c = self._pending.pop(0)
-            if c.put_back:
-                s = self._configs[c.robot][1].robot.sim_start
-                self.play.put_back(c.robot, Pose2D(s.x_m, s.y_m, s.theta_rad))
+            if c.put_back:  # at its start pose, the other side's in its frame
+                mirrored = c.robot in self.their_robots
+                self.play.put_back(c.robot, world_start(self._configs[c.robot][1], mirrored))
                 self.daemons[c.robot] = self._build_daemon(c.robot)
                 self.watch[c.robot].cycles_at_kickoff = 0
                 self._stages_at_kickoff.pop(c.robot, None)
@@ -421,6 +423,11 @@ class FastMatch:
             self.watch[r].cycles_at_kickoff = d.robot.counters["cycles"]
         self._stages_at_kickoff = self.stage_s()
         self._tasks_at_kickoff = dict(_task_times())
+        # The start-up heap (numpy, numba, scipy, every daemon's configuration, maps and
+        # planners) out of the collector's way: a full collection traversed it all, 0.3 s of
+        # CPU each (csfd.collector does the same for a daemon of its own process).
+        gc.freeze()
+        self._frozen = True
         while not play.finished and not self.stop.is_set():
             if dead := [r for r, t in tasks.items() if t.done()]:
                 raise FastMatchError(f"daemon {dead[0]} stopped in the match (see the log)")
@@ -461,6 +468,9 @@ class FastMatch:
             if not self.stop.is_set():
                 await self._referee(tasks)
         finally:
+            if self._frozen:
+                gc.unfreeze()
+                self._frozen = False
             self.play.world.halt()
             for d in self.daemons.values():
                 d.daemon.request_stop()

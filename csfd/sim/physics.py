@@ -381,27 +381,30 @@ class Physics:
             for g in r.gates:
                 g.sensor = not closed
 
-    def _update_flippers(self, r: _Robot) -> None:
+    def _update_flippers(self, r: _Robot, now_s: float, ball: pymunk.Vec2d) -> None:
         """Close on a ball in the kicker's zone within the holding limits (commanded: closed
-        as commanded, within the same limits); open otherwise."""
+        as commanded, within the same limits); open otherwise. `now_s` and `ball` (the ball's
+        position) are the substep's: read once for every robot."""
         fc, kc = self.config.flippers, self.config.kicker
         within_limits = (
             0.0 <= r.v_m_s <= fc.hold_speed_max_m_s
             and abs(r.omega_rad_s) <= fc.hold_turn_max_rad_s
-            and self.time_s - r.last_kick_s >= fc.release_s
+            and now_s - r.last_kick_s >= fc.release_s
         )
         if r.flippers_commanded is not None:
             self._set_flippers(r, closed=r.flippers_commanded and within_limits)
             return
-        b, ball = r.body.position, self.ball.position
-        near = (ball - b).length <= r.radius_m + self.geometry.ball_radius_m + kc.zone_gap_m
+        near = (
+            ball - r.body.position
+        ).length <= r.radius_m + self.geometry.ball_radius_m + kc.zone_gap_m
         hold = near and within_limits and (r.closed or self.ball_in_kick_zone(r.name))
         self._set_flippers(r, closed=hold)
 
     def _substep(self, h: float) -> None:
         rc = self.config.robot
+        now_s, ball = self.time_s, self.ball.position  # the flippers move no body
         for r in self._robots.values():
-            self._update_flippers(r)
+            self._update_flippers(r, now_s, ball)
             r.v_m_s = _ramp(r.v_m_s, r.v_cmd_m_s, rc.accel_m_s2, rc.decel_m_s2, h)
             r.omega_rad_s = _ramp(
                 r.omega_rad_s, r.omega_cmd_rad_s, rc.rot_accel_rad_s2, rc.rot_accel_rad_s2, h
@@ -426,15 +429,20 @@ class Physics:
 
     def robot_pose(self, name: str) -> Pose2D:
         b = self._robot(name).body
-        return Pose2D(b.position.x, b.position.y, wrap_angle(b.angle))
+        p = b.position  # each pymunk property read crosses into C: once each
+        return Pose2D(p.x, p.y, wrap_angle(b.angle))
 
     def robot_velocity(self, name: str) -> tuple[float, float]:
         """Forward speed (m/s) and turn rate (rad/s) of the body, as odometry would see it."""
         b = self._robot(name).body
-        return (
-            b.velocity.x * math.cos(b.angle) + b.velocity.y * math.sin(b.angle),
-            b.angular_velocity,
-        )
+        v, a = b.velocity, b.angle
+        return v.x * math.cos(a) + v.y * math.sin(a), b.angular_velocity
+
+    def robot_state(self, name: str) -> tuple[Pose2D, float]:
+        """`robot_pose` and the forward speed of `robot_velocity` in one read of the body."""
+        b = self._robot(name).body
+        p, v, a = b.position, b.velocity, b.angle
+        return Pose2D(p.x, p.y, wrap_angle(a)), v.x * math.cos(a) + v.y * math.sin(a)
 
     def ball_position(self) -> Point:
         return Point(self.ball.position.x, self.ball.position.y)

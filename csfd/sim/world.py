@@ -231,8 +231,8 @@ class World:
         if ph.step(dt_s) == 0:
             return
         for name, body in self._robots.items():
-            v_m_s = ph.robot_velocity(name)[0]
-            self._robots[name] = dataclasses.replace(body, pose=ph.robot_pose(name), v_m_s=v_m_s)
+            pose, v_m_s = ph.robot_state(name)
+            self._robots[name] = Body(name, pose, body.radius_m, body.team, v_m_s)
         self._ball = ph.ball_position()
 
     # -- queries -------------------------------------------------------------------------------

@@ -270,6 +270,26 @@ def test_the_same_inputs_give_the_same_trajectory_bit_for_bit() -> None:
     assert run_script(fresh()) == run_script(fresh())
 
 
+def test_the_world_reads_back_each_body_as_its_pose_and_forward_speed() -> None:
+    # World.step reads every body once per step (Physics.robot_state): the same pose and
+    # speed as the separate readers, the team and radius kept, for a body driving and turning.
+    w = physics_world()
+    w.add_robot("a", Pose2D(-1.0, 0.0, 0.4), team="us")
+    w.add_robot("b", Pose2D(1.0, 0.5, -2.0), radius_m=0.2, team="them")
+    w.set_command("a", 0.8, 1.5)
+    w.set_command("b", -0.4, -0.7)
+    physics = w.physics
+    assert physics is not None
+    for _ in range(30):
+        w.step(H)
+        for name in ("a", "b"):
+            body = w.robot(name)
+            assert body.pose == physics.robot_pose(name)
+            assert body.v_m_s == physics.robot_velocity(name)[0]
+            assert body.v_m_s != 0.0
+    assert (w.robot("a").team, w.robot("b").team, w.robot("b").radius_m) == ("us", "them", 0.2)
+
+
 def test_bad_commands_and_steps_are_refused_with_one_clear_error() -> None:
     w = physics_world()
     w.add_robot("a", Pose2D(0.0, 0.0, 0.0))
