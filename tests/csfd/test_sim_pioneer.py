@@ -18,6 +18,7 @@ from drivers.p2os.commands import Command
 from drivers.p2os.sim import SimPose, SimState
 from tests.conftest import ETC
 from tests.drivers.clocks import ManualClock
+from tests.sim.pioneer_sim import open_pioneer
 
 CONFIG = load_config(ETC, "alpha")
 # Bound on each awaited step over the pty (a hang guard for a loaded machine, not a limit).
@@ -42,13 +43,8 @@ def test_simulated_pioneer_drives_its_robot_and_stalls_at_the_wall() -> None:
     w = World(CONFIG.field)
     w.add_robot("alpha", Pose2D(3.8, 0.0 + 1.5, 0.0))  # 0.7 m from the end wall at x = 4.5
     clock = ManualClock(0.0)
-    sim = simulated_pioneer(w, "alpha", CONFIG.pioneer, clock=clock)
+    sim = open_pioneer(w, "alpha", CONFIG.pioneer, clock)
     assert sim.settings.identity.subclass == CONFIG.pioneer.model
-    sim.attach(_NullLink())
-    for cmd in (Command.SYNC0, Command.SYNC1, Command.SYNC2, Command.OPEN):
-        sim.feed(encode_command(cmd))
-    assert sim.state is SimState.OPEN
-    sim.feed(encode_command(Command.ENABLE, 1))
     sim.feed(encode_command(Command.VEL, 400))
     for _ in range(40):
         clock.t += 0.1
@@ -61,18 +57,6 @@ def test_simulated_pioneer_drives_its_robot_and_stalls_at_the_wall() -> None:
     assert sim.sip().left_stalled
     # Odometry counted only the distance really driven.
     assert sim.odo.x_m == pytest.approx(pose.x_m - 3.8, abs=0.01)
-
-
-class _NullLink:
-    def write(self, data: bytes) -> None:
-        pass
-
-    def line_baud(self) -> int | None:
-        return None
-
-    @property
-    def connected(self) -> bool:
-        return True
 
 
 async def test_client_over_a_pty_sees_the_world_stall() -> None:

@@ -22,14 +22,12 @@ from csfd.model.sensing import LaserScan, OdometryReading
 from csfd.modeling import pose as pose_step
 from csfd.sim.lms200 import WorldLaserView, mount_pose
 from csfd.sim.match_config import load_match_config
-from csfd.sim.pioneer import simulated_pioneer
 from csfd.sim.world import World
 from drivers.p2os.codec import encode_command
 from drivers.p2os.commands import Command
-from drivers.p2os.sim import PioneerSim, SimState
 from tests.conftest import ETC
-from tests.csfd.test_sim_pioneer import _NullLink
 from tests.drivers.clocks import ManualClock
+from tests.sim.pioneer_sim import open_pioneer
 
 CONFIG = load_config(ETC, "bravo")
 PHYSICS = load_match_config(ETC).physics
@@ -54,16 +52,6 @@ class Trace:
     true_turn_rad: float
 
 
-def _open_pioneer(world: World, clock: ManualClock) -> PioneerSim:
-    sim = simulated_pioneer(world, "bravo", CONFIG.pioneer, clock=clock)
-    sim.attach(_NullLink())
-    for cmd in (Command.SYNC0, Command.SYNC1, Command.SYNC2, Command.OPEN):
-        sim.feed(encode_command(cmd))
-    assert sim.state is SimState.OPEN
-    sim.feed(encode_command(Command.ENABLE, 1))
-    return sim
-
-
 def _pinned_and_turning(
     push_mm_s: int, seconds: float, start: Pose2D = START, believed: Pose2D = START,
     drive_in_s: float = 2.0,
@@ -76,7 +64,7 @@ def _pinned_and_turning(
     world.add_robot("bravo", start, team="us")
     world.ball = Point(2.0, 2.0)
     clock = ManualClock(0.0)
-    sim = _open_pioneer(world, clock)
+    sim = open_pioneer(world, "bravo", CONFIG.pioneer, clock)
     view = WorldLaserView(world, "bravo", mount_pose(CONFIG.laser), 8.0)
     setup = pose_step.setup_from_config(CONFIG.localization, CONFIG.field, mount_pose(CONFIG.laser))
     memory = pose_step.PoseMemory.starting_at(believed, CONFIG.localization)

@@ -12,14 +12,13 @@ from csfd.config import load_config
 from csfd.model.geometry import Point, Pose2D
 from csfd.sim.match_config import load_match_config
 from csfd.sim.odometry_slip import NO_SLIP, OdometrySlip
-from csfd.sim.pioneer import simulated_pioneer
 from csfd.sim.world import World
 from drivers.p2os.codec import encode_command
 from drivers.p2os.commands import Command
-from drivers.p2os.sim import PioneerSim, SimState
+from drivers.p2os.sim import PioneerSim
 from tests.conftest import ETC
-from tests.csfd.test_sim_pioneer import _NullLink
 from tests.drivers.clocks import ManualClock
+from tests.sim.pioneer_sim import open_pioneer
 
 CONFIG = load_config(ETC, "alpha")
 PHYSICS = load_match_config(ETC).physics
@@ -31,12 +30,7 @@ START = Pose2D(-3.0, 0.0, 0.0)
 def _drive(world: World, slip: OdometrySlip, seconds: float) -> tuple[PioneerSim, Pose2D]:
     """Straight on at 0.4 m/s (the FLASH default's top speed) for `seconds`."""
     clock = ManualClock(0.0)
-    sim = simulated_pioneer(world, "alpha", CONFIG.pioneer, clock=clock, slip=slip)
-    sim.attach(_NullLink())
-    for cmd in (Command.SYNC0, Command.SYNC1, Command.SYNC2, Command.OPEN):
-        sim.feed(encode_command(cmd))
-    assert sim.state is SimState.OPEN
-    sim.feed(encode_command(Command.ENABLE, 1))
+    sim = open_pioneer(world, "alpha", CONFIG.pioneer, clock, slip=slip)
     sim.feed(encode_command(Command.VEL, 400))
     for _ in range(round(seconds / TICK_S)):
         clock.t += TICK_S

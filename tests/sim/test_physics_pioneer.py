@@ -14,31 +14,21 @@ from csfd.config import load_config
 from csfd.model.geometry import Point, Pose2D
 from csfd.sim.lms200 import WorldLaserView
 from csfd.sim.match_config import load_match_config
-from csfd.sim.pioneer import PhysicsBody, SimulatedPioneerDevice, simulated_pioneer
+from csfd.sim.pioneer import PhysicsBody, SimulatedPioneerDevice
 from csfd.sim.world import World
 from drivers.p2os.client import PioneerClient
 from drivers.p2os.codec import encode_command
 from drivers.p2os.commands import Command
-from drivers.p2os.sim import PioneerSim, SimState
+from drivers.p2os.sim import PioneerSim
 from tests.conftest import ETC
-from tests.csfd.test_sim_pioneer import _NullLink
 from tests.drivers.clocks import ManualClock
+from tests.sim.pioneer_sim import open_pioneer
 
 CONFIG = load_config(ETC, "alpha")
 PHYSICS = load_match_config(ETC).physics
 TICK_S = 0.02  # the world host steps about this often
 # A bound against hangs in virtual seconds (they run as fast as they compute).
 VIRTUAL_BOUND_S = 30.0
-
-
-def _open_pioneer(world: World, clock: ManualClock) -> PioneerSim:
-    sim = simulated_pioneer(world, "alpha", CONFIG.pioneer, clock=clock)
-    sim.attach(_NullLink())
-    for cmd in (Command.SYNC0, Command.SYNC1, Command.SYNC2, Command.OPEN):
-        sim.feed(encode_command(cmd))
-    assert sim.state is SimState.OPEN
-    sim.feed(encode_command(Command.ENABLE, 1))
-    return sim
 
 
 def _run(world: World, sim: PioneerSim, clock: ManualClock, seconds: float) -> None:
@@ -55,7 +45,7 @@ def test_physics_pioneer_drives_and_its_wheels_stall_against_the_wall() -> None:
     world.add_robot("alpha", Pose2D(3.5, 1.0, 0.0), team="us")  # 0.75 m from the end wall
     world.ball = Point(-3.0, -2.0)
     clock = ManualClock(0.0)
-    sim = _open_pioneer(world, clock)
+    sim = open_pioneer(world, "alpha", CONFIG.pioneer, clock)
     assert isinstance(sim.body, PhysicsBody)
     sim.feed(encode_command(Command.VEL, 400))
     _run(world, sim, clock, 1.0)
@@ -81,7 +71,7 @@ def test_kicker_pulse_on_digout_kicks_a_ball_in_the_zone() -> None:
     world.add_robot("alpha", Pose2D(0.0, 0.0, 0.0), team="us")
     r = CONFIG.field.robot_radius_m + CONFIG.field.ball_radius_m
     clock = ManualClock(0.0)
-    sim = _open_pioneer(world, clock)
+    sim = open_pioneer(world, "alpha", CONFIG.pioneer, clock)
     body = sim.body
     assert isinstance(body, PhysicsBody)
     bit = CONFIG.pioneer.kicker_bit
