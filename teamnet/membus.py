@@ -4,7 +4,9 @@ One `MemoryNetwork` is the medium of a match: every node gets a `MemoryBus` from
 published payload reaches every other open bus with a matching subscription after a latency
 drawn uniformly from `latency_s` +- `jitter_s`, or is lost with probability `loss` (drawn
 per receiver); a link never reorders (as a TCP link does not: a message waits for the one
-before it). Token changes take the same latency. Everything random comes from one seeded
+before it). Token changes take the same latency. Each link (sender, receiver) has the
+network's `LinkModel` unless `links` gives that pair of named buses its own (a robot far
+from the access point, a teammate behind a congested one). Everything random comes from one seeded
 `random.Random`, and time only from the injected clock: the same calls in the same order
 give the same deliveries, so a fast match in virtual time is repeatable.
 
@@ -70,9 +72,22 @@ class _Queue:
 class MemoryNetwork:
     """The medium shared by the buses of one match."""
 
-    def __init__(self, clock: SleepingClock, seed: int, link: LinkModel | None = None) -> None:
+    def __init__(
+        self,
+        clock: SleepingClock,
+        seed: int,
+        link: LinkModel | None = None,
+        links: Mapping[tuple[str, str], LinkModel] | None = None,
+    ) -> None:
+        """`link`: every link's model; `links`: the model of a (sender, receiver) pair of
+        named buses (`bus(..., name=)`) where it differs."""
         self.clock = clock
         self.link = link or LinkModel()
+        self.links = dict(links or {})
+        for pair in self.links:
+            if len(pair) != 2 or pair[0] == pair[1]:
+                raise TeamnetError(f"a link is (sender, receiver) of two buses, got {pair!r}")
+        self._pair_link: dict[tuple[int, int], LinkModel] = {}  # by the buses' ids
         self.rng = random.Random(seed)
         self._buses: list[MemoryBus] = []
         self._tokens: dict[str, MemoryBus] = {}
@@ -83,13 +98,26 @@ class MemoryNetwork:
         self.sent = 0
         self.lost = 0
 
-    def bus(self, max_payload_bytes: int) -> MemoryBus:
-        bus = MemoryBus(self, max_payload_bytes)
+    def bus(self, max_payload_bytes: int, name: str | None = None) -> MemoryBus:
+        """A new node's bus; `name` (unique on the network) selects its links in `links`."""
+        if name is not None and any(b.name == name for b in self._buses):
+            raise TeamnetError(f"a bus named {name!r} is on this network already")
+        bus = MemoryBus(self, max_payload_bytes, name)
         self._buses.append(bus)
         return bus
 
+    def link_between(self, src: MemoryBus, dst: MemoryBus) -> LinkModel:
+        """The model of the link from `src` to `dst` (looked up once per pair)."""
+        pair = (id(src), id(dst))
+        link = self._pair_link.get(pair)
+        if link is None:
+            named = None if src.name is None or dst.name is None else (src.name, dst.name)
+            link = self.links.get(named, self.link) if named is not None else self.link
+            self._pair_link[pair] = link
+        return link
+
     def _arrival_s(self, src: MemoryBus, dst: MemoryBus, now: float) -> float:
-        link = self.link
+        link = self.link_between(src, dst)
         t = now + link.latency_s + self.rng.uniform(-link.jitter_s, link.jitter_s)
         pair = (id(src), id(dst))
         t = max(t, self._link_free_s.get(pair, t))  # FIFO per link
@@ -105,7 +133,7 @@ class MemoryNetwork:
             queues = dst.route(key)
             if not queues:
                 continue
-            if self.rng.random() < self.link.loss:
+            if self.rng.random() < self.link_between(src, dst).loss:
                 self.lost += 1
                 continue
             t = self._arrival_s(src, dst, now)
@@ -166,9 +194,12 @@ class MemoryNetwork:
 class MemoryBus:
     """One node's side of a MemoryNetwork."""
 
-    def __init__(self, network: MemoryNetwork, max_payload_bytes: int) -> None:
+    def __init__(
+        self, network: MemoryNetwork, max_payload_bytes: int, name: str | None = None
+    ) -> None:
         self.network = network
         self.max_payload_bytes = max_payload_bytes
+        self.name = name  # selects this bus's links in the network's `links`
         self.is_open = False
         self.queues: list[_Queue] = []
         self.watched: list[str] = []

@@ -21,7 +21,7 @@ from csfd.model.world import BallEstimate, Observation, PoseEstimate
 from csfd.modeling import fusion
 from csfd.modeling.ball import roll
 from teamnet import keys
-from teamnet.errors import MessageError
+from teamnet.errors import MessageError, TeamnetError
 from teamnet.membus import LinkModel, MemoryNetwork
 from teamnet.messages import (
     MAX_ECHOES,
@@ -145,6 +145,58 @@ async def test_the_latency_estimate_finds_the_links_latency_and_places_a_rolling
     assert len(errors_measured) >= 5
     assert max(errors_measured) <= 0.03
     assert min(errors_stated) >= 0.06
+
+
+# Three links of different latencies (each pair symmetric): each estimate is its own link's.
+LINKS_S = {("alpha", "bravo"): 0.040, ("alpha", "charlie"): 0.120, ("bravo", "charlie"): 0.200}
+
+
+async def test_each_teammates_estimate_lands_on_its_own_links_latency() -> None:
+    clock = VirtualClock(START_S)
+    links = {
+        pair: LinkModel(latency_s=latency, jitter_s=JITTER_S)
+        for (a, b), latency in LINKS_S.items()
+        for pair in ((a, b), (b, a))
+    }
+    net = MemoryNetwork(clock, seed=5, link=LinkModel(latency_s=LATENCY_S, jitter_s=JITTER_S),
+                        links=links)  # fmt: skip
+    cfg = base_config()
+    async with AsyncExitStack() as stack:
+        nodes = [
+            await stack.enter_async_context(
+                TeamNode.on_bus(
+                    net.bus(cfg.max_message_bytes, name=r),
+                    cfg,
+                    team=TEAM,
+                    robot=r,
+                    roster=ROSTER,
+                    clock=clock,
+                )
+            )
+            for r in ("alpha", "bravo", "charlie")
+        ]
+        while clock.now_s() < START_S + 3.0:
+            cycle(clock, nodes)
+        estimates = {
+            (node.robot, mate): m.link.latency
+            for node in nodes
+            for mate, m in node.teammates().items()
+        }
+    assert len(estimates) == 6  # every node hears both others
+    for (me, mate), latency in estimates.items():
+        true_s = LINKS_S.get((me, mate)) or LINKS_S[(mate, me)]
+        assert latency is not None, (me, mate)
+        assert abs(latency.one_way_s - true_s) <= BOUND_S, (me, mate, latency)
+
+
+def test_a_links_pair_must_be_two_buses_and_a_buses_name_unique() -> None:
+    clock = VirtualClock()
+    with pytest.raises(TeamnetError, match="two buses"):
+        MemoryNetwork(clock, seed=1, links={("alpha", "alpha"): LinkModel()})
+    net = MemoryNetwork(clock, seed=1)
+    net.bus(600, name="alpha")
+    with pytest.raises(TeamnetError, match="already"):
+        net.bus(600, name="alpha")
 
 
 async def test_forged_and_absurd_echoes_are_dropped_or_outvoted_and_the_message_kept() -> None:
