@@ -57,6 +57,16 @@ async def _match(tmp_path: Path, *args: str) -> AsyncIterator[asyncio.subprocess
                 os.kill(pid, signal.SIGKILL)
 
 
+async def _kicked_off(tmp_path: Path, proc: asyncio.subprocess.Process) -> None:
+    """Returns once the match is on: the referee has placed the robots for the kick-off (the
+    world host's log says so; no event to wait on, so the log is read again every POLL_S)."""
+    world_log = tmp_path / "out" / "world.log"
+    async with asyncio.timeout(MATCH_BOUND_S):
+        while not (world_log.exists() and "referee at" in world_log.read_text()):  # noqa: ASYNC110
+            assert proc.returncode is None
+            await asyncio.sleep(POLL_S)
+
+
 async def _summary(proc: asyncio.subprocess.Process) -> tuple[int, dict[str, Any], str]:
     async with asyncio.timeout(MATCH_BOUND_S):
         out, err = await proc.communicate()
@@ -70,12 +80,7 @@ async def test_ctrl_c_ends_the_match_with_a_summary_and_reaps_everything(
     tmp_path: Path,
 ) -> None:
     async with _match(tmp_path, "--duration", "600", "--opponents", "swarm") as proc:
-        world_log = tmp_path / "out" / "world.log"
-        async with asyncio.timeout(MATCH_BOUND_S):
-            # The match is on once the referee has placed the robots for the kick-off.
-            while not (world_log.exists() and "referee at" in world_log.read_text()):  # noqa: ASYNC110
-                assert proc.returncode is None
-                await asyncio.sleep(POLL_S)
+        await _kicked_off(tmp_path, proc)
         proc.send_signal(signal.SIGINT)
         code, summary, err = await _summary(proc)
     assert code == 0, err
@@ -90,11 +95,7 @@ async def test_the_world_dying_ends_the_match_with_one_error_line_and_reaps_ever
 ) -> None:
     out = str(tmp_path / "out")
     async with _match(tmp_path, "--duration", "600", "--opponents", "zonal") as proc:
-        world_log = tmp_path / "out" / "world.log"
-        async with asyncio.timeout(MATCH_BOUND_S):
-            while not (world_log.exists() and "referee at" in world_log.read_text()):  # noqa: ASYNC110
-                assert proc.returncode is None
-                await asyncio.sleep(POLL_S)
+        await _kicked_off(tmp_path, proc)
         (world,) = [p for p in _processes_naming(out) if _is_world_host(p)]
         os.kill(world, signal.SIGKILL)
         async with asyncio.timeout(MATCH_BOUND_S):
