@@ -131,6 +131,31 @@ async def session(zc: zenoh.Config) -> AsyncIterator[zenoh.Session]:
         await asyncio.to_thread(s.close)
 
 
+async def reads_the_team(reader: zenoh.Session, node: TeamNode, t: float) -> None:
+    """Returns once `reader`, subscribed to the team's whole key space (with acl a reader may
+    subscribe inside it only), hears `node`'s observation; `node` publishes it until then."""
+    heard: list[str] = []
+    sub = reader.declare_subscriber(f"csf/{TEAM}/**", lambda s: heard.append(str(s.key_expr)))
+    own_key = keys.topic_key(TEAM, node.robot, "obs")
+    try:
+
+        def reads() -> bool:
+            node.publish_observation(observation(node.robot, t))
+            return own_key in heard
+
+        await wait_until(reads)
+    finally:
+        sub.undeclare()  # type: ignore[no-untyped-call]
+
+
+async def status_barrier(outsider: zenoh.Session, robot: str) -> list[zenoh.Sample | None]:
+    """A query of `robot`'s status after the puts `outsider` made before it, on the same link:
+    the robot answers it from its event loop after taking in all data that came before (so
+    the puts would have been counted). The replies' samples (None for an error reply)."""
+    status_key = keys.topic_key(TEAM, robot, "status")
+    return await asyncio.to_thread(lambda: [r.ok for r in outsider.get(status_key, timeout=WAIT_S)])
+
+
 def obs_bytes(sender: str, seq: int, x_m: float, t: float = 10.0) -> bytes:
     """An encoded observation message, as a raw session would put it."""
     return encode(ObsMessage(Header(sender, seq, t), observation(sender, t, x_m=x_m)))

@@ -27,7 +27,6 @@ from tests.teamnet.helpers import (
     ETC_DIR,
     ROSTER,
     TEAM,
-    WAIT_S,
     free_port,
     loopback,
     make_node,
@@ -36,8 +35,10 @@ from tests.teamnet.helpers import (
     observation,
     pose_x_arrived,
     put_until_linked,
+    reads_the_team,
     running,
     session,
+    status_barrier,
     wait_until,
 )
 
@@ -261,25 +262,11 @@ async def test_a_reader_cannot_publish(tmp_path: Path, auth: str) -> None:
         )
     watch_zc = zenoh_config(watch_cfg, team=TEAM, user="watch", roster=ROSTER, base_dir=ETC_DIR)
     async with running(make_node("alpha", alpha_cfg)) as alpha, session(watch_zc) as watch:
-        heard: list[str] = []
-        # The team's key space (with acl, a reader may subscribe inside it only).
-        sub = watch.declare_subscriber(f"csf/{TEAM}/**", lambda s: heard.append(str(s.key_expr)))
-
-        def reads() -> bool:
-            alpha.publish_observation(observation("alpha", T))
-            return "csf/csf/alpha/obs" in heard
-
-        await wait_until(reads)  # the reader reads ...
-        sub.undeclare()  # type: ignore[no-untyped-call]
+        await reads_the_team(watch, alpha, T)  # the reader reads ...
         before = alpha.status()
         for seq in range(1, 321):  # ... and tries to write: a perfect bravo message each time
             watch.put(keys.topic_key(TEAM, "bravo", "obs"), obs_bytes("bravo", seq, 1.0))
-        # A query after the puts, on the same link: alpha answers it from its event loop
-        # after taking in all data that came before (so the puts would have been counted).
-        status_key = keys.topic_key(TEAM, "alpha", "status")
-        replies = await asyncio.to_thread(
-            lambda: [r.ok for r in watch.get(status_key, timeout=WAIT_S)]
-        )
+        replies = await status_barrier(watch, "alpha")
         after = alpha.status()
     assert len(replies) == 1  # the barrier was answered
     assert replies[0] is not None

@@ -27,9 +27,10 @@ from tests.teamnet.helpers import (
     TEAM,
     WAIT_S,
     obs_bytes,
-    observation,
+    reads_the_team,
     running,
     session,
+    status_barrier,
     wait_until,
 )
 
@@ -58,15 +59,7 @@ async def test_the_observer_reads_the_team_and_cannot_publish(tmp_path: Path, mo
     alpha_node = TeamNode.from_config(alpha_cfg, team=TEAM, robot="alpha", roster=ROSTER,
                                       base_dir=etc, clock=MonotonicClock())  # fmt: skip
     async with running(alpha_node) as alpha, session(zc) as observer:
-        heard: list[str] = []
-        sub = observer.declare_subscriber(f"csf/{TEAM}/**", lambda s: heard.append(str(s.key_expr)))
-
-        def reads() -> bool:
-            alpha.publish_observation(observation("alpha", T))
-            return "csf/csf/alpha/obs" in heard
-
-        await wait_until(reads)  # the observer reads ...
-        sub.undeclare()  # type: ignore[no-untyped-call]
+        await reads_the_team(observer, alpha, T)  # the observer reads ...
         before = alpha.status()
         token = observer.liveliness().declare_token(keys.alive_key(TEAM, "bravo"))
         for seq in range(1, 101):  # ... and writes: perfect messages, each kind, several keys
@@ -75,12 +68,7 @@ async def test_the_observer_reads_the_team_and_cannot_publish(tmp_path: Path, mo
                 util = UtilMessage(Header(robot, seq, T), UtilityReport(robot, {}, "active",
                                                                         None, T))  # fmt: skip
                 observer.put(keys.topic_key(TEAM, robot, "util"), encode(util))
-        # A query after the puts, on the same link: alpha answers it from its event loop
-        # after taking in everything that came before it.
-        status_key = keys.topic_key(TEAM, "alpha", "status")
-        replies = await asyncio.to_thread(
-            lambda: [r.ok for r in observer.get(status_key, timeout=WAIT_S)]
-        )
+        replies = await status_barrier(observer, "alpha")
         after = alpha.status()
         present = alpha.present()
         token.undeclare()  # type: ignore[no-untyped-call]
