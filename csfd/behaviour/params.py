@@ -44,6 +44,10 @@ class SkillParams:
     aim_margin_m: float = field(metadata={"min": 0.0, "max": 1.0})
     pass_aim_tolerance_rad: float = field(metadata={"min": 0.01, "max": 1.0})
     corridor_half_width_m: float = field(metadata={"min": 0.0, "max": 1.0})
+    # A place (GoToPos) keeps this gap between the robot's body and every other player's:
+    # the flippers reach 0.15 m beyond the body, and a place on a player had the robot
+    # pushing them into it until Unstick backed it off, again and again.
+    place_gap_m: float = field(metadata={"min": 0.0, "max": 2.0})
     # GoToPos done; SearchBall's turn; ObserveBall's tolerance.
     at_target_m: float = field(metadata={"min": 0.01, "max": 1.0})
     search_turn_rad_s: float = field(metadata={"min": 0.1, "max": 5.0})

@@ -199,6 +199,8 @@ def perceive(
     props: dict[str, float] = {"ballInOppGoal": 0.0, "ballCleared": 0.0}
     props["haveBall"] = 1.0 if have_ball_cycles >= 2 else 0.0
     props["locConfident"] = pc.loc_confident_rad(world.pose.sigma_theta_rad)
+    # The role's place, off the other players (the coordination's places ignore opponents).
+    role_target = skills.free_place(world, ctx, role_target)
     props["atTarget"] = pc.at_target_m(pose.point.distance_to(role_target.point))
     free_m = skills.free_ahead_m(world, ctx)
     if running is S.DRIBBLE:  # its plan goes round the players: only what is very near

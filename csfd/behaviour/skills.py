@@ -23,6 +23,8 @@ from csfd.model.world import WorldModel
 
 # Keep targets this far inside the walls (beyond the robot's radius).
 WALL_MARGIN_M = 0.05
+# free_place: passes over the players (a place pushed off one may land on another).
+PLACE_PASSES = 3
 
 
 @dataclass(frozen=True, slots=True)
@@ -156,6 +158,35 @@ def goal_gap(world: WorldModel, ctx: SkillContext, source: Point) -> tuple[Point
         if cursor >= high:
             break
     return Point(x_goal, best_y), best_w
+
+
+def free_place(world: WorldModel, ctx: SkillContext, place: Pose2D) -> Pose2D:
+    """`place` moved out of the other players' way: at least `place_gap_m` between this
+    robot's body and each other player's (away from the player, along the line from it to
+    the place), inside the walls. A few passes settle places between several players."""
+    f = ctx.field
+    p = place.point
+    for _ in range(PLACE_PASSES):
+        moved = False
+        for centre, radius in _players(world, f):
+            need = radius + f.robot_radius_m + ctx.params.place_gap_m
+            d = centre.distance_to(p)
+            if d >= need:
+                continue
+            # A place right on the player: step back towards this robot.
+            ux, uy = _unit(p.x_m - centre.x_m, p.y_m - centre.y_m)
+            if d < 1e-6:
+                pose = world.pose.pose
+                ux, uy = _unit(pose.x_m - centre.x_m, pose.y_m - centre.y_m)
+            p = clamp_inside(
+                Point(centre.x_m + ux * need, centre.y_m + uy * need),
+                f,
+                f.robot_radius_m + WALL_MARGIN_M,
+            )
+            moved = True
+        if not moved:
+            break
+    return place if p == place.point else Pose2D(p.x_m, p.y_m, place.theta_rad)
 
 
 def corridor_free(world: WorldModel, ctx: SkillContext, start: Point, end: Point) -> bool:

@@ -121,3 +121,23 @@ def test_search_turns_and_observe_faces_the_ball() -> None:
     out = skills.observe_ball(world(Pose2D(0.0, 0.0, 0.0), Point(0.0, 2.0)), CTX)
     assert out.command.kind is MotionKind.FACE
     assert out.command.target.theta_rad == pytest.approx(math.pi / 2)
+
+
+def test_a_place_on_or_near_a_player_is_moved_off_it_and_a_free_one_kept() -> None:
+    need = 2 * R + P.place_gap_m
+    me = Pose2D(-0.8, -0.6, 0.0)
+    opponent = Point(-1.4, -0.3)
+    moved = skills.free_place(world(me, opponents=(opponent,)), CTX, Pose2D(-1.35, -0.15, 0.7))
+    assert moved.point.distance_to(opponent) >= need - 1e-9
+    assert moved.theta_rad == 0.7
+    # Right on the player: it steps back towards this robot.
+    on = skills.free_place(world(me, opponents=(opponent,)), CTX, Pose2D(-1.4, -0.3, 0.0))
+    assert on.point.distance_to(opponent) >= need - 1e-9
+    assert on.point.distance_to(me.point) < opponent.distance_to(me.point)
+    # Between two players and the wall: off both, inside the field.
+    pair = (Point(0.0, HW - 0.3), Point(0.6, HW - 0.3))
+    squeezed = skills.free_place(world(me, opponents=pair), CTX, Pose2D(0.3, HW - 0.3, 0.0))
+    assert all(squeezed.point.distance_to(o) >= need - 1e-9 for o in pair)
+    assert abs(squeezed.y_m) <= HW - R
+    free = Pose2D(1.0, 1.0, 0.3)
+    assert skills.free_place(world(me, opponents=(opponent,)), CTX, free) == free
