@@ -14,9 +14,11 @@ scans the world every cycle, and the control cycle's pose step (csfd.modeling.po
 the estimate and its covariance; no goal cues (continuity keeps the half). With
 `--pose modelled` it is the truth plus a localization-like error instead (a slowly varying
 offset, 1-sigma `--pose-sigma-cm` and 1 degree, reported as its covariance).
-Observations travel through teamnet's codec (float32, ms ages) with a latency drawn
-uniformly from `--latency-ms` and `--loss` of them lost; a receiver stamps each on
-arrival, as the node does.
+Observations and utilities travel as a daemon's do: each robot's `TeamNode` on one
+in-memory network (teamnet.membus, a latency drawn uniformly from `--latency-ms`,
+`--loss` of them lost, in the bench's virtual time), and the fusion moves each
+teammate's ball back by that node's round-trip estimate of its latency (the stated
+latency until it has one), as the daemon's team link passes it (csfd.team).
 
 Figures, pooled over the robots and the cycles (after `WARM_UP_S`):
 
@@ -32,24 +34,31 @@ Figures, pooled over the robots and the cycles (after `WARM_UP_S`):
   baseline, and `seen_share`, the share of robot-cycles in which the robot itself sees it.
 - `pose`: the poses the robots used against the truth (`rms_xy_m`, `max_xy_m`,
   `over_0_3_share`), and which (`source`).
+- `latency_estimate_ms`: the nodes' one-way estimates of their teammates at the end
+  (`min`, `median`, `max`; what the fusion used) and `fused_with_estimate_share`, the share
+  of teammates' balls fused with an estimate rather than the stated latency.
 """
 
 from __future__ import annotations
 
 import argparse
+import asyncio
 import collections
 import dataclasses
-import heapq
 import json
 import math
+import statistics
+from contextlib import AsyncExitStack
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from csfd.cliargs import add_config_dir, positive_int
+from csfd.clock import VirtualClock
 from csfd.config import Config, load_team
 from csfd.model.geometry import Point, Pose2D, wrap_angle
+from csfd.model.reports import UtilityReport
 from csfd.model.sensing import BallSighting, LaserScan, OdometryReading
 from csfd.model.world import BallEstimate, Observation, PoseEstimate
 from csfd.modeling import ball as ball_filter
@@ -61,7 +70,8 @@ from csfd.sim.camera_model import CameraModel
 from csfd.sim.lms200 import WorldLaserView, mount_pose
 from csfd.sim.match_config import load_match_config
 from csfd.sim.world import World
-from teamnet.messages import Header, ObsMessage, decode, encode
+from teamnet.membus import LinkModel, MemoryNetwork
+from teamnet.node import TeamNode
 
 WARM_UP_S = 2.0
 PLOT_WINDOW_S = 30.0
@@ -132,6 +142,13 @@ def rolling_freely(v_then: Point, v_now: Point, dt_s: float, decel_m_s2: float) 
         return False
     cos = (v_then.x_m * v_now.x_m + v_then.y_m * v_now.y_m) / (s0 * s1)
     return abs(s1 - (s0 - decel_m_s2 * dt_s)) < 0.05 and cos > 0.999
+
+
+def _spread(values: list[float]) -> dict[str, float] | None:
+    if not values:
+        return None
+    mid = statistics.median(values)
+    return {"min": round(min(values), 1), "median": round(mid, 1), "max": round(max(values), 1)}
 
 
 def _rms(sq: list[float]) -> float | None:
@@ -214,15 +231,45 @@ class _Localized:
         return est.as_pose_estimate()
 
 
+Trace = list[tuple[float, float, float, float, float, float, float]]
+
+
 def measure(
-    configs: dict[str, Config],
-    bc: BenchConfig,
-    config_dir: Path,
-    trace: list[tuple[float, float, float, float, float, float, float]] | None = None,
+    configs: dict[str, Config], bc: BenchConfig, config_dir: Path, trace: Trace | None = None
 ) -> dict[str, object]:
     """Run the scenario and return the figures (module docstring). `trace` receives the
     truth and the first robot's own and fused ball per cycle (for the plot)."""
+    return asyncio.run(_with_nodes(configs, bc, config_dir, trace))
+
+
+async def _with_nodes(
+    configs: dict[str, Config], bc: BenchConfig, config_dir: Path, trace: Trace | None
+) -> dict[str, object]:
+    """The robots' team nodes on one in-memory network in virtual time, around the run."""
     names = sorted(configs)[:4]
+    lo, hi = bc.latency_s
+    clock = VirtualClock(0.0)
+    net = MemoryNetwork(clock, bc.seed, LinkModel((lo + hi) / 2, (hi - lo) / 2, bc.loss))
+    async with AsyncExitStack() as stack:
+        nodes = {}
+        for name in names:
+            cfg = configs[name]
+            bus = net.bus(cfg.teamnet.max_message_bytes, name=name)
+            node = TeamNode.on_bus(bus, cfg.teamnet, team=cfg.team.name, robot=name,
+                                   roster=names, clock=clock)  # fmt: skip
+            nodes[name] = await stack.enter_async_context(node)
+        return _run_scenario(configs, bc, config_dir, trace, clock, nodes)
+
+
+def _run_scenario(
+    configs: dict[str, Config],
+    bc: BenchConfig,
+    config_dir: Path,
+    trace: Trace | None,
+    clock: VirtualClock,
+    nodes: dict[str, TeamNode],
+) -> dict[str, object]:
+    names = list(nodes)
     first = configs[names[0]]
     fld, vision, period = first.field, first.vision, first.loop.period_s
     rng = np.random.default_rng(bc.seed)
@@ -260,9 +307,7 @@ def measure(
     pose_sq: list[float] = []
     tracks = {name: ball_filter.BallTrack() for name in names}
     latest_percept: dict[tuple[str, str], BallSighting] = {}
-    reports: dict[str, dict[str, Observation]] = {name: {} for name in names}
-    inflight: list[tuple[float, int, str, bytes]] = []
-    seq = 0
+    with_estimate = without_estimate = 0
     wander = {name: Point(0.0, 0.0) for name in opp}
     commands = dict.fromkeys(names, (0.0, 0.0))
     history: collections.deque[Point] = collections.deque(maxlen=ROLLING_CYCLES + 1)
@@ -275,6 +320,7 @@ def measure(
         step_to = min(next_frame, next_cycle)
         world.step(step_to - t)
         t = step_to
+        clock.advance(max(0.0, t - clock.now_s()))
         snap = world.snapshot()
         if t >= next_frame - 1e-9:  # the cameras' frames
             for name in names:
@@ -303,12 +349,6 @@ def measure(
         rolling = len(history) > ROLLING_CYCLES and rolling_freely(
             history[0], truth_v, ROLLING_CYCLES * period, decel
         )
-        # Deliver what has arrived, stamped on arrival (the receiving node's way).
-        while inflight and inflight[0][0] <= t:
-            arrival, _, receiver, data = heapq.heappop(inflight)
-            msg = decode(data, now_s=arrival)
-            assert isinstance(msg, ObsMessage)
-            reports[receiver][msg.header.sender] = msg.observation
         # Each robot's cycle.
         sees = {}
         fused_now: dict[str, BallEstimate | None] = {}
@@ -327,11 +367,21 @@ def measure(
             tracks[name], own_est = ball_filter.step(
                 tracks[name], sightings, pose, t, motion=commands[name]
             )
+            # What the node heard (fresh, on our clock) and its latency estimates, as the
+            # daemon's team link gives them to the fusion.
+            heard = nodes[name].teammates().values()
             mates = [
-                (r.robot, r.ball) for r in reports[name].values()
-                if r.ball is not None and t - r.stamp_s <= first.teamnet.stale_after_s
+                (m.name, m.observation.ball) for m in heard
+                if m.observation is not None and m.observation.ball is not None
             ]  # fmt: skip
-            team_ball = fusion.step(name, own_est, mates, t)
+            flights = {
+                m.name: fusion.Flight(m.link.latency.data_delay_s, m.link.latency.sigma_s)
+                for m in heard
+                if m.link.latency is not None
+            }
+            with_estimate += sum(n in flights for n, _ in mates)
+            without_estimate += sum(n not in flights for n, _ in mates)
+            team_ball = fusion.step(name, own_est, mates, t, flights=flights)
             own_now[name] = own_est
             fused_now[name] = None if team_ball is None else team_ball.ball
             # The baseline: the newest sighting put into the field with the cycle's pose.
@@ -341,15 +391,12 @@ def measure(
                 base = BallEstimate(p, 0.0, 0.0, 0.0, newest.stamp_s)
             else:
                 base = None
-            # Publish what it sensed itself.
-            observation = Observation(name, pose, tracks[name].own_sighting(t), (), t)
-            seq += 1
-            data = encode(ObsMessage(Header(name, seq, t), observation))
-            for receiver in names:
-                if receiver != name and rng.random() >= bc.loss:
-                    arrival = t + rng.uniform(*bc.latency_s)
-                    heapq.heappush(inflight, (arrival, seq * 16 + names.index(receiver),
-                                              receiver, data))  # fmt: skip
+            # Publish what it sensed itself, and the utilities (their echoes time the
+            # round trips).
+            node = nodes[name]
+            node.publish_observation(Observation(name, pose, tracks[name].own_sighting(t), (), t))
+            node.publish_utilities(UtilityReport(name, {}, None, None, t))
+            node.service()
             if t < WARM_UP_S:
                 continue
             near = body.pose.point.distance_to(truth_ball) <= NEAR_M
@@ -380,6 +427,12 @@ def measure(
                 for n in names
             )
         _move(world, names, opp, wander, truth_ball, rng, v_max, commands)
+    estimates = [
+        1000.0 * m.link.latency.one_way_s
+        for node in nodes.values()
+        for m in node.teammates().values()
+        if m.link.latency is not None
+    ]
     return {
         "own": own.figures(),
         "fused": fused.figures(),
@@ -390,6 +443,10 @@ def measure(
         "opponents": bc.opponents,
         "duration_s": bc.duration_s,
         "latency_ms": [round(1000 * x) for x in bc.latency_s],
+        "latency_estimate_ms": _spread(estimates),
+        "fused_with_estimate_share": round(
+            with_estimate / max(with_estimate + without_estimate, 1), 4
+        ),
         "loss": bc.loss,
         "pose": {
             "source": bc.pose,
@@ -445,7 +502,7 @@ def run(args: argparse.Namespace) -> int:
         loss=args.loss, pose=args.pose,
     )  # fmt: skip
     configs = load_team(args.config_dir)
-    trace: list[tuple[float, float, float, float, float, float, float]] = []
+    trace: Trace = []
     figures = measure(configs, bc, args.config_dir, trace)
     if args.plot is not None:
         from csfd.plotting.roles import configured_opponent_goal
