@@ -31,7 +31,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 import numpy.typing as npt
 
-from csfd.model.geometry import Point, Pose2D
+from csfd.model.geometry import Point, Pose2D, wrap_angle
 from csfd.model.sensing import BallSighting
 from csfd.model.world import BallEstimate, PoseEstimate
 
@@ -40,13 +40,21 @@ FloatArray = npt.NDArray[np.float64]
 # A sighting older than this (its frame's time against the cycle's) is not taken in: the
 # cameras deliver at 30 Hz, and a frame this old belongs to a camera that has stalled.
 BALL_MAX_AGE_S = 0.5
+# Two cycles' poses further apart than a robot can move (m/s, rad/s) are a jump of the
+# localizer, not motion: a frame's pose is then not interpolated between them.
+MAX_POSE_SPEED_M_S = 3.0
+MAX_POSE_TURN_RAD_S = 8.0
 
 
 @dataclass(frozen=True, slots=True)
 class BallTrackParams:
     """The ball filter's numbers (docs/reference/soccer.md 2.2 for where they come from)."""
 
-    accel_sigma_m_s2: float = 2.0  # white acceleration: kicks and bounces
+    # White acceleration: what the rolling model leaves out (the carpet's unevenness, spin,
+    # its deceleration known to 0.3-0.5 m/s^2). Kicks and bounces are jumps the gate and the
+    # candidate catch, not noise: at 2 m/s^2 the filter forgot a rolling ball's velocity
+    # within a few frames (csfd bench worldmodel, docs/worldmodel.md).
+    accel_sigma_m_s2: float = 0.5
     rolling_decel_m_s2: float = 0.4  # the carpet slows a rolling ball
     # The camera's error (above the synthetic camera model's, for the real pipeline):
     # radial sigma = base + per_m2 * d^2, lateral sigma = base + per_m * d.
@@ -87,6 +95,7 @@ class BallTrack:
     last_accepted_s: float = -math.inf  # the last sighting the filter took (frame time)
     last_frame_s: float = -math.inf  # the newest sighting looked at (never twice)
     rejected: int = 0  # sightings gated out (for status)
+    last_pose: PoseEstimate | None = None  # the previous cycle's pose (frames between)
 
     def estimate(
         self, now_s: float, params: BallTrackParams = DEFAULT_PARAMS
@@ -300,6 +309,32 @@ def pose_at(pose: PoseEstimate, t_s: float, motion: tuple[float, float]) -> Pose
     return replace(pose, pose=back, stamp_s=t_s)
 
 
+def pose_between(
+    before: PoseEstimate, after: PoseEstimate, t_s: float, motion: tuple[float, float]
+) -> PoseEstimate:
+    """The pose at `t_s` (a frame's time) from two cycles' poses: interpolated between them
+    (extrapolated for a frame before the earlier one), as the robot really moved. The last
+    command (`motion`, see pose_at) is what the robot was told, not what it did: turning up
+    to 3 rad/s from standing it has turned far less than the command says, and a 67 ms old
+    frame put into the field along the command was 19 cm off at 1 m (csfd bench
+    worldmodel). Without an earlier pose, or across a jump of the localizer, along
+    `motion`."""
+    dt = after.stamp_s - before.stamp_s
+    a, b = before.pose, after.pose
+    turn = wrap_angle(b.theta_rad - a.theta_rad)
+    if (
+        dt <= 0.0
+        or math.hypot(b.x_m - a.x_m, b.y_m - a.y_m) > MAX_POSE_SPEED_M_S * dt
+        or abs(turn) > MAX_POSE_TURN_RAD_S * dt
+    ):
+        return pose_at(after, t_s, motion)
+    if t_s >= after.stamp_s:
+        return after
+    k = (t_s - after.stamp_s) / dt  # <= 0: back from `after`
+    at = Pose2D(b.x_m + k * (b.x_m - a.x_m), b.y_m + k * (b.y_m - a.y_m), b.theta_rad + k * turn)
+    return replace(after, pose=at, stamp_s=t_s)
+
+
 def step(
     track: BallTrack,
     sightings: Sequence[BallSighting],
@@ -312,8 +347,10 @@ def step(
     """Take this cycle's new sightings (in frame order; one already taken, or older than
     BALL_MAX_AGE_S, is left out) and return the new track and the ball predicted to now.
 
-    A sighting is in the robot frame of its frame's moment; `pose` (the cycle's) is moved
-    back to that moment along `motion`, the robot's (v, omega) (see pose_at)."""
+    A sighting is in the robot frame of its frame's moment; the pose at that moment is
+    interpolated between the previous cycle's pose and `pose` (the cycle's), or `pose` is
+    moved back along `motion`, the robot's last command (v, omega), when there is no
+    previous one (see pose_between)."""
     fresh = sorted(
         (
             s
@@ -322,9 +359,17 @@ def step(
         ),
         key=lambda s: s.stamp_s,
     )
+    before = track.last_pose
     for s in fresh:
-        z, r = measurement(s, pose_at(pose, s.stamp_s, motion), params)
+        at = (
+            pose_at(pose, s.stamp_s, motion)
+            if before is None
+            else pose_between(before, pose, s.stamp_s, motion)
+        )
+        z, r = measurement(s, at, params)
         track = _take(track, z, r, s.stamp_s, params)
     if track.filter is not None and now_s - track.last_accepted_s > params.lost_s:
         track = replace(track, filter=None, candidate=None)
+    if before is None or pose.stamp_s > before.stamp_s:
+        track = replace(track, last_pose=pose)
     return track, track.estimate(now_s, params)
