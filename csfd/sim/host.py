@@ -49,6 +49,7 @@ from csfd.config import Config, config_digest, load_config
 from csfd.errors import CsfdError
 from csfd.model.field import FieldGeometry
 from csfd.model.geometry import Point, Pose2D
+from csfd.sim import _raycast
 from csfd.sim.lms200 import SimulatedLms200Device
 from csfd.sim.match import MatchResult, build_world, place_for_kickoff
 from csfd.sim.match_config import MatchConfig, Team, load_match_config
@@ -69,7 +70,10 @@ from csfd.sim.saves import keeper_saves
 from csfd.sim.stats import MatchStats, stats_step
 from csfd.sim.truth import TruthServer
 from csfd.sim.world import World, WorldSnapshot
+from csfd.warmup import KernelWarmUp
 from drivers.clock import SYSTEM_CLOCK
+from drivers.lms200 import _kernels as lms200_kernels
+from drivers.lms200 import codec as lms200_codec
 
 if TYPE_CHECKING:
     from csfd.gamelog.recorder import WorldRecorder
@@ -354,6 +358,10 @@ class MatchHost:
 
     def __init__(self, options: HostOptions) -> None:
         self.options = options
+        # The simulators' compiled kernels load (a cold cache: compile) before any device
+        # serves; `serve` says at the end whether any compiled later, in the match.
+        self.kernels = KernelWarmUp((_raycast, lms200_kernels, lms200_codec))
+        self.kernels.run()
         try:
             self.configs: dict[str, Config] = {
                 r: load_config(options.config_dir, r) for r in options.robots
@@ -543,6 +551,7 @@ async def serve(options: HostOptions) -> int:
             await match
     if not host.summary_sent:
         _emit({"summary": host.summary()})
+    host.kernels.report()
     if host.recorder is not None:
         host.recorder.summary(host.summary())
         await asyncio.to_thread(host.recorder.close)
