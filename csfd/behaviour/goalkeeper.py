@@ -107,6 +107,7 @@ def _clear(world: WorldModel, ctx: SkillContext, params: KeeperParams) -> SkillO
         raise ValueError("clearing needs a ball")
     pose, ball = world.pose.pose, world.ball.position
     aim = clear_target(ball, ctx)
+    approach = skills.reachable_aim(ball, aim, ctx)  # a ball at the end wall: along it
     if skills.has_ball(world, ctx):
         if math.cos(pose.theta_rad) >= params.clear_facing_cos:
             # Anywhere within acos(clear_facing_cos) of the field's direction (+x) will do.
@@ -117,13 +118,12 @@ def _clear(world: WorldModel, ctx: SkillContext, params: KeeperParams) -> SkillO
         turned = skills.turn_ball(world, ctx, aim)
         return SkillOutput(SkillName.CLEAR_BALL, turned.command, SkillStatus.RUNNING, "turn")
     near = pose.point.distance_to(ball) < ctx.params.behind_m + ctx.params.behind_done_m
-    behind = skills.behind_angle_rad(pose, ball, aim) < 2.0 * ctx.params.behind_done_rad
+    behind = skills.behind_angle_rad(pose, ball, approach) < 2.0 * ctx.params.behind_done_rad
     if near and behind:
         got = skills.get_ball(world, ctx)
         if got.status is not SkillStatus.FAILED:
             return SkillOutput(SkillName.CLEAR_BALL, got.command, SkillStatus.RUNNING, "take")
-    approach = skills.go_to_ball(world, ctx, aim)
-    cmd = approach.command
+    cmd = skills.go_to_ball(world, ctx, approach).command
     if cmd.kind is MotionKind.PLAN:
         cmd = _in_area(cmd, ctx)
     return SkillOutput(SkillName.CLEAR_BALL, cmd, SkillStatus.RUNNING, "approach")

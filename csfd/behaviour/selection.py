@@ -238,6 +238,8 @@ def perceive(
     kick = receiver if receiver is not None else goal
     if props["clearChance"] > 0.0 and world.pose.pose.point.x_m < 0.0:
         grasp = kick = clearance_point(ball, ctx)
+    # At a wall nobody gets right behind the ball: the approach nearest to it that one can.
+    grasp = skills.reachable_aim(ball, grasp, ctx)
     behind_rad = skills.behind_angle_rad(pose, ball, grasp)
     if running is S.GET_BALL:
         distance = max(distance - pc.grasp_hold_m, 0.0)

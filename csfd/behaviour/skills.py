@@ -25,6 +25,15 @@ from csfd.model.world import WorldModel
 WALL_MARGIN_M = 0.05
 # free_place: passes over the players (a place pushed off one may land on another).
 PLACE_PASSES = 3
+# reachable_aim: the approach direction is turned in these steps, up to a half turn.
+APPROACH_STEP_RAD = math.radians(5.0)
+APPROACH_STEPS = 36
+# ... so that the pre-grasp point keeps this gap to the walls: a ball against a wall is
+# taken pressing it into the wall at about 30 degrees (along the wall, the flippers met the
+# goal's side wall beside our goal) ...
+APPROACH_WALL_GAP_M = 0.25
+# ... and never along a line into our own goal's mouth widened by this.
+OWN_MOUTH_MARGIN_M = 0.3
 
 
 @dataclass(frozen=True, slots=True)
@@ -80,6 +89,43 @@ def pre_grasp_point(ball: Point, aim: Point, ctx: SkillContext) -> Point:
     ux, uy = _unit(aim.x_m - ball.x_m, aim.y_m - ball.y_m)
     p = Point(ball.x_m - ux * ctx.params.behind_m, ball.y_m - uy * ctx.params.behind_m)
     return clamp_inside(p, ctx.field, ctx.field.robot_radius_m + WALL_MARGIN_M)
+
+
+def reachable_aim(ball: Point, aim: Point, ctx: SkillContext) -> Point:
+    """The aim to approach the ball for: `aim` itself when the point behind the ball on the
+    line aim -> ball lies inside the field; for a ball at a wall (where that point lies
+    beyond it) the direction nearest to the one towards `aim` whose pre-grasp point is
+    inside, so the robot takes the ball obliquely along the wall, never towards our own goal
+    mouth; of two turns the one heading more towards the opponent goal (+x). A ball in a
+    corner, with no such direction, keeps `aim` (the pre-grasp point then clamped)."""
+    inset = ctx.field.robot_radius_m + APPROACH_WALL_GAP_M
+    mx, my = ctx.field.half_length_m - inset, ctx.field.half_width_m - inset
+    behind = ctx.params.behind_m
+    heading = ball.bearing_to(aim) if ball.distance_to(aim) > 1e-9 else 0.0
+    for step in range(APPROACH_STEPS + 1):
+        turns = sorted(
+            {step * APPROACH_STEP_RAD, -step * APPROACH_STEP_RAD},
+            key=lambda t: -math.cos(heading + t),
+        )
+        for turn in turns:
+            a = heading + turn
+            x, y = ball.x_m - behind * math.cos(a), ball.y_m - behind * math.sin(a)
+            if abs(x) <= mx and abs(y) <= my and (step == 0 or not _towards_own_goal(ball, a, ctx)):
+                if step == 0:
+                    return aim
+                return Point(ball.x_m + math.cos(a), ball.y_m + math.sin(a))
+    return aim
+
+
+def _towards_own_goal(ball: Point, heading_rad: float, ctx: SkillContext) -> bool:
+    """Whether a ball pushed along `heading_rad` heads for our goal's mouth (widened by
+    OWN_MOUTH_MARGIN_M)."""
+    f = ctx.field
+    c, s = math.cos(heading_rad), math.sin(heading_rad)
+    if c >= -1e-9:
+        return False
+    along = (-f.half_length_m - ball.x_m) / c
+    return abs(ball.y_m + along * s) < f.goal_width_m / 2.0 + OWN_MOUTH_MARGIN_M
 
 
 def behind_angle_rad(pose: Pose2D, ball: Point, aim: Point) -> float:
