@@ -27,6 +27,7 @@ from csfd.model.field import FieldGeometry
 from csfd.model.geometry import Point, Pose2D
 from csfd.model.world import BallEstimate, ObstacleEstimate, PoseEstimate, WorldModel
 from csfd.robot import CycleRecord
+from csfd.view import foxglove_scene
 
 
 def encode(value: Mapping[str, Any]) -> bytes:
@@ -109,27 +110,19 @@ def world_model(m: WorldModel) -> dict[str, Any]:
     }
 
 
-def _stamp(t_ns: int) -> fg.Timestamp:
-    return fg.Timestamp(sec=t_ns // 1_000_000_000, nsec=t_ns % 1_000_000_000)
-
-
 def _fg_pose(p: Pose2D) -> fg.Pose:
-    half = p.theta_rad / 2.0
-    return fg.Pose(
-        position=fg.Vector3(x=p.x_m, y=p.y_m, z=0.0),
-        orientation=fg.Quaternion(x=0.0, y=0.0, z=math.sin(half), w=math.cos(half)),
-    )
+    return foxglove_scene.pose(p.x_m, p.y_m, 0.0, p.theta_rad)
 
 
 def field_scene(field: FieldGeometry) -> Any:
     """A preamble for every file: the field as one foxglove.SceneUpdate (the live view's
     own field entities, csfd.view.scene)."""
-    from csfd.view.scene import Scene, field_entities, to_scene_update
+    from csfd.view.scene import Scene, field_entities
 
     entities = field_entities(field)
 
     def preamble(t_ns: int) -> Sequence[Message]:
-        return [(FIELD_TOPIC, t_ns, to_scene_update(Scene(entities), t_ns).encode())]
+        return [(FIELD_TOPIC, t_ns, foxglove_scene.to_scene_update(Scene(entities), t_ns).encode())]
 
     return preamble
 
@@ -225,7 +218,7 @@ class RobotMessages:
             topics["pose"],
             t_ns,
             fg.PoseInFrame(
-                timestamp=_stamp(t_ns), frame_id=FIELD_FRAME, pose=_fg_pose(me)
+                timestamp=foxglove_scene.timestamp(t_ns), frame_id=FIELD_FRAME, pose=_fg_pose(me)
             ).encode(),
         )
         scan = rec.scan
@@ -236,7 +229,8 @@ class RobotMessages:
                 laser = me.compose(self.mount)
                 ranges = np.round(np.asarray(scan.range_m, dtype=float), 3)
                 yield topics["scan"], t_ns, fg.LaserScan(
-                    timestamp=_stamp(ns(scan.stamp_s, self.offset_s)), frame_id=FIELD_FRAME,
+                    timestamp=foxglove_scene.timestamp(ns(scan.stamp_s, self.offset_s)),
+                    frame_id=FIELD_FRAME,
                     pose=_fg_pose(laser), start_angle=float(scan.angle_rad[0]),
                     end_angle=float(scan.angle_rad[-1]), ranges=ranges.tolist(),
                 ).encode()  # fmt: skip

@@ -1,5 +1,5 @@
 """The view's scene, pure: records (the field, the robots, the balls, the ground truth) ->
-entities -> a `foxglove.SceneUpdate`.
+entities (-> a `foxglove.SceneUpdate`: csfd.view.foxglove_scene).
 
 The entities are our own frozen values, one to one with Foxglove's `SceneEntity` and its
 primitives (`Box` a CubePrimitive, `Disc` a CylinderPrimitive or, `sphere=True`, a
@@ -20,8 +20,6 @@ import math
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from typing import Final
-
-import foxglove.messages as fm
 
 from csfd.model.field import FieldGeometry
 from csfd.model.geometry import Point, Pose2D
@@ -378,88 +376,3 @@ def gone(before: Iterable[str], now: Sequence[Entity]) -> tuple[str, ...]:
     sorted; field entities are never gone."""
     ids = {e.id for e in now}
     return tuple(sorted(i for i in before if i not in ids and not i.startswith("field/")))
-
-
-# -- to Foxglove -----------------------------------------------------------------------------
-
-
-def _colour(c: Rgba) -> fm.Color:
-    return fm.Color(r=c[0], g=c[1], b=c[2], a=c[3])
-
-
-def _pose(x: float, y: float, z: float, yaw_rad: float = 0.0) -> fm.Pose:
-    half = yaw_rad / 2.0
-    return fm.Pose(
-        position=fm.Vector3(x=x, y=y, z=z),
-        orientation=fm.Quaternion(x=0.0, y=0.0, z=math.sin(half), w=math.cos(half)),
-    )
-
-
-def _line(p: Polyline) -> fm.LinePrimitive:
-    points = [fm.Point3(x=x, y=y, z=LINE_Z_M) for x, y in p.points]
-    if p.dashed:
-        kind = fm.LinePrimitiveLineType.LineList
-    elif p.closed:
-        kind = fm.LinePrimitiveLineType.LineLoop
-    else:
-        kind = fm.LinePrimitiveLineType.LineStrip
-    return fm.LinePrimitive(type=kind, pose=_pose(0.0, 0.0, 0.0), thickness=p.width_m,
-                            points=points, color=_colour(p.colour))  # fmt: skip
-
-
-def _entity(e: Entity, stamp: fm.Timestamp) -> fm.SceneEntity:
-    cubes = [
-        fm.CubePrimitive(
-            pose=_pose(b.centre[0], b.centre[1], b.base_z_m + b.height_m / 2.0),
-            size=fm.Vector3(x=b.size_x_m, y=b.size_y_m, z=b.height_m),
-            color=_colour(b.colour),
-        )
-        for b in e.boxes
-    ]
-    spheres, cylinders = [], []
-    for d in e.discs:
-        pose = _pose(d.centre[0], d.centre[1], d.height_m / 2.0)
-        size = fm.Vector3(x=2 * d.radius_m, y=2 * d.radius_m, z=d.height_m)
-        if d.sphere:
-            spheres.append(fm.SpherePrimitive(pose=pose, size=size, color=_colour(d.colour)))
-        else:
-            cylinders.append(
-                fm.CylinderPrimitive(
-                    pose=pose, size=size, bottom_scale=1.0, top_scale=1.0, color=_colour(d.colour)
-                )  # fmt: skip
-            )
-    arrows = [
-        fm.ArrowPrimitive(
-            pose=_pose(a.start[0], a.start[1], a.z_m, a.heading_rad),
-            shaft_length=0.75 * a.length_m,
-            shaft_diameter=0.04,
-            head_length=0.25 * a.length_m,
-            head_diameter=0.1,
-            color=_colour(a.colour),
-        )  # fmt: skip
-        for a in e.arrows
-    ]
-    texts = [
-        fm.TextPrimitive(
-            pose=_pose(t.position[0], t.position[1], t.z_m),
-            billboard=True,
-            font_size=t.size_m,
-            color=_colour(t.colour),
-            text=t.text,
-        )  # fmt: skip
-        for t in e.labels
-    ]
-    return fm.SceneEntity(
-        timestamp=stamp, frame_id=FIELD_FRAME, id=e.id, lines=[_line(p) for p in e.lines],
-        cubes=cubes, spheres=spheres, cylinders=cylinders, arrows=arrows, texts=texts,
-    )  # fmt: skip
-
-
-def to_scene_update(s: Scene, stamp_ns: int) -> fm.SceneUpdate:
-    """`s` as a foxglove.SceneUpdate, every entity stamped `stamp_ns` (ns since the epoch)."""
-    stamp = fm.Timestamp(sec=stamp_ns // 1_000_000_000, nsec=stamp_ns % 1_000_000_000)
-    deletions = [
-        fm.SceneEntityDeletion(timestamp=stamp, type=fm.SceneEntityDeletionType.MatchingId, id=i)
-        for i in s.deletions
-    ]
-    return fm.SceneUpdate(deletions=deletions, entities=[_entity(e, stamp) for e in s.entities])

@@ -25,7 +25,8 @@ import foxglove
 from foxglove.channels import SceneUpdateChannel
 
 from csfd.view.errors import ViewError
-from csfd.view.scene import Scene, to_scene_update
+from csfd.view.foxglove_scene import to_scene_update
+from csfd.view.scene import Scene
 
 _LOGGER = logging.getLogger(__name__)
 

@@ -9,6 +9,7 @@ import pytest
 from csfd.config import load_config
 from csfd.model.geometry import Point, Pose2D
 from csfd.view import scene as sc
+from csfd.view.foxglove_scene import to_scene_update
 from tests.conftest import ETC
 from tests.view import protowire as pw
 
@@ -66,7 +67,7 @@ def test_a_scene_update_carries_every_entity_on_the_wire() -> None:
     """What a Foxglove client receives: every entity, in the field frame, the labels with the
     role and the skill (a robot without them shows '-')."""
     s = sc.scene(frame(), FG)
-    got = pw.entities(sc.to_scene_update(s, 12_000_000_000).encode())
+    got = pw.entities(to_scene_update(s, 12_000_000_000).encode())
     assert set(got) == {e.id for e in s.entities}
     assert {"robot/alpha", "robot/bravo", "ball/alpha", "ball/fused", "target/alpha",
             "opponents/alpha", "truth/robot/alpha", "truth/robot/them-1",
@@ -89,13 +90,13 @@ def test_deletions_name_what_is_gone_but_never_the_field() -> None:
     gone = sc.gone(before, now)
     assert {"robot/alpha", "ball/fused", "truth/ball"} <= set(gone)
     assert not any(i.startswith("field/") for i in gone)
-    update = sc.to_scene_update(sc.Scene(now, gone), 0).encode()
+    update = to_scene_update(sc.Scene(now, gone), 0).encode()
     assert pw.deletions(update) == list(gone)
 
 
 def test_the_scoreboard_says_the_phase_the_half_the_time_and_the_score() -> None:
     line = sc.match_line("kickoff_prepare", 2, 312.4, 1, 3)
     assert line == "kickoff prepare, half 2, 312 s: us 1 - 3 them"
-    got = pw.entities(sc.to_scene_update(sc.scene(sc.TeamFrame(match=line), FG), 0).encode())
+    got = pw.entities(to_scene_update(sc.scene(sc.TeamFrame(match=line), FG), 0).encode())
     assert pw.texts(got["match/state"]) == [line]
     assert "match/state" not in {e.id for e in sc.scene(sc.TeamFrame(), FG).entities}
