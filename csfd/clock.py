@@ -114,6 +114,13 @@ class VirtualClock:
             return
         await self._sleeper(deadline_s)
 
+    def alarm(self, deadline_s: float) -> asyncio.Future[None]:
+        if deadline_s > self._now_s:
+            return self._sleeper(deadline_s)  # a cancelled one is dropped from the heap later
+        fut: asyncio.Future[None] = asyncio.get_running_loop().create_future()
+        fut.set_result(None)
+        return fut
+
 
 class _VirtualTimeout:
     """`VirtualClock.timeout_at`: an asyncio timeout that the clock expires when it reaches

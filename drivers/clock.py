@@ -38,6 +38,11 @@ class Clock(Protocol):
         """A context that cancels its body and raises TimeoutError once now_s() >= deadline_s."""
         ...
 
+    def alarm(self, deadline_s: float) -> asyncio.Future[None]:
+        """A future resolved once now_s() >= deadline_s (cancel it to give it up): for a
+        wait that something else may end first, without a timeout's cancellation."""
+        ...
+
 
 async def sleep(clock: Clock, delay_s: float) -> None:
     """Sleep `delay_s` seconds of `clock` time (a delay <= 0 only yields to the loop)."""
@@ -82,6 +87,46 @@ class SystemClock:
     def timeout_at(self, deadline_s: float) -> AbstractAsyncContextManager[object]:
         # Relative, so that it holds whatever the event loop's own time origin is.
         return asyncio.timeout(max(0.0, deadline_s - self.now_s()))
+
+    def alarm(self, deadline_s: float) -> asyncio.Future[None]:
+        loop = asyncio.get_running_loop()
+        fut: asyncio.Future[None] = loop.create_future()
+        timer = loop.call_later(max(0.0, deadline_s - self.now_s()), _resolve, fut)
+        fut.add_done_callback(lambda _: timer.cancel())  # given up: no timer left behind
+        return fut
+
+
+def _resolve(fut: asyncio.Future[None]) -> None:
+    if not fut.done():
+        fut.set_result(None)
+
+
+class Wakeup:
+    """A wait that ends when `clock` reaches its deadline or at `wake()`, whichever comes
+    first, raising nothing either way: an asyncio.Event waited on under a timeout costs a
+    cancellation and a TimeoutError per expired wait (three times a plain sleep), and the
+    simulated LMS200 waits so twice a scan."""
+
+    def __init__(self, clock: Clock) -> None:
+        self._clock = clock
+        self._waiter: asyncio.Future[None] | None = None
+
+    def wake(self) -> None:
+        """End the current wait; with none under way nothing happens (the next wait waits)."""
+        w = self._waiter
+        if w is not None and not w.done():
+            w.set_result(None)
+
+    async def wait_until(self, deadline_s: float) -> None:
+        waiter: asyncio.Future[None] = asyncio.get_running_loop().create_future()
+        alarm = self._clock.alarm(deadline_s)
+        alarm.add_done_callback(lambda _: _resolve(waiter))
+        self._waiter = waiter
+        try:
+            await waiter
+        finally:
+            self._waiter = None
+            alarm.cancel()
 
 
 SYSTEM_CLOCK = SystemClock()

@@ -44,7 +44,7 @@ from typing import Protocol
 import numpy as np
 import numpy.typing as npt
 
-from drivers.clock import SYSTEM_CLOCK, Clock, timeout
+from drivers.clock import SYSTEM_CLOCK, Clock, Wakeup
 from drivers.lms200.codec import (
     ACK,
     BAUD_MODES,
@@ -205,7 +205,7 @@ class SimulatedLms200:
         self._host_baud: int | None = None
         self._pending: list[_Pending] = []
         self._outbox = bytearray()  # ACK and answer being assembled
-        self._wake = asyncio.Event()
+        self._wake = Wakeup(clock)  # host bytes, a fault: the run loop looks again at once
         # Set whenever a host telegram has been handled (for whoever awaits a state change).
         self.telegram_handled = asyncio.Event()
         # EEPROM: survives power cycles.
@@ -268,13 +268,8 @@ class SimulatedLms200:
             self.tick(now)
             deadline = self.next_deadline_s()
             delay = _RUN_MAX_SLEEP_S if deadline is None else min(_RUN_MAX_SLEEP_S, deadline - now)
-            self._wake.clear()
             if delay > 0:
-                try:
-                    async with timeout(self.clock, delay):
-                        await self._wake.wait()
-                except TimeoutError:
-                    pass
+                await self._wake.wait_until(now + delay)
 
     def next_deadline_s(self) -> float | None:
         times = [p.at_s for p in self._pending]
@@ -312,14 +307,14 @@ class SimulatedLms200:
         self._next_scan_at_s = None
         self._framer.reset()
         self._boot(now, off_s + (self.power_on_delay_s if boot_s is None else boot_s))
-        self._wake.set()
+        self._wake.wake()
 
     def hang(self, duration_s: float) -> None:
         """Fault: the laser goes silent and deaf for `duration_s` (no scans, no answers), then
         carries on in the same mode and rate, as a firmware hiccup would look to the host."""
         self.counters.hangs += 1
         self._hung_until_s = self.now() + duration_s
-        self._wake.set()
+        self._wake.wake()
 
     def _boot(self, now_s: float, delay_s: float) -> None:
         if not self.permanent_baud:
@@ -365,7 +360,7 @@ class SimulatedLms200:
             elif isinstance(event, Signal):  # pragma: no cover - device-side framer has none
                 pass
         self.tick(now_s)  # answers leave at once
-        self._wake.set()
+        self._wake.wake()
 
     def _handle(self, t: Telegram, now_s: float) -> None:
         cmd = t.command
