@@ -13,6 +13,7 @@ import itertools
 import os
 from typing import Any
 
+from csfd.sim.device_hosts.one_client import OneClientHost
 from drivers.simlink import DeviceSim
 from drivers.transport import LineTransport, register_memory_device, unregister_memory_device
 
@@ -57,18 +58,14 @@ class _MemoryLine(LineTransport):
         self._loop.call_soon(self.protocol.connection_lost, exc)
 
 
-class MemoryHost:
+class MemoryHost(OneClientHost[_MemoryLine]):
     """Hosts a DeviceSim on an in-process line `memory://NAME` (see the module doc)."""
 
     def __init__(self, sim: DeviceSim, name: str | None = None) -> None:
-        self._sim = sim
+        super().__init__(sim)
         self.name = name if name is not None else f"sim-{os.getpid()}-{next(_MEMORY_NAMES)}"
-        self._client: _MemoryLine | None = None
         self._baud: int | None = None
         self._plugged = False
-        self.bytes_in = 0
-        self.bytes_out = 0
-        self.clients_refused = 0
         sim.attach(self)
 
     @property
@@ -116,15 +113,6 @@ class MemoryHost:
         if line is self._client and baud != self._baud:
             self._baud = baud
             self._sim.line_settings_changed(baud)
-
-    def _client_data(self, line: _MemoryLine, data: bytes) -> None:
-        if line is self._client:
-            self.bytes_in += len(data)
-            self._sim.feed(data)
-
-    def _client_left(self, line: _MemoryLine) -> None:
-        if line is self._client:
-            self._client = None
 
     def write(self, data: bytes) -> None:
         c = self._client

@@ -13,6 +13,7 @@ import logging
 from types import TracebackType
 from typing import Self
 
+from csfd.sim.device_hosts.one_client import OneClientHost
 from drivers.simlink import DeviceSim
 
 _LOGGER = logging.getLogger(__name__)
@@ -35,18 +36,14 @@ class _TcpConn(asyncio.Protocol):
         self._host._client_left(self)
 
 
-class TcpHost:
+class TcpHost(OneClientHost[_TcpConn]):
     """Hosts a DeviceSim on a TCP port of 127.0.0.1 (or `host`), one client at a time."""
 
     def __init__(self, sim: DeviceSim, port: int = 0, host: str = "127.0.0.1") -> None:
-        self._sim = sim
+        super().__init__(sim)
         self._host = host
         self._port = port
         self._server: asyncio.Server | None = None
-        self._client: _TcpConn | None = None
-        self.bytes_in = 0
-        self.bytes_out = 0
-        self.clients_refused = 0
         sim.attach(self)
 
     @property
@@ -106,15 +103,6 @@ class TcpHost:
             conn.transport.close()
             return
         self._client = conn
-
-    def _client_data(self, conn: _TcpConn, data: bytes) -> None:
-        if conn is self._client:
-            self.bytes_in += len(data)
-            self._sim.feed(data)
-
-    def _client_left(self, conn: _TcpConn) -> None:
-        if conn is self._client:
-            self._client = None
 
     def write(self, data: bytes) -> None:
         c = self._client
