@@ -37,6 +37,9 @@ from planners.potential_field import kernels as planner_kernels
 
 _LOGGER = logging.getLogger(__name__)
 
+# The status names at most this many of the kernels that compiled after the warm-up.
+STATUS_NAMES = 3
+
 # Every module with compiled kernels, each with its warm_up(). A new kernel module goes here
 # (tests/csfd/test_warm_up.py fails for a kernel the daemon compiles inside its loop).
 KERNEL_MODULES: tuple[ModuleType, ...] = (
@@ -129,8 +132,11 @@ class KernelWarmUp:
 
     def status(self) -> dict[str, Any]:
         f = self.figures
+        late = self.compiled_since_warm_up()
+        # A few names only: the status goes to the teammates too, within their message limit.
         return {
             "warm_up_s": None if f is None else round(f.took_s, 3),
             "kernels": len(self._kernels),
-            "compiled_after_warm_up": list(self.compiled_since_warm_up()),
+            "compiled_after_warm_up": len(late),
+            "compiled_names": list(late[:STATUS_NAMES]),
         }

@@ -88,7 +88,9 @@ def test_a_kernel_compiled_after_the_warm_up_is_named() -> None:
     assert watch.compiled_since_warm_up() == ()
     module.double(np.ones(3, dtype=np.float32))  # a type the warm-up missed
     assert watch.compiled_since_warm_up() == ("tests.csfd.kernel_example.double",)
-    assert watch.status()["compiled_after_warm_up"] == ["tests.csfd.kernel_example.double"]
+    status = watch.status()
+    assert status["compiled_after_warm_up"] == 1
+    assert status["compiled_names"] == ["tests.csfd.kernel_example.double"]
 
 
 def test_every_kernel_module_is_warmed() -> None:
