@@ -126,13 +126,19 @@ class PhysicsBody(WorldBody):
         self._digout = 0
         self.kicks = 0  # kicker pulses seen (rising edges)
         self.kicks_hit = 0  # of which hit the ball
+        # The body's velocity at a world revision: the simulator drives in 10 ms steps, ten
+        # of them at once after each SIP cycle, while the world stands still.
+        self._actual: tuple[int, tuple[float, float]] = (-1, (0.0, 0.0))
 
     def drive(self, v_m_s: float, omega_rad_s: float) -> bool:
         # The wheels' speeds are what the odometry counts; the body follows the slipped ones.
         v_m_s, omega_rad_s = self.slip.true_motion(v_m_s, omega_rad_s)
         self.world.set_command(self.robot, v_m_s, omega_rad_s)
         assert self.world.physics is not None  # checked when built
-        actual = self.world.physics.robot_velocity(self.robot)
+        revision, actual = self._actual
+        if revision != self.world.revision:
+            actual = self.world.physics.robot_velocity(self.robot)
+            self._actual = (self.world.revision, actual)
         # The wheels sit about the body's radius off its centre.
         half_track_m = self.world.robot(self.robot).radius_m
         return wheels_stalled((v_m_s, omega_rad_s), actual, half_track_m)

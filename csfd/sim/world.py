@@ -126,6 +126,11 @@ class World:
         self._robots: dict[str, Body] = {}
         self._ball = Point(0.0, 0.0)
         self.physics = None if physics is None else Physics(geometry, physics, self.segments)
+        # Counts every change of a robot's pose or the ball's position (a step, a placement,
+        # a robot added or removed): who reads the world several times between changes
+        # keeps what it derived for one revision (the ray cast's discs, a body's velocity).
+        self.revision = 0
+        self._discs: _Discs | None = None
 
     # -- the scene -----------------------------------------------------------------------------
 
@@ -145,11 +150,13 @@ class World:
             raise ValueError(f"robot {name!r} is already in the world")
         r = self.geometry.robot_radius_m if radius_m is None else radius_m
         self._robots[name] = Body(name, pose, r, team)
+        self.revision += 1
         if self.physics is not None:
             self.physics.add_robot(name, pose, r, team, v_max_m_s, omega_max_rad_s)
 
     def remove_robot(self, name: str) -> None:
         self._robots.pop(name, None)
+        self.revision += 1
         if self.physics is not None:
             self.physics.remove_robot(name)
 
@@ -159,6 +166,7 @@ class World:
     def set_robot_pose(self, name: str, pose: Pose2D) -> None:
         """Place a robot at `pose` (with physics: at rest there, its setpoint kept)."""
         self._robots[name] = dataclasses.replace(self._robots[name], pose=pose, v_m_s=0.0)
+        self.revision += 1
         if self.physics is not None:
             self.physics.place_robot(name, pose)
 
@@ -173,6 +181,7 @@ class World:
     def ball(self, p: Point) -> None:
         """Place the ball at `p`, at rest."""
         self._ball = p
+        self.revision += 1
         if self.physics is not None:
             self.physics.place_ball(p)
 
@@ -234,6 +243,7 @@ class World:
             pose, v_m_s = ph.robot_state(name)
             self._robots[name] = Body(name, pose, body.radius_m, body.team, v_m_s)
         self._ball = ph.ball_position()
+        self.revision += 1
 
     # -- queries -------------------------------------------------------------------------------
 
@@ -292,22 +302,49 @@ class World:
         inside (the sensor's own body).
         """
         angles = np.ascontiguousarray(angles_rad, dtype=np.float64)
-        robots = [(i, b) for i, b in enumerate(self._robots.values()) if b.name != ignore]
-        discs = [(b.pose.x_m, b.pose.y_m, b.radius_m, HitKind.ROBOT, i) for i, b in robots]
+        d = self._disc_table()
+        keep = [i for i, name in enumerate(d.names) if name != ignore]
         if include_ball:
-            ball = self.ball
-            discs.append((ball.x_m, ball.y_m, self.geometry.ball_radius_m, HitKind.BALL, -1))
+            keep.append(len(d.names))  # the ball, last
+        rows = np.array(keep, dtype=np.intp)
         # One compiled pass (csfd.sim._raycast): the laser simulators cast ~40 scans a second.
         best, kind, body = cast_kernel(
             float(origin.x_m), float(origin.y_m), angles,
             self._seg_start, self._seg_dir, self._seg_kind,
-            np.array([(x, y) for x, y, _, _, _ in discs], dtype=np.float64).reshape(-1, 2),
-            np.array([r for _, _, r, _, _ in discs], dtype=np.float64),
-            np.array([k for _, _, _, k, _ in discs], dtype=np.int8),
-            np.array([i for _, _, _, _, i in discs], dtype=np.int16),
+            d.centres[rows], d.radii[rows], d.kinds[rows], d.indices[rows],
             float(max_range_m),
         )  # fmt: skip
         return RayHits(best, kind, body)
+
+    def _disc_table(self) -> _Discs:
+        """Every robot, then the ball, as the ray cast's discs, for this revision."""
+        d = self._discs
+        if d is not None and d.revision == self.revision:
+            return d
+        bodies = list(self._robots.values())
+        ball = self._ball
+        xy = [(b.pose.x_m, b.pose.y_m) for b in bodies] + [(ball.x_m, ball.y_m)]
+        d = self._discs = _Discs(
+            self.revision,
+            tuple(b.name for b in bodies),
+            np.array(xy, dtype=np.float64).reshape(-1, 2),
+            np.array([*(b.radius_m for b in bodies), self.geometry.ball_radius_m]),
+            np.array([HitKind.ROBOT] * len(bodies) + [HitKind.BALL], dtype=np.int8),
+            np.array([*range(len(bodies)), -1], dtype=np.int16),
+        )
+        return d
+
+
+@dataclass(frozen=True, slots=True)
+class _Discs:
+    """The ray cast's discs of one World revision: the robots in order, then the ball."""
+
+    revision: int
+    names: tuple[str, ...]  # the robots'
+    centres: FloatArray
+    radii: FloatArray
+    kinds: npt.NDArray[np.int8]
+    indices: npt.NDArray[np.int16]  # the robot's index; -1 for the ball
 
 
 def heading_rays(pose: Pose2D, relative_angles_rad: FloatArray) -> FloatArray:

@@ -59,3 +59,31 @@ def test_the_world_casts_through_the_kernel() -> None:
     assert np.all(hits.range_m[hits.kind != HitKind.NOTHING] <= 8.0)
     assert np.all(np.isinf(hits.range_m[hits.kind == HitKind.NOTHING]))
     assert np.all(hits.body_index[hits.kind == HitKind.ROBOT] >= 1)  # never the sensor's own body
+
+
+def test_the_cast_sees_every_change_of_the_scene_since_the_last_cast() -> None:
+    # The world keeps the cast's discs for one revision: a robot moved, the ball placed, a
+    # robot added or removed, a physics step: the next cast sees it.
+    field = load_config(ETC, "alpha").field
+    world = World(field)
+    world.add_robot("me", Pose2D(0.0, 0.0, 0.0))
+    world.add_robot("other", Pose2D(2.0, 0.0, 0.0))
+    world.ball = Point(-3.0, 3.0)
+    ahead = np.array([0.0])
+    r = field.robot_radius_m
+
+    def first_hit(include_ball: bool = True) -> tuple[float, int, int]:
+        hits = world.cast_rays(Point(0.0, 0.0), ahead, 8.0, ignore="me", include_ball=include_ball)
+        return float(hits.range_m[0]), int(hits.kind[0]), int(hits.body_index[0])
+
+    assert first_hit() == (2.0 - r, HitKind.ROBOT, 1)
+    world.set_robot_pose("other", Pose2D(1.0, 0.0, 0.0))
+    assert first_hit() == (1.0 - r, HitKind.ROBOT, 1)
+    world.ball = Point(0.5, 0.0)
+    assert first_hit() == (0.5 - field.ball_radius_m, HitKind.BALL, -1)
+    assert first_hit(include_ball=False) == (1.0 - r, HitKind.ROBOT, 1)
+    world.remove_robot("other")
+    world.ball = Point(-3.0, 3.0)
+    assert first_hit()[1] != HitKind.ROBOT
+    world.add_robot("third", Pose2D(1.5, 0.0, 0.0))
+    assert first_hit() == (1.5 - r, HitKind.ROBOT, 1)
