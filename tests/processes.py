@@ -162,13 +162,15 @@ async def spawned(
 
 
 def run(
-    argv: Sequence[str], *, timeout_s: float, **kwargs: Any
+    argv: Sequence[str], *, timeout_s: float, input: str | None = None, **kwargs: Any
 ) -> subprocess.CompletedProcess[str]:
-    """`subprocess.run(argv, capture_output=True, text=True)` in a new session. Past
-    `timeout_s` (a bound against hangs) the whole group is killed and TimeoutExpired raised."""
+    """`subprocess.run(argv, capture_output=True, text=True, input=input)` in a new session.
+    Past `timeout_s` (a bound against hangs) the whole group is killed and TimeoutExpired
+    raised."""
     with subprocess.Popen(
         argv,
         start_new_session=True,
+        stdin=None if input is None else subprocess.PIPE,
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
@@ -176,7 +178,7 @@ def run(
     ) as proc:
         STARTED.append(Started(proc.pid, tuple(argv)))
         try:
-            out, err = proc.communicate(timeout=timeout_s)
+            out, err = proc.communicate(input, timeout=timeout_s)
         finally:
             # Whatever happened (a timeout, an interrupt), nothing of the group stays behind.
             kill_group_and_wait(proc.pid)

@@ -3,13 +3,13 @@
 from __future__ import annotations
 
 import json
-import subprocess
 import sys
 
 import pytest
 
 from csfd.commands import COMMANDS
 from csfd.commands.device import KINDS
+from tests import processes
 from tests.cli.helpers import REPO, STEP_S, csfd
 
 HEAVY = ("numpy", "scipy", "numba", "zenoh", "matplotlib", "cv2", "pymunk")
@@ -25,14 +25,7 @@ print(json.dumps({"code": code, "heavy": [m for m in %r if m in sys.modules]}))
 
 def _python(code: str, *argv: str) -> str:
     """What `python -c CODE ARGV` prints, from the repository root."""
-    done = subprocess.run(
-        [sys.executable, "-c", code, *argv],
-        cwd=REPO,
-        capture_output=True,
-        text=True,
-        timeout=STEP_S,
-        check=False,
-    )
+    done = processes.run([sys.executable, "-c", code, *argv], timeout_s=STEP_S, cwd=REPO)
     assert done.returncode == 0, done.stderr
     return done.stdout
 
@@ -87,4 +80,5 @@ def test_a_bad_option_stops_before_its_benchmark_runs() -> None:
     result = _probe("bench", "loop", "--seconds", "-1")
     assert result["code"] == 2
     heavy = result["heavy"]
-    assert isinstance(heavy, list) and set(heavy) <= {"numpy"}
+    assert isinstance(heavy, list)
+    assert set(heavy) <= {"numpy"}

@@ -4,38 +4,19 @@ tests/gamelog/test_report.py)."""
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
 
 from csfd.cli import main
 from csfd.model.roles import FIELD_ROLES
-from tests.conftest import ETC, REPO
+from tests.conftest import ETC, run_csfd
 
 SCENARIOS = ETC / "scenarios" / "roles"
-# A CLI run imports matplotlib and numpy and runs a few cycles: generous for a shared box.
-CLI_TIMEOUT_S = 60.0
 
 
 def test_scenario_as_json_in_a_real_process(tmp_path: Path) -> None:
-    out = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "csfd",
-            "roles",
-            "--scenario",
-            str(SCENARIOS / "defence.toml"),
-            "--json",
-        ],
-        capture_output=True,
-        text=True,
-        timeout=CLI_TIMEOUT_S,
-        cwd=REPO,
-        check=False,
-    )
+    out = run_csfd("roles", "--scenario", str(SCENARIOS / "defence.toml"), "--json")
     assert out.returncode == 0, out.stderr
     robots = json.loads(out.stdout)["robots"]
     assert robots["goalie"]["role"] == "goalkeeper"

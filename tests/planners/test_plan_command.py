@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
@@ -13,26 +11,15 @@ import numpy as np
 import pytest
 
 from planners.geometry import polyline_clearance
-from tests.conftest import ETC
+from tests.conftest import ETC, run_csfd
 from tests.planners.helpers import FIELD_9X5
 
 SCENARIOS = ETC / "scenarios" / "planner"
 
 
-def csfd(*args: str, stdin: str | None = None) -> subprocess.CompletedProcess[str]:
-    return subprocess.run(
-        [sys.executable, "-m", "csfd", *args],
-        input=stdin,
-        capture_output=True,
-        text=True,
-        timeout=60,
-        check=False,
-    )
-
-
 def test_fig6b_wall_path_is_longer_but_faster_than_the_visibility_path(tmp_path: Path) -> None:
     png = tmp_path / "fig6b.png"
-    r = csfd("plan", "--scenario", str(SCENARIOS / "fig6b.json"), "--json", "--plot", str(png))
+    r = run_csfd("plan", "--scenario", str(SCENARIOS / "fig6b.json"), "--json", "--plot", str(png))
     assert r.returncode == 0, r.stderr
     doc = json.loads(r.stdout)
     pf, vg = doc["plans"]
@@ -72,7 +59,7 @@ def test_json_lines_give_one_plan_per_line_and_survive_a_bad_line() -> None:
         for name in ("fig4a.json", "fig6a.json")
     ]
     lines.insert(1, "{not json")
-    r = csfd("plan", "--scenario", "-", "--json", stdin="\n".join(lines) + "\n")
+    r = run_csfd("plan", "--scenario", "-", "--json", input="\n".join(lines) + "\n")
     assert r.returncode == 2
     first, *out = [json.loads(line) for line in r.stdout.splitlines()]
     assert set(first) == {"run"}  # the JSON-lines stream starts with the run metadata
@@ -86,11 +73,11 @@ def test_json_lines_give_one_plan_per_line_and_survive_a_bad_line() -> None:
 def test_bad_scenario_is_one_error_line_with_exit_code_2(tmp_path: Path) -> None:
     bad = tmp_path / "bad.json"
     bad.write_text('{"robot": {"x_m": 0.0}, "target": {"x_m": 1.0, "y_m": 0.0}}')
-    r = csfd("plan", "--scenario", str(bad))
+    r = run_csfd("plan", "--scenario", str(bad))
     assert r.returncode == 2
     assert r.stderr.strip().count("\n") == 0
     assert "robot.y_m" in r.stderr
-    r = csfd("plan", "--scenario", str(tmp_path / "missing.json"))
+    r = run_csfd("plan", "--scenario", str(tmp_path / "missing.json"))
     assert r.returncode == 2
     assert "cannot read" in r.stderr
 
@@ -98,13 +85,15 @@ def test_bad_scenario_is_one_error_line_with_exit_code_2(tmp_path: Path) -> None
 def test_planner_failure_is_reported_with_its_type(tmp_path: Path) -> None:
     off = tmp_path / "off.json"
     off.write_text('{"robot": {"x_m": 0.0, "y_m": 0.0}, "target": {"x_m": 9.0, "y_m": 0.0}}')
-    r = csfd("plan", "--scenario", str(off), "--json")
+    r = run_csfd("plan", "--scenario", str(off), "--json")
     assert r.returncode == 1
     assert json.loads(r.stdout)["error"]["type"] == "TargetOutsideField"
 
 
 def test_bench_planner_reports_both_planners_the_ratio_and_fig6b() -> None:
-    r = csfd("bench", "planner", "--cases", "30", "--repeat", "1", "--flip-trials", "3", "--json")
+    r = run_csfd(
+        "bench", "planner", "--cases", "30", "--repeat", "1", "--flip-trials", "3", "--json"
+    )
     assert r.returncode == 0, r.stderr
     doc = json.loads(r.stdout)
     names = [p["planner"] for p in doc["planners"]]

@@ -3,11 +3,9 @@
 from __future__ import annotations
 
 import math
-import subprocess
 import sys
 import tomllib
 from dataclasses import fields, replace
-from pathlib import Path
 
 import pytest
 
@@ -22,7 +20,8 @@ from planners.potential_field.planner import PotentialFieldPlanner, PotentialFie
 from planners.registry import PLANNER_NAMES, make_planner
 from planners.snapshot import Obstacle, PlanningSnapshot
 from planners.visibility import VisibilityGraphPlanner, VisibilitySearch
-from tests.conftest import ETC
+from tests import processes
+from tests.conftest import ETC, REPO
 from tests.planners.helpers import FIELD, PLANNER
 
 ROBOT = Pose2D(-3.0, 0.3, 0.0)
@@ -105,14 +104,8 @@ def test_loading_the_names_does_not_load_the_planners() -> None:
         "heavy = ('numba', 'scipy', 'planners.potential_field'); "
         "print(sorted(m for m in heavy if m in sys.modules))"
     )
-    out = subprocess.run(
-        [sys.executable, "-c", code],
-        capture_output=True,
-        text=True,
-        check=True,
-        cwd=Path(__file__).parents[2],
-        timeout=120,
-    )
+    out = processes.run([sys.executable, "-c", code], timeout_s=120.0, cwd=REPO)
+    assert out.returncode == 0, out.stderr
     assert out.stdout.strip() == "[]"
 
 
