@@ -29,50 +29,16 @@ def logged_topic(robot: str, channel: str) -> str:
 
 
 def layout(robots: Sequence[str]) -> dict[str, Any]:
-    """The layout for a team of `robots`."""
-    topics: dict[str, Any] = {SCENE_TOPIC: {"visible": True}, LOGGED_FIELD_TOPIC: {"visible": True}}
-    for r in robots:
-        topics[logged_topic(r, "pose")] = {"visible": True}
-        topics[logged_topic(r, "scan")] = {"visible": True, "pointSize": 3}
-    three_d = {
-        "cameraState": {
-            "perspective": False, "distance": 13.0, "phi": 0.0, "thetaOffset": 90.0,
-            "targetOffset": [0.0, 0.0, 0.0], "target": [0.0, 0.0, 0.0],
-            "targetOrientation": [0.0, 0.0, 0.0, 1.0], "fovy": 45.0, "near": 0.5, "far": 5000.0,
-        },
-        "followMode": "follow-none",
-        "followTf": FIELD_FRAME,
-        "scene": {"enableStats": False, "labelScaleFactor": 1.0},
-        "transforms": {},
-        "topics": topics,
-        "layers": {"grid": {"visible": False, "layerId": "foxglove.Grid", "instanceId": "grid"}},
-        "imageMode": {},
-    }  # fmt: skip
-    paths = []
-    for r in robots:
-        paths.append({"value": f"{status_topic(r)}.loop.lateness_p99_s", "enabled": True,
-                      "timestampMethod": "receiveTime", "label": f"{r} (live)"})  # fmt: skip
-        paths.append({"value": f"{logged_topic(r, 'health')}.loop.lateness_p99_s",
-                      "enabled": True, "timestampMethod": "receiveTime",
-                      "label": f"{r} (log)"})  # fmt: skip
-    plot = {
-        "title": "control loop lateness, p99 over the last minute (s)",
-        "paths": paths,
-        "showXAxisLabels": True,
-        "showYAxisLabels": True,
-        "showLegend": True,
-        "legendDisplay": "floating",
-        "isSynced": True,
-        "xAxisVal": "timestamp",
-    }
+    """The layout for a team of `robots`: the field in 3D beside the team's table, the loop
+    lateness plot and the first robot's raw status."""
     first = robots[0] if robots else "robot"
     raw = {"topicPath": status_topic(first), "diffEnabled": False, "diffMethod": "custom",
            "diffTopicPath": "", "showFullMessageForDiff": False}  # fmt: skip
     return {
         "configById": {
-            "3D!field": three_d,
+            "3D!field": _field_panel(robots),
             "Table!team": {"topicPath": f"{TEAM_TOPIC}.robots"},
-            "Plot!loop": plot,
+            "Plot!loop": _lateness_plot(robots),
             "RawMessages!status": raw,
         },
         "globalVariables": {},
@@ -91,6 +57,50 @@ def layout(robots: Sequence[str]) -> dict[str, Any]:
             "splitPercentage": 62,
         },
     }  # fmt: skip
+
+
+def _field_panel(robots: Sequence[str]) -> dict[str, Any]:
+    """The 3D panel: the field seen from above, the scene and each robot's logged pose and
+    scan."""
+    topics: dict[str, Any] = {SCENE_TOPIC: {"visible": True}, LOGGED_FIELD_TOPIC: {"visible": True}}
+    for r in robots:
+        topics[logged_topic(r, "pose")] = {"visible": True}
+        topics[logged_topic(r, "scan")] = {"visible": True, "pointSize": 3}
+    return {
+        "cameraState": {
+            "perspective": False, "distance": 13.0, "phi": 0.0, "thetaOffset": 90.0,
+            "targetOffset": [0.0, 0.0, 0.0], "target": [0.0, 0.0, 0.0],
+            "targetOrientation": [0.0, 0.0, 0.0, 1.0], "fovy": 45.0, "near": 0.5, "far": 5000.0,
+        },
+        "followMode": "follow-none",
+        "followTf": FIELD_FRAME,
+        "scene": {"enableStats": False, "labelScaleFactor": 1.0},
+        "transforms": {},
+        "topics": topics,
+        "layers": {"grid": {"visible": False, "layerId": "foxglove.Grid", "instanceId": "grid"}},
+        "imageMode": {},
+    }  # fmt: skip
+
+
+def _lateness_plot(robots: Sequence[str]) -> dict[str, Any]:
+    """Each robot's control-loop lateness, live (its status) and logged (its health)."""
+    paths = []
+    for r in robots:
+        paths.append({"value": f"{status_topic(r)}.loop.lateness_p99_s", "enabled": True,
+                      "timestampMethod": "receiveTime", "label": f"{r} (live)"})  # fmt: skip
+        paths.append({"value": f"{logged_topic(r, 'health')}.loop.lateness_p99_s",
+                      "enabled": True, "timestampMethod": "receiveTime",
+                      "label": f"{r} (log)"})  # fmt: skip
+    return {
+        "title": "control loop lateness, p99 over the last minute (s)",
+        "paths": paths,
+        "showXAxisLabels": True,
+        "showYAxisLabels": True,
+        "showLegend": True,
+        "legendDisplay": "floating",
+        "isSynced": True,
+        "xAxisVal": "timestamp",
+    }
 
 
 def layout_json(robots: Sequence[str]) -> str:
