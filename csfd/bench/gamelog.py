@@ -33,10 +33,13 @@ from collections.abc import Callable, Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from csfd.cliargs import add_config_dir, positive_float, positive_int
 from csfd.loop import Cycle
+
+if TYPE_CHECKING:
+    from csfd.sim.fast import FastMatch
 
 MATCH_S = 600.0  # the size target's match: 10 minutes of playing time
 LOOP_TARGET_MS = 0.3
@@ -202,17 +205,13 @@ def _writer_cpu_s() -> float:
     return total
 
 
-async def _play(
-    config_dir: Path, args: argparse.Namespace, mcap_dir: Path | None, repeat: int
-) -> tuple[Run, StepTimes]:
+def _instrumented(match: FastMatch) -> _Probe:
+    """A probe wired into `match`: a stopwatch around each daemon's steps, and where a robot
+    records, around its record sink and its health snapshot; around the world host's
+    recorder too."""
     from csfd.gamelog.recorder import RobotRecorder
-    from csfd.sim.fast import FastMatch, FastOptions, match_logging
 
-    options = FastOptions(config_dir, duration_s=args.seconds, seed=args.seed,
-                          mcap_dir=mcap_dir)  # fmt: skip
-    match = FastMatch(options)
     probe = _Probe()
-    writer_s = 0.0
     for name, d in match.daemons.items():
         tic, toc = probe.stopwatch(name)
         d.daemon.steps.insert(0, tic)
@@ -224,6 +223,19 @@ async def _play(
                 d.robot.record = probe.timed_sink(d.robot.record, c.writer.queued)
     if match.play.on_control is not None:
         match.play.on_control = probe.timed_world(match.play.on_control)
+    return probe
+
+
+async def _play(
+    config_dir: Path, args: argparse.Namespace, mcap_dir: Path | None, repeat: int
+) -> tuple[Run, StepTimes]:
+    from csfd.sim.fast import FastMatch, FastOptions, match_logging
+
+    options = FastOptions(config_dir, duration_s=args.seconds, seed=args.seed,
+                          mcap_dir=mcap_dir)  # fmt: skip
+    match = FastMatch(options)
+    probe = _instrumented(match)
+    writer_s = 0.0
     # The writer threads end with the match: sample their CPU while they live.
     stop = asyncio.Event()
 
