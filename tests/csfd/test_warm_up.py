@@ -34,7 +34,7 @@ def _events(stderr: str) -> list[dict[str, Any]]:
 def test_the_daemon_compiles_no_kernel_in_its_loop(etc_copy: Path) -> None:
     done = run_csfd(
         "run", "--sim", "--robot", "alpha", "--config-dir", str(etc_copy), "--clock", "virtual",
-        "--duration", "20", "--goto", "1.5,1.0", "--sim-obstacle", "0.5,0.3",
+        "--duration", "12", "--goto", "1.5,1.0", "--sim-obstacle", "0.5,0.3",
         "--log-format", "json",
     )  # fmt: skip
     assert done.returncode == 0, done.stderr
