@@ -154,6 +154,9 @@ class UnstickParams:
     turn_rad_s: float = field(metadata={"min": 0.1, "max": 5.0})  # then turning this fast ...
     turn_s: float = field(metadata={"min": 0.0, "max": 5.0})  # ... this long;
     cool_down_s: float = field(metadata={"min": 0.0, "max": 10.0})  # no new stall counts
+    # The active player with the ball this near is in a duel for it, not stuck: no escape
+    # starts (backing off left the ball to the opponent pushing against it).
+    duel_ball_m: float = field(metadata={"min": 0.0, "max": 3.0})
 
 
 @dataclass(frozen=True, slots=True)

@@ -318,6 +318,13 @@ def _given_up(
     return kept
 
 
+def _in_duel(world: WorldModel, within_m: float) -> bool:
+    """Whether the ball lies within `within_m` of the robot (the active player at it)."""
+    return world.ball is not None and (
+        world.ball.position.distance_to(world.pose.pose.point) <= within_m
+    )
+
+
 def _fallback(role: Role, props: Propositions) -> SkillName:
     """When no module qualifies: the active player goes for the ball, the others hold their
     place facing it (or look for it)."""
@@ -342,6 +349,8 @@ def step(
     (None: unknown, no Unstick); a stuck robot of any role runs Unstick first."""
     held = state.have_ball_cycles + 1 if skills.has_ball(world, ctx) else 0
     trusted = config.perception.loc_confident_rad(world.pose.sigma_theta_rad) > 0.0
+    if role is Role.ACTIVE and _in_duel(world, config.unstick.duel_ball_m):
+        stall = None  # fighting for the ball is no stall to escape from (an escape runs on)
     stuck = unstick.observe(state.stuck, stall, world, trusted, now_s, config.unstick)
     if unstick.escaping(stuck, config.unstick, now_s):
         out = unstick.step(world, stuck, config.unstick, now_s)
