@@ -36,9 +36,9 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from csfd.cliargs import add_config_dir, positive_float, positive_int
-from csfd.loop import Cycle
 
 if TYPE_CHECKING:
+    from csfd.loop import Cycle
     from csfd.sim.fast import FastMatch
 
 MATCH_S = 600.0  # the size target's match: 10 minutes of playing time

@@ -12,10 +12,6 @@ import argparse
 import json
 
 from csfd.cliargs import add_config_dir, positive_int
-from csfd.config import build_section, load_layers
-from csfd.model.field import FieldGeometry
-from csfd.sim.match import bench_world_step
-from csfd.sim.match_config import load_match_config
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -25,6 +21,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    # The match world (numpy, pymunk) only once the work starts: --help stays light.
+    from csfd.config import build_section, load_layers
+    from csfd.model.field import FieldGeometry
+    from csfd.sim.match import bench_world_step
+    from csfd.sim.match_config import load_match_config
+
     merged, origin = load_layers(args.config_dir, None)
     where = origin.get("field.length_m", str(args.config_dir / "defaults.toml"))
     field: FieldGeometry = build_section(FieldGeometry, merged.get("field", {}), where)
