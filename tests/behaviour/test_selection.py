@@ -230,3 +230,19 @@ def test_dribble_goes_on_past_a_player_ahead_that_would_turn_a_fresh_decision_aw
         choice, state = step(wm, Role.ACTIVE, NOWHERE, CTX, CONFIG, state, t)
         t += CONFIG.network.min_run_s  # past the hold of a started skill each time
     assert choice.skill is S.DRIBBLE
+
+
+def test_active_before_a_goal_open_only_in_a_narrow_gap_does_not_stand_in_a_failed_shot() -> None:
+    # Two players leave a 0.32 m gap seen from the ball, less than ShootGoal's min_gap_m: it
+    # would fail every cycle, and the failed shot's command is to stand (found in a static
+    # scene: ShootGoal failed "goal covered" for ever; in fast matches 9 of 11 ShootGoal
+    # runs of one 300 s match ended so).
+    pose = Pose2D(HL - 3.0, 0.0, 0.0)
+    wm = world(pose, held(pose), opponents=(Point(HL - 0.35, -0.5), Point(HL - 0.35, 0.5)))
+    assert CONFIG.perception.free_goal_view_m(CONFIG.skills.min_gap_m) == 0.0
+    state = SelectionState()
+    for i in range(6):
+        choice, state = step(wm, Role.ACTIVE, NOWHERE, CTX, CONFIG, state, NOW_S + 0.1 * i)
+        assert choice.skill is not S.SHOOT_GOAL, choice.output
+    assert choice.skill is S.DRIBBLE  # on towards the goal, where the angle opens
+    assert choice.output.command.kind is MotionKind.PLAN
