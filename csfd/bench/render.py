@@ -14,15 +14,10 @@ import json
 import math
 import time
 
-import numpy as np
-
 from csfd.bench import median_us
 from csfd.cliargs import add_config_dir, positive_int
 from csfd.config import load_config
 from csfd.model.geometry import Point, Pose2D
-from csfd.sim.render import Renderer
-from csfd.sim.world import World
-from csfd.vision.mount import mount_camera
 
 PLAYERS = (
     ("mate1", Pose2D(0.5, 1.2, 0.0)), ("mate2", Pose2D(-2.0, -1.0, 0.0)),
@@ -41,6 +36,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    # The renderers (numpy, numba, pymunk's world) only once the work starts.
+    import numpy as np
+
+    from csfd.sim.render import Renderer
+    from csfd.sim.world import World
+    from csfd.vision.mount import mount_camera
+
     config = load_config(args.config_dir, args.robot)
     mount = config.vision.cameras["front"].mount
     world = World(config.field)

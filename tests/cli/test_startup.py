@@ -60,7 +60,7 @@ def test_help_needs_no_heavy_package(argv: tuple[str, ...]) -> None:
 # Every command's own --help, and each device kind's: a command module defers its work's
 # imports to its handler, so its options are told (and checked) at once. Of the benchmarks
 # these; the others import what they measure with their module (docs/benchmarks.md).
-_LIGHT_BENCHES = ("roles", "p2os", "world", "cli", "gamelog")
+_LIGHT_BENCHES = ("roles", "p2os", "world", "render", "cli", "gamelog")
 _COMMAND_HELPS = [
     *((c.name, "--help") for c in COMMANDS),
     *((side, kind, "--help") for side in ("device", "sim-device") for kind, _, _ in KINDS),
