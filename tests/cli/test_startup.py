@@ -73,9 +73,13 @@ def test_a_commands_help_needs_no_heavy_package(argv: tuple[str, ...]) -> None:
     assert _probe(*argv) == {"code": 0, "heavy": []}
 
 
-def test_a_config_error_comes_before_the_daemon_is_imported() -> None:
-    result = _probe("run", "--robot", "nosuch")
-    assert result == {"code": 2, "heavy": []}
+@pytest.mark.parametrize(
+    "argv",
+    [("run", "--robot", "nosuch"), ("run", "--robot", "alpha", "--config-dir", "/nonexistent")],
+    ids=" ".join,
+)
+def test_a_config_error_comes_before_the_daemon_is_imported(argv: tuple[str, ...]) -> None:
+    assert _probe(*argv) == {"code": 2, "heavy": []}
 
 
 def test_a_bad_option_stops_before_its_benchmark_runs() -> None:
