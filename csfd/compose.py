@@ -29,7 +29,7 @@ from csfd.sim.pioneer import SimulatedPioneerDevice
 from csfd.sim.world import World
 from csfd.team import TeamComponent
 from csfd.vision.task import build_camera_tasks
-from csfd.warmup import KernelWarmUp
+from csfd.warmup import KERNEL_MODULES, KernelWarmUp, daemon_modules
 from drivers.lms200.client import Lms200Client
 from drivers.p2os.client import PioneerClient
 from teamnet.bus import Bus
@@ -54,9 +54,10 @@ def build_daemon(
     on in-process lines instead of ptys, so that a VirtualClock runs them too (tests)."""
     daemon = Daemon(config, clock, sim=sim, duration_s=duration_s)
     if devices:
-        # Every compiled kernel loads (on a cold cache: compiles) now, before the first
-        # deadline, rather than in a cycle or a camera thread (csfd.warmup).
-        kernels = KernelWarmUp()
+        # Every compiled kernel it calls loads (on a cold cache: compiles) now, before the
+        # first deadline, rather than in a cycle or a camera thread (csfd.warmup).
+        modules = daemon_modules(config, sim=sim)
+        kernels = KernelWarmUp(modules, watched=KERNEL_MODULES)
         kernels.run()
         daemon.watch_kernels(kernels)
     pioneer_port, laser_port = config.pioneer.port, config.laser.port

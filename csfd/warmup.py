@@ -26,6 +26,7 @@ from typing import Any
 
 from numba.core.dispatcher import Dispatcher
 
+from csfd.config import Config
 from csfd.coordination import _fields
 from csfd.modeling import _disc_fit, _tracking_kernels
 from csfd.modeling.localization import _kernels as localization_kernels
@@ -56,6 +57,23 @@ KERNEL_MODULES: tuple[ModuleType, ...] = (
 )
 
 
+def daemon_modules(config: Config, *, sim: bool) -> tuple[ModuleType, ...]:
+    """The kernel modules a daemon calls: all but the simulators' that it does not run (on a
+    robot's first start the ray cast and the renderer would compile for nothing, about 5 s).
+    `sim`: the daemon serves simulated devices and its cameras render the simulated world,
+    whatever their configured source."""
+    vision = config.vision
+    renders = vision.enabled and (
+        sim
+        or any(c.source == "synthetic" or c.source.startswith("truth:")
+               for c in vision.cameras.values())
+    )  # fmt: skip
+    unused = set() if sim else {_raycast}
+    if not renders:
+        unused.add(_render)
+    return tuple(m for m in KERNEL_MODULES if m not in unused)
+
+
 def kernels(modules: tuple[ModuleType, ...] = KERNEL_MODULES) -> dict[str, Dispatcher]:
     """Every compiled kernel defined in `modules`, by its qualified name."""
     found: dict[str, Dispatcher] = {}
@@ -81,17 +99,20 @@ class WarmUpFigures:
 
 
 class KernelWarmUp:
-    """Warms every kernel module once (`run`), then tells which kernels compiled after it."""
+    """Warms kernel modules once (`run`), then tells which of the `watched` modules' kernels
+    compiled after it (by default those of the warmed modules)."""
 
     def __init__(
         self,
         modules: tuple[ModuleType, ...] = KERNEL_MODULES,
         *,
+        watched: tuple[ModuleType, ...] | None = None,
         clock: Callable[[], float] = time.perf_counter,
     ) -> None:
         self._modules = modules
         self._clock = clock
-        self._kernels = kernels(modules)
+        self._warmed = kernels(modules)
+        self._kernels = kernels(modules if watched is None else watched)
         self._after_warm_up: dict[str, int] | None = None
         self.figures: WarmUpFigures | None = None
 
@@ -102,7 +123,8 @@ class KernelWarmUp:
             module.warm_up()
         took_s = self._clock() - t0
         self._after_warm_up = specialisations(self._kernels)
-        self.figures = WarmUpFigures(took_s, len(self._kernels), sum(self._after_warm_up.values()))
+        warmed = specialisations(self._warmed)
+        self.figures = WarmUpFigures(took_s, len(warmed), sum(warmed.values()))
         _LOGGER.info(
             "compiled kernels in %.2f s (%d specialisations of %d kernels loaded or compiled)",
             took_s, self.figures.specialisations, self.figures.kernels,
@@ -122,7 +144,8 @@ class KernelWarmUp:
         if late:
             _LOGGER.warning(
                 "kernels compiled after the warm-up, inside the loop (a warm-up missed their "
-                "argument types): %s", ", ".join(late), extra={"compiled_in_loop": list(late)},
+                "argument types, or their module's was not run): %s", ", ".join(late),
+                extra={"compiled_in_loop": list(late)},
             )  # fmt: skip
         else:
             _LOGGER.info(

@@ -10,6 +10,7 @@ the very specialisation a warm-up misses.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from pathlib import Path
 from types import ModuleType
@@ -18,10 +19,11 @@ from typing import Any
 import numpy as np
 from numba import njit
 
-from csfd.config import load_config
+from csfd.config import Config, load_config
 from csfd.model.geometry import Point, Pose2D
 from csfd.modeling.obstacles import ObstacleDetectionParams
-from csfd.warmup import KERNEL_MODULES, KernelWarmUp, kernels
+from csfd.sim import _raycast, _render
+from csfd.warmup import KERNEL_MODULES, KernelWarmUp, daemon_modules, kernels
 from planners.potential_field.planner import PotentialFieldPlanner
 from planners.snapshot import Obstacle, PlanningSnapshot
 from tests.conftest import run_csfd
@@ -66,8 +68,8 @@ def test_the_planners_first_plan_builds_no_tables_after_its_warm_up(etc_copy: Pa
     assert planner.model.tables_built == built
 
 
-def _module_with_a_kernel() -> ModuleType:
-    module = ModuleType("tests.csfd.kernel_example")
+def _module_with_a_kernel(name: str = "kernel_example") -> ModuleType:
+    module = ModuleType(f"tests.csfd.{name}")
 
     def double(x: Any) -> Any:
         return 2 * x
@@ -107,3 +109,26 @@ def test_every_kernel_module_is_warmed() -> None:
         if "cache=True" in p.read_text()
     }
     assert with_cache - {"csfd.warmup"} == listed
+
+
+def test_a_watched_kernel_whose_module_was_not_warmed_is_named() -> None:
+    warmed, unwarmed = _module_with_a_kernel("warmed"), _module_with_a_kernel("unwarmed")
+    watch = KernelWarmUp((warmed,), watched=(warmed, unwarmed))
+    assert watch.run().kernels == 1
+    unwarmed.double(np.ones(2))
+    assert watch.compiled_since_warm_up() == ("tests.csfd.unwarmed.double",)
+
+
+def _cameras_from(config: Config, source: str) -> Config:
+    vision = config.vision
+    cameras = {n: dataclasses.replace(c, source=source) for n, c in vision.cameras.items()}
+    return dataclasses.replace(config, vision=dataclasses.replace(vision, cameras=cameras))
+
+
+def test_a_daemon_warms_no_simulator_kernels_it_does_not_run(etc_copy: Path) -> None:
+    config = load_config(etc_copy, "alpha")
+    on_a_robot = daemon_modules(_cameras_from(config, "opencv:/dev/video0"), sim=False)
+    assert set(KERNEL_MODULES) - set(on_a_robot) == {_raycast, _render}
+    in_a_match = daemon_modules(_cameras_from(config, "truth:/tmp/truth.sock"), sim=False)
+    assert set(KERNEL_MODULES) - set(in_a_match) == {_raycast}  # the world host casts rays
+    assert daemon_modules(config, sim=True) == KERNEL_MODULES  # --sim renders, whatever source
