@@ -21,7 +21,9 @@ from typing import Any
 import pytest
 from hypothesis import HealthCheck, settings
 
+from csfd.errors import CsfdError
 from csfd.sim.launcher import free_tcp_ports  # also what the tests import from here
+from csfd.status import request_status
 from tests import processes
 
 REPO = Path(__file__).resolve().parent.parent
@@ -152,6 +154,21 @@ def csfd_spawned(
     """`csfd_process(*args)` for the body of an `async with`, then stopped (SIGTERM to its
     group, SIGKILL after tests.processes.STOP_GRACE_S) however the body ended."""
     return processes.spawned(sys.executable, "-m", "csfd", *args, **_csfd_options(kwargs))
+
+
+# How often a test asks a starting daemon's status socket again (it answers once it listens).
+STATUS_POLL_S = 0.2
+
+
+async def first_status(path: Path, bound_s: float, request_timeout_s: float) -> dict[str, Any]:
+    """The first status the daemon behind the socket `path` answers with: asked again every
+    STATUS_POLL_S while it is not listening yet, for at most `bound_s` (a hang guard)."""
+    async with asyncio.timeout(bound_s):
+        while True:
+            try:
+                return await request_status(path, request_timeout_s)
+            except CsfdError:
+                await asyncio.sleep(STATUS_POLL_S)
 
 
 def run_csfd(*args: str, **kwargs: Any) -> subprocess.CompletedProcess[str]:

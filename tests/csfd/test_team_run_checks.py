@@ -6,9 +6,8 @@ from __future__ import annotations
 import asyncio
 from pathlib import Path
 
-from csfd.errors import CsfdError
 from csfd.status import request_status, socket_path
-from tests.conftest import CLI_STEP_S, copy_etc, csfd_spawned, run_csfd
+from tests.conftest import CLI_STEP_S, copy_etc, csfd_spawned, first_status, run_csfd
 
 STATUS_TIMEOUT_S = 5.0
 
@@ -36,13 +35,7 @@ async def test_a_second_team_on_the_same_configuration_is_one_line_and_exit_2(
     first = ("team", "run", "--sim", "--robots", "alpha", "--config-dir", str(etc))
     async with csfd_spawned(*first, "--duration", "300"):
         path = socket_path(str(tmp_path / "run"), "alpha")
-        async with asyncio.timeout(CLI_STEP_S):
-            while True:
-                try:
-                    await request_status(path, STATUS_TIMEOUT_S)
-                    break
-                except CsfdError:
-                    await asyncio.sleep(0.2)
+        await first_status(path, CLI_STEP_S, STATUS_TIMEOUT_S)
         second = await asyncio.to_thread(
             run_csfd, "team", "run", "--sim", "--robots", "alpha", "bravo",
             "--config-dir", str(etc), "--duration", "30",
@@ -67,13 +60,7 @@ async def test_a_daemon_that_does_not_stop_is_killed_and_reported_without_a_trac
     team = ("team", "run", "--sim", "--robots", "alpha", "--config-dir", str(etc))
     async with csfd_spawned(*team, "--duration", "300") as proc:
         path = socket_path(str(tmp_path / "run"), "alpha")
-        async with asyncio.timeout(CLI_STEP_S):
-            while True:
-                try:
-                    pid = int((await request_status(path, STATUS_TIMEOUT_S))["pid"])
-                    break
-                except CsfdError:
-                    await asyncio.sleep(0.2)
+        pid = int((await first_status(path, CLI_STEP_S, STATUS_TIMEOUT_S))["pid"])
         os.kill(pid, signal.SIGSTOP)  # frozen: it cannot act on the team's SIGTERM
         proc.send_signal(signal.SIGINT)
         async with asyncio.timeout(CLI_STEP_S):

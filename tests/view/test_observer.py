@@ -13,7 +13,6 @@ from cryptography.x509.oid import NameOID
 
 from csfd.clock import MonotonicClock
 from csfd.config import load_team
-from csfd.errors import CsfdError
 from csfd.model.reports import UtilityReport
 from csfd.status import request_status, socket_path
 from csfd.view.live import OBSERVER_NAME, LiveOptions, member_endpoints, observer_config
@@ -21,7 +20,7 @@ from teamnet import keys
 from teamnet.messages import Header, UtilMessage, encode
 from teamnet.node import TeamNode
 from teamnet.zconfig import zenoh_config
-from tests.conftest import copy_etc, csfd_spawned, run_csfd
+from tests.conftest import copy_etc, csfd_spawned, first_status, run_csfd
 from tests.teamnet.helpers import (
     ROSTER,
     TEAM,
@@ -91,17 +90,6 @@ def test_team_certs_issues_the_observer_its_certificate(tmp_path: Path) -> None:
     assert (out / f"{OBSERVER_NAME}.key").stat().st_mode & 0o077 == 0  # the key: owner only
 
 
-async def daemon_up(status_socket: Path) -> None:
-    """Until the daemon answers on its status socket."""
-    async with asyncio.timeout(DAEMON_BOUND_S):
-        while True:
-            try:
-                await request_status(status_socket, WAIT_S)
-                return
-            except CsfdError:
-                await asyncio.sleep(0.2)  # polling interval; the wait is bounded above
-
-
 async def test_a_running_daemon_accepts_nothing_the_observer_puts(tmp_path: Path) -> None:
     """`csfd run --sim --robot alpha` as a process: the observer (the view's own zenoh
     configuration) reads its observations, then puts bravo's messages and alpha's own and
@@ -115,7 +103,8 @@ async def test_a_running_daemon_accepts_nothing_the_observer_puts(tmp_path: Path
     with (tmp_path / "alpha.log").open("wb") as log:
         async with csfd_spawned("run", "--sim", "--robot", "alpha", "--config-dir", str(etc),
                                 stdout=log, stderr=subprocess.STDOUT):  # fmt: skip
-            await daemon_up(status_socket)  # the observer is a client: alpha must listen
+            # The observer is a client: alpha must listen.
+            await first_status(status_socket, DAEMON_BOUND_S, WAIT_S)
             async with session(zc) as observer:
                 heard: list[str] = []
                 obs_key = keys.topic_key(TEAM, "alpha", "obs")
