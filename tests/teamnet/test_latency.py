@@ -382,8 +382,12 @@ def test_ring_stamps_time_round_trips_by_the_take_and_lead_the_data_delay() -> N
 
 
 def test_the_fast_path_decides_like_the_validators_on_every_change_of_an_echo() -> None:
-    from teamnet.messages import _decode_checked, _fast
-    from tests.teamnet.test_messages import _BOUND_VALUES, _paths
+    from tests.teamnet.test_messages import (
+        _BOUND_VALUES,
+        _DELETE,
+        _paths,
+        fast_path_decides_like_the_validators,
+    )
 
     echoes = (Echo("bravo", 123456, 12), Echo("charlie", 99, 0))
     template = msgpack.unpackb(encode(UtilMessage(Header("alpha", 7, 5.0, 5, echoes),
@@ -392,19 +396,5 @@ def test_the_fast_path_decides_like_the_validators_on_every_change_of_an_echo() 
     paths = [p for p in _paths(template) if p[0] == "echo"]
     assert len(paths) == 1 + 3 + 3 * len(echoes)  # the part, its columns, their cells
     for path in paths:
-        for value in [*values, "delete"]:
-            raw = msgpack.unpackb(msgpack.packb(template))
-            parent = raw
-            for step in path[:-1]:
-                parent = parent[step]
-            if value == "delete" and isinstance(parent, dict):
-                del parent[path[-1]]
-            else:
-                parent[path[-1]] = value
-            fast = _fast(raw, None)
-            try:
-                checked = _decode_checked(raw, None)
-            except MessageError:
-                assert fast is None
-                continue
-            assert fast == checked
+        for value in [*values, _DELETE]:
+            fast_path_decides_like_the_validators(template, path, value)

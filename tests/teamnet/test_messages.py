@@ -445,30 +445,39 @@ def test_the_fast_path_decides_like_the_validators(data: st.DataObject) -> None:
     assert fast == checked
 
 
-def test_the_fast_path_decides_like_the_validators_on_every_single_change() -> None:
+def fast_path_decides_like_the_validators(
+    template: object, path: tuple[object, ...], value: object
+) -> None:
+    """`template` with the item at `path` set to `value` (or, `value` _DELETE, removed from
+    its mapping; a list item is not removed): the fast path decodes it as the validators
+    do, and drops exactly what they refuse."""
     from teamnet.messages import _decode_checked, _fast
 
+    raw = msgpack.unpackb(msgpack.packb(template))
+    parent: Any = raw
+    for step in path[:-1]:
+        parent = parent[step]
+    if value is _DELETE:
+        if isinstance(parent, list):
+            return
+        del parent[path[-1]]
+    else:
+        parent[path[-1]] = value
+    fast = _fast(raw, None)
+    try:
+        checked = _decode_checked(raw, None)
+    except MessageError:
+        assert fast is None, (path, value)
+        return
+    assert fast == checked, (path, value)
+
+
+def test_the_fast_path_decides_like_the_validators_on_every_single_change() -> None:
     values: list[object] = [*_BOUND_VALUES, None, True, "alpha", "x" * 40, b"", [], {}, math.nan]
     for template in _TEMPLATES:
         for path in _paths(template):
             for value in [*values, _DELETE]:
-                raw = msgpack.unpackb(msgpack.packb(template))
-                parent: Any = raw
-                for step in path[:-1]:
-                    parent = parent[step]
-                if value is _DELETE:
-                    if isinstance(parent, list):
-                        continue
-                    del parent[path[-1]]
-                else:
-                    parent[path[-1]] = value
-                fast = _fast(raw, None)
-                try:
-                    checked = _decode_checked(raw, None)
-                except MessageError:
-                    assert fast is None, (path, value)
-                    continue
-                assert fast == checked, (path, value)
+                fast_path_decides_like_the_validators(template, path, value)
 
 
 @settings(max_examples=200, deadline=None)
