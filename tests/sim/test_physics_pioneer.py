@@ -14,15 +14,14 @@ from csfd.config import load_config
 from csfd.model.geometry import Point, Pose2D
 from csfd.sim.lms200 import WorldLaserView
 from csfd.sim.match_config import load_match_config
-from csfd.sim.pioneer import PhysicsBody, SimulatedPioneerDevice
+from csfd.sim.pioneer import PhysicsBody
 from csfd.sim.world import World
-from drivers.p2os.client import PioneerClient
 from drivers.p2os.codec import encode_command
 from drivers.p2os.commands import Command
 from drivers.p2os.sim import PioneerSim
 from tests.conftest import ETC
 from tests.drivers.clocks import ManualClock
-from tests.sim.pioneer_sim import open_pioneer
+from tests.sim.pioneer_sim import open_pioneer, served_pioneer
 
 CONFIG = load_config(ETC, "alpha")
 PHYSICS = load_match_config(ETC).physics
@@ -117,23 +116,11 @@ async def test_the_p2os_client_kicks_the_ball_through_the_simulated_pioneer() ->
     world.add_robot("alpha", Pose2D(0.0, 0.0, 0.0), team="us")
     world.ball = Point(CONFIG.field.robot_radius_m + CONFIG.field.ball_radius_m + 0.01, 0.0)
     clock = VirtualClock(autojump=True)
-    device = SimulatedPioneerDevice(world, "alpha", CONFIG.pioneer, clock=clock, memory=True)
-    client = PioneerClient(CONFIG.pioneer, clock=clock, port=device.port_url)
-    body = device.sim.body
-    assert isinstance(body, PhysicsBody)
-
-    async def step_world() -> None:
-        while True:
-            world.step(TICK_S)
-            await clock.sleep_until(clock.now_s() + TICK_S)
-
-    tasks = [
-        asyncio.create_task(device.run(), name="sim-pioneer"),
-        asyncio.create_task(client.run(), name="pioneer"),
-        asyncio.create_task(step_world(), name="world"),
-    ]
-    try:
-        await client.wait_connected(VIRTUAL_BOUND_S)
+    served = served_pioneer(world, "alpha", CONFIG.pioneer, tick_s=TICK_S,
+                            bound_s=VIRTUAL_BOUND_S, clock=clock, memory=True)  # fmt: skip
+    async with served as (device, client):
+        body = device.sim.body
+        assert isinstance(body, PhysicsBody)
         assert world.ball_in_kick_zone("alpha")
         client.kick()
         async with asyncio.timeout(VIRTUAL_BOUND_S):
@@ -141,7 +128,3 @@ async def test_the_p2os_client_kicks_the_ball_through_the_simulated_pioneer() ->
                 await clock.sleep_until(clock.now_s() + TICK_S)
         assert body.kicks == 1
         assert world.snapshot().ball_velocity.x_m > 3.0
-    finally:
-        for task in tasks:
-            task.cancel()
-        await asyncio.gather(*tasks, return_exceptions=True)

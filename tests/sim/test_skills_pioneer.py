@@ -24,6 +24,7 @@ from drivers.p2os.client import PioneerClient
 from planners.registry import make_planner
 from tests.conftest import ETC
 from tests.sim.common import physics_world, seated_ball
+from tests.sim.pioneer_sim import served_pioneer
 
 CONFIG = load_config(ETC, "alpha")
 PLANNER = make_planner(CONFIG.field, CONFIG.planner)
@@ -75,26 +76,10 @@ async def rig(ball: Point) -> AsyncIterator[Rig]:
     world = physics_world()
     world.add_robot("alpha", START, team="us")
     world.ball = ball
-    device = SimulatedPioneerDevice(world, "alpha", CONFIG.pioneer)  # a pty
-    client = PioneerClient(CONFIG.pioneer, port=device.port_url)
-
-    async def step_world() -> None:
-        while True:
-            world.step(TICK_S)
-            await asyncio.sleep(TICK_S)
-
-    tasks = [
-        asyncio.create_task(device.run(), name="sim-pioneer"),
-        asyncio.create_task(client.run(), name="pioneer"),
-        asyncio.create_task(step_world(), name="world"),
-    ]
-    try:
-        await client.wait_connected(BOUND_S)
+    # On a pty, in real time.
+    served = served_pioneer(world, "alpha", CONFIG.pioneer, tick_s=TICK_S, bound_s=BOUND_S)
+    async with served as (device, client):
         yield Rig(world, device, client)
-    finally:
-        for task in tasks:
-            task.cancel()
-        await asyncio.gather(*tasks, return_exceptions=True)
 
 
 def face_and_kick(aim: Point, tolerance_rad: float = 0.1) -> MotionRequest:
