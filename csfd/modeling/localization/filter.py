@@ -48,6 +48,7 @@ from csfd.modeling.localization.matching import (
     associate_counting,
     global_candidates,
     mirror,
+    side_wall_candidates,
 )
 from csfd.modeling.localization.timing import ScanTiming
 from csfd.modeling.odometry import ODOMETRY_RESET_JUMP_M
@@ -130,6 +131,9 @@ class FilterParams:
     # The covariance a confirmed relocalization starts from.
     relocalized_sigma_xy_m: float = 0.05
     relocalized_sigma_theta_rad: float = math.radians(2.0)
+    # ... and its x sigma when only the side walls were in view: x is continuity's guess
+    # (ours: the field's length is 9 m; an end wall in view corrects it within 3 sigma).
+    partial_sigma_x_m: float = 1.5
     # Goal cues: a cue votes for the mirror when its bearing fits the mirror pose better by
     # this margin; `cue_votes_needed` of the last `cue_window` votes flip (soccer.md 1.3: 3 of 5).
     cue_margin_rad: float = math.radians(20.0)
@@ -487,6 +491,13 @@ def _relocalize(scan: _AtScan, state: Localizer, setup: LocalizationSetup) -> _S
     cands = global_candidates(
         segments, points, setup.model, g.half_length_m, g.half_width_m, setup.matching
     )
+    # No pair to place the robot: the side walls alone give y and the heading, continuity
+    # (the prediction, which the odometry carried on while lost) the x.
+    partial = not cands
+    if partial:
+        cands = side_wall_candidates(
+            segments, points, setup.model, mean[0], g.half_width_m, setup.matching
+        )
     lost = replace(state, matched_lines=0)
     if not cands:
         return _ScanOutcome(mean, cov, replace(lost, pending=None))
@@ -506,7 +517,8 @@ def _relocalize(scan: _AtScan, state: Localizer, setup: LocalizationSetup) -> _S
     pose = chosen.pose
     # The scale the odometry showed so far is kept: the kidnap did not change the wheels.
     scale_var = _mat(cov)[SCALE, SCALE]
-    sigmas = [p.relocalized_sigma_xy_m**2] * 2 + [p.relocalized_sigma_theta_rad**2, scale_var]
+    sigma_x = p.partial_sigma_x_m if partial else p.relocalized_sigma_xy_m
+    sigmas = [sigma_x**2, p.relocalized_sigma_xy_m**2, p.relocalized_sigma_theta_rad**2, scale_var]
     fresh = _flat(np.diag(sigmas))
     start = (pose.x_m, pose.y_m, pose.theta_rad, mean[SCALE])
     matches = associate(segments, pose, _mat(fresh)[:3, :3], setup.model, setup.matching)

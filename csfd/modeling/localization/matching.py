@@ -59,6 +59,10 @@ class MatchParams:
     keep_share: float = 0.8
     # A pose this close to a wall is inside it (ours: a little under the robot radius).
     min_wall_clearance_m: float = 0.15
+    # Two segments this close to antiparallel whose distances add up to the field's width
+    # within this are the two side walls (side_wall_candidates; ours).
+    side_walls_angle_rad: float = math.radians(3.0)
+    side_walls_width_m: float = 0.15
 
 
 @dataclass(frozen=True, slots=True)
@@ -318,6 +322,51 @@ def global_candidates(
         x, y, theta = arr[k]
         if any(
             math.hypot(c.pose.x_m - x, c.pose.y_m - y) <= p.cluster_xy_m
+            and abs(wrap_angle(c.pose.theta_rad - theta)) <= p.cluster_theta_rad
+            for c in kept
+        ):
+            continue
+        kept.append(PoseCandidate(Pose2D(float(x), float(y), float(theta)), float(scores[k])))
+    return tuple(kept)
+
+
+def side_wall_candidates(
+    segments: tuple[LineSegment, ...],
+    points: FloatArray,
+    model: FieldModel,
+    x_guess_m: float,
+    half_width_m: float,
+    params: MatchParams | None = None,
+) -> tuple[PoseCandidate, ...]:
+    """Poses from the two side walls alone, for a scan with no pair the global search can
+    use (facing along the field, the far end out of range): two antiparallel segments whose
+    distances add up to the field's width fix the heading and y (up to the mirror: both
+    are returned), not x, which is `x_guess_m` (continuity's). Best first."""
+    p = params or MatchParams()
+    poses: list[tuple[float, float, float]] = []
+    for ia, a in enumerate(segments):
+        for b in segments[ia + 1 :]:
+            if abs(wrap_angle(a.alpha_rad - b.alpha_rad - math.pi)) > p.side_walls_angle_rad:
+                continue
+            if abs(a.r_m + b.r_m - 2.0 * half_width_m) > p.side_walls_width_m:
+                continue
+            for left, right in ((a, b), (b, a)):
+                # The left wall (y = +w) lies along +y from the robot: its normal's field
+                # angle is pi/2; the right one's -pi/2.
+                t_left, t_right = math.pi / 2 - left.alpha_rad, -math.pi / 2 - right.alpha_rad
+                c = math.cos(t_left) + math.cos(t_right)
+                s = math.sin(t_left) + math.sin(t_right)
+                poses.append((x_guess_m, (right.r_m - left.r_m) / 2.0, math.atan2(s, c)))
+    if not poses:
+        return ()
+    arr = np.array(poses)
+    pts = points[:: max(1, len(points) // p.score_points)]
+    scores = score_poses(arr, pts, model, p.score_distance_m)
+    kept: list[PoseCandidate] = []
+    for k in np.argsort(-scores, kind="stable"):
+        x, y, theta = arr[k]
+        if any(
+            abs(c.pose.y_m - y) <= p.cluster_xy_m
             and abs(wrap_angle(c.pose.theta_rad - theta)) <= p.cluster_theta_rad
             for c in kept
         ):
