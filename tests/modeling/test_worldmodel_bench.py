@@ -1,5 +1,6 @@
 """`csfd bench worldmodel` as a process: a short run prints the figures as JSON on its last
-line, and the team's fusion knows the ball more often than a robot's own camera."""
+line, the team's fusion knows the ball more often than a robot's own camera, and it fuses
+with the team nodes' latency estimates."""
 
 from __future__ import annotations
 
@@ -20,3 +21,8 @@ def test_a_short_run_prints_its_figures_and_fusion_helps() -> None:
     # The robots' poses are the daemon's localizer's, on slipping odometry: it keeps track.
     assert figures["pose"]["source"] == "localizer"
     assert figures["pose"]["rms_xy_m"] < 0.05
+    # The fusion moves teammates' balls back by the nodes' round-trip estimates (after their
+    # first second), which land within the links' 5-55 ms.
+    assert figures["fused_with_estimate_share"] > 0.5
+    latency = figures["latency_estimate_ms"]
+    assert 5.0 <= latency["min"] <= latency["max"] <= 55.0
