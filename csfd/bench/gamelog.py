@@ -27,19 +27,14 @@ import re
 import shutil
 import statistics
 import tempfile
-import threading
 import time
-from collections.abc import Callable, Iterator, Mapping, Sequence
-from contextlib import contextmanager
+from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
+from csfd.bench.gamelog_probe import gc_timed, instrumented, writer_cpu_s
 from csfd.cliargs import add_config_dir, positive_float, positive_int
-
-if TYPE_CHECKING:
-    from csfd.loop import Cycle
-    from csfd.sim.fast import FastMatch
 
 MATCH_S = 600.0  # the size target's match: 10 minutes of playing time
 LOOP_TARGET_MS = 0.3
@@ -100,132 +95,6 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     add_config_dir(p)
 
 
-class _GcTimes:
-    """The collector's thread CPU time (gc.callbacks), on the loop thread and elsewhere."""
-
-    def __init__(self) -> None:
-        self.loop_thread = threading.get_ident()
-        self.loop_s = 0.0
-        self.other_s = 0.0
-        self.loop_collections = [0, 0, 0]
-        self._started: dict[int, float] = {}
-
-    def __call__(self, phase: str, info: Mapping[str, Any]) -> None:
-        ident = threading.get_ident()
-        now = time.thread_time()
-        if phase == "start":
-            self._started[ident] = now
-            return
-        spent = now - self._started.pop(ident, now)
-        if ident == self.loop_thread:
-            self.loop_s += spent
-            self.loop_collections[int(info["generation"])] += 1
-        else:
-            self.other_s += spent
-
-
-@contextmanager
-def _gc_timed() -> Iterator[_GcTimes]:
-    times = _GcTimes()
-    gc.callbacks.append(times)
-    try:
-        yield times
-    finally:
-        gc.callbacks.remove(times)
-
-
-class _Probe:
-    """Thread-CPU stopwatches around the daemons' steps, their record sinks and their health
-    samples (wrappers around the real calls: nothing of the daemon is replaced). Steps are
-    kept by (robot, cycle): the fast match is deterministic, so the runs pair cycle by
-    cycle."""
-
-    def __init__(self) -> None:
-        self.step_s: dict[tuple[str, int], float] = {}
-        self.step_wall_s: list[float] = []
-        self.sink_s: list[float] = []
-        self.health_s = 0.0
-        self.world_s = 0.0
-        self.queue_max = 0
-
-    def stopwatch(self, robot: str) -> tuple[Callable[[Cycle], Any], Callable[[Cycle], Any]]:
-        """The first and the last step of `robot`'s cycle."""
-        started = [0.0, 0.0]
-
-        async def tic(_cycle: Cycle) -> None:
-            started[:] = time.thread_time(), time.perf_counter()
-
-        async def toc(cycle: Cycle) -> None:
-            self.step_s[robot, cycle.index] = time.thread_time() - started[0]
-            self.step_wall_s.append(time.perf_counter() - started[1])
-
-        return tic, toc
-
-    def timed_sink(
-        self, sink: Callable[[Any], None], queued: Callable[[], int]
-    ) -> Callable[[Any], None]:
-        def timed(record: Any) -> None:
-            t0 = time.thread_time()
-            sink(record)
-            self.sink_s.append(time.thread_time() - t0)
-            self.queue_max = max(self.queue_max, queued())
-
-        return timed
-
-    def timed_world(self, control: Callable[..., None]) -> Callable[..., None]:
-        def timed(*args: Any) -> None:
-            t0 = time.thread_time()
-            control(*args)
-            self.world_s += time.thread_time() - t0
-
-        return timed
-
-    def timed_snapshot(
-        self, snapshot: Callable[[], Mapping[str, Any]]
-    ) -> Callable[[], Mapping[str, Any]]:
-        def timed() -> Mapping[str, Any]:
-            t0 = time.thread_time()
-            try:
-                return snapshot()
-            finally:
-                self.health_s += time.thread_time() - t0
-
-        return timed
-
-
-def _writer_cpu_s() -> float:
-    """The CPU time of every game-log writer thread alive now."""
-    total = 0.0
-    for t in threading.enumerate():
-        if t.name.startswith("gamelog-") and t.ident is not None:
-            try:
-                total += time.clock_gettime(time.pthread_getcpuclockid(t.ident))
-            except (OSError, ProcessLookupError):
-                pass
-    return total
-
-
-def _instrumented(match: FastMatch) -> _Probe:
-    """A probe wired into `match`: a stopwatch around each daemon's steps, and where a robot
-    records, around its record sink and its health snapshot; around the world host's
-    recorder too."""
-    from csfd.gamelog.recorder import RobotRecorder
-
-    probe = _Probe()
-    for name, d in match.daemons.items():
-        tic, toc = probe.stopwatch(name)
-        d.daemon.steps.insert(0, tic)
-        d.daemon.steps.append(toc)
-        for c in d.daemon.components:
-            if isinstance(c, RobotRecorder):
-                c.snapshot = probe.timed_snapshot(c.snapshot)
-                assert d.robot.record is not None
-                d.robot.record = probe.timed_sink(d.robot.record, c.writer.queued)
-    if match.play.on_control is not None:
-        match.play.on_control = probe.timed_world(match.play.on_control)
-    return probe
-
-
 async def _play(
     config_dir: Path, args: argparse.Namespace, mcap_dir: Path | None, repeat: int
 ) -> tuple[Run, StepTimes]:
@@ -234,7 +103,7 @@ async def _play(
     options = FastOptions(config_dir, duration_s=args.seconds, seed=args.seed,
                           mcap_dir=mcap_dir)  # fmt: skip
     match = FastMatch(options)
-    probe = _instrumented(match)
+    probe = instrumented(match)
     writer_s = 0.0
     # The writer threads end with the match: sample their CPU while they live.
     stop = asyncio.Event()
@@ -242,7 +111,7 @@ async def _play(
     async def sample_writers() -> None:
         nonlocal writer_s
         while not stop.is_set():
-            writer_s = max(writer_s, _writer_cpu_s())
+            writer_s = max(writer_s, writer_cpu_s())
             await asyncio.sleep(0)
             await match.clock.sleep_until(match.clock.now_s() + 1.0)
 
@@ -251,7 +120,7 @@ async def _play(
     t0, cpu0 = time.perf_counter(), time.thread_time()
     sampler = asyncio.ensure_future(sample_writers())
     try:
-        with match_logging(match.clock), _gc_timed() as gc_times:
+        with match_logging(match.clock), gc_timed() as gc_times:
             summary = await match.run()
     finally:
         stop.set()
