@@ -155,5 +155,7 @@ class _VirtualTimeout:
         tb: TracebackType | None,
     ) -> None:
         if self._sleeper is not None:
+            # Given up: no call of _expire (it would do nothing) queued on the loop.
+            self._sleeper.remove_done_callback(self._expire)
             self._sleeper.cancel()
         await self._timeout.__aexit__(exc_type, exc, tb)
