@@ -223,38 +223,33 @@ async def serve(
     """Serve a simulated device until SIGTERM, Ctrl-C or `--for`: print where it is
     (`banner`: JSON record and human text, the device path added), then a status line every
     `--status-every` seconds."""
-    return await talk(_serving(dev, args, banner, status_line))
 
+    async def serving() -> int:
+        loop = asyncio.get_running_loop()
+        try:
+            await dev.start()
+        except OSError as e:
+            raise UsageError(f"cannot serve on {dev.port_url}: {e}") from e
+        async with asyncio.TaskGroup() as tg:
+            task = tg.create_task(dev.run(), name="sim-device")
+            slave = getattr(dev.host, "slave_path", None)
+            record, human = banner
+            emit(
+                args,
+                {"port": dev.port_url, "device": slave, **record},
+                f"{human} on {dev.port_url}" + (f" -> {slave}" if slave else ""),
+            )
+            deadline = None if args.for_s is None else loop.time() + args.for_s
+            every = args.status_every
+            while deadline is None or loop.time() < deadline:
+                wait = every if every is not None else 3600.0
+                if deadline is not None:
+                    wait = min(wait, max(0.0, deadline - loop.time()))
+                await asyncio.sleep(wait)
+                if every is not None:
+                    st = dev.status()
+                    emit(args, {"status": st}, status_line(st))
+            task.cancel()
+        return 0
 
-async def _serving(
-    dev: ServableSim,
-    args: argparse.Namespace,
-    banner: tuple[dict[str, Any], str],
-    status_line: Callable[[dict[str, object]], str],
-) -> int:
-    loop = asyncio.get_running_loop()
-    try:
-        await dev.start()
-    except OSError as e:
-        raise UsageError(f"cannot serve on {dev.port_url}: {e}") from e
-    async with asyncio.TaskGroup() as tg:
-        task = tg.create_task(dev.run(), name="sim-device")
-        slave = getattr(dev.host, "slave_path", None)
-        record, human = banner
-        emit(
-            args,
-            {"port": dev.port_url, "device": slave, **record},
-            f"{human} on {dev.port_url}" + (f" -> {slave}" if slave else ""),
-        )
-        deadline = None if args.for_s is None else loop.time() + args.for_s
-        every = args.status_every
-        while deadline is None or loop.time() < deadline:
-            wait = every if every is not None else 3600.0
-            if deadline is not None:
-                wait = min(wait, max(0.0, deadline - loop.time()))
-            await asyncio.sleep(wait)
-            if every is not None:
-                st = dev.status()
-                emit(args, {"status": st}, status_line(st))
-        task.cancel()
-    return 0
+    return await talk(serving())
