@@ -16,12 +16,13 @@ import dataclasses
 import json
 import time
 from dataclasses import dataclass
-
-import numpy as np
+from typing import TYPE_CHECKING
 
 from csfd.cliargs import non_negative_float, positive_float
 from csfd.clock import MonotonicClock
-from csfd.loop import ControlLoop, Cycle, LoopStats
+
+if TYPE_CHECKING:
+    from csfd.loop import Cycle
 
 
 @dataclass(frozen=True, slots=True)
@@ -44,6 +45,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def _burn(load_s: float) -> None:
+    import numpy as np  # here, not at the top: a bad option answers before numpy loads
+
     end = time.perf_counter() + load_s
     a = np.ones((32, 32))
     while time.perf_counter() < end:
@@ -53,6 +56,8 @@ def _burn(load_s: float) -> None:
 async def _deadline_loop(
     seconds: float, period_s: float, load_s: float, clock: MonotonicClock
 ) -> LoopRun:
+    from csfd.loop import ControlLoop, LoopStats
+
     stats = LoopStats(window=int(seconds / period_s) + 10)
 
     async def cycle(_c: Cycle) -> None:
@@ -74,6 +79,8 @@ async def _deadline_loop(
 
 
 async def _naive_loop(seconds: float, period_s: float, load_s: float) -> LoopRun:
+    import numpy as np
+
     n = int(seconds / period_s)
     t0 = time.monotonic()
     lateness, compute = [], []

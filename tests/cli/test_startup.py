@@ -60,7 +60,7 @@ def test_help_needs_no_heavy_package(argv: tuple[str, ...]) -> None:
 # Every command's own --help, and each device kind's: a command module defers its work's
 # imports to its handler, so its options are told (and checked) at once. Of the benchmarks
 # these; the others import what they measure with their module (docs/benchmarks.md).
-_LIGHT_BENCHES = ("roles", "p2os", "world", "render", "cli", "gamelog")
+_LIGHT_BENCHES = ("loop", "roles", "p2os", "world", "render", "cli", "gamelog")
 _COMMAND_HELPS = [
     *((c.name, "--help") for c in COMMANDS),
     *((side, kind, "--help") for side in ("device", "sim-device") for kind, _, _ in KINDS),
@@ -83,9 +83,5 @@ def test_a_config_error_comes_before_the_daemon_is_imported(argv: tuple[str, ...
 
 
 def test_a_bad_option_stops_before_its_benchmark_runs() -> None:
-    # bench loop imports numpy for its figures, but nothing of the daemon or the network.
-    result = _probe("bench", "loop", "--seconds", "-1")
-    assert result["code"] == 2
-    heavy = result["heavy"]
-    assert isinstance(heavy, list)
-    assert set(heavy) <= {"numpy"}
+    # bench loop's work (numpy, the control loop) is imported only when it runs.
+    assert _probe("bench", "loop", "--seconds", "-1") == {"code": 2, "heavy": []}
