@@ -1,8 +1,9 @@
 """The daemon loads its compiled kernels before its loop starts (csfd.warmup).
 
-After the warm-up, real cycles of a `csfd run --sim` daemon on the virtual clock (the laser's
-codec both ways, the simulator's ray cast, localization, obstacle discs, the ball's tracking,
-coordination's fields, the planner, the camera's renderer and segmentation) compile no new
+After the warm-up, real cycles of a `csfd run --sim` daemon playing its role on the virtual
+clock (the laser's codec both ways, the simulator's ray cast, localization, obstacle discs,
+the ball's tracking, coordination's fields, the planner, the camera's renderer and
+segmentation: every top-level kernel, counted once by hand) compile no new
 specialisation of any kernel: a new one would be a cycle seconds past its deadline on a cold
 cache. It runs as a process of its own: in this one another test may already have compiled
 the very specialisation a warm-up misses.
@@ -36,8 +37,7 @@ def _events(stderr: str) -> list[dict[str, Any]]:
 def test_the_daemon_compiles_no_kernel_in_its_loop(etc_copy: Path) -> None:
     done = run_csfd(
         "run", "--sim", "--robot", "alpha", "--config-dir", str(etc_copy), "--clock", "virtual",
-        "--duration", "12", "--goto", "1.5,1.0", "--sim-obstacle", "0.5,0.3",
-        "--log-format", "json",
+        "--duration", "12", "--sim-obstacle", "0.5,0.3", "--log-format", "json",
     )  # fmt: skip
     assert done.returncode == 0, done.stderr
     events = _events(done.stderr)
@@ -47,8 +47,10 @@ def test_the_daemon_compiles_no_kernel_in_its_loop(etc_copy: Path) -> None:
     verdicts = [e for e in events if "compiled_in_loop" in e]
     assert len(verdicts) == 1, messages
     assert verdicts[0]["compiled_in_loop"] == [], verdicts[0]["msg"]
-    # The cycles did run the stages: the planner drove the robot there around the obstacle.
-    assert "arrived at target (+1.50, +1.00)" in messages
+    # The cycles ran the stages: coordination gave it a role (its fields), the planner took
+    # it to the role's target beside the obstacle (every kernel was called, by a count).
+    assert "role none -> active" in messages
+    assert any(m.startswith("arrived at target") for m in messages), messages
 
 
 def test_the_planners_first_plan_builds_no_tables_after_its_warm_up(etc_copy: Path) -> None:
