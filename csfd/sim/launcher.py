@@ -108,6 +108,7 @@ class _RobotWatch:
     loop: dict[str, Any] = field(default_factory=dict)
     answered: bool = False
     skills: dict[str, Any] = field(default_factory=dict)  # its skills' starts and seconds
+    kernels: dict[str, Any] = field(default_factory=dict)  # its warm-up (csfd.warmup)
 
 
 def free_tcp_ports(n: int) -> list[int]:
@@ -394,6 +395,7 @@ class MatchRun:
         w.loop = dict(snap.get("loop", {}))
         w.role = (snap.get("control") or {}).get("role")
         w.skills = dict((snap.get("control") or {}).get("skills") or {})
+        w.kernels = dict(snap.get("kernels") or {})
         if w.role is not None and dt_s > 0:
             w.roles_s[w.role] = w.roles_s.get(w.role, 0.0) + dt_s
 
@@ -559,6 +561,8 @@ class MatchRun:
                 "distance_m": distance.get(r),
                 "roles_s": {k: round(v, 1) for k, v in w.roles_s.items()},
                 "cpu_share": self.cpu.get(r),
+                "warm_up_s": w.kernels.get("warm_up_s"),
+                "compiled_after_warm_up": w.kernels.get("compiled_after_warm_up"),
                 "exit_code": self.daemons[r].returncode if r in self.daemons else None,
             }
 

@@ -123,6 +123,9 @@ def _check_played_to_the_whistle(summary: dict[str, Any], duration_s: float) -> 
     assert all(r["roles_s"] for r in robots.values())  # every daemon took a role
     assert sum(r["distance_m"] for r in robots.values()) > 0.0  # the daemons drove them
     assert all(r["cpu_share"] > 0.0 for r in robots.values())
+    # No kernel compiled in a daemon's loop after its warm-up (csfd.warmup, as served: ptys,
+    # the world's ground truth for the cameras).
+    assert all(r["compiled_after_warm_up"] == 0 for r in robots.values()), robots
     assert summary["world_cpu_share"] > 0.0
     assert summary["commit"] != ""
     assert len(summary["load_avg"]) == 3
