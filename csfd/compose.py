@@ -29,7 +29,7 @@ from csfd.sim.pioneer import SimulatedPioneerDevice
 from csfd.sim.world import World
 from csfd.team import TeamComponent
 from csfd.vision.task import build_camera_tasks
-from csfd.warmup import KERNEL_MODULES, KernelWarmUp, daemon_modules
+from csfd.warmup import KERNEL_MODULES, WARM_UP_START_BUDGET_S, KernelWarmUp, daemon_modules
 from drivers.lms200.client import Lms200Client
 from drivers.p2os.client import PioneerClient
 from teamnet.bus import Bus
@@ -58,6 +58,7 @@ def build_daemon(
         # first deadline, rather than in a cycle or a camera thread (csfd.warmup).
         modules = daemon_modules(config, sim=sim)
         kernels = KernelWarmUp(modules, watched=KERNEL_MODULES)
+        daemon.notifier.extend_timeout(WARM_UP_START_BUDGET_S, "loading compiled kernels")
         kernels.run()
         daemon.watch_kernels(kernels)
     pioneer_port, laser_port = config.pioneer.port, config.laser.port

@@ -54,6 +54,12 @@ class Notifier:
     def watchdog(self) -> bool:
         return self.send("WATCHDOG=1")
 
+    def extend_timeout(self, seconds: float, status: str = "") -> bool:
+        """Ask systemd (236 or later) for `seconds` more from now before the next message:
+        the start timeout while a long start-up step runs."""
+        usec = f"EXTEND_TIMEOUT_USEC={round(seconds * 1e6)}"
+        return self.send(usec, *([f"STATUS={status}"] if status else []))
+
     def stopping(self) -> bool:
         return self.send("STOPPING=1")
 

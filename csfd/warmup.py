@@ -40,6 +40,9 @@ _LOGGER = logging.getLogger(__name__)
 
 # The status names at most this many of the kernels that compiled after the warm-up.
 STATUS_NAMES = 3
+# systemd's start timeout (30 s in etc/systemd/csfd@.service) is extended by this much for
+# the warm-up: on a cold cache it compiles for 40-70 s on the 2-core development machine.
+WARM_UP_START_BUDGET_S = 300.0
 
 # Every module with compiled kernels, each with its warm_up(). A new kernel module goes here
 # (tests/csfd/test_warm_up.py fails for a kernel the daemon compiles inside its loop).

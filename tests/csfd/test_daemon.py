@@ -19,6 +19,7 @@ import pytest
 
 from csfd.config import load_config
 from csfd.status import request_status, socket_path
+from csfd.warmup import WARM_UP_START_BUDGET_S
 from tests import processes
 from tests.conftest import REPO, copy_etc, csfd_process, run_csfd
 
@@ -140,6 +141,9 @@ async def test_ready_then_regular_watchdog_pings_then_clean_stop(
 ) -> None:
     for _ in range(5):
         await notify.wait_for("WATCHDOG=1")
+    # Before READY, systemd's start timeout was extended for the kernels' warm-up.
+    extend = f"EXTEND_TIMEOUT_USEC={round(WARM_UP_START_BUDGET_S * 1e6)}"
+    assert notify.messages[0].splitlines()[0] == extend, notify.messages
     status = await daemon.status()
     assert status["state"] == "running"
     assert daemon.proc.returncode is None

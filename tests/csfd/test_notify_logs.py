@@ -25,11 +25,13 @@ def test_notifications_reach_the_socket(tmp_path: Path, abstract: bool) -> None:
     listener.settimeout(RECV_TIMEOUT_S)
     try:
         n = Notifier({"NOTIFY_SOCKET": "@" + name if abstract else name})
+        assert n.extend_timeout(2.5, "warming")
         assert n.ready("up")
         assert n.watchdog()
         assert n.stopping()
-        got = [listener.recv(1024).decode() for _ in range(3)]
-        assert got == ["READY=1\nSTATUS=up", "WATCHDOG=1", "STOPPING=1"]
+        got = [listener.recv(1024).decode() for _ in range(4)]
+        assert got == ["EXTEND_TIMEOUT_USEC=2500000\nSTATUS=warming", "READY=1\nSTATUS=up",
+                       "WATCHDOG=1", "STOPPING=1"]  # fmt: skip
         n.close()
     finally:
         listener.close()
