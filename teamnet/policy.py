@@ -72,6 +72,9 @@ MAX_ROUND_TRIP_S: Final = 5.0
 ROUND_TRIP_ROUNDING_S: Final = 0.002
 # Our own stamps an echo may name (obs + util at 10 Hz: 6 s).
 SENT_STAMPS_KEPT: Final = 128
+# The kinds whose stamps a sender remembers (TeamNode sends its status a few ms after a
+# util and does not keep its stamp): only their stamps are echoed back.
+ECHOED_KINDS: Final = frozenset({"obs", "util"})
 # The gain of the running mean of the stamps' lead on the arrival (a few dozen messages).
 STAMP_LEAD_GAIN: Final = 0.05
 # The spread of a normal distribution from its interquartile range.
@@ -385,7 +388,8 @@ class TeamTable:
         lead = (arrived - now_s) / 2.0
         mean = peer.stamp_lead_s
         peer.stamp_lead_s = lead if mean is None else mean + STAMP_LEAD_GAIN * (lead - mean)
-        peer.heard.append((ms(h.stamp_s), arrived))
+        if msg.kind in ECHOED_KINDS:
+            peer.heard.append((ms(h.stamp_s), arrived))
         for echo in h.echoes:
             if echo.to == self.robot:
                 self._round_trip(peer, echo, arrived)

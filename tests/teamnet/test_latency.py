@@ -31,6 +31,7 @@ from teamnet.messages import (
     Echo,
     Header,
     ObsMessage,
+    StatusMessage,
     UtilMessage,
     decode,
     encode,
@@ -379,6 +380,22 @@ def test_ring_stamps_time_round_trips_by_the_take_and_lead_the_data_delay() -> N
     assert abs(latency.stamp_lead_s - take_every_s / 2) <= 1e-6
     assert abs(latency.data_delay_s - (flight_s + 0.015 - take_every_s / 2)) <= 0.001
     assert table.echo_dropped == {}
+
+
+def test_an_echo_names_the_teammates_last_util_or_obs_not_its_status() -> None:
+    """A teammate remembers the stamps of its obs and util, not of its status snapshots
+    (which it sends a few ms after a util, once a second): an echo of the status's stamp
+    would be dropped as not its own. Seen over loopback on a loaded machine."""
+    table = TeamTable(team=TEAM, robot="alpha", roster=ROSTER, max_bytes=4096,
+                      stale_after_s=1.0)  # fmt: skip
+    util_at_s, status_at_s = 7.000, 7.006  # bravo's clock
+    util_msg = UtilMessage(Header("bravo", 1, util_at_s, 1), util("bravo", util_at_s))
+    status_msg = StatusMessage(Header("bravo", 1, status_at_s, 1), {"robot": "bravo"})
+    assert table.receive(keys.topic_key(TEAM, "bravo", "util"), encode(util_msg), 100.0)
+    assert table.receive(keys.topic_key(TEAM, "bravo", "status"), encode(status_msg), 100.01)
+    (echo,) = table.echoes(100.05, MAX_ECHOES)
+    assert echo.t_ms == 7000
+    assert echo.held_ms == 50
 
 
 def test_the_fast_path_decides_like_the_validators_on_every_change_of_an_echo() -> None:
