@@ -150,6 +150,10 @@ def play(
                 args.config_dir, preset, args.duration, args.seed + k, behaviour_mode=mode
             )
             summary = run_fast(options, progress)
+            if summary["stopped"]:
+                # Ctrl-C or SIGTERM ended this match early: the bench ends too (exit 130),
+                # rather than going on with the next match.
+                raise KeyboardInterrupt
             advance(max(int(args.duration) - played[0], 0))
             out[preset].append(summary)
     return out

@@ -578,6 +578,8 @@ class FastMatch:
             # World seconds per CPU second of this process: the speed-up on a core of its own.
             "cpu_speedup": round(world_s / self.match_cpu_s, 2) if self.match_cpu_s > 0 else None,
             "finished": self.play.finished,
+            # SIGINT/SIGTERM ended it early (a bench of several matches stops with it).
+            "stopped": self.stop.is_set(),
             "opponents": self.options.opponents,
             "score": world["score"],
             "goals": world["goals"],

@@ -82,6 +82,24 @@ async def test_ctrl_c_on_bench_teamnet_is_quiet_children_too() -> None:
     assert b"KeyboardInterrupt" not in err, err.decode()
 
 
+# A bench of fast matches may first compile the daemons' kernels (a cold cache: a minute
+# or more on a loaded machine) before the match it was stopped in ends; a bound against
+# hangs, not a time limit.
+BENCH_STOP_BOUND_S = 600.0
+
+
+async def test_sigterm_on_bench_match_ends_the_whole_bench_not_only_its_match() -> None:
+    async with csfd_group("bench", "match", "--opponents", "none", "--matches", "3",
+                          "--duration", "600", "--json") as proc:  # fmt: skip
+        await _until(lambda: _catches_sigterm(proc.pid))  # the first match is being set up
+        os.killpg(proc.pid, signal.SIGTERM)
+        async with asyncio.timeout(BENCH_STOP_BOUND_S):
+            out, err = await proc.communicate()
+    assert proc.returncode == 130, err.decode()[-2000:]
+    assert out == b""  # no figures of matches not played
+    assert b"Traceback" not in err, err.decode()[-2000:]
+
+
 async def test_ctrl_c_stops_the_daemon_cleanly_with_0(etc_copy: Path) -> None:
     async with csfd_group(
         "run", "--robot", "alpha", "--config-dir", str(etc_copy), "--sim", "--no-devices"
