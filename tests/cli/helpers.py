@@ -28,12 +28,21 @@ class Finished:
 @contextlib.asynccontextmanager
 async def csfd_group(*args: str) -> AsyncIterator[asyncio.subprocess.Process]:
     """`python -m csfd ARGS` as the leader of a new process group (a terminal's Ctrl-C goes
-    to the whole group; so does our kill when the test ends, children included)."""
-    proc = await asyncio.create_subprocess_exec(
-        sys.executable, "-m", "csfd", *args,
-        stdin=asyncio.subprocess.DEVNULL, stdout=asyncio.subprocess.PIPE,
-        stderr=asyncio.subprocess.PIPE, cwd=REPO, start_new_session=True,
-    )  # fmt: skip
+    to the whole group; so does our kill when the test ends, children included).
+
+    It starts with SIGINT at its default, as a terminal's foreground job does. A suite run
+    as a background job of a shell without job control (`make test &`, `nohup ... &`)
+    inherits SIGINT ignored, and so would the tool; a tool that starts with SIGINT ignored
+    rightly keeps ignoring it, and the Ctrl-C tests hung on that."""
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        proc = await asyncio.create_subprocess_exec(
+            sys.executable, "-m", "csfd", *args,
+            stdin=asyncio.subprocess.DEVNULL, stdout=asyncio.subprocess.PIPE,
+            stderr=asyncio.subprocess.PIPE, cwd=REPO, start_new_session=True,
+        )  # fmt: skip
+    finally:
+        signal.signal(signal.SIGINT, previous)
     try:
         yield proc
     finally:
