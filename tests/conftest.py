@@ -171,6 +171,11 @@ async def first_status(path: Path, bound_s: float, request_timeout_s: float) -> 
                 await asyncio.sleep(STATUS_POLL_S)
 
 
+def log_events(stderr: str) -> list[dict[str, Any]]:
+    """The records of a `--log-format json` log (its JSON lines; anything else is skipped)."""
+    return [json.loads(line) for line in stderr.splitlines() if line.startswith("{")]
+
+
 def run_csfd(*args: str, **kwargs: Any) -> subprocess.CompletedProcess[str]:
     """`python -m csfd ARGS` to its end (bounded by CLI_STEP_S), output captured as text."""
     return processes.run(

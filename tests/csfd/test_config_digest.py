@@ -6,7 +6,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from tests.conftest import run_csfd
+from tests.conftest import log_events, run_csfd
 
 
 def test_the_daemon_logs_the_digest_config_show_prints(etc_copy: Path) -> None:
@@ -21,7 +21,7 @@ def test_the_daemon_logs_the_digest_config_show_prints(etc_copy: Path) -> None:
         "--duration", "1", "--log-format", "json",
     )  # fmt: skip
     assert ran.returncode == 0, ran.stderr
-    events = [json.loads(line) for line in ran.stderr.splitlines() if line.startswith("{")]
+    events = log_events(ran.stderr)
     config_events = [e for e in events if e["msg"].startswith("configuration ")]
     assert len(config_events) == 1
     assert digest in config_events[0]["msg"]

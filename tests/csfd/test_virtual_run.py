@@ -4,10 +4,9 @@ clock, so 30 simulated seconds of driving take a few seconds of wall time."""
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
-from tests.conftest import run_csfd
+from tests.conftest import log_events, run_csfd
 
 
 def test_the_daemon_drives_its_simulated_base_in_virtual_time(etc_copy: Path) -> None:
@@ -16,7 +15,7 @@ def test_the_daemon_drives_its_simulated_base_in_virtual_time(etc_copy: Path) ->
         "--duration", "30", "--goto", "2,1", "--log-format", "json",
     )  # fmt: skip
     assert done.returncode == 0, done.stderr
-    events = [json.loads(line) for line in done.stderr.splitlines() if line.startswith("{")]
+    events = log_events(done.stderr)
     messages = [e["msg"] for e in events]
     # The simulated base drove the robot from its start (-0.8, 0) to the commanded place.
     assert "arrived at target (+2.00, +1.00)" in messages

@@ -12,7 +12,6 @@ the very specialisation a warm-up misses.
 from __future__ import annotations
 
 import dataclasses
-import json
 from pathlib import Path
 from types import ModuleType
 from typing import Any
@@ -27,11 +26,7 @@ from csfd.sim import _raycast, _render
 from csfd.warmup import KERNEL_MODULES, KernelWarmUp, daemon_modules, kernels
 from planners.potential_field.planner import PotentialFieldPlanner
 from planners.snapshot import Obstacle, PlanningSnapshot
-from tests.conftest import run_csfd
-
-
-def _events(stderr: str) -> list[dict[str, Any]]:
-    return [json.loads(line) for line in stderr.splitlines() if line.startswith("{")]
+from tests.conftest import log_events, run_csfd
 
 
 def test_the_daemon_compiles_no_kernel_in_its_loop(etc_copy: Path) -> None:
@@ -40,7 +35,7 @@ def test_the_daemon_compiles_no_kernel_in_its_loop(etc_copy: Path) -> None:
         "--duration", "12", "--sim-obstacle", "0.5,0.3", "--log-format", "json",
     )  # fmt: skip
     assert done.returncode == 0, done.stderr
-    events = _events(done.stderr)
+    events = log_events(done.stderr)
     messages = [e["msg"] for e in events]
     warm = [e for e in events if e["msg"].startswith("compiled kernels in")]
     assert len(warm) == 1, messages
